@@ -1,0 +1,498 @@
+/*
+ * sins.c - configuration, the sample pipeline (differentiator, inversion dispatch, fault
+ * handling) and the strapdown integration: Poisson attitude (7) as a quaternion, velocity (14)
+ * and position in launch axes.
+ */
+#include "sins.h"
+
+#include <stddef.h>
+
+#define N_EXTRAPOLATE 2u /* consecutive bad samples extrapolated linearly; held after that */
+
+/* ---- Defaults ------------------------------------------------------------------------------ */
+
+void sins_config_default(sins_config_t *cfg)
+{
+    static const sins_real_t Q[3] = {SINS_R(4.3e-5), SINS_R(4.8e-5), SINS_R(5.85e-5)};
+    static const sins_real_t B[3] = {SINS_R(3.9e-5), SINS_R(4.4e-5), SINS_R(5.3e-5)};
+    static const sins_real_t b[3] = {SINS_R(1.25e-2), SINS_R(1.33e-2), SINS_R(1.46e-2)};
+    static const sins_real_t I[3] = {SINS_R(4.4e-6), SINS_R(4.6e-6), SINS_R(4.8e-6)};
+    static const sins_real_t kd[3] = {SINS_R(3.7e-4), SINS_R(3.8e-4), SINS_R(3.9e-4)};
+    sins_config_t c = {0};
+    for (int i = 0; i < 3; ++i) {
+        c.params.gyro[i] = (sins_gyro_param_t){Q[i], SINS_R(0.237), SINS_R(2.8), B[i], b[i]};
+        c.params.accel[i] = (sins_accel_param_t){SINS_R(30e-3), SINS_R(12e-3), SINS_R(15.6e-3),
+                                                 I[i], kd[i], SINS_R(0.0)};
+    }
+    c.model = SINS_MODEL_DYNAMIC;
+    c.gravity = SINS_GRAVITY_FLAT;
+    c.earth_rotation = 0;
+    c.dt_s = SINS_R(1e-3);
+    c.lat_rad = SINS_R(50.0 * 3.14159265358979323846 / 180.0);
+    c.lon_rad = SINS_R(36.25 * 3.14159265358979323846 / 180.0);
+    c.newton_max_iter = 8u;
+    c.newton_tol_radps = SINS_R(16.0) * SINS_REAL_EPS;
+    c.acc_det_min = SINS_R(1e-3);
+    c.angle_max_rad = SINS_R(1.5);
+    c.stick_rate_radps = SINS_R(1e-4);
+    *cfg = c;
+}
+
+/* ---- Attitude helpers ---------------------------------------------------------------------- */
+
+/* eq. (8) with erratum 3 (M13 = -sin psi): M = Rx(roll) Ry(yaw) Rz(pitch). */
+void sins_M_from_euler(sins_real_t pitch, sins_real_t yaw, sins_real_t roll, sins_m3_t *M)
+{
+    const sins_real_t st = SINS_SIN(pitch), ct = SINS_COS(pitch);
+    const sins_real_t sp = SINS_SIN(yaw), cp = SINS_COS(yaw);
+    const sins_real_t sg = SINS_SIN(roll), cg = SINS_COS(roll);
+    M->m[0][0] = ct * cp;
+    M->m[0][1] = st * cp;
+    M->m[0][2] = -sp;
+    M->m[1][0] = -st * cg + ct * sg * sp;
+    M->m[1][1] = ct * cg + st * sg * sp;
+    M->m[1][2] = cp * sg;
+    M->m[2][0] = st * sg + ct * sp * cg;
+    M->m[2][1] = -sg * ct + st * sp * cg;
+    M->m[2][2] = cp * cg;
+}
+
+void sins_euler_from_M(const sins_m3_t *M, sins_real_t *pitch, sins_real_t *yaw,
+                       sins_real_t *roll)
+{
+    sins_real_t m13 = M->m[0][2];
+    m13 = (m13 > SINS_R(1.0)) ? SINS_R(1.0) : ((m13 < SINS_R(-1.0)) ? SINS_R(-1.0) : m13);
+    *yaw = SINS_ASIN(-m13);
+    *pitch = SINS_ATAN2(M->m[0][1], M->m[0][0]);
+    *roll = SINS_ATAN2(M->m[1][2], M->m[2][2]);
+}
+
+void sins_get_M_launch2body(const sins_state_t *st, sins_m3_t *M)
+{
+    for (int i = 0; i < 3; ++i) {
+        for (int j = 0; j < 3; ++j) {
+            M->m[i][j] = st->C_body2launch.m[j][i];
+        }
+    }
+}
+
+static void quat_hi(const sins_state_t *st, sins_real_t q[4])
+{
+    for (int i = 0; i < 4; ++i) {
+        q[i] = st->q_body2launch[i].hi;
+    }
+}
+
+/* q_body2launch of C = M^T = Rz(pitch)^T Ry(yaw)^T Rx(roll)^T: active z, then y, then x. */
+static void quat_from_euler(sins_real_t pitch, sins_real_t yaw, sins_real_t roll, sins_real_t q[4])
+{
+    const sins_real_t qz[4] = {SINS_COS(pitch / 2), SINS_R(0.0), SINS_R(0.0), SINS_SIN(pitch / 2)};
+    const sins_real_t qy[4] = {SINS_COS(yaw / 2), SINS_R(0.0), SINS_SIN(yaw / 2), SINS_R(0.0)};
+    const sins_real_t qx[4] = {SINS_COS(roll / 2), SINS_SIN(roll / 2), SINS_R(0.0), SINS_R(0.0)};
+    sins_real_t qzy[4];
+    sins_quat_mul(qzy, qz, qy);
+    sins_quat_mul(q, qzy, qx);
+}
+
+/* ---- Configuration check ------------------------------------------------------------------- */
+
+static int positive_finite(sins_real_t x) { return SINS_ISFINITE(x) && x > SINS_R(0.0); }
+
+static int config_valid(const sins_config_t *c)
+{
+    for (int i = 0; i < 3; ++i) {
+        const sins_gyro_param_t *g = &c->params.gyro[i];
+        const sins_accel_param_t *a = &c->params.accel[i];
+        if (!positive_finite(g->Q) || !positive_finite(g->H) || !positive_finite(g->C)
+            || !positive_finite(g->B) || !positive_finite(g->b) || !positive_finite(a->m)
+            || !positive_finite(a->L) || !positive_finite(a->ky) || !positive_finite(a->I)
+            || !positive_finite(a->kd) || !SINS_ISFINITE(a->Qco) || a->Qco < SINS_R(0.0)) {
+            return 0;
+        }
+        if (!SINS_ISFINITE(c->vel_launch_mps[i])) {
+            return 0;
+        }
+    }
+    const sins_real_t half_pi = SINS_R(1.5707963267948966);
+    return (c->model == SINS_MODEL_LINEAR || c->model == SINS_MODEL_STATIC
+            || c->model == SINS_MODEL_DYNAMIC)
+        && (c->gravity == SINS_GRAVITY_FLAT || c->gravity == SINS_GRAVITY_EARTH)
+        && SINS_ISFINITE(c->dt_s) && c->dt_s >= SINS_R(1.0 / 4000.0) * SINS_R(0.999999)
+        && c->dt_s <= SINS_R(1.0 / 50.0) * SINS_R(1.000001)
+        && SINS_ISFINITE(c->lat_rad) && SINS_FABS(c->lat_rad) <= half_pi
+        && SINS_ISFINITE(c->lon_rad) && SINS_FABS(c->lon_rad) <= SINS_R(6.283185307179586)
+        && SINS_ISFINITE(c->alt_m) && SINS_FABS(c->alt_m) <= SINS_R(1e7)
+        && SINS_ISFINITE(c->azimuth_rad) && SINS_ISFINITE(c->pitch_rad)
+        && SINS_ISFINITE(c->yaw_rad) && SINS_FABS(c->yaw_rad) <= half_pi
+        && SINS_ISFINITE(c->roll_rad)
+        && c->newton_max_iter >= 1u && c->newton_max_iter <= 32u
+        && positive_finite(c->newton_tol_radps) && positive_finite(c->acc_det_min)
+        && c->acc_det_min < SINS_R(1.0) && positive_finite(c->angle_max_rad)
+        && c->angle_max_rad <= SINS_R(3.2) && positive_finite(c->stick_rate_radps);
+}
+
+int sins_init(sins_state_t *st, const sins_config_t *cfg)
+{
+    if (st == NULL || cfg == NULL) {
+        return SINS_E_ARG;
+    }
+    *st = (sins_state_t){0};
+    if (!config_valid(cfg)) {
+        return SINS_E_CONFIG;
+    }
+    if (cfg->gravity != SINS_GRAVITY_FLAT || cfg->earth_rotation != 0) {
+        return SINS_E_UNSUPPORTED; /* the seam for the triaxial Earth model: gravity_launch() */
+    }
+    st->cfg = *cfg;
+    st->h_s = cfg->dt_s;
+    sins_real_t q[4];
+    quat_from_euler(cfg->pitch_rad, cfg->yaw_rad, cfg->roll_rad, q);
+    for (int i = 0; i < 4; ++i) {
+        sins_acc_set(&st->q_body2launch[i], q[i]);
+    }
+    sins_quat_to_dcm(&st->C_body2launch, q);
+    for (int i = 0; i < 3; ++i) {
+        sins_acc_set(&st->V_launch_mps[i], cfg->vel_launch_mps[i]);
+        sins_acc_set(&st->R_launch_m[i], SINS_R(0.0));
+    }
+    st->n_in = 0u;
+    return SINS_OK;
+}
+
+/* ---- Sample window ------------------------------------------------------------------------- */
+
+static int angle_ok(const sins_state_t *st, sins_real_t x)
+{
+    return SINS_ISFINITE(x) && SINS_FABS(x) <= st->cfg.angle_max_rad;
+}
+
+/* Shifts the window and stores sample n in slot 2; a bad sample is extrapolated from the last
+ * two slots for N_EXTRAPOLATE ticks, then held. */
+static void window_push(sins_state_t *st, const sins_sample_t *in)
+{
+    for (int s = 0; s < 2; ++s) {
+        sins_v3_copy(st->beta_win[s], st->beta_win[s + 1]);
+        sins_v3_copy(st->phi_win[s], st->phi_win[s + 1]);
+        st->win_flags[s] = st->win_flags[s + 1];
+    }
+    int ok = !in->missing;
+    for (int j = 0; j < 3 && ok; ++j) {
+        ok = angle_ok(st, in->beta_rad[j]) && angle_ok(st, in->phi_rad[j]);
+    }
+    if (ok) {
+        sins_v3_copy(st->beta_win[2], in->beta_rad);
+        sins_v3_copy(st->phi_win[2], in->phi_rad);
+        st->win_flags[2] = 0u;
+        st->bad_run = 0u;
+        return;
+    }
+    st->win_flags[2] = in->missing ? SINS_ST_SAMPLE_MISSING : SINS_ST_INPUT_REJECTED;
+    if (in->missing) {
+        st->counters.samples_missing++;
+    } else {
+        st->counters.input_rejected++;
+    }
+    st->bad_run++;
+    /* n_in == 0: nothing to extrapolate from, the window starts at zero angles (flagged). */
+    const sins_real_t slope = (st->n_in >= 2u && st->bad_run <= N_EXTRAPOLATE) ? SINS_R(1.0)
+                                                                                : SINS_R(0.0);
+    for (int j = 0; j < 3; ++j) {
+        const sins_real_t b1 = (st->n_in >= 1u) ? st->beta_win[1][j] : SINS_R(0.0);
+        const sins_real_t p1 = (st->n_in >= 1u) ? st->phi_win[1][j] : SINS_R(0.0);
+        st->beta_win[2][j] = b1 + slope * (b1 - st->beta_win[0][j]);
+        st->phi_win[2][j] = p1 + slope * (p1 - st->phi_win[0][j]);
+    }
+}
+
+/* Differentiator at window slot `at` (1: central, the steady state; 2: one-sided, at the end).
+ * Central:  x' = (x[k+1] - x[k-1]) / 2h,  x'' = (x[k+1] - 2x[k] + x[k-1]) / h^2, error O(h^2).
+ * End:      x' = (3x[k] - 4x[k-1] + x[k-2]) / 2h, x'' as central one slot back, error O(h).
+ * With only two samples: x' = first difference, x'' = 0 (flagged SINS_ST_STARTUP). */
+static void differentiate(const sins_state_t *st, int at, int have3, sins_angles_t *a)
+{
+    const sins_real_t h = st->h_s;
+    const sins_real_t inv_2h = SINS_R(0.5) / h, inv_h2 = SINS_R(1.0) / (h * h);
+    for (int j = 0; j < 3; ++j) {
+        for (int m = 0; m < 2; ++m) {
+            const sins_real_t (*x)[3] = (m == 0) ? st->beta_win : st->phi_win;
+            const sins_real_t x0 = x[0][j], x1 = x[1][j], x2 = x[2][j]; /* slots k-1, k, k+1 */
+            sins_real_t v, d, dd;
+            if (!have3) {
+                v = (at == 1) ? x1 : x2;
+                d = (x2 - x1) / h;
+                dd = SINS_R(0.0);
+            } else if (at == 1) {
+                v = x1;
+                d = (x2 - x0) * inv_2h;
+                dd = (x2 - SINS_R(2.0) * x1 + x0) * inv_h2;
+            } else {
+                v = x2;
+                d = (SINS_R(3.0) * x2 - SINS_R(4.0) * x1 + x0) * inv_2h;
+                dd = (x2 - SINS_R(2.0) * x1 + x0) * inv_h2;
+            }
+            if (m == 0) {
+                a->beta[j] = v;
+                a->beta_d[j] = d;
+                a->beta_dd[j] = dd;
+            } else {
+                a->phi[j] = v;
+                a->phi_d[j] = d;
+                a->phi_dd[j] = dd;
+            }
+        }
+    }
+}
+
+/* ---- Navigation update k-1 -> k ------------------------------------------------------------ */
+
+/* q += q (x) dq_minus_1 and renormalise, all through the compensated accumulators. */
+static void attitude_update(sins_state_t *st, const sins_real_t rotvec[3])
+{
+    const sins_real_t th2 = sins_v3_dot(rotvec, rotvec);
+    sins_real_t dw, kv;
+    if (th2 < SINS_R(1e-2)) { /* |theta| < 0.1 rad: series, next term < 3e-16 relative */
+        dw = th2 * (SINS_R(-1.0 / 8.0) + th2 * (SINS_R(1.0 / 384.0) - th2 * SINS_R(1.0 / 46080.0)));
+        kv = SINS_R(0.5) + th2 * (SINS_R(-1.0 / 48.0) + th2 * (SINS_R(1.0 / 3840.0)
+                                                                - th2 * SINS_R(1.0 / 645120.0)));
+    } else {
+        const sins_real_t th = SINS_SQRT(th2);
+        const sins_real_t s4 = SINS_SIN(th / SINS_R(4.0));
+        dw = SINS_R(-2.0) * s4 * s4;          /* cos(th/2) - 1 without cancellation */
+        kv = SINS_SIN(th / SINS_R(2.0)) / th;
+    }
+    const sins_real_t dq[4] = {dw, kv * rotvec[0], kv * rotvec[1], kv * rotvec[2]};
+    sins_real_t q[4], inc[4];
+    quat_hi(st, q);
+    sins_quat_mul(inc, q, dq); /* q (x) (1 + dq) = q + q (x) dq */
+    for (int i = 0; i < 4; ++i) {
+        sins_acc_add(&st->q_body2launch[i], inc[i]);
+    }
+    quat_hi(st, q);
+    const sins_real_t e = (SINS_R(1.0) - (q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3]))
+                        * SINS_R(0.5); /* first-order normalisation: q (1 + e) */
+    for (int i = 0; i < 4; ++i) {
+        sins_acc_add(&st->q_body2launch[i], q[i] * e);
+    }
+    quat_hi(st, q);
+    sins_quat_to_dcm(&st->C_body2launch, q);
+}
+
+/* Gravity in launch axes at R_launch_m: the seam for the triaxial Earth model (eq. 15-19). */
+static void gravity_launch(const sins_state_t *st, const sins_real_t R_launch_m[3], sins_real_t g[3])
+{
+    (void)st;
+    (void)R_launch_m;
+    sins_v3_set(g, SINS_R(0.0), SINS_R(-SINS_G0_MPS2), SINS_R(0.0));
+}
+
+static void nav_update(sins_state_t *st, const sins_real_t w1[3], const sins_real_t f1[3])
+{
+    const sins_real_t h = st->h_s;
+    const sins_real_t *w0 = st->omega_prev, *f0 = st->W_prev;
+    sins_real_t A0[3], A1[3], V0[3], V1[3], t[3];
+    for (int j = 0; j < 3; ++j) {
+        A0[j] = w0[j] * h;
+        A1[j] = w1[j] * h;
+        V0[j] = f0[j] * h;
+        V1[j] = f1[j] * h;
+    }
+    /* Attitude, eq. (7): rotation vector over the step for a rate linear in time, with the
+     * two-sample coning term (1/12) A0 x A1. */
+    sins_real_t rot[3];
+    sins_v3_cross(t, A0, A1);
+    for (int j = 0; j < 3; ++j) {
+        rot[j] = SINS_R(0.5) * (A0[j] + A1[j]) + t[j] * SINS_R(1.0 / 12.0);
+    }
+    /* Velocity, eq. (14): dV = C_{k-1} (int W + int alpha x W + 1/2 int alpha x (alpha x W)) + g h
+     * for omega and W linear over the step (rotation and sculling terms, docs/equations.md). */
+    sins_real_t dv[3], x00[3], x01[3], x10[3], x11[3], abar[3], vbar[3], av[3], aav[3];
+    sins_v3_cross(x00, A0, V0);
+    sins_v3_cross(x01, A0, V1);
+    sins_v3_cross(x10, A1, V0);
+    sins_v3_cross(x11, A1, V1);
+    for (int j = 0; j < 3; ++j) {
+        abar[j] = SINS_R(0.5) * (A0[j] + A1[j]);
+        vbar[j] = SINS_R(0.5) * (V0[j] + V1[j]);
+    }
+    sins_v3_cross(av, abar, vbar);
+    sins_v3_cross(aav, abar, av);
+    for (int j = 0; j < 3; ++j) {
+        dv[j] = vbar[j] + (x00[j] + x11[j]) * SINS_R(1.0 / 8.0) + x01[j] * SINS_R(5.0 / 24.0)
+              + x10[j] * SINS_R(1.0 / 24.0) + aav[j] * SINS_R(1.0 / 6.0);
+    }
+    sins_real_t dv_launch[3], R0[3], g[3];
+    sins_m3_mul_v3(dv_launch, &st->C_body2launch, dv); /* C at k-1 */
+    for (int j = 0; j < 3; ++j) {
+        R0[j] = sins_acc_value(&st->R_launch_m[j]);
+    }
+    gravity_launch(st, R0, g);
+    sins_real_t Vold[3];
+    for (int j = 0; j < 3; ++j) {
+        Vold[j] = sins_acc_value(&st->V_launch_mps[j]);
+        sins_acc_add(&st->V_launch_mps[j], dv_launch[j] + g[j] * h);
+    }
+    /* Position: trapezoid, R += (V_{k-1} + V_k) h / 2. */
+    for (int j = 0; j < 3; ++j) {
+        const sins_real_t Vnew = sins_acc_value(&st->V_launch_mps[j]);
+        sins_acc_add(&st->R_launch_m[j], SINS_R(0.5) * (Vold[j] + Vnew) * h);
+    }
+    attitude_update(st, rot);
+}
+
+static int nav_state_finite(const sins_state_t *st)
+{
+    int ok = 1;
+    for (int i = 0; i < 4; ++i) {
+        ok = ok && SINS_ISFINITE(st->q_body2launch[i].hi) && SINS_ISFINITE(st->q_body2launch[i].lo);
+    }
+    for (int j = 0; j < 3; ++j) {
+        ok = ok && SINS_ISFINITE(st->V_launch_mps[j].hi) && SINS_ISFINITE(st->V_launch_mps[j].lo)
+             && SINS_ISFINITE(st->R_launch_m[j].hi) && SINS_ISFINITE(st->R_launch_m[j].lo);
+    }
+    return ok;
+}
+
+/* ---- One solution -------------------------------------------------------------------------- */
+
+static void solve_at(sins_state_t *st, int at, int have3, uint32_t k, uint32_t flags,
+                     sins_solution_t *out)
+{
+    const sins_config_t *cfg = &st->cfg;
+    const sins_params_t *p = &cfg->params;
+    const int first = (k == 0u);
+    sins_angles_t a;
+    differentiate(st, at, have3, &a);
+    uint32_t status = flags;
+    if (first || !have3) {
+        status |= SINS_ST_STARTUP;
+    }
+
+    sins_real_t w[3], f[3];
+    uint32_t iters = 0u;
+    if (cfg->model == SINS_MODEL_LINEAR) {
+        for (int i = 0; i < 3; ++i) {
+            const int g = (i + 2) % 3;
+            w[i] = -p->gyro[i].C * a.beta[g] / p->gyro[i].H;
+            f[i] = -p->accel[i].ky * a.phi[g] / (p->accel[i].m * p->accel[i].L);
+        }
+    } else {
+        /* domega by the implicit backward difference (omega_k - omega_{k-1}) / h, solved together
+         * with omega_k (stable to 4 kHz, docs/equations.md); at k = 0 it is taken as 0. */
+        sins_real_t wdot_const[3] = {0};
+        const sins_real_t coef = first ? SINS_R(0.0) : SINS_R(1.0) / st->h_s;
+        for (int i = 0; i < 3; ++i) {
+            w[i] = first ? -p->gyro[i].C * a.beta[(i + 2) % 3] / p->gyro[i].H : st->omega_prev[i];
+            wdot_const[i] = -coef * st->omega_prev[i];
+        }
+        const int rc = sins_gyro_solve(p, cfg->model, &a, coef, wdot_const, cfg->newton_max_iter,
+                                       cfg->newton_tol_radps, w);
+        if (rc == -1 && sins_v3_isfinite(w)) {
+            status |= SINS_ST_NEWTON_NOCONV;
+            st->counters.newton_noconv++;
+            iters = cfg->newton_max_iter;
+        } else if (rc < 0) {
+            status |= SINS_ST_OMEGA_HELD;
+            st->counters.omega_held++;
+            sins_v3_copy(w, st->omega_good);
+            iters = cfg->newton_max_iter;
+        } else {
+            iters = (uint32_t)rc;
+        }
+        sins_real_t domega[3];
+        for (int i = 0; i < 3; ++i) {
+            domega[i] = coef * w[i] + wdot_const[i];
+        }
+        int stuck = 0;
+        sins_v3_copy(f, st->W_good);
+        if (sins_accel_solve(p, cfg->model, &a, domega, cfg->acc_det_min, cfg->stick_rate_radps,
+                             f, &stuck) != 0 || !sins_v3_isfinite(f)) {
+            status |= SINS_ST_ACC_SINGULAR;
+            st->counters.acc_singular++;
+            sins_v3_copy(f, st->W_good);
+        }
+        if (stuck) {
+            status |= SINS_ST_STICTION;
+            st->counters.stiction++;
+        }
+    }
+    if (!sins_v3_isfinite(w)) { /* cannot happen for finite angles; belt and braces */
+        sins_v3_copy(w, st->omega_good);
+        status |= SINS_ST_OMEGA_HELD;
+    }
+    if (!sins_v3_isfinite(f)) {
+        sins_v3_copy(f, st->W_good);
+        status |= SINS_ST_ACC_SINGULAR;
+    }
+
+    if (!first) {
+        const sins_state_t saved = *st;
+        nav_update(st, w, f);
+        if (!nav_state_finite(st)) {
+            *st = saved;
+            status |= SINS_ST_NONFINITE;
+            st->counters.nonfinite++;
+        }
+    }
+    sins_v3_copy(st->omega_prev, w);
+    sins_v3_copy(st->W_prev, f);
+    sins_v3_copy(st->omega_good, w);
+    sins_v3_copy(st->W_good, f);
+
+    out->k = k;
+    out->status = status;
+    out->newton_iter = iters;
+    sins_v3_copy(out->omega_body_radps, w);
+    sins_v3_copy(out->W_body_mps2, f);
+    sins_m3_t M;
+    sins_get_M_launch2body(st, &M);
+    sins_euler_from_M(&M, &out->pitch_rad, &out->yaw_rad, &out->roll_rad);
+    for (int j = 0; j < 3; ++j) {
+        out->V_launch_mps[j] = st->V_launch_mps[j];
+        out->R_launch_m[j] = st->R_launch_m[j];
+    }
+    out->lat_rad = cfg->lat_rad;
+    out->lon_rad = cfg->lon_rad;
+    out->h_m = cfg->alt_m;
+    st->counters.solutions_out++;
+}
+
+/* ---- API ----------------------------------------------------------------------------------- */
+
+int sins_step(sins_state_t *st, const sins_sample_t *in, sins_solution_t *out)
+{
+    if (st == NULL || in == NULL || out == NULL) {
+        return SINS_E_ARG;
+    }
+    if (st->h_s <= SINS_R(0.0) || st->finished) {
+        return SINS_E_STATE;
+    }
+    window_push(st, in);
+    st->n_in++;
+    st->counters.samples_in++;
+    if (st->n_in < 2u) {
+        return 0;
+    }
+    const uint32_t k = st->n_in - 2u;
+    const int have3 = (st->n_in >= 3u);
+    const uint32_t flags = st->win_flags[1] | st->win_flags[2] | (have3 ? st->win_flags[0] : 0u);
+    solve_at(st, 1, have3, k, flags, out);
+    return 1;
+}
+
+int sins_finish(sins_state_t *st, sins_solution_t *out)
+{
+    if (st == NULL || out == NULL) {
+        return SINS_E_ARG;
+    }
+    if (st->h_s <= SINS_R(0.0) || st->finished) {
+        return SINS_E_STATE;
+    }
+    st->finished = 1;
+    if (st->n_in < 2u) {
+        return 0;
+    }
+    const int have3 = (st->n_in >= 3u);
+    const uint32_t flags = st->win_flags[1] | st->win_flags[2] | (have3 ? st->win_flags[0] : 0u);
+    solve_at(st, 2, have3, st->n_in - 1u, flags, out);
+    return 1;
+}

@@ -1,0 +1,226 @@
+/*
+ * sins.h - public API of the SINS navigation core.
+ *
+ * Strapdown inertial navigation from the raw deflection angles of three spring-restrained rate
+ * gyros (beta) and three pendulous accelerometers (phi), after Gordin & Kopysov (2010); frames,
+ * parameters and errata in shared/spec/CONVENTIONS.md, derivations in docs/equations.md.
+ *
+ * The core does no I/O and keeps no globals: all state lives in a caller-owned sins_state_t
+ * (sizeof printed by `make bench`), time is the sample index k at the fixed period dt_s.
+ *
+ * Pipeline and delay: the angle derivatives of the dynamic model are central differences, so the
+ * solution for sample k is produced when sample k+1 arrives (a fixed delay of one sample).
+ * Every solution carries the index k of the instant it describes. sins_finish() emits the last
+ * sample's solution with one-sided differences when a recording ends.
+ *
+ * Axes are indexed X=0, Y=1, Z=2. Instrument i (1..3 in the paper, index i-1 here) has its input
+ * axis i-1, its cross axis i mod 3 and its gimbal (output) axis (i+1) mod 3:
+ *   gyro 1 / accelerometer 1: angle about Z, input X, cross Y;
+ *   gyro 2 / accelerometer 2: angle about X, input Y, cross Z;
+ *   gyro 3 / accelerometer 3: angle about Y, input Z, cross X.
+ */
+#ifndef SINS_H
+#define SINS_H
+
+#include <stdint.h>
+
+#include "sins_math.h"
+#include "sins_real.h"
+
+/* ---- Models and options ------------------------------------------------------------------- */
+
+typedef enum {
+    SINS_MODEL_LINEAR = 0,  /* scale-factor reading: omega_in = -C beta / H, W_in = -ky phi / (m L) */
+    SINS_MODEL_STATIC = 1,  /* eq. (3)-(4): steady-state balance with cross-axis, Q and domega terms */
+    SINS_MODEL_DYNAMIC = 2  /* eq. (1)-(2): full balance with beta', beta'', phi', phi'', friction */
+} sins_model_t;
+
+typedef enum {
+    SINS_GRAVITY_FLAT = 0,  /* uniform SINS_G0_MPS2 along -YC */
+    SINS_GRAVITY_EARTH = 1  /* triaxial Earth, eq. (15)-(19): not in this build yet (SINS_E_UNSUPPORTED) */
+} sins_gravity_t;
+
+#define SINS_G0_MPS2 9.80665
+
+/* ---- Instrument parameters (Table 1 of the paper + CONVENTIONS.md) ------------------------ */
+
+typedef struct {
+    sins_real_t Q; /* kg m^2, Q_i = I0 + I_i */
+    sins_real_t H; /* kg m^2/s, rotor angular momentum */
+    sins_real_t C; /* N m/rad, spring */
+    sins_real_t B; /* kg m^2, gimbal moment of inertia */
+    sins_real_t b; /* N m s/rad, damping */
+} sins_gyro_param_t;
+
+typedef struct {
+    sins_real_t m;   /* kg, pendulum mass */
+    sins_real_t L;   /* m, pendulum arm */
+    sins_real_t ky;  /* N m/rad, spring */
+    sins_real_t I;   /* kg m^2, pendulum moment of inertia */
+    sins_real_t kd;  /* N m s/rad, damping */
+    sins_real_t Qco; /* N m, dry-friction torque */
+} sins_accel_param_t;
+
+typedef struct {
+    sins_gyro_param_t gyro[3];   /* index = instrument number - 1 */
+    sins_accel_param_t accel[3]; /* index = instrument number - 1 */
+} sins_params_t;
+
+/* ---- Configuration ------------------------------------------------------------------------- */
+
+typedef struct {
+    sins_params_t params;
+    sins_model_t model;
+    sins_gravity_t gravity;
+    int earth_rotation;             /* 0: launch frame inertial (the paper); 1: not in this build yet */
+    sins_real_t dt_s;               /* sample period, 1/4000 .. 1/50 s */
+    sins_real_t lat_rad;            /* launch point, geocentric latitude */
+    sins_real_t lon_rad;            /* launch point, longitude (east) */
+    sins_real_t alt_m;              /* launch point height along the radial */
+    sins_real_t azimuth_rad;        /* launch azimuth of XC from north towards east */
+    sins_real_t pitch_rad;          /* initial attitude, CONVENTIONS.md "Attitude" */
+    sins_real_t yaw_rad;
+    sins_real_t roll_rad;
+    sins_real_t vel_launch_mps[3];  /* initial velocity, launch axes */
+    uint32_t newton_max_iter;       /* bound of the gyro Newton solve, 1..32 */
+    sins_real_t newton_tol_radps;   /* step size that counts as converged */
+    sins_real_t acc_det_min;        /* |det| of the accelerometer system below this is singular */
+    sins_real_t angle_max_rad;      /* |beta|, |phi| above this (or non-finite) is rejected */
+    sins_real_t stick_rate_radps;   /* |phi'| below this counts as stuck when Qco > 0 */
+} sins_config_t;
+
+/* ---- Samples and solutions ----------------------------------------------------------------- */
+
+typedef struct {
+    sins_real_t beta_rad[3]; /* gyro deflections beta_X, beta_Y, beta_Z */
+    sins_real_t phi_rad[3];  /* accelerometer deflections phi_X, phi_Y, phi_Z */
+    int missing;             /* non-zero: no sample at this tick (the core extrapolates) */
+} sins_sample_t;
+
+/* Status bits of a solution. */
+#define SINS_ST_STARTUP        (1u << 0) /* first/last sample: one-sided differences, domega = 0 */
+#define SINS_ST_NEWTON_NOCONV  (1u << 1) /* gyro Newton solve hit its iteration bound */
+#define SINS_ST_OMEGA_HELD     (1u << 2) /* gyro solve failed (non-finite): last good omega held */
+#define SINS_ST_ACC_SINGULAR   (1u << 3) /* accelerometer determinant below acc_det_min: last W held */
+#define SINS_ST_INPUT_REJECTED (1u << 4) /* an angle in the window was out of range or non-finite */
+#define SINS_ST_SAMPLE_MISSING (1u << 5) /* a sample in the window was missing, extrapolated */
+#define SINS_ST_STICTION       (1u << 6) /* an accelerometer with friction is stuck: torque taken 0 */
+#define SINS_ST_NONFINITE      (1u << 7) /* the navigation update went non-finite: state held */
+
+typedef struct {
+    uint32_t k;                     /* sample index this solution describes, t = t0 + k dt_s */
+    uint32_t status;                /* SINS_ST_* bits */
+    uint32_t newton_iter;           /* Newton iterations used for this sample (0: linear model) */
+    sins_real_t omega_body_radps[3];/* recovered body rate, body axes */
+    sins_real_t W_body_mps2[3];     /* recovered specific force, body axes */
+    sins_real_t pitch_rad, yaw_rad, roll_rad;
+    sins_acc_t V_launch_mps[3];     /* velocity, launch axes (value = hi + lo) */
+    sins_acc_t R_launch_m[3];       /* position, launch axes (value = hi + lo) */
+    sins_real_t lat_rad, lon_rad, h_m; /* geocentric position (launch point until the Earth model) */
+} sins_solution_t;
+
+/* Counters over the whole run (never reset by the core except by sins_init). */
+typedef struct {
+    uint32_t samples_in;
+    uint32_t solutions_out;
+    uint32_t newton_noconv;
+    uint32_t omega_held;
+    uint32_t acc_singular;
+    uint32_t input_rejected;
+    uint32_t samples_missing;
+    uint32_t stiction;
+    uint32_t nonfinite;
+} sins_counters_t;
+
+/* ---- State (caller-owned; treat as opaque) ------------------------------------------------- */
+
+typedef struct {
+    sins_config_t cfg;
+    sins_real_t h_s;                 /* dt_s */
+    uint32_t n_in;                   /* samples pushed so far */
+    uint32_t bad_run;                /* consecutive rejected or missing samples */
+    int finished;                    /* sins_finish() was called */
+    uint32_t win_flags[3];           /* ST_INPUT_REJECTED / ST_SAMPLE_MISSING per window slot */
+    sins_real_t beta_win[3][3];      /* angle window [slot][axis], slots k-1, k, k+1 */
+    sins_real_t phi_win[3][3];
+    sins_real_t omega_prev[3];       /* omega at k-1, rad/s */
+    sins_real_t W_prev[3];           /* W at k-1, m/s^2 */
+    sins_real_t omega_good[3];       /* last finite omega */
+    sins_real_t W_good[3];           /* last good W */
+    sins_acc_t q_body2launch[4];     /* attitude quaternion (w, x, y, z), C = M^T */
+    sins_m3_t C_body2launch;         /* DCM of q, cached (v_launch = C v_body) */
+    sins_acc_t V_launch_mps[3];
+    sins_acc_t R_launch_m[3];
+    sins_counters_t counters;
+} sins_state_t;
+
+/* ---- Error codes --------------------------------------------------------------------------- */
+
+#define SINS_OK 0
+#define SINS_E_ARG (-1)         /* NULL pointer */
+#define SINS_E_CONFIG (-2)      /* a configuration value out of its range or non-finite */
+#define SINS_E_UNSUPPORTED (-3) /* option not in this build (Earth gravity, Earth rotation) */
+#define SINS_E_STATE (-4)       /* sins_step/sins_finish before sins_init or after sins_finish */
+
+/* ---- API ----------------------------------------------------------------------------------- */
+
+/* Defaults of CONVENTIONS.md: dynamic model, flat gravity, 1000 Hz, default launch point,
+ * level start at rest. Cost: O(1), no failure. */
+void sins_config_default(sins_config_t *cfg);
+
+/* Checks cfg and sets the state to the initial conditions at the first sample.
+ * Returns SINS_OK, SINS_E_ARG, SINS_E_CONFIG or SINS_E_UNSUPPORTED (state then unusable).
+ * Cost: one quaternion from Euler angles (6 trig calls). */
+int sins_init(sins_state_t *st, const sins_config_t *cfg);
+
+/* Pushes sample n (n = number of samples pushed before). From the second sample on, writes the
+ * solution for sample n-1 to *out and returns 1; the first call returns 0 (priming the
+ * differentiator). Returns SINS_E_ARG / SINS_E_STATE on misuse. Never fails on bad data: an
+ * out-of-range, non-finite or missing sample is replaced by linear extrapolation and flagged.
+ * Cost per call (measured by `make bench`): linear ~200 flops; static/dynamic add a 3x3 Newton
+ * solve of <= newton_max_iter iterations (typically 2-3) and 9 trig calls. No loops beyond
+ * newton_max_iter; stack < 1 KiB. */
+int sins_step(sins_state_t *st, const sins_sample_t *in, sins_solution_t *out);
+
+/* At the end of a recording: writes the solution for the last pushed sample (one-sided
+ * differences, SINS_ST_STARTUP set) and returns 1; returns 0 if fewer than two samples were
+ * pushed. Further sins_step calls return SINS_E_STATE. */
+int sins_finish(sins_state_t *st, sins_solution_t *out);
+
+/* The direction cosine matrix M_launch2body of the current attitude (v_body = M v_launch). */
+void sins_get_M_launch2body(const sins_state_t *st, sins_m3_t *M);
+
+/* ---- Building blocks, exposed for tests and tools ------------------------------------------ */
+
+/* Angle derivatives at one instant (rad, rad/s, rad/s^2), per axis. */
+typedef struct {
+    sins_real_t beta[3], beta_d[3], beta_dd[3];
+    sins_real_t phi[3], phi_d[3], phi_dd[3];
+} sins_angles_t;
+
+/* Solves the gyro balance for omega (rad/s) by Newton's method with the analytic Jacobian.
+ * model STATIC ignores beta_d, beta_dd. The gimbal-axis angular acceleration enters as
+ * domega = wdot_coef * omega + wdot_const (per axis); pass wdot_coef = 1/dt, wdot_const =
+ * -omega_prev/dt for the implicit backward difference, or 0 and the known domega.
+ * omega holds the initial guess on entry. Returns the iterations used, or -1 if the bound was
+ * hit (omega then holds the last iterate) or -2 if the Jacobian was singular or non-finite. */
+int sins_gyro_solve(const sins_params_t *p, sins_model_t model, const sins_angles_t *a,
+                    sins_real_t wdot_coef, const sins_real_t wdot_const[3],
+                    uint32_t max_iter, sins_real_t tol, sins_real_t omega[3]);
+
+/* Solves the accelerometer balance (eq. (2), or (4) for STATIC) for W (m/s^2), a 3x3 linear
+ * system by Cramer's rule. domega is the body angular acceleration (rad/s^2). Returns 0, or -1
+ * when |det| < det_min (W untouched). *stuck is set when an instrument with friction is stuck. */
+int sins_accel_solve(const sins_params_t *p, sins_model_t model, const sins_angles_t *a,
+                     const sins_real_t domega[3], sins_real_t det_min, sins_real_t stick_rate,
+                     sins_real_t W[3], int *stuck);
+
+/* Euler angles of CONVENTIONS.md from M_launch2body, and M from them (eq. (8), erratum 3). */
+void sins_euler_from_M(const sins_m3_t *M, sins_real_t *pitch, sins_real_t *yaw,
+                       sins_real_t *roll);
+void sins_M_from_euler(sins_real_t pitch, sins_real_t yaw, sins_real_t roll, sins_m3_t *M);
+
+/* Value of a compensated accumulator as the widest real of this build. */
+static inline sins_real_t sins_acc_value(const sins_acc_t *a) { return a->hi + a->lo; }
+
+#endif /* SINS_H */

@@ -1,0 +1,97 @@
+/*
+ * sins_inversion.c - recovery of body rate and specific force from the instrument angles:
+ * the gyro balance of eq. (1)/(3) by Newton's method, the accelerometer balance of eq. (2)/(4)
+ * as a 3x3 linear system (errata 1 and 2 of CONVENTIONS.md: neither eq. (5) nor eq. (6) is used).
+ */
+#include "sins.h"
+#include "sins_gyro_model_gen.h"
+
+#define AX_IN(i) (i)
+#define AX_CR(i) (((i) + 1) % 3)
+#define AX_GIMBAL(i) (((i) + 2) % 3)
+
+int sins_gyro_solve(const sins_params_t *p, sins_model_t model, const sins_angles_t *a,
+                    sins_real_t wdot_coef, const sins_real_t wdot_const[3],
+                    uint32_t max_iter, sins_real_t tol, sins_real_t omega[3])
+{
+    sins_real_t s[3], c[3], c2[3], bd[3], bdd[3], beta[3];
+    for (int i = 0; i < 3; ++i) {
+        const int g = AX_GIMBAL(i);
+        beta[i] = a->beta[g];
+        s[i] = SINS_SIN(beta[i]);
+        c[i] = SINS_COS(beta[i]);
+        c2[i] = c[i] * c[i] - s[i] * s[i];
+        bd[i] = (model == SINS_MODEL_DYNAMIC) ? a->beta_d[g] : SINS_R(0.0);
+        bdd[i] = (model == SINS_MODEL_DYNAMIC) ? a->beta_dd[g] : SINS_R(0.0);
+    }
+    for (uint32_t it = 1; it <= max_iter; ++it) {
+        sins_m3_t J = {{{0}}};
+        sins_real_t r[3];
+        for (int i = 0; i < 3; ++i) {
+            const int g = AX_GIMBAL(i);
+            const sins_real_t wdot = wdot_coef * omega[g] + wdot_const[g];
+            sins_real_t d_in, d_cr, d_wdot;
+            sins_gyro_residual_jac(&p->gyro[i], beta[i], s[i], c[i], c2[i], bd[i], bdd[i],
+                                   omega[AX_IN(i)], omega[AX_CR(i)], wdot,
+                                   &r[i], &d_in, &d_cr, &d_wdot);
+            J.m[i][AX_IN(i)] += d_in;
+            J.m[i][AX_CR(i)] += d_cr;
+            J.m[i][g] += d_wdot * wdot_coef; /* domega_g depends on omega_g through the differencer */
+            r[i] = -r[i];
+        }
+        sins_real_t delta[3];
+        const sins_real_t det = sins_solve3(&J, r, SINS_R(1e-30), delta);
+        if (!(SINS_FABS(det) > SINS_R(1e-30)) || !sins_v3_isfinite(delta)) {
+            return -2;
+        }
+        sins_real_t step = SINS_R(0.0), mag = SINS_R(0.0);
+        for (int j = 0; j < 3; ++j) {
+            omega[j] += delta[j];
+            step = (SINS_FABS(delta[j]) > step) ? SINS_FABS(delta[j]) : step;
+            mag = (SINS_FABS(omega[j]) > mag) ? SINS_FABS(omega[j]) : mag;
+        }
+        if (step <= tol * (SINS_R(1.0) + mag)) {
+            return (int)it;
+        }
+    }
+    return -1;
+}
+
+int sins_accel_solve(const sins_params_t *p, sins_model_t model, const sins_angles_t *a,
+                     const sins_real_t domega[3], sins_real_t det_min, sins_real_t stick_rate,
+                     sins_real_t W[3], int *stuck)
+{
+    sins_m3_t A = {{{0}}};
+    sins_real_t rhs[3];
+    *stuck = 0;
+    for (int i = 0; i < 3; ++i) {
+        const sins_accel_param_t *ap = &p->accel[i];
+        const int g = AX_GIMBAL(i);
+        const sins_real_t phi = a->phi[g];
+        const sins_real_t mL = ap->m * ap->L;
+        /* eq. (2): -mL (W_in cos phi + W_cr sin phi) = I phi'' + kd phi' + ky phi + I domega_g
+         *          + Qco sign(phi'); eq. (4) keeps ky phi + I domega_g only. */
+        A.m[i][AX_IN(i)] = mL * SINS_COS(phi);
+        A.m[i][AX_CR(i)] = mL * SINS_SIN(phi);
+        sins_real_t torque = ap->ky * phi + ap->I * domega[g];
+        if (model == SINS_MODEL_DYNAMIC) {
+            const sins_real_t phi_d = a->phi_d[g];
+            torque += ap->I * a->phi_dd[g] + ap->kd * phi_d;
+            if (ap->Qco > SINS_R(0.0)) {
+                if (phi_d > stick_rate) {
+                    torque += ap->Qco;
+                } else if (phi_d < -stick_rate) {
+                    torque -= ap->Qco;
+                } else {
+                    *stuck = 1; /* static friction anywhere in [-Qco, Qco]: take its midpoint 0 */
+                }
+            }
+        }
+        rhs[i] = -torque;
+    }
+    /* det(A) / prod(mL) = cos phiX cos phiY cos phiZ + sin phiX sin phiY sin phiZ (erratum 2) */
+    const sins_real_t scale = p->accel[0].m * p->accel[0].L * p->accel[1].m * p->accel[1].L
+                            * p->accel[2].m * p->accel[2].L;
+    const sins_real_t det = sins_solve3(&A, rhs, det_min * scale, W);
+    return (SINS_FABS(det) > det_min * scale) ? 0 : -1;
+}

@@ -1,0 +1,132 @@
+/*
+ * sins_math.h - small fixed-size linear algebra for the navigation core (no heap, no library).
+ *
+ * Vectors are sins_real_t[3]; quaternions are sins_real_t[4] as (w, x, y, z), Hamilton product.
+ * sins_acc_t is a compensated accumulator (value = hi + lo, Knuth's TwoSum), used for the
+ * quantities that are summed over the whole flight (attitude quaternion, velocity, position),
+ * so that the float build does not lose them to rounding.
+ */
+#ifndef SINS_MATH_H
+#define SINS_MATH_H
+
+#include "sins_real.h"
+
+/* 3x3 matrix, row-major; a struct so that const-correct passing is valid C11. */
+typedef struct {
+    sins_real_t m[3][3];
+} sins_m3_t;
+
+typedef struct {
+    sins_real_t hi; /* leading part */
+    sins_real_t lo; /* rounding error of hi, |lo| <= ulp(hi)/2 */
+} sins_acc_t;
+
+/* acc += x with the rounding error carried in lo. 7 flops, branch-free. */
+static inline void sins_acc_add(sins_acc_t *acc, sins_real_t x)
+{
+    const sins_real_t y = x + acc->lo;          /* fold the carried error in first */
+    const sins_real_t s = acc->hi + y;
+    const sins_real_t bb = s - acc->hi;
+    const sins_real_t err = (acc->hi - (s - bb)) + (y - bb);   /* TwoSum(hi, y) */
+    acc->hi = s;
+    acc->lo = err;
+}
+
+static inline void sins_acc_set(sins_acc_t *acc, sins_real_t x)
+{
+    acc->hi = x;
+    acc->lo = SINS_R(0.0);
+}
+
+static inline void sins_v3_set(sins_real_t out[3], sins_real_t x, sins_real_t y, sins_real_t z)
+{
+    out[0] = x;
+    out[1] = y;
+    out[2] = z;
+}
+
+static inline void sins_v3_copy(sins_real_t out[3], const sins_real_t a[3])
+{
+    out[0] = a[0];
+    out[1] = a[1];
+    out[2] = a[2];
+}
+
+static inline sins_real_t sins_v3_dot(const sins_real_t a[3], const sins_real_t b[3])
+{
+    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
+}
+
+/* out = a x b; out may not alias a or b. */
+static inline void sins_v3_cross(sins_real_t out[3], const sins_real_t a[3], const sins_real_t b[3])
+{
+    out[0] = a[1] * b[2] - a[2] * b[1];
+    out[1] = a[2] * b[0] - a[0] * b[2];
+    out[2] = a[0] * b[1] - a[1] * b[0];
+}
+
+/* out = a + s * b (out may alias a). */
+static inline void sins_v3_axpy(sins_real_t out[3], const sins_real_t a[3], sins_real_t s,
+                                const sins_real_t b[3])
+{
+    out[0] = a[0] + s * b[0];
+    out[1] = a[1] + s * b[1];
+    out[2] = a[2] + s * b[2];
+}
+
+static inline int sins_v3_isfinite(const sins_real_t a[3])
+{
+    return SINS_ISFINITE(a[0]) && SINS_ISFINITE(a[1]) && SINS_ISFINITE(a[2]);
+}
+
+/* Hamilton product out = p (x) q; out may not alias p or q. 16 mul, 12 add. */
+static inline void sins_quat_mul(sins_real_t out[4], const sins_real_t p[4], const sins_real_t q[4])
+{
+    out[0] = p[0] * q[0] - p[1] * q[1] - p[2] * q[2] - p[3] * q[3];
+    out[1] = p[0] * q[1] + p[1] * q[0] + p[2] * q[3] - p[3] * q[2];
+    out[2] = p[0] * q[2] - p[1] * q[3] + p[2] * q[0] + p[3] * q[1];
+    out[3] = p[0] * q[3] + p[1] * q[2] - p[2] * q[1] + p[3] * q[0];
+}
+
+/*
+ * Direction cosine matrix of a unit quaternion q_body2launch:
+ * C[i][j] such that v_launch = C v_body (so C = M^T, M = M_launch2body).
+ */
+static inline void sins_quat_to_dcm(sins_m3_t *C, const sins_real_t q[4])
+{
+    const sins_real_t w = q[0], x = q[1], y = q[2], z = q[3];
+    C->m[0][0] = SINS_R(1.0) - SINS_R(2.0) * (y * y + z * z);
+    C->m[0][1] = SINS_R(2.0) * (x * y - w * z);
+    C->m[0][2] = SINS_R(2.0) * (x * z + w * y);
+    C->m[1][0] = SINS_R(2.0) * (x * y + w * z);
+    C->m[1][1] = SINS_R(1.0) - SINS_R(2.0) * (x * x + z * z);
+    C->m[1][2] = SINS_R(2.0) * (y * z - w * x);
+    C->m[2][0] = SINS_R(2.0) * (x * z - w * y);
+    C->m[2][1] = SINS_R(2.0) * (y * z + w * x);
+    C->m[2][2] = SINS_R(1.0) - SINS_R(2.0) * (x * x + y * y);
+}
+
+/* out = C v (out may not alias v). */
+static inline void sins_m3_mul_v3(sins_real_t out[3], const sins_m3_t *C, const sins_real_t v[3])
+{
+    out[0] = C->m[0][0] * v[0] + C->m[0][1] * v[1] + C->m[0][2] * v[2];
+    out[1] = C->m[1][0] * v[0] + C->m[1][1] * v[1] + C->m[1][2] * v[2];
+    out[2] = C->m[2][0] * v[0] + C->m[2][1] * v[1] + C->m[2][2] * v[2];
+}
+
+/* out = C^T v (out may not alias v). */
+static inline void sins_m3t_mul_v3(sins_real_t out[3], const sins_m3_t *C, const sins_real_t v[3])
+{
+    out[0] = C->m[0][0] * v[0] + C->m[1][0] * v[1] + C->m[2][0] * v[2];
+    out[1] = C->m[0][1] * v[0] + C->m[1][1] * v[1] + C->m[2][1] * v[2];
+    out[2] = C->m[0][2] * v[0] + C->m[1][2] * v[1] + C->m[2][2] * v[2];
+}
+
+/*
+ * Solve A x = b (3x3) by Cramer's rule. Returns the determinant; when |det| <= det_min the
+ * system is treated as singular and x is left untouched.
+ */
+sins_real_t sins_solve3(const sins_m3_t *A, const sins_real_t b[3], sins_real_t det_min,
+                        sins_real_t x[3]);
+
+#endif /* SINS_MATH_H */

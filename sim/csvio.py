@@ -1,0 +1,32 @@
+"""CSV of the replay tool: angle logs in, navigation solutions out."""
+
+from __future__ import annotations
+
+import io
+
+import numpy as np
+
+from .sensors import AngleLog
+
+ANGLE_HEADER = "t,beta_x,beta_y,beta_z,phi_x,phi_y,phi_z"
+SOLUTION_COLUMNS = ("t,wx,wy,wz,fx,fy,fz,pitch,yaw,roll,vx,vy,vz,x,y,z,lat,lon,h,status").split(",")
+
+
+def angles_csv(log: AngleLog) -> str:
+    """The replay tool's input; angles with 17 significant digits (exact round trip)."""
+    data = np.column_stack([log.t, log.beta, log.phi])
+    buf = io.StringIO()
+    np.savetxt(buf, data, delimiter=",", fmt=["%.6f"] + ["%.17g"] * 6, header=ANGLE_HEADER,
+               comments="")
+    return buf.getvalue()
+
+
+def read_solution(text: str) -> dict[str, np.ndarray]:
+    """Columns of the replay tool's output by name."""
+    lines = text.strip().splitlines()
+    if not lines or lines[0].split(",") != SOLUTION_COLUMNS:
+        raise ValueError("not a sins_replay solution (header mismatch)")
+    if len(lines) == 1:
+        return {c: np.zeros(0) for c in SOLUTION_COLUMNS}
+    data = np.loadtxt(lines[1:], delimiter=",", ndmin=2)
+    return {c: data[:, i] for i, c in enumerate(SOLUTION_COLUMNS)}
