@@ -26,7 +26,7 @@ class Params:
     m: np.ndarray = field(default_factory=lambda: _vec(30e-3, 30e-3, 30e-3))  # kg
     L: np.ndarray = field(default_factory=lambda: _vec(12e-3, 12e-3, 12e-3))  # m
     ky: np.ndarray = field(default_factory=lambda: _vec(15.6e-3, 15.6e-3, 15.6e-3))  # N m/rad
-    I: np.ndarray = field(default_factory=lambda: _vec(4.4e-6, 4.6e-6, 4.8e-6))  # noqa: E741
+    I: np.ndarray = field(default_factory=lambda: _vec(4.4e-6, 4.6e-6, 4.8e-6))
     kd: np.ndarray = field(default_factory=lambda: _vec(3.7e-4, 3.8e-4, 3.9e-4))  # N m s/rad
     Qco: np.ndarray = field(default_factory=lambda: _vec(0.0, 0.0, 0.0))  # N m
 

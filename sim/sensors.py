@@ -87,8 +87,8 @@ def simulate(man: Maneuver, p: Params, duration_s: float, rate_hz: float = 1000.
     if np.any(p.Qco != 0.0):
         raise NotImplementedError("dry friction (Qco > 0) lands with the plant model issue")
     h = 1.0 / (rate_hz * substeps)
-    n_warm = int(round(warmup_s * rate_hz)) * substeps
-    n_samples = int(round(duration_s * rate_hz)) + 1
+    n_warm = round(warmup_s * rate_hz) * substeps
+    n_samples = round(duration_s * rate_hz) + 1
     n_steps = n_warm + (n_samples - 1) * substeps
     t_half = -n_warm * h + 0.5 * h * np.arange(2 * n_steps + 1)
     w, dw = man.omega_body(t_half)

@@ -58,7 +58,7 @@ class Maneuver:
 
         omega = gamma' e_x + Rx(gamma) psi' e_y + Rx(gamma) Ry(psi) theta' e_z.
         """
-        th, ps, ga = self.euler(t)
+        _, ps, ga = self.euler(t)
         th1, ps1, ga1 = self.euler(t, 1)
         th2, ps2, ga2 = self.euler(t, 2)
         sp, cp, sg, cg = np.sin(ps), np.cos(ps), np.sin(ga), np.cos(ga)
@@ -81,7 +81,7 @@ class Maneuver:
         return np.stack([_harm(a, t, 0) for a in self.accel], -1)
 
     def velocity_launch(self, t: np.ndarray) -> np.ndarray:
-        """V(t) = V0 + int_0^t a: each term a sin(w t + p) integrates to a/w (cos p - cos(w t + p))."""
+        """V(t) = V0 + int_0^t a; a sin(w t + p) integrates to a/w (cos p - cos(w t + p))."""
         out = np.tile(np.asarray(self.vel0, dtype=float), (t.size, 1))
         for j, terms in enumerate(self.accel):
             for a, w, p in terms:

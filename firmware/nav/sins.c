@@ -285,10 +285,24 @@ static void gravity_launch(const sins_state_t *st, const sins_real_t R_launch_m[
     sins_v3_set(g, SINS_R(0.0), SINS_R(-SINS_G0_MPS2), SINS_R(0.0));
 }
 
-static void nav_update(sins_state_t *st, const sins_real_t w1[3], const sins_real_t f1[3])
+/* Integral over [t_{k-1}, t_k] of a quantity sampled at t_{k-2}, t_{k-1}, t_k, exact for a
+ * quadratic: the trapezoid minus a twelfth of the second difference (Adams-Moulton,
+ * (5 x_k + 8 x_{k-1} - x_{k-2}) h / 12, written so that a constant or linear input is integrated
+ * without rounding bias in float). Trapezoid alone when x_{k-2} is unknown. */
+static void step_integral(const sins_real_t x2[3], const sins_real_t x1[3], const sins_real_t x0[3],
+                          int have_x2, sins_real_t h, sins_real_t out[3])
+{
+    for (int j = 0; j < 3; ++j) {
+        const sins_real_t curv = have_x2 ? (x0[j] - x1[j]) - (x1[j] - x2[j]) : SINS_R(0.0);
+        out[j] = (SINS_R(0.5) * (x1[j] + x0[j]) - curv * SINS_R(1.0 / 12.0)) * h;
+    }
+}
+
+static void nav_update(sins_state_t *st, uint32_t k, const sins_real_t w1[3], const sins_real_t f1[3])
 {
     const sins_real_t h = st->h_s;
     const sins_real_t *w0 = st->omega_prev, *f0 = st->W_prev;
+    const int have2 = (k >= 2u);
     sins_real_t A0[3], A1[3], V0[3], V1[3], t[3];
     for (int j = 0; j < 3; ++j) {
         A0[j] = w0[j] * h;
@@ -296,16 +310,19 @@ static void nav_update(sins_state_t *st, const sins_real_t w1[3], const sins_rea
         V0[j] = f0[j] * h;
         V1[j] = f1[j] * h;
     }
-    /* Attitude, eq. (7): rotation vector over the step for a rate linear in time, with the
-     * two-sample coning term (1/12) A0 x A1. */
+    /* Attitude, eq. (7): rotation vector over the step = int omega (quadratic in time through
+     * the last three rate samples) + the two-sample coning term (1/12) A0 x A1. */
     sins_real_t rot[3];
+    step_integral(st->omega_prev2, w0, w1, have2, h, rot);
     sins_v3_cross(t, A0, A1);
     for (int j = 0; j < 3; ++j) {
-        rot[j] = SINS_R(0.5) * (A0[j] + A1[j]) + t[j] * SINS_R(1.0 / 12.0);
+        rot[j] += t[j] * SINS_R(1.0 / 12.0);
     }
-    /* Velocity, eq. (14): dV = C_{k-1} (int W + int alpha x W + 1/2 int alpha x (alpha x W)) + g h
-     * for omega and W linear over the step (rotation and sculling terms, docs/equations.md). */
+    /* Velocity, eq. (14): dV = C_{k-1} (int W + int alpha x W + 1/2 int alpha x (alpha x W)) + g h;
+     * int W quadratic like int omega, the rotation and sculling terms for omega and W linear over
+     * the step (docs/equations.md). */
     sins_real_t dv[3], x00[3], x01[3], x10[3], x11[3], abar[3], vbar[3], av[3], aav[3];
+    step_integral(st->W_prev2, f0, f1, have2, h, dv);
     sins_v3_cross(x00, A0, V0);
     sins_v3_cross(x01, A0, V1);
     sins_v3_cross(x10, A1, V0);
@@ -317,8 +334,8 @@ static void nav_update(sins_state_t *st, const sins_real_t w1[3], const sins_rea
     sins_v3_cross(av, abar, vbar);
     sins_v3_cross(aav, abar, av);
     for (int j = 0; j < 3; ++j) {
-        dv[j] = vbar[j] + (x00[j] + x11[j]) * SINS_R(1.0 / 8.0) + x01[j] * SINS_R(5.0 / 24.0)
-              + x10[j] * SINS_R(1.0 / 24.0) + aav[j] * SINS_R(1.0 / 6.0);
+        dv[j] += (x00[j] + x11[j]) * SINS_R(1.0 / 8.0) + x01[j] * SINS_R(5.0 / 24.0)
+               + x10[j] * SINS_R(1.0 / 24.0) + aav[j] * SINS_R(1.0 / 6.0);
     }
     sins_real_t dv_launch[3], R0[3], g[3];
     sins_m3_mul_v3(dv_launch, &st->C_body2launch, dv); /* C at k-1 */
@@ -363,7 +380,7 @@ static void solve_at(sins_state_t *st, int at, int have3, uint32_t k, uint32_t f
     sins_angles_t a;
     differentiate(st, at, have3, &a);
     uint32_t status = flags;
-    if (first || !have3) {
+    if (first || !have3 || at == 2) {
         status |= SINS_ST_STARTUP;
     }
 
@@ -377,12 +394,15 @@ static void solve_at(sins_state_t *st, int at, int have3, uint32_t k, uint32_t f
         }
     } else {
         /* domega by the implicit backward difference (omega_k - omega_{k-1}) / h, solved together
-         * with omega_k (stable to 4 kHz, docs/equations.md); at k = 0 it is taken as 0. */
+         * with omega_k (stable to 4 kHz, docs/equations.md). At k = 0 there is no omega_{k-1}:
+         * domega is the linear reading's derivative -C beta' / H instead. */
         sins_real_t wdot_const[3] = {0};
         const sins_real_t coef = first ? SINS_R(0.0) : SINS_R(1.0) / st->h_s;
         for (int i = 0; i < 3; ++i) {
-            w[i] = first ? -p->gyro[i].C * a.beta[(i + 2) % 3] / p->gyro[i].H : st->omega_prev[i];
-            wdot_const[i] = -coef * st->omega_prev[i];
+            const int g = (i + 2) % 3;
+            w[i] = first ? -p->gyro[i].C * a.beta[g] / p->gyro[i].H : st->omega_prev[i];
+            wdot_const[i] = first ? -p->gyro[i].C * a.beta_d[g] / p->gyro[i].H
+                                  : -coef * st->omega_prev[i];
         }
         const int rc = sins_gyro_solve(p, cfg->model, &a, coef, wdot_const, cfg->newton_max_iter,
                                        cfg->newton_tol_radps, w);
@@ -426,13 +446,15 @@ static void solve_at(sins_state_t *st, int at, int have3, uint32_t k, uint32_t f
 
     if (!first) {
         const sins_state_t saved = *st;
-        nav_update(st, w, f);
+        nav_update(st, k, w, f);
         if (!nav_state_finite(st)) {
             *st = saved;
             status |= SINS_ST_NONFINITE;
             st->counters.nonfinite++;
         }
     }
+    sins_v3_copy(st->omega_prev2, st->omega_prev);
+    sins_v3_copy(st->W_prev2, st->W_prev);
     sins_v3_copy(st->omega_prev, w);
     sins_v3_copy(st->W_prev, f);
     sins_v3_copy(st->omega_good, w);

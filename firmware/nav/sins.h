@@ -145,6 +145,8 @@ typedef struct {
     sins_real_t phi_win[3][3];
     sins_real_t omega_prev[3];       /* omega at k-1, rad/s */
     sins_real_t W_prev[3];           /* W at k-1, m/s^2 */
+    sins_real_t omega_prev2[3];      /* omega at k-2, rad/s (valid from k = 2) */
+    sins_real_t W_prev2[3];          /* W at k-2, m/s^2 */
     sins_real_t omega_good[3];       /* last finite omega */
     sins_real_t W_good[3];           /* last good W */
     sins_acc_t q_body2launch[4];     /* attitude quaternion (w, x, y, z), C = M^T */

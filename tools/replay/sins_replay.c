@@ -10,6 +10,7 @@
 #include <stdlib.h>
 #include <string.h>
 
+#include "replay_csv.h"
 #include "sins.h"
 
 #define LINE_MAX_CHARS 4096
@@ -59,24 +60,6 @@ static void usage(FILE *f)
         "Exit status: 0 ok; 1 bad option; 2 malformed input (reported on stderr with its line\n"
         "number, after every row already computed has been written).\n",
         SINS_REAL_NAME, IN_HEADER, OUT_HEADER);
-}
-
-static int parse_double(const char *s, double *out)
-{
-    char *end = NULL;
-    errno = 0;
-    const double v = strtod(s, &end);
-    if (end == s || errno == ERANGE || !isfinite(v)) {
-        return 0;
-    }
-    while (*end == ' ' || *end == '\t' || *end == '\r' || *end == '\n') {
-        ++end;
-    }
-    if (*end != '\0') {
-        return 0;
-    }
-    *out = v;
-    return 1;
 }
 
 /* Looks a --params key up: returns a pointer to the parameter or NULL. */
@@ -145,7 +128,7 @@ static int load_params(const char *path, sins_params_t *p)
         if (slot == NULL) {
             fprintf(stderr, "%s:%d: unknown parameter '%s'\n", path, lineno, key);
             ok = 0;
-        } else if (!parse_double(val, &v)) {
+        } else if (!replay_parse_double(val, &v)) {
             fprintf(stderr, "%s:%d: '%s' is not a finite number\n", path, lineno, val);
             ok = 0;
         } else {
@@ -154,28 +137,6 @@ static int load_params(const char *path, sins_params_t *p)
     }
     fclose(f);
     return ok;
-}
-
-/* Splits a CSV row of exactly n numbers; returns the number of fields parsed or -1. */
-static int parse_row(char *line, double *vals, int n)
-{
-    int count = 0;
-    char *save = line;
-    for (;;) {
-        char *comma = strchr(save, ',');
-        if (comma != NULL) {
-            *comma = '\0';
-        }
-        if (count >= n || !parse_double(save, &vals[count])) {
-            return -1;
-        }
-        ++count;
-        if (comma == NULL) {
-            break;
-        }
-        save = comma + 1;
-    }
-    return count;
 }
 
 typedef struct {
@@ -212,7 +173,7 @@ typedef struct {
 
 static int opt_value(int argc, char **argv, int *i, double *v)
 {
-    if (*i + 1 >= argc || !parse_double(argv[*i + 1], v)) {
+    if (*i + 1 >= argc || !replay_parse_double(argv[*i + 1], v)) {
         fprintf(stderr, "sins_replay: %s needs a finite number\n", argv[*i]);
         return 0;
     }
@@ -289,7 +250,7 @@ static int parse_options(int argc, char **argv, options_t *o)
             char buf[256];
             double vel[3];
             snprintf(buf, sizeof buf, "%s", next);
-            if (parse_row(buf, vel, 3) != 3) {
+            if (replay_parse_row(buf, vel, 3) != 3) {
                 fprintf(stderr, "sins_replay: --vel needs VX,VY,VZ\n");
                 return 0;
             }
@@ -374,7 +335,7 @@ int main(int argc, char **argv)
         }
         strip_eol(line);
         double v[7];
-        if (parse_row(line, v, 7) != 7) {
+        if (replay_parse_row(line, v, 7) != 7) {
             err = "expected 7 finite numbers t,beta_x,beta_y,beta_z,phi_x,phi_y,phi_z";
             break;
         }

@@ -1,0 +1,97 @@
+# SINS: navigation core, host tools, tests. `make help` lists the targets.
+SHELL := /bin/bash
+.DEFAULT_GOAL := all
+
+BUILD   := build
+HOST    := $(BUILD)/host
+VENV    := .venv
+PY      := $(VENV)/bin/python
+CC      ?= cc
+
+WARN    := -Wall -Wextra -Werror -Wconversion -Wdouble-promotion -Wshadow -Wpedantic -Wvla \
+           -Wstrict-prototypes -Wmissing-prototypes -Wcast-qual -Wundef
+CSTD    := -std=c11
+OPT     ?= -O2 -g
+CFLAGS_CORE := $(CSTD) $(OPT) $(WARN) -Ifirmware/nav
+DEPFLAGS = -MMD -MP
+
+NAV_SRC := $(wildcard firmware/nav/*.c)
+NAV_HDR := $(wildcard firmware/nav/*.h)
+UNIT_SRC := $(wildcard tests/unit/test_*.c)
+UNIT_NAMES := $(basename $(notdir $(UNIT_SRC)))
+
+# Two builds of the same sources: f64 (double) and f32 (float).
+define build_variant
+$(HOST)/obj_$(1)/%.o: %.c | $(HOST)/obj_$(1)
+	@mkdir -p $$(dir $$@)
+	$$(CC) $$(CFLAGS_CORE) $(2) $$(DEPFLAGS) -c $$< -o $$@
+
+$(HOST)/libsins_$(1).a: $(patsubst %.c,$(HOST)/obj_$(1)/%.o,$(NAV_SRC))
+	$$(AR) rcs $$@ $$^
+
+$(HOST)/obj_$(1):
+	@mkdir -p $$@
+
+$(HOST)/test_%_$(1): $(HOST)/obj_$(1)/tests/unit/test_%.o $(HOST)/obj_$(1)/tools/replay/replay_csv.o $(HOST)/libsins_$(1).a
+	$$(CC) $$^ -lcmocka -lm -o $$@
+endef
+$(eval $(call build_variant,f64,-DSINS_REAL_FLOAT=0))
+$(eval $(call build_variant,f32,-DSINS_REAL_FLOAT=1))
+
+REPLAY_OBJ = $(HOST)/obj_$(1)/tools/replay/sins_replay.o $(HOST)/obj_$(1)/tools/replay/replay_csv.o
+
+$(HOST)/sins_replay: $(call REPLAY_OBJ,f64) $(HOST)/libsins_f64.a
+	$(CC) $^ -lm -o $@
+$(HOST)/sins_replay_f32: $(call REPLAY_OBJ,f32) $(HOST)/libsins_f32.a
+	$(CC) $^ -lm -o $@
+
+$(HOST)/sins_bench_%: $(HOST)/obj_%/tools/bench/sins_bench.o $(HOST)/libsins_%.a
+	$(CC) $^ -lm -o $@
+
+-include $(shell find $(HOST) -name '*.d' 2>/dev/null)
+
+.PHONY: all help deps venv test unit pytest gen gen-check lint hil bench clean
+
+all: $(HOST)/sins_replay $(HOST)/sins_replay_f32  ## build both replay tools (double, float)
+
+help:  ## list the targets
+	@grep -E '^[a-z][a-z0-9-]*:.*## ' $(MAKEFILE_LIST) | sed -E 's/:.*## /\t/' | expand -t 12
+
+deps:  ## install the Debian packages the build and the tests need (apt-get, only if missing)
+	@tools/deps.sh gcc make libc6-dev libcmocka-dev python3 python3-venv valgrind
+
+$(VENV)/.stamp: requirements.txt
+	@$(MAKE) --no-print-directory deps
+	python3 -m venv $(VENV)
+	$(VENV)/bin/pip install -q --disable-pip-version-check -r requirements.txt
+	@touch $@
+
+venv: $(VENV)/.stamp  ## create .venv with the pinned Python packages
+
+unit: deps $(foreach n,$(UNIT_NAMES),$(HOST)/$(n)_f64 $(HOST)/$(n)_f32)  ## CMocka unit tests, both builds
+	@fail=0; for t in $(foreach n,$(UNIT_NAMES),$(HOST)/$(n)_f64 $(HOST)/$(n)_f32); do \
+	  echo "== $$t"; $$t || fail=1; done; exit $$fail
+
+pytest: venv all  ## Python tests (plant, replay tool, accuracy acceptance)
+	$(PY) -m pytest -q tests/py
+
+gen: venv  ## regenerate code derived symbolically (SymPy gyro model)
+	$(PY) tools/gen_gyro_model.py
+
+gen-check: venv  ## fail when generated code is stale
+	$(PY) tools/gen_gyro_model.py --check
+
+lint: venv  ## ruff on the Python code
+	$(PY) -m ruff check sim tools tests
+
+test: deps venv all unit gen-check lint pytest  ## every test
+	@echo "make test: all passed"
+
+hil: venv all  ## main job (until the CAN HIL lands: replay demo on a generated maneuver, error table)
+	$(PY) -m tools.replay_demo
+
+bench: deps $(HOST)/sins_bench_f64 $(HOST)/sins_bench_f32  ## ns and instructions per step, each model and build
+	@tools/bench.sh $(HOST)
+
+clean:  ## remove build outputs (keeps .venv)
+	rm -rf $(BUILD)

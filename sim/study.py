@@ -1,0 +1,48 @@
+"""Accuracy of every inversion model and real type on one maneuver: the replay demo of `make hil`
+(until the CAN HIL lands) and the acceptance test share this."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+from .evaluate import Errors, errors, run_replay
+from .params import Params
+from .sensors import AngleLog, simulate
+from .truth import Maneuver, maneuver_default
+
+ROOT = Path(__file__).resolve().parent.parent
+REPLAY = {"double": ROOT / "build" / "host" / "sins_replay",
+          "float": ROOT / "build" / "host" / "sins_replay_f32"}
+MODELS = ("linear", "static", "dynamic")
+
+
+@dataclass
+class Row:
+    model: str
+    build: str
+    err: Errors
+
+
+def maneuver_log(duration_s: float = 30.0, rate_hz: float = 1000.0) -> tuple[Maneuver, AngleLog]:
+    """The acceptance maneuver: eq. (1)-(2) with default parameters at 10 kHz, sampled at
+    rate_hz and quantised to 2^-18 rad, flat gravity, no Earth rotation."""
+    man = maneuver_default()
+    return man, simulate(man, Params(), duration_s, rate_hz=rate_hz)
+
+
+def accuracy_matrix(man: Maneuver, log: AngleLog) -> list[Row]:
+    return [Row(m, b, errors(run_replay(REPLAY[b], log, man, m), man))
+            for b in REPLAY for m in MODELS]
+
+
+def table(rows: list[Row]) -> str:
+    head = (f"{'model':8} {'build':6} {'pos_err_end_m':>14} {'vel_err_end_mps':>16} "
+            f"{'att_err_max_deg':>16} {'omega_rms_radps':>16} {'W_rms_mps2':>11}")
+    lines = [head, "-" * len(head)]
+    for r in rows:
+        e = r.err
+        lines.append(f"{r.model:8} {r.build:6} {e.pos_err_end_m:14.4g} {e.vel_err_end_mps:16.4g} "
+                     f"{e.att_err_max_deg:16.4g} {e.omega_err_rms_radps:16.4g} "
+                     f"{e.W_err_rms_mps2:11.4g}")
+    return "\n".join(lines)

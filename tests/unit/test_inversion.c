@@ -1,0 +1,488 @@
+/*
+ * test_inversion.c - the sensor-model inversion: generated Jacobian against the SymPy derivation
+ * and finite differences, static inversion against an independent forward model, the full
+ * dynamic pipeline against RK4-integrated eq. (1)-(2), errata 1 and 2, singular and bad input.
+ */
+#include "test_util.h"
+
+#include <stdlib.h>
+#include <string.h>
+
+#include "gyro_model_vectors.h"
+#include "sins_gyro_model_gen.h"
+
+static double urand(double lo, double hi) { return lo + (hi - lo) * rand() / (double)RAND_MAX; }
+
+static sins_params_t default_params(void)
+{
+    sins_config_t c;
+    sins_config_default(&c);
+    return c.params;
+}
+
+/* ---- Jacobian -------------------------------------------------------------------------------- */
+
+static void eval_gen(const double *v, double out[4])
+{
+    const sins_gyro_param_t p = {(sins_real_t)v[0], (sins_real_t)v[1], (sins_real_t)v[2],
+                                 (sins_real_t)v[3], (sins_real_t)v[4]};
+    const sins_real_t beta = (sins_real_t)v[5];
+    sins_real_t r, a, b, c;
+    sins_gyro_residual_jac(&p, beta, SINS_SIN(beta), SINS_COS(beta), SINS_COS(SINS_R(2.0) * beta),
+                           (sins_real_t)v[6], (sins_real_t)v[7], (sins_real_t)v[8],
+                           (sins_real_t)v[9], (sins_real_t)v[10], &r, &a, &b, &c);
+    out[0] = (double)r;
+    out[1] = (double)a;
+    out[2] = (double)b;
+    out[3] = (double)c;
+}
+
+/* Magnitude of the largest terms of the residual: the scale its rounding error is relative to. */
+static double residual_scale(const double *v)
+{
+    const double wi = fabs(v[8]), wc = fabs(v[9]);
+    return fabs(v[3] * v[7]) + fabs(v[4] * v[6]) + fabs(v[2] * v[5]) + v[1] * (wi + wc)
+         + v[0] * (wi * wi + wc * wc + wi * wc) + fabs(v[3] * v[10]);
+}
+
+static void test_jacobian_matches_sympy_derivation(void **state)
+{
+    (void)state;
+    const size_t n = sizeof gyro_model_vectors / sizeof gyro_model_vectors[0];
+    assert_true(n >= 10);
+    for (size_t k = 0; k < n; ++k) {
+        const double *v = gyro_model_vectors[k];
+        double out[4];
+        eval_gen(v, out);
+        const double tol = TOL(1e-14, 2e-6) * residual_scale(v);
+        for (int j = 0; j < 4; ++j) {
+            ASSERT_NEAR(out[j], v[11 + j], tol);
+        }
+    }
+}
+
+/* The residual is quadratic in (w_in, w_cr) and linear in wdot, so central differences are exact
+ * up to rounding: an independent check of the derivation itself. */
+static void test_jacobian_matches_finite_differences(void **state)
+{
+    (void)state;
+    srand(7);
+    for (int k = 0; k < 200; ++k) {
+        double v[11] = {urand(3e-5, 7e-5), urand(0.1, 0.4), urand(1, 4), urand(3e-5, 7e-5),
+                        urand(5e-3, 3e-2), urand(-1.2, 1.2), urand(-5, 5), urand(-500, 500),
+                        urand(-15, 15), urand(-15, 15), urand(-50, 50)};
+        double base[4];
+        eval_gen(v, base);
+        for (int u = 0; u < 3; ++u) {
+            const double e = TOL(1e-3, 0.5);
+            double vp[11], vm[11], op[4], om[4];
+            memcpy(vp, v, sizeof v);
+            memcpy(vm, v, sizeof v);
+            vp[8 + u] += e;
+            vm[8 + u] -= e;
+            eval_gen(vp, op);
+            eval_gen(vm, om);
+            const double fd = (op[0] - om[0]) / (2.0 * e);
+            ASSERT_NEAR(fd, base[1 + u], TOL(1e-9, 2e-5) * residual_scale(v) / e + 1e-12);
+        }
+    }
+}
+
+/* ---- Static inversion: exact ----------------------------------------------------------------- */
+
+typedef struct {
+    const sins_gyro_param_t *gp;
+    const sins_accel_param_t *ap;
+    const double *w, *f;
+    double dw_g;
+    int i;
+} fwd_ctx_t;
+
+static double gyro_F(const void *c, double x)
+{
+    const fwd_ctx_t *k = c;
+    return fwd_gyro_torque(k->gp, x, k->w, k->dw_g, k->i);
+}
+
+static double accel_F(const void *c, double x)
+{
+    const fwd_ctx_t *k = c;
+    return fwd_accel_torque(k->ap, x, k->f, k->dw_g, k->i);
+}
+
+static void test_static_inversion_is_exact(void **state)
+{
+    (void)state;
+    const sins_params_t p = default_params();
+    srand(11);
+    for (int trial = 0; trial < 500; ++trial) {
+        double w[3], dw[3], f[3];
+        for (int j = 0; j < 3; ++j) {
+            w[j] = urand(-5, 5);
+            dw[j] = urand(-20, 20);
+            f[j] = urand(-30, 30);
+        }
+        sins_angles_t a;
+        memset(&a, 0, sizeof a);
+        for (int i = 0; i < 3; ++i) {
+            const fwd_ctx_t ctx = {&p.gyro[i], &p.accel[i], w, f, dw[ax_g(i)], i};
+            a.beta[ax_g(i)] = (sins_real_t)fwd_static_angle((double)p.gyro[i].C, gyro_F, &ctx);
+            a.phi[ax_g(i)] = (sins_real_t)fwd_static_angle((double)p.accel[i].ky, accel_F, &ctx);
+        }
+        sins_real_t wd_const[3], omega[3], dom[3], W[3] = {0};
+        for (int i = 0; i < 3; ++i) {
+            wd_const[i] = (sins_real_t)dw[i];
+            dom[i] = (sins_real_t)dw[i];
+            omega[i] = -p.gyro[i].C * a.beta[ax_g(i)] / p.gyro[i].H; /* linear first guess */
+        }
+        const int it = sins_gyro_solve(&p, SINS_MODEL_STATIC, &a, SINS_R(0.0), wd_const, 8u,
+                                       SINS_R(4.0) * SINS_REAL_EPS, omega);
+        assert_true(it >= 1 && it <= 6);
+        int stuck = 1;
+        assert_int_equal(sins_accel_solve(&p, SINS_MODEL_STATIC, &a, dom, SINS_R(1e-3),
+                                          SINS_R(1e-4), W, &stuck), 0);
+        assert_int_equal(stuck, 0);
+        double wn = 0, fn = 0;
+        for (int j = 0; j < 3; ++j) {
+            wn = fmax(wn, fabs(w[j]));
+            fn = fmax(fn, fabs(f[j]));
+        }
+        for (int j = 0; j < 3; ++j) {
+            ASSERT_NEAR(omega[j], w[j], TOL(1e-9, 2e-5) * wn);
+            ASSERT_NEAR(W[j], f[j], TOL(1e-9, 2e-5) * fn);
+        }
+    }
+}
+
+/* ---- Dynamic pipeline against RK4 of eq. (1)-(2) --------------------------------------------- */
+
+/* Body-frame truth: rates ~1 rad/s and specific force ~1 g plus 5 m/s^2, several frequencies. */
+static void truth(double t, double w[3], double dw[3], double f[3])
+{
+    static const double aw[3] = {0.9, 0.7, 0.6}, fw[3] = {1.3, 2.1, 0.8}, pw[3] = {0.1, 0.9, 2.0};
+    static const double af[3] = {4.0, 5.0, 3.0}, ff[3] = {0.7, 1.7, 2.3}, f0[3] = {1.0, 9.8, -2.0};
+    for (int j = 0; j < 3; ++j) {
+        w[j] = aw[j] * sin(fw[j] * t + pw[j]) + 0.3 * sin(3.7 * t + j);
+        dw[j] = aw[j] * fw[j] * cos(fw[j] * t + pw[j]) + 0.3 * 3.7 * cos(3.7 * t + j);
+        f[j] = f0[j] + af[j] * sin(ff[j] * t + 0.5 * j);
+    }
+}
+
+/* d/dt of (x, x') for the six instruments (gyros 0-2, accelerometers 3-5). */
+static void rhs(const sins_params_t *p, double t, const double x[12], double dx[12])
+{
+    double w[3], dw[3], f[3];
+    truth(t, w, dw, f);
+    for (int i = 0; i < 3; ++i) {
+        const sins_gyro_param_t *g = &p->gyro[i];
+        const sins_accel_param_t *a = &p->accel[i];
+        const double bg = x[i], vg = x[6 + i], ba = x[3 + i], va = x[9 + i];
+        dx[i] = vg;
+        dx[6 + i] = (fwd_gyro_torque(g, bg, w, dw[ax_g(i)], i) - (double)g->b * vg
+                     - (double)g->C * bg) / (double)g->B;
+        dx[3 + i] = va;
+        dx[9 + i] = (fwd_accel_torque(a, ba, f, dw[ax_g(i)], i) - (double)a->kd * va
+                     - (double)a->ky * ba) / (double)a->I;
+    }
+}
+
+static void rk4(const sins_params_t *p, double t, double h, double x[12])
+{
+    double k1[12], k2[12], k3[12], k4[12], y[12];
+    rhs(p, t, x, k1);
+    for (int j = 0; j < 12; ++j) y[j] = x[j] + 0.5 * h * k1[j];
+    rhs(p, t + 0.5 * h, y, k2);
+    for (int j = 0; j < 12; ++j) y[j] = x[j] + 0.5 * h * k2[j];
+    rhs(p, t + 0.5 * h, y, k3);
+    for (int j = 0; j < 12; ++j) y[j] = x[j] + h * k3[j];
+    rhs(p, t + h, y, k4);
+    for (int j = 0; j < 12; ++j) x[j] += h / 6.0 * (k1[j] + 2 * k2[j] + 2 * k3[j] + k4[j]);
+}
+
+typedef struct {
+    double w_max, f_max;   /* max error from sample 10 on, rad/s and m/s^2 */
+    double w_start, f_start; /* max error over samples 1..9 (start-up transient) */
+} rec_err_t;
+
+static rec_err_t run_dynamic(sins_model_t model, double seconds)
+{
+    sins_config_t cfg;
+    sins_config_default(&cfg);
+    cfg.model = model;
+    static sins_state_t st;
+    assert_int_equal(sins_init(&st, &cfg), SINS_OK);
+    const double h = 1e-4; /* 10 kHz, 10 sub-steps per 1 kHz sample */
+    double x[12] = {0};
+    double t = -1.0; /* 1 s of settling before the first sample */
+    rec_err_t e = {0, 0, 0, 0};
+    const long n = (long)(seconds * 1000.0 + 0.5);
+    for (long s = -1000; s <= n; ++s) {
+        if (s >= 0) {
+            sins_sample_t smp = {{0}, {0}, 0};
+            for (int i = 0; i < 3; ++i) {
+                smp.beta_rad[ax_g(i)] = (sins_real_t)x[i];
+                smp.phi_rad[ax_g(i)] = (sins_real_t)x[3 + i];
+            }
+            sins_solution_t sol;
+            if (sins_step(&st, &smp, &sol) == 1 && sol.k >= 1u) {
+                double w[3], dw[3], f[3];
+                truth((double)sol.k * 1e-3, w, dw, f);
+                double *ew = (sol.k >= 10u) ? &e.w_max : &e.w_start;
+                double *ef = (sol.k >= 10u) ? &e.f_max : &e.f_start;
+                for (int j = 0; j < 3; ++j) {
+                    *ew = fmax(*ew, fabs((double)sol.omega_body_radps[j] - w[j]));
+                    *ef = fmax(*ef, fabs((double)sol.W_body_mps2[j] - f[j]));
+                }
+                assert_int_equal(sol.status, 0u);
+            }
+        }
+        for (int sub = 0; sub < 10; ++sub) {
+            rk4(&cfg.params, t, h, x);
+            t += h;
+        }
+    }
+    return e;
+}
+
+static void test_dynamic_inversion_recovers_rates(void **state)
+{
+    (void)state;
+    const rec_err_t dyn = run_dynamic(SINS_MODEL_DYNAMIC, 3.0);
+    const rec_err_t sta = run_dynamic(SINS_MODEL_STATIC, 3.0);
+    print_message("dynamic: max |omega err| %.3g rad/s, max |W err| %.3g m/s^2 (samples 1-9: "
+                  "%.3g, %.3g); static: %.3g rad/s, %.3g m/s^2\n", dyn.w_max, dyn.f_max,
+                  dyn.w_start, dyn.f_start, sta.w_max, sta.f_max);
+    /* Documented bound (docs/equations.md): central differences O(h^2), backward domega O(h). */
+    /* Documented bounds (docs/equations.md, "Differentiator"): from sample 10 on the error is the
+     * O(h) lag of the backward-difference domega (~h/2 domega'' times B/H and I/(mL)); in float
+     * the angles' own rounding, differentiated twice, dominates. Samples 1-9 carry the start-up
+     * transient of the implicit differencer. */
+    assert_true(dyn.w_max < TOL(3e-6, 1e-5));
+    assert_true(dyn.f_max < TOL(2e-4, 2e-3));
+    assert_true(dyn.w_start < 1e-4);
+    assert_true(dyn.f_start < 5e-3);
+    /* The physics: ignoring b beta' and B beta'' (static) costs orders of magnitude. */
+    assert_true(sta.w_max > 100.0 * dyn.w_max);
+    assert_true(sta.f_max > 100.0 * dyn.f_max);
+}
+
+/* ---- Erratum 1: the printed Cauchy form (5) is unstable -------------------------------------- */
+
+static void cauchy_rhs(const sins_params_t *p, const double w[3], double dw[3])
+{
+    /* eq. (5) at beta = 0 as printed (no C beta term): domega_g = (1/B)(-H w_in - Q(-w_in w_cr)) */
+    for (int i = 0; i < 3; ++i) {
+        const double wi = w[ax_in(i)], wc = w[ax_cr(i)];
+        dw[ax_g(i)] = (-(double)p->gyro[i].H * wi + (double)p->gyro[i].Q * wi * wc)
+                    / (double)p->gyro[i].B;
+    }
+}
+
+static void test_erratum1_cauchy_form_is_unstable(void **state)
+{
+    (void)state;
+    const sins_params_t p = default_params();
+    double w[3] = {1e-9, 0.0, 0.0};
+    const double h = 1e-7, T = 5e-3;
+    double norm0 = 1e-9, norm = 0;
+    for (long k = 0; k < (long)(T / h); ++k) { /* RK4 */
+        double k1[3], k2[3], k3[3], k4[3], y[3];
+        cauchy_rhs(&p, w, k1);
+        for (int j = 0; j < 3; ++j) y[j] = w[j] + 0.5 * h * k1[j];
+        cauchy_rhs(&p, y, k2);
+        for (int j = 0; j < 3; ++j) y[j] = w[j] + 0.5 * h * k2[j];
+        cauchy_rhs(&p, y, k3);
+        for (int j = 0; j < 3; ++j) y[j] = w[j] + h * k3[j];
+        cauchy_rhs(&p, y, k4);
+        for (int j = 0; j < 3; ++j) w[j] += h / 6.0 * (k1[j] + 2 * k2[j] + 2 * k3[j] + k4[j]);
+    }
+    norm = sqrt(w[0] * w[0] + w[1] * w[1] + w[2] * w[2]);
+    /* Linear part: a cyclic chain with lambda^3 = -prod(H/B); its complex pair has real part
+     * +(1/2) cbrt(prod(H/B)), about +2.6e3 1/s with the default parameters. */
+    const double hb = cbrt((double)(p.gyro[0].H / p.gyro[0].B * p.gyro[1].H / p.gyro[1].B
+                                    * p.gyro[2].H / p.gyro[2].B));
+    const double rate = log(norm / norm0) / T;
+    print_message("eq. (5): growth rate %.4g 1/s, predicted +%.4g 1/s\n", rate, 0.5 * hb);
+    assert_true(norm > 1e4 * norm0);
+    assert_true(fabs(rate - 0.5 * hb) < 0.1 * 0.5 * hb);
+}
+
+/* ---- Erratum 2: eq. (4) as a 3x3 system; its determinant --------------------------------------- */
+
+static void test_erratum2_determinant_is_printed_denominator(void **state)
+{
+    (void)state;
+    const sins_params_t p = default_params();
+    srand(3);
+    for (int trial = 0; trial < 2000; ++trial) {
+        sins_angles_t a;
+        memset(&a, 0, sizeof a);
+        for (int j = 0; j < 3; ++j) {
+            a.phi[j] = (sins_real_t)urand(-1.4, 1.4);
+        }
+        const double den = cos((double)a.phi[0]) * cos((double)a.phi[1]) * cos((double)a.phi[2])
+                         + sin((double)a.phi[0]) * sin((double)a.phi[1]) * sin((double)a.phi[2]);
+        const sins_real_t zero[3] = {0};
+        sins_real_t W[3] = {0};
+        int stuck;
+        const sins_real_t dmin = SINS_R(0.05);
+        const int rc = sins_accel_solve(&p, SINS_MODEL_STATIC, &a, zero, dmin, SINS_R(1e-4), W,
+                                        &stuck);
+        if (fabs(fabs(den) - 0.05) > TOL(1e-9, 1e-5)) {
+            assert_int_equal(rc, fabs(den) > 0.05 ? 0 : -1);
+        }
+    }
+}
+
+static void test_singular_accelerometer_holds_last_good_value(void **state)
+{
+    (void)state;
+    sins_config_t cfg;
+    sins_config_default(&cfg);
+    static sins_state_t st;
+    assert_int_equal(sins_init(&st, &cfg), SINS_OK);
+    sins_sample_t good = {{SINS_R(-0.01), SINS_R(0.02), SINS_R(0.005)},
+                          {SINS_R(0.0), SINS_R(0.0), SINS_R(-0.2)}, 0};
+    /* cos^3 + sin^3 = 0 at phi = -pi/4 on every axis: the printed denominator vanishes */
+    sins_sample_t sing = good;
+    for (int j = 0; j < 3; ++j) {
+        sing.phi_rad[j] = SINS_R(-0.7853981633974483);
+    }
+    sins_solution_t sol, last_good;
+    int n_sing = 0;
+    for (int k = 0; k < 20; ++k) {
+        const sins_sample_t *s = (k >= 10 && k < 15) ? &sing : &good;
+        if (sins_step(&st, s, &sol) == 1) {
+            for (int j = 0; j < 3; ++j) {
+                assert_true(SINS_ISFINITE(sol.W_body_mps2[j]));
+                assert_true(SINS_ISFINITE(sol.omega_body_radps[j]));
+            }
+            if (sol.status & SINS_ST_ACC_SINGULAR) {
+                ++n_sing;
+                for (int j = 0; j < 3; ++j) {
+                    assert_true(sol.W_body_mps2[j] == last_good.W_body_mps2[j]);
+                }
+            } else {
+                last_good = sol;
+            }
+        }
+    }
+    assert_int_equal(n_sing, 5);
+    assert_int_equal(st.counters.acc_singular, 5u);
+}
+
+/* ---- Newton bound, bad samples, configuration -------------------------------------------------- */
+
+static void test_newton_iteration_bound_sets_flag(void **state)
+{
+    (void)state;
+    sins_config_t cfg;
+    sins_config_default(&cfg);
+    cfg.newton_max_iter = 1u;
+    static sins_state_t st;
+    assert_int_equal(sins_init(&st, &cfg), SINS_OK);
+    sins_solution_t sol;
+    uint32_t seen = 0;
+    for (int k = 0; k < 50; ++k) {
+        const sins_real_t b = SINS_R(0.3) * SINS_SIN(SINS_R(0.2) * (sins_real_t)k);
+        const sins_sample_t s = {{b, -b, b}, {SINS_R(0.0), SINS_R(-0.2), SINS_R(0.0)}, 0};
+        if (sins_step(&st, &s, &sol) == 1) {
+            seen |= sol.status;
+            assert_true(sins_v3_isfinite(sol.omega_body_radps));
+        }
+    }
+    assert_true(seen & SINS_ST_NEWTON_NOCONV);
+    assert_true(st.counters.newton_noconv > 0u);
+}
+
+static void test_bad_samples_are_flagged_and_never_propagate_nan(void **state)
+{
+    (void)state;
+    sins_config_t cfg;
+    sins_config_default(&cfg);
+    static sins_state_t st;
+    assert_int_equal(sins_init(&st, &cfg), SINS_OK);
+    sins_solution_t sol;
+    uint32_t next_k = 0, seen = 0;
+    for (int k = 0; k < 100; ++k) {
+        sins_sample_t s = {{SINS_R(0.01), SINS_R(0.0), SINS_R(0.0)},
+                           {SINS_R(0.0), SINS_R(-0.2), SINS_R(0.0)}, 0};
+        if (k == 20) s.beta_rad[1] = SINS_R(NAN);
+        if (k == 30) s.phi_rad[2] = SINS_R(INFINITY);
+        if (k == 40) s.beta_rad[0] = SINS_R(2.0); /* beyond angle_max_rad */
+        if (k >= 50 && k < 60) s.missing = 1;
+        if (sins_step(&st, &s, &sol) == 1) {
+            assert_int_equal(sol.k, next_k);
+            ++next_k;
+            seen |= sol.status;
+            assert_true(sins_v3_isfinite(sol.omega_body_radps) && sins_v3_isfinite(sol.W_body_mps2));
+            for (int j = 0; j < 3; ++j) {
+                assert_true(SINS_ISFINITE(sins_acc_value(&sol.V_launch_mps[j])));
+                assert_true(SINS_ISFINITE(sins_acc_value(&sol.R_launch_m[j])));
+            }
+        }
+    }
+    assert_int_equal(sins_finish(&st, &sol), 1);
+    assert_int_equal(sol.k, 99u);
+    assert_true(sol.status & SINS_ST_STARTUP);
+    assert_int_equal(st.counters.input_rejected, 3u);
+    assert_int_equal(st.counters.samples_missing, 10u);
+    assert_true(seen & SINS_ST_INPUT_REJECTED);
+    assert_true(seen & SINS_ST_SAMPLE_MISSING);
+    assert_int_equal(st.counters.solutions_out, 100u);
+    assert_int_equal(sins_step(&st, &(sins_sample_t){{0}, {0}, 0}, &sol), SINS_E_STATE);
+}
+
+static void test_invalid_configuration_is_rejected(void **state)
+{
+    (void)state;
+    static sins_state_t st;
+    sins_config_t c;
+    sins_solution_t sol;
+    const sins_sample_t s = {{0}, {0}, 0};
+    sins_config_default(&c);
+    assert_int_equal(sins_init(NULL, &c), SINS_E_ARG);
+    c.lat_rad = SINS_R(1.6);
+    assert_int_equal(sins_init(&st, &c), SINS_E_CONFIG);
+    assert_int_equal(sins_step(&st, &s, &sol), SINS_E_STATE);
+    sins_config_default(&c);
+    c.dt_s = SINS_R(1.0 / 5000.0);
+    assert_int_equal(sins_init(&st, &c), SINS_E_CONFIG);
+    sins_config_default(&c);
+    c.dt_s = SINS_R(1.0 / 40.0);
+    assert_int_equal(sins_init(&st, &c), SINS_E_CONFIG);
+    sins_config_default(&c);
+    c.params.gyro[1].H = SINS_R(-0.2);
+    assert_int_equal(sins_init(&st, &c), SINS_E_CONFIG);
+    sins_config_default(&c);
+    c.params.accel[2].kd = SINS_R(NAN);
+    assert_int_equal(sins_init(&st, &c), SINS_E_CONFIG);
+    sins_config_default(&c);
+    c.model = (sins_model_t)7;
+    assert_int_equal(sins_init(&st, &c), SINS_E_CONFIG);
+    sins_config_default(&c);
+    c.gravity = SINS_GRAVITY_EARTH;
+    assert_int_equal(sins_init(&st, &c), SINS_E_UNSUPPORTED);
+    sins_config_default(&c);
+    c.dt_s = SINS_R(1.0 / 4000.0);
+    assert_int_equal(sins_init(&st, &c), SINS_OK);
+    c.dt_s = SINS_R(1.0 / 50.0);
+    assert_int_equal(sins_init(&st, &c), SINS_OK);
+}
+
+int main(void)
+{
+    const struct CMUnitTest tests[] = {
+        cmocka_unit_test(test_jacobian_matches_sympy_derivation),
+        cmocka_unit_test(test_jacobian_matches_finite_differences),
+        cmocka_unit_test(test_static_inversion_is_exact),
+        cmocka_unit_test(test_dynamic_inversion_recovers_rates),
+        cmocka_unit_test(test_erratum1_cauchy_form_is_unstable),
+        cmocka_unit_test(test_erratum2_determinant_is_printed_denominator),
+        cmocka_unit_test(test_singular_accelerometer_holds_last_good_value),
+        cmocka_unit_test(test_newton_iteration_bound_sets_flag),
+        cmocka_unit_test(test_bad_samples_are_flagged_and_never_propagate_nan),
+        cmocka_unit_test(test_invalid_configuration_is_rejected),
+    };
+    return cmocka_run_group_tests_name("inversion_" SINS_REAL_NAME, tests, NULL, NULL);
+}

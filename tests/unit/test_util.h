@@ -1,0 +1,73 @@
+/*
+ * test_util.h - shared helpers of the CMocka tests: build-dependent tolerances and an
+ * independent forward model of the instruments (eq. (1)-(2)), written here in double, not taken
+ * from the core.
+ */
+#ifndef TEST_UTIL_H
+#define TEST_UTIL_H
+
+#include <math.h>
+#include <setjmp.h>
+#include <stdarg.h>
+#include <stddef.h>
+#include <stdint.h>
+#include <cmocka.h>
+
+#include "sins.h"
+
+#if defined(SINS_REAL_FLOAT) && SINS_REAL_FLOAT
+#define TOL(dbl, flt) (flt)
+#else
+#define TOL(dbl, flt) (dbl)
+#endif
+
+#define ASSERT_NEAR(a, b, tol)                                                                 \
+    do {                                                                                       \
+        const double a_ = (double)(a), b_ = (double)(b), t_ = (double)(tol);                   \
+        if (!(fabs(a_ - b_) <= t_)) {                                                          \
+            fail_msg("%s = %.17g, %s = %.17g, |diff| %.3g > %.3g", #a, a_, #b, b_,            \
+                     fabs(a_ - b_), t_);                                                       \
+        }                                                                                      \
+    } while (0)
+
+/* Instrument i: input axis i, cross axis (i+1)%3, gimbal axis (i+2)%3 (CONVENTIONS.md). */
+static inline int ax_in(int i) { return i; }
+static inline int ax_cr(int i) { return (i + 1) % 3; }
+static inline int ax_g(int i) { return (i + 2) % 3; }
+
+/* Right-hand side of eq. (1) for gyro i, minus the spring: F(beta) = -Q(...) - H(...) - B dw. */
+static inline double fwd_gyro_torque(const sins_gyro_param_t *p, double beta, const double w[3],
+                                     double dw_g, int i)
+{
+    const double wi = w[ax_in(i)], wc = w[ax_cr(i)];
+    const double s = sin(beta), c = cos(beta);
+    return -(double)p->Q * ((wi * wi - wc * wc) * s * c - wi * wc * cos(2.0 * beta))
+         - (double)p->H * (wc * s + wi * c) - (double)p->B * dw_g;
+}
+
+/* Right-hand side of eq. (2) for accelerometer i, without friction. */
+static inline double fwd_accel_torque(const sins_accel_param_t *p, double phi, const double f[3],
+                                      double dw_g, int i)
+{
+    return -(double)p->m * (double)p->L * (f[ax_in(i)] * cos(phi) + f[ax_cr(i)] * sin(phi))
+         - (double)p->I * dw_g;
+}
+
+/* Static balance (eq. (3)/(4)): k x = F(x), solved by Newton with a numerical slope. */
+static inline double fwd_static_angle(double k, double (*F)(const void *, double), const void *ctx)
+{
+    double x = F(ctx, 0.0) / k;
+    for (int it = 0; it < 100; ++it) {
+        const double e = 1e-7;
+        const double g = k * x - F(ctx, x);
+        const double dg = k - (F(ctx, x + e) - F(ctx, x - e)) / (2.0 * e);
+        const double dx = g / dg;
+        x -= dx;
+        if (fabs(dx) < 1e-16) {
+            break;
+        }
+    }
+    return x;
+}
+
+#endif /* TEST_UTIL_H */

@@ -1,0 +1,97 @@
+/*
+ * sins_bench - cost of sins_step per sample for one model: prints the median wall time per step
+ * over several repetitions. Under `valgrind --tool=callgrind --toggle-collect=bench_run` the
+ * instruction count of bench_run() divided by the step count is the instructions per step.
+ * usage: sins_bench linear|static|dynamic [steps] [repetitions]
+ */
+#define _POSIX_C_SOURCE 199309L
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <time.h>
+
+#include "sins.h"
+
+#define MAX_STEPS 20000
+#define MAX_REPS 15
+
+static sins_sample_t samples[MAX_STEPS];
+
+/* A gentle tumbling maneuver: rates ~1 rad/s, specific force ~1 g, as the instruments show it. */
+static void make_samples(int n, double dt)
+{
+    for (int k = 0; k < n; ++k) {
+        const double t = k * dt;
+        const double w[3] = {0.8 * sin(1.3 * t), 0.6 * cos(0.9 * t), 0.5 * sin(2.1 * t + 0.4)};
+        const double f[3] = {1.5 * sin(0.7 * t), 9.8 + 2.0 * cos(1.1 * t), 1.2 * sin(1.9 * t)};
+        for (int i = 0; i < 3; ++i) {
+            const int g = (i + 2) % 3; /* instrument i reads its angle about axis g */
+            samples[k].beta_rad[g] = (sins_real_t)(-0.237 * w[i] / 2.8);
+            samples[k].phi_rad[g] = (sins_real_t)(-0.036 * f[i] / 1.56);
+        }
+        samples[k].missing = 0;
+    }
+}
+
+/* The measured region: n calls of sins_step. Returns a checksum so nothing is optimised away. */
+__attribute__((noinline)) double bench_run(sins_state_t *st, int n);
+__attribute__((noinline)) double bench_run(sins_state_t *st, int n)
+{
+    sins_solution_t sol;
+    double acc = 0.0;
+    for (int k = 0; k < n; ++k) {
+        if (sins_step(st, &samples[k], &sol) == 1) {
+            acc += (double)sol.R_launch_m[0].hi;
+        }
+    }
+    return acc;
+}
+
+static int cmp_double(const void *a, const void *b)
+{
+    const double x = *(const double *)a, y = *(const double *)b;
+    return (x > y) - (x < y);
+}
+
+int main(int argc, char **argv)
+{
+    if (argc < 2) {
+        fprintf(stderr, "usage: %s linear|static|dynamic [steps] [repetitions]\n", argv[0]);
+        return 1;
+    }
+    sins_config_t cfg;
+    sins_config_default(&cfg);
+    if (strcmp(argv[1], "linear") == 0) {
+        cfg.model = SINS_MODEL_LINEAR;
+    } else if (strcmp(argv[1], "static") == 0) {
+        cfg.model = SINS_MODEL_STATIC;
+    } else if (strcmp(argv[1], "dynamic") == 0) {
+        cfg.model = SINS_MODEL_DYNAMIC;
+    } else {
+        fprintf(stderr, "unknown model %s\n", argv[1]);
+        return 1;
+    }
+    int n = (argc > 2) ? atoi(argv[2]) : MAX_STEPS;
+    int reps = (argc > 3) ? atoi(argv[3]) : 7;
+    n = (n < 1) ? 1 : (n > MAX_STEPS ? MAX_STEPS : n);
+    reps = (reps < 1) ? 1 : (reps > MAX_REPS ? MAX_REPS : reps);
+    make_samples(n, (double)cfg.dt_s);
+    double ns[MAX_REPS];
+    double check = 0.0;
+    static sins_state_t st;
+    for (int r = 0; r < reps; ++r) {
+        if (sins_init(&st, &cfg) != SINS_OK) {
+            fprintf(stderr, "sins_init failed\n");
+            return 1;
+        }
+        struct timespec t0, t1;
+        clock_gettime(CLOCK_MONOTONIC, &t0);
+        check += bench_run(&st, n);
+        clock_gettime(CLOCK_MONOTONIC, &t1);
+        ns[r] = ((double)(t1.tv_sec - t0.tv_sec) * 1e9 + (double)(t1.tv_nsec - t0.tv_nsec)) / n;
+    }
+    qsort(ns, (size_t)reps, sizeof ns[0], cmp_double);
+    printf("model=%s real=%s steps=%d reps=%d ns_per_step_median=%.1f state_bytes=%zu check=%g\n",
+           argv[1], SINS_REAL_NAME, n, reps, ns[reps / 2], sizeof(sins_state_t), check);
+    return 0;
+}
