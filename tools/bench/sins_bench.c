@@ -34,14 +34,15 @@ static void make_samples(int n, double dt)
 }
 
 /* The measured region: n calls of sins_step. Returns a checksum so nothing is optimised away. */
-__attribute__((noinline)) double bench_run(sins_state_t *st, int n);
-__attribute__((noinline)) double bench_run(sins_state_t *st, int n)
+__attribute__((noinline)) double bench_run(sins_state_t *st, int n, unsigned long *iters);
+__attribute__((noinline)) double bench_run(sins_state_t *st, int n, unsigned long *iters)
 {
     sins_solution_t sol;
     double acc = 0.0;
     for (int k = 0; k < n; ++k) {
         if (sins_step(st, &samples[k], &sol) == 1) {
             acc += (double)sol.R_launch_m[0].hi;
+            *iters += sol.newton_iter;
         }
     }
     return acc;
@@ -78,6 +79,7 @@ int main(int argc, char **argv)
     make_samples(n, (double)cfg.dt_s);
     double ns[MAX_REPS];
     double check = 0.0;
+    unsigned long iters = 0;
     static sins_state_t st;
     for (int r = 0; r < reps; ++r) {
         if (sins_init(&st, &cfg) != SINS_OK) {
@@ -86,12 +88,13 @@ int main(int argc, char **argv)
         }
         struct timespec t0, t1;
         clock_gettime(CLOCK_MONOTONIC, &t0);
-        check += bench_run(&st, n);
+        check += bench_run(&st, n, &iters);
         clock_gettime(CLOCK_MONOTONIC, &t1);
         ns[r] = ((double)(t1.tv_sec - t0.tv_sec) * 1e9 + (double)(t1.tv_nsec - t0.tv_nsec)) / n;
     }
     qsort(ns, (size_t)reps, sizeof ns[0], cmp_double);
-    printf("model=%s real=%s steps=%d reps=%d ns_per_step_median=%.1f state_bytes=%zu check=%g\n",
-           argv[1], SINS_REAL_NAME, n, reps, ns[reps / 2], sizeof(sins_state_t), check);
+    printf("model=%s real=%s steps=%d reps=%d ns_per_step_median=%.1f state_bytes=%zu "
+           "newton_iter_mean=%.2f check=%g\n", argv[1], SINS_REAL_NAME, n, reps, ns[reps / 2],
+           sizeof(sins_state_t), (double)iters / ((double)reps * (double)(n - 1)), check);
     return 0;
 }
