@@ -50,6 +50,8 @@ $(HOST)/sins_bench_%: $(HOST)/obj_%/tools/bench/sins_bench.o $(HOST)/libsins_%.a
 
 -include $(shell find $(HOST) -name '*.d' 2>/dev/null)
 
+.SECONDARY:
+
 .PHONY: all help deps venv test unit pytest gen gen-check lint hil bench clean
 
 all: $(HOST)/sins_replay $(HOST)/sins_replay_f32  ## build both replay tools (double, float)
