@@ -6,6 +6,7 @@
 #include "sins.h"
 
 #include <stddef.h>
+#include <string.h>
 
 #define N_EXTRAPOLATE 2u /* consecutive bad samples extrapolated linearly; held after that */
 
@@ -445,10 +446,17 @@ static void solve_at(sins_state_t *st, int at, int have3, uint32_t k, uint32_t f
     }
 
     if (!first) {
-        const sins_state_t saved = *st;
+        sins_acc_t q_saved[4], V_saved[3], R_saved[3];
+        const sins_m3_t C_saved = st->C_body2launch;
+        memcpy(q_saved, st->q_body2launch, sizeof q_saved);
+        memcpy(V_saved, st->V_launch_mps, sizeof V_saved);
+        memcpy(R_saved, st->R_launch_m, sizeof R_saved);
         nav_update(st, k, w, f);
-        if (!nav_state_finite(st)) {
-            *st = saved;
+        if (!nav_state_finite(st)) { /* keep the last finite navigation state */
+            memcpy(st->q_body2launch, q_saved, sizeof q_saved);
+            memcpy(st->V_launch_mps, V_saved, sizeof V_saved);
+            memcpy(st->R_launch_m, R_saved, sizeof R_saved);
+            st->C_body2launch = C_saved;
             status |= SINS_ST_NONFINITE;
             st->counters.nonfinite++;
         }

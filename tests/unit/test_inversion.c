@@ -154,6 +154,84 @@ static void test_static_inversion_is_exact(void **state)
     }
 }
 
+/* The linear reading of a gyro under its input-axis rate alone: the static balance (3) gives
+ * C beta = -H w cos(beta) - Q w^2 sin(beta) cos(beta), so -C beta / H = w cos(beta) (1 + (Q/H) w
+ * sin(beta)); an accelerometer under its input-axis force: -ky phi / (m L) = W cos(phi). */
+static void test_linear_model_reads_the_scale_factor_error(void **state)
+{
+    (void)state;
+    sins_config_t cfg;
+    sins_config_default(&cfg);
+    cfg.model = SINS_MODEL_LINEAR;
+    const sins_params_t *p = &cfg.params;
+    for (int trial = 0; trial < 50; ++trial) {
+        const double wx = -4.0 + 0.16 * trial, fy = -30.0 + 1.2 * trial;
+        const double w[3] = {wx, 0, 0}, f[3] = {0, fy, 0}, zero3[3] = {0, 0, 0};
+        const fwd_ctx_t g1 = {&p->gyro[0], &p->accel[1], w, f, 0.0, 0};
+        const fwd_ctx_t a2 = {&p->gyro[0], &p->accel[1], zero3, f, 0.0, 1};
+        const double beta_z = fwd_static_angle((double)p->gyro[0].C, gyro_F, &g1);
+        const double phi_x = fwd_static_angle((double)p->accel[1].ky, accel_F, &a2);
+        static sins_state_t st;
+        assert_int_equal(sins_init(&st, &cfg), SINS_OK);
+        sins_sample_t smp = {{0}, {0}, 0};
+        smp.beta_rad[2] = (sins_real_t)beta_z;
+        smp.phi_rad[0] = (sins_real_t)phi_x;
+        sins_solution_t sol;
+        (void)sins_step(&st, &smp, &sol);
+        assert_int_equal(sins_step(&st, &smp, &sol), 1);
+        const double Q = (double)p->gyro[0].Q, H = (double)p->gyro[0].H;
+        const double expect_w = wx * cos(beta_z) * (1.0 + Q / H * wx * sin(beta_z));
+        ASSERT_NEAR(sol.omega_body_radps[0], expect_w, TOL(1e-12, 1e-6) * (1.0 + fabs(wx)));
+        ASSERT_NEAR(sol.W_body_mps2[1], fy * cos(phi_x), TOL(1e-12, 1e-6) * (1.0 + fabs(fy)));
+        if (fabs(wx) > 1.0) { /* and it is wrong by the cosine: about beta^2 / 2 */
+            assert_true(fabs((double)sol.omega_body_radps[0] - wx) > 0.1 * beta_z * beta_z * fabs(wx));
+        }
+    }
+}
+
+/* Dry friction: a moving pendulum is recovered exactly through Qco sign(phi'); a stuck one is
+ * flagged and its friction torque taken as 0. */
+static void test_accelerometer_friction_moving_and_stuck(void **state)
+{
+    (void)state;
+    sins_params_t p = default_params();
+    for (int i = 0; i < 3; ++i) {
+        p.accel[i].Qco = SINS_R(2e-5);
+    }
+    const double f[3] = {3.0, 9.0, -4.0}, dw[3] = {0.5, -1.0, 2.0};
+    const double phi_d[3] = {0.3, -0.2, 0.1}, phi_dd[3] = {5.0, -3.0, 8.0};
+    sins_angles_t a;
+    memset(&a, 0, sizeof a);
+    /* forward eq. (2) for the angle given its derivatives: ky phi = F(phi) - I phi'' - kd phi'
+     * - Qco sign(phi') */
+    for (int i = 0; i < 3; ++i) {
+        const int g = ax_g(i);
+        const sins_accel_param_t *ap = &p.accel[i];
+        double phi = 0;
+        for (int it = 0; it < 200; ++it) {
+            phi = (fwd_accel_torque(ap, phi, f, dw[g], i) - (double)ap->I * phi_dd[g]
+                   - (double)ap->kd * phi_d[g] - (double)ap->Qco * (phi_d[g] > 0 ? 1.0 : -1.0))
+                / (double)ap->ky;
+        }
+        a.phi[g] = (sins_real_t)phi;
+        a.phi_d[g] = (sins_real_t)phi_d[g];
+        a.phi_dd[g] = (sins_real_t)phi_dd[g];
+    }
+    const sins_real_t dom[3] = {(sins_real_t)dw[0], (sins_real_t)dw[1], (sins_real_t)dw[2]};
+    sins_real_t W[3] = {0};
+    int stuck = 1;
+    assert_int_equal(sins_accel_solve(&p, SINS_MODEL_DYNAMIC, &a, dom, SINS_R(1e-3), SINS_R(1e-4),
+                                      W, &stuck), 0);
+    assert_int_equal(stuck, 0);
+    for (int j = 0; j < 3; ++j) {
+        ASSERT_NEAR(W[j], f[j], TOL(1e-10, 1e-4));
+    }
+    a.phi_d[1] = SINS_R(0.0); /* the element on axis Y (accelerometer 3) at rest: stuck */
+    assert_int_equal(sins_accel_solve(&p, SINS_MODEL_DYNAMIC, &a, dom, SINS_R(1e-3), SINS_R(1e-4),
+                                      W, &stuck), 0);
+    assert_int_equal(stuck, 1);
+}
+
 /* ---- Dynamic pipeline against RK4 of eq. (1)-(2) --------------------------------------------- */
 
 /* Body-frame truth: rates ~1 rad/s and specific force ~1 g plus 5 m/s^2, several frequencies. */
@@ -476,6 +554,8 @@ int main(void)
         cmocka_unit_test(test_jacobian_matches_sympy_derivation),
         cmocka_unit_test(test_jacobian_matches_finite_differences),
         cmocka_unit_test(test_static_inversion_is_exact),
+        cmocka_unit_test(test_linear_model_reads_the_scale_factor_error),
+        cmocka_unit_test(test_accelerometer_friction_moving_and_stuck),
         cmocka_unit_test(test_dynamic_inversion_recovers_rates),
         cmocka_unit_test(test_erratum1_cauchy_form_is_unstable),
         cmocka_unit_test(test_erratum2_determinant_is_printed_denominator),
