@@ -179,8 +179,8 @@ int sins_init(sins_state_t *st, const sins_config_t *cfg);
  * solution for sample n-1 to *out and returns 1; the first call returns 0 (priming the
  * differentiator). Returns SINS_E_ARG / SINS_E_STATE on misuse. Never fails on bad data: an
  * out-of-range, non-finite or missing sample is replaced by linear extrapolation and flagged.
- * Cost per call (`make bench`, x86-64, gcc -O2): linear 2.2k instructions (double) / 2.0k
- * (float); static and dynamic 6.1k / 4.7k, of which a 3x3 Newton solve of 2-3 iterations
+ * Cost per call (`make bench`, x86-64, gcc -O2): linear 2.1k instructions (double) / 2.0k
+ * (float); static and dynamic 6.0k / 4.7k, of which a 3x3 Newton solve of 2-3 iterations
  * (bounded by newton_max_iter) and 12 trig calls. No loop is unbounded; no recursion; stack use
  * is a few hundred bytes (measured for the MCU build by its issue). */
 int sins_step(sins_state_t *st, const sins_sample_t *in, sins_solution_t *out);
