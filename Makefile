@@ -48,6 +48,11 @@ $(HOST)/sins_replay_f32: $(call REPLAY_OBJ,f32) $(HOST)/libsins_f32.a
 $(HOST)/sins_bench_%: $(HOST)/obj_%/tools/bench/sins_bench.o $(HOST)/libsins_%.a
 	$(CC) $^ -lm -o $@
 
+# Shared double build of the core, for the Python tests that put it beside outside libraries.
+$(HOST)/libsins_f64.so: $(NAV_SRC) $(NAV_HDR)
+	@mkdir -p $(HOST)
+	$(CC) $(CFLAGS_CORE) -DSINS_REAL_FLOAT=0 -fPIC -shared $(NAV_SRC) -lm -o $@
+
 -include $(shell find $(HOST) -name '*.d' 2>/dev/null)
 
 .SECONDARY:
@@ -74,7 +79,7 @@ unit: deps $(foreach n,$(UNIT_NAMES),$(HOST)/$(n)_f64 $(HOST)/$(n)_f32)  ## CMoc
 	@fail=0; for t in $(foreach n,$(UNIT_NAMES),$(HOST)/$(n)_f64 $(HOST)/$(n)_f32); do \
 	  echo "== $$t"; $$t || fail=1; done; exit $$fail
 
-pytest: venv all  ## Python tests (plant, replay tool, accuracy acceptance)
+pytest: venv all $(HOST)/libsins_f64.so  ## Python tests (plant, Earth model, replay tool, acceptance)
 	$(PY) -m pytest -q tests/py
 
 gen: venv  ## regenerate code derived symbolically (SymPy gyro model)

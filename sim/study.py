@@ -31,8 +31,12 @@ def maneuver_log(duration_s: float = 30.0, rate_hz: float = 1000.0) -> tuple[Man
     return man, simulate(man, Params(), duration_s, rate_hz=rate_hz)
 
 
+FLAT = ["--gravity", "flat", "--earth-rotation", "off"]
+
+
 def accuracy_matrix(man: Maneuver, log: AngleLog) -> list[Row]:
-    return [Row(m, b, errors(run_replay(REPLAY[b], log, man, m), man))
+    """Every model and build on the maneuver (flat gravity, launch frame inertial)."""
+    return [Row(m, b, errors(run_replay(REPLAY[b], log, man, m, FLAT), man))
             for b in REPLAY for m in MODELS]
 
 

@@ -26,8 +26,9 @@ void sins_config_default(sins_config_t *cfg)
                                                  I[i], kd[i], SINS_R(0.0)};
     }
     c.model = SINS_MODEL_DYNAMIC;
-    c.gravity = SINS_GRAVITY_FLAT;
-    c.earth_rotation = 0;
+    c.gravity = SINS_GRAVITY_EARTH;
+    c.earth_rotation = 1;
+    sins_earth_default(&c.earth);
     c.dt_s = SINS_R(1e-3);
     c.lat_rad = SINS_R(50.0 * 3.14159265358979323846 / 180.0);
     c.lon_rad = SINS_R(36.25 * 3.14159265358979323846 / 180.0);
@@ -63,7 +64,7 @@ void sins_euler_from_M(const sins_m3_t *M, sins_real_t *pitch, sins_real_t *yaw,
 {
     sins_real_t m13 = M->m[0][2];
     m13 = (m13 > SINS_R(1.0)) ? SINS_R(1.0) : ((m13 < SINS_R(-1.0)) ? SINS_R(-1.0) : m13);
-    *yaw = SINS_ASIN(-m13);
+    *yaw = SINS_ASIN(-m13) + SINS_R(0.0); /* + 0: no -0 in the output */
     *pitch = SINS_ATAN2(M->m[0][1], M->m[0][0]);
     *roll = SINS_ATAN2(M->m[1][2], M->m[2][2]);
 }
@@ -114,6 +115,13 @@ static int config_valid(const sins_config_t *c)
             return 0;
         }
     }
+    const sins_earth_param_t *e = &c->earth;
+    if (!positive_finite(e->a_m) || !positive_finite(e->b_m) || !positive_finite(e->c_m)
+        || !positive_finite(e->GM_m3ps2) || !SINS_ISFINITE(e->dBA_m2) || !SINS_ISFINITE(e->dCA_m2)
+        || !SINS_ISFINITE(e->omega_ie_radps) || SINS_FABS(e->omega_ie_radps) > SINS_R(1e-2)
+        || (c->earth_rotation != 0 && c->earth_rotation != 1)) {
+        return 0;
+    }
     const sins_real_t half_pi = SINS_R(1.5707963267948966);
     return (c->model == SINS_MODEL_LINEAR || c->model == SINS_MODEL_STATIC
             || c->model == SINS_MODEL_DYNAMIC)
@@ -141,9 +149,6 @@ int sins_init(sins_state_t *st, const sins_config_t *cfg)
     if (!config_valid(cfg)) {
         return SINS_E_CONFIG;
     }
-    if (cfg->gravity != SINS_GRAVITY_FLAT || cfg->earth_rotation != 0) {
-        return SINS_E_UNSUPPORTED; /* the seam for the triaxial Earth model: gravity_launch() */
-    }
     st->cfg = *cfg;
     st->h_s = cfg->dt_s;
     sins_real_t q[4];
@@ -156,6 +161,13 @@ int sins_init(sins_state_t *st, const sins_config_t *cfg)
         sins_acc_set(&st->V_launch_mps[i], cfg->vel_launch_mps[i]);
         sins_acc_set(&st->R_launch_m[i], SINS_R(0.0));
     }
+    /* The launch frame (erratum 8) and the Earth rate in it: omega_ie_L = M_CO^T (0, 0, W). */
+    sins_earth_launch_axes(cfg->lat_rad, cfg->lon_rad, cfg->azimuth_rad, &st->M_CO);
+    sins_earth_launch_origin(&cfg->earth, cfg->lat_rad, cfg->lon_rad, cfg->alt_m, st->P_L_m);
+    sins_m3t_mul_v3(st->R_L_launch_m, &st->M_CO, st->P_L_m);
+    const sins_real_t w_ie0[3] = {SINS_R(0.0), SINS_R(0.0),
+                                  cfg->earth_rotation ? cfg->earth.omega_ie_radps : SINS_R(0.0)};
+    sins_m3t_mul_v3(st->omega_ie_L_radps, &st->M_CO, w_ie0);
     st->n_in = 0u;
     return SINS_OK;
 }
@@ -278,12 +290,33 @@ static void attitude_update(sins_state_t *st, const sins_real_t rotvec[3])
     sins_quat_to_dcm(&st->C_body2launch, q);
 }
 
-/* Gravity in launch axes at R_launch_m: the seam for the triaxial Earth model (eq. 15-19). */
+/* Gravity (gravitational attraction, eq. 15-19 corrected) in launch axes at R_launch_m. */
 static void gravity_launch(const sins_state_t *st, const sins_real_t R_launch_m[3], sins_real_t g[3])
 {
-    (void)st;
-    (void)R_launch_m;
-    sins_v3_set(g, SINS_R(0.0), SINS_R(-SINS_G0_MPS2), SINS_R(0.0));
+    if (st->cfg.gravity == SINS_GRAVITY_FLAT) {
+        sins_v3_set(g, SINS_R(0.0), SINS_R(-SINS_G0_MPS2), SINS_R(0.0));
+        return;
+    }
+    sins_real_t P0[3], g0[3];
+    sins_earth_launch_to_pc(&st->M_CO, st->P_L_m, R_launch_m, P0);
+    sins_earth_gravity(&st->cfg.earth, P0, g0);
+    sins_m3t_mul_v3(g, &st->M_CO, g0);
+}
+
+/* q = exp(-omega_ie_L h / 2) (x) q: the launch frame turns with the Earth during the step. */
+static void frame_rotation_update(sins_state_t *st)
+{
+    const sins_real_t *w = st->omega_ie_L_radps;
+    const sins_real_t h = st->h_s;
+    const sins_real_t th2 = sins_v3_dot(w, w) * h * h; /* (W h)^2 < 1e-9 at 50 Hz and above */
+    const sins_real_t dq[4] = {th2 * SINS_R(-1.0 / 8.0), w[0] * (SINS_R(-0.5) * h),
+                               w[1] * (SINS_R(-0.5) * h), w[2] * (SINS_R(-0.5) * h)};
+    sins_real_t q[4], inc[4];
+    quat_hi(st, q);
+    sins_quat_mul(inc, dq, q);
+    for (int i = 0; i < 4; ++i) {
+        sins_acc_add(&st->q_body2launch[i], inc[i]);
+    }
 }
 
 /* Integral over [t_{k-1}, t_k] of a quantity sampled at t_{k-2}, t_{k-1}, t_k, exact for a
@@ -304,12 +337,12 @@ static void nav_update(sins_state_t *st, uint32_t k, const sins_real_t w1[3], co
     const sins_real_t h = st->h_s;
     const sins_real_t *w0 = st->omega_prev, *f0 = st->W_prev;
     const int have2 = (k >= 2u);
-    sins_real_t A0[3], A1[3], V0[3], V1[3], t[3];
+    sins_real_t A0[3], A1[3], F0[3], F1[3], t[3];
     for (int j = 0; j < 3; ++j) {
         A0[j] = w0[j] * h;
         A1[j] = w1[j] * h;
-        V0[j] = f0[j] * h;
-        V1[j] = f1[j] * h;
+        F0[j] = f0[j] * h;
+        F1[j] = f1[j] * h;
     }
     /* Attitude, eq. (7): rotation vector over the step = int omega (quadratic in time through
      * the last three rate samples) + the two-sample coning term (1/12) A0 x A1. */
@@ -324,13 +357,13 @@ static void nav_update(sins_state_t *st, uint32_t k, const sins_real_t w1[3], co
      * the step (docs/equations.md). */
     sins_real_t dv[3], x00[3], x01[3], x10[3], x11[3], abar[3], vbar[3], av[3], aav[3];
     step_integral(st->W_prev2, f0, f1, have2, h, dv);
-    sins_v3_cross(x00, A0, V0);
-    sins_v3_cross(x01, A0, V1);
-    sins_v3_cross(x10, A1, V0);
-    sins_v3_cross(x11, A1, V1);
+    sins_v3_cross(x00, A0, F0);
+    sins_v3_cross(x01, A0, F1);
+    sins_v3_cross(x10, A1, F0);
+    sins_v3_cross(x11, A1, F1);
     for (int j = 0; j < 3; ++j) {
         abar[j] = SINS_R(0.5) * (A0[j] + A1[j]);
-        vbar[j] = SINS_R(0.5) * (V0[j] + V1[j]);
+        vbar[j] = SINS_R(0.5) * (F0[j] + F1[j]);
     }
     sins_v3_cross(av, abar, vbar);
     sins_v3_cross(aav, abar, av);
@@ -338,23 +371,52 @@ static void nav_update(sins_state_t *st, uint32_t k, const sins_real_t w1[3], co
         dv[j] += (x00[j] + x11[j]) * SINS_R(1.0 / 8.0) + x01[j] * SINS_R(5.0 / 24.0)
                + x10[j] * SINS_R(1.0 / 24.0) + aav[j] * SINS_R(1.0 / 6.0);
     }
-    sins_real_t dv_launch[3], R0[3], g[3];
+    sins_real_t dv_launch[3], R0[3], V0[3], Rmid[3], g[3], t2[3];
+    const sins_real_t *w_ie = st->omega_ie_L_radps;
+    const int rotating = st->cfg.earth_rotation;
     sins_m3_mul_v3(dv_launch, &st->C_body2launch, dv); /* C at k-1 */
+    if (rotating) { /* the launch frame turns by -omega_ie h over the step: (I - h/2 [w_ie x]) */
+        sins_v3_cross(t2, w_ie, dv_launch);
+        sins_v3_axpy(dv_launch, dv_launch, SINS_R(-0.5) * h, t2);
+    }
     for (int j = 0; j < 3; ++j) {
         R0[j] = sins_acc_value(&st->R_launch_m[j]);
+        V0[j] = sins_acc_value(&st->V_launch_mps[j]);
+        Rmid[j] = R0[j] + SINS_R(0.5) * h * V0[j];
     }
-    gravity_launch(st, R0, g);
-    sins_real_t Vold[3];
+    gravity_launch(st, Rmid, g);
+    if (rotating) {
+        /* Coriolis -2 w x V at the mid-step velocity, centrifugal -w x (w x R_geo) */
+        sins_real_t Vmid[3], Rgeo[3], cor[3], wr[3], cen[3];
+        for (int j = 0; j < 3; ++j) {
+            Rgeo[j] = st->R_L_launch_m[j] + Rmid[j];
+        }
+        sins_v3_cross(wr, w_ie, Rgeo);
+        sins_v3_cross(cen, w_ie, wr);
+        for (int j = 0; j < 3; ++j) {
+            g[j] -= cen[j]; /* gravity = gravitation + centrifugal (the plumb line) */
+            Vmid[j] = V0[j] + SINS_R(0.5) * (dv_launch[j] + g[j] * h);
+        }
+        sins_v3_cross(cor, w_ie, Vmid);
+        for (int j = 0; j < 3; ++j) {
+            g[j] -= SINS_R(2.0) * cor[j];
+        }
+    }
     for (int j = 0; j < 3; ++j) {
-        Vold[j] = sins_acc_value(&st->V_launch_mps[j]);
         sins_acc_add(&st->V_launch_mps[j], dv_launch[j] + g[j] * h);
     }
     /* Position: trapezoid, R += (V_{k-1} + V_k) h / 2. */
     for (int j = 0; j < 3; ++j) {
         const sins_real_t Vnew = sins_acc_value(&st->V_launch_mps[j]);
-        sins_acc_add(&st->R_launch_m[j], SINS_R(0.5) * (Vold[j] + Vnew) * h);
+        sins_acc_add(&st->R_launch_m[j], SINS_R(0.5) * (V0[j] + Vnew) * h);
     }
     attitude_update(st, rot);
+    if (rotating) {
+        frame_rotation_update(st);
+        sins_real_t q[4];
+        quat_hi(st, q);
+        sins_quat_to_dcm(&st->C_body2launch, q);
+    }
 }
 
 static int nav_state_finite(const sins_state_t *st)
@@ -480,9 +542,12 @@ static void solve_at(sins_state_t *st, int at, int have3, uint32_t k, uint32_t f
         out->V_launch_mps[j] = st->V_launch_mps[j];
         out->R_launch_m[j] = st->R_launch_m[j];
     }
-    out->lat_rad = cfg->lat_rad;
-    out->lon_rad = cfg->lon_rad;
-    out->h_m = cfg->alt_m;
+    sins_real_t R[3], P0[3];
+    for (int j = 0; j < 3; ++j) {
+        R[j] = sins_acc_value(&st->R_launch_m[j]);
+    }
+    sins_earth_launch_to_pc(&st->M_CO, st->P_L_m, R, P0);
+    sins_earth_geocentric(&cfg->earth, P0, &out->lat_rad, &out->lon_rad, &out->h_m);
     st->counters.solutions_out++;
 }
 

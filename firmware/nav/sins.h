@@ -24,6 +24,7 @@
 
 #include <stdint.h>
 
+#include "sins_earth.h"
 #include "sins_math.h"
 #include "sins_real.h"
 
@@ -37,7 +38,7 @@ typedef enum {
 
 typedef enum {
     SINS_GRAVITY_FLAT = 0,  /* uniform SINS_G0_MPS2 along -YC */
-    SINS_GRAVITY_EARTH = 1  /* triaxial Earth, eq. (15)-(19): not in this build yet (SINS_E_UNSUPPORTED) */
+    SINS_GRAVITY_EARTH = 1  /* triaxial Earth: gradient of MacCullagh's potential at the position */
 } sins_gravity_t;
 
 #define SINS_G0_MPS2 9.80665
@@ -72,7 +73,8 @@ typedef struct {
     sins_params_t params;
     sins_model_t model;
     sins_gravity_t gravity;
-    int earth_rotation;             /* 0: launch frame inertial (the paper); 1: not in this build yet */
+    int earth_rotation;             /* 0: launch frame inertial (the paper); 1: Earth-fixed, rotating */
+    sins_earth_param_t earth;       /* ellipsoid, gravity field and rate of the Earth */
     sins_real_t dt_s;               /* sample period, 1/4000 .. 1/50 s */
     sins_real_t lat_rad;            /* launch point, geocentric latitude */
     sins_real_t lon_rad;            /* launch point, longitude (east) */
@@ -116,7 +118,7 @@ typedef struct {
     sins_real_t pitch_rad, yaw_rad, roll_rad;
     sins_acc_t V_launch_mps[3];     /* velocity, launch axes (value = hi + lo) */
     sins_acc_t R_launch_m[3];       /* position, launch axes (value = hi + lo) */
-    sins_real_t lat_rad, lon_rad, h_m; /* geocentric position (launch point until the Earth model) */
+    sins_real_t lat_rad, lon_rad, h_m; /* geocentric latitude, longitude, altitude along the radius */
 } sins_solution_t;
 
 /* Counters over the whole run (never reset by the core except by sins_init). */
@@ -153,6 +155,10 @@ typedef struct {
     sins_m3_t C_body2launch;         /* DCM of q, cached (v_launch = C v_body) */
     sins_acc_t V_launch_mps[3];
     sins_acc_t R_launch_m[3];
+    sins_m3_t M_CO;                  /* launch axes in planetocentric axes (columns XC, YC, ZC) */
+    sins_real_t P_L_m[3];            /* launch point, planetocentric */
+    sins_real_t R_L_launch_m[3];     /* Earth's centre to the launch point, launch axes */
+    sins_real_t omega_ie_L_radps[3]; /* Earth rate in launch axes (zero with rotation off) */
     sins_counters_t counters;
 } sins_state_t;
 
@@ -161,18 +167,18 @@ typedef struct {
 #define SINS_OK 0
 #define SINS_E_ARG (-1)         /* NULL pointer */
 #define SINS_E_CONFIG (-2)      /* a configuration value out of its range or non-finite */
-#define SINS_E_UNSUPPORTED (-3) /* option not in this build (Earth gravity, Earth rotation) */
+#define SINS_E_UNSUPPORTED (-3) /* option not in this build */
 #define SINS_E_STATE (-4)       /* sins_step/sins_finish before sins_init or after sins_finish */
 
 /* ---- API ----------------------------------------------------------------------------------- */
 
-/* Defaults of CONVENTIONS.md: dynamic model, flat gravity, 1000 Hz, default launch point,
- * level start at rest. Cost: O(1), no failure. */
+/* Defaults of CONVENTIONS.md: dynamic model, triaxial Earth gravity with Earth rotation, 1000 Hz,
+ * default launch point, level start at rest. Cost: O(1), no failure. */
 void sins_config_default(sins_config_t *cfg);
 
 /* Checks cfg and sets the state to the initial conditions at the first sample.
- * Returns SINS_OK, SINS_E_ARG, SINS_E_CONFIG or SINS_E_UNSUPPORTED (state then unusable).
- * Cost: one quaternion from Euler angles (6 trig calls). */
+ * Returns SINS_OK, SINS_E_ARG or SINS_E_CONFIG (state then unusable).
+ * Cost: one quaternion from Euler angles and the launch frame (12 trig calls). */
 int sins_init(sins_state_t *st, const sins_config_t *cfg);
 
 /* Pushes sample n (n = number of samples pushed before). From the second sample on, writes the

@@ -44,7 +44,8 @@ def test_one_output_row_per_input_row(replay_bins: dict[str, Path], build: str) 
 
 
 def test_level_rest_reads_one_g_up(replay_bins: dict[str, Path]) -> None:
-    res = _run(replay_bins["double"], [ANGLE_HEADER, *_rows(200)], "--model", "static")
+    res = _run(replay_bins["double"], [ANGLE_HEADER, *_rows(200)], "--model", "static",
+               "--gravity", "flat", "--earth-rotation", "off")
     sol = read_solution(res.stdout)
     # the static model inverts ky phi = -m L W_Y cos(phi) exactly: 1 g up, at rest
     assert np.allclose(sol["fy"], 9.80665, rtol=1e-12)
@@ -87,7 +88,7 @@ def test_options(replay_bins: dict[str, Path], tmp_path: Path) -> None:
     assert _run(b, [], "--help").returncode == 0
     assert "--params" in _run(b, [], "--help").stdout
     assert _run(b, [], "--model", "quantum").returncode == 1
-    assert _run(b, [], "--gravity", "earth").returncode == 1
+    assert _run(b, [], "--gravity", "moon").returncode == 1
     assert _run(b, [], "--bogus").returncode == 1
     res = _run(b, [ANGLE_HEADER, *_rows(100)], "--decimate", "10", "--vel", "1,2,3",
                "--pitch", "10")

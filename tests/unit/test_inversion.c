@@ -16,7 +16,7 @@ static double urand(double lo, double hi) { return lo + (hi - lo) * rand() / (do
 static sins_params_t default_params(void)
 {
     sins_config_t c;
-    sins_config_default(&c);
+    test_config_flat(&c);
     return c.params;
 }
 
@@ -161,7 +161,7 @@ static void test_linear_model_reads_the_scale_factor_error(void **state)
 {
     (void)state;
     sins_config_t cfg;
-    sins_config_default(&cfg);
+    test_config_flat(&cfg);
     cfg.model = SINS_MODEL_LINEAR;
     const sins_params_t *p = &cfg.params;
     for (int trial = 0; trial < 50; ++trial) {
@@ -285,7 +285,7 @@ typedef struct {
 static rec_err_t run_dynamic(sins_model_t model, double seconds)
 {
     sins_config_t cfg;
-    sins_config_default(&cfg);
+    test_config_flat(&cfg);
     cfg.model = model;
     static sins_state_t st;
     assert_int_equal(sins_init(&st, &cfg), SINS_OK);
@@ -416,7 +416,7 @@ static void test_singular_accelerometer_holds_last_good_value(void **state)
 {
     (void)state;
     sins_config_t cfg;
-    sins_config_default(&cfg);
+    test_config_flat(&cfg);
     static sins_state_t st;
     assert_int_equal(sins_init(&st, &cfg), SINS_OK);
     sins_sample_t good = {{SINS_R(-0.01), SINS_R(0.02), SINS_R(0.005)},
@@ -455,7 +455,7 @@ static void test_newton_iteration_bound_sets_flag(void **state)
 {
     (void)state;
     sins_config_t cfg;
-    sins_config_default(&cfg);
+    test_config_flat(&cfg);
     cfg.newton_max_iter = 1u;
     static sins_state_t st;
     assert_int_equal(sins_init(&st, &cfg), SINS_OK);
@@ -477,7 +477,7 @@ static void test_bad_samples_are_flagged_and_never_propagate_nan(void **state)
 {
     (void)state;
     sins_config_t cfg;
-    sins_config_default(&cfg);
+    test_config_flat(&cfg);
     static sins_state_t st;
     assert_int_equal(sins_init(&st, &cfg), SINS_OK);
     sins_solution_t sol;
@@ -518,30 +518,38 @@ static void test_invalid_configuration_is_rejected(void **state)
     sins_config_t c;
     sins_solution_t sol;
     const sins_sample_t s = {{0}, {0}, 0};
-    sins_config_default(&c);
+    test_config_flat(&c);
     assert_int_equal(sins_init(NULL, &c), SINS_E_ARG);
     c.lat_rad = SINS_R(1.6);
     assert_int_equal(sins_init(&st, &c), SINS_E_CONFIG);
     assert_int_equal(sins_step(&st, &s, &sol), SINS_E_STATE);
-    sins_config_default(&c);
+    test_config_flat(&c);
     c.dt_s = SINS_R(1.0 / 5000.0);
     assert_int_equal(sins_init(&st, &c), SINS_E_CONFIG);
-    sins_config_default(&c);
+    test_config_flat(&c);
     c.dt_s = SINS_R(1.0 / 40.0);
     assert_int_equal(sins_init(&st, &c), SINS_E_CONFIG);
-    sins_config_default(&c);
+    test_config_flat(&c);
     c.params.gyro[1].H = SINS_R(-0.2);
     assert_int_equal(sins_init(&st, &c), SINS_E_CONFIG);
-    sins_config_default(&c);
+    test_config_flat(&c);
     c.params.accel[2].kd = SINS_R(NAN);
     assert_int_equal(sins_init(&st, &c), SINS_E_CONFIG);
-    sins_config_default(&c);
+    test_config_flat(&c);
     c.model = (sins_model_t)7;
     assert_int_equal(sins_init(&st, &c), SINS_E_CONFIG);
+    test_config_flat(&c);
+    c.earth_rotation = 2;
+    assert_int_equal(sins_init(&st, &c), SINS_E_CONFIG);
     sins_config_default(&c);
-    c.gravity = SINS_GRAVITY_EARTH;
-    assert_int_equal(sins_init(&st, &c), SINS_E_UNSUPPORTED);
+    c.earth.b_m = SINS_R(0.0);
+    assert_int_equal(sins_init(&st, &c), SINS_E_CONFIG);
     sins_config_default(&c);
+    c.earth.GM_m3ps2 = SINS_R(INFINITY);
+    assert_int_equal(sins_init(&st, &c), SINS_E_CONFIG);
+    sins_config_default(&c);
+    assert_int_equal(sins_init(&st, &c), SINS_OK);
+    test_config_flat(&c);
     c.dt_s = SINS_R(1.0 / 4000.0);
     assert_int_equal(sins_init(&st, &c), SINS_OK);
     c.dt_s = SINS_R(1.0 / 50.0);

@@ -10,7 +10,7 @@
 static sins_config_t linear_config(void)
 {
     sins_config_t c;
-    sins_config_default(&c);
+    test_config_flat(&c);
     c.model = SINS_MODEL_LINEAR;
     return c;
 }

@@ -30,6 +30,14 @@
         }                                                                                      \
     } while (0)
 
+/* Defaults with flat gravity and no Earth rotation: the closed forms of the tests assume them. */
+static inline void test_config_flat(sins_config_t *c)
+{
+    sins_config_default(c);
+    c->gravity = SINS_GRAVITY_FLAT;
+    c->earth_rotation = 0;
+}
+
 /* Instrument i: input axis i, cross axis (i+1)%3, gimbal axis (i+2)%3 (CONVENTIONS.md). */
 static inline int ax_in(int i) { return i; }
 static inline int ax_cr(int i) { return (i + 1) % 3; }

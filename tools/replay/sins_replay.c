@@ -34,7 +34,8 @@ static void usage(FILE *f)
         "  '%s'\n"
         "  one row per input row, in input order: body rate (rad/s) and specific force (m/s^2) in\n"
         "  body axes, pitch/yaw/roll (rad), velocity (m/s) and position (m) in launch axes, lat/lon\n"
-        "  (rad, geocentric) and h (m) of the launch point (until the Earth model), and status:\n"
+        "  (rad, geocentric) and h (m, along the radius over the triaxial ellipsoid) of the\n"
+        "  current position, and status:\n"
         "    1 startup/end (one-sided differences)   2 Newton not converged   4 rate held\n"
         "    8 accelerometer system singular, W held 16 input angle rejected  32 sample missing\n"
         "    64 accelerometer stuck in friction      128 navigation update non-finite, held\n"
@@ -44,8 +45,10 @@ static void usage(FILE *f)
         "\n"
         "Options:\n"
         "  --model linear|static|dynamic   inversion model (default dynamic)\n"
-        "  --gravity flat|earth            gravity model (default flat; earth: not yet built)\n"
-        "  --earth-rotation on|off         (default off; on: not yet built)\n"
+        "  --gravity flat|earth            gravity: uniform 9.80665 m/s^2 along -YC, or the triaxial\n"
+        "                                  Earth (MacCullagh potential) at the position (default earth)\n"
+        "  --earth-rotation on|off         on: the launch frame is Earth-fixed and the gyros sense\n"
+        "                                  inertial rate; off: the launch frame is inertial (default on)\n"
         "  --lat DEG --lon DEG --alt M     launch point, geocentric (default 50, 36.25, 0)\n"
         "  --azimuth DEG                   launch azimuth of XC from north (default 0)\n"
         "  --pitch DEG --yaw DEG --roll DEG  initial attitude (default 0)\n"
@@ -298,11 +301,6 @@ int main(int argc, char **argv)
     const int po = parse_options(argc, argv, &o);
     if (po <= 0) {
         return po < 0 ? 0 : 1;
-    }
-    if (o.cfg.gravity == SINS_GRAVITY_EARTH || o.cfg.earth_rotation) {
-        fprintf(stderr, "sins_replay: --gravity earth and --earth-rotation on need the triaxial "
-                        "Earth model, which this build does not have yet\n");
-        return 1;
     }
     static sins_state_t st;
     static char line[LINE_MAX_CHARS];

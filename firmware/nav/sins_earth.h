@@ -1,0 +1,58 @@
+/*
+ * sins_earth.h - the triaxial Earth of the paper: MacCullagh gravity (eq. 15, 19 corrected), the
+ * triaxial Krasovsky ellipsoid (eq. 17, 20-21), the launch frame and its link to planetocentric
+ * axes (eq. 16, 18). Planetocentric axes O0 X0 Y0 Z0 are right-handed (CONVENTIONS.md): Z0 polar,
+ * X0 at longitude 0, Y0 at 90 deg E. Errata 5-9 are derived in docs/equations.md.
+ * No state, no heap; every function is O(1).
+ */
+#ifndef SINS_EARTH_H
+#define SINS_EARTH_H
+
+#include "sins_math.h"
+
+typedef struct {
+    sins_real_t a_m;          /* ellipsoid semi-axis along X0 */
+    sins_real_t b_m;          /* ellipsoid semi-axis along Y0 */
+    sins_real_t c_m;          /* polar semi-axis */
+    sins_real_t GM_m3ps2;     /* f M, erratum 5: 3.9873e14 (printed e25) */
+    sins_real_t dBA_m2;       /* (B - A) / M, equatorial ellipticity of the inertia */
+    sins_real_t dCA_m2;       /* (C - A) / M */
+    sins_real_t omega_ie_radps; /* Earth rate about Z0 */
+} sins_earth_param_t;
+
+/* The constants of CONVENTIONS.md (A, B, C = 8.0101e37, 8.0103e37, 8.0365e37 kg m^2,
+ * M = 5.9742e24 kg, f = 6.6742e-11, a, b, c = 6378351.3, 6378137.7, 6356863 m). */
+void sins_earth_default(sins_earth_param_t *e);
+
+/* Gravitational acceleration (m/s^2, planetocentric axes) at P0 (m): the gradient of
+ * U = fM/r + f(A + B + C - 3I)/(2 r^3), I = A ux^2 + B uy^2 + C uz^2, written with A taken out
+ * (it cancels) so that float keeps the J2-sized terms: ~40 flops, one sqrt. */
+void sins_earth_gravity(const sins_earth_param_t *e, const sins_real_t P0_m[3], sins_real_t g0[3]);
+
+/* Radius of the ellipsoid along the unit vector u (erratum 7): 1/sqrt(ux^2/a^2 + uy^2/b^2 + uz^2/c^2). */
+sins_real_t sins_earth_surface_radius(const sins_earth_param_t *e, const sins_real_t u[3]);
+
+/* Geocentric latitude, longitude (rad) and planetocentric altitude along the radius (m) of P0
+ * (eq. 20-21: h = |P0| - rho(u)). At the centre (|P0| = 0) returns 0, 0, -rho(Z0). */
+void sins_earth_geocentric(const sins_earth_param_t *e, const sins_real_t P0_m[3],
+                           sins_real_t *lat_rad, sins_real_t *lon_rad, sins_real_t *h_m);
+
+/* Unit radial of a geocentric latitude and longitude. */
+void sins_earth_radial(sins_real_t lat_rad, sins_real_t lon_rad, sins_real_t u[3]);
+
+/* M_CO (erratum 8): columns XC, YC, ZC in planetocentric axes; YC up the geocentric radial, XC at
+ * azimuth az from local north towards east, ZC = XC x YC. Orthonormal, determinant +1. */
+void sins_earth_launch_axes(sins_real_t lat_rad, sins_real_t lon_rad, sins_real_t az_rad,
+                            sins_m3_t *M_CO);
+
+/* Planetocentric position of the launch point: (rho(u) + h0) u. */
+void sins_earth_launch_origin(const sins_earth_param_t *e, sins_real_t lat_rad, sins_real_t lon_rad,
+                              sins_real_t h0_m, sins_real_t P_L_m[3]);
+
+/* eq. (16) corrected: P0 = P_L + M_CO R_C, and its inverse R_C = M_CO^T (P0 - P_L). */
+void sins_earth_launch_to_pc(const sins_m3_t *M_CO, const sins_real_t P_L_m[3],
+                             const sins_real_t R_C_m[3], sins_real_t P0_m[3]);
+void sins_earth_pc_to_launch(const sins_m3_t *M_CO, const sins_real_t P_L_m[3],
+                             const sins_real_t P0_m[3], sins_real_t R_C_m[3]);
+
+#endif /* SINS_EARTH_H */

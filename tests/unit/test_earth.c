@@ -1,0 +1,328 @@
+/*
+ * test_earth.c - the triaxial Earth: gravity against the finite-difference gradient of
+ * MacCullagh's potential (written here from the raw constants), symmetry of the biaxial case,
+ * M_CO orthonormality, launch <-> planetocentric round trip, points on the ellipsoid, J2, and a
+ * vehicle at rest on the rotating Earth for 600 s.
+ */
+#include "test_util.h"
+
+#include <stdlib.h>
+
+static double urand(double lo, double hi) { return lo + (hi - lo) * rand() / (double)RAND_MAX; }
+
+#define F_GRAV 6.6742e-11
+#define M_EARTH 5.9742e24
+#define A_EARTH 8.0101e37
+#define B_EARTH 8.0103e37
+#define C_EARTH 8.0365e37
+#define DEG (3.14159265358979323846 / 180.0)
+
+/* U = fM/r + f(A + B + C - 3I)/(2 r^3), I = A ux^2 + B uy^2 + C uz^2 (CONVENTIONS.md). */
+static double potential(const double P[3], double A, double B, double C)
+{
+    const double r = sqrt(P[0] * P[0] + P[1] * P[1] + P[2] * P[2]);
+    const double I = (A * P[0] * P[0] + B * P[1] * P[1] + C * P[2] * P[2]) / (r * r);
+    return F_GRAV * M_EARTH / r + F_GRAV * (A + B + C - 3.0 * I) / (2.0 * r * r * r);
+}
+
+static void gravity_d(const sins_earth_param_t *e, const double P[3], double g[3])
+{
+    const sins_real_t Pr[3] = {(sins_real_t)P[0], (sins_real_t)P[1], (sins_real_t)P[2]};
+    sins_real_t gr[3];
+    sins_earth_gravity(e, Pr, gr);
+    for (int j = 0; j < 3; ++j) g[j] = (double)gr[j];
+}
+
+static void test_gravity_is_gradient_of_potential(void **state)
+{
+    (void)state;
+    sins_earth_param_t e;
+    sins_earth_default(&e);
+    srand(5);
+    double worst = 0;
+    for (int k = 0; k < 300; ++k) {
+        const double r = urand(6.35e6, 8.0e6), lat = urand(-90, 90) * DEG, lon = urand(-180, 180) * DEG;
+        const double P[3] = {r * cos(lat) * cos(lon), r * cos(lat) * sin(lon), r * sin(lat)};
+        double g[3];
+        gravity_d(&e, P, g);
+        for (int j = 0; j < 3; ++j) {
+            double Pp[3] = {P[0], P[1], P[2]}, Pm[3] = {P[0], P[1], P[2]};
+            const double step = 2.0;
+            Pp[j] += step;
+            Pm[j] -= step;
+            const double fd = (potential(Pp, A_EARTH, B_EARTH, C_EARTH)
+                               - potential(Pm, A_EARTH, B_EARTH, C_EARTH)) / (2.0 * step);
+            worst = fmax(worst, fabs(fd - g[j]));
+        }
+    }
+    print_message("max |g - grad U| = %.3g m/s^2\n", worst);
+    assert_true(worst < TOL(2e-8, 3e-6));
+}
+
+/* With A = B and a = b the field and the figure are symmetric about Z0. */
+static void test_biaxial_case_is_axisymmetric(void **state)
+{
+    (void)state;
+    sins_earth_param_t e;
+    sins_earth_default(&e);
+    e.dBA_m2 = SINS_R(0.0);
+    e.b_m = e.a_m;
+    srand(9);
+    for (int k = 0; k < 200; ++k) {
+        const double r = urand(6.35e6, 7e6), lat = urand(-89, 89) * DEG;
+        const double lon1 = urand(-180, 180) * DEG, lon2 = urand(-180, 180) * DEG;
+        const double P1[3] = {r * cos(lat) * cos(lon1), r * cos(lat) * sin(lon1), r * sin(lat)};
+        const double P2[3] = {r * cos(lat) * cos(lon2), r * cos(lat) * sin(lon2), r * sin(lat)};
+        double g1[3], g2[3];
+        gravity_d(&e, P1, g1);
+        gravity_d(&e, P2, g2);
+        const double rad1 = (g1[0] * P1[0] + g1[1] * P1[1] + g1[2] * P1[2]) / r;
+        const double rad2 = (g2[0] * P2[0] + g2[1] * P2[1] + g2[2] * P2[2]) / r;
+        ASSERT_NEAR(rad1, rad2, TOL(1e-12, 6e-6));
+        ASSERT_NEAR(g1[2], g2[2], TOL(1e-12, 6e-6));
+        sins_real_t u1[3], u2[3];
+        sins_earth_radial((sins_real_t)lat, (sins_real_t)lon1, u1);
+        sins_earth_radial((sins_real_t)lat, (sins_real_t)lon2, u2);
+        ASSERT_NEAR(sins_earth_surface_radius(&e, u1), sins_earth_surface_radius(&e, u2),
+                    TOL(1e-8, 1.0));
+    }
+    /* and the default (triaxial) field is not: the equatorial ellipticity shows at 1e-5 */
+    sins_earth_default(&e);
+    const double P1[3] = {6.4e6, 0, 0}, P2[3] = {0, 6.4e6, 0};
+    double g1[3], g2[3];
+    gravity_d(&e, P1, g1);
+    gravity_d(&e, P2, g2);
+    assert_true(fabs(fabs(g1[0]) - fabs(g2[1])) > 1e-5);
+}
+
+static double det3d(const sins_m3_t *M)
+{
+    double m[3][3];
+    for (int i = 0; i < 3; ++i)
+        for (int j = 0; j < 3; ++j) m[i][j] = (double)M->m[i][j];
+    return m[0][0] * (m[1][1] * m[2][2] - m[1][2] * m[2][1])
+         - m[0][1] * (m[1][0] * m[2][2] - m[1][2] * m[2][0])
+         + m[0][2] * (m[1][0] * m[2][1] - m[1][1] * m[2][0]);
+}
+
+static void test_launch_axes_orthonormal_right_handed(void **state)
+{
+    (void)state;
+    srand(13);
+    for (int k = 0; k < 1000; ++k) {
+        const sins_real_t lat = (sins_real_t)(urand(-90, 90) * DEG);
+        const sins_real_t lon = (sins_real_t)(urand(-180, 180) * DEG);
+        const sins_real_t az = (sins_real_t)(urand(-360, 360) * DEG);
+        sins_m3_t M;
+        sins_earth_launch_axes(lat, lon, az, &M);
+        for (int i = 0; i < 3; ++i) {
+            for (int j = 0; j < 3; ++j) {
+                double d = 0;
+                for (int n = 0; n < 3; ++n) d += (double)M.m[n][i] * (double)M.m[n][j];
+                ASSERT_NEAR(d, i == j ? 1.0 : 0.0, TOL(1e-15, 5e-7));
+            }
+        }
+        ASSERT_NEAR(det3d(&M), 1.0, TOL(1e-15, 5e-7));
+        /* YC is the geocentric radial; XC points north at azimuth 0, so its Z0 part is
+         * cos(az) cos(lat) */
+        sins_real_t u[3];
+        sins_earth_radial(lat, lon, u);
+        for (int i = 0; i < 3; ++i) ASSERT_NEAR(M.m[i][1], u[i], TOL(1e-15, 5e-7));
+        ASSERT_NEAR(M.m[2][0], cos((double)az) * cos((double)lat), TOL(1e-15, 5e-7));
+    }
+}
+
+static void test_launch_pc_round_trip(void **state)
+{
+    (void)state;
+    sins_earth_param_t e;
+    sins_earth_default(&e);
+    srand(17);
+    double worst = 0;
+    for (int k = 0; k < 1000; ++k) {
+        const sins_real_t lat = (sins_real_t)(urand(-90, 90) * DEG);
+        const sins_real_t lon = (sins_real_t)(urand(-180, 180) * DEG);
+        sins_m3_t M;
+        sins_real_t PL[3], R[3], P0[3], R2[3];
+        sins_earth_launch_axes(lat, lon, (sins_real_t)(urand(0, 360) * DEG), &M);
+        sins_earth_launch_origin(&e, lat, lon, (sins_real_t)urand(-100, 5000), PL);
+        for (int j = 0; j < 3; ++j) R[j] = (sins_real_t)urand(-2e6, 2e6);
+        sins_earth_launch_to_pc(&M, PL, R, P0);
+        sins_earth_pc_to_launch(&M, PL, P0, R2);
+        for (int j = 0; j < 3; ++j) worst = fmax(worst, fabs((double)R2[j] - (double)R[j]));
+    }
+    print_message("launch -> planetocentric -> launch: max error %.3g m\n", worst);
+    assert_true(worst < TOL(1e-6, 1.0));
+}
+
+static void test_points_on_ellipsoid_have_zero_altitude(void **state)
+{
+    (void)state;
+    sins_earth_param_t e;
+    sins_earth_default(&e);
+    srand(19);
+    for (int k = 0; k < 1000; ++k) {
+        const double lat = urand(-90, 90) * DEG, lon = urand(-180, 180) * DEG;
+        sins_real_t u[3], P[3];
+        sins_earth_radial((sins_real_t)lat, (sins_real_t)lon, u);
+        const sins_real_t rho = sins_earth_surface_radius(&e, u);
+        for (int j = 0; j < 3; ++j) P[j] = rho * u[j];
+        const double q = pow((double)P[0] / (double)e.a_m, 2) + pow((double)P[1] / (double)e.b_m, 2)
+                       + pow((double)P[2] / (double)e.c_m, 2);
+        ASSERT_NEAR(q, 1.0, TOL(1e-14, 5e-7));
+        sins_real_t la, lo, h;
+        sins_earth_geocentric(&e, P, &la, &lo, &h);
+        ASSERT_NEAR(h, 0.0, TOL(1e-8, 1.5));
+        ASSERT_NEAR(la, lat, TOL(1e-14, 5e-7));
+        if (fabs(lat) < 89.9 * DEG) {
+            ASSERT_NEAR(cos((double)lo - lon), 1.0, TOL(1e-14, 5e-7));
+        }
+        /* and 1 km up along the radius is 1 km of altitude */
+        for (int j = 0; j < 3; ++j) P[j] = (rho + SINS_R(1000.0)) * u[j];
+        sins_earth_geocentric(&e, P, &la, &lo, &h);
+        ASSERT_NEAR(h, 1000.0, TOL(1e-8, 1.5));
+    }
+}
+
+static void test_J2_of_the_constants(void **state)
+{
+    (void)state;
+    sins_earth_param_t e;
+    sins_earth_default(&e);
+    const double J2 = ((double)e.dCA_m2 - 0.5 * (double)e.dBA_m2) / ((double)e.a_m * (double)e.a_m);
+    const double J2_raw = (C_EARTH - 0.5 * (A_EARTH + B_EARTH)) / (M_EARTH * 6378351.3 * 6378351.3);
+    print_message("J2 = %.6g\n", J2);
+    ASSERT_NEAR(J2, J2_raw, 1e-9);
+    assert_true(J2 > 1.07e-3 && J2 < 1.09e-3);
+    ASSERT_NEAR(e.GM_m3ps2, 3.9873e14, 1e10); /* erratum 5: printed 3.9873e25 */
+}
+
+/* ---- At rest on the rotating Earth ---------------------------------------------------------- */
+
+static double static_angle(double k, const double *coef, int gyro)
+{
+    /* gyro: k x = -Q((wi^2 - wc^2) s c - wi wc cos 2x) - H (wc s + wi c); coef = Q, H, wi, wc
+     * accel: k x = -mL (Wi c + Wc s); coef = 0, mL, Wi, Wc */
+    double x = 0;
+    for (int it = 0; it < 100; ++it) {
+        const double s = sin(x), c = cos(x);
+        const double F = -coef[0] * ((coef[2] * coef[2] - coef[3] * coef[3]) * s * c
+                                     - coef[2] * coef[3] * cos(2 * x))
+                       - coef[1] * (coef[3] * s + coef[2] * c);
+        const double dF = -coef[0] * ((coef[2] * coef[2] - coef[3] * coef[3]) * cos(2 * x)
+                                      + 2 * coef[2] * coef[3] * sin(2 * x))
+                        - coef[1] * (coef[3] * c - coef[2] * s);
+        const double dx = (k * x - F) / (k - dF);
+        x -= dx;
+        if (fabs(dx) < 1e-17) break;
+    }
+    (void)gyro;
+    return x;
+}
+
+typedef struct {
+    double lat_deg, lon_deg, alt_m, az_deg, pitch_deg, yaw_deg, roll_deg;
+} site_t;
+
+static void rest_run(const site_t *s, sins_model_t model, double *pos_err, double *att_err)
+{
+    sins_config_t cfg;
+    sins_config_default(&cfg); /* Earth gravity and rotation on */
+    cfg.model = model;
+    cfg.dt_s = SINS_R(0.01);
+    cfg.lat_rad = (sins_real_t)(s->lat_deg * DEG);
+    cfg.lon_rad = (sins_real_t)(s->lon_deg * DEG);
+    cfg.alt_m = (sins_real_t)s->alt_m;
+    cfg.azimuth_rad = (sins_real_t)(s->az_deg * DEG);
+    cfg.pitch_rad = (sins_real_t)(s->pitch_deg * DEG);
+    cfg.yaw_rad = (sins_real_t)(s->yaw_deg * DEG);
+    cfg.roll_rad = (sins_real_t)(s->roll_deg * DEG);
+    static sins_state_t st;
+    assert_int_equal(sins_init(&st, &cfg), SINS_OK);
+    /* Body rate = M omega_ie_L; specific force = -M (g - w x (w x P_L)) in launch axes. */
+    sins_m3_t M0;
+    sins_get_M_launch2body(&st, &M0);
+    sins_real_t g0[3];
+    sins_earth_gravity(&cfg.earth, st.P_L_m, g0);
+    const double W = (double)cfg.earth.omega_ie_radps;
+    const double P[3] = {(double)st.P_L_m[0], (double)st.P_L_m[1], (double)st.P_L_m[2]};
+    const double plumb0[3] = {-((double)g0[0] + W * W * P[0]), -((double)g0[1] + W * W * P[1]),
+                              -(double)g0[2]};
+    const double w0[3] = {0, 0, W};
+    double wL[3] = {0}, fL[3] = {0}, wb[3] = {0}, fb[3] = {0};
+    for (int i = 0; i < 3; ++i)
+        for (int j = 0; j < 3; ++j) {
+            wL[i] += (double)st.M_CO.m[j][i] * w0[j];
+            fL[i] += (double)st.M_CO.m[j][i] * plumb0[j];
+        }
+    for (int i = 0; i < 3; ++i)
+        for (int j = 0; j < 3; ++j) {
+            wb[i] += (double)M0.m[i][j] * wL[j];
+            fb[i] += (double)M0.m[i][j] * fL[j];
+        }
+    sins_sample_t smp = {{0}, {0}, 0};
+    for (int i = 0; i < 3; ++i) {
+        const double cg[4] = {(double)cfg.params.gyro[i].Q, (double)cfg.params.gyro[i].H,
+                              wb[ax_in(i)], wb[ax_cr(i)]};
+        const double ca[4] = {0.0, (double)(cfg.params.accel[i].m * cfg.params.accel[i].L),
+                              fb[ax_in(i)], fb[ax_cr(i)]};
+        smp.beta_rad[ax_g(i)] = (sins_real_t)static_angle((double)cfg.params.gyro[i].C, cg, 1);
+        smp.phi_rad[ax_g(i)] = (sins_real_t)static_angle((double)cfg.params.accel[i].ky, ca, 0);
+    }
+    sins_solution_t sol;
+    *pos_err = 0;
+    *att_err = 0;
+    for (long k = 0; k <= 60000; ++k) { /* 600 s at 100 Hz */
+        if (sins_step(&st, &smp, &sol) == 1) {
+            double r2 = 0;
+            for (int j = 0; j < 3; ++j) r2 += pow((double)sins_acc_value(&sol.R_launch_m[j]), 2);
+            *pos_err = fmax(*pos_err, sqrt(r2));
+        }
+    }
+    sins_m3_t M1;
+    sins_get_M_launch2body(&st, &M1);
+    /* rotation angle of D = M1 M0^T from its skew part (acos of the trace loses it near 0) */
+    double D[3][3] = {{0}};
+    for (int i = 0; i < 3; ++i)
+        for (int j = 0; j < 3; ++j)
+            for (int n = 0; n < 3; ++n) D[i][j] += (double)M1.m[i][n] * (double)M0.m[j][n];
+    const double sx = D[2][1] - D[1][2], sy = D[0][2] - D[2][0], sz = D[1][0] - D[0][1];
+    *att_err = atan2(0.5 * sqrt(sx * sx + sy * sy + sz * sz),
+                     0.5 * (D[0][0] + D[1][1] + D[2][2] - 1.0)) / DEG;
+}
+
+static void test_at_rest_on_rotating_earth_stays_put(void **state)
+{
+    (void)state;
+    static const site_t sites[] = {
+        {50.0, 36.25, 0.0, 0.0, 0.0, 0.0, 0.0},       /* the default launch point */
+        {-33.9, 151.2, 500.0, 30.0, 0.0, 0.0, 0.0},   /* Sydney, 500 m, azimuth 30 deg */
+        {70.0, -20.0, 3000.0, 135.0, 10.0, -5.0, 3.0}, /* far north, tilted body */
+        {-5.0, 100.0, 0.0, 270.0, 0.0, 0.0, 0.0},     /* near the equator, west launch */
+    };
+    for (size_t n = 0; n < sizeof sites / sizeof sites[0]; ++n) {
+        for (int m = SINS_MODEL_STATIC; m <= SINS_MODEL_DYNAMIC; ++m) {
+            double pos, att;
+            rest_run(&sites[n], (sins_model_t)m, &pos, &att);
+            print_message("at rest %6.1f %6.1f %6.0f m az %5.1f %s: max |R| %.3g m, attitude %.3g deg\n",
+                          sites[n].lat_deg, sites[n].lon_deg, sites[n].alt_m, sites[n].az_deg,
+                          m == SINS_MODEL_STATIC ? "static " : "dynamic", pos, att);
+            assert_true(pos < 1.0);
+            assert_true(att < 0.001);
+        }
+    }
+}
+
+int main(void)
+{
+    const struct CMUnitTest tests[] = {
+        cmocka_unit_test(test_gravity_is_gradient_of_potential),
+        cmocka_unit_test(test_biaxial_case_is_axisymmetric),
+        cmocka_unit_test(test_launch_axes_orthonormal_right_handed),
+        cmocka_unit_test(test_launch_pc_round_trip),
+        cmocka_unit_test(test_points_on_ellipsoid_have_zero_altitude),
+        cmocka_unit_test(test_J2_of_the_constants),
+        cmocka_unit_test(test_at_rest_on_rotating_earth_stays_put),
+    };
+    return cmocka_run_group_tests_name("earth_" SINS_REAL_NAME, tests, NULL, NULL);
+}
