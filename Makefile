@@ -57,7 +57,7 @@ $(HOST)/libsins_f64.so: $(NAV_SRC) $(NAV_HDR)
 
 .SECONDARY:
 
-.PHONY: all help deps venv test unit pytest gen gen-check lint hil bench clean
+.PHONY: all help deps venv test unit pytest gen gen-check lint hil bench accuracy clean
 
 all: $(HOST)/sins_replay $(HOST)/sins_replay_f32  ## build both replay tools (double, float)
 
@@ -80,7 +80,7 @@ unit: deps $(foreach n,$(UNIT_NAMES),$(HOST)/$(n)_f64 $(HOST)/$(n)_f32)  ## CMoc
 	  echo "== $$t"; $$t || fail=1; done; exit $$fail
 
 pytest: venv all $(HOST)/libsins_f64.so  ## Python tests (plant, Earth model, replay tool, acceptance)
-	$(PY) -m pytest -q tests/py
+	$(PY) -m pytest -q tests/py tests/sim
 
 gen: venv  ## regenerate code derived symbolically (SymPy gyro model)
 	$(PY) tools/gen_gyro_model.py
@@ -96,6 +96,9 @@ test: deps venv all unit gen-check lint pytest  ## every test
 
 hil: venv all  ## main job (until the CAN HIL lands: replay demo on a generated maneuver, error table)
 	$(PY) -m tools.replay_demo
+
+accuracy: venv all  ## every scenario x model x build, rate/noise sweep: build/accuracy/{results.json,report.md,*.png}
+	$(PY) -m sim.accuracy
 
 bench: deps $(HOST)/sins_bench_f64 $(HOST)/sins_bench_f32  ## ns and instructions per step, each model and build
 	@tools/bench.sh $(HOST)

@@ -7,6 +7,7 @@ import io
 import numpy as np
 
 from .sensors import AngleLog
+from .truth import Env, Trajectory, body_inputs
 
 ANGLE_HEADER = "t,beta_x,beta_y,beta_z,phi_x,phi_y,phi_z"
 SOLUTION_COLUMNS = ("t,wx,wy,wz,fx,fy,fz,pitch,yaw,roll,vx,vy,vz,x,y,z,lat,lon,h,status").split(",")
@@ -17,6 +18,21 @@ def angles_csv(log: AngleLog) -> str:
     data = np.column_stack([log.t, log.beta, log.phi])
     buf = io.StringIO()
     np.savetxt(buf, data, delimiter=",", fmt=["%.6f"] + ["%.17g"] * 6, header=ANGLE_HEADER,
+               comments="")
+    return buf.getvalue()
+
+
+TRUTH_HEADER = "t,wx,wy,wz,fx,fy,fz,pitch,yaw,roll,vx,vy,vz,x,y,z"
+
+
+def truth_csv(traj: Trajectory, env: Env, t: np.ndarray) -> str:
+    """The truth in the replay output's units and frames (inertial body rate and specific force
+    in body axes, attitude, velocity and position in launch axes), for the same instants."""
+    w, _, f = body_inputs(traj, t, env)
+    th, ps, ga = traj.euler(t)
+    data = np.column_stack([t, w, f, th, ps, ga, traj.velocity_launch(t), traj.position_launch(t)])
+    buf = io.StringIO()
+    np.savetxt(buf, data, delimiter=",", fmt=["%.6f"] + ["%.17g"] * 15, header=TRUTH_HEADER,
                comments="")
     return buf.getvalue()
 

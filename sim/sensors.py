@@ -1,23 +1,32 @@
-"""Instrument dynamics: eq. (1) and (2) integrated by classical RK4 at a sub-step rate.
+"""Instrument dynamics: eq. (1) and (2) integrated by classical RK4 at a sub-step rate, with
+Karnopp stick-slip friction, pickoff errors and quantisation.
 
-Every instrument is a damped pendulum-like element J x'' + c x' + k x = F(x, t):
+Every instrument is a damped element J x'' + c x' + k x = F(x, t) - friction:
   gyro i:  J = B_i, c = b_i,  k = C_i,  F = -Q_i((wi^2 - wc^2) sin x cos x - wi wc cos 2x)
                                           - H_i (wc sin x + wi cos x) - B_i domega_g;
   accel i: J = I_i, c = kd_i, k = ky_i, F = -m_i L_i (Wi cos x + Wc sin x) - I_i domega_g,
 with wi/wc (Wi/Wc) the input/cross-axis components and g the gimbal axis (CONVENTIONS.md).
+Friction (accelerometers, Qco > 0), Karnopp's model: inside the velocity band |x'| < V_STICK the
+element sticks (x' = 0, x'' = 0) while the rest of the torque stays within Qco, and slips with
+the torque reduced by Qco once it exceeds it; outside the band the friction is -Qco sign(x'). A
+step whose Euler prediction takes the velocity through zero where static friction can hold ends
+stuck: the band alone lets RK4 stages straddle zero and the element creep (Qco/J h is far wider
+than any useful band).
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
+from scipy.spatial.transform import Rotation
 
 from .params import AX_CR, AX_GIMBAL, AX_IN, Params
-from .truth import Maneuver
+from .truth import Env, Trajectory, body_inputs
 
 QUANTUM_RAD = 2.0**-18
+V_STICK_RADPS = 1e-6  # Karnopp's stick band
 
 
 @dataclass
@@ -27,45 +36,99 @@ class AngleLog:
     phi: np.ndarray    # rad, (N, 3): phi_X, phi_Y, phi_Z
 
 
-def _forcing(p: Params, w: np.ndarray, dw: np.ndarray, f: np.ndarray) -> list[tuple]:
-    """Per instrument (gyros 1-3, accelerometers 1-3): (J, c, k, Qv, Hv, A, Bc, P, Qq, R), the
-    coefficients of F = -Qv (A s c - Bc c2) - Hv (P s + Qq c) - R, as Python lists over time."""
+@dataclass
+class SensorErrors:
+    """Pickoff and mounting errors, drawn per instrument from a seeded generator (1-sigma)."""
+
+    noise_rad: float = 0.0        # white noise on each angle sample
+    bias_rad: float = 0.0         # constant pickoff offset
+    scale: float = 0.0            # pickoff scale-factor error (relative)
+    misalign_rad: float = 0.0     # small rotation of each instrument's axes against the body
+    seed: int = 1
+    _draw: dict = field(default_factory=dict, repr=False)
+
+    def drawn(self) -> dict[str, np.ndarray]:
+        if not self._draw:
+            rng = np.random.default_rng(self.seed)
+            self._draw.update(bias=rng.normal(0.0, 1.0, 6) * self.bias_rad,
+                              scale=rng.normal(0.0, 1.0, 6) * self.scale,
+                              misalign=rng.normal(0.0, 1.0, (6, 3)) * self.misalign_rad,
+                              noise_rng=np.random.default_rng(self.seed + 1))
+        return self._draw
+
+
+NOISE_ON = SensorErrors(noise_rad=1e-5)
+
+
+def _forcing(p: Params, w: np.ndarray, dw: np.ndarray, f: np.ndarray,
+             errors: SensorErrors | None) -> list[tuple]:
+    """Per instrument (gyros 1-3, accelerometers 1-3): (J, c, k, Qco, Qv, Hv, A, Bc, P, Qq, R),
+    F = -Qv (A s c - Bc c2) - Hv (P s + Qq c) - R, as Python lists over time."""
+    mis = errors.drawn()["misalign"] if errors and errors.misalign_rad else None
     out = []
-    for i in range(3):
-        wi, wc, dg = w[:, AX_IN[i]], w[:, AX_CR[i]], dw[:, AX_GIMBAL[i]]
-        out.append((p.B[i], p.b[i], p.C[i], p.Q[i], p.H[i], (wi * wi - wc * wc).tolist(),
-                    (wi * wc).tolist(), wc.tolist(), wi.tolist(), (p.B[i] * dg).tolist()))
-    for i in range(3):
-        fi, fc, dg = f[:, AX_IN[i]], f[:, AX_CR[i]], dw[:, AX_GIMBAL[i]]
-        zeros = [0.0] * len(fi)
-        out.append((p.I[i], p.kd[i], p.ky[i], 0.0, p.m[i] * p.L[i], zeros, zeros, fc.tolist(),
-                    fi.tolist(), (p.I[i] * dg).tolist()))
+    for n in range(6):
+        i = n % 3
+        rot = Rotation.from_rotvec(mis[n]).as_matrix() if mis is not None else None
+        wv, dwv, fv = (w, dw, f) if rot is None else (w @ rot.T, dw @ rot.T, f @ rot.T)
+        dg = dwv[:, AX_GIMBAL[i]]
+        if n < 3:
+            wi, wc = wv[:, AX_IN[i]], wv[:, AX_CR[i]]
+            out.append((p.B[i], p.b[i], p.C[i], 0.0, p.Q[i], p.H[i], (wi * wi - wc * wc).tolist(),
+                        (wi * wc).tolist(), wc.tolist(), wi.tolist(), (p.B[i] * dg).tolist()))
+        else:
+            fi, fc = fv[:, AX_IN[i]], fv[:, AX_CR[i]]
+            zeros = [0.0] * len(fi)
+            out.append((p.I[i], p.kd[i], p.ky[i], p.Qco[i], 0.0, p.m[i] * p.L[i], zeros, zeros,
+                        fc.tolist(), fi.tolist(), (p.I[i] * dg).tolist()))
     return out
 
 
-def _integrate_one(coef: tuple, h: float, n_steps: int, every: int) -> list[float]:
+def integrate_instrument(coef: tuple, h: float, n_steps: int, every: int,
+                         x0: float | None = None, v0: float = 0.0) -> list[float]:
     """RK4 of one instrument over n_steps sub-steps (forcing given at every half step); returns x
-    at every `every`-th step, starting with the initial value."""
-    J, c, k, Qv, Hv, A, Bc, P, Qq, R = coef
+    at every `every`-th step, starting with the initial value: x0, v0 if given, else the static
+    balance at rest."""
+    J, c, k, qco, Qv, Hv, A, Bc, P, Qq, R = coef
     sin, cos = math.sin, math.cos
 
-    def acc(x: float, v: float, j: int) -> float:
+    def torque(x: float, v: float, j: int) -> float:
         s, co = sin(x), cos(x)
-        F = -Qv * (A[j] * s * co - Bc[j] * (co * co - s * s)) - Hv * (P[j] * s + Qq[j] * co) - R[j]
-        return (F - c * v - k * x) / J
+        return (-Qv * (A[j] * s * co - Bc[j] * (co * co - s * s)) - Hv * (P[j] * s + Qq[j] * co)
+                - R[j] - c * v - k * x)
 
-    # Start in the static balance k x = F(x) (fixed point, |dF/dx| << k), at rest.
+    def acc(x: float, v: float, j: int) -> float:
+        T = torque(x, v, j)
+        if qco > 0.0:
+            if abs(v) < V_STICK_RADPS:
+                if abs(T) <= qco:
+                    return 0.0
+                return (T - math.copysign(qco, T)) / J
+            return (T - math.copysign(qco, v)) / J
+        return T / J
+
     x = 0.0
-    for _ in range(60):
-        s, co = sin(x), cos(x)
-        x = (-Qv * (A[0] * s * co - Bc[0] * (co * co - s * s)) - Hv * (P[0] * s + Qq[0] * co)
-             - R[0]) / k
-    v = 0.0
+    for _ in range(60):  # static balance k x = F(x): fixed point, |dF/dx| << k
+        x += torque(x, 0.0, 0) / k
+    v = v0
+    if x0 is not None:
+        x = x0
     out = [x]
     half = 0.5 * h
     for n in range(n_steps):
         j = 2 * n
+        if qco > 0.0 and abs(v) < V_STICK_RADPS and abs(torque(x, 0.0, j)) <= qco:
+            v = 0.0  # stuck: hold still until the torque exceeds the static friction
+            ok = (abs(torque(x, 0.0, j + 1)) <= qco) and (abs(torque(x, 0.0, j + 2)) <= qco)
+            if ok:
+                if (n + 1) % every == 0:
+                    out.append(x)
+                continue
         k1x, k1v = v, acc(x, v, j)
+        if qco > 0.0 and v != 0.0 and v * (v + h * k1v) <= 0.0 and abs(torque(x, 0.0, j)) <= qco:
+            v = 0.0  # the element would stop within this step where static friction holds it
+            if (n + 1) % every == 0:
+                out.append(x)
+            continue
         k2x, k2v = v + half * k1v, acc(x + half * k1x, v + half * k1v, j + 1)
         k3x, k3v = v + half * k2v, acc(x + half * k2x, v + half * k2v, j + 1)
         k4x, k4v = v + h * k3v, acc(x + h * k3x, v + h * k3v, j + 2)
@@ -76,29 +139,33 @@ def _integrate_one(coef: tuple, h: float, n_steps: int, every: int) -> list[floa
     return out
 
 
-def simulate(man: Maneuver, p: Params, duration_s: float, rate_hz: float = 1000.0,
-             substeps: int = 10, warmup_s: float = 1.0,
-             quantum_rad: float | None = QUANTUM_RAD) -> AngleLog:
-    """Angles the instruments show for the maneuver, sampled at rate_hz from t = 0.
+def simulate(traj: Trajectory, p: Params, duration_s: float, rate_hz: float = 1000.0,
+             substeps: int = 10, warmup_s: float = 1.0, quantum_rad: float | None = QUANTUM_RAD,
+             env: Env | None = None, errors: SensorErrors | None = None) -> AngleLog:
+    """Angles the instruments show along the trajectory, sampled at rate_hz from t = 0.
 
     The dynamics start `warmup_s` before t = 0 in static balance, so that the start-up transient
-    has died out (time constants 6 ms gyro, 24 ms accelerometer) by the first sample.
+    has died out (time constants 6 ms gyro, 24 ms accelerometer) by the first sample. Pickoff
+    errors apply to the sampled angle: (1 + scale) x + bias + noise, then quantisation.
     """
-    if np.any(p.Qco != 0.0):
-        raise NotImplementedError("dry friction (Qco > 0) lands with the plant model issue")
+    env = env or Env()
     h = 1.0 / (rate_hz * substeps)
     n_warm = round(warmup_s * rate_hz) * substeps
     n_samples = round(duration_s * rate_hz) + 1
     n_steps = n_warm + (n_samples - 1) * substeps
     t_half = -n_warm * h + 0.5 * h * np.arange(2 * n_steps + 1)
-    w, dw = man.omega_body(t_half)
-    f = man.specific_force_body(t_half)
-    xs = np.array([_integrate_one(cf, h, n_steps, substeps) for cf in _forcing(p, w, dw, f)]).T
+    w, dw, f = body_inputs(traj, t_half, env)
+    coefs = _forcing(p, w, dw, f, errors)
+    del w, dw, f
+    xs = np.array([integrate_instrument(cf, h, n_steps, substeps) for cf in coefs]).T
     xs = xs[n_warm // substeps:]
+    if errors is not None:
+        d = errors.drawn()
+        xs = (1.0 + d["scale"]) * xs + d["bias"]
+        if errors.noise_rad:
+            xs = xs + d["noise_rng"].normal(0.0, errors.noise_rad, xs.shape)
     if quantum_rad:
         xs = np.round(xs / quantum_rad) * quantum_rad
     t = np.arange(n_samples) / rate_hz
     # columns: gyros 1-3 measure beta_Z, beta_X, beta_Y; accelerometers phi_Z, phi_X, phi_Y
-    beta = xs[:, [1, 2, 0]]
-    phi = xs[:, [4, 5, 3]]
-    return AngleLog(t=t, beta=beta, phi=phi)
+    return AngleLog(t=t, beta=xs[:, [1, 2, 0]], phi=xs[:, [4, 5, 3]])

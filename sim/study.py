@@ -1,5 +1,5 @@
-"""Accuracy of every inversion model and real type on one maneuver: the replay demo of `make hil`
-(until the CAN HIL lands) and the acceptance test share this."""
+"""Accuracy of every inversion model and real type on one scenario: the replay demo of `make hil`
+(until the CAN HIL lands), the acceptance tests and `make accuracy` share this."""
 
 from __future__ import annotations
 
@@ -7,9 +7,9 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from .evaluate import Errors, errors, run_replay
-from .params import Params
-from .sensors import AngleLog, simulate
-from .truth import Maneuver, maneuver_default
+from .scenarios import SCENARIOS, Scenario, scenario_log
+from .sensors import AngleLog
+from .truth import Trajectory
 
 ROOT = Path(__file__).resolve().parent.parent
 REPLAY = {"double": ROOT / "build" / "host" / "sins_replay",
@@ -24,19 +24,21 @@ class Row:
     err: Errors
 
 
-def maneuver_log(duration_s: float = 30.0, rate_hz: float = 1000.0) -> tuple[Maneuver, AngleLog]:
+def maneuver_log(duration_s: float = 30.0, rate_hz: float = 1000.0) -> tuple[Trajectory, AngleLog]:
     """The acceptance maneuver: eq. (1)-(2) with default parameters at 10 kHz, sampled at
     rate_hz and quantised to 2^-18 rad, flat gravity, no Earth rotation."""
-    man = maneuver_default()
-    return man, simulate(man, Params(), duration_s, rate_hz=rate_hz)
+    sc = SCENARIOS["maneuver"]
+    return sc.make(), scenario_log(sc, rate_hz=rate_hz, duration_s=duration_s)
 
 
-FLAT = ["--gravity", "flat", "--earth-rotation", "off"]
+def replay(sc: Scenario, traj: Trajectory, log: AngleLog, model: str, build: str) -> dict:
+    return run_replay(REPLAY[build], log, traj, model, sc.env.replay_options())
 
 
-def accuracy_matrix(man: Maneuver, log: AngleLog) -> list[Row]:
-    """Every model and build on the maneuver (flat gravity, launch frame inertial)."""
-    return [Row(m, b, errors(run_replay(REPLAY[b], log, man, m, FLAT), man))
+def accuracy_matrix(traj: Trajectory, log: AngleLog, sc: Scenario | None = None) -> list[Row]:
+    """Every model and build on one angle log."""
+    sc = sc or SCENARIOS["maneuver"]
+    return [Row(m, b, errors(replay(sc, traj, log, m, b), traj, sc.env))
             for b in REPLAY for m in MODELS]
 
 

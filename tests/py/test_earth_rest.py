@@ -12,7 +12,7 @@ import pytest
 
 from sim.evaluate import attitude_error_rad, run_replay
 from sim.rest import rest_log
-from sim.truth import Maneuver
+from sim.truth import still
 
 SITES = {  # lat, lon (deg), altitude (m), azimuth (deg)
     "default 50N 36.25E": (50.0, 36.25, 0.0, 0.0),
@@ -23,11 +23,11 @@ SITES = {  # lat, lon (deg), altitude (m), azimuth (deg)
 def _rest_run(binary: Path, site: tuple[float, float, float, float], model: str) -> dict:
     lat, lon, alt, az = site
     log = rest_log(np.radians(lat), np.radians(lon), alt, np.radians(az))
-    still = Maneuver(pitch=[], yaw=[], roll=[], accel=([], [], []))
+    rest = still()
     sol = run_replay(
         binary,
         log,
-        still,
+        rest,
         model,
         [
             "--gravity",
@@ -45,7 +45,7 @@ def _rest_run(binary: Path, site: tuple[float, float, float, float], model: str)
         ],
     )
     pos = np.sqrt(sol["x"] ** 2 + sol["y"] ** 2 + sol["z"] ** 2)
-    att = attitude_error_rad(still, sol["t"], sol["pitch"], sol["yaw"], sol["roll"])
+    att = attitude_error_rad(rest, sol["t"], sol["pitch"], sol["yaw"], sol["roll"])
     return {
         "pos_max_m": float(pos.max()),
         "att_max_deg": float(np.degrees(att.max())),

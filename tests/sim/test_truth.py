@@ -7,7 +7,7 @@ import numpy as np
 
 from sim.params import G0_MPS2, Params
 from sim.sensors import simulate
-from sim.truth import Maneuver, maneuver_default
+from sim.truth import maneuver_default, still
 
 
 def _skew_to_vec(s: np.ndarray) -> np.ndarray:
@@ -36,9 +36,8 @@ def test_velocity_and_position_integrate_acceleration() -> None:
 
 
 def test_sensors_at_rest_read_the_static_balance() -> None:
-    rest = Maneuver(pitch=[], yaw=[], roll=[], accel=([], [], []))
     p = Params()
-    log = simulate(rest, p, 0.1, quantum_rad=None)
+    log = simulate(still(), p, 0.1, quantum_rad=None)
     # gyro angles zero at zero rate; accelerometer 2 (phi_X, input Y): ky phi = -m L g cos(phi)
     assert np.abs(log.beta).max() < 1e-12
     phi_x = log.phi[-1, 0]
