@@ -12,7 +12,7 @@ WARN    := -Wall -Wextra -Werror -Wconversion -Wdouble-promotion -Wshadow -Wpeda
            -Wstrict-prototypes -Wmissing-prototypes -Wcast-qual -Wundef
 CSTD    := -std=c11
 OPT     ?= -O2 -g
-CFLAGS_CORE := $(CSTD) $(OPT) $(WARN) -Ifirmware/nav
+CFLAGS_CORE := $(CSTD) $(OPT) $(WARN) -Ifirmware/nav -Ifirmware/proto/gen -Ifirmware/app -Ihal -Ihal/fake
 DEPFLAGS = -MMD -MP
 
 NAV_SRC := $(wildcard firmware/nav/*.c)
@@ -45,6 +45,19 @@ $(HOST)/sins_replay: $(call REPLAY_OBJ,f64) $(HOST)/libsins_f64.a
 $(HOST)/sins_replay_f32: $(call REPLAY_OBJ,f32) $(HOST)/libsins_f32.a
 	$(CC) $^ -lm -o $@
 
+# The CAN node: protocol generated from the DBC, node logic, Linux HAL port.
+CAN_GEN := firmware/proto/gen/sins_can.c
+NODE_OBJ = $(HOST)/obj_$(1)/firmware/app/sins_node.o $(HOST)/obj_$(1)/$(CAN_GEN:.c=.o)
+$(HOST)/sins_node: $(call NODE_OBJ,f64) $(HOST)/obj_f64/firmware/app/main_linux.o \
+		$(HOST)/obj_f64/hal/linux/hal_can_socketcan.o $(HOST)/obj_f64/hal/linux/hal_time_posix.o $(HOST)/libsins_f64.a
+	$(CC) $^ -lm -o $@
+$(HOST)/sins_node_f32: $(call NODE_OBJ,f32) $(HOST)/obj_f32/firmware/app/main_linux.o \
+		$(HOST)/obj_f32/hal/linux/hal_can_socketcan.o $(HOST)/obj_f32/hal/linux/hal_time_posix.o $(HOST)/libsins_f32.a
+	$(CC) $^ -lm -o $@
+# The node's unit tests link the fake HAL port.
+$(HOST)/test_node_%: $(HOST)/obj_%/tests/unit/node/test_node.o $(call NODE_OBJ,%) $(HOST)/obj_%/hal/fake/hal_fake.o $(HOST)/libsins_%.a
+	$(CC) $^ -lcmocka -lm -o $@
+
 $(HOST)/sins_bench_%: $(HOST)/obj_%/tools/bench/sins_bench.o $(HOST)/libsins_%.a
 	$(CC) $^ -lm -o $@
 
@@ -59,7 +72,7 @@ $(HOST)/libsins_f64.so: $(NAV_SRC) $(NAV_HDR)
 
 .PHONY: all help deps venv test unit pytest gen gen-check lint hil bench accuracy clean
 
-all: $(HOST)/sins_replay $(HOST)/sins_replay_f32  ## build both replay tools (double, float)
+all: $(HOST)/sins_replay $(HOST)/sins_replay_f32 $(HOST)/sins_node $(HOST)/sins_node_f32  ## replay tools and CAN nodes (double, float)
 
 help:  ## list the targets
 	@grep -E '^[a-z][a-z0-9-]*:.*## ' $(MAKEFILE_LIST) | sed -E 's/:.*## /\t/' | expand -t 12
@@ -75,18 +88,22 @@ $(VENV)/.stamp: requirements.txt
 
 venv: $(VENV)/.stamp  ## create .venv with the pinned Python packages
 
-unit: deps $(foreach n,$(UNIT_NAMES),$(HOST)/$(n)_f64 $(HOST)/$(n)_f32)  ## CMocka unit tests, both builds
-	@fail=0; for t in $(foreach n,$(UNIT_NAMES),$(HOST)/$(n)_f64 $(HOST)/$(n)_f32); do \
+UNIT_BINS = $(foreach n,$(UNIT_NAMES) test_node,$(HOST)/$(n)_f64 $(HOST)/$(n)_f32)
+unit: deps $(UNIT_BINS)  ## CMocka unit tests (core, Earth, node on the fake HAL), both builds
+	@fail=0; for t in $(UNIT_BINS); do \
 	  echo "== $$t"; $$t || fail=1; done; exit $$fail
 
 pytest: venv all $(HOST)/libsins_f64.so  ## Python tests (plant, Earth model, replay tool, acceptance)
 	$(PY) -m pytest -q tests/py tests/sim
 
-gen: venv  ## regenerate code derived symbolically (SymPy gyro model)
+gen: venv  ## regenerate the generated code: SymPy gyro model, CAN pack/unpack from the DBC
 	$(PY) tools/gen_gyro_model.py
+	tools/gen_can.sh $(PY) firmware/proto/gen
 
 gen-check: venv  ## fail when generated code is stale
 	$(PY) tools/gen_gyro_model.py --check
+	@d=$$(mktemp -d) && tools/gen_can.sh $(PY) $$d >/dev/null && diff -r -q $$d firmware/proto/gen \
+	  && echo "generated CAN code is fresh" || { echo "stale generated CAN code (run: make gen)"; exit 1; }
 
 lint: venv  ## ruff on the Python code
 	$(PY) -m ruff check sim tools tests

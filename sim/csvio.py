@@ -22,6 +22,15 @@ def angles_csv(log: AngleLog) -> str:
     return buf.getvalue()
 
 
+def read_angles(text: str) -> AngleLog:
+    """Parses the replay tool's input CSV."""
+    lines = text.strip().splitlines()
+    if not lines or lines[0] != ANGLE_HEADER:
+        raise ValueError("not an angle log (header mismatch)")
+    d = np.loadtxt(lines[1:], delimiter=",", ndmin=2)
+    return AngleLog(t=d[:, 0], beta=d[:, 1:4], phi=d[:, 4:7])
+
+
 TRUTH_HEADER = "t,wx,wy,wz,fx,fy,fz,pitch,yaw,roll,vx,vy,vz,x,y,z"
 
 

@@ -58,6 +58,8 @@ static void usage(FILE *f)
         "                                  ky1..3 I1..3 kd1..3 Qco1..3 (accelerometers), SI units;\n"
         "                                  '#' starts a comment\n"
         "  --decimate N                    write every N-th row (default 1)\n"
+        "  --full-precision                every number with 17 significant digits\n"
+        "  --angles-rad                    the angle options above are in radians\n"
         "  --help                          this text\n"
         "\n"
         "Exit status: 0 ok; 1 bad option; 2 malformed input (reported on stderr with its line\n"
@@ -145,6 +147,7 @@ static int load_params(const char *path, sins_params_t *p)
 typedef struct {
     unsigned long decimate;
     unsigned long rows_out;
+    int full;
 } writer_t;
 
 static void write_row(writer_t *w, double t, const sins_solution_t *s)
@@ -152,19 +155,27 @@ static void write_row(writer_t *w, double t, const sins_solution_t *s)
     if (s->k % w->decimate != 0u) {
         return;
     }
-    printf("%.9f,%.10g,%.10g,%.10g,%.10g,%.10g,%.10g,%.12g,%.12g,%.12g,"
-           "%.9f,%.9f,%.9f,%.6f,%.6f,%.6f,%.12g,%.12g,%.4f,%u\n",
-           t, (double)s->omega_body_radps[0], (double)s->omega_body_radps[1],
-           (double)s->omega_body_radps[2], (double)s->W_body_mps2[0], (double)s->W_body_mps2[1],
-           (double)s->W_body_mps2[2], (double)s->pitch_rad, (double)s->yaw_rad,
-           (double)s->roll_rad,
-           (double)s->V_launch_mps[0].hi + (double)s->V_launch_mps[0].lo,
-           (double)s->V_launch_mps[1].hi + (double)s->V_launch_mps[1].lo,
-           (double)s->V_launch_mps[2].hi + (double)s->V_launch_mps[2].lo,
-           (double)s->R_launch_m[0].hi + (double)s->R_launch_m[0].lo,
-           (double)s->R_launch_m[1].hi + (double)s->R_launch_m[1].lo,
-           (double)s->R_launch_m[2].hi + (double)s->R_launch_m[2].lo,
-           (double)s->lat_rad, (double)s->lon_rad, (double)s->h_m, (unsigned)s->status);
+    const double v[19] = {t, (double)s->omega_body_radps[0], (double)s->omega_body_radps[1],
+        (double)s->omega_body_radps[2], (double)s->W_body_mps2[0], (double)s->W_body_mps2[1],
+        (double)s->W_body_mps2[2], (double)s->pitch_rad, (double)s->yaw_rad, (double)s->roll_rad,
+        (double)s->V_launch_mps[0].hi + (double)s->V_launch_mps[0].lo,
+        (double)s->V_launch_mps[1].hi + (double)s->V_launch_mps[1].lo,
+        (double)s->V_launch_mps[2].hi + (double)s->V_launch_mps[2].lo,
+        (double)s->R_launch_m[0].hi + (double)s->R_launch_m[0].lo,
+        (double)s->R_launch_m[1].hi + (double)s->R_launch_m[1].lo,
+        (double)s->R_launch_m[2].hi + (double)s->R_launch_m[2].lo,
+        (double)s->lat_rad, (double)s->lon_rad, (double)s->h_m};
+    if (w->full) {
+        for (int i = 0; i < 19; ++i) {
+            printf("%.17g,", v[i]);
+        }
+        printf("%u\n", (unsigned)s->status);
+    } else {
+        printf("%.9f,%.10g,%.10g,%.10g,%.10g,%.10g,%.10g,%.12g,%.12g,%.12g,"
+               "%.9f,%.9f,%.9f,%.6f,%.6f,%.6f,%.12g,%.12g,%.4f,%u\n",
+               v[0], v[1], v[2], v[3], v[4], v[5], v[6], v[7], v[8], v[9], v[10], v[11], v[12],
+               v[13], v[14], v[15], v[16], v[17], v[18], (unsigned)s->status);
+    }
     w->rows_out++;
 }
 
@@ -172,6 +183,8 @@ typedef struct {
     sins_config_t cfg;
     unsigned long decimate;
     const char *params_path;
+    int full;
+    int rad; /* --angles-rad: angle options in radians */
 } options_t;
 
 static int opt_value(int argc, char **argv, int *i, double *v)
@@ -190,6 +203,14 @@ static int parse_options(int argc, char **argv, options_t *o)
     sins_config_default(&o->cfg);
     o->decimate = 1;
     o->params_path = NULL;
+    o->full = 0;
+    o->rad = 0;
+    for (int i = 1; i < argc; ++i) { /* a units switch applies to every angle option */
+        if (strcmp(argv[i], "--angles-rad") == 0) {
+            o->rad = 1;
+        }
+    }
+    const double ang = o->rad ? 1.0 : DEG2RAD;
     for (int i = 1; i < argc; ++i) {
         const char *a = argv[i];
         const char *next = (i + 1 < argc) ? argv[i + 1] : NULL;
@@ -229,25 +250,25 @@ static int parse_options(int argc, char **argv, options_t *o)
             }
         } else if (strcmp(a, "--lat") == 0) {
             if (!opt_value(argc, argv, &i, &v)) return 0;
-            o->cfg.lat_rad = (sins_real_t)(v * DEG2RAD);
+            o->cfg.lat_rad = (sins_real_t)(v * ang);
         } else if (strcmp(a, "--lon") == 0) {
             if (!opt_value(argc, argv, &i, &v)) return 0;
-            o->cfg.lon_rad = (sins_real_t)(v * DEG2RAD);
+            o->cfg.lon_rad = (sins_real_t)(v * ang);
         } else if (strcmp(a, "--alt") == 0) {
             if (!opt_value(argc, argv, &i, &v)) return 0;
             o->cfg.alt_m = (sins_real_t)v;
         } else if (strcmp(a, "--azimuth") == 0) {
             if (!opt_value(argc, argv, &i, &v)) return 0;
-            o->cfg.azimuth_rad = (sins_real_t)(v * DEG2RAD);
+            o->cfg.azimuth_rad = (sins_real_t)(v * ang);
         } else if (strcmp(a, "--pitch") == 0) {
             if (!opt_value(argc, argv, &i, &v)) return 0;
-            o->cfg.pitch_rad = (sins_real_t)(v * DEG2RAD);
+            o->cfg.pitch_rad = (sins_real_t)(v * ang);
         } else if (strcmp(a, "--yaw") == 0) {
             if (!opt_value(argc, argv, &i, &v)) return 0;
-            o->cfg.yaw_rad = (sins_real_t)(v * DEG2RAD);
+            o->cfg.yaw_rad = (sins_real_t)(v * ang);
         } else if (strcmp(a, "--roll") == 0) {
             if (!opt_value(argc, argv, &i, &v)) return 0;
-            o->cfg.roll_rad = (sins_real_t)(v * DEG2RAD);
+            o->cfg.roll_rad = (sins_real_t)(v * ang);
         } else if (strcmp(a, "--vel") == 0 && next != NULL) {
             ++i;
             char buf[256];
@@ -260,6 +281,10 @@ static int parse_options(int argc, char **argv, options_t *o)
             for (int j = 0; j < 3; ++j) {
                 o->cfg.vel_launch_mps[j] = (sins_real_t)vel[j];
             }
+        } else if (strcmp(a, "--angles-rad") == 0) {
+            o->rad = 1;
+        } else if (strcmp(a, "--full-precision") == 0) {
+            o->full = 1;
         } else if (strcmp(a, "--params") == 0 && next != NULL) {
             o->params_path = next;
             ++i;
@@ -304,7 +329,7 @@ int main(int argc, char **argv)
     }
     static sins_state_t st;
     static char line[LINE_MAX_CHARS];
-    writer_t w = {o.decimate, 0};
+    writer_t w = {o.decimate, 0, o.full};
     sins_solution_t sol;
     sins_sample_t smp = {{0}, {0}, 0};
     double t_first = 0.0, t_prev = 0.0, dt = 0.0, t_pending = 0.0;

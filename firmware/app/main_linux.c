@@ -1,0 +1,77 @@
+/*
+ * main_linux.c - the navigation node as a Linux process on SocketCAN:
+ *   sins_node [--if vcan0]
+ * Lockstep mode steps on the frames; real-time mode on its own tick (hal_time). SIGINT/SIGTERM
+ * send a last HEALTH pair and exit 0.
+ */
+#define _POSIX_C_SOURCE 200809L
+#include <signal.h>
+#include <stdio.h>
+#include <string.h>
+
+#include "hal_can.h"
+#include "hal_time.h"
+#include "sins_node.h"
+
+static volatile sig_atomic_t stop_requested;
+
+static void on_signal(int sig)
+{
+    (void)sig;
+    stop_requested = 1;
+}
+
+int main(int argc, char **argv)
+{
+    const char *ifname = "vcan0";
+    for (int i = 1; i < argc; ++i) {
+        if (strcmp(argv[i], "--if") == 0 && i + 1 < argc) {
+            ifname = argv[++i];
+        } else {
+            fprintf(stderr, "usage: %s [--if CANIF]\n", argv[0]);
+            return 1;
+        }
+    }
+    const int rc = hal_can_open(ifname);
+    if (rc != 0) {
+        fprintf(stderr, "sins_node: cannot open %s: error %d\n", ifname, -rc);
+        return 1;
+    }
+    struct sigaction sa;
+    memset(&sa, 0, sizeof sa);
+    sa.sa_handler = on_signal;
+    sigaction(SIGINT, &sa, NULL);
+    sigaction(SIGTERM, &sa, NULL);
+    static sins_node_t node;
+    node_init(&node);
+    fprintf(stderr, "sins_node: listening on %s (%s build)\n", ifname, SINS_REAL_NAME);
+    while (!stop_requested) {
+        hal_can_frame_t f;
+        int r;
+        /* take in every frame already queued before stepping what is due: a late wake-up must
+         * not turn frames still in the socket into missing samples */
+        while ((r = hal_can_recv(&f, 0)) == 1) {
+            node_on_frame(&node, &f, hal_time_now_us());
+        }
+        if (r < 0) {
+            fprintf(stderr, "sins_node: receive error %d\n", -r);
+            break;
+        }
+        const uint64_t now = hal_time_now_us();
+        const uint64_t next = node_on_tick(&node, now);
+        int64_t timeout = 100000;
+        if (next != UINT64_MAX) {
+            timeout = (next > now) ? (int64_t)(next - now) : 0;
+        }
+        r = hal_can_recv(&f, timeout);
+        if (r == 1) {
+            node_on_frame(&node, &f, hal_time_now_us());
+        } else if (r < 0) {
+            fprintf(stderr, "sins_node: receive error %d\n", -r);
+            break;
+        }
+    }
+    node_send_health(&node);
+    hal_can_close();
+    return 0;
+}

@@ -1,0 +1,393 @@
+/* sins_node.c - see sins_node.h. Frame layouts come from the generated sins_can.h. */
+#include "sins_node.h"
+
+#include <math.h>
+#include <string.h>
+
+#include "sins_can.h"
+
+#define ANGLE_LSB (1.0 / 262144.0) /* 2^-18 rad */
+#define DEG_PER_RAD (180.0 / 3.14159265358979323846)
+#define HEALTH_EVERY 100u
+
+static int64_t q_round(double v, double scale, int64_t lo, int64_t hi)
+{
+    if (!(v == v)) { /* NaN: never on the wire; the core does not produce it */
+        return 0;
+    }
+    const double r = v / scale;
+    if (r >= (double)hi) return hi;
+    if (r <= (double)lo) return lo;
+    return (int64_t)llround(r);
+}
+
+#define Q32(v, s) ((int32_t)q_round((v), (s), INT32_MIN, INT32_MAX))
+#define Q21(v, s) ((int32_t)q_round((v), (s), -(1 << 20), (1 << 20) - 1))
+
+static void send(sins_node_t *n, uint32_t id, const uint8_t data[8])
+{
+    hal_can_frame_t f;
+    f.id = id;
+    f.dlc = 8u;
+    memcpy(f.data, data, 8);
+    if (hal_can_send(&f) != 0) {
+        n->c.tx_errors++;
+    }
+}
+
+static void ack(sins_node_t *n, uint32_t command, int result)
+{
+    struct sins_can_cmd_ack_t a = {(uint8_t)command, (int8_t)result, (uint8_t)n->mode,
+                                   n->c.refused};
+    uint8_t d[8] = {0};
+    (void)sins_can_cmd_ack_pack(d, &a, sizeof d);
+    send(n, SINS_CAN_CMD_ACK_FRAME_ID, d);
+}
+
+void node_init(sins_node_t *n)
+{
+    memset(n, 0, sizeof *n);
+    n->mode = NODE_STANDBY;
+    n->decimate = 1u;
+    sins_config_default(&n->staged);
+    n->applied = n->staged;
+}
+
+void node_send_health(sins_node_t *n)
+{
+    uint8_t d[8] = {0};
+    const struct sins_can_health_a_t a = {(uint16_t)n->c.dup, (uint16_t)n->c.ooo,
+                                          (uint16_t)n->c.wrong_dlc, (uint16_t)n->c.unknown};
+    (void)sins_can_health_a_pack(d, &a, sizeof d);
+    send(n, SINS_CAN_HEALTH_A_FRAME_ID, d);
+    const struct sins_can_health_b_t b = {(uint16_t)n->c.late, (uint16_t)n->c.rejected,
+                                          (uint16_t)n->c.refused, (uint16_t)n->c.overrun};
+    (void)sins_can_health_b_pack(d, &b, sizeof d);
+    send(n, SINS_CAN_HEALTH_B_FRAME_ID, d);
+}
+
+static double accv(const sins_acc_t *a) { return (double)a->hi + (double)a->lo; }
+
+/* The output set of one solution: nine NAV_* frames, then NAV_STATUS (the set's delimiter). */
+static void send_solution(sins_node_t *n, const sins_solution_t *s, uint32_t node_flags)
+{
+    uint8_t d[8];
+    memset(d, 0, sizeof d);
+    const struct sins_can_nav_rate_t r = {Q21((double)s->omega_body_radps[0], 1e-5),
+                                          Q21((double)s->omega_body_radps[1], 1e-5),
+                                          Q21((double)s->omega_body_radps[2], 1e-5)};
+    (void)sins_can_nav_rate_pack(d, &r, 8);
+    send(n, SINS_CAN_NAV_RATE_FRAME_ID, d);
+    const struct sins_can_nav_force_t fo = {Q21((double)s->W_body_mps2[0], 1e-4),
+                                            Q21((double)s->W_body_mps2[1], 1e-4),
+                                            Q21((double)s->W_body_mps2[2], 1e-4)};
+    (void)sins_can_nav_force_pack(d, &fo, 8);
+    send(n, SINS_CAN_NAV_FORCE_FRAME_ID, d);
+    const struct sins_can_nav_att_t at = {Q32((double)s->pitch_rad, 2e-9),
+                                          Q32((double)s->roll_rad, 2e-9)};
+    (void)sins_can_nav_att_pack(d, &at, 8);
+    send(n, SINS_CAN_NAV_ATT_FRAME_ID, d);
+    const struct sins_can_nav_yaw_h_t yh = {Q32((double)s->yaw_rad, 2e-9),
+                                            Q32((double)s->h_m, 1e-3)};
+    (void)sins_can_nav_yaw_h_pack(d, &yh, 8);
+    send(n, SINS_CAN_NAV_YAW_H_FRAME_ID, d);
+    const struct sins_can_nav_vxy_t vxy = {Q32(accv(&s->V_launch_mps[0]), 1e-4),
+                                           Q32(accv(&s->V_launch_mps[1]), 1e-4)};
+    (void)sins_can_nav_vxy_pack(d, &vxy, 8);
+    send(n, SINS_CAN_NAV_VXY_FRAME_ID, d);
+    const struct sins_can_nav_vz_t vz = {Q32(accv(&s->V_launch_mps[2]), 1e-4)};
+    memset(d, 0, sizeof d);
+    (void)sins_can_nav_vz_pack(d, &vz, 8);
+    send(n, SINS_CAN_NAV_VZ_FRAME_ID, d);
+    const struct sins_can_nav_xy_t xy = {Q32(accv(&s->R_launch_m[0]), 1e-3),
+                                         Q32(accv(&s->R_launch_m[1]), 1e-3)};
+    (void)sins_can_nav_xy_pack(d, &xy, 8);
+    send(n, SINS_CAN_NAV_XY_FRAME_ID, d);
+    const struct sins_can_nav_z_t z = {Q32(accv(&s->R_launch_m[2]), 1e-3)};
+    memset(d, 0, sizeof d);
+    (void)sins_can_nav_z_pack(d, &z, 8);
+    send(n, SINS_CAN_NAV_Z_FRAME_ID, d);
+    const struct sins_can_nav_latlon_t ll = {Q32((double)s->lat_rad, 2e-9),
+                                             Q32((double)s->lon_rad, 2e-9)};
+    (void)sins_can_nav_latlon_pack(d, &ll, 8);
+    send(n, SINS_CAN_NAV_LATLON_FRAME_ID, d);
+    const struct sins_can_nav_status_t st = {s->k, (uint8_t)n->mode, (uint8_t)(node_flags & 15u),
+                                             (uint8_t)(s->status & 0xFFu),
+                                             (uint16_t)n->c.missing};
+    (void)sins_can_nav_status_pack(d, &st, 8);
+    send(n, SINS_CAN_NAV_STATUS_FRAME_ID, d);
+}
+
+static node_slot_t *slot_of(sins_node_t *n, uint32_t k) { return &n->slot[k % NODE_SLOTS]; }
+
+/* Steps the core with sample k_next (or a missing sample) and frees its slot. */
+static void step(sins_node_t *n, int missing)
+{
+    sins_sample_t smp;
+    memset(&smp, 0, sizeof smp);
+    node_slot_t *s0 = slot_of(n, n->k_next);
+    uint32_t flags = 0u;
+    if (missing) {
+        smp.missing = 1;
+        n->c.missing++;
+        flags |= NODE_FLAG_MISSING;
+    } else {
+        memcpy(smp.beta_rad, s0->beta, sizeof smp.beta_rad);
+        memcpy(smp.phi_rad, s0->phi, sizeof smp.phi_rad);
+    }
+    if (n->late_this_step) {
+        flags |= NODE_FLAG_LATE;
+        n->late_this_step = 0u;
+    }
+    const uint32_t rejected_before = n->nav.counters.input_rejected;
+    sins_solution_t sol;
+    const int rc = sins_step(&n->nav, &smp, &sol);
+    n->c.rejected += n->nav.counters.input_rejected - rejected_before;
+    n->past_have[n->k_next % NODE_SLOTS] = s0->have;
+    memset(s0, 0, sizeof *s0);
+    n->k_next++;
+    if (rc == 1) {
+        n->c.solutions++;
+        if (sol.status & SINS_ST_SAMPLE_MISSING) {
+            flags |= NODE_FLAG_MISSING;
+        }
+        if (sol.k % n->decimate == 0u) {
+            send_solution(n, &sol, flags);
+        }
+        if (n->c.solutions % HEALTH_EVERY == 0u) {
+            node_send_health(n);
+        }
+    }
+}
+
+static void on_sensor(sins_node_t *n, const hal_can_frame_t *f, uint64_t t_us)
+{
+    const int is_gyro = (f->id == SINS_CAN_SENSOR_GYRO_FRAME_ID);
+    int32_t raw[3];
+    uint8_t seq;
+    if (is_gyro) {
+        struct sins_can_sensor_gyro_t g;
+        (void)sins_can_sensor_gyro_unpack(&g, f->data, 8);
+        raw[0] = g.beta_x;
+        raw[1] = g.beta_y;
+        raw[2] = g.beta_z;
+        seq = g.gyro_seq;
+    } else {
+        struct sins_can_sensor_accel_t a;
+        (void)sins_can_sensor_accel_unpack(&a, f->data, 8);
+        raw[0] = a.phi_x;
+        raw[1] = a.phi_y;
+        raw[2] = a.phi_z;
+        seq = a.accel_seq;
+    }
+    const uint8_t bit = is_gyro ? 1u : 2u;
+    const uint32_t d = (uint32_t)((seq - (n->k_next & 15u)) & 15u);
+    if (d >= NODE_SLOTS) { /* a sample already stepped: k_next - (16 - d) */
+        if (n->past_have[(n->k_next + d) % NODE_SLOTS] & bit) {
+            n->c.dup++;
+        } else {
+            n->c.late++; /* real time: stepped as missing, its frame came after the tick */
+            n->late_this_step = 1u;
+        }
+        return;
+    }
+    if (!n->realtime && d > 1u) {
+        n->c.ooo++; /* lockstep: only the current and the next sample can be in flight */
+        return;
+    }
+    node_slot_t *s = slot_of(n, n->k_next + d);
+    if (s->have & bit) {
+        n->c.dup++;
+        return;
+    }
+    s->have |= bit;
+    for (int j = 0; j < 3; ++j) {
+        const sins_real_t v = (sins_real_t)((double)raw[j] * ANGLE_LSB);
+        if (is_gyro) {
+            s->beta[j] = v;
+        } else {
+            s->phi[j] = v;
+        }
+    }
+    if (n->realtime) {
+        if (!n->ticking && slot_of(n, n->k_next)->have == 3u) { /* the first sample: clock */
+            n->ticking = 1;
+            n->t_tick_us = t_us + (uint64_t)NODE_RT_DELAY * n->period_us;
+        }
+        return;
+    }
+    /* lockstep: step every complete sample; a complete next sample means the current is lost */
+    if (slot_of(n, n->k_next + 1u)->have == 3u && slot_of(n, n->k_next)->have != 3u) {
+        step(n, 1);
+    }
+    while (slot_of(n, n->k_next)->have == 3u) {
+        step(n, 0);
+    }
+}
+
+uint64_t node_on_tick(sins_node_t *n, uint64_t t_us)
+{
+    if (n->mode != NODE_NAVIGATING || !n->realtime || !n->ticking) {
+        return UINT64_MAX;
+    }
+    for (int guard = 0; guard < 64 && t_us >= n->t_tick_us; ++guard) {
+        step(n, slot_of(n, n->k_next)->have != 3u);
+        n->t_tick_us += n->period_us;
+    }
+    if (t_us >= n->t_tick_us + n->period_us) { /* fell behind by more than the guard: count */
+        n->c.overrun++;
+        n->t_tick_us = t_us + n->period_us;
+    }
+    return n->t_tick_us;
+}
+
+static void staged_frame(sins_node_t *n, const hal_can_frame_t *f)
+{
+    sins_config_t *c = &n->staged;
+    switch (f->id) {
+    case SINS_CAN_INIT_LATLON_FRAME_ID: {
+        struct sins_can_init_latlon_t m;
+        (void)sins_can_init_latlon_unpack(&m, f->data, 8);
+        c->lat_rad = (sins_real_t)((double)m.init_lat * 2e-9);
+        c->lon_rad = (sins_real_t)((double)m.init_lon * 2e-9);
+        break;
+    }
+    case SINS_CAN_INIT_ALT_AZ_FRAME_ID: {
+        struct sins_can_init_alt_az_t m;
+        (void)sins_can_init_alt_az_unpack(&m, f->data, 8);
+        c->alt_m = (sins_real_t)((double)m.init_alt * 1e-3);
+        c->azimuth_rad = (sins_real_t)((double)m.init_azimuth * 2e-9);
+        break;
+    }
+    case SINS_CAN_INIT_ATT_FRAME_ID: {
+        struct sins_can_init_att_t m;
+        (void)sins_can_init_att_unpack(&m, f->data, 8);
+        c->pitch_rad = (sins_real_t)((double)m.init_pitch * 2e-9);
+        c->yaw_rad = (sins_real_t)((double)m.init_yaw * 2e-9);
+        break;
+    }
+    case SINS_CAN_INIT_OPT_FRAME_ID: {
+        struct sins_can_init_opt_t m;
+        (void)sins_can_init_opt_unpack(&m, f->data, 8);
+        c->roll_rad = (sins_real_t)((double)m.init_roll * 2e-9);
+        c->dt_s = (m.init_rate > 0u) ? (sins_real_t)(1.0 / (double)m.init_rate) : SINS_R(0.0);
+        c->model = (sins_model_t)m.init_model;
+        c->gravity = m.init_gravity ? SINS_GRAVITY_EARTH : SINS_GRAVITY_FLAT;
+        c->earth_rotation = m.init_rotation ? 1 : 0;
+        n->realtime = m.init_realtime ? 1 : 0;
+        n->decimate = (m.init_decimate > 0u) ? m.init_decimate : 1u;
+        n->period_us = (m.init_rate > 0u) ? (uint64_t)(1000000u / m.init_rate) : 0u;
+        break;
+    }
+    case SINS_CAN_INIT_VXY_FRAME_ID: {
+        struct sins_can_init_vxy_t m;
+        (void)sins_can_init_vxy_unpack(&m, f->data, 8);
+        c->vel_launch_mps[0] = (sins_real_t)((double)m.init_vx * 1e-4);
+        c->vel_launch_mps[1] = (sins_real_t)((double)m.init_vy * 1e-4);
+        break;
+    }
+    default: { /* SINS_CAN_INIT_VZ_FRAME_ID */
+        struct sins_can_init_vz_t m;
+        (void)sins_can_init_vz_unpack(&m, f->data, 8);
+        c->vel_launch_mps[2] = (sins_real_t)((double)m.init_vz * 1e-4);
+        break;
+    }
+    }
+}
+
+static void restart_nav(sins_node_t *n)
+{
+    (void)sins_init(&n->nav, &n->applied);
+    n->k_next = 0u;
+    memset(n->past_have, 0, sizeof n->past_have);
+    n->ticking = 0;
+    memset(n->slot, 0, sizeof n->slot);
+}
+
+static void on_command(sins_node_t *n, const hal_can_frame_t *f)
+{
+    struct sins_can_cmd_t m;
+    (void)sins_can_cmd_unpack(&m, f->data, 8);
+    int result = NODE_OK;
+    switch (m.command) {
+    case NODE_CMD_START:
+        if (!n->configured) {
+            result = NODE_E_NOT_READY;
+        } else if (n->mode == NODE_STANDBY) {
+            restart_nav(n);
+            n->mode = NODE_NAVIGATING;
+        }
+        break;
+    case NODE_CMD_STOP:
+        n->mode = NODE_STANDBY;
+        break;
+    case NODE_CMD_RESET:
+        if (n->mode == NODE_NAVIGATING) {
+            result = NODE_E_REFUSED;
+        } else {
+            restart_nav(n);
+        }
+        break;
+    case NODE_CMD_INIT_APPLY:
+        if (n->mode == NODE_NAVIGATING) {
+            result = NODE_E_REFUSED;
+        } else {
+            const double rate = (n->staged.dt_s > SINS_R(0.0)) ? 1.0 / (double)n->staged.dt_s : 0.0;
+            sins_state_t probe;
+            if (rate < 49.999 || rate > 4000.001 || sins_init(&probe, &n->staged) != SINS_OK) {
+                result = NODE_E_CONFIG;
+            } else {
+                n->applied = n->staged;
+                n->configured = 1;
+                restart_nav(n);
+            }
+        }
+        break;
+    default:
+        result = NODE_E_UNKNOWN;
+        break;
+    }
+    if (result == NODE_E_REFUSED || result == NODE_E_NOT_READY || result == NODE_E_CONFIG) {
+        n->c.refused++;
+    }
+    ack(n, m.command, result);
+    if (m.command == NODE_CMD_STOP) {
+        node_send_health(n); /* the final counters of the run, after the ack */
+    }
+}
+
+void node_on_frame(sins_node_t *n, const hal_can_frame_t *f, uint64_t t_us)
+{
+    n->c.frames_rx++;
+    switch (f->id) {
+    case SINS_CAN_SENSOR_GYRO_FRAME_ID:
+    case SINS_CAN_SENSOR_ACCEL_FRAME_ID:
+    case SINS_CAN_CMD_FRAME_ID:
+    case SINS_CAN_INIT_LATLON_FRAME_ID:
+    case SINS_CAN_INIT_ALT_AZ_FRAME_ID:
+    case SINS_CAN_INIT_ATT_FRAME_ID:
+    case SINS_CAN_INIT_OPT_FRAME_ID:
+    case SINS_CAN_INIT_VXY_FRAME_ID:
+    case SINS_CAN_INIT_VZ_FRAME_ID:
+        break;
+    default:
+        n->c.unknown++;
+        return;
+    }
+    if (f->dlc != 8u) {
+        n->c.wrong_dlc++;
+        return;
+    }
+    if (f->id == SINS_CAN_CMD_FRAME_ID) {
+        on_command(n, f);
+    } else if (f->id == SINS_CAN_SENSOR_GYRO_FRAME_ID || f->id == SINS_CAN_SENSOR_ACCEL_FRAME_ID) {
+        if (n->mode == NODE_NAVIGATING) {
+            on_sensor(n, f, t_us);
+        }
+    } else if (n->mode == NODE_NAVIGATING) { /* INIT_* would re-initialise: refused */
+        n->c.refused++;
+        ack(n, NODE_CMD_INIT_FRAME, NODE_E_REFUSED);
+    } else {
+        staged_frame(n, f);
+    }
+}

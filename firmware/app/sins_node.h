@@ -1,0 +1,93 @@
+/*
+ * sins_node.h - the navigation node: CAN protocol (firmware/proto/sins.dbc), mode state machine
+ * STANDBY -> NAVIGATING, sample assembly from the two sensor frames, the fixed-rate step, output
+ * decimation and health counters. Knows only the HAL contract (hal_can.h, hal_time.h); all state
+ * lives in the caller's sins_node_t, time is injected.
+ */
+#ifndef SINS_NODE_H
+#define SINS_NODE_H
+
+#include <stdint.h>
+
+#include "hal_can.h"
+#include "sins.h"
+
+typedef enum { NODE_STANDBY = 0, NODE_NAVIGATING = 1 } node_mode_t;
+
+/* Command codes of the CMD frame and results of CMD_ACK. */
+#define NODE_CMD_START 1u
+#define NODE_CMD_STOP 2u
+#define NODE_CMD_RESET 3u
+#define NODE_CMD_INIT_APPLY 4u
+#define NODE_CMD_INIT_FRAME 16u /* in CMD_ACK only: an INIT_* frame was refused */
+#define NODE_OK 0
+#define NODE_E_CONFIG (-1)  /* INIT_APPLY: a value out of range (lat, rate, model, ...) */
+#define NODE_E_REFUSED (-2) /* not allowed in this mode (re-init or reset while NAVIGATING) */
+#define NODE_E_NOT_READY (-3) /* START before a successful INIT_APPLY */
+#define NODE_E_UNKNOWN (-4) /* unknown command code */
+
+/* node_flags of NAV_STATUS */
+#define NODE_FLAG_MISSING 1u
+#define NODE_FLAG_LATE 2u
+#define NODE_FLAG_OVERRUN 4u
+
+typedef struct {
+    uint32_t frames_rx;
+    uint32_t dup;       /* a sensor frame already received for its sample */
+    uint32_t ooo;       /* a sensor frame for a sample other than the current or the next */
+    uint32_t wrong_dlc; /* a known ID with a DLC other than 8 */
+    uint32_t unknown;   /* an ID the node does not receive */
+    uint32_t missing;   /* samples stepped without their frames (propagated with the last rates) */
+    uint32_t late;      /* real-time mode: a frame of a sample already stepped */
+    uint32_t rejected;  /* out-of-range angles (the core's input_rejected) */
+    uint32_t refused;   /* commands and INIT frames refused */
+    uint32_t overrun;   /* real-time mode: a step that ended after the next tick */
+    uint32_t tx_errors;
+    uint32_t solutions;
+} node_counters_t;
+
+/* Sample buffer: the 4-bit sequence number of the sensor frames tells NODE_SLOTS samples ahead
+ * from NODE_SLOTS behind. In real time the node steps sample k NODE_RT_DELAY periods after its
+ * due time (a jitter budget: frames may arrive that late and still count). */
+#define NODE_SLOTS 8u
+#define NODE_RT_DELAY 6u
+
+typedef struct {
+    uint8_t have;       /* bit0 gyro frame, bit1 accel frame */
+    sins_real_t beta[3];
+    sins_real_t phi[3];
+} node_slot_t;
+
+typedef struct {
+    node_mode_t mode;
+    int configured;          /* a successful INIT_APPLY since power-up */
+    int realtime;            /* 0 lockstep: step when a sample is complete; 1 on the tick */
+    uint32_t decimate;       /* send every N-th solution */
+    sins_config_t staged;    /* built from INIT_* frames */
+    sins_config_t applied;
+    sins_state_t nav;
+    uint32_t k_next;         /* index of the sample to step next */
+    node_slot_t slot[NODE_SLOTS];  /* samples k_next .. k_next + NODE_SLOTS - 1, by index mod */
+    uint8_t past_have[NODE_SLOTS]; /* frames received of the last stepped samples, by index mod */
+    uint32_t late_this_step;
+    uint64_t period_us;
+    uint64_t t_tick_us;      /* real time: when sample k_next is due */
+    int ticking;
+    node_counters_t c;
+} sins_node_t;
+
+/* Power-up: STANDBY, defaults staged (sins_config_default), nothing configured. */
+void node_init(sins_node_t *n);
+
+/* One received frame at time t_us. Cost: O(1), plus one navigation step (and its output set of
+ * 9 + 1 frames) when the frame completes a sample in lockstep mode. */
+void node_on_frame(sins_node_t *n, const hal_can_frame_t *f, uint64_t t_us);
+
+/* Real-time mode: steps every sample that is due at t_us (missing ones propagated). Returns the
+ * time of the next tick (UINT64_MAX when not ticking). */
+uint64_t node_on_tick(sins_node_t *n, uint64_t t_us);
+
+/* Sends HEALTH_A and HEALTH_B now. */
+void node_send_health(sins_node_t *n);
+
+#endif /* SINS_NODE_H */

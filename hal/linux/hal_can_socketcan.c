@@ -1,0 +1,107 @@
+/* hal_can_socketcan.c - hal_can.h over a Linux raw AF_CAN socket. */
+#define _GNU_SOURCE
+#include <errno.h>
+#include <linux/can.h>
+#include <linux/can/raw.h>
+#include <net/if.h>
+#include <poll.h>
+#include <string.h>
+#include <sys/ioctl.h>
+#include <sys/socket.h>
+#include <time.h>
+#include <unistd.h>
+
+#include "hal_can.h"
+
+static int can_fd = -1;
+
+int hal_can_open(const char *ifname)
+{
+    struct ifreq ifr;
+    struct sockaddr_can addr;
+    if (strlen(ifname) >= sizeof ifr.ifr_name) {
+        return -EINVAL;
+    }
+    can_fd = socket(PF_CAN, SOCK_RAW, CAN_RAW);
+    if (can_fd < 0) {
+        return -errno;
+    }
+    memset(&ifr, 0, sizeof ifr);
+    memcpy(ifr.ifr_name, ifname, strlen(ifname));
+    if (ioctl(can_fd, SIOCGIFINDEX, &ifr) < 0) {
+        const int e = errno;
+        close(can_fd);
+        can_fd = -1;
+        return -e;
+    }
+    const int rcvbuf = 4 << 20; /* room for bursts: the node must not lose frames */
+    (void)setsockopt(can_fd, SOL_SOCKET, SO_RCVBUF, &rcvbuf, sizeof rcvbuf);
+    memset(&addr, 0, sizeof addr);
+    addr.can_family = AF_CAN;
+    addr.can_ifindex = ifr.ifr_ifindex;
+    if (bind(can_fd, (struct sockaddr *)&addr, sizeof addr) < 0) {
+        const int e = errno;
+        close(can_fd);
+        can_fd = -1;
+        return -e;
+    }
+    return 0;
+}
+
+int hal_can_send(const hal_can_frame_t *frame)
+{
+    struct can_frame f;
+    if (frame->dlc > 8u) {
+        return -EINVAL;
+    }
+    memset(&f, 0, sizeof f);
+    f.can_id = frame->id & CAN_SFF_MASK;
+    f.can_dlc = frame->dlc;
+    memcpy(f.data, frame->data, frame->dlc);
+    for (int attempt = 0; attempt < 1000; ++attempt) {
+        if (write(can_fd, &f, sizeof f) == (ssize_t)sizeof f) {
+            return 0;
+        }
+        if (errno != ENOBUFS && errno != EAGAIN) {
+            return -errno;
+        }
+        struct pollfd p = {can_fd, POLLOUT, 0};
+        (void)poll(&p, 1, 1); /* queue full: wait for room, bounded */
+    }
+    return -ENOBUFS;
+}
+
+int hal_can_recv(hal_can_frame_t *frame, int64_t timeout_us)
+{
+    for (;;) {
+        struct pollfd p = {can_fd, POLLIN, 0};
+        struct timespec ts = {(time_t)(timeout_us / 1000000), (long)(timeout_us % 1000000) * 1000L};
+        const int r = ppoll(&p, 1, (timeout_us < 0) ? NULL : &ts, NULL);
+        if (r == 0) {
+            return 0;
+        }
+        if (r < 0) {
+            return (errno == EINTR) ? 0 : -errno;
+        }
+        struct can_frame f;
+        const ssize_t n = read(can_fd, &f, sizeof f);
+        if (n != (ssize_t)sizeof f) {
+            return -EIO;
+        }
+        if (f.can_id & (CAN_EFF_FLAG | CAN_RTR_FLAG | CAN_ERR_FLAG)) {
+            continue;
+        }
+        frame->id = f.can_id & CAN_SFF_MASK;
+        frame->dlc = f.can_dlc;
+        memcpy(frame->data, f.data, 8);
+        return 1;
+    }
+}
+
+void hal_can_close(void)
+{
+    if (can_fd >= 0) {
+        close(can_fd);
+        can_fd = -1;
+    }
+}

@@ -1,0 +1,201 @@
+"""HIL on the host: make the runs (angle logs by the plant, init values), execute them over real
+SocketCAN (vcan0 here, or inside the CAN VM of tools/canvm when the kernel has no CAN), then
+evaluate against truth and against sins_replay and write build/hil/report.md.
+
+    python -m sim.hil [--quick] [--realtime-rates 1000,500,250,200]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import subprocess
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .csvio import angles_csv, read_solution
+from .evaluate import errors
+from .hil_bus import SOLUTION_SIGNALS
+from .scenarios import SCENARIOS, Scenario, scenario_log
+
+ROOT = Path(__file__).resolve().parent.parent
+OUT = ROOT / "build" / "hil"
+CANVM = ROOT / "tools" / "canvm" / "canvm.sh"
+REPLAY = ROOT / "build" / "host" / "sins_replay"
+# DBC scale of each solution signal (firmware/proto/sins.dbc)
+SCALE = {"wx": 1e-5, "wy": 1e-5, "wz": 1e-5, "fx": 1e-4, "fy": 1e-4, "fz": 1e-4,
+         "pitch": 2e-9, "yaw": 2e-9, "roll": 2e-9, "vx": 1e-4, "vy": 1e-4, "vz": 1e-4,
+         "x": 1e-3, "y": 1e-3, "z": 1e-3, "lat": 2e-9, "lon": 2e-9, "h": 1e-3}
+
+
+@dataclass
+class HilRun:
+    name: str
+    scenario: str
+    mode: str
+    rate_hz: float
+    duration_s: float
+    decimate: int = 1
+    model: str = "dynamic"
+    inject: bool = False
+
+    @property
+    def angles(self) -> Path:
+        return OUT / "runs" / f"{self.name}_angles.csv"
+
+    @property
+    def result(self) -> Path:
+        return OUT / "runs" / f"{self.name}.npz"
+
+    def prepare(self) -> None:
+        sc = SCENARIOS[self.scenario]
+        log = scenario_log(sc, rate_hz=self.rate_hz, duration_s=self.duration_s)
+        q = 2.0**-18  # what the sensor frames carry (the paper's laws are not quantised)
+        log.beta, log.phi = np.round(log.beta / q) * q, np.round(log.phi / q) * q
+        self.angles.parent.mkdir(parents=True, exist_ok=True)
+        self.angles.write_text(angles_csv(log))
+        traj = sc.make() if sc.make else None
+        th, ps, ga = (0.0, 0.0, 0.0) if traj is None else (float(x[0]) for x in traj.euler(np.zeros(1)))
+        v0 = [0.0, 0.0, 0.0] if traj is None else traj.velocity_launch(np.zeros(1))[0].tolist()
+        e = sc.env
+        a, lin = lambda x: round(x / 2e-9) * 2e-9, lambda x, s: round(x / s) * s  # DBC grid
+        init = {"lat": a(float(np.radians(e.lat_deg))), "lon": a(float(np.radians(e.lon_deg))),
+                "alt": lin(e.alt_m, 1e-3), "azimuth": a(float(np.radians(e.az_deg))),
+                "pitch": a(th), "yaw": a(ps), "roll": a(ga), "vel": [lin(v, 1e-4) for v in v0],
+                "rate": self.rate_hz, "model": self.model,
+                "gravity": e.gravity, "rotation": e.rotation, "mode": self.mode,
+                "decimate": self.decimate, "build": "double", "inject": self.inject}
+        (OUT / "runs" / f"{self.name}_init.json").write_text(json.dumps(init))
+
+    def command(self) -> str:
+        d = OUT / "runs"
+        return (f".venv/bin/python -m sim.hil_bus {d}/{self.name}_angles.csv "
+                f"{d}/{self.name}_init.json {self.result} --log {OUT}/{self.name}.log")
+
+
+def execute(runs: list[HilRun], extra: str = "") -> int:
+    """All runs in one go on a CAN-capable kernel (the VM when this one has none)."""
+    script = OUT / "runs" / "run_all.sh"
+    lines = ["set -e", *[r.command() for r in runs]]
+    if extra:
+        lines.append(extra)
+    script.write_text("\n".join(lines) + "\n")
+    return subprocess.run([str(CANVM), "--share", str(ROOT), "--", "sh", str(script)],
+                          cwd=ROOT, check=False).returncode
+
+
+def load(run: HilRun) -> tuple[dict[str, np.ndarray], dict]:
+    """The run's solutions for the samples sent (in real time the node goes on propagating
+    after the plant's last sample until STOP: those rows are dropped and counted)."""
+    z = np.load(run.result, allow_pickle=False)
+    st = {**json.loads(str(z["stats"])), "latency_s": z["latency_s"]}
+    keep = z["k"] < st["samples"] - 1
+    sol = {k: z[k][keep] for k in z.files if k not in ("stats", "latency_s")}
+    st["solutions"] = int(keep.sum())
+    st["after_end"] = int((~keep).sum())
+    return sol, st
+
+
+def replay_quantised(run: HilRun, sc: Scenario) -> dict[str, np.ndarray]:
+    """sins_replay on the same samples, rounded to the DBC's resolution like the node's frames."""
+    i = json.loads((OUT / "runs" / f"{run.name}_init.json").read_text())
+    opts = ["--angles-rad", "--lat", repr(i["lat"]), "--lon", repr(i["lon"]), "--alt", repr(i["alt"]),
+            "--azimuth", repr(i["azimuth"]), "--pitch", repr(i["pitch"]), "--yaw", repr(i["yaw"]),
+            "--roll", repr(i["roll"]), "--vel", ",".join(repr(v) for v in i["vel"]),
+            "--gravity", sc.env.gravity, "--earth-rotation", "on" if sc.env.rotation else "off"]
+    res = subprocess.run([str(REPLAY), "--model", run.model, "--full-precision", *opts],
+                         input=run.angles.read_text(), capture_output=True, text=True, check=True)
+    sol = read_solution(res.stdout)
+    return {s: np.round(sol[s] / SCALE[s]) * SCALE[s] for s in SOLUTION_SIGNALS}
+
+
+def evaluate(run: HilRun) -> dict:
+    sc = SCENARIOS[run.scenario]
+    sol, st = load(run)
+    lat = st["latency_s"]
+    row = {"run": run.name, "scenario": run.scenario, "mode": run.mode, "rate_hz": run.rate_hz,
+           "samples": st["samples"], "frames_sent": st["frames_sent"],
+           "solutions": st["solutions"], "lost": st["solutions_expected"] - st["solutions"],
+           "missed_deadlines": st["missed_deadlines"],
+           "latency_p50_ms": float(np.percentile(lat, 50) * 1e3) if lat.size else float("nan"),
+           "latency_p99_ms": float(np.percentile(lat, 99) * 1e3) if lat.size else float("nan"),
+           "latency_max_ms": float(lat.max() * 1e3) if lat.size else float("nan"),
+           "node_flag_missing": int(np.count_nonzero(sol["node_flags"] & 1)),
+           "injected": st.get("injected", {}), "acks": st.get("acks", []),
+           **{k: int(v) for k, v in st["health"].items()}}
+    k = sol["k"].astype(int)
+    rep = replay_quantised(run, sc)
+    diff = max(float(np.abs(sol[s] - rep[s][k]).max() / SCALE[s]) for s in SOLUTION_SIGNALS)
+    row["max_diff_vs_replay_lsb"] = diff
+    if sc.make is not None:
+        e = errors(sol, sc.make(), sc.env)
+        rep_sol = {s: rep[s][k] for s in SOLUTION_SIGNALS}  # the same rows as the node's
+        rep_sol["t"], rep_sol["status"] = sol["t"], np.zeros(k.size)
+        e_rep = errors(rep_sol, sc.make(), sc.env)
+        row.update(pos_err_end_m=e.pos_err_end_m, att_err_max_deg=e.att_err_max_deg,
+                   replay_pos_err_end_m=e_rep.pos_err_end_m)
+    return row
+
+
+def report(rows: list[dict], path: Path) -> str:
+    cols = ["run", "mode", "rate_hz", "samples", "solutions", "lost", "missed_deadlines",
+            "latency_p50_ms", "latency_p99_ms", "latency_max_ms", "max_diff_vs_replay_lsb",
+            "pos_err_end_m", "replay_pos_err_end_m", "att_err_max_deg", "dup_count", "ooo_count",
+            "dlc_count", "unknown_count", "late_count", "rejected_count", "refused_count",
+            "node_flag_missing"]
+    fmt = lambda v: f"{v:.4g}" if isinstance(v, float) else str(v)  # noqa: E731
+    lines = ["# HIL report", "",
+             "The node (`build/host/sins_node`, double) on real SocketCAN (vcan0), fed by the plant "
+             "through python-can. Latency: from the plant's send of the last frame of sample k+1 "
+             "(the central differences need it) to the first frame of the solution for k. "
+             "`max_diff_vs_replay_lsb`: largest difference from `sins_replay` on the same samples, "
+             "in units of the DBC resolution.", "",
+             "| " + " | ".join(cols) + " |", "|" + "---|" * len(cols)]
+    for r in rows:
+        lines.append("| " + " | ".join(fmt(r.get(c, "")) for c in cols) + " |")
+    lines += ["", "Bus logs (`candump -L` format): " + ", ".join(f"`{r['run']}.log`" for r in rows)]
+    text = "\n".join(lines) + "\n"
+    path.write_text(text)
+    return text
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true", help="short runs (the test suite)")
+    ap.add_argument("--realtime-rate", type=float, default=0.0,
+                    help="real-time rate, Hz (default: 1000 on native vcan, 200 in the VM)")
+    ap.add_argument("--evaluate-only", action="store_true", help="reuse the last bus runs")
+    args = ap.parse_args()
+    native = subprocess.run(["ip", "link", "show", "vcan0"], capture_output=True).returncode == 0
+    rt = args.realtime_rate or (1000.0 if native else 200.0)
+    dur = 5.0 if args.quick else 60.0
+    runs = [HilRun("maneuver_lockstep", "maneuver", "lockstep", 1000.0, 5.0 if args.quick else 20.0),
+            HilRun("maneuver_realtime", "maneuver", "realtime", rt, dur, decimate=10),
+            HilRun("paper_lockstep", "paper", "lockstep", 1000.0, 2.0 if args.quick else 10.0)]
+    t0 = time.monotonic()
+    for r in runs:
+        if not args.evaluate_only:
+            r.prepare()
+    print(f"hil: prepared {len(runs)} runs in {time.monotonic() - t0:.1f} s; running on "
+          f"{'vcan0' if native else 'vcan0 inside the CAN VM (this kernel has no CAN)'}", flush=True)
+    rc = 0 if args.evaluate_only else execute(runs)
+    if rc != 0:
+        print(f"hil: the bus runs failed (exit {rc})", file=sys.stderr)
+        return 1
+    rows = [evaluate(r) for r in runs]
+    print(report(rows, OUT / "report.md"))
+    bad = [r["run"] for r in rows if r["lost"] or (r["mode"] == "lockstep"
+                                                   and r["max_diff_vs_replay_lsb"] > 0.5)]
+    if bad:
+        print(f"hil: FAILED: lost frames or a lockstep solution unlike the replay in {bad}",
+              file=sys.stderr)
+        return 1
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

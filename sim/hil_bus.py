@@ -1,0 +1,299 @@
+"""HIL bus side: streams an angle log's sensor frames over SocketCAN (python-can) to the
+navigation node (build/host/sins_node), in lockstep or paced in real time, receives the solution
+frames, records the whole bus as a `candump -L` log and measures latency and loss. Imports only
+numpy, python-can and cantools, so that it starts quickly inside the CAN VM; the host side
+(sim/hil.py) simulates, evaluates and reports.
+
+    python -m sim.hil_bus ANGLES.csv INIT.json OUT.npz [--log BUS.log] [--channel vcan0]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import can
+import cantools
+import numpy as np
+
+ROOT = Path(__file__).resolve().parent.parent
+DBC = ROOT / "firmware" / "proto" / "sins.dbc"
+NODE = {"double": ROOT / "build" / "host" / "sins_node",
+        "float": ROOT / "build" / "host" / "sins_node_f32"}
+SOLUTION_SIGNALS = ("wx", "wy", "wz", "fx", "fy", "fz", "pitch", "yaw", "roll", "vx", "vy", "vz",
+                    "x", "y", "z", "lat", "lon", "h")
+MODELS = {"linear": 0, "static": 1, "dynamic": 2}
+ANGLE_HEADER = "t,beta_x,beta_y,beta_z,phi_x,phi_y,phi_z"
+
+
+class Plant:
+    """The bus side of the plant: encodes frames from the DBC and talks to the node."""
+
+    def __init__(self, channel: str, log_path: Path | None) -> None:
+        self.db = cantools.database.load_file(str(DBC))
+        self.bus = can.Bus(interface="socketcan", channel=channel, receive_own_messages=False)
+        self.msg = {m.name: m for m in self.db.messages}
+        self.by_id = {m.frame_id: m for m in self.db.messages}
+        self.sent = 0
+        self.acks: list[tuple[int, int]] = []
+        self._log_bus = self._notifier = self._writer = None
+        if log_path is not None:
+            log_path.parent.mkdir(parents=True, exist_ok=True)
+            self._log_bus = can.Bus(interface="socketcan", channel=channel)
+            self._writer = can.CanutilsLogWriter(str(log_path), channel=channel)
+            self._notifier = can.Notifier(self._log_bus, [self._writer])
+
+    def send(self, name: str, **signals: float) -> None:
+        m = self.msg[name]
+        self.bus.send(can.Message(arbitration_id=m.frame_id, data=m.encode(signals),
+                                  is_extended_id=False))
+        self.sent += 1
+
+    def send_raw(self, frame_id: int, data: bytes) -> None:
+        self.bus.send(can.Message(arbitration_id=frame_id, data=data, is_extended_id=False))
+        self.sent += 1
+
+    def recv(self, timeout: float) -> can.Message | None:
+        return self.bus.recv(timeout)
+
+    def command(self, code: int, timeout: float = 5.0) -> int:
+        """Sends CMD, returns the node's ack_result."""
+        self.send("CMD", command=code, mode=0)
+        end = time.monotonic() + timeout
+        while time.monotonic() < end:
+            msg = self.recv(0.1)
+            if msg is not None and msg.arbitration_id == self.msg["CMD_ACK"].frame_id:
+                ack = self.msg["CMD_ACK"].decode(msg.data)
+                self.acks.append((int(ack["ack_command"]), int(ack["ack_result"])))
+                if int(ack["ack_command"]) == code:
+                    return int(ack["ack_result"])
+        raise TimeoutError(f"no CMD_ACK for command {code}")
+
+    def close(self) -> None:
+        if self._notifier is not None:
+            time.sleep(0.2)
+            self._notifier.stop()
+            self._writer.stop()
+            self._log_bus.shutdown()
+        self.bus.shutdown()
+
+
+def _sensor_payloads(plant: Plant, beta: np.ndarray, phi: np.ndarray) -> tuple[list[bytes], list[bytes]]:
+    """Pre-encoded frames (quantised exactly as the log already is, to 2^-18 rad)."""
+    q = 2.0**-18
+    b = np.clip(np.round(beta / q), -(1 << 19), (1 << 19) - 1).astype(np.int64)
+    p = np.clip(np.round(phi / q), -(1 << 19), (1 << 19) - 1).astype(np.int64)
+    seq = np.arange(beta.shape[0]) & 15
+
+    def pack(a: np.ndarray) -> list[bytes]:
+        m = (1 << 20) - 1
+        words = ((a[:, 0] & m) | ((a[:, 1] & m) << 20) | ((a[:, 2] & m) << 40) | (seq << 60))
+        return [int(w).to_bytes(8, "little") for w in words.astype(np.uint64)]
+
+    gyro, accel = pack(b), pack(p)
+    # cross-check the hand packing against cantools on the first sample
+    dec = plant.msg["SENSOR_GYRO"].decode(gyro[0])
+    assert abs(dec["beta_x"] - beta[0, 0]) < 1e-12 and dec["gyro_seq"] == 0
+    return gyro, accel
+
+
+class _Collector:
+    """Assembles solution sets (NAV_* frames up to NAV_STATUS) from received frames."""
+
+    def __init__(self, plant: Plant) -> None:
+        self.plant = plant
+        self.status_id = plant.msg["NAV_STATUS"].frame_id
+        self.ack_id = plant.msg["CMD_ACK"].frame_id
+        self.health_ids = {plant.msg["HEALTH_A"].frame_id, plant.msg["HEALTH_B"].frame_id}
+        self.cur: dict[str, float] = {}
+        self.first_t: float | None = None
+        self.rows: list[dict[str, float]] = []
+        self.first_times: list[float] = []
+        self.health: dict[str, int] = {}
+        self.acks: list[tuple[int, int]] = []
+        self.frames: list[tuple[int, bytes, float]] = []
+
+    def feed(self, msg: can.Message) -> int | None:
+        """Stores the frame; returns the sample index when a NAV_STATUS closes a set."""
+        fid = msg.arbitration_id
+        if fid == self.status_id:
+            self.frames.append((fid, bytes(msg.data), msg.timestamp))
+            return int.from_bytes(msg.data[0:4], "little")
+        if fid in self.plant.by_id:
+            self.frames.append((fid, bytes(msg.data), msg.timestamp))
+        return None
+
+    def decode(self) -> None:
+        """After the run: solution sets, acks and health from the stored frames."""
+        for fid, data, ts in self.frames:
+            m = self.plant.by_id[fid]
+            if fid == self.ack_id:
+                a = m.decode(data)
+                self.acks.append((int(a["ack_command"]), int(a["ack_result"])))
+            elif fid in self.health_ids:
+                self.health.update({k: int(v) for k, v in m.decode(data).items()})
+            else:
+                if self.first_t is None:
+                    self.first_t = ts
+                self.cur.update(m.decode(data, decode_choices=False))
+                if fid == self.status_id:
+                    self.rows.append(dict(self.cur))
+                    self.first_times.append(self.first_t)
+                    self.cur, self.first_t = {}, None
+
+
+def init_frames(plant: Plant, init: dict) -> None:
+    """INIT_* frames: launch point, initial attitude and velocity, options (SI units, rad)."""
+    plant.send("INIT_LATLON", init_lat=init["lat"], init_lon=init["lon"])
+    plant.send("INIT_ALT_AZ", init_alt=init["alt"], init_azimuth=init["azimuth"])
+    plant.send("INIT_ATT", init_pitch=init["pitch"], init_yaw=init["yaw"])
+    plant.send("INIT_OPT", init_roll=init["roll"], init_rate=int(round(init["rate"])),
+               init_model=MODELS[init["model"]], init_gravity=int(init["gravity"] == "earth"),
+               init_rotation=int(init["rotation"]), init_realtime=int(init["mode"] == "realtime"),
+               init_decimate=int(init["decimate"]))
+    plant.send("INIT_VXY", init_vx=init["vel"][0], init_vy=init["vel"][1])
+    plant.send("INIT_VZ", init_vz=init["vel"][2])
+
+
+def run(beta: np.ndarray, phi: np.ndarray, init: dict, channel: str = "vcan0",
+        log_path: Path | None = None) -> dict:
+    """One run; init holds the INIT_* values plus mode, rate, model, decimate and build."""
+    mode, rate, decimate = init["mode"], float(init["rate"]), int(init["decimate"])
+    node = subprocess.Popen([str(NODE[init.get("build", "double")]), "--if", channel],
+                            stderr=subprocess.PIPE, text=True)
+    plant = Plant(channel, log_path)
+    try:
+        time.sleep(0.3)
+        if node.poll() is not None:
+            raise RuntimeError(f"sins_node exited: {node.stderr.read()}")
+        init_frames(plant, init)
+        assert plant.command(4) == 0, "INIT_APPLY refused"
+        assert plant.command(1) == 0, "START refused"
+        gyro, accel = _sensor_payloads(plant, beta, phi)
+        gid, aid = plant.msg["SENSOR_GYRO"].frame_id, plant.msg["SENSOR_ACCEL"].frame_id
+        col = _Collector(plant)
+        n = beta.shape[0]
+        sent_t = np.zeros(n)
+        late, cost = np.zeros(n), np.zeros(n)
+        missed = 0
+        mg = [can.Message(arbitration_id=gid, data=d, is_extended_id=False) for d in gyro]
+        ma = [can.Message(arbitration_id=aid, data=d, is_extended_id=False) for d in accel]
+        bus = plant.bus
+        inject = init.get("inject", False)
+        injected = {"dup_count": 0, "dlc_count": 0, "unknown_count": 0, "refused_count": 0}
+        if mode == "lockstep":
+            for k in range(n):
+                bus.send(mg[k])
+                sent_t[k] = time.time()
+                bus.send(ma[k])
+                if inject and k % 97 == 13:  # the gyro frame again: a duplicate
+                    bus.send(mg[k])
+                    injected["dup_count"] += 1
+                if inject and k % 89 == 7:  # a sensor ID with a short payload
+                    plant.send_raw(gid, bytes(5))
+                    injected["dlc_count"] += 1
+                if inject and k % 83 == 5:  # an ID the node does not receive, random data
+                    plant.send_raw(0x300 + (k % 0xFF), bytes((k * 37 + j) & 255 for j in range(8)))
+                    injected["unknown_count"] += 1
+                if inject and k == n // 2:  # re-initialising while navigating: refused
+                    for code in (4, 3):
+                        plant.send("CMD", command=code, mode=0)
+                        injected["refused_count"] += 1
+                if k >= 1 and (k - 1) % decimate == 0:
+                    while True:
+                        msg = bus.recv(2.0)
+                        if msg is None:
+                            raise TimeoutError(f"lockstep: no solution for sample {k - 1}")
+                        if col.feed(msg) == k - 1:
+                            break
+        else:
+            # one thread: send on the sample clock, receive in between (no GIL contention)
+            period = 1.0 / rate
+            t0 = time.perf_counter() + 0.05
+            for k in range(n):
+                target = t0 + k * period
+                while True:  # busy-wait: a guest's timed waits overshoot by milliseconds
+                    now = time.perf_counter()
+                    if now >= target:
+                        break
+                    msg = bus.recv(0.0)
+                    if msg is not None:
+                        col.feed(msg)
+                if now - target > 0.2 * period:
+                    missed += 1
+                late[k] = now - target
+                bus.send(mg[k])
+                sent_t[k] = time.time()
+                bus.send(ma[k])
+                cost[k] = time.perf_counter() - now
+            end = time.perf_counter() + 0.3 + 5 * period
+            while time.perf_counter() < end:
+                msg = bus.recv(0.02)
+                if msg is not None:
+                    col.feed(msg)
+        plant.sent += 2 * n
+        assert plant.command(2) == 0, "STOP refused"
+        end = time.monotonic() + 1.0
+        while time.monotonic() < end:
+            msg = plant.recv(0.1)
+            if msg is not None:
+                col.feed(msg)
+                if msg.arbitration_id == plant.msg["HEALTH_B"].frame_id:
+                    break
+    finally:
+        plant.close()
+        node.terminate()
+        node.wait(5)
+    col.decode()
+    idx = np.array([int(r["sample_index"]) for r in col.rows], dtype=int)
+    out = {"k": idx, "t": idx / rate, "status": np.array([int(r["sins_status"]) for r in col.rows]),
+           "node_flags": np.array([int(r["node_flags"]) for r in col.rows])}
+    for sig in SOLUTION_SIGNALS:
+        out[sig] = np.array([float(r[sig]) for r in col.rows])
+    # latency: the solution for k leaves once sample k+1 is in
+    out["latency_s"] = np.array([ft - sent_t[k + 1] for ft, k in
+                                 zip(col.first_times, idx, strict=True) if k + 1 < n])
+    out["stats"] = np.array(json.dumps({
+        "samples": n, "frames_sent": plant.sent, "missed_deadlines": missed,
+        "send_lateness_ms": [float(np.percentile(late, q) * 1e3) for q in (50, 99, 100)],
+        "send_cost_ms": [float(np.percentile(cost, q) * 1e3) for q in (50, 99, 100)],
+        "solutions_expected": len(range(0, n - 1, decimate)), "solutions": int(idx.size),
+        "injected": injected,
+        "health": col.health, "acks": plant.acks + col.acks}))
+    return out
+
+
+def read_angles(path: Path) -> tuple[np.ndarray, np.ndarray]:
+    with open(path) as f:
+        if f.readline().strip() != ANGLE_HEADER:
+            raise ValueError(f"{path}: not an angle log")
+        d = np.loadtxt(f, delimiter=",", ndmin=2)
+    return d[:, 1:4], d[:, 4:7]
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("angles", type=Path)
+    ap.add_argument("init", type=Path, help="JSON: lat lon alt azimuth pitch yaw roll vel rate "
+                    "model gravity rotation mode decimate build")
+    ap.add_argument("out", type=Path)
+    ap.add_argument("--log", type=Path)
+    ap.add_argument("--channel", default="vcan0")
+    args = ap.parse_args()
+    beta, phi = read_angles(args.angles)
+    t0 = time.monotonic()
+    res = run(beta, phi, json.loads(args.init.read_text()), args.channel, args.log)
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    np.savez(args.out, **res)
+    st = json.loads(str(res["stats"]))
+    print(f"hil_bus: {args.out.name}: {st['solutions']}/{st['solutions_expected']} solutions, "
+          f"{st['missed_deadlines']} missed deadlines, {time.monotonic() - t0:.1f} s", flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

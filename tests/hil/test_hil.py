@@ -1,0 +1,59 @@
+"""HIL over real SocketCAN (vcan0 here, or inside the CAN VM of tools/canvm): the node against
+the plant through python-can. One VM session runs every bus run; the checks run on the host."""
+
+from __future__ import annotations
+
+import subprocess
+
+import pytest
+
+from sim.hil import HilRun, evaluate, execute
+
+NATIVE = subprocess.run(["ip", "link", "show", "vcan0"], capture_output=True).returncode == 0
+RT_RATE = 1000.0 if NATIVE else 50.0  # what the TCG VM sustains without loss (docs: README)
+RUNS = [HilRun("t_lockstep", "maneuver", "lockstep", 1000.0, 3.0),
+        HilRun("t_faults", "maneuver", "lockstep", 1000.0, 3.0, inject=True),
+        HilRun("t_paper", "paper", "lockstep", 1000.0, 1.0),
+        HilRun("t_realtime", "maneuver", "realtime", RT_RATE, 20.0, decimate=5)]
+
+
+@pytest.fixture(scope="module")
+def results() -> dict[str, dict]:
+    for r in RUNS:
+        r.prepare()
+    assert execute(RUNS) == 0
+    out = {r.name: evaluate(r) for r in RUNS}
+    for name, row in out.items():
+        print(name, {k: v for k, v in row.items() if k not in ("acks",)})
+    return out
+
+
+@pytest.mark.parametrize("name", ["t_lockstep", "t_paper"])
+def test_lockstep_equals_replay(results: dict[str, dict], name: str) -> None:
+    r = results[name]
+    assert r["lost"] == 0 and r["solutions"] == r["samples"] - 1
+    assert r["max_diff_vs_replay_lsb"] == 0  # the same numbers to the last bit on the wire
+
+
+def test_faults_are_counted_as_injected(results: dict[str, dict]) -> None:
+    r = results["t_faults"]
+    inj = r["injected"]
+    assert inj["dup_count"] > 0 and inj["dlc_count"] > 0 and inj["unknown_count"] > 0
+    for key in ("dup_count", "dlc_count", "unknown_count", "refused_count"):
+        assert r[key] == inj[key], key
+    assert r["ooo_count"] == 0 and r["late_count"] == 0
+    assert r["lost"] == 0 and r["max_diff_vs_replay_lsb"] == 0  # the faults change nothing
+
+
+def test_refused_commands_are_refused(results: dict[str, dict]) -> None:
+    acks = [tuple(a) for a in results["t_faults"]["acks"]]
+    assert (4, -2) in acks and (3, -2) in acks  # INIT_APPLY and RESET while NAVIGATING
+    assert (1, 0) in acks and (2, 0) in acks    # START and STOP accepted
+
+
+def test_realtime_run_loses_nothing(results: dict[str, dict]) -> None:
+    r = results["t_realtime"]
+    print(f"real time at {RT_RATE:g} Hz: latency p50 {r['latency_p50_ms']:.2f} ms, "
+          f"p99 {r['latency_p99_ms']:.2f} ms, max {r['latency_max_ms']:.2f} ms")
+    assert r["lost"] == 0
+    assert r["node_flag_missing"] == 0 and r["late_count"] == 0

@@ -1,0 +1,214 @@
+/* test_node.c - the CAN node against the fake HAL: commands, lockstep, faults, real time. */
+#include <math.h>
+#include <setjmp.h>
+#include <stdarg.h>
+#include <stddef.h>
+#include <stdint.h>
+#include <string.h>
+#include <cmocka.h>
+
+#include "hal_fake.h"
+#include "sins_can.h"
+#include "sins_node.h"
+
+static sins_node_t node;
+
+static hal_can_frame_t frame8(uint32_t id, const uint8_t d[8])
+{
+    hal_can_frame_t f;
+    f.id = id;
+    f.dlc = 8u;
+    memcpy(f.data, d, 8);
+    return f;
+}
+
+static void deliver(const hal_can_frame_t *f) { node_on_frame(&node, f, hal_time_now_us()); }
+
+static int cmd(uint8_t c)
+{
+    uint8_t d[8] = {0};
+    const struct sins_can_cmd_t m = {c, 0};
+    (void)sins_can_cmd_pack(d, &m, 8);
+    const hal_can_frame_t f = frame8(SINS_CAN_CMD_FRAME_ID, d);
+    deliver(&f);
+    hal_can_frame_t out;
+    int result = 99;
+    while (hal_fake_pop_sent(&out)) {
+        if (out.id == SINS_CAN_CMD_ACK_FRAME_ID) {
+            struct sins_can_cmd_ack_t a;
+            (void)sins_can_cmd_ack_unpack(&a, out.data, 8);
+            result = a.ack_result;
+        }
+    }
+    return result;
+}
+
+static void init_frames(double lat_deg, uint16_t rate, int realtime)
+{
+    uint8_t d[8] = {0};
+    const struct sins_can_init_latlon_t ll = {(int32_t)llround(lat_deg / 57.29577951308232 / 2e-9),
+                                              (int32_t)llround(0.6327 / 2e-9)};
+    (void)sins_can_init_latlon_pack(d, &ll, 8);
+    hal_can_frame_t f = frame8(SINS_CAN_INIT_LATLON_FRAME_ID, d);
+    deliver(&f);
+    const struct sins_can_init_opt_t o = {0, rate, 1u, 0u, 0u, (uint8_t)realtime, 1u};
+    (void)sins_can_init_opt_pack(d, &o, 8);
+    f = frame8(SINS_CAN_INIT_OPT_FRAME_ID, d);
+    deliver(&f);
+}
+
+static void send_sample(uint32_t k, int gyro, int accel)
+{
+    uint8_t d[8] = {0};
+    if (gyro) {
+        const struct sins_can_sensor_gyro_t g = {100, -50, 20, (uint8_t)(k & 15u)};
+        (void)sins_can_sensor_gyro_pack(d, &g, 8);
+        const hal_can_frame_t f = frame8(SINS_CAN_SENSOR_GYRO_FRAME_ID, d);
+        deliver(&f);
+    }
+    if (accel) {
+        const struct sins_can_sensor_accel_t a = {-57870, 0, 0, (uint8_t)(k & 15u)};
+        (void)sins_can_sensor_accel_pack(d, &a, 8);
+        const hal_can_frame_t f = frame8(SINS_CAN_SENSOR_ACCEL_FRAME_ID, d);
+        deliver(&f);
+    }
+}
+
+/* Pops every sent frame; returns the number of NAV_STATUS frames and checks their indices run
+ * on from *next. */
+static int drain_status(uint32_t *next)
+{
+    hal_can_frame_t out;
+    int n = 0;
+    while (hal_fake_pop_sent(&out)) {
+        if (out.id == SINS_CAN_NAV_STATUS_FRAME_ID) {
+            struct sins_can_nav_status_t s;
+            (void)sins_can_nav_status_unpack(&s, out.data, 8);
+            assert_int_equal(s.sample_index, *next);
+            ++*next;
+            ++n;
+        }
+    }
+    return n;
+}
+
+static int setup(void **state)
+{
+    (void)state;
+    hal_fake_reset();
+    node_init(&node);
+    return 0;
+}
+
+static void test_commands_and_refusals(void **state)
+{
+    (void)state;
+    assert_int_equal(cmd(NODE_CMD_START), NODE_E_NOT_READY);
+    init_frames(95.0, 1000, 0); /* latitude beyond 90 deg */
+    assert_int_equal(cmd(NODE_CMD_INIT_APPLY), NODE_E_CONFIG);
+    init_frames(50.0, 40, 0); /* rate below 50 Hz */
+    assert_int_equal(cmd(NODE_CMD_INIT_APPLY), NODE_E_CONFIG);
+    init_frames(50.0, 1000, 0);
+    assert_int_equal(cmd(NODE_CMD_INIT_APPLY), NODE_OK);
+    assert_int_equal(cmd(NODE_CMD_START), NODE_OK);
+    assert_int_equal(node.mode, NODE_NAVIGATING);
+    assert_int_equal(cmd(NODE_CMD_INIT_APPLY), NODE_E_REFUSED);
+    assert_int_equal(cmd(NODE_CMD_RESET), NODE_E_REFUSED);
+    init_frames(10.0, 500, 0); /* INIT frames while navigating: refused, not applied */
+    assert_true(fabs((double)node.applied.lat_rad - 50.0 / 57.29577951308232) < 1e-8);
+    assert_int_equal(cmd(NODE_CMD_STOP), NODE_OK);
+    assert_int_equal(cmd(NODE_CMD_RESET), NODE_OK);
+    assert_int_equal(cmd(77), NODE_E_UNKNOWN);
+    assert_int_equal(node.c.refused, 3u + 2u + 2u);
+}
+
+static void test_lockstep_one_solution_per_sample(void **state)
+{
+    (void)state;
+    init_frames(50.0, 1000, 0);
+    assert_int_equal(cmd(NODE_CMD_INIT_APPLY), NODE_OK);
+    assert_int_equal(cmd(NODE_CMD_START), NODE_OK);
+    uint32_t next = 0;
+    for (uint32_t k = 0; k < 40; ++k) {
+        send_sample(k, 1, 1);
+        assert_int_equal(drain_status(&next), k == 0 ? 0 : 1); /* one sample behind */
+    }
+    assert_int_equal(next, 39u);
+    assert_int_equal(node.c.missing + node.c.dup + node.c.ooo, 0u);
+}
+
+static void test_faults_are_counted(void **state)
+{
+    (void)state;
+    init_frames(50.0, 1000, 0);
+    assert_int_equal(cmd(NODE_CMD_INIT_APPLY), NODE_OK);
+    assert_int_equal(cmd(NODE_CMD_START), NODE_OK);
+    uint32_t next = 0;
+    for (uint32_t k = 0; k < 100; ++k) {
+        if (k == 10) {
+            send_sample(k, 1, 1);
+            send_sample(k, 1, 0); /* duplicate: this sample was just stepped */
+        } else if (k == 20) {
+            send_sample(k, 0, 1); /* gyro frame lost */
+        } else if (k == 30) {
+            send_sample(k + 1, 1, 0); /* reordered by one frame: k+1's gyro first */
+            send_sample(k, 1, 1);
+        } else if (k == 31) {
+            send_sample(k, 0, 1);
+        } else {
+            send_sample(k, 1, 1);
+        }
+        if (k == 40) {
+            send_sample(k + 5, 1, 0); /* far ahead: out of order */
+            uint8_t d[8] = {0};
+            hal_can_frame_t f = frame8(SINS_CAN_SENSOR_GYRO_FRAME_ID, d);
+            f.dlc = 6u;
+            deliver(&f);
+            f = frame8(0x3FFu, d);
+            deliver(&f);
+        }
+        (void)drain_status(&next);
+    }
+    assert_int_equal(next, 99u); /* every index has its solution, the lost one propagated */
+    assert_int_equal(node.c.dup, 1u);
+    assert_int_equal(node.c.missing, 1u);
+    assert_int_equal(node.c.ooo, 1u);
+    assert_int_equal(node.c.wrong_dlc, 1u);
+    assert_int_equal(node.c.unknown, 1u);
+}
+
+static void test_realtime_missing_and_late(void **state)
+{
+    (void)state;
+    init_frames(50.0, 1000, 1);
+    assert_int_equal(cmd(NODE_CMD_INIT_APPLY), NODE_OK);
+    assert_int_equal(cmd(NODE_CMD_START), NODE_OK);
+    uint32_t next = 0;
+    uint64_t t = 1000000;
+    for (uint32_t k = 0; k < 50; ++k, t += 1000) {
+        hal_fake_set_time_us(t);
+        if (k != 25) {
+            send_sample(k, 1, 1);
+        }
+        hal_fake_set_time_us(t + 600);
+        (void)node_on_tick(&node, t + 600); /* steps the sample due NODE_RT_DELAY periods ago */
+        if (k == 25 + NODE_RT_DELAY) {
+            send_sample(25, 1, 1); /* after its tick: late */
+        }
+        (void)drain_status(&next);
+    }
+    assert_int_equal(node.c.missing, 1u);
+    assert_int_equal(node.c.late, 2u);
+    assert_true(next >= 50u - NODE_RT_DELAY - 2u);
+}
+
+int main(void)
+{
+    const struct CMUnitTest tests[] = {
+        cmocka_unit_test_setup(test_commands_and_refusals, setup),
+        cmocka_unit_test_setup(test_lockstep_one_solution_per_sample, setup),
+        cmocka_unit_test_setup(test_faults_are_counted, setup),
+        cmocka_unit_test_setup(test_realtime_missing_and_late, setup),
+    };
+    return cmocka_run_group_tests_name("node_" SINS_REAL_NAME, tests, NULL, NULL);
+}

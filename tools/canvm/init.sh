@@ -1,0 +1,25 @@
+#!/bin/sh
+# init of the canvm initramfs: load virtio/9p/CAN modules, mount the host root read-only and the
+# share writable over its own path, bring up vcan0, run the job in a chroot, power off.
+mount -t proc proc /proc
+mount -t sysfs sys /sys
+mount -t devtmpfs dev /dev
+for m in virtio_ring virtio virtio_pci_legacy_dev virtio_pci_modern_dev virtio_pci netfs fscache \
+         9pnet 9pnet_virtio 9p can can-raw can-dev vcan; do
+    insmod /modules/$m.ko || echo "canvm: insmod $m failed"
+done
+mount -t 9p -o trans=virtio,version=9p2000.L,ro,msize=262144 hostroot /mnt || { echo "canvm: no host root"; poweroff -f; }
+job=$(sed -n 's/.*canvm_job=\([^ ]*\).*/\1/p' /proc/cmdline)
+mkdir -p /share
+mount -t 9p -o trans=virtio,version=9p2000.L,msize=262144 share /share
+share=$(cat /share/$job/share)
+mount --bind /share "/mnt$share" || mount -t 9p -o trans=virtio,version=9p2000.L share "/mnt$share"
+mount -t proc proc /mnt/proc
+mount -t sysfs sys /mnt/sys
+mount -t devtmpfs dev /mnt/dev
+mount -t tmpfs tmp /mnt/tmp
+mount -t tmpfs run /mnt/run 2>/dev/null
+chroot /mnt /bin/sh -c ". $share/$job/env; export HOME=/tmp; ip link add dev vcan0 type vcan && ip link set up vcan0 && ip link set lo up; cd \"\$(cat $share/$job/cwd)\" && eval \"\$(cat $share/$job/cmd)\"; echo \$? > $share/$job/rc"
+sync
+umount "/mnt$share" 2>/dev/null
+poweroff -f
