@@ -70,7 +70,7 @@ $(HOST)/libsins_f64.so: $(NAV_SRC) $(NAV_HDR)
 
 .SECONDARY:
 
-.PHONY: all help deps venv test unit pytest gen gen-check lint hil bench accuracy clean
+.PHONY: all help deps venv test unit pytest hil-test gen gen-check lint hil bench bench-hil accuracy clean
 
 all: $(HOST)/sins_replay $(HOST)/sins_replay_f32 $(HOST)/sins_node $(HOST)/sins_node_f32  ## replay tools and CAN nodes (double, float)
 
@@ -108,11 +108,17 @@ gen-check: venv  ## fail when generated code is stale
 lint: venv  ## ruff on the Python code
 	$(PY) -m ruff check sim tools tests
 
-test: deps venv all unit gen-check lint pytest  ## every test
+hil-test: venv all  ## HIL tests over real SocketCAN (vcan0, or inside the CAN VM)
+	$(PY) -m pytest -q tests/hil
+
+test: deps venv all unit gen-check lint pytest hil-test  ## every test
 	@echo "make test: all passed"
 
-hil: venv all  ## main job (until the CAN HIL lands: replay demo on a generated maneuver, error table)
-	$(PY) -m tools.replay_demo
+hil: venv all  ## the main job: the node on SocketCAN against the plant (lockstep, real time, paper); build/hil/report.md
+	$(PY) -m sim.hil
+
+bench-hil: venv all  ## HIL latency and the highest real-time rate the node sustains without loss
+	$(PY) -m sim.hil --bench
 
 accuracy: venv all  ## every scenario x model x build, rate/noise sweep: build/accuracy/{results.json,report.md,*.png}
 	$(PY) -m sim.accuracy

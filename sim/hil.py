@@ -27,9 +27,26 @@ OUT = ROOT / "build" / "hil"
 CANVM = ROOT / "tools" / "canvm" / "canvm.sh"
 REPLAY = ROOT / "build" / "host" / "sins_replay"
 # DBC scale of each solution signal (firmware/proto/sins.dbc)
-SCALE = {"wx": 1e-5, "wy": 1e-5, "wz": 1e-5, "fx": 1e-4, "fy": 1e-4, "fz": 1e-4,
-         "pitch": 2e-9, "yaw": 2e-9, "roll": 2e-9, "vx": 1e-4, "vy": 1e-4, "vz": 1e-4,
-         "x": 1e-3, "y": 1e-3, "z": 1e-3, "lat": 2e-9, "lon": 2e-9, "h": 1e-3}
+SCALE = {
+    "wx": 1e-5,
+    "wy": 1e-5,
+    "wz": 1e-5,
+    "fx": 1e-4,
+    "fy": 1e-4,
+    "fz": 1e-4,
+    "pitch": 2e-9,
+    "yaw": 2e-9,
+    "roll": 2e-9,
+    "vx": 1e-4,
+    "vy": 1e-4,
+    "vz": 1e-4,
+    "x": 1e-3,
+    "y": 1e-3,
+    "z": 1e-3,
+    "lat": 2e-9,
+    "lon": 2e-9,
+    "h": 1e-3,
+}
 
 
 @dataclass
@@ -59,22 +76,38 @@ class HilRun:
         self.angles.parent.mkdir(parents=True, exist_ok=True)
         self.angles.write_text(angles_csv(log))
         traj = sc.make() if sc.make else None
-        th, ps, ga = (0.0, 0.0, 0.0) if traj is None else (float(x[0]) for x in traj.euler(np.zeros(1)))
+        th, ps, ga = (
+            (0.0, 0.0, 0.0) if traj is None else (float(x[0]) for x in traj.euler(np.zeros(1)))
+        )
         v0 = [0.0, 0.0, 0.0] if traj is None else traj.velocity_launch(np.zeros(1))[0].tolist()
         e = sc.env
         a, lin = lambda x: round(x / 2e-9) * 2e-9, lambda x, s: round(x / s) * s  # DBC grid
-        init = {"lat": a(float(np.radians(e.lat_deg))), "lon": a(float(np.radians(e.lon_deg))),
-                "alt": lin(e.alt_m, 1e-3), "azimuth": a(float(np.radians(e.az_deg))),
-                "pitch": a(th), "yaw": a(ps), "roll": a(ga), "vel": [lin(v, 1e-4) for v in v0],
-                "rate": self.rate_hz, "model": self.model,
-                "gravity": e.gravity, "rotation": e.rotation, "mode": self.mode,
-                "decimate": self.decimate, "build": "double", "inject": self.inject}
+        init = {
+            "lat": a(float(np.radians(e.lat_deg))),
+            "lon": a(float(np.radians(e.lon_deg))),
+            "alt": lin(e.alt_m, 1e-3),
+            "azimuth": a(float(np.radians(e.az_deg))),
+            "pitch": a(th),
+            "yaw": a(ps),
+            "roll": a(ga),
+            "vel": [lin(v, 1e-4) for v in v0],
+            "rate": self.rate_hz,
+            "model": self.model,
+            "gravity": e.gravity,
+            "rotation": e.rotation,
+            "mode": self.mode,
+            "decimate": self.decimate,
+            "build": "double",
+            "inject": self.inject,
+        }
         (OUT / "runs" / f"{self.name}_init.json").write_text(json.dumps(init))
 
     def command(self) -> str:
         d = OUT / "runs"
-        return (f".venv/bin/python -m sim.hil_bus {d}/{self.name}_angles.csv "
-                f"{d}/{self.name}_init.json {self.result} --log {OUT}/{self.name}.log")
+        return (
+            f".venv/bin/python -m sim.hil_bus {d}/{self.name}_angles.csv "
+            f"{d}/{self.name}_init.json {self.result} --log {OUT}/{self.name}.log"
+        )
 
 
 def execute(runs: list[HilRun], extra: str = "") -> int:
@@ -84,8 +117,9 @@ def execute(runs: list[HilRun], extra: str = "") -> int:
     if extra:
         lines.append(extra)
     script.write_text("\n".join(lines) + "\n")
-    return subprocess.run([str(CANVM), "--share", str(ROOT), "--", "sh", str(script)],
-                          cwd=ROOT, check=False).returncode
+    return subprocess.run(
+        [str(CANVM), "--share", str(ROOT), "--", "sh", str(script)], cwd=ROOT, check=False
+    ).returncode
 
 
 def load(run: HilRun) -> tuple[dict[str, np.ndarray], dict]:
@@ -103,12 +137,36 @@ def load(run: HilRun) -> tuple[dict[str, np.ndarray], dict]:
 def replay_quantised(run: HilRun, sc: Scenario) -> dict[str, np.ndarray]:
     """sins_replay on the same samples, rounded to the DBC's resolution like the node's frames."""
     i = json.loads((OUT / "runs" / f"{run.name}_init.json").read_text())
-    opts = ["--angles-rad", "--lat", repr(i["lat"]), "--lon", repr(i["lon"]), "--alt", repr(i["alt"]),
-            "--azimuth", repr(i["azimuth"]), "--pitch", repr(i["pitch"]), "--yaw", repr(i["yaw"]),
-            "--roll", repr(i["roll"]), "--vel", ",".join(repr(v) for v in i["vel"]),
-            "--gravity", sc.env.gravity, "--earth-rotation", "on" if sc.env.rotation else "off"]
-    res = subprocess.run([str(REPLAY), "--model", run.model, "--full-precision", *opts],
-                         input=run.angles.read_text(), capture_output=True, text=True, check=True)
+    opts = [
+        "--angles-rad",
+        "--lat",
+        repr(i["lat"]),
+        "--lon",
+        repr(i["lon"]),
+        "--alt",
+        repr(i["alt"]),
+        "--azimuth",
+        repr(i["azimuth"]),
+        "--pitch",
+        repr(i["pitch"]),
+        "--yaw",
+        repr(i["yaw"]),
+        "--roll",
+        repr(i["roll"]),
+        "--vel",
+        ",".join(repr(v) for v in i["vel"]),
+        "--gravity",
+        sc.env.gravity,
+        "--earth-rotation",
+        "on" if sc.env.rotation else "off",
+    ]
+    res = subprocess.run(
+        [str(REPLAY), "--model", run.model, "--full-precision", *opts],
+        input=run.angles.read_text(),
+        capture_output=True,
+        text=True,
+        check=True,
+    )
     sol = read_solution(res.stdout)
     return {s: np.round(sol[s] / SCALE[s]) * SCALE[s] for s in SOLUTION_SIGNALS}
 
@@ -117,16 +175,24 @@ def evaluate(run: HilRun) -> dict:
     sc = SCENARIOS[run.scenario]
     sol, st = load(run)
     lat = st["latency_s"]
-    row = {"run": run.name, "scenario": run.scenario, "mode": run.mode, "rate_hz": run.rate_hz,
-           "samples": st["samples"], "frames_sent": st["frames_sent"],
-           "solutions": st["solutions"], "lost": st["solutions_expected"] - st["solutions"],
-           "missed_deadlines": st["missed_deadlines"],
-           "latency_p50_ms": float(np.percentile(lat, 50) * 1e3) if lat.size else float("nan"),
-           "latency_p99_ms": float(np.percentile(lat, 99) * 1e3) if lat.size else float("nan"),
-           "latency_max_ms": float(lat.max() * 1e3) if lat.size else float("nan"),
-           "node_flag_missing": int(np.count_nonzero(sol["node_flags"] & 1)),
-           "injected": st.get("injected", {}), "acks": st.get("acks", []),
-           **{k: int(v) for k, v in st["health"].items()}}
+    row = {
+        "run": run.name,
+        "scenario": run.scenario,
+        "mode": run.mode,
+        "rate_hz": run.rate_hz,
+        "samples": st["samples"],
+        "frames_sent": st["frames_sent"],
+        "solutions": st["solutions"],
+        "lost": st["solutions_expected"] - st["solutions"],
+        "missed_deadlines": st["missed_deadlines"],
+        "latency_p50_ms": float(np.percentile(lat, 50) * 1e3) if lat.size else float("nan"),
+        "latency_p99_ms": float(np.percentile(lat, 99) * 1e3) if lat.size else float("nan"),
+        "latency_max_ms": float(lat.max() * 1e3) if lat.size else float("nan"),
+        "node_flag_missing": int(np.count_nonzero(sol["node_flags"] & 1)),
+        "injected": st.get("injected", {}),
+        "acks": st.get("acks", []),
+        **{k: int(v) for k, v in st["health"].items()},
+    }
     k = sol["k"].astype(int)
     rep = replay_quantised(run, sc)
     diff = max(float(np.abs(sol[s] - rep[s][k]).max() / SCALE[s]) for s in SOLUTION_SIGNALS)
@@ -136,25 +202,52 @@ def evaluate(run: HilRun) -> dict:
         rep_sol = {s: rep[s][k] for s in SOLUTION_SIGNALS}  # the same rows as the node's
         rep_sol["t"], rep_sol["status"] = sol["t"], np.zeros(k.size)
         e_rep = errors(rep_sol, sc.make(), sc.env)
-        row.update(pos_err_end_m=e.pos_err_end_m, att_err_max_deg=e.att_err_max_deg,
-                   replay_pos_err_end_m=e_rep.pos_err_end_m)
+        row.update(
+            pos_err_end_m=e.pos_err_end_m,
+            att_err_max_deg=e.att_err_max_deg,
+            replay_pos_err_end_m=e_rep.pos_err_end_m,
+        )
     return row
 
 
 def report(rows: list[dict], path: Path) -> str:
-    cols = ["run", "mode", "rate_hz", "samples", "solutions", "lost", "missed_deadlines",
-            "latency_p50_ms", "latency_p99_ms", "latency_max_ms", "max_diff_vs_replay_lsb",
-            "pos_err_end_m", "replay_pos_err_end_m", "att_err_max_deg", "dup_count", "ooo_count",
-            "dlc_count", "unknown_count", "late_count", "rejected_count", "refused_count",
-            "node_flag_missing"]
+    cols = [
+        "run",
+        "mode",
+        "rate_hz",
+        "samples",
+        "solutions",
+        "lost",
+        "missed_deadlines",
+        "latency_p50_ms",
+        "latency_p99_ms",
+        "latency_max_ms",
+        "max_diff_vs_replay_lsb",
+        "pos_err_end_m",
+        "replay_pos_err_end_m",
+        "att_err_max_deg",
+        "dup_count",
+        "ooo_count",
+        "dlc_count",
+        "unknown_count",
+        "late_count",
+        "rejected_count",
+        "refused_count",
+        "node_flag_missing",
+    ]
     fmt = lambda v: f"{v:.4g}" if isinstance(v, float) else str(v)  # noqa: E731
-    lines = ["# HIL report", "",
-             "The node (`build/host/sins_node`, double) on real SocketCAN (vcan0), fed by the plant "
-             "through python-can. Latency: from the plant's send of the last frame of sample k+1 "
-             "(the central differences need it) to the first frame of the solution for k. "
-             "`max_diff_vs_replay_lsb`: largest difference from `sins_replay` on the same samples, "
-             "in units of the DBC resolution.", "",
-             "| " + " | ".join(cols) + " |", "|" + "---|" * len(cols)]
+    lines = [
+        "# HIL report",
+        "",
+        "The node (`build/host/sins_node`, double) on real SocketCAN (vcan0), fed by the plant "
+        "through python-can. Latency: from the plant's send of the last frame of sample k+1 "
+        "(the central differences need it) to the first frame of the solution for k. "
+        "`max_diff_vs_replay_lsb`: largest difference from `sins_replay` on the same samples, "
+        "in units of the DBC resolution.",
+        "",
+        "| " + " | ".join(cols) + " |",
+        "|" + "---|" * len(cols),
+    ]
     for r in rows:
         lines.append("| " + " | ".join(fmt(r.get(c, "")) for c in cols) + " |")
     lines += ["", "Bus logs (`candump -L` format): " + ", ".join(f"`{r['run']}.log`" for r in rows)]
@@ -163,36 +256,79 @@ def report(rows: list[dict], path: Path) -> str:
     return text
 
 
+def bench(native: bool) -> int:
+    """Real-time runs of 10 s from 1000 Hz down; the first without loss is the sustained rate."""
+    rates = (1000.0, 500.0, 250.0, 200.0, 100.0, 50.0)
+    runs = [HilRun(f"bench_{int(r)}", "maneuver", "realtime", r, 10.0, decimate=5) for r in rates]
+    for r in runs:
+        r.prepare()
+    if execute(runs) != 0:
+        return 1
+    print(
+        f"{'rate_hz':>8} {'lost':>5} {'late':>5} {'missing':>8} {'p50_ms':>8} {'p99_ms':>8} "
+        f"{'max_ms':>8}   ({'native vcan' if native else 'inside the TCG VM'})"
+    )
+    best = 0.0
+    for r in runs:
+        e = evaluate(r)
+        ok = e["lost"] == 0 and e.get("late_count", 0) == 0 and e["node_flag_missing"] == 0
+        best = max(best, r.rate_hz) if ok else best
+        print(
+            f"{r.rate_hz:8g} {e['lost']:5d} {e.get('late_count', 0):5d} "
+            f"{e['node_flag_missing']:8d} {e['latency_p50_ms']:8.2f} {e['latency_p99_ms']:8.2f} "
+            f"{e['latency_max_ms']:8.2f}"
+        )
+    print(f"highest sustained real-time rate: {best:g} Hz")
+    return 0
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="short runs (the test suite)")
-    ap.add_argument("--realtime-rate", type=float, default=0.0,
-                    help="real-time rate, Hz (default: 1000 on native vcan, 200 in the VM)")
+    ap.add_argument(
+        "--realtime-rate",
+        type=float,
+        default=0.0,
+        help="real-time rate, Hz (default: 1000 on native vcan, 200 in the VM)",
+    )
     ap.add_argument("--evaluate-only", action="store_true", help="reuse the last bus runs")
+    ap.add_argument("--bench", action="store_true", help="latency and sustained real-time rate")
     args = ap.parse_args()
     native = subprocess.run(["ip", "link", "show", "vcan0"], capture_output=True).returncode == 0
-    rt = args.realtime_rate or (1000.0 if native else 200.0)
+    rt = args.realtime_rate or (1000.0 if native else 100.0)
+    if args.bench:
+        return bench(native)
     dur = 5.0 if args.quick else 60.0
-    runs = [HilRun("maneuver_lockstep", "maneuver", "lockstep", 1000.0, 5.0 if args.quick else 20.0),
-            HilRun("maneuver_realtime", "maneuver", "realtime", rt, dur, decimate=10),
-            HilRun("paper_lockstep", "paper", "lockstep", 1000.0, 2.0 if args.quick else 10.0)]
+    runs = [
+        HilRun("maneuver_lockstep", "maneuver", "lockstep", 1000.0, 5.0 if args.quick else 20.0),
+        HilRun("maneuver_realtime", "maneuver", "realtime", rt, dur, decimate=10),
+        HilRun("paper_lockstep", "paper", "lockstep", 1000.0, 2.0 if args.quick else 10.0),
+    ]
     t0 = time.monotonic()
     for r in runs:
         if not args.evaluate_only:
             r.prepare()
-    print(f"hil: prepared {len(runs)} runs in {time.monotonic() - t0:.1f} s; running on "
-          f"{'vcan0' if native else 'vcan0 inside the CAN VM (this kernel has no CAN)'}", flush=True)
+    print(
+        f"hil: prepared {len(runs)} runs in {time.monotonic() - t0:.1f} s; running on "
+        f"{'vcan0' if native else 'vcan0 inside the CAN VM (this kernel has no CAN)'}",
+        flush=True,
+    )
     rc = 0 if args.evaluate_only else execute(runs)
     if rc != 0:
         print(f"hil: the bus runs failed (exit {rc})", file=sys.stderr)
         return 1
     rows = [evaluate(r) for r in runs]
     print(report(rows, OUT / "report.md"))
-    bad = [r["run"] for r in rows if r["lost"] or (r["mode"] == "lockstep"
-                                                   and r["max_diff_vs_replay_lsb"] > 0.5)]
+    bad = [
+        r["run"]
+        for r in rows
+        if r["lost"] or (r["mode"] == "lockstep" and r["max_diff_vs_replay_lsb"] > 0.5)
+    ]
     if bad:
-        print(f"hil: FAILED: lost frames or a lockstep solution unlike the replay in {bad}",
-              file=sys.stderr)
+        print(
+            f"hil: FAILED: lost frames or a lockstep solution unlike the replay in {bad}",
+            file=sys.stderr,
+        )
         return 1
     return 0
 

@@ -22,10 +22,30 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parent.parent
 DBC = ROOT / "firmware" / "proto" / "sins.dbc"
-NODE = {"double": ROOT / "build" / "host" / "sins_node",
-        "float": ROOT / "build" / "host" / "sins_node_f32"}
-SOLUTION_SIGNALS = ("wx", "wy", "wz", "fx", "fy", "fz", "pitch", "yaw", "roll", "vx", "vy", "vz",
-                    "x", "y", "z", "lat", "lon", "h")
+NODE = {
+    "double": ROOT / "build" / "host" / "sins_node",
+    "float": ROOT / "build" / "host" / "sins_node_f32",
+}
+SOLUTION_SIGNALS = (
+    "wx",
+    "wy",
+    "wz",
+    "fx",
+    "fy",
+    "fz",
+    "pitch",
+    "yaw",
+    "roll",
+    "vx",
+    "vy",
+    "vz",
+    "x",
+    "y",
+    "z",
+    "lat",
+    "lon",
+    "h",
+)
 MODELS = {"linear": 0, "static": 1, "dynamic": 2}
 ANGLE_HEADER = "t,beta_x,beta_y,beta_z,phi_x,phi_y,phi_z"
 
@@ -49,8 +69,9 @@ class Plant:
 
     def send(self, name: str, **signals: float) -> None:
         m = self.msg[name]
-        self.bus.send(can.Message(arbitration_id=m.frame_id, data=m.encode(signals),
-                                  is_extended_id=False))
+        self.bus.send(
+            can.Message(arbitration_id=m.frame_id, data=m.encode(signals), is_extended_id=False)
+        )
         self.sent += 1
 
     def send_raw(self, frame_id: int, data: bytes) -> None:
@@ -82,7 +103,9 @@ class Plant:
         self.bus.shutdown()
 
 
-def _sensor_payloads(plant: Plant, beta: np.ndarray, phi: np.ndarray) -> tuple[list[bytes], list[bytes]]:
+def _sensor_payloads(
+    plant: Plant, beta: np.ndarray, phi: np.ndarray
+) -> tuple[list[bytes], list[bytes]]:
     """Pre-encoded frames (quantised exactly as the log already is, to 2^-18 rad)."""
     q = 2.0**-18
     b = np.clip(np.round(beta / q), -(1 << 19), (1 << 19) - 1).astype(np.int64)
@@ -91,7 +114,7 @@ def _sensor_payloads(plant: Plant, beta: np.ndarray, phi: np.ndarray) -> tuple[l
 
     def pack(a: np.ndarray) -> list[bytes]:
         m = (1 << 20) - 1
-        words = ((a[:, 0] & m) | ((a[:, 1] & m) << 20) | ((a[:, 2] & m) << 40) | (seq << 60))
+        words = (a[:, 0] & m) | ((a[:, 1] & m) << 20) | ((a[:, 2] & m) << 40) | (seq << 60)
         return [int(w).to_bytes(8, "little") for w in words.astype(np.uint64)]
 
     gyro, accel = pack(b), pack(p)
@@ -151,20 +174,32 @@ def init_frames(plant: Plant, init: dict) -> None:
     plant.send("INIT_LATLON", init_lat=init["lat"], init_lon=init["lon"])
     plant.send("INIT_ALT_AZ", init_alt=init["alt"], init_azimuth=init["azimuth"])
     plant.send("INIT_ATT", init_pitch=init["pitch"], init_yaw=init["yaw"])
-    plant.send("INIT_OPT", init_roll=init["roll"], init_rate=int(round(init["rate"])),
-               init_model=MODELS[init["model"]], init_gravity=int(init["gravity"] == "earth"),
-               init_rotation=int(init["rotation"]), init_realtime=int(init["mode"] == "realtime"),
-               init_decimate=int(init["decimate"]))
+    plant.send(
+        "INIT_OPT",
+        init_roll=init["roll"],
+        init_rate=round(init["rate"]),
+        init_model=MODELS[init["model"]],
+        init_gravity=int(init["gravity"] == "earth"),
+        init_rotation=int(init["rotation"]),
+        init_realtime=int(init["mode"] == "realtime"),
+        init_decimate=int(init["decimate"]),
+    )
     plant.send("INIT_VXY", init_vx=init["vel"][0], init_vy=init["vel"][1])
     plant.send("INIT_VZ", init_vz=init["vel"][2])
 
 
-def run(beta: np.ndarray, phi: np.ndarray, init: dict, channel: str = "vcan0",
-        log_path: Path | None = None) -> dict:
+def run(
+    beta: np.ndarray,
+    phi: np.ndarray,
+    init: dict,
+    channel: str = "vcan0",
+    log_path: Path | None = None,
+) -> dict:
     """One run; init holds the INIT_* values plus mode, rate, model, decimate and build."""
     mode, rate, decimate = init["mode"], float(init["rate"]), int(init["decimate"])
-    node = subprocess.Popen([str(NODE[init.get("build", "double")]), "--if", channel],
-                            stderr=subprocess.PIPE, text=True)
+    node = subprocess.Popen(
+        [str(NODE[init.get("build", "double")]), "--if", channel], stderr=subprocess.PIPE, text=True
+    )
     plant = Plant(channel, log_path)
     try:
         time.sleep(0.3)
@@ -250,20 +285,34 @@ def run(beta: np.ndarray, phi: np.ndarray, init: dict, channel: str = "vcan0",
         node.wait(5)
     col.decode()
     idx = np.array([int(r["sample_index"]) for r in col.rows], dtype=int)
-    out = {"k": idx, "t": idx / rate, "status": np.array([int(r["sins_status"]) for r in col.rows]),
-           "node_flags": np.array([int(r["node_flags"]) for r in col.rows])}
+    out = {
+        "k": idx,
+        "t": idx / rate,
+        "status": np.array([int(r["sins_status"]) for r in col.rows]),
+        "node_flags": np.array([int(r["node_flags"]) for r in col.rows]),
+    }
     for sig in SOLUTION_SIGNALS:
         out[sig] = np.array([float(r[sig]) for r in col.rows])
     # latency: the solution for k leaves once sample k+1 is in
-    out["latency_s"] = np.array([ft - sent_t[k + 1] for ft, k in
-                                 zip(col.first_times, idx, strict=True) if k + 1 < n])
-    out["stats"] = np.array(json.dumps({
-        "samples": n, "frames_sent": plant.sent, "missed_deadlines": missed,
-        "send_lateness_ms": [float(np.percentile(late, q) * 1e3) for q in (50, 99, 100)],
-        "send_cost_ms": [float(np.percentile(cost, q) * 1e3) for q in (50, 99, 100)],
-        "solutions_expected": len(range(0, n - 1, decimate)), "solutions": int(idx.size),
-        "injected": injected,
-        "health": col.health, "acks": plant.acks + col.acks}))
+    out["latency_s"] = np.array(
+        [ft - sent_t[k + 1] for ft, k in zip(col.first_times, idx, strict=True) if k + 1 < n]
+    )
+    out["stats"] = np.array(
+        json.dumps(
+            {
+                "samples": n,
+                "frames_sent": plant.sent,
+                "missed_deadlines": missed,
+                "send_lateness_ms": [float(np.percentile(late, q) * 1e3) for q in (50, 99, 100)],
+                "send_cost_ms": [float(np.percentile(cost, q) * 1e3) for q in (50, 99, 100)],
+                "solutions_expected": len(range(0, n - 1, decimate)),
+                "solutions": int(idx.size),
+                "injected": injected,
+                "health": col.health,
+                "acks": plant.acks + col.acks,
+            }
+        )
+    )
     return out
 
 
@@ -278,8 +327,12 @@ def read_angles(path: Path) -> tuple[np.ndarray, np.ndarray]:
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("angles", type=Path)
-    ap.add_argument("init", type=Path, help="JSON: lat lon alt azimuth pitch yaw roll vel rate "
-                    "model gravity rotation mode decimate build")
+    ap.add_argument(
+        "init",
+        type=Path,
+        help="JSON: lat lon alt azimuth pitch yaw roll vel rate "
+        "model gravity rotation mode decimate build",
+    )
     ap.add_argument("out", type=Path)
     ap.add_argument("--log", type=Path)
     ap.add_argument("--channel", default="vcan0")
@@ -290,8 +343,11 @@ def main() -> int:
     args.out.parent.mkdir(parents=True, exist_ok=True)
     np.savez(args.out, **res)
     st = json.loads(str(res["stats"]))
-    print(f"hil_bus: {args.out.name}: {st['solutions']}/{st['solutions_expected']} solutions, "
-          f"{st['missed_deadlines']} missed deadlines, {time.monotonic() - t0:.1f} s", flush=True)
+    print(
+        f"hil_bus: {args.out.name}: {st['solutions']}/{st['solutions_expected']} solutions, "
+        f"{st['missed_deadlines']} missed deadlines, {time.monotonic() - t0:.1f} s",
+        flush=True,
+    )
     return 0
 
 

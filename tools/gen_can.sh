@@ -2,7 +2,7 @@
 # Generates the C pack/unpack code of every frame from the DBC (the single definition).
 # usage: tools/gen_can.sh PYTHON OUTDIR
 set -euo pipefail
-py=$1 out=$2
+py=$(command -v "$1" || true); [ -x "$1" ] && py=$(cd "$(dirname "$1")" && pwd)/$(basename "$1"); out=$2
 mkdir -p "$out"
 dbc=$(cd "$(dirname "$0")/.." && pwd)/firmware/proto/sins.dbc
 (cd "$out" && "$py" -m cantools generate_c_source "$dbc" --database-name sins_can \

@@ -4,13 +4,14 @@ the plant through python-can. One VM session runs every bus run; the checks run 
 from __future__ import annotations
 
 import subprocess
+import sys
 
 import pytest
 
 from sim.hil import HilRun, evaluate, execute
 
 NATIVE = subprocess.run(["ip", "link", "show", "vcan0"], capture_output=True).returncode == 0
-RT_RATE = 1000.0 if NATIVE else 50.0  # what the TCG VM sustains without loss (docs: README)
+RT_RATE = 1000.0 if NATIVE else 100.0  # what the TCG VM sustains without loss (README)
 RUNS = [HilRun("t_lockstep", "maneuver", "lockstep", 1000.0, 3.0),
         HilRun("t_faults", "maneuver", "lockstep", 1000.0, 3.0, inject=True),
         HilRun("t_paper", "paper", "lockstep", 1000.0, 1.0),
@@ -57,3 +58,17 @@ def test_realtime_run_loses_nothing(results: dict[str, dict]) -> None:
           f"p99 {r['latency_p99_ms']:.2f} ms, max {r['latency_max_ms']:.2f} ms")
     assert r["lost"] == 0
     assert r["node_flag_missing"] == 0 and r["late_count"] == 0
+
+
+def test_candump_log_decodes(results: dict[str, dict]) -> None:
+    """The recorded bus (candump -L format) decodes with `cantools decode` and the DBC."""
+    from sim.hil import OUT, ROOT
+
+    log = (OUT / "t_lockstep.log").read_text().splitlines()
+    assert len(log) > 30000  # 2 sensor + 10 solution frames per sample, 3000 samples
+    sample = "\n".join(log[100:400]) + "\n"
+    res = subprocess.run([sys.executable, "-m", "cantools", "decode",
+                          str(ROOT / "firmware" / "proto" / "sins.dbc")], input=sample,
+                         capture_output=True, text=True, check=True)
+    for name in ("SENSOR_GYRO", "beta_x", "NAV_XY", "NAV_STATUS", "sample_index", "lat"):
+        assert name in res.stdout

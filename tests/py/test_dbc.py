@@ -1,0 +1,36 @@
+"""The DBC is the single definition of every frame: it loads, names the signals the node and
+the plant use, fits classic CAN, and the generated C code is built from it (make gen-check)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import cantools
+
+DBC = Path(__file__).resolve().parents[2] / "firmware" / "proto" / "sins.dbc"
+
+
+def test_dbc_loads_with_the_required_signals() -> None:
+    db = cantools.database.load_file(str(DBC))
+    names = {s.name for m in db.messages for s in m.signals}
+    required = {"beta_x", "beta_y", "beta_z", "phi_x", "phi_y", "phi_z", "gyro_seq", "accel_seq",
+                "wx", "wy", "wz", "fx", "fy", "fz", "pitch", "yaw", "roll", "vx", "vy", "vz",
+                "x", "y", "z", "lat", "lon", "h", "sample_index", "nav_mode", "sins_status"}
+    assert required <= names
+    for m in db.messages:
+        assert m.length == 8 and not m.is_extended_frame and m.frame_id < 0x800
+        for s in m.signals:
+            assert s.byte_order == "little_endian"
+
+
+def test_resolutions_and_ranges() -> None:
+    db = cantools.database.load_file(str(DBC))
+    sig = {s.name: s for m in db.messages for s in m.signals}
+    assert sig["beta_x"].scale <= 2.0**-18 and sig["beta_x"].minimum <= -2.0
+    assert sig["x"].scale <= 1e-3 and sig["x"].maximum >= 2.0e6
+    assert sig["vx"].scale <= 1e-4 and sig["vx"].maximum >= 1e4
+    assert sig["pitch"].scale <= 1e-6 and sig["roll"].maximum >= 3.1416
+    m = db.get_message_by_name("SENSOR_GYRO")
+    data = m.encode({"beta_x": -1.5, "beta_y": 0.25, "beta_z": 1.9, "gyro_seq": 9})
+    back = m.decode(data)
+    assert abs(back["beta_x"] + 1.5) < 2.0**-18 and back["gyro_seq"] == 9
