@@ -295,7 +295,7 @@ def main() -> int:
     ap.add_argument("--bench", action="store_true", help="latency and sustained real-time rate")
     args = ap.parse_args()
     native = subprocess.run(["ip", "link", "show", "vcan0"], capture_output=True).returncode == 0
-    rt = args.realtime_rate or (1000.0 if native else 100.0)
+    rt = args.realtime_rate or (1000.0 if native else 50.0)
     if args.bench:
         return bench(native)
     dur = 5.0 if args.quick else 60.0
@@ -319,16 +319,19 @@ def main() -> int:
         return 1
     rows = [evaluate(r) for r in runs]
     print(report(rows, OUT / "report.md"))
-    bad = [
-        r["run"]
-        for r in rows
-        if r["lost"] or (r["mode"] == "lockstep" and r["max_diff_vs_replay_lsb"] > 0.5)
-    ]
+    bad = []
+    for r in rows:
+        if r["lost"] or r["node_flag_missing"] or r.get("late_count", 0):
+            bad.append(f"{r['run']}: {r['lost']} solutions lost, {r['node_flag_missing']} samples "
+                       f"missing, {r.get('late_count', 0)} frames late")
+        if r["mode"] == "lockstep" and r["max_diff_vs_replay_lsb"] > 0:
+            bad.append(f"{r['run']}: differs from sins_replay by {r['max_diff_vs_replay_lsb']} LSB")
+        rep = r.get("replay_pos_err_end_m")
+        if rep is not None and r["pos_err_end_m"] > max(2 * rep, rep + 0.05):
+            bad.append(f"{r['run']}: position error {r['pos_err_end_m']:.3g} m against the "
+                       f"replay's {rep:.3g} m")
     if bad:
-        print(
-            f"hil: FAILED: lost frames or a lockstep solution unlike the replay in {bad}",
-            file=sys.stderr,
-        )
+        print("hil: FAILED:\n  " + "\n  ".join(bad), file=sys.stderr)
         return 1
     return 0
 

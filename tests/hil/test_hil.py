@@ -11,7 +11,7 @@ import pytest
 from sim.hil import HilRun, evaluate, execute
 
 NATIVE = subprocess.run(["ip", "link", "show", "vcan0"], capture_output=True).returncode == 0
-RT_RATE = 1000.0 if NATIVE else 100.0  # what the TCG VM sustains without loss (README)
+RT_RATE = 1000.0 if NATIVE else 50.0  # what the TCG VM sustains without loss (README)
 RUNS = [HilRun("t_lockstep", "maneuver", "lockstep", 1000.0, 3.0),
         HilRun("t_faults", "maneuver", "lockstep", 1000.0, 3.0, inject=True),
         HilRun("t_paper", "paper", "lockstep", 1000.0, 1.0),
@@ -58,6 +58,8 @@ def test_realtime_run_loses_nothing(results: dict[str, dict]) -> None:
           f"p99 {r['latency_p99_ms']:.2f} ms, max {r['latency_max_ms']:.2f} ms")
     assert r["lost"] == 0
     assert r["node_flag_missing"] == 0 and r["late_count"] == 0
+    rep = r["replay_pos_err_end_m"]
+    assert r["pos_err_end_m"] <= max(2 * rep, rep + 0.05)
 
 
 def test_candump_log_decodes(results: dict[str, dict]) -> None:
