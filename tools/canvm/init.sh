@@ -13,12 +13,14 @@ job=$(sed -n 's/.*canvm_job=\([^ ]*\).*/\1/p' /proc/cmdline)
 mkdir -p /share
 mount -t 9p -o trans=virtio,version=9p2000.L,msize=262144 share /share
 share=$(cat /share/$job/share)
-mount --bind /share "/mnt$share" || mount -t 9p -o trans=virtio,version=9p2000.L share "/mnt$share"
 mount -t proc proc /mnt/proc
 mount -t sysfs sys /mnt/sys
 mount -t devtmpfs dev /mnt/dev
 mount -t tmpfs tmp /mnt/tmp
 mount -t tmpfs run /mnt/run 2>/dev/null
+# the share goes over its own path last: under /tmp or /run it must land on the tmpfs
+mkdir -p "/mnt$share" 2>/dev/null
+mount --bind /share "/mnt$share" || { echo "canvm: cannot mount the share at $share"; poweroff -f; }
 chroot /mnt /bin/sh -c ". $share/$job/env; export HOME=/tmp; ip link add dev vcan0 type vcan && ip link set up vcan0 && ip link set lo up; cd \"\$(cat $share/$job/cwd)\" && eval \"\$(cat $share/$job/cmd)\"; echo \$? > $share/$job/rc"
 sync
 umount "/mnt$share" 2>/dev/null
