@@ -1,5 +1,5 @@
-"""Accuracy of every inversion model and real type on one scenario: the replay demo of `make hil`
-(until the CAN HIL lands), the acceptance tests and `make accuracy` share this."""
+"""Accuracy of every inversion model and real type on one scenario through the replay tools:
+the acceptance tests and `make accuracy` share this."""
 
 from __future__ import annotations
 
