@@ -210,7 +210,49 @@ def evaluate(run: HilRun) -> dict:
     return row
 
 
-def report(rows: list[dict], path: Path) -> str:
+def plots(runs: list[HilRun], out: Path) -> list[Path]:
+    """Latency distribution of every run, and position error against time where there is truth."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from .evaluate import error_series
+
+    files = []
+    fig, ax = plt.subplots(figsize=(7, 4))
+    for r in runs:
+        _, st = load(r)
+        lat = st["latency_s"] * 1e3
+        if lat.size:
+            ax.hist(lat, bins=np.logspace(-1, 3, 80), histtype="step", label=r.name)
+    ax.set(xscale="log", xlabel="latency, ms", ylabel="solutions",
+           title="Last frame of sample k+1 -> first frame of the solution for k")
+    ax.legend()
+    ax.grid(True, alpha=0.3)
+    fig.tight_layout()
+    files.append(out / "latency.png")
+    fig.savefig(files[-1], dpi=100)
+    plt.close(fig)
+    fig, ax = plt.subplots(figsize=(7, 4))
+    for r in runs:
+        sc = SCENARIOS[r.scenario]
+        if sc.make is None:
+            continue
+        sol, _ = load(r)
+        e = error_series(sol, sc.make(), sc.env)
+        ax.semilogy(e["t"], np.maximum(e["pos"], 1e-6), label=f"{r.name} ({r.rate_hz:g} Hz)")
+    ax.set(xlabel="t, s", ylabel="position error, m", title="HIL: position error against truth")
+    ax.legend()
+    ax.grid(True, which="both", alpha=0.3)
+    fig.tight_layout()
+    files.append(out / "position_error.png")
+    fig.savefig(files[-1], dpi=100)
+    plt.close(fig)
+    return files
+
+
+def report(rows: list[dict], path: Path, figures: list[Path] | None = None) -> str:
     cols = [
         "run",
         "mode",
@@ -251,6 +293,7 @@ def report(rows: list[dict], path: Path) -> str:
     for r in rows:
         lines.append("| " + " | ".join(fmt(r.get(c, "")) for c in cols) + " |")
     lines += ["", "Bus logs (`candump -L` format): " + ", ".join(f"`{r['run']}.log`" for r in rows)]
+    lines += [""] + [f"![{f.stem}]({f.name})" for f in figures or []]
     text = "\n".join(lines) + "\n"
     path.write_text(text)
     return text
@@ -318,7 +361,7 @@ def main() -> int:
         print(f"hil: the bus runs failed (exit {rc})", file=sys.stderr)
         return 1
     rows = [evaluate(r) for r in runs]
-    print(report(rows, OUT / "report.md"))
+    print(report(rows, OUT / "report.md", plots(runs, OUT)))
     bad = []
     for r in rows:
         if r["lost"] or r["node_flag_missing"] or r.get("late_count", 0):

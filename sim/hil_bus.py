@@ -10,6 +10,7 @@ numpy, python-can and cantools, so that it starts quickly inside the CAN VM; the
 from __future__ import annotations
 
 import argparse
+import gc
 import json
 import subprocess
 import sys
@@ -246,7 +247,9 @@ def run(
                         if col.feed(msg) == k - 1:
                             break
         else:
-            # one thread: send on the sample clock, receive in between (no GIL contention)
+            # one thread: send on the sample clock, receive in between (no GIL contention);
+            # no garbage-collector pauses while the clock runs
+            gc.disable()
             period = 1.0 / rate
             t0 = time.perf_counter() + 0.05
             for k in range(n):
@@ -271,6 +274,7 @@ def run(
                 if msg is not None:
                     col.feed(msg)
         plant.sent += 2 * n
+        gc.enable()
         assert plant.command(2) == 0, "STOP refused"
         end = time.monotonic() + 1.0
         while time.monotonic() < end:
