@@ -51,7 +51,10 @@ int main(int argc, char **argv)
         /* take in every frame already queued before stepping what is due: a late wake-up must
          * not turn frames still in the socket into missing samples */
         while ((r = hal_can_recv(&f, 0)) == 1) {
-            node_on_frame(&node, &f, hal_time_now_us());
+            /* in arrival order: first the ticks that were due before this frame arrived */
+            const uint64_t t = f.t_us ? f.t_us : hal_time_now_us();
+            (void)node_on_tick(&node, t);
+            node_on_frame(&node, &f, t);
         }
         if (r < 0) {
             fprintf(stderr, "sins_node: receive error %d\n", -r);
@@ -65,7 +68,9 @@ int main(int argc, char **argv)
         }
         r = hal_can_recv(&f, timeout);
         if (r == 1) {
-            node_on_frame(&node, &f, hal_time_now_us());
+            const uint64_t t = f.t_us ? f.t_us : hal_time_now_us();
+            (void)node_on_tick(&node, t);
+            node_on_frame(&node, &f, t);
         } else if (r < 0) {
             fprintf(stderr, "sins_node: receive error %d\n", -r);
             break;

@@ -27,6 +27,7 @@ static int64_t q_round(double v, double scale, int64_t lo, int64_t hi)
 static void send(sins_node_t *n, uint32_t id, const uint8_t data[8])
 {
     hal_can_frame_t f;
+    memset(&f, 0, sizeof f);
     f.id = id;
     f.dlc = 8u;
     memcpy(f.data, data, 8);

@@ -3,11 +3,13 @@
 #include <errno.h>
 #include <linux/can.h>
 #include <linux/can/raw.h>
+#include <linux/sockios.h>
 #include <net/if.h>
 #include <poll.h>
 #include <string.h>
 #include <sys/ioctl.h>
 #include <sys/socket.h>
+#include <sys/time.h>
 #include <time.h>
 #include <unistd.h>
 
@@ -94,6 +96,19 @@ int hal_can_recv(hal_can_frame_t *frame, int64_t timeout_us)
         frame->id = f.can_id & CAN_SFF_MASK;
         frame->dlc = f.can_dlc;
         memcpy(frame->data, f.data, 8);
+        /* the kernel's arrival stamp (CLOCK_REALTIME), moved onto CLOCK_MONOTONIC */
+        struct timeval tv;
+        frame->t_us = 0u;
+        if (ioctl(can_fd, SIOCGSTAMP, &tv) == 0) {
+            struct timespec rt, mono;
+            clock_gettime(CLOCK_REALTIME, &rt);
+            clock_gettime(CLOCK_MONOTONIC, &mono);
+            const int64_t rt_us = (int64_t)rt.tv_sec * 1000000 + rt.tv_nsec / 1000;
+            const int64_t mono_us = (int64_t)mono.tv_sec * 1000000 + mono.tv_nsec / 1000;
+            const int64_t st_us = (int64_t)tv.tv_sec * 1000000 + tv.tv_usec;
+            const int64_t t = mono_us - (rt_us - st_us);
+            frame->t_us = (t > 0) ? (uint64_t)t : 0u;
+        }
         return 1;
     }
 }

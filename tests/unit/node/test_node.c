@@ -16,6 +16,7 @@ static sins_node_t node;
 static hal_can_frame_t frame8(uint32_t id, const uint8_t d[8])
 {
     hal_can_frame_t f;
+    memset(&f, 0, sizeof f);
     f.id = id;
     f.dlc = 8u;
     memcpy(f.data, d, 8);
