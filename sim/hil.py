@@ -137,29 +137,10 @@ def load(run: HilRun) -> tuple[dict[str, np.ndarray], dict]:
 def replay_quantised(run: HilRun, sc: Scenario) -> dict[str, np.ndarray]:
     """sins_replay on the same samples, rounded to the DBC's resolution like the node's frames."""
     i = json.loads((OUT / "runs" / f"{run.name}_init.json").read_text())
-    opts = [
-        "--angles-rad",
-        "--lat",
-        repr(i["lat"]),
-        "--lon",
-        repr(i["lon"]),
-        "--alt",
-        repr(i["alt"]),
-        "--azimuth",
-        repr(i["azimuth"]),
-        "--pitch",
-        repr(i["pitch"]),
-        "--yaw",
-        repr(i["yaw"]),
-        "--roll",
-        repr(i["roll"]),
-        "--vel",
-        ",".join(repr(v) for v in i["vel"]),
-        "--gravity",
-        sc.env.gravity,
-        "--earth-rotation",
-        "on" if sc.env.rotation else "off",
-    ]
+    opts = ["--angles-rad", "--vel", ",".join(repr(v) for v in i["vel"]),
+            "--gravity", sc.env.gravity, "--earth-rotation", "on" if sc.env.rotation else "off"]
+    for key in ("lat", "lon", "alt", "azimuth", "pitch", "yaw", "roll"):
+        opts += [f"--{key}", repr(i[key])]
     res = subprocess.run(
         [str(REPLAY), "--model", run.model, "--full-precision", *opts],
         input=run.angles.read_text(),

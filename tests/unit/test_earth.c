@@ -199,27 +199,6 @@ static void test_J2_of_the_constants(void **state)
 
 /* ---- At rest on the rotating Earth ---------------------------------------------------------- */
 
-static double static_angle(double k, const double *coef, int gyro)
-{
-    /* gyro: k x = -Q((wi^2 - wc^2) s c - wi wc cos 2x) - H (wc s + wi c); coef = Q, H, wi, wc
-     * accel: k x = -mL (Wi c + Wc s); coef = 0, mL, Wi, Wc */
-    double x = 0;
-    for (int it = 0; it < 100; ++it) {
-        const double s = sin(x), c = cos(x);
-        const double F = -coef[0] * ((coef[2] * coef[2] - coef[3] * coef[3]) * s * c
-                                     - coef[2] * coef[3] * cos(2 * x))
-                       - coef[1] * (coef[3] * s + coef[2] * c);
-        const double dF = -coef[0] * ((coef[2] * coef[2] - coef[3] * coef[3]) * cos(2 * x)
-                                      + 2 * coef[2] * coef[3] * sin(2 * x))
-                        - coef[1] * (coef[3] * c - coef[2] * s);
-        const double dx = (k * x - F) / (k - dF);
-        x -= dx;
-        if (fabs(dx) < 1e-17) break;
-    }
-    (void)gyro;
-    return x;
-}
-
 typedef struct {
     double lat_deg, lon_deg, alt_m, az_deg, pitch_deg, yaw_deg, roll_deg;
 } site_t;
@@ -261,13 +240,12 @@ static void rest_run(const site_t *s, sins_model_t model, double *pos_err, doubl
             fb[i] += (double)M0.m[i][j] * fL[j];
         }
     sins_sample_t smp = {{0}, {0}, 0};
-    for (int i = 0; i < 3; ++i) {
-        const double cg[4] = {(double)cfg.params.gyro[i].Q, (double)cfg.params.gyro[i].H,
-                              wb[ax_in(i)], wb[ax_cr(i)]};
-        const double ca[4] = {0.0, (double)(cfg.params.accel[i].m * cfg.params.accel[i].L),
-                              fb[ax_in(i)], fb[ax_cr(i)]};
-        smp.beta_rad[ax_g(i)] = (sins_real_t)static_angle((double)cfg.params.gyro[i].C, cg, 1);
-        smp.phi_rad[ax_g(i)] = (sins_real_t)static_angle((double)cfg.params.accel[i].ky, ca, 0);
+    for (int i = 0; i < 3; ++i) { /* static balance (3)-(4): the Earth rate, the plumb line */
+        const fwd_ctx_t ctx = {&cfg.params.gyro[i], &cfg.params.accel[i], wb, fb, 0.0, i};
+        smp.beta_rad[ax_g(i)] =
+            (sins_real_t)fwd_static_angle((double)cfg.params.gyro[i].C, gyro_F, &ctx);
+        smp.phi_rad[ax_g(i)] =
+            (sins_real_t)fwd_static_angle((double)cfg.params.accel[i].ky, accel_F, &ctx);
     }
     sins_solution_t sol;
     *pos_err = 0;

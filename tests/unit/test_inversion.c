@@ -90,26 +90,6 @@ static void test_jacobian_matches_finite_differences(void **state)
 
 /* ---- Static inversion: exact ----------------------------------------------------------------- */
 
-typedef struct {
-    const sins_gyro_param_t *gp;
-    const sins_accel_param_t *ap;
-    const double *w, *f;
-    double dw_g;
-    int i;
-} fwd_ctx_t;
-
-static double gyro_F(const void *c, double x)
-{
-    const fwd_ctx_t *k = c;
-    return fwd_gyro_torque(k->gp, x, k->w, k->dw_g, k->i);
-}
-
-static double accel_F(const void *c, double x)
-{
-    const fwd_ctx_t *k = c;
-    return fwd_accel_torque(k->ap, x, k->f, k->dw_g, k->i);
-}
-
 static void test_static_inversion_is_exact(void **state)
 {
     (void)state;

@@ -78,4 +78,25 @@ static inline double fwd_static_angle(double k, double (*F)(const void *, double
     return x;
 }
 
+/* One instrument's forward torque as a function of its angle, for fwd_static_angle(). */
+typedef struct {
+    const sins_gyro_param_t *gp;
+    const sins_accel_param_t *ap;
+    const double *w, *f;
+    double dw_g;
+    int i;
+} fwd_ctx_t;
+
+static inline double gyro_F(const void *c, double x)
+{
+    const fwd_ctx_t *k = c;
+    return fwd_gyro_torque(k->gp, x, k->w, k->dw_g, k->i);
+}
+
+static inline double accel_F(const void *c, double x)
+{
+    const fwd_ctx_t *k = c;
+    return fwd_accel_torque(k->ap, x, k->f, k->dw_g, k->i);
+}
+
 #endif /* TEST_UTIL_H */
