@@ -66,11 +66,67 @@ $(HOST)/libsins_f64.so: $(NAV_SRC) $(NAV_HDR)
 	@mkdir -p $(HOST)
 	$(CC) $(CFLAGS_CORE) -DSINS_REAL_FLOAT=0 -fPIC -shared $(NAV_SRC) -lm -o $@
 
--include $(shell find $(HOST) -name '*.d' 2>/dev/null)
+# ---- MCU: Cortex-M4F (STM32F405, bxCAN) node image, and the core in QEMU's mps2-an386 ----------
+MCU      := $(BUILD)/mcu
+ARM_CC   := arm-none-eabi-gcc
+MCU_ARCH := -mcpu=cortex-m4 -mthumb -mfloat-abi=hard -mfpu=fpv4-sp-d16
+MCU_OPT  ?= -O2
+MCU_CFLAGS = $(CSTD) $(MCU_OPT) -g $(WARN) $(MCU_ARCH) -DSINS_REAL_FLOAT=1 -ffunction-sections \
+             -fdata-sections -fstack-usage -fcallgraph-info=su -Ifirmware/nav -Ifirmware/proto/gen \
+             -Ifirmware/app -Ihal -Ihal/stm32f4
+MCU_NODE_SRC := $(NAV_SRC) firmware/app/sins_node.c firmware/app/main_mcu.c $(CAN_GEN) \
+                $(wildcard hal/stm32f4/*.c)
+MCU_TEST_SRC := $(NAV_SRC) tests/mcu/mcu_replay.c tests/mcu/startup_mps2.c
+MCU_DEPS := gcc-arm-none-eabi libnewlib-arm-none-eabi qemu-system-arm
+
+$(MCU)/node/%.o: %.c
+	@mkdir -p $(dir $@)
+	$(ARM_CC) $(MCU_CFLAGS) $(DEPFLAGS) -c $< -o $@
+$(MCU)/test/%.o: %.c $(MCU)/vector.h
+	@mkdir -p $(dir $@)
+	$(ARM_CC) $(MCU_CFLAGS) -I$(MCU) $(DEPFLAGS) -c $< -o $@
+
+$(MCU)/vector.h: sim/mcu_vector.py $(VENV)/.stamp
+	@mkdir -p $(MCU)
+	$(PY) -m sim.mcu_vector $@ --scenario maneuver --seconds 5
+
+# The node image: no heap, no stdio (checked by tests/mcu/check_image.sh).
+$(MCU)/sins_node_stm32f4.elf: $(patsubst %.c,$(MCU)/node/%.o,$(MCU_NODE_SRC)) hal/stm32f4/stm32f405.ld
+	$(ARM_CC) $(MCU_ARCH) -nostartfiles --specs=nano.specs -T hal/stm32f4/stm32f405.ld \
+	  -Wl,--gc-sections -Wl,-Map=$(MCU)/sins_node_stm32f4.map $(filter %.o,$^) -lm -o $@
+	arm-none-eabi-objcopy -O binary $@ $(MCU)/sins_node_stm32f4.bin
+
+# The test image: the core and the replay harness over the built-in vector, semihosted stdio.
+$(MCU)/mcu_replay.elf: $(patsubst %.c,$(MCU)/test/%.o,$(MCU_TEST_SRC)) tests/mcu/mps2_an386.ld
+	$(ARM_CC) $(MCU_ARCH) -nostartfiles --specs=nano.specs --specs=rdimon.specs \
+	  -T tests/mcu/mps2_an386.ld -Wl,--gc-sections -Wl,-Map=$(MCU)/mcu_replay.map \
+	  $(filter %.o,$^) -lm -o $@
+# The same harness on the host, float build: what the target must reproduce.
+$(MCU)/mcu_replay_host: tests/mcu/mcu_replay.c $(HOST)/libsins_f32.a $(MCU)/vector.h
+	$(CC) $(CFLAGS_CORE) -DSINS_REAL_FLOAT=1 -I$(MCU) $< $(HOST)/libsins_f32.a -lm -o $@
+
+mcu-deps:
+	@tools/deps.sh $(MCU_DEPS)
+
+mcu: mcu-deps venv  ## Cortex-M4F node image: build/mcu/*.elf .bin .map, size and stack reports
+	@$(MAKE) --no-print-directory $(MCU)/sins_node_stm32f4.elf
+	@$(PY) tools/mcu/report.py --elf $(MCU)/sins_node_stm32f4.elf --obj-dir $(MCU)/node \
+	  --roots main,CAN1_RX0_IRQHandler,CAN1_TX_IRQHandler,TIM2_IRQHandler | tee $(MCU)/report.txt
+
+mcu-test: mcu  ## the core on the Cortex-M4F in QEMU against the host float build; image checks and budgets
+	@$(MAKE) --no-print-directory $(MCU)/mcu_replay.elf $(MCU)/mcu_replay_host
+	$(PY) -m pytest -q tests/mcu
+
+bench-mcu: mcu  ## instructions per step on the Cortex-M4F (QEMU insn plugin), flash, RAM, stack
+	@$(MAKE) --no-print-directory $(MCU)/mcu_replay.elf
+	@$(PY) tools/mcu/bench.py
+
+-include $(shell find $(HOST) $(MCU) -name '*.d' 2>/dev/null)
 
 .SECONDARY:
 
-.PHONY: all help deps venv test unit pytest hil-test gen gen-check lint hil bench bench-hil accuracy clean
+.PHONY: all help deps venv test unit pytest hil-test gen gen-check lint hil bench bench-hil accuracy clean \
+        mcu mcu-deps mcu-test bench-mcu
 
 all: $(HOST)/sins_replay $(HOST)/sins_replay_f32 $(HOST)/sins_node $(HOST)/sins_node_f32  ## replay tools and CAN nodes (double, float)
 

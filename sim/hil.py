@@ -49,6 +49,29 @@ SCALE = {
 }
 
 
+def initial_values(sc: Scenario) -> dict:
+    """Launch point, initial attitude and velocity of a scenario, on the DBC's grid (SI, rad)."""
+    traj = sc.make() if sc.make else None
+    th, ps, ga = (
+        (0.0, 0.0, 0.0) if traj is None else (float(x[0]) for x in traj.euler(np.zeros(1)))
+    )
+    v0 = [0.0, 0.0, 0.0] if traj is None else traj.velocity_launch(np.zeros(1))[0].tolist()
+    e = sc.env
+    a, lin = lambda x: round(x / 2e-9) * 2e-9, lambda x, s: round(x / s) * s  # DBC grid
+    return {
+        "lat": a(float(np.radians(e.lat_deg))),
+        "lon": a(float(np.radians(e.lon_deg))),
+        "alt": lin(e.alt_m, 1e-3),
+        "azimuth": a(float(np.radians(e.az_deg))),
+        "pitch": a(th),
+        "yaw": a(ps),
+        "roll": a(ga),
+        "vel": [lin(v, 1e-4) for v in v0],
+        "gravity": e.gravity,
+        "rotation": e.rotation,
+    }
+
+
 @dataclass
 class HilRun:
     name: str
@@ -59,6 +82,7 @@ class HilRun:
     decimate: int = 1
     model: str = "dynamic"
     inject: bool = False
+    log_formats: tuple[str, ...] = ()  # besides the candump -L .log: "asc", "blf"
 
     @property
     def angles(self) -> Path:
@@ -75,26 +99,10 @@ class HilRun:
         log.beta, log.phi = np.round(log.beta / q) * q, np.round(log.phi / q) * q
         self.angles.parent.mkdir(parents=True, exist_ok=True)
         self.angles.write_text(angles_csv(log))
-        traj = sc.make() if sc.make else None
-        th, ps, ga = (
-            (0.0, 0.0, 0.0) if traj is None else (float(x[0]) for x in traj.euler(np.zeros(1)))
-        )
-        v0 = [0.0, 0.0, 0.0] if traj is None else traj.velocity_launch(np.zeros(1))[0].tolist()
-        e = sc.env
-        a, lin = lambda x: round(x / 2e-9) * 2e-9, lambda x, s: round(x / s) * s  # DBC grid
         init = {
-            "lat": a(float(np.radians(e.lat_deg))),
-            "lon": a(float(np.radians(e.lon_deg))),
-            "alt": lin(e.alt_m, 1e-3),
-            "azimuth": a(float(np.radians(e.az_deg))),
-            "pitch": a(th),
-            "yaw": a(ps),
-            "roll": a(ga),
-            "vel": [lin(v, 1e-4) for v in v0],
+            **initial_values(sc),
             "rate": self.rate_hz,
             "model": self.model,
-            "gravity": e.gravity,
-            "rotation": e.rotation,
             "mode": self.mode,
             "decimate": self.decimate,
             "build": "double",
@@ -107,13 +115,17 @@ class HilRun:
         return (
             f".venv/bin/python -m sim.hil_bus {d}/{self.name}_angles.csv "
             f"{d}/{self.name}_init.json {self.result} --log {OUT}/{self.name}.log"
+            + "".join(f" {OUT}/{self.name}.{ext}" for ext in self.log_formats)
         )
 
 
-def execute(runs: list[HilRun], extra: str = "") -> int:
-    """All runs in one go on a CAN-capable kernel (the VM when this one has none)."""
+def execute(runs: list[HilRun], extra: str = "", keep_going: bool = False) -> int:
+    """All runs in one go on a CAN-capable kernel (the VM when this one has none); keep_going
+    runs the rest after a failed run (its result file is then missing)."""
     script = OUT / "runs" / "run_all.sh"
-    lines = ["set -e", *[r.command() for r in runs]]
+    for r in runs:
+        r.result.unlink(missing_ok=True)
+    lines = [*([] if keep_going else ["set -e"]), *[r.command() for r in runs]]
     if extra:
         lines.append(extra)
     script.write_text("\n".join(lines) + "\n")
@@ -171,6 +183,7 @@ def evaluate(run: HilRun) -> dict:
         "latency_max_ms": float(lat.max() * 1e3) if lat.size else float("nan"),
         "node_flag_missing": int(np.count_nonzero(sol["node_flags"] & 1)),
         "injected": st.get("injected", {}),
+        "stop_acked": st.get("stop_result", 0) == 0,
         "acks": st.get("acks", []),
         **{k: int(v) for k, v in st["health"].items()},
     }
@@ -280,22 +293,24 @@ def report(rows: list[dict], path: Path, figures: list[Path] | None = None) -> s
     return text
 
 
-def bench(native: bool) -> int:
-    """Real-time runs of 10 s from 1000 Hz down; the first without loss is the sustained rate."""
-    rates = (1000.0, 500.0, 250.0, 200.0, 100.0, 50.0)
+def bench(native: bool, rates: tuple[float, ...] = (1000.0, 500.0, 250.0, 200.0, 100.0)) -> int:
+    """Real-time runs of 10 s at each rate; the highest without loss is the sustained rate."""
     runs = [HilRun(f"bench_{int(r)}", "maneuver", "realtime", r, 10.0, decimate=5) for r in rates]
     for r in runs:
         r.prepare()
-    if execute(runs) != 0:
-        return 1
+    execute(runs, keep_going=True)
     print(
         f"{'rate_hz':>8} {'lost':>5} {'late':>5} {'missing':>8} {'p50_ms':>8} {'p99_ms':>8} "
         f"{'max_ms':>8}   ({'native vcan' if native else 'inside the TCG VM'})"
     )
     best = 0.0
     for r in runs:
+        if not r.result.exists():
+            print(f"{r.rate_hz:8g}  the run failed (no result)")
+            continue
         e = evaluate(r)
-        ok = e["lost"] == 0 and e.get("late_count", 0) == 0 and e["node_flag_missing"] == 0
+        ok = (e["lost"] == 0 and e.get("late_count", 0) == 0 and e["node_flag_missing"] == 0
+              and e["stop_acked"])
         best = max(best, r.rate_hz) if ok else best
         print(
             f"{r.rate_hz:8g} {e['lost']:5d} {e.get('late_count', 0):5d} "
@@ -315,19 +330,24 @@ def main() -> int:
         default=0.0,
         help="real-time rate, Hz (default: 1000 on native vcan, 200 in the VM)",
     )
+    ap.add_argument("--bus-formats", nargs="*", default=[], choices=["asc", "blf"],
+                    help="also write the bus logs in these formats (python-can's writers)")
     ap.add_argument("--evaluate-only", action="store_true", help="reuse the last bus runs")
     ap.add_argument("--bench", action="store_true", help="latency and sustained real-time rate")
+    ap.add_argument("--bench-rates", type=float, nargs="+", help="rates for --bench, Hz")
     args = ap.parse_args()
     native = subprocess.run(["ip", "link", "show", "vcan0"], capture_output=True).returncode == 0
     rt = args.realtime_rate or (1000.0 if native else 50.0)
     if args.bench:
-        return bench(native)
+        return bench(native, *([tuple(args.bench_rates)] if args.bench_rates else []))
     dur = 5.0 if args.quick else 60.0
     runs = [
         HilRun("maneuver_lockstep", "maneuver", "lockstep", 1000.0, 5.0 if args.quick else 20.0),
         HilRun("maneuver_realtime", "maneuver", "realtime", rt, dur, decimate=10),
         HilRun("paper_lockstep", "paper", "lockstep", 1000.0, 2.0 if args.quick else 10.0),
     ]
+    for r in runs:
+        r.log_formats = tuple(args.bus_formats)
     t0 = time.monotonic()
     for r in runs:
         if not args.evaluate_only:
@@ -348,6 +368,8 @@ def main() -> int:
         if r["lost"] or r["node_flag_missing"] or r.get("late_count", 0):
             bad.append(f"{r['run']}: {r['lost']} solutions lost, {r['node_flag_missing']} samples "
                        f"missing, {r.get('late_count', 0)} frames late")
+        if not r["stop_acked"]:
+            bad.append(f"{r['run']}: the node did not acknowledge STOP")
         if r["mode"] == "lockstep" and r["max_diff_vs_replay_lsb"] > 0:
             bad.append(f"{r['run']}: differs from sins_replay by {r['max_diff_vs_replay_lsb']} LSB")
         rep = r.get("replay_pos_err_end_m")

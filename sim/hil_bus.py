@@ -54,19 +54,17 @@ ANGLE_HEADER = "t,beta_x,beta_y,beta_z,phi_x,phi_y,phi_z"
 class Plant:
     """The bus side of the plant: encodes frames from the DBC and talks to the node."""
 
-    def __init__(self, channel: str, log_path: Path | None) -> None:
+    def __init__(self, channel: str) -> None:
         self.db = cantools.database.load_file(str(DBC))
-        self.bus = can.Bus(interface="socketcan", channel=channel, receive_own_messages=False)
+        # one socket, one thread: it also receives its own frames, so the whole bus is recorded
+        # here (a second reader thread would fight the sender for the GIL: 4 ms per frame in TCG)
+        self.bus = can.Bus(interface="socketcan", channel=channel, receive_own_messages=True)
+        self.channel = channel
         self.msg = {m.name: m for m in self.db.messages}
         self.by_id = {m.frame_id: m for m in self.db.messages}
         self.sent = 0
         self.acks: list[tuple[int, int]] = []
-        self._log_bus = self._notifier = self._writer = None
-        if log_path is not None:
-            log_path.parent.mkdir(parents=True, exist_ok=True)
-            self._log_bus = can.Bus(interface="socketcan", channel=channel)
-            self._writer = can.CanutilsLogWriter(str(log_path), channel=channel)
-            self._notifier = can.Notifier(self._log_bus, [self._writer])
+        self.log: list[can.Message] = []
 
     def send(self, name: str, **signals: float) -> None:
         m = self.msg[name]
@@ -80,7 +78,11 @@ class Plant:
         self.sent += 1
 
     def recv(self, timeout: float) -> can.Message | None:
-        return self.bus.recv(timeout)
+        """One frame from the bus (the plant's own too), recorded for the bus log."""
+        msg = self.bus.recv(timeout)
+        if msg is not None:
+            self.log.append(msg)
+        return msg
 
     def command(self, code: int, timeout: float = 5.0) -> int:
         """Sends CMD, returns the node's ack_result."""
@@ -95,12 +97,16 @@ class Plant:
                     return int(ack["ack_result"])
         raise TimeoutError(f"no CMD_ACK for command {code}")
 
+    def write_logs(self, paths: list[Path]) -> None:
+        """The recorded bus through python-can's writers: .log is `candump -L`, .asc, .blf."""
+        for path in paths:
+            path.parent.mkdir(parents=True, exist_ok=True)
+            with can.Logger(str(path)) as writer:
+                for m in self.log:
+                    m.channel = self.channel
+                    writer.on_message_received(m)
+
     def close(self) -> None:
-        if self._notifier is not None:
-            time.sleep(0.2)
-            self._notifier.stop()
-            self._writer.stop()
-            self._log_bus.shutdown()
         self.bus.shutdown()
 
 
@@ -133,6 +139,7 @@ class _Collector:
         self.status_id = plant.msg["NAV_STATUS"].frame_id
         self.ack_id = plant.msg["CMD_ACK"].frame_id
         self.health_ids = {plant.msg["HEALTH_A"].frame_id, plant.msg["HEALTH_B"].frame_id}
+        self.own_ids = {m.frame_id for m in plant.db.messages if m.senders == ["PLANT"]}
         self.cur: dict[str, float] = {}
         self.first_t: float | None = None
         self.rows: list[dict[str, float]] = []
@@ -140,6 +147,7 @@ class _Collector:
         self.health: dict[str, int] = {}
         self.acks: list[tuple[int, int]] = []
         self.frames: list[tuple[int, bytes, float]] = []
+        self.incomplete = 0
 
     def feed(self, msg: can.Message) -> int | None:
         """Stores the frame; returns the sample index when a NAV_STATUS closes a set."""
@@ -147,7 +155,7 @@ class _Collector:
         if fid == self.status_id:
             self.frames.append((fid, bytes(msg.data), msg.timestamp))
             return int.from_bytes(msg.data[0:4], "little")
-        if fid in self.plant.by_id:
+        if fid in self.plant.by_id and fid not in self.own_ids:
             self.frames.append((fid, bytes(msg.data), msg.timestamp))
         return None
 
@@ -165,8 +173,11 @@ class _Collector:
                     self.first_t = ts
                 self.cur.update(m.decode(data, decode_choices=False))
                 if fid == self.status_id:
-                    self.rows.append(dict(self.cur))
-                    self.first_times.append(self.first_t)
+                    if all(sig in self.cur for sig in SOLUTION_SIGNALS):
+                        self.rows.append(dict(self.cur))
+                        self.first_times.append(self.first_t)
+                    else:  # a frame of the set was lost on the way: the set does not count
+                        self.incomplete += 1
                     self.cur, self.first_t = {}, None
 
 
@@ -194,14 +205,14 @@ def run(
     phi: np.ndarray,
     init: dict,
     channel: str = "vcan0",
-    log_path: Path | None = None,
+    log_paths: list[Path] | None = None,
 ) -> dict:
     """One run; init holds the INIT_* values plus mode, rate, model, decimate and build."""
     mode, rate, decimate = init["mode"], float(init["rate"]), int(init["decimate"])
     node = subprocess.Popen(
         [str(NODE[init.get("build", "double")]), "--if", channel], stderr=subprocess.PIPE, text=True
     )
-    plant = Plant(channel, log_path)
+    plant = Plant(channel)
     try:
         time.sleep(0.3)
         if node.poll() is not None:
@@ -241,7 +252,7 @@ def run(
                         injected["refused_count"] += 1
                 if k >= 1 and (k - 1) % decimate == 0:
                     while True:
-                        msg = bus.recv(2.0)
+                        msg = plant.recv(2.0)
                         if msg is None:
                             raise TimeoutError(f"lockstep: no solution for sample {k - 1}")
                         if col.feed(msg) == k - 1:
@@ -258,7 +269,7 @@ def run(
                     now = time.perf_counter()
                     if now >= target:
                         break
-                    msg = bus.recv(0.0)
+                    msg = plant.recv(0.0)
                     if msg is not None:
                         col.feed(msg)
                 if now - target > 0.2 * period:
@@ -270,12 +281,15 @@ def run(
                 cost[k] = time.perf_counter() - now
             end = time.perf_counter() + 0.3 + 5 * period
             while time.perf_counter() < end:
-                msg = bus.recv(0.02)
+                msg = plant.recv(0.02)
                 if msg is not None:
                     col.feed(msg)
         plant.sent += 2 * n
         gc.enable()
-        assert plant.command(2) == 0, "STOP refused"
+        try:  # an overloaded node may take long to reach the command in its queue
+            stop_result = plant.command(2, timeout=15.0)
+        except TimeoutError:
+            stop_result = None
         end = time.monotonic() + 1.0
         while time.monotonic() < end:
             msg = plant.recv(0.1)
@@ -284,9 +298,14 @@ def run(
                 if msg.arbitration_id == plant.msg["HEALTH_B"].frame_id:
                     break
     finally:
+        plant.write_logs(log_paths or [])
         plant.close()
         node.terminate()
-        node.wait(5)
+        try:
+            node.wait(5)
+        except subprocess.TimeoutExpired:  # an overloaded node: it must not outlive its run
+            node.kill()
+            node.wait(5)
     col.decode()
     idx = np.array([int(r["sample_index"]) for r in col.rows], dtype=int)
     out = {
@@ -311,7 +330,9 @@ def run(
                 "send_cost_ms": [float(np.percentile(cost, q) * 1e3) for q in (50, 99, 100)],
                 "solutions_expected": len(range(0, n - 1, decimate)),
                 "solutions": int(idx.size),
+                "incomplete_sets": col.incomplete,
                 "injected": injected,
+                "stop_result": stop_result,
                 "health": col.health,
                 "acks": plant.acks + col.acks,
             }
@@ -338,7 +359,8 @@ def main() -> int:
         "model gravity rotation mode decimate build",
     )
     ap.add_argument("out", type=Path)
-    ap.add_argument("--log", type=Path)
+    ap.add_argument("--log", type=Path, nargs="*", default=[],
+                    help="bus logs; the writer by extension: .log (candump -L), .asc, .blf")
     ap.add_argument("--channel", default="vcan0")
     args = ap.parse_args()
     beta, phi = read_angles(args.angles)

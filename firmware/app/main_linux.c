@@ -47,10 +47,10 @@ int main(int argc, char **argv)
     fprintf(stderr, "sins_node: listening on %s (%s build)\n", ifname, SINS_REAL_NAME);
     while (!stop_requested) {
         hal_can_frame_t f;
-        int r;
+        int r = 0;
         /* take in every frame already queued before stepping what is due: a late wake-up must
          * not turn frames still in the socket into missing samples */
-        while ((r = hal_can_recv(&f, 0)) == 1) {
+        while (!stop_requested && (r = hal_can_recv(&f, 0)) == 1) {
             /* in arrival order: first the ticks that were due before this frame arrived */
             const uint64_t t = f.t_us ? f.t_us : hal_time_now_us();
             (void)node_on_tick(&node, t);

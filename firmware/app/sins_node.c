@@ -140,6 +140,10 @@ static void step(sins_node_t *n, int missing)
         flags |= NODE_FLAG_LATE;
         n->late_this_step = 0u;
     }
+    if (n->overrun_this_step) {
+        flags |= NODE_FLAG_OVERRUN;
+        n->overrun_this_step = 0u;
+    }
     const uint32_t rejected_before = n->nav.counters.input_rejected;
     sins_solution_t sol;
     const int rc = sins_step(&n->nav, &smp, &sol);
@@ -158,6 +162,31 @@ static void step(sins_node_t *n, int missing)
         if (n->c.solutions % HEALTH_EVERY == 0u) {
             node_send_health(n);
         }
+    }
+}
+
+/* Real time: when sample k_next counts as missing: NODE_RT_DELAY periods after its tick, and not
+ * before NODE_RT_DELAY periods after the node's last own overrun ended. */
+static uint64_t rt_deadline(const sins_node_t *n)
+{
+    const uint64_t d = n->t_tick_us + (uint64_t)NODE_RT_DELAY * n->period_us;
+    return (d > n->t_hold_us) ? d : n->t_hold_us;
+}
+
+/* Real time: steps sample k_next once it is complete and due (its tick, t_tick_us), or as
+ * missing once its deadline has passed.
+ * At most 64 steps per call; the caller calls again with no wait while a step is due. */
+static void rt_advance(sins_node_t *n, uint64_t t_us)
+{
+    for (int guard = 0; guard < 64 && t_us >= n->t_tick_us; ++guard) {
+        if (slot_of(n, n->k_next)->have == 3u) {
+            step(n, 0);
+        } else if (t_us >= rt_deadline(n)) {
+            step(n, 1);
+        } else {
+            break;
+        }
+        n->t_tick_us += n->period_us;
     }
 }
 
@@ -213,7 +242,11 @@ static void on_sensor(sins_node_t *n, const hal_can_frame_t *f, uint64_t t_us)
     if (n->realtime) {
         if (!n->ticking && slot_of(n, n->k_next)->have == 3u) { /* the first sample: clock */
             n->ticking = 1;
-            n->t_tick_us = t_us + (uint64_t)NODE_RT_DELAY * n->period_us;
+            n->t_tick_us = t_us;
+            n->t_wake_us = t_us;
+        }
+        if (n->ticking) {
+            rt_advance(n, t_us);
         }
         return;
     }
@@ -231,15 +264,18 @@ uint64_t node_on_tick(sins_node_t *n, uint64_t t_us)
     if (n->mode != NODE_NAVIGATING || !n->realtime || !n->ticking) {
         return UINT64_MAX;
     }
-    for (int guard = 0; guard < 64 && t_us >= n->t_tick_us; ++guard) {
-        step(n, slot_of(n, n->k_next)->have != 3u);
-        n->t_tick_us += n->period_us;
-    }
-    if (t_us >= n->t_tick_us + n->period_us) { /* fell behind by more than the guard: count */
+    /* The node itself ran late (woken NODE_RT_SLIP periods after the time it asked for): an
+     * overrun. No sample counts as missing until NODE_RT_DELAY periods from now: a stalled host
+     * stalled the sender too, and frames may still be on their way. */
+    if (t_us > n->t_wake_us + (uint64_t)NODE_RT_SLIP * n->period_us) {
         n->c.overrun++;
-        n->t_tick_us = t_us + n->period_us;
+        n->overrun_this_step = 1u;
+        n->t_hold_us = t_us + (uint64_t)NODE_RT_DELAY * n->period_us;
     }
-    return n->t_tick_us;
+    rt_advance(n, t_us);
+    const uint64_t next = (slot_of(n, n->k_next)->have == 3u) ? n->t_tick_us : rt_deadline(n);
+    n->t_wake_us = (next > t_us) ? next : t_us;
+    return next;
 }
 
 static void staged_frame(sins_node_t *n, const hal_can_frame_t *f)
@@ -302,6 +338,9 @@ static void restart_nav(sins_node_t *n)
     n->k_next = 0u;
     memset(n->past_have, 0, sizeof n->past_have);
     n->ticking = 0;
+    n->t_hold_us = 0u;
+    n->late_this_step = 0u;
+    n->overrun_this_step = 0u;
     memset(n->slot, 0, sizeof n->slot);
 }
 

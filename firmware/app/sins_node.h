@@ -41,16 +41,19 @@ typedef struct {
     uint32_t late;      /* real-time mode: a frame of a sample already stepped */
     uint32_t rejected;  /* out-of-range angles (the core's input_rejected) */
     uint32_t refused;   /* commands and INIT frames refused */
-    uint32_t overrun;   /* real-time mode: a step that ended after the next tick */
+    uint32_t overrun;   /* real-time mode: the node woke > NODE_RT_SLIP periods late */
     uint32_t tx_errors;
     uint32_t solutions;
 } node_counters_t;
 
 /* Sample buffer: the 4-bit sequence number of the sensor frames tells NODE_SLOTS samples ahead
- * from NODE_SLOTS behind. In real time the node steps sample k NODE_RT_DELAY periods after its
- * due time (a jitter budget: frames may arrive that late and still count). */
+ * from NODE_SLOTS behind. In real time the node steps sample k at its tick (t0 + k/rate) or when
+ * it completes after that; it is stepped as missing NODE_RT_DELAY periods after its tick (the
+ * jitter budget). A node woken more than NODE_RT_SLIP periods after the time it asked for counts
+ * an overrun and gives the stream NODE_RT_DELAY periods from then (a stalled host stalled both). */
 #define NODE_SLOTS 8u
 #define NODE_RT_DELAY 6u
+#define NODE_RT_SLIP 2u
 
 typedef struct {
     uint8_t have;       /* bit0 gyro frame, bit1 accel frame */
@@ -70,8 +73,11 @@ typedef struct {
     node_slot_t slot[NODE_SLOTS];  /* samples k_next .. k_next + NODE_SLOTS - 1, by index mod */
     uint8_t past_have[NODE_SLOTS]; /* frames received of the last stepped samples, by index mod */
     uint32_t late_this_step;
+    uint32_t overrun_this_step;
     uint64_t period_us;
     uint64_t t_tick_us;      /* real time: when sample k_next is due */
+    uint64_t t_wake_us;      /* real time: the wake-up time node_on_tick last asked for */
+    uint64_t t_hold_us;      /* real time: no sample counts as missing before this */
     int ticking;
     node_counters_t c;
 } sins_node_t;
@@ -83,8 +89,9 @@ void node_init(sins_node_t *n);
  * 9 + 1 frames) when the frame completes a sample in lockstep mode. */
 void node_on_frame(sins_node_t *n, const hal_can_frame_t *f, uint64_t t_us);
 
-/* Real-time mode: steps every sample that is due at t_us (missing ones propagated). Returns the
- * time of the next tick (UINT64_MAX when not ticking). */
+/* Real-time mode: steps every sample that is due at t_us (missing ones propagated) and checks the
+ * node's own lateness. Returns when to call again (UINT64_MAX when not ticking). Cost: O(1)
+ * plus up to 64 navigation steps and their output sets. */
 uint64_t node_on_tick(sins_node_t *n, uint64_t t_us);
 
 /* Sends HEALTH_A and HEALTH_B now. */

@@ -332,6 +332,10 @@ static void step_integral(const sins_real_t x2[3], const sins_real_t x1[3], cons
     }
 }
 
+/* Kept out of line: its frame then never stacks on the sensor solve's (an MCU stack budget). */
+#if defined(__GNUC__)
+__attribute__((noinline))
+#endif
 static void nav_update(sins_state_t *st, uint32_t k, const sins_real_t w1[3], const sins_real_t f1[3])
 {
     const sins_real_t h = st->h_s;

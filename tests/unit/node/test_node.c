@@ -178,29 +178,145 @@ static void test_faults_are_counted(void **state)
     assert_int_equal(node.c.unknown, 1u);
 }
 
-static void test_realtime_missing_and_late(void **state)
+/* Status frames popped so far: sample index, node flags (one entry per solution). */
+static uint32_t st_flags[256];
+static uint32_t st_n;
+
+static void drain_flags(void)
 {
-    (void)state;
+    hal_can_frame_t out;
+    while (hal_fake_pop_sent(&out)) {
+        if (out.id == SINS_CAN_NAV_STATUS_FRAME_ID && st_n < 256u) {
+            struct sins_can_nav_status_t s;
+            (void)sins_can_nav_status_unpack(&s, out.data, 8);
+            assert_int_equal(s.sample_index, st_n);
+            st_flags[st_n++] = s.node_flags;
+        }
+    }
+}
+
+static void start_realtime(void)
+{
+    st_n = 0u;
     init_frames(50.0, 1000, 1);
     assert_int_equal(cmd(NODE_CMD_INIT_APPLY), NODE_OK);
     assert_int_equal(cmd(NODE_CMD_START), NODE_OK);
-    uint32_t next = 0;
+}
+
+/* One sample per 1 ms tick, sample 25 lost: it is stepped as missing NODE_RT_DELAY periods after
+ * its tick (not before: the samples after it wait in the ring), its frames arriving later count
+ * as late; every other sample is stepped as soon as it is in. */
+static void test_realtime_missing_and_late(void **state)
+{
+    (void)state;
+    start_realtime();
     uint64_t t = 1000000;
+    uint32_t stepped_25_at = 0u;
     for (uint32_t k = 0; k < 50; ++k, t += 1000) {
         hal_fake_set_time_us(t);
         if (k != 25) {
             send_sample(k, 1, 1);
         }
-        hal_fake_set_time_us(t + 600);
-        (void)node_on_tick(&node, t + 600); /* steps the sample due NODE_RT_DELAY periods ago */
-        if (k == 25 + NODE_RT_DELAY) {
-            send_sample(25, 1, 1); /* after its tick: late */
+        if (k >= 1u && k != 25u && k < 25u) {
+            assert_int_equal(node.k_next, k + 1u); /* stepped on arrival */
         }
-        (void)drain_status(&next);
+        hal_fake_set_time_us(t + 600);
+        (void)node_on_tick(&node, t + 600);
+        if (stepped_25_at == 0u && node.k_next > 25u) {
+            stepped_25_at = k;
+        }
+        if (k == 25 + NODE_RT_DELAY) {
+            send_sample(25, 1, 1); /* after its deadline: late */
+        }
+        drain_flags();
     }
+    assert_int_equal(stepped_25_at, 25u + NODE_RT_DELAY);
     assert_int_equal(node.c.missing, 1u);
     assert_int_equal(node.c.late, 2u);
-    assert_true(next >= 50u - NODE_RT_DELAY - 2u);
+    assert_int_equal(node.c.overrun, 0u);
+    assert_int_equal(st_n, 49u); /* the solution for k leaves with sample k + 1 */
+    for (uint32_t k = 0; k < st_n; ++k) {
+        /* the solution for k uses samples k - 1, k, k + 1 (central difference) */
+        const int hit = (k + 1u >= 25u && k <= 26u);
+        assert_int_equal(st_flags[k] & NODE_FLAG_MISSING, hit ? NODE_FLAG_MISSING : 0u);
+    }
+}
+
+/* The whole host stalls 40 ms (the node and the plant alike): the node wakes 40 periods after
+ * the time it asked for, counts one overrun, and the samples sent in a burst after the stall are
+ * all stepped, none missing. */
+static void test_realtime_host_stall_is_an_overrun(void **state)
+{
+    (void)state;
+    start_realtime();
+    uint64_t t = 1000000;
+    uint64_t next = 0;
+    for (uint32_t k = 0; k < 10; ++k, t += 1000) {
+        hal_fake_set_time_us(t);
+        send_sample(k, 1, 1);
+        next = node_on_tick(&node, t + 300);
+    }
+    assert_int_equal(next, t + NODE_RT_DELAY * 1000u); /* sample 10's deadline */
+    t += 40000; /* stalled: neither side ran */
+    hal_fake_set_time_us(t);
+    (void)node_on_tick(&node, t);
+    assert_int_equal(node.c.overrun, 1u);
+    assert_int_equal(node.c.missing, 0u);
+    for (uint32_t k = 10; k < 60; ++k) { /* the plant's backlog, 0.1 ms apart, then on time */
+        t += (k < 52u) ? 100u : 1000u;
+        hal_fake_set_time_us(t);
+        send_sample(k, 1, 1);
+        (void)node_on_tick(&node, t + 50);
+        drain_flags();
+    }
+    assert_int_equal(node.c.missing, 0u);
+    assert_int_equal(node.c.late, 0u);
+    assert_int_equal(node.c.overrun, 1u);
+    assert_int_equal(st_n, 59u);
+    uint32_t flagged = 0u;
+    for (uint32_t k = 0; k < st_n; ++k) {
+        flagged += (st_flags[k] & NODE_FLAG_OVERRUN) ? 1u : 0u;
+        assert_int_equal(st_flags[k] & NODE_FLAG_MISSING, 0u);
+    }
+    assert_int_equal(flagged, 1u);
+}
+
+/* The sensor stream stops while the node keeps time: from NODE_RT_DELAY periods after the next
+ * sample's tick on, one missing sample per period, each flagged, propagated with the last rates;
+ * when the stream comes back (its sequence numbers on from the node's count) the flag clears. */
+static void test_realtime_silence_propagates_and_flags(void **state)
+{
+    (void)state;
+    start_realtime();
+    uint64_t t = 1000000;
+    for (uint32_t k = 0; k < 10; ++k, t += 1000) {
+        hal_fake_set_time_us(t);
+        send_sample(k, 1, 1);
+        (void)node_on_tick(&node, t + 300);
+    }
+    for (uint32_t i = 0; i < 20; ++i, t += 1000) { /* 20 ms of silence, woken on every tick */
+        hal_fake_set_time_us(t);
+        (void)node_on_tick(&node, t);
+    }
+    drain_flags();
+    assert_int_equal(node.c.overrun, 0u);
+    /* samples 10 .. 10 + 20 - NODE_RT_DELAY - 1 have passed their deadline */
+    assert_int_equal(node.c.missing, 20u - NODE_RT_DELAY);
+    const uint32_t k0 = node.k_next;
+    t -= 500; /* the sender resumes half a period before sample k0's deadline */
+    for (uint32_t k = k0; k < k0 + 20u; ++k, t += 1000) {
+        hal_fake_set_time_us(t);
+        send_sample(k, 1, 1);
+        (void)node_on_tick(&node, t + 300);
+        drain_flags();
+    }
+    assert_int_equal(node.c.missing, 20u - NODE_RT_DELAY);
+    for (uint32_t k = 0; k < st_n; ++k) {
+        const int lost = (k + 1u >= 10u && k <= k0); /* a lost sample in k - 1 .. k + 1 */
+        assert_int_equal(st_flags[k] & NODE_FLAG_MISSING, lost ? NODE_FLAG_MISSING : 0u);
+    }
+    assert_int_equal(st_n, k0 + 19u);
+    assert_int_equal(node.nav.counters.samples_missing, 20u - NODE_RT_DELAY);
 }
 
 int main(void)
@@ -210,6 +326,8 @@ int main(void)
         cmocka_unit_test_setup(test_lockstep_one_solution_per_sample, setup),
         cmocka_unit_test_setup(test_faults_are_counted, setup),
         cmocka_unit_test_setup(test_realtime_missing_and_late, setup),
+        cmocka_unit_test_setup(test_realtime_host_stall_is_an_overrun, setup),
+        cmocka_unit_test_setup(test_realtime_silence_propagates_and_flags, setup),
     };
     return cmocka_run_group_tests_name("node_" SINS_REAL_NAME, tests, NULL, NULL);
 }
