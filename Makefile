@@ -70,7 +70,7 @@ $(HOST)/libsins_f64.so: $(NAV_SRC) $(NAV_HDR)
 MCU      := $(BUILD)/mcu
 ARM_CC   := arm-none-eabi-gcc
 MCU_ARCH := -mcpu=cortex-m4 -mthumb -mfloat-abi=hard -mfpu=fpv4-sp-d16
-MCU_OPT  ?= -O2
+MCU_OPT  ?= -O3 -fno-math-errno  # -O3: 3.2k instead of 4.2k instructions per dynamic step
 MCU_CFLAGS = $(CSTD) $(MCU_OPT) -g $(WARN) $(MCU_ARCH) -DSINS_REAL_FLOAT=1 -ffunction-sections \
              -fdata-sections -fstack-usage -fcallgraph-info=su -Ifirmware/nav -Ifirmware/proto/gen \
              -Ifirmware/app -Ihal -Ihal/stm32f4

@@ -62,9 +62,10 @@ void sins_M_from_euler(sins_real_t pitch, sins_real_t yaw, sins_real_t roll, sin
 void sins_euler_from_M(const sins_m3_t *M, sins_real_t *pitch, sins_real_t *yaw,
                        sins_real_t *roll)
 {
-    sins_real_t m13 = M->m[0][2];
-    m13 = (m13 > SINS_R(1.0)) ? SINS_R(1.0) : ((m13 < SINS_R(-1.0)) ? SINS_R(-1.0) : m13);
-    *yaw = SINS_ASIN(-m13) + SINS_R(0.0); /* + 0: no -0 in the output */
+    /* yaw = asin(-m13), taken as atan2(-m13, cos yaw) with cos yaw = |row 1 in the m11, m12
+     * plane|: exact for an orthonormal M and well conditioned near +-90 deg */
+    const sins_real_t cy = SINS_SQRT(M->m[0][0] * M->m[0][0] + M->m[0][1] * M->m[0][1]);
+    *yaw = SINS_ATAN2(-M->m[0][2], cy) + SINS_R(0.0); /* + 0: no -0 in the output */
     *pitch = SINS_ATAN2(M->m[0][1], M->m[0][0]);
     *roll = SINS_ATAN2(M->m[1][2], M->m[2][2]);
 }

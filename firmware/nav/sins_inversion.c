@@ -18,14 +18,13 @@ int sins_gyro_solve(const sins_params_t *p, sins_model_t model, const sins_angle
     for (int i = 0; i < 3; ++i) {
         const int g = AX_GIMBAL(i);
         beta[i] = a->beta[g];
-        s[i] = SINS_SIN(beta[i]);
-        c[i] = SINS_COS(beta[i]);
+        SINS_SINCOS(beta[i], &s[i], &c[i]);
         c2[i] = c[i] * c[i] - s[i] * s[i];
         bd[i] = (model == SINS_MODEL_DYNAMIC) ? a->beta_d[g] : SINS_R(0.0);
         bdd[i] = (model == SINS_MODEL_DYNAMIC) ? a->beta_dd[g] : SINS_R(0.0);
     }
     for (uint32_t it = 1; it <= max_iter; ++it) {
-        sins_m3_t J = {{{0}}};
+        sins_m3_t J; /* every element set below: row i has columns in, cr and gimbal, all three */
         sins_real_t r[3];
         for (int i = 0; i < 3; ++i) {
             const int g = AX_GIMBAL(i);
@@ -34,9 +33,9 @@ int sins_gyro_solve(const sins_params_t *p, sins_model_t model, const sins_angle
             sins_gyro_residual_jac(&p->gyro[i], beta[i], s[i], c[i], c2[i], bd[i], bdd[i],
                                    omega[AX_IN(i)], omega[AX_CR(i)], wdot,
                                    &r[i], &d_in, &d_cr, &d_wdot);
-            J.m[i][AX_IN(i)] += d_in;
-            J.m[i][AX_CR(i)] += d_cr;
-            J.m[i][g] += d_wdot * wdot_coef; /* domega_g depends on omega_g through the differencer */
+            J.m[i][AX_IN(i)] = d_in;
+            J.m[i][AX_CR(i)] = d_cr;
+            J.m[i][g] = d_wdot * wdot_coef; /* domega_g depends on omega_g through the differencer */
             r[i] = -r[i];
         }
         sins_real_t delta[3];
@@ -61,7 +60,7 @@ int sins_accel_solve(const sins_params_t *p, sins_model_t model, const sins_angl
                      const sins_real_t domega[3], sins_real_t det_min, sins_real_t stick_rate,
                      sins_real_t W[3], int *stuck)
 {
-    sins_m3_t A = {{{0}}};
+    sins_m3_t A; /* every element set below */
     sins_real_t rhs[3];
     *stuck = 0;
     for (int i = 0; i < 3; ++i) {
@@ -71,8 +70,11 @@ int sins_accel_solve(const sins_params_t *p, sins_model_t model, const sins_angl
         const sins_real_t mL = ap->m * ap->L;
         /* eq. (2): -mL (W_in cos phi + W_cr sin phi) = I phi'' + kd phi' + ky phi + I domega_g
          *          + Qco sign(phi'); eq. (4) keeps ky phi + I domega_g only. */
-        A.m[i][AX_IN(i)] = mL * SINS_COS(phi);
-        A.m[i][AX_CR(i)] = mL * SINS_SIN(phi);
+        sins_real_t sphi, cphi;
+        SINS_SINCOS(phi, &sphi, &cphi);
+        A.m[i][AX_IN(i)] = mL * cphi;
+        A.m[i][AX_CR(i)] = mL * sphi;
+        A.m[i][g] = SINS_R(0.0); /* the gimbal axis does not move the pendulum */
         sins_real_t torque = ap->ky * phi + ap->I * domega[g];
         if (model == SINS_MODEL_DYNAMIC) {
             const sins_real_t phi_d = a->phi_d[g];

@@ -123,6 +123,30 @@ static inline void sins_m3t_mul_v3(sins_real_t out[3], const sins_m3_t *C, const
 }
 
 /*
+ * atan2 in float, for the float build's SINS_ATAN2: octant reduction to |t| <= tan(pi/8), then a
+ * degree-9 odd polynomial (fitted minimax-style by weighted least squares; approximation error
+ * 3.5e-9 rad). Total error against the exact atan2 <= 3e-7 rad, tested on a grid of 10^6 points
+ * (tests/unit/test_inversion.c). Non-finite arguments go to libm's atan2f. Cost: 2 divisions,
+ * about 30 instructions on a Cortex-M4F (newlib's atan2f: about 100).
+ */
+float sins_atan2f(float y, float x);
+
+/*
+ * sine and cosine together in float, for the float build's SINS_SINCOS: reduction by pi/4 in
+ * three parts (Cody-Waite) and Cephes' degree-7/8 polynomials on [-pi/4, pi/4]. Error against the
+ * exact values <= 1.2e-7 for |x| <= 8192 (measured 9.2e-8, tests/unit/test_nav.c);
+ * beyond, and for non-finite x, libm's sinf and cosf. Cost: about 30 instructions for the pair
+ * on a Cortex-M4F (newlib's sinf + cosf: about 60 plus two calls).
+ */
+void sins_sincosf(float x, float *s, float *c);
+
+#if defined(SINS_REAL_FLOAT) && SINS_REAL_FLOAT
+#define SINS_SINCOS(x, s, c) sins_sincosf((x), (s), (c))
+#else
+#define SINS_SINCOS(x, s, c) (*(s) = sin(x), *(c) = cos(x))
+#endif
+
+/*
  * Solve A x = b (3x3) by Cramer's rule. Returns the determinant; when |det| <= det_min the
  * system is treated as singular and x is left untouched.
  */

@@ -16,8 +16,7 @@ typedef float sins_real_t;
 #define SINS_COS cosf
 #define SINS_SQRT sqrtf
 #define SINS_FABS fabsf
-#define SINS_ATAN2 atan2f
-#define SINS_ASIN asinf
+#define SINS_ATAN2 sins_atan2f /* sins_math.c: polynomial, <= 3e-7 rad; libm's costs 3x */
 #define SINS_REAL_EPS SINS_R(1.1920929e-7)
 #define SINS_REAL_NAME "float"
 #else
@@ -28,7 +27,6 @@ typedef double sins_real_t;
 #define SINS_SQRT sqrt
 #define SINS_FABS fabs
 #define SINS_ATAN2 atan2
-#define SINS_ASIN asin
 #define SINS_REAL_EPS SINS_R(2.220446049250313e-16)
 #define SINS_REAL_NAME "double"
 #endif

@@ -5,6 +5,7 @@
  */
 #include "test_util.h"
 
+#include <stdio.h>
 #include <string.h>
 
 static sins_config_t linear_config(void)
@@ -83,6 +84,65 @@ static double orthonormality_error(const sins_m3_t *M)
     for (int i = 0; i < 3; ++i)
         for (int j = 0; j < 3; ++j) e = fmax(e, fabs(p.m[i][j] - (i == j ? 1.0 : 0.0)));
     return e;
+}
+
+/* The float build's own atan2 against the double library's over 10^6 directions (every octant,
+ * radii 1e-30 .. 1e30) and the special cases: within 3e-7 rad, signs of zero as atan2's. */
+static void test_atan2f_error_bound(void **state)
+{
+    (void)state;
+    double worst = 0.0;
+    uint32_t seed = 12345u;
+    for (int i = 0; i < 1000000; ++i) {
+        seed = seed * 1664525u + 1013904223u;
+        const double ang = ((double)seed / 4294967296.0 - 0.5) * 6.283185307179586;
+        seed = seed * 1664525u + 1013904223u;
+        const double rad = pow(10.0, ((double)seed / 4294967296.0 - 0.5) * 60.0);
+        const float y = (float)(rad * sin(ang)), x = (float)(rad * cos(ang));
+        const double err = fabs((double)sins_atan2f(y, x) - atan2((double)y, (double)x));
+        worst = (err > worst) ? err : worst;
+    }
+    printf("sins_atan2f: worst error %.3g rad over 10^6 points\n", worst);
+    assert_true(worst <= 3e-7);
+    assert_true(sins_atan2f(0.0f, 1.0f) == 0.0f && !signbit(sins_atan2f(0.0f, 1.0f)));
+    assert_true(signbit(sins_atan2f(-0.0f, 1.0f)));
+    assert_true(fabs((double)sins_atan2f(0.0f, -1.0f) - 3.141592653589793) < 3e-7);
+    assert_true(fabs((double)sins_atan2f(-0.0f, -1.0f) + 3.141592653589793) < 3e-7);
+    assert_true(fabs((double)sins_atan2f(1.0f, 0.0f) - 1.5707963267948966) < 3e-7);
+    assert_true(fabs((double)sins_atan2f(1.0f, 1.0f) - 0.7853981633974483) < 1e-7);
+    assert_true(sins_atan2f(NAN, 1.0f) != sins_atan2f(NAN, 1.0f)); /* NaN passes through */
+    assert_true(fabs((double)sins_atan2f(INFINITY, INFINITY) - 0.7853981633974483) < 1e-7);
+}
+
+/* The float build's own sine/cosine pair against the double library's: 10^6 points with
+ * |x| <= 100 and 10^5 with |x| <= 8192, within 1.2e-7; tiny, signed and huge arguments. */
+static void test_sincosf_error_bound(void **state)
+{
+    (void)state;
+    double worst[2] = {0.0, 0.0};
+    uint32_t seed = 777u;
+    for (int i = 0; i < 1100000; ++i) {
+        seed = seed * 1664525u + 1013904223u;
+        const int wide = (i >= 1000000);
+        const double u = (double)seed / 4294967296.0 - 0.5;
+        const float x = (float)(u * (wide ? 16384.0 : 200.0));
+        float sv, cv;
+        sins_sincosf(x, &sv, &cv);
+        const double e = fmax(fabs((double)sv - sin((double)x)), fabs((double)cv - cos((double)x)));
+        worst[wide] = (e > worst[wide]) ? e : worst[wide];
+    }
+    printf("sins_sincosf: worst error %.3g (|x| <= 100), %.3g (|x| <= 8192)\n", worst[0], worst[1]);
+    assert_true(worst[0] <= 1.2e-7);
+    assert_true(worst[1] <= 1.2e-7);
+    float sv, cv;
+    sins_sincosf(1e-30f, &sv, &cv);
+    assert_true(sv == 1e-30f && cv == 1.0f);
+    sins_sincosf(-0.0f, &sv, &cv);
+    assert_true(signbit(sv) && cv == 1.0f);
+    sins_sincosf(1e6f, &sv, &cv); /* beyond the fast range: libm */
+    assert_true(fabs((double)sv - sin(1e6)) < 1e-6 && fabs((double)cv - cos(1e6)) < 1e-6);
+    sins_sincosf(NAN, &sv, &cv);
+    assert_true(sv != sv && cv != cv);
 }
 
 static void test_dcm_orthonormal_after_1e6_tumbling_steps(void **state)
@@ -311,6 +371,8 @@ static void test_first_solution_is_initial_state(void **state)
 int main(void)
 {
     const struct CMUnitTest tests[] = {
+        cmocka_unit_test(test_atan2f_error_bound),
+        cmocka_unit_test(test_sincosf_error_bound),
         cmocka_unit_test(test_dcm_orthonormal_after_1e6_tumbling_steps),
         cmocka_unit_test(test_constant_rate_and_specific_force_closed_form),
         cmocka_unit_test(test_coning_against_analytic_attitude),

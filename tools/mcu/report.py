@@ -36,7 +36,8 @@ def sizes(elf: Path) -> dict[str, int]:
     s = sections(elf)
     flash = sum(s.get(k, 0) for k in (".isr_vector", ".text", ".ARM.exidx", ".data"))
     ram = s.get(".data", 0) + s.get(".bss", 0)
-    return {"flash_bytes": flash, "static_ram_bytes": ram, "stack_reserved_bytes": s.get(".stack", 0)}
+    return {"flash_bytes": flash, "static_ram_bytes": ram,
+            "stack_reserved_bytes": s.get(".stack", 0)}
 
 
 def compiler_frames(obj_dir: Path) -> tuple[dict[str, int], dict[str, set[str]]]:
@@ -51,7 +52,8 @@ def compiler_frames(obj_dir: Path) -> tuple[dict[str, int], dict[str, set[str]]]
                     raise SystemExit(f"unbounded dynamic stack in {m.group(1)}")
                 frames[m.group(1)] = max(frames.get(m.group(1), 0), int(m.group(2)))
     for ci in obj_dir.rglob("*.ci"):
-        for m in re.finditer(r'edge: \{ sourcename: "([^"]+)" targetname: "([^"]+)"', ci.read_text()):
+        edge = r'edge: \{ sourcename: "([^"]+)" targetname: "([^"]+)"'
+        for m in re.finditer(edge, ci.read_text()):
             src, dst = m.group(1).split(":")[-1], m.group(2).split(":")[-1]
             edges.setdefault(src, set()).add(dst)
     return frames, edges
@@ -100,7 +102,9 @@ def _regs(spec: str) -> list[str]:
     return regs
 
 
-def worst_stack(root: str, frames: dict[str, int], calls: dict[str, set[str]]) -> tuple[int, list[str]]:
+def worst_stack(
+    root: str, frames: dict[str, int], calls: dict[str, set[str]]
+) -> tuple[int, list[str]]:
     """Deepest path from root (an explicit stack: no recursion here either); cycles are errors."""
     best: dict[str, tuple[int, list[str]]] = {}
     stack: list[tuple[str, int]] = [(root, 0)]
@@ -111,7 +115,7 @@ def worst_stack(root: str, frames: dict[str, int], calls: dict[str, set[str]]) -
             if fn in best:
                 continue
             if fn in onpath:
-                raise SystemExit(f"recursion: {' -> '.join(onpath + [fn])}")
+                raise SystemExit(f"recursion: {' -> '.join([*onpath, fn])}")
             onpath.append(fn)
             stack.append((fn, 1))
             for c in sorted(calls.get(fn, ())):

@@ -1,0 +1,45 @@
+"""make bench-mcu: instructions per navigation step on the Cortex-M4F (QEMU's TCG insn plugin on
+mps2-an386: total of N steps minus a run with zero steps, over N), and the node image's flash,
+static RAM and worst-case stack."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import qemu_run
+
+ROOT = Path(__file__).resolve().parents[2]
+MCU = ROOT / "build" / "mcu"
+STEPS = 2000
+
+
+def main() -> int:
+    plugin = Path(subprocess.run([str(ROOT / "tools" / "mcu" / "build_insn_plugin.sh"), str(MCU)],
+                                 capture_output=True, text=True, check=True).stdout.split()[-1])
+    print(f"Cortex-M4F (QEMU mps2-an386, TCG insn plugin), {STEPS} steps of the maneuver vector "
+          "at 1 kHz, float build, Earth gravity and rotation on")
+    print(f"{'model':>8} {'insn/step':>10} {'of 1 ms at 168 MHz, 1 insn = 1 cycle':>38}")
+    for model in ("linear", "static", "dynamic"):
+        rc0, _, base = qemu_run.run([model, "0", "0"], plugin=plugin)
+        rc1, _, total = qemu_run.run([model, str(STEPS), "0"], plugin=plugin)
+        if rc0 or rc1 or base is None or total is None:
+            print(f"{model:>8} the run failed")
+            return 1
+        per = (total - base) / STEPS
+        print(f"{model:>8} {per:10.0f} {100 * per / 168000:37.1f}%")
+    r = json.loads(subprocess.run(
+        [sys.executable, str(ROOT / "tools" / "mcu" / "report.py"), "--elf",
+         str(MCU / "sins_node_stm32f4.elf"), "--obj-dir", str(MCU / "node"), "--roots",
+         "main,CAN1_RX0_IRQHandler,CAN1_TX_IRQHandler,TIM2_IRQHandler", "--json"],
+        capture_output=True, text=True, check=True).stdout)
+    print(f"node image (STM32F405): flash {r['flash_bytes']} B, static RAM "
+          f"{r['static_ram_bytes']} B, worst-case stack {r['stack_worst_bytes']} B "
+          f"(reserved {r['stack_reserved_bytes']} B)")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
