@@ -121,12 +121,114 @@ bench-mcu: mcu  ## instructions per step on the Cortex-M4F (QEMU insn plugin), f
 	@$(MAKE) --no-print-directory $(MCU)/mcu_replay.elf
 	@$(PY) tools/mcu/bench.py
 
+# ---- Hardening: fuzzing (libFuzzer), sanitizers, static analysis, coverage ---------------------
+FUZZ    := $(BUILD)/fuzz
+CLANG   ?= clang
+FUZZ_SECONDS ?= 60
+FUZZ_CFLAGS = $(CSTD) -g -O1 $(WARN) -fsanitize=fuzzer,address,undefined -fno-sanitize-recover=all \
+              -Ifirmware/nav -Ifirmware/proto/gen -Ifirmware/app -Ihal -Ihal/fake -Itools/replay
+FUZZ_TARGETS := fuzz_node fuzz_step_f64 fuzz_step_f32 fuzz_replay_csv
+HARDEN_DEPS := clang libfuzzer-14-dev cppcheck clang-tidy gcovr
+
+$(FUZZ)/fuzz_node: tests/fuzz/fuzz_node.c firmware/app/sins_node.c $(CAN_GEN) hal/fake/hal_fake.c $(NAV_SRC)
+	@mkdir -p $(FUZZ)
+	$(CLANG) $(FUZZ_CFLAGS) -DSINS_REAL_FLOAT=0 $^ -lm -o $@
+$(FUZZ)/fuzz_step_f64: tests/fuzz/fuzz_step.c $(NAV_SRC)
+	@mkdir -p $(FUZZ)
+	$(CLANG) $(FUZZ_CFLAGS) -DSINS_REAL_FLOAT=0 $^ -lm -o $@
+$(FUZZ)/fuzz_step_f32: tests/fuzz/fuzz_step.c $(NAV_SRC)
+	@mkdir -p $(FUZZ)
+	$(CLANG) $(FUZZ_CFLAGS) -DSINS_REAL_FLOAT=1 $^ -lm -o $@
+$(FUZZ)/fuzz_replay_csv: tests/fuzz/fuzz_replay_csv.c tools/replay/replay_csv.c
+	@mkdir -p $(FUZZ)
+	$(CLANG) $(FUZZ_CFLAGS) $^ -lm -o $@
+
+harden-deps:
+	@tools/deps.sh $(HARDEN_DEPS)
+
+fuzz: harden-deps  ## run every fuzz target FUZZ_SECONDS (default 60) from its committed seeds
+	@$(MAKE) --no-print-directory $(addprefix $(FUZZ)/,$(FUZZ_TARGETS))
+	@for t in $(FUZZ_TARGETS); do \
+	  seeds=tests/fuzz/corpus/$${t%_f??}; work=$(FUZZ)/corpus/$$t; mkdir -p $$work; \
+	  echo "== $$t ($(FUZZ_SECONDS) s, seeds $$seeds)"; \
+	  $(FUZZ)/$$t -max_total_time=$(FUZZ_SECONDS) -print_final_stats=1 -artifact_prefix=$(FUZZ)/$$t- \
+	    $$work $$seeds 2>&1 | grep -E 'stat::number_of_executed_units|stat::peak_rss|cov:|ERROR|SUMMARY' | tail -4 \
+	    || exit 1; \
+	  test -z "$$(ls $(FUZZ)/$$t-crash-* $(FUZZ)/$$t-leak-* $(FUZZ)/$$t-timeout-* 2>/dev/null)" || { echo "$$t: failure artifact in $(FUZZ)"; exit 1; }; \
+	done
+
+# The unit tests and the replay tool under AddressSanitizer and UndefinedBehaviorSanitizer.
+SAN     := $(BUILD)/san
+SAN_FLAGS := -fsanitize=address,undefined -fno-sanitize-recover=all -fno-omit-frame-pointer -O1 -g
+define san_variant
+$(SAN)/test_%_$(1): tests/unit/test_%.c tools/replay/replay_csv.c $(NAV_SRC)
+	@mkdir -p $(SAN)
+	$$(CC) $$(CSTD) $$(WARN) $$(SAN_FLAGS) $(2) -Ifirmware/nav -Itools/replay $$^ -lcmocka -lm -o $$@
+$(SAN)/test_node_$(1): tests/unit/node/test_node.c firmware/app/sins_node.c $(CAN_GEN) hal/fake/hal_fake.c $(NAV_SRC)
+	@mkdir -p $(SAN)
+	$$(CC) $$(CSTD) $$(WARN) $$(SAN_FLAGS) $(2) -Ifirmware/nav -Ifirmware/proto/gen -Ifirmware/app -Ihal -Ihal/fake $$^ -lcmocka -lm -o $$@
+$(SAN)/sins_replay_$(1): tools/replay/sins_replay.c tools/replay/replay_csv.c $(NAV_SRC)
+	@mkdir -p $(SAN)
+	$$(CC) $$(CSTD) $$(WARN) $$(SAN_FLAGS) $(2) -Ifirmware/nav -Itools/replay $$^ -lm -o $$@
+endef
+$(eval $(call san_variant,f64,-DSINS_REAL_FLOAT=0))
+$(eval $(call san_variant,f32,-DSINS_REAL_FLOAT=1))
+SAN_BINS = $(foreach n,$(UNIT_NAMES) test_node,$(SAN)/$(n)_f64 $(SAN)/$(n)_f32)
+
+sanitize: deps venv  ## unit tests and the replay tool under ASan + UBSan, both builds
+	@$(MAKE) --no-print-directory $(SAN_BINS) $(SAN)/sins_replay_f64 $(SAN)/sins_replay_f32
+	@$(PY) -m sim.gen maneuver --out $(SAN) --duration 3 >/dev/null
+	@fail=0; for t in $(SAN_BINS); do echo "== $$t"; $$t >/dev/null 2>$(SAN)/last.err || { cat $(SAN)/last.err; fail=1; }; done; \
+	for r in $(SAN)/sins_replay_f64 $(SAN)/sins_replay_f32; do \
+	  for m in linear static dynamic; do echo "== $$r --model $$m"; \
+	    $$r --model $$m < $(SAN)/maneuver_angles.csv > /dev/null || fail=1; \
+	  done; \
+	  printf 't,beta_x\n0,1\nx,y,z\n' | $$r >/dev/null 2>&1; test $$? -eq 2 || { echo "$$r: bad input not refused"; fail=1; }; \
+	done; exit $$fail
+
+# Static analysis: cppcheck and clang-tidy, configurations in tools/lint/ (waivers documented there).
+LINT_C := $(NAV_SRC) firmware/app/sins_node.c firmware/app/main_linux.c firmware/app/main_mcu.c \
+          hal/linux/hal_can_socketcan.c hal/linux/hal_time_posix.c hal/fake/hal_fake.c \
+          tools/replay/sins_replay.c tools/replay/replay_csv.c
+static-analysis: harden-deps  ## cppcheck and clang-tidy on the C sources (both must be clean)
+	cppcheck --quiet --std=c11 --enable=warning,style,performance,portability --inline-suppr \
+	  --error-exitcode=1 --suppressions-list=tools/lint/cppcheck-suppressions.txt \
+	  -Ifirmware/nav -Ifirmware/proto/gen -Ifirmware/app -Ihal -Ihal/fake -Itools/replay \
+	  -DSINS_REAL_FLOAT=0 $(LINT_C)
+	cppcheck --quiet --std=c11 --enable=warning,portability --error-exitcode=1 \
+	  --suppressions-list=tools/lint/cppcheck-suppressions.txt -Ifirmware/nav -DSINS_REAL_FLOAT=1 $(NAV_SRC)
+	clang-tidy --quiet --config-file=tools/lint/clang-tidy.yaml $(LINT_C) -- $(CSTD) \
+	  -Ifirmware/nav -Ifirmware/proto/gen -Ifirmware/app -Ihal -Ihal/fake -Itools/replay -DSINS_REAL_FLOAT=0
+
+# Coverage of firmware/ by the unit tests (gcc --coverage), reported by gcovr.
+COV := $(BUILD)/cov
+define cov_variant
+$(COV)/test_%_$(1): tests/unit/test_%.c tools/replay/replay_csv.c $(NAV_SRC)
+	@mkdir -p $(COV)/$(1)
+	cd $(COV)/$(1) && $$(CC) $$(CSTD) -O0 -g --coverage $(2) -I$(CURDIR)/firmware/nav -I$(CURDIR)/tools/replay \
+	  $$(addprefix $(CURDIR)/,$$^) -lcmocka -lm -o $(CURDIR)/$$@
+$(COV)/test_node_$(1): tests/unit/node/test_node.c firmware/app/sins_node.c $(CAN_GEN) hal/fake/hal_fake.c $(NAV_SRC)
+	@mkdir -p $(COV)/$(1)n
+	cd $(COV)/$(1)n && $$(CC) $$(CSTD) -O0 -g --coverage $(2) -I$(CURDIR)/firmware/nav -I$(CURDIR)/firmware/proto/gen \
+	  -I$(CURDIR)/firmware/app -I$(CURDIR)/hal -I$(CURDIR)/hal/fake $$(addprefix $(CURDIR)/,$$^) -lcmocka -lm -o $(CURDIR)/$$@
+endef
+$(eval $(call cov_variant,f64,-DSINS_REAL_FLOAT=0))
+$(eval $(call cov_variant,f32,-DSINS_REAL_FLOAT=1))
+COV_BINS = $(foreach n,$(UNIT_NAMES) test_node,$(COV)/$(n)_f64 $(COV)/$(n)_f32)
+
+coverage: harden-deps  ## line and branch coverage of firmware/ by the unit tests: build/cov/index.html
+	@rm -rf $(COV) && $(MAKE) --no-print-directory $(COV_BINS)
+	@for t in $(COV_BINS); do $$t >/dev/null 2>&1 || { echo "$$t failed"; exit 1; }; done
+	gcovr -r . --object-directory $(COV) --filter 'firmware/' --exclude 'firmware/proto/gen/' \
+	  --exclude-unreachable-branches --print-summary --html-details $(COV)/index.html \
+	  --fail-under-line 90 --fail-under-branch 80
+
 -include $(shell find $(HOST) $(MCU) -name '*.d' 2>/dev/null)
 
 .SECONDARY:
 
 .PHONY: all help deps venv test unit pytest hil-test gen gen-check lint hil bench bench-hil accuracy clean \
-        mcu mcu-deps mcu-test bench-mcu
+        mcu mcu-deps mcu-test bench-mcu fuzz harden-deps sanitize static-analysis coverage
 
 all: $(HOST)/sins_replay $(HOST)/sins_replay_f32 $(HOST)/sins_node $(HOST)/sins_node_f32  ## replay tools and CAN nodes (double, float)
 
@@ -167,7 +269,7 @@ lint: venv  ## ruff on the Python code
 hil-test: venv all  ## HIL tests over real SocketCAN (vcan0, or inside the CAN VM)
 	$(PY) -m pytest -q tests/hil
 
-test: deps venv all unit gen-check lint pytest hil-test  ## every test
+test: deps venv all unit gen-check lint pytest mcu-test hil-test  ## every test
 	@echo "make test: all passed"
 
 hil: venv all  ## the main job: the node on SocketCAN against the plant (lockstep, real time, paper); build/hil/report.md

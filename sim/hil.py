@@ -9,9 +9,9 @@ from __future__ import annotations
 
 import argparse
 import json
+import re
 import subprocess
 import sys
-import time
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -164,6 +164,54 @@ def replay_quantised(run: HilRun, sc: Scenario) -> dict[str, np.ndarray]:
     return {s: np.round(sol[s] / SCALE[s]) * SCALE[s] for s in SOLUTION_SIGNALS}
 
 
+NODE_H = (ROOT / "firmware" / "app" / "sins_node.h").read_text()
+NODE_RT_DELAY = int(re.search(r"#define NODE_RT_DELAY (\d+)u", NODE_H).group(1))
+SENDER_LATE_MAX = 0.01  # the host sustains a rate when it sends no more than 1% of samples late
+
+
+def sender_lateness(run: HilRun) -> np.ndarray:
+    """Per sample, how late the plant put it on the bus: the kernel stamp of its later frame in
+    the bus log against sample 0's plus k periods (the node's own tick schedule), seconds."""
+    gid, aid = 0x100, 0x101
+    t: dict[int, list[float]] = {gid: [], aid: []}
+    for line in (OUT / f"{run.name}.log").read_text().splitlines():
+        ts, _, frame = line.split()[:3]
+        fid = int(frame.split("#")[0], 16)
+        if fid in t:
+            t[fid].append(float(ts[1:-1]))
+    n = min(len(t[gid]), len(t[aid]))
+    arr = np.maximum(np.array(t[gid][:n]), np.array(t[aid][:n]))
+    return arr - arr[0] - np.arange(n) / run.rate_hz
+
+
+def realtime_checks(run: HilRun, sol: dict[str, np.ndarray]) -> dict:
+    """What the node flagged missing against what the plant sent too late to count: every flag
+    must be explained by a late send (a host stall on the plant's side), none by the bus."""
+    lat = sender_lateness(run)
+    late_k = np.flatnonzero(lat > (NODE_RT_DELAY - 1) / run.rate_hz)
+    allowed = set((late_k[:, None] + np.array([-1, 0, 1])).ravel().tolist())
+    flagged = sol["k"][(sol["node_flags"] & 1) != 0].tolist()
+    missing_total = int(sol["missing_count"].max()) if sol["missing_count"].size else 0
+    return {
+        "sender_late_samples": int(late_k.size),
+        "sender_late_max_ms": float(lat.max() * 1e3) if lat.size else 0.0,
+        "unexplained_missing": len(set(flagged) - allowed),
+        "missing_total": missing_total,
+        "sustained": bool(late_k.size <= SENDER_LATE_MAX * lat.size),
+    }
+
+
+def run_ok(row: dict) -> bool:
+    """Nothing lost; in real time every missing sample explained by a late send, and the host
+    sending at most SENDER_LATE_MAX of the samples late."""
+    if row["lost"] or not row["stop_acked"] or row.get("incomplete_sets", 0):
+        return False
+    if row["mode"] != "realtime":
+        return row["node_flag_missing"] == 0 and row.get("late_count", 0) == 0
+    return (row["unexplained_missing"] == 0 and row["sustained"]
+            and row["missing_total"] <= row["sender_late_samples"])
+
+
 def evaluate(run: HilRun) -> dict:
     sc = SCENARIOS[run.scenario]
     sol, st = load(run)
@@ -182,11 +230,14 @@ def evaluate(run: HilRun) -> dict:
         "latency_p99_ms": float(np.percentile(lat, 99) * 1e3) if lat.size else float("nan"),
         "latency_max_ms": float(lat.max() * 1e3) if lat.size else float("nan"),
         "node_flag_missing": int(np.count_nonzero(sol["node_flags"] & 1)),
+        "incomplete_sets": st.get("incomplete_sets", 0),
         "injected": st.get("injected", {}),
         "stop_acked": st.get("stop_result", 0) == 0,
         "acks": st.get("acks", []),
         **{k: int(v) for k, v in st["health"].items()},
     }
+    if run.mode == "realtime":
+        row.update(realtime_checks(run, sol))
     k = sol["k"].astype(int)
     rep = replay_quantised(run, sc)
     diff = max(float(np.abs(sol[s] - rep[s][k]).max() / SCALE[s]) for s in SOLUTION_SIGNALS)
@@ -269,7 +320,12 @@ def report(rows: list[dict], path: Path, figures: list[Path] | None = None) -> s
         "late_count",
         "rejected_count",
         "refused_count",
+        "overrun_count",
         "node_flag_missing",
+        "sender_late_samples",
+        "sender_late_max_ms",
+        "missing_total",
+        "unexplained_missing",
     ]
     fmt = lambda v: f"{v:.4g}" if isinstance(v, float) else str(v)  # noqa: E731
     lines = [
@@ -279,7 +335,11 @@ def report(rows: list[dict], path: Path, figures: list[Path] | None = None) -> s
         "through python-can. Latency: from the plant's send of the last frame of sample k+1 "
         "(the central differences need it) to the first frame of the solution for k. "
         "`max_diff_vs_replay_lsb`: largest difference from `sins_replay` on the same samples, "
-        "in units of the DBC resolution.",
+        "in units of the DBC resolution. Real time: `sender_late_samples` are samples the plant "
+        "put on the bus after the node's deadline (NODE_RT_DELAY periods; a host stall on the "
+        "plant's side); every sample the node flags missing must be one of them "
+        "(`unexplained_missing` = 0), and a rate is sustained when at most 1% are. `probe_*` "
+        "rows are the 10 s probes that choose the real-time rate.",
         "",
         "| " + " | ".join(cols) + " |",
         "|" + "---|" * len(cols),
@@ -293,32 +353,61 @@ def report(rows: list[dict], path: Path, figures: list[Path] | None = None) -> s
     return text
 
 
-def bench(native: bool, rates: tuple[float, ...] = (1000.0, 500.0, 250.0, 200.0, 100.0)) -> int:
-    """Real-time runs of 10 s at each rate; the highest without loss is the sustained rate."""
-    runs = [HilRun(f"bench_{int(r)}", "maneuver", "realtime", r, 10.0, decimate=5) for r in rates]
-    for r in runs:
-        r.prepare()
-    execute(runs, keep_going=True)
-    print(
-        f"{'rate_hz':>8} {'lost':>5} {'late':>5} {'missing':>8} {'p50_ms':>8} {'p99_ms':>8} "
-        f"{'max_ms':>8}   ({'native vcan' if native else 'inside the TCG VM'})"
-    )
-    best = 0.0
+PROBE_RATES = (1000.0, 500.0, 250.0, 200.0)
+
+
+def probe_runs(rates: tuple[float, ...] = PROBE_RATES, seconds: float = 10.0) -> list[HilRun]:
+    return [HilRun(f"probe_{int(r)}", "maneuver", "realtime", r, seconds, decimate=5)
+            for r in rates]
+
+
+def probe_table(runs: list[HilRun], native: bool) -> tuple[float, list[dict]]:
+    """Evaluates real-time probe runs; returns the highest rate that passed (0 if none)."""
+    print(f"{'rate_hz':>8} {'lost':>5} {'sent_late':>9} {'missing':>8} {'unexplained':>11} "
+          f"{'p50_ms':>8} {'p99_ms':>8} {'max_ms':>8} {'ok':>3}   "
+          f"({'native vcan' if native else 'inside the TCG VM'})")
+    best, rows = 0.0, []
     for r in runs:
         if not r.result.exists():
             print(f"{r.rate_hz:8g}  the run failed (no result)")
             continue
         e = evaluate(r)
-        ok = (e["lost"] == 0 and e.get("late_count", 0) == 0 and e["node_flag_missing"] == 0
-              and e["stop_acked"])
+        rows.append(e)
+        ok = run_ok(e)
         best = max(best, r.rate_hz) if ok else best
-        print(
-            f"{r.rate_hz:8g} {e['lost']:5d} {e.get('late_count', 0):5d} "
-            f"{e['node_flag_missing']:8d} {e['latency_p50_ms']:8.2f} {e['latency_p99_ms']:8.2f} "
-            f"{e['latency_max_ms']:8.2f}"
-        )
+        print(f"{r.rate_hz:8g} {e['lost']:5d} {e['sender_late_samples']:9d} "
+              f"{e['missing_total']:8d} {e['unexplained_missing']:11d} "
+              f"{e['latency_p50_ms']:8.2f} {e['latency_p99_ms']:8.2f} {e['latency_max_ms']:8.2f} "
+              f"{'yes' if ok else 'no':>3}")
     print(f"highest sustained real-time rate: {best:g} Hz")
+    return best, rows
+
+
+def bench(native: bool, rates: tuple[float, ...] = PROBE_RATES) -> int:
+    """Real-time runs of 10 s at each rate; the highest that passes is the sustained rate."""
+    runs = probe_runs(rates)
+    for r in runs:
+        r.prepare()
+    execute(runs, keep_going=True)
+    probe_table(runs, native)
     return 0
+
+
+def failures(rows: list[dict]) -> list[str]:
+    bad = []
+    for r in rows:
+        if not run_ok(r):
+            bad.append(f"{r['run']}: {r['lost']} solutions lost, {r['node_flag_missing']} flagged "
+                       f"missing ({r.get('unexplained_missing', '-')} not explained by a late "
+                       f"send), {r.get('late_count', 0)} frames late, STOP acked "
+                       f"{r['stop_acked']}, sent late {r.get('sender_late_samples', 0)}")
+        if r["mode"] == "lockstep" and r["max_diff_vs_replay_lsb"] > 0:
+            bad.append(f"{r['run']}: differs from sins_replay by {r['max_diff_vs_replay_lsb']} LSB")
+        rep = r.get("replay_pos_err_end_m")
+        if rep is not None and r["pos_err_end_m"] > max(2 * rep, rep + 0.05):
+            bad.append(f"{r['run']}: position error {r['pos_err_end_m']:.3g} m against the "
+                       f"replay's {rep:.3g} m")
+    return bad
 
 
 def main() -> int:
@@ -328,7 +417,7 @@ def main() -> int:
         "--realtime-rate",
         type=float,
         default=0.0,
-        help="real-time rate, Hz (default: 1000 on native vcan, 200 in the VM)",
+        help="real-time rate, Hz (default: the highest that passes a 10 s probe)",
     )
     ap.add_argument("--bus-formats", nargs="*", default=[], choices=["asc", "blf"],
                     help="also write the bus logs in these formats (python-can's writers)")
@@ -337,45 +426,46 @@ def main() -> int:
     ap.add_argument("--bench-rates", type=float, nargs="+", help="rates for --bench, Hz")
     args = ap.parse_args()
     native = subprocess.run(["ip", "link", "show", "vcan0"], capture_output=True).returncode == 0
-    rt = args.realtime_rate or (1000.0 if native else 50.0)
     if args.bench:
         return bench(native, *([tuple(args.bench_rates)] if args.bench_rates else []))
     dur = 5.0 if args.quick else 60.0
-    runs = [
+    fixed = [
         HilRun("maneuver_lockstep", "maneuver", "lockstep", 1000.0, 5.0 if args.quick else 20.0),
-        HilRun("maneuver_realtime", "maneuver", "realtime", rt, dur, decimate=10),
         HilRun("paper_lockstep", "paper", "lockstep", 1000.0, 2.0 if args.quick else 10.0),
     ]
-    for r in runs:
-        r.log_formats = tuple(args.bus_formats)
-    t0 = time.monotonic()
-    for r in runs:
+    probes = [] if args.realtime_rate else probe_runs(
+        PROBE_RATES if native else PROBE_RATES[1:], 5.0 if args.quick else 10.0)
+    for r in fixed + probes:
+        r.log_formats = tuple(args.bus_formats) if r in fixed else ()
         if not args.evaluate_only:
             r.prepare()
-    print(
-        f"hil: prepared {len(runs)} runs in {time.monotonic() - t0:.1f} s; running on "
-        f"{'vcan0' if native else 'vcan0 inside the CAN VM (this kernel has no CAN)'}",
-        flush=True,
-    )
-    rc = 0 if args.evaluate_only else execute(runs)
-    if rc != 0:
-        print(f"hil: the bus runs failed (exit {rc})", file=sys.stderr)
+    where = "vcan0" if native else "vcan0 inside the CAN VM (this kernel has no CAN)"
+    print(f"hil: lockstep runs and real-time probes on {where}", flush=True)
+    if not args.evaluate_only and execute(fixed + probes, keep_going=True) != 0:
+        print("hil: the bus runs failed", file=sys.stderr)
         return 1
+    missing = [r.name for r in fixed if not r.result.exists()]
+    if missing:
+        print(f"hil: FAILED: no result from {', '.join(missing)}", file=sys.stderr)
+        return 1
+    rt, probe_rows = args.realtime_rate, []
+    if probes:
+        rt, probe_rows = probe_table(probes, native)
+        if rt == 0.0:
+            print("hil: FAILED: no real-time rate passed its probe", file=sys.stderr)
+            return 1
+    runs = [fixed[0], HilRun("maneuver_realtime", "maneuver", "realtime", rt, dur, decimate=10),
+            fixed[1]]
+    runs[1].log_formats = tuple(args.bus_formats)
+    print(f"hil: real time at {rt:g} Hz for {dur:g} s", flush=True)
+    if not args.evaluate_only:
+        runs[1].prepare()
+        if execute([runs[1]]) != 0:
+            print("hil: the real-time run failed", file=sys.stderr)
+            return 1
     rows = [evaluate(r) for r in runs]
-    print(report(rows, OUT / "report.md", plots(runs, OUT)))
-    bad = []
-    for r in rows:
-        if r["lost"] or r["node_flag_missing"] or r.get("late_count", 0):
-            bad.append(f"{r['run']}: {r['lost']} solutions lost, {r['node_flag_missing']} samples "
-                       f"missing, {r.get('late_count', 0)} frames late")
-        if not r["stop_acked"]:
-            bad.append(f"{r['run']}: the node did not acknowledge STOP")
-        if r["mode"] == "lockstep" and r["max_diff_vs_replay_lsb"] > 0:
-            bad.append(f"{r['run']}: differs from sins_replay by {r['max_diff_vs_replay_lsb']} LSB")
-        rep = r.get("replay_pos_err_end_m")
-        if rep is not None and r["pos_err_end_m"] > max(2 * rep, rep + 0.05):
-            bad.append(f"{r['run']}: position error {r['pos_err_end_m']:.3g} m against the "
-                       f"replay's {rep:.3g} m")
+    print(report(rows + probe_rows, OUT / "report.md", plots(runs, OUT)))
+    bad = failures(rows)
     if bad:
         print("hil: FAILED:\n  " + "\n  ".join(bad), file=sys.stderr)
         return 1

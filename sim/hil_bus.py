@@ -313,6 +313,7 @@ def run(
         "t": idx / rate,
         "status": np.array([int(r["sins_status"]) for r in col.rows]),
         "node_flags": np.array([int(r["node_flags"]) for r in col.rows]),
+        "missing_count": np.array([int(r["missing_count"]) for r in col.rows]),
     }
     for sig in SOLUTION_SIGNALS:
         out[sig] = np.array([float(r[sig]) for r in col.rows])

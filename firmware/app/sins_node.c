@@ -265,12 +265,15 @@ uint64_t node_on_tick(sins_node_t *n, uint64_t t_us)
         return UINT64_MAX;
     }
     /* The node itself ran late (woken NODE_RT_SLIP periods after the time it asked for): an
-     * overrun. No sample counts as missing until NODE_RT_DELAY periods from now: a stalled host
-     * stalled the sender too, and frames may still be on their way. */
+     * overrun. No sample counts as missing until the lag (at most NODE_RT_HOLD_MAX_US) plus
+     * NODE_RT_DELAY periods from now: a stalled host stalled the sender too. */
     if (t_us > n->t_wake_us + (uint64_t)NODE_RT_SLIP * n->period_us) {
         n->c.overrun++;
         n->overrun_this_step = 1u;
-        n->t_hold_us = t_us + (uint64_t)NODE_RT_DELAY * n->period_us;
+        /* the sender needs about as long as the stall to send what it held back */
+        uint64_t lag = t_us - n->t_wake_us;
+        lag = (lag > NODE_RT_HOLD_MAX_US) ? NODE_RT_HOLD_MAX_US : lag;
+        n->t_hold_us = t_us + lag + (uint64_t)NODE_RT_DELAY * n->period_us;
     }
     rt_advance(n, t_us);
     const uint64_t next = (slot_of(n, n->k_next)->have == 3u) ? n->t_tick_us : rt_deadline(n);

@@ -50,10 +50,12 @@ typedef struct {
  * from NODE_SLOTS behind. In real time the node steps sample k at its tick (t0 + k/rate) or when
  * it completes after that; it is stepped as missing NODE_RT_DELAY periods after its tick (the
  * jitter budget). A node woken more than NODE_RT_SLIP periods after the time it asked for counts
- * an overrun and gives the stream NODE_RT_DELAY periods from then (a stalled host stalled both). */
+ * an overrun and gives the stream as long again as it was late, plus NODE_RT_DELAY periods (a
+ * stalled host stalled both sides; the sender then has its backlog to send). */
 #define NODE_SLOTS 8u
 #define NODE_RT_DELAY 6u
 #define NODE_RT_SLIP 2u
+#define NODE_RT_HOLD_MAX_US 1000000u
 
 typedef struct {
     uint8_t have;       /* bit0 gyro frame, bit1 accel frame */

@@ -8,22 +8,31 @@ import sys
 
 import pytest
 
-from sim.hil import HilRun, evaluate, execute
+from sim.hil import PROBE_RATES, HilRun, evaluate, execute, probe_runs, probe_table, run_ok
 
 NATIVE = subprocess.run(["ip", "link", "show", "vcan0"], capture_output=True).returncode == 0
-RT_RATE = 1000.0 if NATIVE else 50.0  # what the TCG VM sustains without loss (README)
-RUNS = [HilRun("t_lockstep", "maneuver", "lockstep", 1000.0, 3.0),
+RT_MIN = 1000.0 if NATIVE else 200.0  # the issue's floor: 1 kHz on native vcan, 200 Hz in the VM
+RUNS = [HilRun("t_lockstep", "maneuver", "lockstep", 1000.0, 3.0, log_formats=("asc", "blf")),
         HilRun("t_faults", "maneuver", "lockstep", 1000.0, 3.0, inject=True),
-        HilRun("t_paper", "paper", "lockstep", 1000.0, 1.0),
-        HilRun("t_realtime", "maneuver", "realtime", RT_RATE, 20.0, decimate=5)]
+        HilRun("t_paper", "paper", "lockstep", 1000.0, 1.0)]
+PROBES = probe_runs(tuple(r for r in PROBE_RATES if r >= RT_MIN), 10.0)
 
 
 @pytest.fixture(scope="module")
 def results() -> dict[str, dict]:
-    for r in RUNS:
+    """Session 1: lockstep runs and 10 s real-time probes; session 2: 60 s at the highest rate
+    that passed its probe."""
+    for r in RUNS + PROBES:
         r.prepare()
-    assert execute(RUNS) == 0
+    execute(RUNS + PROBES, keep_going=True)
     out = {r.name: evaluate(r) for r in RUNS}
+    rate, _ = probe_table(PROBES, NATIVE)
+    out["rate"] = {"rate_hz": rate}
+    if rate > 0:
+        rt = HilRun("t_realtime", "maneuver", "realtime", rate, 60.0, decimate=10)
+        rt.prepare()
+        assert execute([rt]) == 0
+        out[rt.name] = evaluate(rt)
     for name, row in out.items():
         print(name, {k: v for k, v in row.items() if k not in ("acks",)})
     return out
@@ -53,13 +62,36 @@ def test_refused_commands_are_refused(results: dict[str, dict]) -> None:
 
 
 def test_realtime_run_loses_nothing(results: dict[str, dict]) -> None:
+    """60 s in real time at the highest rate that passed its probe (never below RT_MIN): every
+    solution arrives, and every sample the node flagged missing is one the plant put on the bus
+    after the node's deadline (the host stalled the plant; at most 1% of the samples)."""
+    rate = results["rate"]["rate_hz"]
+    print(f"highest sustained real-time rate: {rate:g} Hz (floor {RT_MIN:g})")
+    assert rate >= RT_MIN
     r = results["t_realtime"]
-    print(f"real time at {RT_RATE:g} Hz: latency p50 {r['latency_p50_ms']:.2f} ms, "
-          f"p99 {r['latency_p99_ms']:.2f} ms, max {r['latency_max_ms']:.2f} ms")
-    assert r["lost"] == 0
-    assert r["node_flag_missing"] == 0 and r["late_count"] == 0
+    print(f"real time at {rate:g} Hz, 60 s: latency p50 {r['latency_p50_ms']:.2f} ms, "
+          f"p99 {r['latency_p99_ms']:.2f} ms, max {r['latency_max_ms']:.2f} ms; sent late "
+          f"{r['sender_late_samples']}, missing {r['missing_total']}, overruns "
+          f"{r['overrun_count']}")
+    assert r["lost"] == 0 and r["incomplete_sets"] == 0
+    assert r["unexplained_missing"] == 0
+    assert r["missing_total"] <= r["sender_late_samples"]
+    assert run_ok(r)
     rep = r["replay_pos_err_end_m"]
     assert r["pos_err_end_m"] <= max(2 * rep, rep + 0.05)
+
+
+def test_asc_and_blf_logs_hold_the_bus(results: dict[str, dict]) -> None:
+    """python-can's ASC and BLF writers record the same frames as the candump log."""
+    import can
+
+    from sim.hil import OUT
+
+    n_log = len((OUT / "t_lockstep.log").read_text().splitlines())
+    for ext in ("asc", "blf"):
+        msgs = list(can.LogReader(str(OUT / f"t_lockstep.{ext}")))
+        assert len(msgs) == n_log, ext
+        assert {m.arbitration_id for m in msgs} >= {0x100, 0x101, 0x20F}
 
 
 def test_candump_log_decodes(results: dict[str, dict]) -> None:

@@ -1,0 +1,69 @@
+"""Writes the committed seed corpora of the fuzz targets (tests/fuzz/corpus/): valid inputs
+that reach deep paths (an accepted INIT and START, then samples), which the fuzzer mutates.
+
+    .venv/bin/python tests/fuzz/make_seeds.py
+"""
+
+from __future__ import annotations
+
+import math
+import struct
+from pathlib import Path
+
+import cantools
+
+ROOT = Path(__file__).resolve().parents[2]
+OUT = ROOT / "tests" / "fuzz" / "corpus"
+DB = cantools.database.load_file(str(ROOT / "firmware" / "proto" / "sins.dbc"))
+IDS = [0x80, 0x81, 0x82, 0x83, 0x84, 0x85, 0x86, 0x100, 0x101]  # fuzz_node.c's selector table
+
+
+def rec(name: str, tick: bool = False, dt_50us: int = 0, **sig: float) -> bytes:
+    m = DB.get_message_by_name(name)
+    data = m.encode(sig)
+    return bytes([IDS.index(m.frame_id), 0, 0, (dt_50us << 1) | int(tick)]) + data
+
+
+def node_seed(realtime: bool, n: int) -> bytes:
+    out = rec("INIT_LATLON", init_lat=0.87, init_lon=0.63)
+    out += rec("INIT_OPT", init_roll=0.0, init_rate=1000, init_model=2, init_gravity=1,
+               init_rotation=1, init_realtime=int(realtime), init_decimate=1)
+    out += rec("CMD", command=4, mode=0) + rec("CMD", command=1, mode=0)
+    for k in range(n):
+        b = [-0.02 * math.sin(0.01 * k), 0.01, 0.003 * k / n]
+        p = [-0.2268, 0.001, 0.0]
+        out += rec("SENSOR_GYRO", dt_50us=10, beta_x=b[0], beta_y=b[1], beta_z=b[2],
+                   gyro_seq=k & 15)
+        out += rec("SENSOR_ACCEL", tick=True, dt_50us=10, phi_x=p[0], phi_y=p[1], phi_z=p[2],
+                   accel_seq=k & 15)
+    return out + rec("CMD", command=2, mode=0)
+
+
+def step_seed(model: int, n: int) -> bytes:
+    out = bytes([model, 3]) + bytes([85] * 12)  # 1 kHz, Earth, parameters as the defaults
+    for k in range(n):
+        v = [-0.02 * math.sin(0.01 * k), 0.01, 0.0, -0.2268, 0.001, 0.0]
+        out += struct.pack("<6f", *v) + bytes([int(k == n // 2)])
+    return out
+
+
+def main() -> int:
+    seeds = {
+        "fuzz_node": {"lockstep": node_seed(False, 40), "realtime": node_seed(True, 40)},
+        "fuzz_step": {f"model{m}": step_seed(m, 30) for m in range(3)},
+        "fuzz_replay_csv": {
+            "row": b"0.001,0.1,-0.2,3e-5,-0.2268,1e-3,0\n",
+            "number": b"  -1.25e-3 \n",
+            "bad": b"0.1,,nan,inf,1e999\n",
+        },
+    }
+    for target, files in seeds.items():
+        d = OUT / target
+        d.mkdir(parents=True, exist_ok=True)
+        for name, data in files.items():
+            (d / name).write_bytes(data)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
