@@ -140,14 +140,20 @@ def load(run: HilRun) -> tuple[dict[str, np.ndarray], dict]:
     z = np.load(run.result, allow_pickle=False)
     st = {**json.loads(str(z["stats"])), "latency_s": z["latency_s"]}
     keep = z["k"] < st["samples"] - 1
-    sol = {k: z[k][keep] for k in z.files if k not in ("stats", "latency_s")}
+    sol = {k: z[k][keep] for k in z.files if k not in ("stats", "latency_s", "events")}
+    ev = z["events"] if "events" in z.files else np.zeros((0, 3), dtype=np.int64)
+    st["events"] = ev
+    st["missing_samples"] = np.unique(ev[(ev[:, 0] == 1) & (ev[:, 1] < st["samples"]), 1])
     st["solutions"] = int(keep.sum())
     st["after_end"] = int((~keep).sum())
     return sol, st
 
 
-def replay_quantised(run: HilRun, sc: Scenario) -> dict[str, np.ndarray]:
-    """sins_replay on the same samples, rounded to the DBC's resolution like the node's frames."""
+def replay_quantised(
+    run: HilRun, sc: Scenario, missing: np.ndarray | None = None
+) -> dict[str, np.ndarray]:
+    """sins_replay on the same samples, rounded to the DBC's resolution like the node's frames;
+    the samples in `missing` (the node's NODE_EVENT list) replayed as missing rows."""
     i = json.loads((OUT / "runs" / f"{run.name}_init.json").read_text())
     opts = ["--angles-rad", "--vel", ",".join(repr(v) for v in i["vel"]),
             "--gravity", sc.env.gravity, "--earth-rotation", "on" if sc.env.rotation else "off"]
@@ -155,7 +161,7 @@ def replay_quantised(run: HilRun, sc: Scenario) -> dict[str, np.ndarray]:
         opts += [f"--{key}", repr(i[key])]
     res = subprocess.run(
         [str(REPLAY), "--model", run.model, "--full-precision", *opts],
-        input=run.angles.read_text(),
+        input=_with_missing(run.angles.read_text(), missing),
         capture_output=True,
         text=True,
         check=True,
@@ -166,7 +172,11 @@ def replay_quantised(run: HilRun, sc: Scenario) -> dict[str, np.ndarray]:
 
 NODE_H = (ROOT / "firmware" / "app" / "sins_node.h").read_text()
 NODE_RT_DELAY = int(re.search(r"#define NODE_RT_DELAY (\d+)u", NODE_H).group(1))
-SENDER_LATE_MAX = 0.01  # the host sustains a rate when it sends no more than 1% of samples late
+# The rig sustains a rate when the plant puts at most this share of the samples on the bus after
+# the node's deadline. On this project's machines the host itself stalls for up to 100 ms (a
+# tight C loop sees it), which a 200 Hz stream cannot hide; the node's handling of every such
+# sample is checked exactly (it must equal sins_replay given the same missing samples).
+SENDER_LATE_MAX = 0.05
 
 
 def sender_lateness(run: HilRun) -> np.ndarray:
@@ -202,14 +212,28 @@ def realtime_checks(run: HilRun, sol: dict[str, np.ndarray]) -> dict:
 
 
 def run_ok(row: dict) -> bool:
-    """Nothing lost; in real time every missing sample explained by a late send, and the host
+    """Nothing lost and the same numbers as sins_replay on the samples the node had; in real time
+    every missing sample named by a NODE_EVENT and explained by a late send, and the plant
     sending at most SENDER_LATE_MAX of the samples late."""
     if row["lost"] or not row["stop_acked"] or row.get("incomplete_sets", 0):
+        return False
+    if row["max_diff_vs_replay_lsb"] > 0:
         return False
     if row["mode"] != "realtime":
         return row["node_flag_missing"] == 0 and row.get("late_count", 0) == 0
     return (row["unexplained_missing"] == 0 and row["sustained"]
+            and row["missing_events"] == row["missing_total"]
             and row["missing_total"] <= row["sender_late_samples"])
+
+
+def _with_missing(csv: str, missing: np.ndarray | None) -> str:
+    if missing is None or missing.size == 0:
+        return csv
+    lines = csv.splitlines()
+    for k in missing.tolist():
+        if 0 <= k + 1 < len(lines):
+            lines[k + 1] = lines[k + 1].split(",", 1)[0] + ",,,,,,"
+    return "\n".join(lines) + "\n"
 
 
 def evaluate(run: HilRun) -> dict:
@@ -236,10 +260,12 @@ def evaluate(run: HilRun) -> dict:
         "acks": st.get("acks", []),
         **{k: int(v) for k, v in st["health"].items()},
     }
+    missing = st["missing_samples"]
     if run.mode == "realtime":
         row.update(realtime_checks(run, sol))
+        row["missing_events"] = int(missing.size)
     k = sol["k"].astype(int)
-    rep = replay_quantised(run, sc)
+    rep = replay_quantised(run, sc, missing)
     diff = max(float(np.abs(sol[s] - rep[s][k]).max() / SCALE[s]) for s in SOLUTION_SIGNALS)
     row["max_diff_vs_replay_lsb"] = diff
     if sc.make is not None:
@@ -252,6 +278,11 @@ def evaluate(run: HilRun) -> dict:
             att_err_max_deg=e.att_err_max_deg,
             replay_pos_err_end_m=e_rep.pos_err_end_m,
         )
+        if missing.size:  # what the replay gives with every sample: the cost of the late ones
+            clean = replay_quantised(run, sc)
+            c_sol = {s: clean[s][k] for s in SOLUTION_SIGNALS}
+            c_sol["t"], c_sol["status"] = sol["t"], np.zeros(k.size)
+            row["replay_all_samples_pos_err_end_m"] = errors(c_sol, sc.make(), sc.env).pos_err_end_m
     return row
 
 
@@ -325,7 +356,9 @@ def report(rows: list[dict], path: Path, figures: list[Path] | None = None) -> s
         "sender_late_samples",
         "sender_late_max_ms",
         "missing_total",
+        "missing_events",
         "unexplained_missing",
+        "replay_all_samples_pos_err_end_m",
     ]
     fmt = lambda v: f"{v:.4g}" if isinstance(v, float) else str(v)  # noqa: E731
     lines = [
@@ -338,7 +371,9 @@ def report(rows: list[dict], path: Path, figures: list[Path] | None = None) -> s
         "in units of the DBC resolution. Real time: `sender_late_samples` are samples the plant "
         "put on the bus after the node's deadline (NODE_RT_DELAY periods; a host stall on the "
         "plant's side); every sample the node flags missing must be one of them "
-        "(`unexplained_missing` = 0), and a rate is sustained when at most 1% are. `probe_*` "
+        "(`unexplained_missing` = 0) and named by a NODE_EVENT frame (`missing_events`); the "
+        "replay then runs with the same samples missing, so `max_diff_vs_replay_lsb` = 0 holds in "
+        "real time too. A rate is sustained when at most 5% are late. `probe_*` "
         "rows are the 10 s probes that choose the real-time rate.",
         "",
         "| " + " | ".join(cols) + " |",
@@ -401,8 +436,9 @@ def failures(rows: list[dict]) -> list[str]:
                        f"missing ({r.get('unexplained_missing', '-')} not explained by a late "
                        f"send), {r.get('late_count', 0)} frames late, STOP acked "
                        f"{r['stop_acked']}, sent late {r.get('sender_late_samples', 0)}")
-        if r["mode"] == "lockstep" and r["max_diff_vs_replay_lsb"] > 0:
-            bad.append(f"{r['run']}: differs from sins_replay by {r['max_diff_vs_replay_lsb']} LSB")
+        if r["max_diff_vs_replay_lsb"] > 0:
+            bad.append(f"{r['run']}: differs from sins_replay (same samples, same missing ones) "
+                       f"by {r['max_diff_vs_replay_lsb']} LSB")
         rep = r.get("replay_pos_err_end_m")
         if rep is not None and r["pos_err_end_m"] > max(2 * rep, rep + 0.05):
             bad.append(f"{r['run']}: position error {r['pos_err_end_m']:.3g} m against the "

@@ -140,6 +140,8 @@ class _Collector:
         self.ack_id = plant.msg["CMD_ACK"].frame_id
         self.health_ids = {plant.msg["HEALTH_A"].frame_id, plant.msg["HEALTH_B"].frame_id}
         self.own_ids = {m.frame_id for m in plant.db.messages if m.senders == ["PLANT"]}
+        self.event_id = plant.msg["NODE_EVENT"].frame_id
+        self.events: list[tuple[int, int, int]] = []  # (code, sample, count)
         self.cur: dict[str, float] = {}
         self.first_t: float | None = None
         self.rows: list[dict[str, float]] = []
@@ -166,6 +168,10 @@ class _Collector:
             if fid == self.ack_id:
                 a = m.decode(data)
                 self.acks.append((int(a["ack_command"]), int(a["ack_result"])))
+            elif fid == self.event_id:
+                e = m.decode(data, decode_choices=False)
+                self.events.append(
+                    (int(e["event_code"]), int(e["event_sample"]), int(e["event_count"])))
             elif fid in self.health_ids:
                 self.health.update({k: int(v) for k, v in m.decode(data).items()})
             else:
@@ -314,6 +320,7 @@ def run(
         "status": np.array([int(r["sins_status"]) for r in col.rows]),
         "node_flags": np.array([int(r["node_flags"]) for r in col.rows]),
         "missing_count": np.array([int(r["missing_count"]) for r in col.rows]),
+        "events": np.array(col.events, dtype=np.int64).reshape(-1, 3),
     }
     for sig in SOLUTION_SIGNALS:
         out[sig] = np.array([float(r[sig]) for r in col.rows])

@@ -67,6 +67,15 @@ void node_send_health(sins_node_t *n)
     send(n, SINS_CAN_HEALTH_B_FRAME_ID, d);
 }
 
+/* NODE_EVENT: one timing fault as it happens (real-time mode), so that a log names each sample. */
+static void send_event(sins_node_t *n, uint8_t code, uint32_t sample, uint32_t count)
+{
+    uint8_t d[8] = {0};
+    const struct sins_can_node_event_t e = {code, sample, (uint16_t)count};
+    (void)sins_can_node_event_pack(d, &e, sizeof d);
+    send(n, SINS_CAN_NODE_EVENT_FRAME_ID, d);
+}
+
 static double accv(const sins_acc_t *a) { return (double)a->hi + (double)a->lo; }
 
 /* The output set of one solution: nine NAV_* frames, then NAV_STATUS (the set's delimiter). */
@@ -132,6 +141,7 @@ static void step(sins_node_t *n, int missing)
         smp.missing = 1;
         n->c.missing++;
         flags |= NODE_FLAG_MISSING;
+        send_event(n, NODE_EVENT_MISSING, n->k_next, n->c.missing);
     } else {
         memcpy(smp.beta_rad, s0->beta, sizeof smp.beta_rad);
         memcpy(smp.phi_rad, s0->phi, sizeof smp.phi_rad);
@@ -218,6 +228,7 @@ static void on_sensor(sins_node_t *n, const hal_can_frame_t *f, uint64_t t_us)
         } else {
             n->c.late++; /* real time: stepped as missing, its frame came after the tick */
             n->late_this_step = 1u;
+            send_event(n, NODE_EVENT_LATE, n->k_next - (16u - d), n->c.late);
         }
         return;
     }
@@ -270,6 +281,7 @@ uint64_t node_on_tick(sins_node_t *n, uint64_t t_us)
     if (t_us > n->t_wake_us + (uint64_t)NODE_RT_SLIP * n->period_us) {
         n->c.overrun++;
         n->overrun_this_step = 1u;
+        send_event(n, NODE_EVENT_OVERRUN, n->k_next, n->c.overrun);
         /* the sender needs about as long as the stall to send what it held back */
         uint64_t lag = t_us - n->t_wake_us;
         lag = (lag > NODE_RT_HOLD_MAX_US) ? NODE_RT_HOLD_MAX_US : lag;

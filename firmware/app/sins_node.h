@@ -31,6 +31,11 @@ typedef enum { NODE_STANDBY = 0, NODE_NAVIGATING = 1 } node_mode_t;
 #define NODE_FLAG_LATE 2u
 #define NODE_FLAG_OVERRUN 4u
 
+/* event_code of NODE_EVENT */
+#define NODE_EVENT_MISSING 1u /* a sample stepped without its frames (event_sample: its index) */
+#define NODE_EVENT_LATE 2u    /* a frame of a sample already stepped as missing */
+#define NODE_EVENT_OVERRUN 3u /* the node woke > NODE_RT_SLIP periods late */
+
 typedef struct {
     uint32_t frames_rx;
     uint32_t dup;       /* a sensor frame already received for its sample */

@@ -63,8 +63,9 @@ def test_refused_commands_are_refused(results: dict[str, dict]) -> None:
 
 def test_realtime_run_loses_nothing(results: dict[str, dict]) -> None:
     """60 s in real time at the highest rate that passed its probe (never below RT_MIN): every
-    solution arrives, and every sample the node flagged missing is one the plant put on the bus
-    after the node's deadline (the host stalled the plant; at most 1% of the samples)."""
+    solution arrives; every sample the node stepped as missing is named by a NODE_EVENT and is
+    one the plant put on the bus after the node's deadline (a host stall on the plant's side);
+    and the solutions equal sins_replay's, bit for bit, given the same missing samples."""
     rate = results["rate"]["rate_hz"]
     print(f"highest sustained real-time rate: {rate:g} Hz (floor {RT_MIN:g})")
     assert rate >= RT_MIN
@@ -75,10 +76,10 @@ def test_realtime_run_loses_nothing(results: dict[str, dict]) -> None:
           f"{r['overrun_count']}")
     assert r["lost"] == 0 and r["incomplete_sets"] == 0
     assert r["unexplained_missing"] == 0
-    assert r["missing_total"] <= r["sender_late_samples"]
+    assert r["missing_events"] == r["missing_total"] <= r["sender_late_samples"]
+    assert r["max_diff_vs_replay_lsb"] == 0
+    assert r["sustained"]
     assert run_ok(r)
-    rep = r["replay_pos_err_end_m"]
-    assert r["pos_err_end_m"] <= max(2 * rep, rep + 0.05)
 
 
 def test_asc_and_blf_logs_hold_the_bus(results: dict[str, dict]) -> None:

@@ -105,3 +105,19 @@ def test_options(replay_bins: dict[str, Path], tmp_path: Path) -> None:
     assert np.isclose(stiff["wx"][0], 2.0 * base, rtol=1e-12)
     params.write_text("C9 = 1\n")
     assert _run(b, rows, "--params", str(params)).returncode == 1
+
+
+def test_missing_row_is_extrapolated_and_flagged(replay_bins: dict[str, Path]) -> None:
+    """A row 't,,,,,,' is a missing sample: the core extrapolates it (at rest: exactly the same
+    angles) and flags the three solutions whose central differences use it."""
+    rows = _rows(40)
+    rows[20] = rows[20].split(",")[0] + ",,,,,,"
+    res = _run(replay_bins["double"], [ANGLE_HEADER, *rows], "--model", "dynamic",
+               "--gravity", "flat", "--earth-rotation", "off")
+    assert res.returncode == 0, res.stderr
+    sol = read_solution(res.stdout)
+    flagged = np.flatnonzero(sol["status"].astype(int) & 32)
+    assert flagged.tolist() == [19, 20, 21]
+    assert np.allclose(sol["fy"], 9.80665, rtol=1e-9)  # still at rest, 1 g up
+    bad = _run(replay_bins["double"], [ANGLE_HEADER, "0,,,,,,", *_rows(3)[1:]])
+    assert bad.returncode == 2 and "first two rows" in bad.stderr

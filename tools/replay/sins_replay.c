@@ -29,7 +29,8 @@ static void usage(FILE *f)
         "Input (stdin): CSV, header '%s',\n"
         "  t in s, angles in rad, rows at a constant rate taken from t (the first step; snapped\n"
         "  to a whole number of Hz when within 0.05%% of one; 50..4000 Hz). A later step that\n"
-        "  differs from the first by more than 1%% is an error.\n"
+        "  differs from the first by more than 1%% is an error. A row 't,,,,,,' (no angles) is a\n"
+        "  missing sample: the core extrapolates it and flags the solutions that use it (32).\n"
         "Output (stdout): CSV, header\n"
         "  '%s'\n"
         "  one row per input row, in input order: body rate (rad/s) and specific force (m/s^2) in\n"
@@ -357,9 +358,19 @@ int main(int argc, char **argv)
             break;
         }
         strip_eol(line);
-        double v[7];
-        if (replay_parse_row(line, v, 7) != 7) {
+        double v[7] = {0};
+        int missing = 0;
+        char *comma = strchr(line, ',');
+        if (comma != NULL && strcmp(comma, ",,,,,,") == 0) { /* "t,,,,,,": no sample at t */
+            *comma = '\0';
+            missing = replay_parse_double(line, &v[0]);
+        }
+        if (!missing && replay_parse_row(line, v, 7) != 7) {
             err = "expected 7 finite numbers t,beta_x,beta_y,beta_z,phi_x,phi_y,phi_z";
+            break;
+        }
+        if (missing && rows < 2) {
+            err = "the first two rows must hold samples (they give the rate)";
             break;
         }
         if (rows == 0) {
@@ -392,6 +403,7 @@ int main(int argc, char **argv)
             smp.beta_rad[j] = (sins_real_t)v[1 + j];
             smp.phi_rad[j] = (sins_real_t)v[4 + j];
         }
+        smp.missing = missing;
         if (sins_step(&st, &smp, &sol) == 1) {
             write_row(&w, t_pending, &sol);
         }

@@ -2176,3 +2176,90 @@ bool sins_can_health_b_overrun_count_is_in_phys_range(double value)
 {
     return ((value >= 0.0) && (value <= 65535.0));
 }
+
+int sins_can_node_event_pack(
+    uint8_t *dst_p,
+    const struct sins_can_node_event_t *src_p,
+    size_t size)
+{
+    if (size < 8u) {
+        return (-EINVAL);
+    }
+
+    memset(&dst_p[0], 0, 8);
+
+    dst_p[0] |= pack_left_shift_u8(src_p->event_code, 0u, 0xffu);
+    dst_p[1] |= pack_left_shift_u32(src_p->event_sample, 0u, 0xffu);
+    dst_p[2] |= pack_right_shift_u32(src_p->event_sample, 8u, 0xffu);
+    dst_p[3] |= pack_right_shift_u32(src_p->event_sample, 16u, 0xffu);
+    dst_p[4] |= pack_right_shift_u32(src_p->event_sample, 24u, 0xffu);
+    dst_p[5] |= pack_left_shift_u16(src_p->event_count, 0u, 0xffu);
+    dst_p[6] |= pack_right_shift_u16(src_p->event_count, 8u, 0xffu);
+
+    return (8);
+}
+
+int sins_can_node_event_unpack(
+    struct sins_can_node_event_t *dst_p,
+    const uint8_t *src_p,
+    size_t size)
+{
+    if (size < 8u) {
+        return (-EINVAL);
+    }
+
+    dst_p->event_code = unpack_right_shift_u8(src_p[0], 0u, 0xffu);
+    dst_p->event_sample = unpack_right_shift_u32(src_p[1], 0u, 0xffu);
+    dst_p->event_sample |= unpack_left_shift_u32(src_p[2], 8u, 0xffu);
+    dst_p->event_sample |= unpack_left_shift_u32(src_p[3], 16u, 0xffu);
+    dst_p->event_sample |= unpack_left_shift_u32(src_p[4], 24u, 0xffu);
+    dst_p->event_count = unpack_right_shift_u16(src_p[5], 0u, 0xffu);
+    dst_p->event_count |= unpack_left_shift_u16(src_p[6], 8u, 0xffu);
+
+    return (0);
+}
+
+int sins_can_node_event_init(struct sins_can_node_event_t *msg_p)
+{
+    if (msg_p == NULL) return -1;
+
+    memset(msg_p, 0, sizeof(struct sins_can_node_event_t));
+
+    return 0;
+}
+
+bool sins_can_node_event_event_code_is_in_range(uint8_t value)
+{
+    (void)value;
+
+    return (true);
+}
+
+bool sins_can_node_event_event_code_is_in_phys_range(double value)
+{
+    return ((value >= 0.0) && (value <= 255.0));
+}
+
+bool sins_can_node_event_event_sample_is_in_range(uint32_t value)
+{
+    (void)value;
+
+    return (true);
+}
+
+bool sins_can_node_event_event_sample_is_in_phys_range(double value)
+{
+    return ((value >= 0.0) && (value <= 4294967295.0));
+}
+
+bool sins_can_node_event_event_count_is_in_range(uint16_t value)
+{
+    (void)value;
+
+    return (true);
+}
+
+bool sins_can_node_event_event_count_is_in_phys_range(double value)
+{
+    return ((value >= 0.0) && (value <= 65535.0));
+}

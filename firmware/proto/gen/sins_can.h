@@ -67,6 +67,7 @@ extern "C" {
 #define SINS_CAN_NAV_STATUS_FRAME_ID (0x20fu)
 #define SINS_CAN_HEALTH_A_FRAME_ID (0x210u)
 #define SINS_CAN_HEALTH_B_FRAME_ID (0x211u)
+#define SINS_CAN_NODE_EVENT_FRAME_ID (0x212u)
 
 /* Frame lengths in bytes. */
 #define SINS_CAN_CMD_LENGTH (8u)
@@ -91,6 +92,7 @@ extern "C" {
 #define SINS_CAN_NAV_STATUS_LENGTH (8u)
 #define SINS_CAN_HEALTH_A_LENGTH (8u)
 #define SINS_CAN_HEALTH_B_LENGTH (8u)
+#define SINS_CAN_NODE_EVENT_LENGTH (8u)
 
 /* Extended or standard frame types. */
 #define SINS_CAN_CMD_IS_EXTENDED (0)
@@ -115,6 +117,7 @@ extern "C" {
 #define SINS_CAN_NAV_STATUS_IS_EXTENDED (0)
 #define SINS_CAN_HEALTH_A_IS_EXTENDED (0)
 #define SINS_CAN_HEALTH_B_IS_EXTENDED (0)
+#define SINS_CAN_NODE_EVENT_IS_EXTENDED (0)
 
 /* Frame cycle times in milliseconds. */
 
@@ -127,6 +130,10 @@ extern "C" {
 
 #define SINS_CAN_NAV_STATUS_NAV_MODE_STANDBY_CHOICE (0u)
 #define SINS_CAN_NAV_STATUS_NAV_MODE_NAVIGATING_CHOICE (1u)
+
+#define SINS_CAN_NODE_EVENT_EVENT_CODE_SAMPLE_MISSING_CHOICE (1u)
+#define SINS_CAN_NODE_EVENT_EVENT_CODE_FRAME_LATE_CHOICE (2u)
+#define SINS_CAN_NODE_EVENT_EVENT_CODE_OVERRUN_CHOICE (3u)
 
 /* Frame Names. */
 #define SINS_CAN_CMD_NAME "CMD"
@@ -151,6 +158,7 @@ extern "C" {
 #define SINS_CAN_NAV_STATUS_NAME "NAV_STATUS"
 #define SINS_CAN_HEALTH_A_NAME "HEALTH_A"
 #define SINS_CAN_HEALTH_B_NAME "HEALTH_B"
+#define SINS_CAN_NODE_EVENT_NAME "NODE_EVENT"
 
 /* Signal Names. */
 #define SINS_CAN_CMD_COMMAND_NAME "command"
@@ -214,6 +222,9 @@ extern "C" {
 #define SINS_CAN_HEALTH_B_REJECTED_COUNT_NAME "rejected_count"
 #define SINS_CAN_HEALTH_B_REFUSED_COUNT_NAME "refused_count"
 #define SINS_CAN_HEALTH_B_OVERRUN_COUNT_NAME "overrun_count"
+#define SINS_CAN_NODE_EVENT_EVENT_CODE_NAME "event_code"
+#define SINS_CAN_NODE_EVENT_EVENT_SAMPLE_NAME "event_sample"
+#define SINS_CAN_NODE_EVENT_EVENT_COUNT_NAME "event_count"
 
 /**
  * Signals in message CMD.
@@ -800,6 +811,38 @@ struct sins_can_health_b_t {
      * Offset: 0
      */
     uint16_t overrun_count;
+};
+
+/**
+ * Signals in message NODE_EVENT.
+ *
+ * Real time: one frame per timing fault, as it happens: which sample, and the counter after it.
+ *
+ * All signal values are as on the CAN bus.
+ */
+struct sins_can_node_event_t {
+    /**
+     * Range: 0..255 (0..255 -)
+     * Scale: 1
+     * Offset: 0
+     */
+    uint8_t event_code;
+
+    /**
+     * The sample stepped as missing, the sample a late frame belonged to, or the next sample at an overrun
+     *
+     * Range: 0..4294967295 (0..4294967295 -)
+     * Scale: 1
+     * Offset: 0
+     */
+    uint32_t event_sample;
+
+    /**
+     * Range: 0..65535 (0..65535 -)
+     * Scale: 1
+     * Offset: 0
+     */
+    uint16_t event_count;
 };
 
 /**
@@ -2957,6 +3000,109 @@ bool sins_can_health_b_overrun_count_is_in_range(uint16_t value);
  * @return true if in range, false otherwise.
  */
 bool sins_can_health_b_overrun_count_is_in_phys_range(double value);
+
+/**
+ * Pack message NODE_EVENT.
+ *
+ * @param[out] dst_p Buffer to pack the message into.
+ * @param[in] src_p Data to pack.
+ * @param[in] size Size of dst_p.
+ *
+ * @return Size of packed data, or negative error code.
+ */
+int sins_can_node_event_pack(
+    uint8_t *dst_p,
+    const struct sins_can_node_event_t *src_p,
+    size_t size);
+
+/**
+ * Unpack message NODE_EVENT.
+ *
+ * @param[out] dst_p Object to unpack the message into.
+ * @param[in] src_p Message to unpack.
+ * @param[in] size Size of src_p.
+ *
+ * @return zero(0) or negative error code.
+ */
+int sins_can_node_event_unpack(
+    struct sins_can_node_event_t *dst_p,
+    const uint8_t *src_p,
+    size_t size);
+
+/**
+ * Init message fields to default values from NODE_EVENT.
+ *
+ * @param[in] msg_p Message to init.
+ *
+ * @return zero(0) on success or (-1) in case of nullptr argument.
+ */
+int sins_can_node_event_init(struct sins_can_node_event_t *msg_p);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool sins_can_node_event_event_code_is_in_range(uint8_t value);
+
+/**
+ * Check that given physical value is in allowed range before encoding.
+ *
+ * Use this BEFORE calling _encode() to avoid silent integer overflow:
+ *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
+ *   is_in_phys_range(-1.0) correctly returns false.
+ *
+ * @param[in] value Physical signal value to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool sins_can_node_event_event_code_is_in_phys_range(double value);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool sins_can_node_event_event_sample_is_in_range(uint32_t value);
+
+/**
+ * Check that given physical value is in allowed range before encoding.
+ *
+ * Use this BEFORE calling _encode() to avoid silent integer overflow:
+ *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
+ *   is_in_phys_range(-1.0) correctly returns false.
+ *
+ * @param[in] value Physical signal value to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool sins_can_node_event_event_sample_is_in_phys_range(double value);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool sins_can_node_event_event_count_is_in_range(uint16_t value);
+
+/**
+ * Check that given physical value is in allowed range before encoding.
+ *
+ * Use this BEFORE calling _encode() to avoid silent integer overflow:
+ *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
+ *   is_in_phys_range(-1.0) correctly returns false.
+ *
+ * @param[in] value Physical signal value to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool sins_can_node_event_event_count_is_in_phys_range(double value);
 
 
 #ifdef __cplusplus

@@ -181,11 +181,18 @@ static void test_faults_are_counted(void **state)
 /* Status frames popped so far: sample index, node flags (one entry per solution). */
 static uint32_t st_flags[256];
 static uint32_t st_n;
+static uint32_t ev_code[64], ev_sample[64], ev_n; /* NODE_EVENT frames */
 
 static void drain_flags(void)
 {
     hal_can_frame_t out;
     while (hal_fake_pop_sent(&out)) {
+        if (out.id == SINS_CAN_NODE_EVENT_FRAME_ID && ev_n < 64u) {
+            struct sins_can_node_event_t e;
+            (void)sins_can_node_event_unpack(&e, out.data, 8);
+            ev_code[ev_n] = e.event_code;
+            ev_sample[ev_n++] = e.event_sample;
+        }
         if (out.id == SINS_CAN_NAV_STATUS_FRAME_ID && st_n < 256u) {
             struct sins_can_nav_status_t s;
             (void)sins_can_nav_status_unpack(&s, out.data, 8);
@@ -198,6 +205,7 @@ static void drain_flags(void)
 static void start_realtime(void)
 {
     st_n = 0u;
+    ev_n = 0u;
     init_frames(50.0, 1000, 1);
     assert_int_equal(cmd(NODE_CMD_INIT_APPLY), NODE_OK);
     assert_int_equal(cmd(NODE_CMD_START), NODE_OK);
@@ -235,6 +243,13 @@ static void test_realtime_missing_and_late(void **state)
     assert_int_equal(node.c.late, 2u);
     assert_int_equal(node.c.overrun, 0u);
     assert_int_equal(st_n, 49u); /* the solution for k leaves with sample k + 1 */
+    assert_int_equal(ev_n, 3u); /* the events name the sample: missing once, two late frames */
+    assert_int_equal(ev_code[0], NODE_EVENT_MISSING);
+    assert_int_equal(ev_code[1], NODE_EVENT_LATE);
+    assert_int_equal(ev_code[2], NODE_EVENT_LATE);
+    for (uint32_t i = 0; i < 3u; ++i) {
+        assert_int_equal(ev_sample[i], 25u);
+    }
     for (uint32_t k = 0; k < st_n; ++k) {
         /* the solution for k uses samples k - 1, k, k + 1 (central difference) */
         const int hit = (k + 1u >= 25u && k <= 26u);
@@ -279,6 +294,9 @@ static void test_realtime_host_stall_is_an_overrun(void **state)
         assert_int_equal(st_flags[k] & NODE_FLAG_MISSING, 0u);
     }
     assert_int_equal(flagged, 1u);
+    assert_int_equal(ev_n, 1u);
+    assert_int_equal(ev_code[0], NODE_EVENT_OVERRUN);
+    assert_int_equal(ev_sample[0], 10u);
 }
 
 /* The sensor stream stops while the node keeps time: from NODE_RT_DELAY periods after the next
