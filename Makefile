@@ -128,7 +128,7 @@ FUZZ_SECONDS ?= 60
 FUZZ_CFLAGS = $(CSTD) -g -O1 $(WARN) -fsanitize=fuzzer,address,undefined -fno-sanitize-recover=all \
               -Ifirmware/nav -Ifirmware/proto/gen -Ifirmware/app -Ihal -Ihal/fake -Itools/replay
 FUZZ_TARGETS := fuzz_node fuzz_step_f64 fuzz_step_f32 fuzz_replay_csv
-HARDEN_DEPS := clang libfuzzer-14-dev cppcheck clang-tidy gcovr
+HARDEN_DEPS := clang libclang-rt-14-dev cppcheck clang-tidy gcovr
 
 $(FUZZ)/fuzz_node: tests/fuzz/fuzz_node.c firmware/app/sins_node.c $(CAN_GEN) hal/fake/hal_fake.c $(NAV_SRC)
 	@mkdir -p $(FUZZ)
@@ -149,7 +149,7 @@ harden-deps:
 fuzz: harden-deps  ## run every fuzz target FUZZ_SECONDS (default 60) from its committed seeds
 	@$(MAKE) --no-print-directory $(addprefix $(FUZZ)/,$(FUZZ_TARGETS))
 	@for t in $(FUZZ_TARGETS); do \
-	  seeds=tests/fuzz/corpus/$${t%_f??}; work=$(FUZZ)/corpus/$$t; mkdir -p $$work; \
+	  seeds=tests/fuzz/corpus/$${t%_f??}; work=$(FUZZ)/corpus/$$t; mkdir -p $$work; rm -f $(FUZZ)/$$t-*; \
 	  echo "== $$t ($(FUZZ_SECONDS) s, seeds $$seeds)"; \
 	  $(FUZZ)/$$t -max_total_time=$(FUZZ_SECONDS) -print_final_stats=1 -artifact_prefix=$(FUZZ)/$$t- \
 	    $$work $$seeds 2>&1 | grep -E 'stat::number_of_executed_units|stat::peak_rss|cov:|ERROR|SUMMARY' | tail -4 \
@@ -190,7 +190,7 @@ sanitize: deps venv  ## unit tests and the replay tool under ASan + UBSan, both 
 LINT_C := $(NAV_SRC) firmware/app/sins_node.c firmware/app/main_linux.c firmware/app/main_mcu.c \
           hal/linux/hal_can_socketcan.c hal/linux/hal_time_posix.c hal/fake/hal_fake.c \
           tools/replay/sins_replay.c tools/replay/replay_csv.c
-static-analysis: harden-deps  ## cppcheck and clang-tidy on the C sources (both must be clean)
+static-analysis: harden-deps mcu-deps  ## cppcheck and clang-tidy on the C sources (both must be clean)
 	cppcheck --quiet --std=c11 --enable=warning,style,performance,portability --inline-suppr \
 	  --error-exitcode=1 --suppressions-list=tools/lint/cppcheck-suppressions.txt \
 	  -Ifirmware/nav -Ifirmware/proto/gen -Ifirmware/app -Ihal -Ihal/fake -Itools/replay \
@@ -199,6 +199,15 @@ static-analysis: harden-deps  ## cppcheck and clang-tidy on the C sources (both 
 	  --suppressions-list=tools/lint/cppcheck-suppressions.txt -Ifirmware/nav -DSINS_REAL_FLOAT=1 $(NAV_SRC)
 	clang-tidy --quiet --config-file=tools/lint/clang-tidy.yaml $(LINT_C) -- $(CSTD) \
 	  -Ifirmware/nav -Ifirmware/proto/gen -Ifirmware/app -Ihal -Ihal/fake -Itools/replay -DSINS_REAL_FLOAT=0
+	@# the MCU port, parsed for the Cortex-M4F (waivers: tools/lint/README.md)
+	cppcheck --quiet --std=c11 --enable=warning,style,performance,portability --error-exitcode=1 \
+	  --suppressions-list=tools/lint/cppcheck-suppressions.txt --suppress=comparePointers \
+	  --suppress=knownConditionTrueFalse:hal/stm32f4/hal_time_tim2.c --suppress=badBitmaskCheck \
+	  -Ihal -Ihal/stm32f4 -Ifirmware/proto/gen hal/stm32f4/*.c
+	clang-tidy --quiet --config-file=tools/lint/clang-tidy.yaml --checks=-performance-no-int-to-ptr \
+	  hal/stm32f4/*.c tests/mcu/startup_mps2.c -- $(CSTD) --target=thumbv7em-none-eabihf \
+	  -mfloat-abi=hard -mfpu=fpv4-sp-d16 -isystem /usr/lib/arm-none-eabi/include -Ifirmware/nav \
+	  -Ifirmware/proto/gen -Ifirmware/app -Ihal -Ihal/stm32f4 -DSINS_REAL_FLOAT=1
 
 # Coverage of firmware/ by the unit tests (gcc --coverage), reported by gcovr.
 COV := $(BUILD)/cov
@@ -228,7 +237,7 @@ coverage: harden-deps  ## line and branch coverage of firmware/ by the unit test
 .SECONDARY:
 
 .PHONY: all help deps venv test unit pytest hil-test gen gen-check lint hil bench bench-hil accuracy clean \
-        mcu mcu-deps mcu-test bench-mcu fuzz harden-deps sanitize static-analysis coverage
+        mcu mcu-deps mcu-test bench-mcu fuzz fuzz-smoke harden-deps sanitize static-analysis coverage
 
 all: $(HOST)/sins_replay $(HOST)/sins_replay_f32 $(HOST)/sins_node $(HOST)/sins_node_f32  ## replay tools and CAN nodes (double, float)
 
@@ -263,13 +272,18 @@ gen-check: venv  ## fail when generated code is stale
 	@d=$$(mktemp -d) && tools/gen_can.sh $(PY) $$d >/dev/null && diff -r -q $$d firmware/proto/gen \
 	  && echo "generated CAN code is fresh" || { echo "stale generated CAN code (run: make gen)"; exit 1; }
 
-lint: venv  ## ruff on the Python code
+lint: venv  ## ruff on the Python code, cppcheck and clang-tidy on the C code
 	$(PY) -m ruff check sim tools tests
+	@$(MAKE) --no-print-directory static-analysis
 
 hil-test: venv all  ## HIL tests over real SocketCAN (vcan0, or inside the CAN VM)
 	$(PY) -m pytest -q tests/hil
 
-test: deps venv all unit gen-check lint pytest mcu-test hil-test  ## every test
+FUZZ_SMOKE_SECONDS ?= 15
+fuzz-smoke:
+	@$(MAKE) --no-print-directory fuzz FUZZ_SECONDS=$(FUZZ_SMOKE_SECONDS)
+
+test: deps venv all unit gen-check lint pytest sanitize fuzz-smoke coverage mcu-test hil-test  ## every test
 	@echo "make test: all passed"
 
 hil: venv all  ## the main job: the node on SocketCAN against the plant (lockstep, real time, paper); build/hil/report.md

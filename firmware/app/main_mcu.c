@@ -19,8 +19,7 @@ int main(void)
     node_init(&node);
     for (;;) {
         hal_can_frame_t f;
-        int r;
-        while ((r = hal_can_recv(&f, 0)) == 1) { /* in arrival order, ticks due before each */
+        while (hal_can_recv(&f, 0) == 1) { /* in arrival order, ticks due before each */
             (void)node_on_tick(&node, f.t_us);
             node_on_frame(&node, &f, f.t_us);
         }

@@ -376,11 +376,12 @@ static void nav_update(sins_state_t *st, uint32_t k, const sins_real_t w1[3], co
         dv[j] += (x00[j] + x11[j]) * SINS_R(1.0 / 8.0) + x01[j] * SINS_R(5.0 / 24.0)
                + x10[j] * SINS_R(1.0 / 24.0) + aav[j] * SINS_R(1.0 / 6.0);
     }
-    sins_real_t dv_launch[3], R0[3], V0[3], Rmid[3], g[3], t2[3];
+    sins_real_t dv_launch[3], R0[3], V0[3], Rmid[3], g[3];
     const sins_real_t *w_ie = st->omega_ie_L_radps;
     const int rotating = st->cfg.earth_rotation;
     sins_m3_mul_v3(dv_launch, &st->C_body2launch, dv); /* C at k-1 */
     if (rotating) { /* the launch frame turns by -omega_ie h over the step: (I - h/2 [w_ie x]) */
+        sins_real_t t2[3];
         sins_v3_cross(t2, w_ie, dv_launch);
         sins_v3_axpy(dv_launch, dv_launch, SINS_R(-0.5) * h, t2);
     }

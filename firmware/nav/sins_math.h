@@ -140,11 +140,17 @@ float sins_atan2f(float y, float x);
  */
 void sins_sincosf(float x, float *s, float *c);
 
+/* SINS_SINCOS: the float build's own pair, the double build's libm. */
+static inline void sins_sincos(sins_real_t x, sins_real_t *s, sins_real_t *c)
+{
 #if defined(SINS_REAL_FLOAT) && SINS_REAL_FLOAT
-#define SINS_SINCOS(x, s, c) sins_sincosf((x), (s), (c))
+    sins_sincosf(x, s, c);
 #else
-#define SINS_SINCOS(x, s, c) (*(s) = sin(x), *(c) = cos(x))
+    *s = sin(x);
+    *c = cos(x);
 #endif
+}
+#define SINS_SINCOS(x, s, c) sins_sincos((x), (s), (c))
 
 /*
  * Solve A x = b (3x3) by Cramer's rule. Returns the determinant; when |det| <= det_min the

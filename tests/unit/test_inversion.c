@@ -536,10 +536,87 @@ static void test_invalid_configuration_is_rejected(void **state)
     assert_int_equal(sins_init(&st, &c), SINS_OK);
 }
 
+/* Every field sins_init checks, made invalid one at a time (each way it can be: NaN, infinite,
+ * zero, negative, out of range): every one refused; the untouched default accepted. */
+static void test_each_invalid_field_is_rejected(void **state)
+{
+    (void)state;
+    static sins_state_t st;
+    const sins_real_t bad[] = {SINS_R(NAN), SINS_R(INFINITY), SINS_R(0.0), SINS_R(-1.0)};
+    int refused = 0, tried = 0;
+    for (int field = 0; field < 40; ++field) {
+        for (size_t b = 0; b < sizeof bad / sizeof bad[0]; ++b) {
+            sins_config_t c;
+            sins_config_default(&c);
+            const int i = field % 3;
+            sins_real_t *p = NULL;
+            switch (field) {
+            case 0: case 1: case 2: p = &c.params.gyro[i].Q; break;
+            case 3: case 4: case 5: p = &c.params.gyro[i].H; break;
+            case 6: case 7: case 8: p = &c.params.gyro[i].C; break;
+            case 9: case 10: case 11: p = &c.params.gyro[i].B; break;
+            case 12: case 13: case 14: p = &c.params.gyro[i].b; break;
+            case 15: case 16: case 17: p = &c.params.accel[i].m; break;
+            case 18: case 19: case 20: p = &c.params.accel[i].L; break;
+            case 21: case 22: case 23: p = &c.params.accel[i].ky; break;
+            case 24: case 25: case 26: p = &c.params.accel[i].I; break;
+            case 27: case 28: case 29: p = &c.params.accel[i].kd; break;
+            case 30: p = &c.earth.a_m; break;
+            case 31: p = &c.earth.c_m; break;
+            case 32: p = &c.newton_tol_radps; break;
+            case 33: p = &c.acc_det_min; break;
+            case 34: p = &c.angle_max_rad; break;
+            case 35: p = &c.stick_rate_radps; break;
+            case 36: p = &c.dt_s; break;
+            default: break;
+            }
+            if (p == NULL) {
+                continue;
+            }
+            *p = bad[b];
+            ++tried;
+            refused += (sins_init(&st, &c) == SINS_E_CONFIG);
+        }
+    }
+    assert_int_equal(refused, tried);
+    /* fields with their own rules: signs, ranges, enumerations */
+    for (int field = 0; field < 16; ++field) {
+        sins_config_t c;
+        sins_config_default(&c);
+        switch (field) {
+        case 0: c.params.accel[1].Qco = SINS_R(-1e-6); break;
+        case 1: c.params.accel[0].Qco = SINS_R(NAN); break;
+        case 2: c.vel_launch_mps[2] = SINS_R(INFINITY); break;
+        case 3: c.earth.dBA_m2 = SINS_R(NAN); break;
+        case 4: c.earth.dCA_m2 = SINS_R(INFINITY); break;
+        case 5: c.earth.omega_ie_radps = SINS_R(0.5); break;
+        case 6: c.earth.omega_ie_radps = SINS_R(NAN); break;
+        case 7: c.gravity = (sins_gravity_t)5; break;
+        case 8: c.lon_rad = SINS_R(7.0); break;
+        case 9: c.alt_m = SINS_R(2e7); break;
+        case 10: c.azimuth_rad = SINS_R(NAN); break;
+        case 11: c.yaw_rad = SINS_R(1.6); break;
+        case 12: c.roll_rad = SINS_R(INFINITY); break;
+        case 13: c.newton_max_iter = 0u; break;
+        case 14: c.newton_max_iter = 33u; break;
+        default: c.acc_det_min = SINS_R(1.0); break;
+        }
+        assert_int_equal(sins_init(&st, &c), SINS_E_CONFIG);
+    }
+    sins_config_t c;
+    sins_config_default(&c);
+    c.pitch_rad = SINS_R(-3.0); /* pitch and roll are free angles; yaw is within +-90 deg */
+    c.roll_rad = SINS_R(3.0);
+    c.earth_rotation = 0;
+    c.gravity = SINS_GRAVITY_FLAT;
+    assert_int_equal(sins_init(&st, &c), SINS_OK);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_jacobian_matches_sympy_derivation),
+        cmocka_unit_test(test_each_invalid_field_is_rejected),
         cmocka_unit_test(test_jacobian_matches_finite_differences),
         cmocka_unit_test(test_static_inversion_is_exact),
         cmocka_unit_test(test_linear_model_reads_the_scale_factor_error),
