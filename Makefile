@@ -237,7 +237,7 @@ coverage: harden-deps  ## line and branch coverage of firmware/ by the unit test
 .SECONDARY:
 
 .PHONY: all help deps venv test unit pytest hil-test gen gen-check lint hil bench bench-hil accuracy clean \
-        mcu mcu-deps mcu-test bench-mcu fuzz fuzz-smoke harden-deps sanitize static-analysis coverage
+        mcu mcu-deps mcu-test bench-mcu fuzz fuzz-smoke soak harden-deps sanitize static-analysis coverage
 
 all: $(HOST)/sins_replay $(HOST)/sins_replay_f32 $(HOST)/sins_node $(HOST)/sins_node_f32  ## replay tools and CAN nodes (double, float)
 
@@ -291,6 +291,10 @@ hil: venv all  ## the main job: the node on SocketCAN against the plant (lockste
 
 bench-hil: venv all  ## HIL latency and the highest real-time rate the node sustains without loss
 	$(PY) -m sim.hil --bench
+
+SOAK_SECONDS ?= 600
+soak: venv all  ## fault-injection soak over SocketCAN, SOAK_SECONDS (600) in real time: build/hil/soak.md
+	$(PY) -m sim.hil --soak $(SOAK_SECONDS)
 
 accuracy: venv all  ## every scenario x model x build, rate/noise sweep: build/accuracy/{results.json,report.md,*.png}
 	$(PY) -m sim.accuracy

@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import re
 import subprocess
 import sys
 from dataclasses import dataclass
@@ -19,7 +18,7 @@ import numpy as np
 
 from .csvio import angles_csv, read_solution
 from .evaluate import errors
-from .hil_bus import SOLUTION_SIGNALS
+from .hil_bus import NODE_RT_DELAY, OUT_OF_RANGE, SOLUTION_SIGNALS
 from .scenarios import SCENARIOS, Scenario, scenario_log
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -82,6 +81,7 @@ class HilRun:
     decimate: int = 1
     model: str = "dynamic"
     inject: bool = False
+    soak: bool = False  # real time with the soak's fault plan (sim/hil_bus.py soak_plan)
     log_formats: tuple[str, ...] = ()  # besides the candump -L .log: "asc", "blf"
 
     @property
@@ -107,6 +107,7 @@ class HilRun:
             "decimate": self.decimate,
             "build": "double",
             "inject": self.inject,
+            "soak": self.soak,
         }
         (OUT / "runs" / f"{self.name}_init.json").write_text(json.dumps(init))
 
@@ -140,7 +141,11 @@ def load(run: HilRun) -> tuple[dict[str, np.ndarray], dict]:
     z = np.load(run.result, allow_pickle=False)
     st = {**json.loads(str(z["stats"])), "latency_s": z["latency_s"]}
     keep = z["k"] < st["samples"] - 1
-    sol = {k: z[k][keep] for k in z.files if k not in ("stats", "latency_s", "events")}
+    per_sample = ("send_late_s", "skipped")
+    sol = {k: z[k][keep] for k in z.files
+           if k not in ("stats", "latency_s", "events", *per_sample)}
+    st["send_late_s"] = z["send_late_s"] if "send_late_s" in z.files else np.zeros(st["samples"])
+    st["skipped"] = z["skipped"] if "skipped" in z.files else np.zeros(st["samples"], bool)
     ev = z["events"] if "events" in z.files else np.zeros((0, 3), dtype=np.int64)
     st["events"] = ev
     st["missing_samples"] = np.unique(ev[(ev[:, 0] == 1) & (ev[:, 1] < st["samples"]), 1])
@@ -150,7 +155,8 @@ def load(run: HilRun) -> tuple[dict[str, np.ndarray], dict]:
 
 
 def replay_quantised(
-    run: HilRun, sc: Scenario, missing: np.ndarray | None = None
+    run: HilRun, sc: Scenario, missing: np.ndarray | None = None,
+    rejected: list[int] | None = None,
 ) -> dict[str, np.ndarray]:
     """sins_replay on the same samples, rounded to the DBC's resolution like the node's frames;
     the samples in `missing` (the node's NODE_EVENT list) replayed as missing rows."""
@@ -161,7 +167,7 @@ def replay_quantised(
         opts += [f"--{key}", repr(i[key])]
     res = subprocess.run(
         [str(REPLAY), "--model", run.model, "--full-precision", *opts],
-        input=_with_missing(run.angles.read_text(), missing),
+        input=_with_missing(run.angles.read_text(), missing, rejected),
         capture_output=True,
         text=True,
         check=True,
@@ -170,8 +176,6 @@ def replay_quantised(
     return {s: np.round(sol[s] / SCALE[s]) * SCALE[s] for s in SOLUTION_SIGNALS}
 
 
-NODE_H = (ROOT / "firmware" / "app" / "sins_node.h").read_text()
-NODE_RT_DELAY = int(re.search(r"#define NODE_RT_DELAY (\d+)u", NODE_H).group(1))
 # The rig sustains a rate when the plant puts at most this share of the samples on the bus after
 # the node's deadline. On this project's machines the host itself stalls for up to 100 ms (a
 # tight C loop sees it), which a 200 Hz stream cannot hide; the node's handling of every such
@@ -179,26 +183,18 @@ NODE_RT_DELAY = int(re.search(r"#define NODE_RT_DELAY (\d+)u", NODE_H).group(1))
 SENDER_LATE_MAX = 0.05
 
 
-def sender_lateness(run: HilRun) -> np.ndarray:
-    """Per sample, how late the plant put it on the bus: the kernel stamp of its later frame in
-    the bus log against sample 0's plus k periods (the node's own tick schedule), seconds."""
-    gid, aid = 0x100, 0x101
-    t: dict[int, list[float]] = {gid: [], aid: []}
-    for line in (OUT / f"{run.name}.log").read_text().splitlines():
-        ts, _, frame = line.split()[:3]
-        fid = int(frame.split("#")[0], 16)
-        if fid in t:
-            t[fid].append(float(ts[1:-1]))
-    n = min(len(t[gid]), len(t[aid]))
-    arr = np.maximum(np.array(t[gid][:n]), np.array(t[aid][:n]))
-    return arr - arr[0] - np.arange(n) / run.rate_hz
+def sender_late(st: dict, rate_hz: float) -> np.ndarray:
+    """Samples the plant put on the bus too late to count, or dropped as stale (a host stall on
+    its side): its send lateness against its own schedule beyond NODE_RT_DELAY - 1 periods."""
+    late = st["send_late_s"] > (NODE_RT_DELAY - 1) / rate_hz
+    return np.flatnonzero(late | st["skipped"])
 
 
-def realtime_checks(run: HilRun, sol: dict[str, np.ndarray]) -> dict:
+def realtime_checks(run: HilRun, sol: dict[str, np.ndarray], st: dict) -> dict:
     """What the node flagged missing against what the plant sent too late to count: every flag
     must be explained by a late send (a host stall on the plant's side), none by the bus."""
-    lat = sender_lateness(run)
-    late_k = np.flatnonzero(lat > (NODE_RT_DELAY - 1) / run.rate_hz)
+    lat = st["send_late_s"]
+    late_k = sender_late(st, run.rate_hz)
     allowed = set((late_k[:, None] + np.array([-1, 0, 1])).ravel().tolist())
     flagged = sol["k"][(sol["node_flags"] & 1) != 0].tolist()
     missing_total = int(sol["missing_count"].max()) if sol["missing_count"].size else 0
@@ -226,11 +222,18 @@ def run_ok(row: dict) -> bool:
             and row["missing_total"] <= row["sender_late_samples"])
 
 
-def _with_missing(csv: str, missing: np.ndarray | None) -> str:
-    if missing is None or missing.size == 0:
+def _with_missing(csv: str, missing: np.ndarray | None, rejected: list[int] | None = None) -> str:
+    """The angle log as the node had it: missing samples as 't,,,,,,' rows, and the soak's
+    out-of-range samples with their beta_x as sent."""
+    if (missing is None or missing.size == 0) and not rejected:
         return csv
     lines = csv.splitlines()
-    for k in missing.tolist():
+    for k in rejected or []:
+        f = lines[k + 1].split(",")
+        f[1] = repr(float(OUT_OF_RANGE - (1 << 20)) / 2**18 if OUT_OF_RANGE >= 1 << 19
+                    else OUT_OF_RANGE / 2**18)
+        lines[k + 1] = ",".join(f)
+    for k in (missing if missing is not None else np.zeros(0, int)).tolist():
         if 0 <= k + 1 < len(lines):
             lines[k + 1] = lines[k + 1].split(",", 1)[0] + ",,,,,,"
     return "\n".join(lines) + "\n"
@@ -262,10 +265,11 @@ def evaluate(run: HilRun) -> dict:
     }
     missing = st["missing_samples"]
     if run.mode == "realtime":
-        row.update(realtime_checks(run, sol))
+        row.update(realtime_checks(run, sol, st))
         row["missing_events"] = int(missing.size)
     k = sol["k"].astype(int)
-    rep = replay_quantised(run, sc, missing)
+    inj = st.get("injected", {})
+    rep = replay_quantised(run, sc, missing, inj.get("rejected_samples"))
     diff = max(float(np.abs(sol[s] - rep[s][k]).max() / SCALE[s]) for s in SOLUTION_SIGNALS)
     row["max_diff_vs_replay_lsb"] = diff
     if sc.make is not None:
@@ -283,7 +287,43 @@ def evaluate(run: HilRun) -> dict:
             c_sol = {s: clean[s][k] for s in SOLUTION_SIGNALS}
             c_sol["t"], c_sol["status"] = sol["t"], np.zeros(k.size)
             row["replay_all_samples_pos_err_end_m"] = errors(c_sol, sc.make(), sc.env).pos_err_end_m
+    if run.soak:
+        row.update(soak_checks(run, sol, st, row))
     return row
+
+
+def soak_checks(run: HilRun, sol: dict[str, np.ndarray], st: dict, row: dict) -> dict:
+    """Injected against counted, side by side; flags up during each silence and down after."""
+    inj = st["injected"]
+    counted = {key: row.get(key, 0) for key in
+               ("dup_count", "dlc_count", "unknown_count", "refused_count", "rejected_count")}
+    exact = {key: inj[key] == counted[key] for key in counted}
+    want = set(inj["missing_samples"])
+    got = set(st["missing_samples"].tolist())
+    late_k = set(sender_late(st, run.rate_hz).tolist())
+    k, flagged = sol["k"], (sol["node_flags"] & 1) != 0
+    near = set()
+    for j in got:
+        near.update((j - 1, j, j + 1))
+    up = down = True
+    for a, b in inj["silences"]:
+        inside = (k >= a) & (k < b)
+        up &= bool(flagged[inside].all()) and bool(inside.any())
+        after = (k >= b + 2) & (k < b + 2 + int(run.rate_hz))
+        clear = np.array([kk not in near for kk in k[after]], dtype=bool)
+        down &= not bool(flagged[after][clear].any())
+    return {
+        "soak_injected": {**{key: inj[key] for key in counted}, "missing": len(want),
+                          "dropped_frames": inj["dropped_frames"], "reordered": inj["reordered"],
+                          "silences": len(inj["silences"])},
+        "soak_counted": {**counted, "missing": len(got)},
+        "soak_counts_exact": all(exact.values()),
+        "soak_missing_injected_all_seen": want <= got,
+        "soak_missing_extra_explained": (got - want) <= late_k,
+        "soak_flags_up_in_silence": up,
+        "soak_flags_down_after": down,
+        "soak_nonfinite": int(np.count_nonzero(sol["status"].astype(int) & 128)),
+    }
 
 
 def plots(runs: list[HilRun], out: Path) -> list[Path]:
@@ -446,6 +486,63 @@ def failures(rows: list[dict]) -> list[str]:
     return bad
 
 
+def soak_ok(r: dict) -> list[str]:
+    """What fails a soak run."""
+    bad = []
+    if r["lost"] or r.get("incomplete_sets", 0) or not r["stop_acked"]:
+        bad.append(f"{r['lost']} solution sets lost, STOP acked {r['stop_acked']}")
+    for key in ("soak_counts_exact", "soak_missing_injected_all_seen",
+                "soak_missing_extra_explained", "soak_flags_up_in_silence",
+                "soak_flags_down_after"):
+        if not r[key]:
+            bad.append(key)
+    if r["soak_nonfinite"]:
+        bad.append(f"{r['soak_nonfinite']} non-finite solutions")
+    if r["max_diff_vs_replay_lsb"] > 0:
+        bad.append(f"differs from sins_replay on the same samples by "
+                   f"{r['max_diff_vs_replay_lsb']} LSB")
+    clean = r.get("replay_all_samples_pos_err_end_m", r["replay_pos_err_end_m"])
+    if r["pos_err_end_m"] > max(2 * clean, clean + 0.05):
+        bad.append(f"position error {r['pos_err_end_m']:.3g} m against a clean run's {clean:.3g} m")
+    return bad
+
+
+def soak_table(r: dict) -> str:
+    inj, cnt = r["soak_injected"], r["soak_counted"]
+    lines = [f"soak: {r['samples']} samples at {r['rate_hz']:g} Hz in real time",
+             f"{'fault':>16} {'injected':>9} {'counted':>8}"]
+    for key, name in (("missing", "missing samples"), ("dup_count", "duplicates"),
+                      ("dlc_count", "wrong DLC"), ("unknown_count", "unknown IDs"),
+                      ("rejected_count", "out of range"), ("refused_count", "refused cmds")):
+        lines.append(f"{name:>16} {inj[key]:9d} {cnt[key]:8d}")
+    lines.append(f"dropped frames {inj['dropped_frames']}, reorderings {inj['reordered']} "
+                 f"(absorbed), silences {inj['silences']} x 200 ms; extra missing samples (host "
+                 f"stalls on the plant's side, each sent late) {cnt['missing'] - inj['missing']}")
+    lines.append(f"position error {r['pos_err_end_m']:.4g} m; clean run "
+                 f"{r.get('replay_all_samples_pos_err_end_m', r['replay_pos_err_end_m']):.4g} m;"
+                 f" replay of the same samples {r['replay_pos_err_end_m']:.4g} m")
+    return "\n".join(lines)
+
+
+def soak(seconds: float, rate: float) -> int:
+    # ascent: a 200 ms blackout in a 1 rad/s maneuver costs ~100 m by physics alone (held rates,
+    # then gravity misprojected); in the ascent it costs 7% (both measured with sins_replay)
+    run = HilRun("soak", "ascent", "realtime", rate, seconds, decimate=5, soak=True)
+    run.prepare()
+    if execute([run]) != 0:
+        print("soak: the bus run failed", file=sys.stderr)
+        return 1
+    r = evaluate(run)
+    text = soak_table(r)
+    print(text)
+    (OUT / "soak.md").write_text("# Soak\n\n```\n" + text + "\n```\n")
+    bad = soak_ok(r)
+    if bad:
+        print("soak: FAILED:\n  " + "\n  ".join(bad), file=sys.stderr)
+        return 1
+    return 0
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="short runs (the test suite)")
@@ -460,10 +557,15 @@ def main() -> int:
     ap.add_argument("--evaluate-only", action="store_true", help="reuse the last bus runs")
     ap.add_argument("--bench", action="store_true", help="latency and sustained real-time rate")
     ap.add_argument("--bench-rates", type=float, nargs="+", help="rates for --bench, Hz")
+    ap.add_argument("--soak", type=float, metavar="SECONDS",
+                    help="fault-injection soak in real time (at --realtime-rate, default 1000 Hz "
+                    "on native vcan, 200 Hz in the VM)")
     args = ap.parse_args()
     native = subprocess.run(["ip", "link", "show", "vcan0"], capture_output=True).returncode == 0
     if args.bench:
         return bench(native, *([tuple(args.bench_rates)] if args.bench_rates else []))
+    if args.soak:
+        return soak(args.soak, args.realtime_rate or (1000.0 if native else 200.0))
     dur = 5.0 if args.quick else 60.0
     fixed = [
         HilRun("maneuver_lockstep", "maneuver", "lockstep", 1000.0, 5.0 if args.quick else 20.0),

@@ -12,6 +12,7 @@ from __future__ import annotations
 import argparse
 import gc
 import json
+import re
 import subprocess
 import sys
 import time
@@ -48,6 +49,11 @@ SOLUTION_SIGNALS = (
     "h",
 )
 MODELS = {"linear": 0, "static": 1, "dynamic": 2}
+# the node's real-time deadline in periods (firmware/app/sins_node.h): the plant, like a sensor,
+# drops a sample it could not send within NODE_RT_DELAY - 2 periods instead of sending it stale
+# (the 4-bit sequence number cannot tell a frame 16 samples old from a current one)
+NODE_RT_DELAY = int(re.search(r"#define NODE_RT_DELAY (\d+)u",
+                              (ROOT / "firmware" / "app" / "sins_node.h").read_text()).group(1))
 ANGLE_HEADER = "t,beta_x,beta_y,beta_z,phi_x,phi_y,phi_z"
 
 
@@ -187,6 +193,40 @@ class _Collector:
                     self.cur, self.first_t = {}, None
 
 
+SOAK_UNKNOWN_IDS = np.array([i for i in range(0x300, 0x7F0)])  # no DBC frame lives there
+
+
+def soak_plan(n: int, rate: float, seed: int = 7) -> dict[str, np.ndarray]:
+    """Faults for the real-time soak, at known rates, at most one per sample: 1% of the sensor
+    frames dropped, 1% of the samples duplicated, 1% reordered by one frame, 0.1% with an angle
+    out of range; a 200 ms silence every 30 s; garbage on 10% of the frames (half unknown IDs with
+    random payloads and DLCs, half sensor IDs with a wrong DLC); every 10 s an ill-timed command
+    (INIT_APPLY or RESET while navigating, an INIT frame, an unknown code)."""
+    rng = np.random.default_rng(seed)
+    kind = np.zeros(n, dtype=np.int8)  # 0 none, 1/2 drop gyro/accel, 3 dup, 4 reorder, 5 range
+    u = rng.random(n)
+    kind[u < 0.01] = 1  # one of the two frames: 1% of frames = 2% of samples over two kinds
+    kind[(u >= 0.01) & (u < 0.02)] = 2
+    kind[(u >= 0.02) & (u < 0.03)] = 3
+    kind[(u >= 0.03) & (u < 0.04)] = 4
+    kind[(u >= 0.04) & (u < 0.041)] = 5
+    silent = np.zeros(n, dtype=bool)
+    per, width = int(30 * rate), round(0.2 * rate)
+    for k0 in range(per // 2, n - width - 10, per):
+        silent[k0:k0 + width] = True
+    kind[silent] = 0
+    kind[: int(rate)] = 0  # the first second clean (the node's clock starts)
+    kind[-10:] = 0
+    garbage = np.where(rng.random(n) < 0.2, rng.integers(1, 3, n), 0)  # 1 unknown, 2 wrong DLC
+    garbage[silent] = 0
+    command = np.zeros(n, dtype=np.int8)
+    at = np.arange(int(5 * rate), n, int(10 * rate))
+    command[at] = 1 + np.arange(at.size) % 4
+    command[silent] = 0
+    return {"kind": kind, "silent": silent, "garbage": garbage, "command": command,
+            "rand": rng.integers(0, 256, (n, 9)), "ids": rng.choice(SOAK_UNKNOWN_IDS, n)}
+
+
 def init_frames(plant: Plant, init: dict) -> None:
     """INIT_* frames: launch point, initial attitude and velocity, options (SI units, rad)."""
     plant.send("INIT_LATLON", init_lat=init["lat"], init_lon=init["lon"])
@@ -204,6 +244,70 @@ def init_frames(plant: Plant, init: dict) -> None:
     )
     plant.send("INIT_VXY", init_vx=init["vel"][0], init_vy=init["vel"][1])
     plant.send("INIT_VZ", init_vz=init["vel"][2])
+
+
+OUT_OF_RANGE_RAD = 1.9  # beta_x beyond the core's angle_max_rad (1.5 rad)
+OUT_OF_RANGE = round(OUT_OF_RANGE_RAD * 2**18) & ((1 << 20) - 1)
+
+
+def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
+    """[start, end) of every run of True."""
+    d = np.diff(np.concatenate([[0], mask.astype(np.int8), [0]]))
+    return list(zip(np.flatnonzero(d == 1).tolist(), np.flatnonzero(d == -1).tolist(), strict=True))
+
+
+def _soak_send(plant: Plant, plan: dict, k: int, mg: can.Message, ma: can.Message, gid: int,
+               injected: dict) -> float:
+    """Sample k's frames with its planned fault; returns when its first frame left."""
+    bus, kind = plant.bus, int(plan["kind"][k])
+    t = time.time()
+    if plan["silent"][k]:
+        injected["silent_samples"] += 1
+        return t
+    if kind == 1:
+        bus.send(ma)
+        injected["dropped_frames"] += 1
+    elif kind == 2:
+        bus.send(mg)
+        injected["dropped_frames"] += 1
+    elif kind == 4:
+        bus.send(ma)
+        bus.send(mg)
+        injected["reordered"] += 1
+    elif kind == 5:
+        w = int.from_bytes(mg.data, "little")
+        w = (w & ~((1 << 20) - 1)) | OUT_OF_RANGE
+        bus.send(can.Message(arbitration_id=gid, data=w.to_bytes(8, "little"),
+                             is_extended_id=False))
+        bus.send(ma)
+        injected["rejected_count"] += 1
+    else:
+        bus.send(mg)
+        bus.send(ma)
+        if kind == 3:
+            bus.send(mg)
+            injected["dup_count"] += 1
+    r = plan["rand"][k]
+    if plan["garbage"][k] == 1:
+        dlc = int(r[8]) % 9
+        plant.send_raw(int(plan["ids"][k]), bytes(r[:dlc].astype(np.uint8).tolist()))
+        injected["unknown_count"] += 1
+    elif plan["garbage"][k] == 2:
+        dlc = int(r[8]) % 8  # 0..7: never 8
+        plant.send_raw(gid + (k & 1), bytes(r[:dlc].astype(np.uint8).tolist()))
+        injected["dlc_count"] += 1
+    c = int(plan["command"][k])
+    if c == 1:
+        plant.send("CMD", command=4, mode=0)  # INIT_APPLY while navigating
+    elif c == 2:
+        plant.send("CMD", command=3, mode=0)  # RESET while navigating
+    elif c == 3:
+        plant.send("INIT_ALT_AZ", init_alt=100.0, init_azimuth=0.5)  # an INIT frame now
+    elif c == 4:
+        plant.send("CMD", command=99, mode=0)  # no such command
+    if c:
+        injected["refused_count"] += 1
+    return t
 
 
 def run(
@@ -232,12 +336,15 @@ def run(
         n = beta.shape[0]
         sent_t = np.zeros(n)
         late, cost = np.zeros(n), np.zeros(n)
+        skipped = np.zeros(n, dtype=bool)
         missed = 0
         mg = [can.Message(arbitration_id=gid, data=d, is_extended_id=False) for d in gyro]
         ma = [can.Message(arbitration_id=aid, data=d, is_extended_id=False) for d in accel]
         bus = plant.bus
         inject = init.get("inject", False)
-        injected = {"dup_count": 0, "dlc_count": 0, "unknown_count": 0, "refused_count": 0}
+        injected = {"dup_count": 0, "dlc_count": 0, "unknown_count": 0, "refused_count": 0,
+                    "rejected_count": 0, "dropped_frames": 0, "reordered": 0, "silent_samples": 0}
+        plan = soak_plan(n, rate) if init.get("soak") else None
         if mode == "lockstep":
             for k in range(n):
                 bus.send(mg[k])
@@ -268,6 +375,7 @@ def run(
             # no garbage-collector pauses while the clock runs
             gc.disable()
             period = 1.0 / rate
+            stale_s = (NODE_RT_DELAY - 2) * period
             t0 = time.perf_counter() + 0.05
             for k in range(n):
                 target = t0 + k * period
@@ -281,9 +389,15 @@ def run(
                 if now - target > 0.2 * period:
                     missed += 1
                 late[k] = now - target
-                bus.send(mg[k])
-                sent_t[k] = time.time()
-                bus.send(ma[k])
+                if late[k] > stale_s:  # a sensor does not send stale samples: this one is lost
+                    skipped[k] = True
+                    continue
+                if plan is None:
+                    bus.send(mg[k])
+                    sent_t[k] = time.time()
+                    bus.send(ma[k])
+                else:
+                    sent_t[k] = _soak_send(plant, plan, k, mg[k], ma[k], gid, injected)
                 cost[k] = time.perf_counter() - now
             end = time.perf_counter() + 0.3 + 5 * period
             while time.perf_counter() < end:
@@ -292,6 +406,11 @@ def run(
                     col.feed(msg)
         plant.sent += 2 * n
         gc.enable()
+        if plan is not None:
+            injected["missing_samples"] = sorted(
+                np.flatnonzero(plan["silent"] | (plan["kind"] == 1) | (plan["kind"] == 2)).tolist())
+            injected["rejected_samples"] = np.flatnonzero(plan["kind"] == 5).tolist()
+            injected["silences"] = _runs(plan["silent"])
         try:  # an overloaded node may take long to reach the command in its queue
             stop_result = plant.command(2, timeout=15.0)
         except TimeoutError:
@@ -321,6 +440,8 @@ def run(
         "node_flags": np.array([int(r["node_flags"]) for r in col.rows]),
         "missing_count": np.array([int(r["missing_count"]) for r in col.rows]),
         "events": np.array(col.events, dtype=np.int64).reshape(-1, 3),
+        "send_late_s": late + cost,  # when the sample's last frame had left, against schedule
+        "skipped": skipped,
     }
     for sig in SOLUTION_SIGNALS:
         out[sig] = np.array([float(r[sig]) for r in col.rows])

@@ -175,12 +175,10 @@ static void step(sins_node_t *n, int missing)
     }
 }
 
-/* Real time: when sample k_next counts as missing: NODE_RT_DELAY periods after its tick, and not
- * before NODE_RT_DELAY periods after the node's last own overrun ended. */
+/* Real time: when sample k_next counts as missing, NODE_RT_DELAY periods after its tick. */
 static uint64_t rt_deadline(const sins_node_t *n)
 {
-    const uint64_t d = n->t_tick_us + (uint64_t)NODE_RT_DELAY * n->period_us;
-    return (d > n->t_hold_us) ? d : n->t_hold_us;
+    return n->t_tick_us + (uint64_t)NODE_RT_DELAY * n->period_us;
 }
 
 /* Real time: steps sample k_next once it is complete and due (its tick, t_tick_us), or as
@@ -257,6 +255,12 @@ static void on_sensor(sins_node_t *n, const hal_can_frame_t *f, uint64_t t_us)
             n->t_wake_us = t_us;
         }
         if (n->ticking) {
+            const uint64_t due = n->t_tick_us + (uint64_t)d * n->period_us;
+            if (s->have == 3u && t_us < due) {
+                /* a whole sample before its tick: the clock was started late (sample 0 came
+                 * late); pull the schedule to the sender's, or later samples overflow the ring */
+                n->t_tick_us -= due - t_us;
+            }
             rt_advance(n, t_us);
         }
         return;
@@ -276,16 +280,12 @@ uint64_t node_on_tick(sins_node_t *n, uint64_t t_us)
         return UINT64_MAX;
     }
     /* The node itself ran late (woken NODE_RT_SLIP periods after the time it asked for): an
-     * overrun. No sample counts as missing until the lag (at most NODE_RT_HOLD_MAX_US) plus
-     * NODE_RT_DELAY periods from now: a stalled host stalled the sender too. */
+     * overrun, counted and flagged. The samples whose deadline passed meanwhile are missing:
+     * a sensor does not send stale samples, and the 4-bit sequence number cannot wait for them. */
     if (t_us > n->t_wake_us + (uint64_t)NODE_RT_SLIP * n->period_us) {
         n->c.overrun++;
         n->overrun_this_step = 1u;
         send_event(n, NODE_EVENT_OVERRUN, n->k_next, n->c.overrun);
-        /* the sender needs about as long as the stall to send what it held back */
-        uint64_t lag = t_us - n->t_wake_us;
-        lag = (lag > NODE_RT_HOLD_MAX_US) ? NODE_RT_HOLD_MAX_US : lag;
-        n->t_hold_us = t_us + lag + (uint64_t)NODE_RT_DELAY * n->period_us;
     }
     rt_advance(n, t_us);
     const uint64_t next = (slot_of(n, n->k_next)->have == 3u) ? n->t_tick_us : rt_deadline(n);
@@ -353,7 +353,6 @@ static void restart_nav(sins_node_t *n)
     n->k_next = 0u;
     memset(n->past_have, 0, sizeof n->past_have);
     n->ticking = 0;
-    n->t_hold_us = 0u;
     n->late_this_step = 0u;
     n->overrun_this_step = 0u;
     memset(n->slot, 0, sizeof n->slot);
@@ -402,7 +401,7 @@ static void on_command(sins_node_t *n, const hal_can_frame_t *f)
         result = NODE_E_UNKNOWN;
         break;
     }
-    if (result == NODE_E_REFUSED || result == NODE_E_NOT_READY || result == NODE_E_CONFIG) {
+    if (result != NODE_OK) { /* refused, not ready, invalid or unknown: every refusal counts */
         n->c.refused++;
     }
     ack(n, m.command, result);

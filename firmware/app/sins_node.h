@@ -54,13 +54,12 @@ typedef struct {
 /* Sample buffer: the 4-bit sequence number of the sensor frames tells NODE_SLOTS samples ahead
  * from NODE_SLOTS behind. In real time the node steps sample k at its tick (t0 + k/rate) or when
  * it completes after that; it is stepped as missing NODE_RT_DELAY periods after its tick (the
- * jitter budget). A node woken more than NODE_RT_SLIP periods after the time it asked for counts
- * an overrun and gives the stream as long again as it was late, plus NODE_RT_DELAY periods (a
- * stalled host stalled both sides; the sender then has its backlog to send). */
+ * jitter budget; the sequence number tells samples apart within NODE_SLOTS, so a sender must drop
+ * a sample it cannot send in time rather than send it stale). A node woken more than
+ * NODE_RT_SLIP periods after the time it asked for counts an overrun (flag and NODE_EVENT). */
 #define NODE_SLOTS 8u
 #define NODE_RT_DELAY 6u
 #define NODE_RT_SLIP 2u
-#define NODE_RT_HOLD_MAX_US 1000000u
 
 typedef struct {
     uint8_t have;       /* bit0 gyro frame, bit1 accel frame */
@@ -84,7 +83,6 @@ typedef struct {
     uint64_t period_us;
     uint64_t t_tick_us;      /* real time: when sample k_next is due */
     uint64_t t_wake_us;      /* real time: the wake-up time node_on_tick last asked for */
-    uint64_t t_hold_us;      /* real time: no sample counts as missing before this */
     int ticking;
     node_counters_t c;
 } sins_node_t;

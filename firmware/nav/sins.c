@@ -197,6 +197,15 @@ static void window_push(sins_state_t *st, const sins_sample_t *in)
         sins_v3_copy(st->beta_win[2], in->beta_rad);
         sins_v3_copy(st->phi_win[2], in->phi_rad);
         st->win_flags[2] = 0u;
+        if (st->bad_run > N_EXTRAPOLATE) {
+            /* back after a gap whose angles were held: differences across the gap would be a
+             * step, not a rate (a spike in beta'' and phi''); restart them from this sample.
+             * The slots keep their flags, so the solutions around the gap stay flagged. */
+            for (int s = 0; s < 2; ++s) {
+                sins_v3_copy(st->beta_win[s], in->beta_rad);
+                sins_v3_copy(st->phi_win[s], in->phi_rad);
+            }
+        }
         st->bad_run = 0u;
         return;
     }

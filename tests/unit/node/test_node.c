@@ -120,7 +120,7 @@ static void test_commands_and_refusals(void **state)
     assert_int_equal(cmd(NODE_CMD_STOP), NODE_OK);
     assert_int_equal(cmd(NODE_CMD_RESET), NODE_OK);
     assert_int_equal(cmd(77), NODE_E_UNKNOWN);
-    assert_int_equal(node.c.refused, 3u + 2u + 2u);
+    assert_int_equal(node.c.refused, 3u + 2u + 2u + 1u); /* ... and the unknown code */
 }
 
 static void test_lockstep_one_solution_per_sample(void **state)
@@ -257,9 +257,10 @@ static void test_realtime_missing_and_late(void **state)
     }
 }
 
-/* The whole host stalls 40 ms (the node and the plant alike): the node wakes 40 periods after
- * the time it asked for, counts one overrun, and the samples sent in a burst after the stall are
- * all stepped, none missing. */
+/* The whole host stalls 40 ms (the node and the sender alike). The node wakes 40 periods after
+ * the time it asked for: one overrun (flag, NODE_EVENT). The sender, like a sensor, drops what
+ * it could not send in time and goes on with the current sample (50): the samples whose deadline
+ * passed are missing, each once, and sample 50's frames land in sample 50's slot. */
 static void test_realtime_host_stall_is_an_overrun(void **state)
 {
     (void)state;
@@ -272,31 +273,36 @@ static void test_realtime_host_stall_is_an_overrun(void **state)
         next = node_on_tick(&node, t + 300);
     }
     assert_int_equal(next, t + NODE_RT_DELAY * 1000u); /* sample 10's deadline */
-    t += 40000; /* stalled: neither side ran */
+    t += 40000; /* stalled: neither side ran; now sample 50 is due */
     hal_fake_set_time_us(t);
     (void)node_on_tick(&node, t);
     assert_int_equal(node.c.overrun, 1u);
-    assert_int_equal(node.c.missing, 0u);
-    for (uint32_t k = 10; k < 60; ++k) { /* the plant's backlog, 0.1 ms apart, then on time */
-        t += (k < 52u) ? 100u : 1000u;
+    assert_int_equal(node.c.missing, 50u - NODE_RT_DELAY - 10u + 1u); /* deadlines up to now */
+    drain_flags();
+    for (uint32_t k = 50; k < 70; ++k, t += 1000) {
         hal_fake_set_time_us(t);
         send_sample(k, 1, 1);
-        (void)node_on_tick(&node, t + 50);
+        (void)node_on_tick(&node, t + 300);
         drain_flags();
     }
-    assert_int_equal(node.c.missing, 0u);
-    assert_int_equal(node.c.late, 0u);
+    assert_int_equal(node.c.missing, 40u); /* samples 10 .. 49, never sent */
+    assert_int_equal(node.c.late + node.c.dup + node.c.ooo, 0u);
     assert_int_equal(node.c.overrun, 1u);
-    assert_int_equal(st_n, 59u);
+    assert_true(st_n >= 60u);
     uint32_t flagged = 0u;
     for (uint32_t k = 0; k < st_n; ++k) {
         flagged += (st_flags[k] & NODE_FLAG_OVERRUN) ? 1u : 0u;
-        assert_int_equal(st_flags[k] & NODE_FLAG_MISSING, 0u);
+        const int lost = (k + 1u >= 10u && k <= 50u);
+        assert_int_equal(st_flags[k] & NODE_FLAG_MISSING, lost ? NODE_FLAG_MISSING : 0u);
     }
     assert_int_equal(flagged, 1u);
-    assert_int_equal(ev_n, 1u);
     assert_int_equal(ev_code[0], NODE_EVENT_OVERRUN);
     assert_int_equal(ev_sample[0], 10u);
+    uint32_t missing_events = 0u;
+    for (uint32_t i = 0; i < ev_n; ++i) {
+        missing_events += (ev_code[i] == NODE_EVENT_MISSING);
+    }
+    assert_int_equal(missing_events, 40u);
 }
 
 /* The sensor stream stops while the node keeps time: from NODE_RT_DELAY periods after the next
