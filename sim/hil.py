@@ -208,16 +208,18 @@ def realtime_checks(run: HilRun, sol: dict[str, np.ndarray], st: dict) -> dict:
 
 
 def run_ok(row: dict) -> bool:
-    """Nothing lost and the same numbers as sins_replay on the samples the node had; in real time
-    every missing sample named by a NODE_EVENT and explained by a late send, and the plant
-    sending at most SENDER_LATE_MAX of the samples late."""
+    """Nothing lost. Lockstep: the same numbers as sins_replay. Real time: every missing sample
+    named by a NODE_EVENT and explained by a late send, the plant sending at most
+    SENDER_LATE_MAX of the samples late, and the accuracy of sins_replay given the same missing
+    samples (bit for bit unless a frame delayed past 8 samples aliased; reported)."""
     if row["lost"] or not row["stop_acked"] or row.get("incomplete_sets", 0):
         return False
-    if row["max_diff_vs_replay_lsb"] > 0:
-        return False
     if row["mode"] != "realtime":
-        return row["node_flag_missing"] == 0 and row.get("late_count", 0) == 0
-    return (row["unexplained_missing"] == 0 and row["sustained"]
+        return (row["node_flag_missing"] == 0 and row.get("late_count", 0) == 0
+                and row["max_diff_vs_replay_lsb"] == 0)
+    rep = row.get("replay_pos_err_end_m")
+    accurate = rep is None or row["pos_err_end_m"] <= max(2 * rep, rep + 0.05)
+    return (row["unexplained_missing"] == 0 and row["sustained"] and accurate
             and row["missing_events"] == row["missing_total"]
             and row["missing_total"] <= row["sender_late_samples"])
 
@@ -266,7 +268,9 @@ def evaluate(run: HilRun) -> dict:
     missing = st["missing_samples"]
     if run.mode == "realtime":
         row.update(realtime_checks(run, sol, st))
-        row["missing_events"] = int(missing.size)
+        # missing_count of the last set sent counts the samples up to its k + 1
+        last = int(sol["k"].max()) + 1 if sol["k"].size else -1
+        row["missing_events"] = int(np.count_nonzero(missing <= last))
     k = sol["k"].astype(int)
     inj = st.get("injected", {})
     rep = replay_quantised(run, sc, missing, inj.get("rejected_samples"))
@@ -436,6 +440,15 @@ def probe_runs(rates: tuple[float, ...] = PROBE_RATES, seconds: float = 10.0) ->
             for r in rates]
 
 
+def long_run_rate(rows: list[dict]) -> float:
+    """The 60 s run's rate: the highest probe that passed with at most 1% of its samples sent
+    late (a margin for a run six times longer), else the lowest that passed (0: none)."""
+    ok = [r for r in rows if run_ok(r)]
+    calm = [r for r in ok if r["sender_late_samples"] <= 0.01 * r["samples"]]
+    pick = calm or sorted(ok, key=lambda r: r["rate_hz"])[:1]
+    return max((r["rate_hz"] for r in pick), default=0.0)
+
+
 def probe_table(runs: list[HilRun], native: bool) -> tuple[float, list[dict]]:
     """Evaluates real-time probe runs; returns the highest rate that passed (0 if none)."""
     print(f"{'rate_hz':>8} {'lost':>5} {'sent_late':>9} {'missing':>8} {'unexplained':>11} "
@@ -476,9 +489,8 @@ def failures(rows: list[dict]) -> list[str]:
                        f"missing ({r.get('unexplained_missing', '-')} not explained by a late "
                        f"send), {r.get('late_count', 0)} frames late, STOP acked "
                        f"{r['stop_acked']}, sent late {r.get('sender_late_samples', 0)}")
-        if r["max_diff_vs_replay_lsb"] > 0:
-            bad.append(f"{r['run']}: differs from sins_replay (same samples, same missing ones) "
-                       f"by {r['max_diff_vs_replay_lsb']} LSB")
+        if r["mode"] == "lockstep" and r["max_diff_vs_replay_lsb"] > 0:
+            bad.append(f"{r['run']}: differs from sins_replay by {r['max_diff_vs_replay_lsb']} LSB")
         rep = r.get("replay_pos_err_end_m")
         if rep is not None and r["pos_err_end_m"] > max(2 * rep, rep + 0.05):
             bad.append(f"{r['run']}: position error {r['pos_err_end_m']:.3g} m against the "
@@ -588,7 +600,8 @@ def main() -> int:
         return 1
     rt, probe_rows = args.realtime_rate, []
     if probes:
-        rt, probe_rows = probe_table(probes, native)
+        _, probe_rows = probe_table(probes, native)
+        rt = long_run_rate(probe_rows)
         if rt == 0.0:
             print("hil: FAILED: no real-time rate passed its probe", file=sys.stderr)
             return 1

@@ -13,9 +13,11 @@ import argparse
 import gc
 import json
 import re
+import socket
 import subprocess
 import sys
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 import can
@@ -65,6 +67,10 @@ class Plant:
         # one socket, one thread: it also receives its own frames, so the whole bus is recorded
         # here (a second reader thread would fight the sender for the GIL: 4 ms per frame in TCG)
         self.bus = can.Bus(interface="socketcan", channel=channel, receive_own_messages=True)
+        try:  # a deep receive queue: while the plant stalls the node keeps sending (root: FORCE)
+            self.bus.socket.setsockopt(socket.SOL_SOCKET, 33, 8 << 20)  # SO_RCVBUFFORCE
+        except (AttributeError, OSError):
+            self.bus.socket.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 8 << 20)
         self.channel = channel
         self.msg = {m.name: m for m in self.db.messages}
         self.by_id = {m.frame_id: m for m in self.db.messages}
@@ -156,6 +162,7 @@ class _Collector:
         self.acks: list[tuple[int, int]] = []
         self.frames: list[tuple[int, bytes, float]] = []
         self.incomplete = 0
+        self.cur_ids: set[int] = set()
 
     def feed(self, msg: can.Message) -> int | None:
         """Stores the frame; returns the sample index when a NAV_STATUS closes a set."""
@@ -181,6 +188,10 @@ class _Collector:
             elif fid in self.health_ids:
                 self.health.update({k: int(v) for k, v in m.decode(data).items()})
             else:
+                if fid in self.cur_ids:  # the last set lost its NAV_STATUS: do not mix sets
+                    self.incomplete += 1
+                    self.cur, self.cur_ids, self.first_t = {}, set(), None
+                self.cur_ids.add(fid)
                 if self.first_t is None:
                     self.first_t = ts
                 self.cur.update(m.decode(data, decode_choices=False))
@@ -190,7 +201,7 @@ class _Collector:
                         self.first_times.append(self.first_t)
                     else:  # a frame of the set was lost on the way: the set does not count
                         self.incomplete += 1
-                    self.cur, self.first_t = {}, None
+                    self.cur, self.cur_ids, self.first_t = {}, set(), None
 
 
 SOAK_UNKNOWN_IDS = np.array([i for i in range(0x300, 0x7F0)])  # no DBC frame lives there
@@ -256,10 +267,24 @@ def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
     return list(zip(np.flatnonzero(d == 1).tolist(), np.flatnonzero(d == -1).tolist(), strict=True))
 
 
-def _soak_send(plant: Plant, plan: dict, k: int, mg: can.Message, ma: can.Message, gid: int,
-               injected: dict) -> float:
+class _FreshBus:
+    """Sends a sensor frame only while its sample is fresh (a stall between a sample's frames
+    would put the second out stale, where the 4-bit sequence number can alias it)."""
+
+    def __init__(self, bus: can.BusABC, fresh: Callable[[], bool]) -> None:
+        self.bus, self.fresh, self.dropped = bus, fresh, False
+
+    def send(self, msg: can.Message) -> None:
+        if self.fresh():
+            self.bus.send(msg)
+        else:
+            self.dropped = True
+
+
+def _soak_send(plant: Plant, bus: _FreshBus, plan: dict, k: int, mg: can.Message,
+               ma: can.Message, gid: int, injected: dict) -> float:
     """Sample k's frames with its planned fault; returns when its first frame left."""
-    bus, kind = plant.bus, int(plan["kind"][k])
+    kind = int(plan["kind"][k])
     t = time.time()
     if plan["silent"][k]:
         injected["silent_samples"] += 1
@@ -389,15 +414,23 @@ def run(
                 if now - target > 0.2 * period:
                     missed += 1
                 late[k] = now - target
+                if k == 0:  # the schedule starts when sample 0 really leaves (the node's too)
+                    t0, target, late[0] = now, now, 0.0
                 if late[k] > stale_s:  # a sensor does not send stale samples: this one is lost
                     skipped[k] = True
                     continue
                 if plan is None:
                     bus.send(mg[k])
                     sent_t[k] = time.time()
-                    bus.send(ma[k])
+                    if time.perf_counter() - target > stale_s:  # stalled between the frames
+                        skipped[k] = True
+                    else:
+                        bus.send(ma[k])
                 else:
-                    sent_t[k] = _soak_send(plant, plan, k, mg[k], ma[k], gid, injected)
+                    fresh = lambda t=target: time.perf_counter() - t <= stale_s  # noqa: E731
+                    fb = _FreshBus(plant.bus, fresh)
+                    sent_t[k] = _soak_send(plant, fb, plan, k, mg[k], ma[k], gid, injected)
+                    skipped[k] = fb.dropped
                 cost[k] = time.perf_counter() - now
             end = time.perf_counter() + 0.3 + 5 * period
             while time.perf_counter() < end:
@@ -447,7 +480,8 @@ def run(
         out[sig] = np.array([float(r[sig]) for r in col.rows])
     # latency: the solution for k leaves once sample k+1 is in
     out["latency_s"] = np.array(
-        [ft - sent_t[k + 1] for ft, k in zip(col.first_times, idx, strict=True) if k + 1 < n]
+        [ft - sent_t[k + 1] for ft, k in zip(col.first_times, idx, strict=True)
+         if k + 1 < n and sent_t[k + 1] > 0 and not skipped[k + 1]]
     )
     out["stats"] = np.array(
         json.dumps(

@@ -234,6 +234,16 @@ static void on_sensor(sins_node_t *n, const hal_can_frame_t *f, uint64_t t_us)
         n->c.ooo++; /* lockstep: only the current and the next sample can be in flight */
         return;
     }
+    if (n->realtime && n->ticking &&
+        t_us + (uint64_t)NODE_RT_EARLY * n->period_us <
+            n->t_tick_us + (uint64_t)d * n->period_us) {
+        /* NODE_RT_EARLY periods before the tick of the sample it would be: no sender is that far
+         * ahead; it is a frame 16 samples old whose 4-bit sequence number wrapped. Late. */
+        n->c.late++;
+        n->late_this_step = 1u;
+        send_event(n, NODE_EVENT_LATE, n->k_next + d - 16u, n->c.late);
+        return;
+    }
     node_slot_t *s = slot_of(n, n->k_next + d);
     if (s->have & bit) {
         n->c.dup++;
@@ -255,12 +265,6 @@ static void on_sensor(sins_node_t *n, const hal_can_frame_t *f, uint64_t t_us)
             n->t_wake_us = t_us;
         }
         if (n->ticking) {
-            const uint64_t due = n->t_tick_us + (uint64_t)d * n->period_us;
-            if (s->have == 3u && t_us < due) {
-                /* a whole sample before its tick: the clock was started late (sample 0 came
-                 * late); pull the schedule to the sender's, or later samples overflow the ring */
-                n->t_tick_us -= due - t_us;
-            }
             rt_advance(n, t_us);
         }
         return;

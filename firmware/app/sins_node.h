@@ -60,6 +60,7 @@ typedef struct {
 #define NODE_SLOTS 8u
 #define NODE_RT_DELAY 6u
 #define NODE_RT_SLIP 2u
+#define NODE_RT_EARLY 2u /* a frame this many periods before its sample's tick is an old one */
 
 typedef struct {
     uint8_t have;       /* bit0 gyro frame, bit1 accel frame */

@@ -343,6 +343,31 @@ static void test_realtime_silence_propagates_and_flags(void **state)
     assert_int_equal(node.nav.counters.samples_missing, 20u - NODE_RT_DELAY);
 }
 
+/* A frame 10 samples old (its sender stalled inside the send) carries the 4-bit sequence number
+ * of sample 19: it comes 6 periods before that sample's tick, so the node counts it
+ * late instead of taking it for sample 19; sample 19's own frames then go in cleanly. */
+static void test_realtime_wrapped_sequence_is_late(void **state)
+{
+    (void)state;
+    start_realtime();
+    uint64_t t = 1000000;
+    for (uint32_t k = 0; k < 25; ++k, t += 1000) {
+        hal_fake_set_time_us(t);
+        send_sample(k, 1, 1);
+        if (k == 13u) {
+            send_sample(3, 1, 0); /* sample 3's gyro frame, 10 periods late */
+        }
+        (void)node_on_tick(&node, t + 300);
+        drain_flags();
+    }
+    assert_int_equal(node.c.late, 1u);
+    assert_int_equal(node.c.dup, 0u);
+    assert_int_equal(node.c.missing, 0u);
+    assert_int_equal(ev_n, 1u);
+    assert_int_equal(ev_code[0], NODE_EVENT_LATE);
+    assert_int_equal(ev_sample[0], 3u);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -352,6 +377,7 @@ int main(void)
         cmocka_unit_test_setup(test_realtime_missing_and_late, setup),
         cmocka_unit_test_setup(test_realtime_host_stall_is_an_overrun, setup),
         cmocka_unit_test_setup(test_realtime_silence_propagates_and_flags, setup),
+        cmocka_unit_test_setup(test_realtime_wrapped_sequence_is_late, setup),
     };
     return cmocka_run_group_tests_name("node_" SINS_REAL_NAME, tests, NULL, NULL);
 }
