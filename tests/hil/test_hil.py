@@ -8,8 +8,16 @@ import sys
 
 import pytest
 
-from sim.hil import (PROBE_RATES, HilRun, evaluate, execute, long_run_rate, probe_runs,
-                     probe_table, run_ok)
+from sim.hil import (
+    PROBE_RATES,
+    HilRun,
+    evaluate,
+    execute,
+    long_run_rate,
+    probe_runs,
+    probe_table,
+    run_ok,
+)
 
 NATIVE = subprocess.run(["ip", "link", "show", "vcan0"], capture_output=True).returncode == 0
 RT_MIN = 1000.0 if NATIVE else 200.0  # the floor: 1 kHz on native vcan, 200 Hz in the VM
