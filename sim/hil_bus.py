@@ -305,13 +305,13 @@ def _soak_send(plant: Plant, bus: _FreshBus, plan: dict, k: int, mg: can.Message
         bus.send(can.Message(arbitration_id=gid, data=w.to_bytes(8, "little"),
                              is_extended_id=False))
         bus.send(ma)
-        injected["rejected_count"] += 1
+        injected["rejected_count"] += 0 if bus.dropped else 1  # a stale sample is not sent
     else:
         bus.send(mg)
         bus.send(ma)
-        if kind == 3:
+        if kind == 3 and not bus.dropped:
             bus.send(mg)
-            injected["dup_count"] += 1
+            injected["dup_count"] += 0 if bus.dropped else 1
     r = plan["rand"][k]
     if plan["garbage"][k] == 1:
         dlc = int(r[8]) % 9
