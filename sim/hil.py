@@ -18,7 +18,7 @@ import numpy as np
 
 from .csvio import angles_csv, read_solution
 from .evaluate import errors
-from .hil_bus import NODE_RT_DELAY, OUT_OF_RANGE, SOLUTION_SIGNALS
+from .hil_bus import NODE_RT_DELAY, OUT_OF_RANGE_RAW, SOLUTION_SIGNALS
 from .scenarios import SCENARIOS, Scenario, scenario_log
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -232,8 +232,7 @@ def _with_missing(csv: str, missing: np.ndarray | None, rejected: list[int] | No
     lines = csv.splitlines()
     for k in rejected or []:
         f = lines[k + 1].split(",")
-        f[1] = repr(float(OUT_OF_RANGE - (1 << 20)) / 2**18 if OUT_OF_RANGE >= 1 << 19
-                    else OUT_OF_RANGE / 2**18)
+        f[1] = repr(OUT_OF_RANGE_RAW / 2**18)  # what the frame carried
         lines[k + 1] = ",".join(f)
     for k in (missing if missing is not None else np.zeros(0, int)).tolist():
         if 0 <= k + 1 < len(lines):

@@ -258,7 +258,7 @@ def init_frames(plant: Plant, init: dict) -> None:
 
 
 OUT_OF_RANGE_RAD = 1.9  # beta_x beyond the core's angle_max_rad (1.5 rad)
-OUT_OF_RANGE = round(OUT_OF_RANGE_RAD * 2**18) & ((1 << 20) - 1)
+OUT_OF_RANGE_RAW = round(OUT_OF_RANGE_RAD * 2**18)  # 2^-18 rad, positive: fits 20 bits signed
 
 
 def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
@@ -301,7 +301,7 @@ def _soak_send(plant: Plant, bus: _FreshBus, plan: dict, k: int, mg: can.Message
         injected["reordered"] += 1
     elif kind == 5:
         w = int.from_bytes(mg.data, "little")
-        w = (w & ~((1 << 20) - 1)) | OUT_OF_RANGE
+        w = (w & ~((1 << 20) - 1)) | OUT_OF_RANGE_RAW
         bus.send(can.Message(arbitration_id=gid, data=w.to_bytes(8, "little"),
                              is_extended_id=False))
         bus.send(ma)

@@ -97,6 +97,20 @@ static void quat_from_euler(sins_real_t pitch, sins_real_t yaw, sins_real_t roll
     sins_quat_mul(q, qzy, qx);
 }
 
+int sins_model_from_name(const char *name, sins_model_t *model)
+{
+    static const char *const names[] = {"linear", "static", "dynamic"};
+    static const sins_model_t models[] = {SINS_MODEL_LINEAR, SINS_MODEL_STATIC,
+                                          SINS_MODEL_DYNAMIC};
+    for (size_t i = 0; name != NULL && i < sizeof names / sizeof names[0]; ++i) {
+        if (strcmp(name, names[i]) == 0) {
+            *model = models[i];
+            return 1;
+        }
+    }
+    return 0;
+}
+
 /* ---- Configuration check ------------------------------------------------------------------- */
 
 static int positive_finite(sins_real_t x) { return SINS_ISFINITE(x) && x > SINS_R(0.0); }

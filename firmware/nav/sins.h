@@ -176,6 +176,10 @@ typedef struct {
  * default launch point, level start at rest. Cost: O(1), no failure. */
 void sins_config_default(sins_config_t *cfg);
 
+/* The model named "linear", "static" or "dynamic" (the tools' --model). Returns 1 and sets
+ * *model, or 0 for any other name (then *model is untouched). */
+int sins_model_from_name(const char *name, sins_model_t *model);
+
 /* Checks cfg and sets the state to the initial conditions at the first sample.
  * Returns SINS_OK, SINS_E_ARG or SINS_E_CONFIG (state then unusable).
  * Cost: one quaternion from Euler angles and the launch frame (12 trig calls). */

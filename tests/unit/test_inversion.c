@@ -612,11 +612,30 @@ static void test_each_invalid_field_is_rejected(void **state)
     assert_int_equal(sins_init(&st, &c), SINS_OK);
 }
 
+/* The tools' model names: each of the three maps to its model, anything else is refused and
+ * leaves the model as it was. */
+static void test_model_names(void **state)
+{
+    (void)state;
+    sins_model_t m = SINS_MODEL_DYNAMIC;
+    assert_int_equal(sins_model_from_name("linear", &m), 1);
+    assert_int_equal(m, SINS_MODEL_LINEAR);
+    assert_int_equal(sins_model_from_name("static", &m), 1);
+    assert_int_equal(m, SINS_MODEL_STATIC);
+    assert_int_equal(sins_model_from_name("dynamic", &m), 1);
+    assert_int_equal(m, SINS_MODEL_DYNAMIC);
+    assert_int_equal(sins_model_from_name("Dynamic", &m), 0);
+    assert_int_equal(sins_model_from_name("", &m), 0);
+    assert_int_equal(sins_model_from_name(NULL, &m), 0);
+    assert_int_equal(m, SINS_MODEL_DYNAMIC);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_jacobian_matches_sympy_derivation),
         cmocka_unit_test(test_each_invalid_field_is_rejected),
+        cmocka_unit_test(test_model_names),
         cmocka_unit_test(test_jacobian_matches_finite_differences),
         cmocka_unit_test(test_static_inversion_is_exact),
         cmocka_unit_test(test_linear_model_reads_the_scale_factor_error),

@@ -62,13 +62,7 @@ int main(int argc, char **argv)
     }
     sins_config_t cfg;
     sins_config_default(&cfg);
-    if (strcmp(argv[1], "linear") == 0) {
-        cfg.model = SINS_MODEL_LINEAR;
-    } else if (strcmp(argv[1], "static") == 0) {
-        cfg.model = SINS_MODEL_STATIC;
-    } else if (strcmp(argv[1], "dynamic") == 0) {
-        cfg.model = SINS_MODEL_DYNAMIC;
-    } else {
+    if (!sins_model_from_name(argv[1], &cfg.model)) {
         fprintf(stderr, "unknown model %s\n", argv[1]);
         return 1;
     }

@@ -9,6 +9,8 @@
 # The command runs as root with vcan0 up, in the current directory; its exit status is returned.
 # Needs (installed with apt-get when missing): qemu-system-x86, busybox-static, iproute2.
 # Cache: $CANVM_CACHE (default build/canvm): the kernel package and the initramfs.
+# Tuning: CANVM_ACCEL (tcg), CANVM_CPU (max), CANVM_MEM (2048), CANVM_SMP (min(nproc, 2)),
+# CANVM_QEMU_EXTRA (more qemu options), CANVM_TIMEOUT (3600 s).
 set -euo pipefail
 
 here=$(cd "$(dirname "$0")" && pwd)

@@ -221,13 +221,7 @@ static int parse_options(int argc, char **argv, options_t *o)
             return -1;
         } else if (strcmp(a, "--model") == 0 && next != NULL) {
             ++i;
-            if (strcmp(next, "linear") == 0) {
-                o->cfg.model = SINS_MODEL_LINEAR;
-            } else if (strcmp(next, "static") == 0) {
-                o->cfg.model = SINS_MODEL_STATIC;
-            } else if (strcmp(next, "dynamic") == 0) {
-                o->cfg.model = SINS_MODEL_DYNAMIC;
-            } else {
+            if (!sins_model_from_name(next, &o->cfg.model)) {
                 fprintf(stderr, "sins_replay: --model must be linear, static or dynamic\n");
                 return 0;
             }
