@@ -120,4 +120,10 @@ def test_missing_row_is_extrapolated_and_flagged(replay_bins: dict[str, Path]) -
     assert flagged.tolist() == [19, 20, 21]
     assert np.allclose(sol["fy"], 9.80665, rtol=1e-9)  # still at rest, 1 g up
     bad = _run(replay_bins["double"], [ANGLE_HEADER, "0,,,,,,", *_rows(3)[1:]])
-    assert bad.returncode == 2 and "first two rows" in bad.stderr
+    assert bad.returncode == 2 and "first row" in bad.stderr
+    rows = _rows(10)
+    rows[1] = rows[1].split(",")[0] + ",,,,,,"  # the second may be missing: t gives the rate
+    ok = _run(replay_bins["double"], [ANGLE_HEADER, *rows], "--gravity", "flat",
+              "--earth-rotation", "off")
+    assert ok.returncode == 0, ok.stderr
+    assert (read_solution(ok.stdout)["status"].astype(int) & 32).nonzero()[0].tolist() == [0, 1, 2]

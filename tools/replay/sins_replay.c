@@ -363,8 +363,8 @@ int main(int argc, char **argv)
             err = "expected 7 finite numbers t,beta_x,beta_y,beta_z,phi_x,phi_y,phi_z";
             break;
         }
-        if (missing && rows < 2) {
-            err = "the first two rows must hold samples (they give the rate)";
+        if (missing && rows == 0) {
+            err = "the first row must hold a sample (it starts the differentiator)";
             break;
         }
         if (rows == 0) {
