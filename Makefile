@@ -12,11 +12,12 @@ WARN    := -Wall -Wextra -Werror -Wconversion -Wdouble-promotion -Wshadow -Wpeda
            -Wstrict-prototypes -Wmissing-prototypes -Wcast-qual -Wundef
 CSTD    := -std=c11
 OPT     ?= -O2 -g
-CFLAGS_CORE := $(CSTD) $(OPT) $(WARN) -Ifirmware/nav -Ifirmware/proto/gen -Ifirmware/app -Ihal -Ihal/fake
+CFLAGS_CORE := $(CSTD) $(OPT) $(WARN) -Ifirmware/nav -Ifirmware/nav/fixed -Ifirmware/proto/gen -Ifirmware/app -Ihal -Ihal/fake
 DEPFLAGS = -MMD -MP
 
 NAV_SRC := $(wildcard firmware/nav/*.c)
 NAV_HDR := $(wildcard firmware/nav/*.h)
+Q_SRC   := $(wildcard firmware/nav/fixed/*.c)
 UNIT_SRC := $(wildcard tests/unit/test_*.c)
 UNIT_NAMES := $(basename $(notdir $(UNIT_SRC)))
 
@@ -38,11 +39,20 @@ endef
 $(eval $(call build_variant,f64,-DSINS_REAL_FLOAT=0))
 $(eval $(call build_variant,f32,-DSINS_REAL_FLOAT=1))
 
-REPLAY_OBJ = $(HOST)/obj_$(1)/tools/replay/sins_replay.o $(HOST)/obj_$(1)/tools/replay/replay_csv.o
+REPLAY_OBJ = $(HOST)/obj_$(1)/tools/replay/sins_replay.o $(HOST)/obj_$(1)/tools/replay/replay_csv.o \
+             $(HOST)/obj_$(1)/tools/replay/replay_core_real.o
 
 $(HOST)/sins_replay: $(call REPLAY_OBJ,f64) $(HOST)/libsins_f64.a
 	$(CC) $^ -lm -o $@
 $(HOST)/sins_replay_f32: $(call REPLAY_OBJ,f32) $(HOST)/libsins_f32.a
+	$(CC) $^ -lm -o $@
+
+# The fixed-point twin of the core (firmware/nav/fixed/): integer only, no SINS_REAL_FLOAT.
+$(HOST)/libsins_q.a: $(patsubst %.c,$(HOST)/obj_f64/%.o,$(Q_SRC))
+	$(AR) rcs $@ $^
+# Its replay tool: the same interface, the double tool's parser, the fixed core behind replay_core.h.
+$(HOST)/sins_replay_q: $(HOST)/obj_f64/tools/replay/sins_replay.o $(HOST)/obj_f64/tools/replay/replay_csv.o \
+		$(HOST)/obj_f64/tools/replay/replay_core_q.o $(HOST)/libsins_q.a $(HOST)/libsins_f64.a
 	$(CC) $^ -lm -o $@
 
 # The CAN node: protocol generated from the DBC, node logic, Linux HAL port.
@@ -167,7 +177,7 @@ $(SAN)/test_%_$(1): tests/unit/test_%.c tools/replay/replay_csv.c $(NAV_SRC)
 $(SAN)/test_node_$(1): tests/unit/node/test_node.c firmware/app/sins_node.c $(CAN_GEN) hal/fake/hal_fake.c $(NAV_SRC)
 	@mkdir -p $(SAN)
 	$$(CC) $$(CSTD) $$(WARN) $$(SAN_FLAGS) $(2) -Ifirmware/nav -Ifirmware/proto/gen -Ifirmware/app -Ihal -Ihal/fake $$^ -lcmocka -lm -o $$@
-$(SAN)/sins_replay_$(1): tools/replay/sins_replay.c tools/replay/replay_csv.c $(NAV_SRC)
+$(SAN)/sins_replay_$(1): tools/replay/sins_replay.c tools/replay/replay_csv.c tools/replay/replay_core_real.c $(NAV_SRC)
 	@mkdir -p $(SAN)
 	$$(CC) $$(CSTD) $$(WARN) $$(SAN_FLAGS) $(2) -Ifirmware/nav -Itools/replay $$^ -lm -o $$@
 endef
@@ -189,16 +199,17 @@ sanitize: deps venv  ## unit tests and the replay tool under ASan + UBSan, both 
 # Static analysis: cppcheck and clang-tidy, configurations in tools/lint/ (waivers documented there).
 LINT_C := $(NAV_SRC) firmware/app/sins_node.c firmware/app/main_linux.c firmware/app/main_mcu.c \
           hal/linux/hal_can_socketcan.c hal/linux/hal_time_posix.c hal/fake/hal_fake.c \
-          tools/replay/sins_replay.c tools/replay/replay_csv.c
+          tools/replay/sins_replay.c tools/replay/replay_csv.c tools/replay/replay_core_real.c \
+          tools/replay/replay_core_q.c $(Q_SRC)
 static-analysis: harden-deps mcu-deps  ## cppcheck and clang-tidy on the C sources (both must be clean)
 	cppcheck --quiet --std=c11 --enable=warning,style,performance,portability --inline-suppr \
 	  --error-exitcode=1 --suppressions-list=tools/lint/cppcheck-suppressions.txt \
-	  -Ifirmware/nav -Ifirmware/proto/gen -Ifirmware/app -Ihal -Ihal/fake -Itools/replay \
+	  -Ifirmware/nav -Ifirmware/nav/fixed -Ifirmware/proto/gen -Ifirmware/app -Ihal -Ihal/fake -Itools/replay \
 	  -DSINS_REAL_FLOAT=0 $(LINT_C)
 	cppcheck --quiet --std=c11 --enable=warning,portability --error-exitcode=1 \
 	  --suppressions-list=tools/lint/cppcheck-suppressions.txt -Ifirmware/nav -DSINS_REAL_FLOAT=1 $(NAV_SRC)
 	clang-tidy --quiet --config-file=tools/lint/clang-tidy.yaml $(LINT_C) -- $(CSTD) \
-	  -Ifirmware/nav -Ifirmware/proto/gen -Ifirmware/app -Ihal -Ihal/fake -Itools/replay -DSINS_REAL_FLOAT=0
+	  -Ifirmware/nav -Ifirmware/nav/fixed -Ifirmware/proto/gen -Ifirmware/app -Ihal -Ihal/fake -Itools/replay -DSINS_REAL_FLOAT=0
 	@# the MCU port, parsed for the Cortex-M4F (waivers: tools/lint/README.md)
 	cppcheck --quiet --std=c11 --enable=warning,style,performance,portability --error-exitcode=1 \
 	  --suppressions-list=tools/lint/cppcheck-suppressions.txt --suppress=comparePointers \
@@ -239,7 +250,7 @@ coverage: harden-deps  ## line and branch coverage of firmware/ by the unit test
 .PHONY: all help deps venv test unit pytest hil-test gen gen-check lint hil bench bench-hil accuracy clean \
         mcu mcu-deps mcu-test bench-mcu fuzz fuzz-smoke soak harden-deps sanitize static-analysis coverage
 
-all: $(HOST)/sins_replay $(HOST)/sins_replay_f32 $(HOST)/sins_node $(HOST)/sins_node_f32  ## replay tools and CAN nodes (double, float)
+all: $(HOST)/sins_replay $(HOST)/sins_replay_f32 $(HOST)/sins_replay_q $(HOST)/sins_node $(HOST)/sins_node_f32  ## replay tools (double, float, fixed point) and CAN nodes
 
 help:  ## list the targets
 	@grep -E '^[a-z][a-z0-9-]*:.*## ' $(MAKEFILE_LIST) | sed -E 's/:.*## /\t/' | expand -t 12

@@ -13,7 +13,8 @@ from .truth import Trajectory
 
 ROOT = Path(__file__).resolve().parent.parent
 REPLAY = {"double": ROOT / "build" / "host" / "sins_replay",
-          "float": ROOT / "build" / "host" / "sins_replay_f32"}
+          "float": ROOT / "build" / "host" / "sins_replay_f32",
+          "fixed": ROOT / "build" / "host" / "sins_replay_q"}
 MODELS = ("linear", "static", "dynamic")
 
 

@@ -1,8 +1,9 @@
-"""Acceptance: an independently generated 30 s maneuver through both replay tools.
+"""Acceptance: an independently generated 30 s maneuver through the three replay tools.
 
 The plant (sim/) integrates eq. (1)-(2) with its own RK4 at 10 kHz from an analytic truth; the
 three inversion models must differ the way the physics says, the dynamic model must meet the
-accuracy budget, and the float build must stay within 2x of the double build.
+accuracy budget, the float build must stay within 2x of the double build and the fixed-point
+build within 2x of the float build (issue: fixed point checked against its float twin).
 """
 
 from __future__ import annotations
@@ -26,14 +27,14 @@ def test_every_input_row_has_one_output_row(rows: dict[tuple[str, str], Row]) ->
     assert all(r.err.rows == 30001 for r in rows.values())
 
 
-@pytest.mark.parametrize("build", ["double", "float"])
+@pytest.mark.parametrize("build", ["double", "float", "fixed"])
 def test_dynamic_model_meets_budget(rows: dict[tuple[str, str], Row], build: str) -> None:
     e = rows[("dynamic", build)].err
     assert e.pos_err_end_m <= 0.05
     assert e.att_err_max_deg <= 0.002
 
 
-@pytest.mark.parametrize("build", ["double", "float"])
+@pytest.mark.parametrize("build", ["double", "float", "fixed"])
 def test_models_differ_as_the_physics_says(rows: dict[tuple[str, str], Row], build: str) -> None:
     lin, sta, dyn = (rows[(m, build)].err for m in ("linear", "static", "dynamic"))
     # static: tens of metres, a fraction of a degree; linear: hundreds of metres, ~10 degrees
@@ -51,3 +52,11 @@ def test_float_build_within_2x_of_double(rows: dict[tuple[str, str], Row], model
     assert f.pos_err_end_m <= 2.0 * d.pos_err_end_m
     assert f.att_err_max_deg <= 2.0 * d.att_err_max_deg
     assert f.vel_err_end_mps <= 2.0 * d.vel_err_end_mps
+
+
+@pytest.mark.parametrize("model", ["linear", "static", "dynamic"])
+def test_fixed_point_build_within_2x_of_float(rows: dict[tuple[str, str], Row], model: str) -> None:
+    f, q = rows[(model, "float")].err, rows[(model, "fixed")].err
+    assert q.pos_err_end_m <= 2.0 * f.pos_err_end_m
+    assert q.att_err_max_deg <= 2.0 * f.att_err_max_deg
+    assert q.vel_err_end_mps <= 2.0 * f.vel_err_end_mps

@@ -20,6 +20,12 @@ SITES = {  # lat, lon (deg), altitude (m), azimuth (deg)
 }
 
 
+# The fixed build rounds beta to 2^-28 rad (x C/H: 2.2e-8 rad/s) and omega to 2^-26 rad/s, so a
+# constant rate is misread by up to 3.0e-8 rad/s a axis; the tilt this builds up misprojects
+# gravity: g dw t^3 / 6 = 10.4 m at 600 s. Its bound is that of its formats (docs/fixed-point.md).
+FIXED_REST_BOUND_M = 9.80665 * (0.5 * 2.0**-28 * 2.8 / 0.237 + 0.5 * 2.0**-26) * 600.0**3 / 6.0
+
+
 def _rest_run(binary: Path, site: tuple[float, float, float, float], model: str) -> dict:
     lat, lon, alt, az = site
     log = rest_log(np.radians(lat), np.radians(lon), alt, np.radians(az))
@@ -58,7 +64,7 @@ def _rest_run(binary: Path, site: tuple[float, float, float, float], model: str)
 
 @pytest.mark.parametrize("site", list(SITES))
 @pytest.mark.parametrize("model", ["static", "dynamic"])
-@pytest.mark.parametrize("build", ["double", "float"])
+@pytest.mark.parametrize("build", ["double", "float", "fixed"])
 def test_at_rest_stays_put(replay_bins: dict[str, Path], site: str, model: str, build: str) -> None:
     r = _rest_run(replay_bins[build], SITES[site], model)
     print(
@@ -66,7 +72,7 @@ def test_at_rest_stays_put(replay_bins: dict[str, Path], site: str, model: str, 
         f"attitude {r['att_max_deg']:.3g} deg"
     )
     assert r["rows"] == 60001
-    assert r["pos_max_m"] < 1.0
+    assert r["pos_max_m"] < (FIXED_REST_BOUND_M if build == "fixed" else 1.0)
     assert r["att_max_deg"] < 0.001
     lat, lon, alt, _ = SITES[site]
     # the lat, lon, h columns track the vehicle: here, the launch point (float: h to 0.5 m)

@@ -33,7 +33,7 @@ def _run(binary: Path, lines: list[str], *args: str) -> subprocess.CompletedProc
                           capture_output=True, check=False)
 
 
-@pytest.mark.parametrize("build", ["double", "float"])
+@pytest.mark.parametrize("build", ["double", "float", "fixed"])
 def test_one_output_row_per_input_row(replay_bins: dict[str, Path], build: str) -> None:
     res = _run(replay_bins[build], [ANGLE_HEADER, *_rows(50)])
     assert res.returncode == 0, res.stderr

@@ -1,7 +1,8 @@
 /*
  * sins_replay - host replay tool: instrument angles (CSV on stdin) -> navigation solution (CSV on
- * stdout) through the navigation core. Built twice, double (sins_replay) and float
- * (sins_replay_f32), from the same sources. Run with --help for the interface.
+ * stdout) through the navigation core. Built three times from the same sources: double
+ * (sins_replay), float (sins_replay_f32) and fixed point (sins_replay_q); the build links the
+ * core behind replay_core.h. Run with --help for the interface.
  */
 #include <errno.h>
 #include <math.h>
@@ -10,6 +11,7 @@
 #include <stdlib.h>
 #include <string.h>
 
+#include "replay_core.h"
 #include "replay_csv.h"
 #include "sins.h"
 
@@ -24,7 +26,7 @@ static const char *const OUT_HEADER =
 static void usage(FILE *f)
 {
     fprintf(f,
-        "usage: sins_replay [options] < angles.csv > solution.csv   (real type: %s)\n"
+        "usage: sins_replay [options] < angles.csv > solution.csv   (arithmetic: %s)\n"
         "\n"
         "Input (stdin): CSV, header '%s',\n"
         "  t in s, angles in rad, rows at a constant rate taken from t (the first step; snapped\n"
@@ -65,7 +67,7 @@ static void usage(FILE *f)
         "\n"
         "Exit status: 0 ok; 1 bad option; 2 malformed input (reported on stderr with its line\n"
         "number, after every row already computed has been written).\n",
-        SINS_REAL_NAME, IN_HEADER, OUT_HEADER);
+        replay_core_name(), IN_HEADER, OUT_HEADER);
 }
 
 /* Looks a --params key up: returns a pointer to the parameter or NULL. */
@@ -322,7 +324,6 @@ int main(int argc, char **argv)
     if (po <= 0) {
         return po < 0 ? 0 : 1;
     }
-    static sins_state_t st;
     static char line[LINE_MAX_CHARS];
     writer_t w = {o.decimate, 0, o.full};
     sins_solution_t sol;
@@ -376,7 +377,7 @@ int main(int argc, char **argv)
         if (rows == 1) {
             dt = snap_rate(v[0] - t_first);
             o.cfg.dt_s = (sins_real_t)dt;
-            const int ir = sins_init(&st, &o.cfg);
+            const int ir = replay_core_init(&o.cfg);
             if (ir != SINS_OK) {
                 fprintf(stderr, "sins_replay: line %ld: %s (rate %.3f Hz)\n", lineno,
                         ir == SINS_E_CONFIG ? "invalid configuration or sample rate outside 50-4000 Hz"
@@ -387,7 +388,7 @@ int main(int argc, char **argv)
                 smp.beta_rad[j] = (sins_real_t)first_row[1 + j];
                 smp.phi_rad[j] = (sins_real_t)first_row[4 + j];
             }
-            (void)sins_step(&st, &smp, &sol); /* primes the differentiator, no solution yet */
+            (void)replay_core_step(&smp, &sol); /* primes the differentiator, no solution yet */
             t_pending = t_first;
         } else if (fabs((v[0] - t_prev) - dt) > 0.01 * dt) {
             err = "uneven time step (the rate is taken from the first step)";
@@ -398,7 +399,7 @@ int main(int argc, char **argv)
             smp.phi_rad[j] = (sins_real_t)v[4 + j];
         }
         smp.missing = missing;
-        if (sins_step(&st, &smp, &sol) == 1) {
+        if (replay_core_step(&smp, &sol) == 1) {
             write_row(&w, t_pending, &sol);
         }
         t_pending = v[0];
@@ -410,7 +411,7 @@ int main(int argc, char **argv)
                 lineno);
         return EXIT_BAD_INPUT;
     }
-    if (rows >= 2 && sins_finish(&st, &sol) == 1) {
+    if (rows >= 2 && replay_core_finish(&sol) == 1) {
         write_row(&w, t_pending, &sol);
     }
     if (err != NULL) {

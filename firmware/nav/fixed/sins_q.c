@@ -1,0 +1,864 @@
+/*
+ * sins_q.c - the fixed-point twin of sins.c, sins_inversion.c and sins_earth.c: the same
+ * pipeline, the same equations, integer arithmetic in the formats of sins_q.h.
+ */
+#include "sins_q.h"
+
+#include <stddef.h>
+#include <string.h>
+
+#include "sins_qmath.h"
+
+#define N_EXTRAPOLATE 2u
+
+_Static_assert(SINS_Q_KF_FRAC == SINS_Q_FORCE_FRAC, "the friction term is added as it is");
+#define AX_IN(i) (i)
+#define AX_CR(i) (((i) + 1) % 3)
+#define AX_GIMBAL(i) (((i) + 2) % 3)
+
+/* ---- Defaults: sins_config_default() converted at compile time ---------------------------- */
+
+#define Q32C(x, f) ((int32_t)SINS_Q_CONST((x), (f)))
+#define GYRO_Q(Q, H, C, B, b) {Q32C((B) / (H), SINS_Q_KB_FRAC), Q32C((C) / (H), SINS_Q_KC_FRAC), \
+                               Q32C((Q) / (H), SINS_Q_KQ_FRAC), Q32C((b) / (H), SINS_Q_KD_FRAC)}
+#define ACC_Q(m, L, ky, I, kd, Qco) {Q32C((ky) / ((m) * (L)), SINS_Q_KY_FRAC),   \
+                                     Q32C((I) / ((m) * (L)), SINS_Q_KI_FRAC),    \
+                                     Q32C((kd) / ((m) * (L)), SINS_Q_KK_FRAC),   \
+                                     Q32C((Qco) / ((m) * (L)), SINS_Q_KF_FRAC)}
+#define EARTH_L2 (8388608.0 * 8388608.0)
+
+void sins_q_config_default(sins_q_config_t *cfg)
+{
+    static const sins_q_config_t d = {
+        .gyro = {GYRO_Q(4.3e-5, 0.237, 2.8, 3.9e-5, 1.25e-2), GYRO_Q(4.8e-5, 0.237, 2.8, 4.4e-5, 1.33e-2),
+                 GYRO_Q(5.85e-5, 0.237, 2.8, 5.3e-5, 1.46e-2)},
+        .accel = {ACC_Q(30e-3, 12e-3, 15.6e-3, 4.4e-6, 3.7e-4, 0.0),
+                  ACC_Q(30e-3, 12e-3, 15.6e-3, 4.6e-6, 3.8e-4, 0.0),
+                  ACC_Q(30e-3, 12e-3, 15.6e-3, 4.8e-6, 3.9e-4, 0.0)},
+        .model = SINS_MODEL_DYNAMIC,
+        .gravity = SINS_GRAVITY_EARTH,
+        .earth_rotation = 1,
+        .earth = {Q32C(6378351.3, SINS_Q_PC_FRAC), Q32C(6378137.7, SINS_Q_PC_FRAC),
+                  Q32C(6356863.0, SINS_Q_PC_FRAC),
+                  SINS_Q_CONST(6.6742e-11 * 5.9742e24 / EARTH_L2, SINS_Q_GM_FRAC),
+                  SINS_Q_CONST((8.0103e37 - 8.0101e37) / 5.9742e24 / EARTH_L2, SINS_Q_DJ_FRAC),
+                  SINS_Q_CONST((8.0365e37 - 8.0101e37) / 5.9742e24 / EARTH_L2, SINS_Q_DJ_FRAC),
+                  Q32C(7.292115e-5, SINS_Q_EARTH_RATE_FRAC)},
+        .dt_s = Q32C(1e-3, SINS_Q_DT_FRAC),
+        .lat_rad = Q32C(50.0 * 3.14159265358979323846 / 180.0, SINS_Q_ANGLE_FRAC),
+        .lon_rad = Q32C(36.25 * 3.14159265358979323846 / 180.0, SINS_Q_ANGLE_FRAC),
+        .newton_max_iter = 8u,
+        .newton_tol_radps = 16, /* 9.5e-7 rad/s: the step after it is below one LSB */
+        .acc_det_min = Q32C(1e-3, SINS_Q_UNIT_FRAC),
+        .angle_max_rad = Q32C(1.5, SINS_Q_ANGLE_FRAC),
+        .stick_rate_radps = Q32C(1e-4, SINS_Q_ANGLE_D_FRAC),
+    };
+    *cfg = d;
+}
+
+/* ---- Small vector helpers (Q30 operands) -------------------------------------------------- */
+
+/* out = a x b for a in Q30 (int32) and b int64 in any format F: out in F. */
+static void cross_q30_64(int64_t out[3], const int32_t a[3], const int64_t b[3])
+{
+    out[0] = q_mul64(b[2], a[1], 30) - q_mul64(b[1], a[2], 30);
+    out[1] = q_mul64(b[0], a[2], 30) - q_mul64(b[2], a[0], 30);
+    out[2] = q_mul64(b[1], a[0], 30) - q_mul64(b[0], a[1], 30);
+}
+
+/* out = a x b for a int32 in format Fa and b int64 in Fb: out in Fb + Fa - sh. */
+static void cross_64(int64_t out[3], const int32_t a[3], const int64_t b[3], unsigned sh)
+{
+    out[0] = q_mul64(b[2], a[1], sh) - q_mul64(b[1], a[2], sh);
+    out[1] = q_mul64(b[0], a[2], sh) - q_mul64(b[2], a[0], sh);
+    out[2] = q_mul64(b[1], a[0], sh) - q_mul64(b[0], a[1], sh);
+}
+
+/* ---- Earth (sins_earth.c in integers) ----------------------------------------------------- */
+
+/* Radius of the ellipsoid along the unit u (Q30), SINS_Q_PC_FRAC: 1/sqrt(sum (u_i/a_i)^2) with
+ * a_i / 2^23 m, whose Q30 value is a_i's SINS_Q_PC_FRAC value (2^30 / 2^23 = 2^7). */
+static int32_t earth_surface_radius(const sins_q_earth_t *e, const int32_t u[3])
+{
+    const int32_t ax[3] = {e->a, e->b, e->c};
+    uint64_t S = 0u; /* Q60 */
+    for (int i = 0; i < 3; ++i) {
+        const int64_t s = q_div((int64_t)u[i] * Q_ONE30, ax[i]); /* Q30, |s| < 1.4 */
+        S += (uint64_t)(s * s);
+    }
+    const uint32_t rs = q_isqrt(S); /* Q30 */
+    return (rs == 0u) ? 0 : (int32_t)q_div(INT64_C(1) << 60, (int64_t)rs);
+}
+
+/* Gravitational acceleration (planetocentric, SINS_Q_GRAV_FRAC) at P0 (SINS_Q_PC_FRAC):
+ * sins_earth_gravity() in units of L = 2^23 m. Returns 0 at the centre (g = 0 then). */
+static int earth_gravity(const sins_q_earth_t *e, const int32_t P0[3], int32_t g0[3], int *sat)
+{
+    uint64_t r2 = 0u;
+    for (int i = 0; i < 3; ++i) {
+        r2 += (uint64_t)((int64_t)P0[i] * P0[i]);
+    }
+    const uint32_t rn = q_isqrt(r2); /* |P0| in SINS_Q_PC_FRAC = |P0| / L in Q30 */
+    if (rn < (1u << 20)) {           /* within 8 km of the centre: no model there */
+        g0[0] = g0[1] = g0[2] = 0;
+        return 0;
+    }
+    int32_t u[3];
+    for (int i = 0; i < 3; ++i) {
+        u[i] = (int32_t)q_div((int64_t)P0[i] * Q_ONE30, (int64_t)rn);
+    }
+    const int64_t rn2 = q_mul((int32_t)rn, (int32_t)rn, 30);            /* Q30 */
+    const int64_t g_r = q_div(e->GM * (INT64_C(1) << 24), rn2);         /* GM / r^2, Q24 */
+    const int64_t dB = q_div(e->dBA * (INT64_C(1) << 20), rn2);         /* Q40, ~8e-6 */
+    const int64_t dC = q_div(e->dCA * (INT64_C(1) << 20), rn2);         /* Q40, ~1e-3 */
+    const int32_t uy2 = (int32_t)q_mul(u[1], u[1], 30), uz2 = (int32_t)q_mul(u[2], u[2], 30);
+    const int64_t common = (3 * (dB + dC) - 15 * (q_mul64(dB, uy2, 30) + q_mul64(dC, uz2, 30))) / 2;
+    const int64_t d[3] = {0, dB, dC};
+    const int32_t gr = q_sat32(g_r, sat);
+    for (int j = 0; j < 3; ++j) {
+        const int32_t fac = q_sat32(Q_ONE30 + q_rshr(common + 3 * d[j], 10), sat); /* Q30 */
+        g0[j] = q_sat32(-q_mul(q_sat32(q_mul(gr, u[j], 30), sat), fac, 30), sat);
+    }
+    return 1;
+}
+
+/* P0 = P_L + M_CO R (eq. 16 corrected), R in SINS_Q_POS_FRAC, P0 in SINS_Q_PC_FRAC. */
+static void launch_to_pc(const sins_q_state_t *st, const int64_t R[3], int32_t P0[3], int *sat)
+{
+    for (int i = 0; i < 3; ++i) {
+        int64_t acc = st->P_L_m[i];
+        for (int j = 0; j < 3; ++j) {
+            acc += q_mul64(R[j], st->M_CO[i][j], 30 + SINS_Q_POS_FRAC - SINS_Q_PC_FRAC);
+        }
+        P0[i] = q_sat32(acc, sat);
+    }
+}
+
+/* Gravity in launch axes at R (SINS_Q_POS_FRAC), SINS_Q_GRAV_FRAC. */
+static void gravity_launch(const sins_q_state_t *st, const int64_t R[3], int32_t g[3], int *sat)
+{
+    if (st->cfg.gravity == SINS_GRAVITY_FLAT) {
+        g[0] = 0;
+        g[1] = -Q32C(9.80665, SINS_Q_GRAV_FRAC);
+        g[2] = 0;
+        return;
+    }
+    int32_t P0[3], g0[3];
+    launch_to_pc(st, R, P0, sat);
+    (void)earth_gravity(&st->cfg.earth, P0, g0, sat);
+    for (int j = 0; j < 3; ++j) {
+        int64_t acc = 0;
+        for (int i = 0; i < 3; ++i) {
+            acc += q_mul(st->M_CO[i][j], g0[i], 30);
+        }
+        g[j] = q_sat32(acc, sat);
+    }
+}
+
+/* ---- Attitude helpers ---------------------------------------------------------------------- */
+
+static void quat_v(const sins_q_state_t *st, int32_t q[4])
+{
+    for (int i = 0; i < 4; ++i) {
+        q[i] = (int32_t)st->q_body2launch[i].v;
+    }
+}
+
+/* Hamilton product p (x) q of Q30 p and Q60 q (int64), out in Q60. */
+static void quat_mul_q30_q60(int64_t out[4], const int32_t p[4], const int64_t q[4])
+{
+    out[0] = q_mul64(q[0], p[0], 30) - q_mul64(q[1], p[1], 30) - q_mul64(q[2], p[2], 30)
+           - q_mul64(q[3], p[3], 30);
+    out[1] = q_mul64(q[1], p[0], 30) + q_mul64(q[0], p[1], 30) + q_mul64(q[3], p[2], 30)
+           - q_mul64(q[2], p[3], 30);
+    out[2] = q_mul64(q[2], p[0], 30) - q_mul64(q[3], p[1], 30) + q_mul64(q[0], p[2], 30)
+           + q_mul64(q[1], p[3], 30);
+    out[3] = q_mul64(q[3], p[0], 30) + q_mul64(q[2], p[1], 30) - q_mul64(q[1], p[2], 30)
+           + q_mul64(q[0], p[3], 30);
+}
+
+/* Q60 q60 (x) Q30 p (the frame rotation multiplies from the left). */
+static void quat_mul_q60_q30(int64_t out[4], const int64_t p[4], const int32_t q[4])
+{
+    out[0] = q_mul64(p[0], q[0], 30) - q_mul64(p[1], q[1], 30) - q_mul64(p[2], q[2], 30)
+           - q_mul64(p[3], q[3], 30);
+    out[1] = q_mul64(p[0], q[1], 30) + q_mul64(p[1], q[0], 30) + q_mul64(p[2], q[3], 30)
+           - q_mul64(p[3], q[2], 30);
+    out[2] = q_mul64(p[0], q[2], 30) - q_mul64(p[1], q[3], 30) + q_mul64(p[2], q[0], 30)
+           + q_mul64(p[3], q[1], 30);
+    out[3] = q_mul64(p[0], q[3], 30) + q_mul64(p[1], q[2], 30) - q_mul64(p[2], q[1], 30)
+           + q_mul64(p[3], q[0], 30);
+}
+
+static void quat_to_dcm(int32_t C[3][3], const int32_t q[4], int *sat)
+{
+    const int32_t w = q[0], x = q[1], y = q[2], z = q[3];
+#define P2(a, b) ((int64_t)(a) * (b)) /* Q60 */
+    C[0][0] = q_sat32(Q_ONE30 - q_rshr(P2(y, y) + P2(z, z), 29), sat);
+    C[0][1] = q_sat32(q_rshr(P2(x, y) - P2(w, z), 29), sat);
+    C[0][2] = q_sat32(q_rshr(P2(x, z) + P2(w, y), 29), sat);
+    C[1][0] = q_sat32(q_rshr(P2(x, y) + P2(w, z), 29), sat);
+    C[1][1] = q_sat32(Q_ONE30 - q_rshr(P2(x, x) + P2(z, z), 29), sat);
+    C[1][2] = q_sat32(q_rshr(P2(y, z) - P2(w, x), 29), sat);
+    C[2][0] = q_sat32(q_rshr(P2(x, z) - P2(w, y), 29), sat);
+    C[2][1] = q_sat32(q_rshr(P2(y, z) + P2(w, x), 29), sat);
+    C[2][2] = q_sat32(Q_ONE30 - q_rshr(P2(x, x) + P2(y, y), 29), sat);
+#undef P2
+}
+
+static int32_t half_angle(int32_t a) { return (int32_t)q_rshr(a, 1); }
+
+/* q_body2launch of C = Rz(pitch)^T Ry(yaw)^T Rx(roll)^T (sins.c quat_from_euler), Q30. */
+static void quat_from_euler(int32_t pitch, int32_t yaw, int32_t roll, int32_t q[4])
+{
+    int32_t sz, cz, sy, cy, sx, cx;
+    q_sincos(half_angle(pitch), &sz, &cz);
+    q_sincos(half_angle(yaw), &sy, &cy);
+    q_sincos(half_angle(roll), &sx, &cx);
+    /* qz (x) qy = (cz cy, -sz sy, cz sy, sz cy), then (x) qx */
+    const int32_t a[4] = {(int32_t)q_mul(cz, cy, 30), (int32_t)-q_mul(sz, sy, 30),
+                          (int32_t)q_mul(cz, sy, 30), (int32_t)q_mul(sz, cy, 30)};
+    q[0] = (int32_t)(q_mul(a[0], cx, 30) - q_mul(a[1], sx, 30));
+    q[1] = (int32_t)(q_mul(a[0], sx, 30) + q_mul(a[1], cx, 30));
+    q[2] = (int32_t)(q_mul(a[2], cx, 30) + q_mul(a[3], sx, 30));
+    q[3] = (int32_t)(q_mul(a[3], cx, 30) - q_mul(a[2], sx, 30));
+}
+
+/* ---- Configuration ------------------------------------------------------------------------ */
+
+static int config_valid(const sins_q_config_t *c)
+{
+    for (int i = 0; i < 3; ++i) {
+        const sins_q_gyro_t *g = &c->gyro[i];
+        const sins_q_accel_t *a = &c->accel[i];
+        if (g->kB <= 0 || g->kC <= 0 || g->kQ <= 0 || g->kD <= 0 || a->kY <= 0 || a->kI <= 0
+            || a->kK <= 0 || a->kF < 0) {
+            return 0;
+        }
+        const int64_t v = c->vel_launch_mps[i];
+        if (v > (INT64_C(10000000) << SINS_Q_VEL_FRAC) || v < -(INT64_C(10000000) << SINS_Q_VEL_FRAC)) {
+            return 0; /* beyond 1e7 m/s */
+        }
+    }
+    const sins_q_earth_t *e = &c->earth;
+    const int32_t half_pi = Q32C(1.5707963267948966, SINS_Q_ANGLE_FRAC);
+    const int32_t two_pi = Q32C(6.283185307179586, SINS_Q_ANGLE_FRAC);
+    /* the gimbal column of the gyro Jacobian, B/(H dt), must stay below 1.5 in Q30 */
+    int64_t jg_max = 0;
+    for (int i = 0; i < 3 && c->dt_s > 0; ++i) {
+        const int64_t jg = q_div((int64_t)c->gyro[i].kB << (30 - SINS_Q_KB_FRAC + SINS_Q_DT_FRAC),
+                                 c->dt_s); /* Q30 */
+        jg_max = (jg > jg_max) ? jg : jg_max;
+    }
+    return (c->model == SINS_MODEL_LINEAR || c->model == SINS_MODEL_STATIC
+            || c->model == SINS_MODEL_DYNAMIC)
+        && (c->gravity == SINS_GRAVITY_FLAT || c->gravity == SINS_GRAVITY_EARTH)
+        && (c->earth_rotation == 0 || c->earth_rotation == 1)
+        && e->a > Q32C(1e6, SINS_Q_PC_FRAC) && e->b > Q32C(1e6, SINS_Q_PC_FRAC)
+        && e->c > Q32C(1e6, SINS_Q_PC_FRAC) && e->GM > 0
+        && e->omega_ie >= -Q32C(1e-3, SINS_Q_EARTH_RATE_FRAC)
+        && e->omega_ie <= Q32C(1e-3, SINS_Q_EARTH_RATE_FRAC)
+        && c->dt_s >= Q32C(1.0 / 4000.0 * 0.999999, SINS_Q_DT_FRAC)
+        && c->dt_s <= Q32C(1.0 / 50.0 * 1.000001, SINS_Q_DT_FRAC)
+        && jg_max < (INT64_C(3) << 29)
+        && c->lat_rad >= -half_pi && c->lat_rad <= half_pi
+        && c->lon_rad >= -two_pi && c->lon_rad <= two_pi
+        && c->alt_m >= -Q32C(1e7, SINS_Q_PC_FRAC) && c->alt_m <= Q32C(1e7, SINS_Q_PC_FRAC)
+        && c->yaw_rad >= -half_pi && c->yaw_rad <= half_pi
+        && c->newton_max_iter >= 1u && c->newton_max_iter <= 32u && c->newton_tol_radps >= 1
+        && c->acc_det_min > 0 && c->acc_det_min < Q_ONE30
+        && c->angle_max_rad > 0 && c->angle_max_rad <= Q32C(3.2, SINS_Q_ANGLE_FRAC)
+        && c->stick_rate_radps > 0;
+}
+
+int sins_q_init(sins_q_state_t *st, const sins_q_config_t *cfg)
+{
+    if (st == NULL || cfg == NULL) {
+        return SINS_E_ARG;
+    }
+    memset(st, 0, sizeof *st);
+    if (!config_valid(cfg)) {
+        return SINS_E_CONFIG;
+    }
+    st->cfg = *cfg;
+    st->inv_h_hz = (int32_t)q_div(INT64_C(1) << (SINS_Q_DT_FRAC + 16), cfg->dt_s);   /* Q16 */
+    st->inv_h2 = (int32_t)q_div((int64_t)st->inv_h_hz * st->inv_h_hz, INT64_C(1) << 26); /* Q6 */
+    int sat = 0;
+    int32_t q[4];
+    quat_from_euler(cfg->pitch_rad, cfg->yaw_rad, cfg->roll_rad, q);
+    for (int i = 0; i < 4; ++i) {
+        st->q_body2launch[i].v = q[i];
+    }
+    quat_to_dcm(st->C_body2launch, q, &sat);
+    for (int i = 0; i < 3; ++i) {
+        st->V_launch_mps[i].v = cfg->vel_launch_mps[i];
+    }
+    /* launch axes (erratum 8), origin, Earth rate in launch axes: sins_earth.c */
+    int32_t sp, cp, sl, cl, sa, ca;
+    q_sincos(cfg->lat_rad, &sp, &cp);
+    q_sincos(cfg->lon_rad, &sl, &cl);
+    q_sincos(cfg->azimuth_rad, &sa, &ca);
+    const int32_t up[3] = {(int32_t)q_mul(cp, cl, 30), (int32_t)q_mul(cp, sl, 30), sp};
+    const int32_t north[3] = {(int32_t)-q_mul(sp, cl, 30), (int32_t)-q_mul(sp, sl, 30), cp};
+    const int32_t east[3] = {-sl, cl, 0};
+    for (int i = 0; i < 3; ++i) {
+        st->M_CO[i][0] = (int32_t)(q_mul(ca, north[i], 30) + q_mul(sa, east[i], 30));
+        st->M_CO[i][1] = up[i];
+        st->M_CO[i][2] = (int32_t)(q_mul(ca, east[i], 30) - q_mul(sa, north[i], 30));
+    }
+    const int64_t r = (int64_t)earth_surface_radius(&cfg->earth, up) + cfg->alt_m;
+    for (int i = 0; i < 3; ++i) {
+        st->P_L_m[i] = q_sat32(q_mul64(r, up[i], 30), &sat);
+    }
+    for (int j = 0; j < 3; ++j) {
+        int64_t acc = 0;
+        for (int i = 0; i < 3; ++i) {
+            acc += q_mul(st->M_CO[i][j], st->P_L_m[i], 30);
+        }
+        st->R_L_launch_m[j] = q_sat32(acc, &sat);
+        st->omega_ie_L[j] = cfg->earth_rotation
+            ? (int32_t)q_mul(st->M_CO[2][j], cfg->earth.omega_ie, 30) : 0;
+    }
+    return sat ? SINS_E_CONFIG : SINS_OK;
+}
+
+/* ---- Sample window (sins.c window_push) ---------------------------------------------------- */
+
+static int angle_ok(const sins_q_state_t *st, int32_t x)
+{
+    return x <= st->cfg.angle_max_rad && x >= -st->cfg.angle_max_rad;
+}
+
+static void window_push(sins_q_state_t *st, const sins_q_sample_t *in)
+{
+    for (int s = 0; s < 2; ++s) {
+        memcpy(st->beta_win[s], st->beta_win[s + 1], sizeof st->beta_win[s]);
+        memcpy(st->phi_win[s], st->phi_win[s + 1], sizeof st->phi_win[s]);
+        st->win_flags[s] = st->win_flags[s + 1];
+    }
+    int ok = !in->missing;
+    for (int j = 0; j < 3 && ok; ++j) {
+        ok = angle_ok(st, in->beta_rad[j]) && angle_ok(st, in->phi_rad[j]);
+    }
+    if (ok) {
+        memcpy(st->beta_win[2], in->beta_rad, sizeof st->beta_win[2]);
+        memcpy(st->phi_win[2], in->phi_rad, sizeof st->phi_win[2]);
+        st->win_flags[2] = 0u;
+        if (st->bad_run > N_EXTRAPOLATE) { /* back after a held gap: restart the differences */
+            for (int s = 0; s < 2; ++s) {
+                memcpy(st->beta_win[s], in->beta_rad, sizeof st->beta_win[s]);
+                memcpy(st->phi_win[s], in->phi_rad, sizeof st->phi_win[s]);
+            }
+        }
+        st->bad_run = 0u;
+        return;
+    }
+    st->win_flags[2] = in->missing ? SINS_ST_SAMPLE_MISSING : SINS_ST_INPUT_REJECTED;
+    if (in->missing) {
+        st->counters.samples_missing++;
+    } else {
+        st->counters.input_rejected++;
+    }
+    st->bad_run++;
+    const int slope = (st->n_in >= 2u && st->bad_run <= N_EXTRAPOLATE);
+    for (int j = 0; j < 3; ++j) {
+        const int32_t b1 = (st->n_in >= 1u) ? st->beta_win[1][j] : 0;
+        const int32_t p1 = (st->n_in >= 1u) ? st->phi_win[1][j] : 0;
+        /* |b1|, |b0| <= angle_max <= 3.2 rad: 2 b1 - b0 stays inside the format */
+        st->beta_win[2][j] = slope ? 2 * b1 - st->beta_win[0][j] : b1;
+        st->phi_win[2][j] = slope ? 2 * p1 - st->phi_win[0][j] : p1;
+    }
+}
+
+typedef struct {
+    int32_t beta[3], beta_d[3], beta_dd[3]; /* ANGLE, ANGLE_D, ANGLE_DD formats */
+    int32_t phi[3], phi_d[3], phi_dd[3];
+} q_angles_t;
+
+/* sins.c differentiate(): the same three formulas, in integers. */
+static void differentiate(const sins_q_state_t *st, int at, int have3, q_angles_t *a, int *sat)
+{
+    const unsigned sh_d = SINS_Q_ANGLE_FRAC + 16 - SINS_Q_ANGLE_D_FRAC;  /* Q28 * Q16 -> Q20 */
+    const unsigned sh_dd = SINS_Q_ANGLE_FRAC + 6 - SINS_Q_ANGLE_DD_FRAC; /* Q28 * Q6 -> Q12 */
+    for (int j = 0; j < 3; ++j) {
+        for (int m = 0; m < 2; ++m) {
+            const int32_t (*x)[3] = (m == 0) ? st->beta_win : st->phi_win;
+            const int64_t x0 = x[0][j], x1 = x[1][j], x2 = x[2][j];
+            int32_t v, d, dd;
+            if (!have3) {
+                v = (int32_t)((at == 1) ? x1 : x2);
+                d = q_sat32(q_mul64(x2 - x1, st->inv_h_hz, sh_d), sat);
+                dd = 0;
+            } else if (at == 1) {
+                v = (int32_t)x1;
+                d = q_sat32(q_mul64(x2 - x0, st->inv_h_hz, sh_d + 1u), sat);
+                dd = q_sat32(q_mul64(x2 - 2 * x1 + x0, st->inv_h2, sh_dd), sat);
+            } else {
+                v = (int32_t)x2;
+                d = q_sat32(q_mul64(3 * x2 - 4 * x1 + x0, st->inv_h_hz, sh_d + 1u), sat);
+                dd = q_sat32(q_mul64(x2 - 2 * x1 + x0, st->inv_h2, sh_dd), sat);
+            }
+            if (m == 0) {
+                a->beta[j] = v;
+                a->beta_d[j] = d;
+                a->beta_dd[j] = dd;
+            } else {
+                a->phi[j] = v;
+                a->phi_d[j] = d;
+                a->phi_dd[j] = dd;
+            }
+        }
+    }
+}
+
+/* ---- Inversion (sins_inversion.c) --------------------------------------------------------- */
+
+/* domega_g for the gimbal axis of instrument i: (w_g - w_prev_g) / h, or at k = 0 the linear
+ * reading's derivative -C beta'_g / H. SINS_Q_WDOT_FRAC. */
+static int64_t wdot_of(const sins_q_state_t *st, int first, int i, const int32_t w[3],
+                       const q_angles_t *a)
+{
+    const int g = AX_GIMBAL(i);
+    if (first) {
+        return -q_mul(st->cfg.gyro[g].kC, a->beta_d[AX_GIMBAL(g)],
+                      SINS_Q_KC_FRAC + SINS_Q_ANGLE_D_FRAC - SINS_Q_WDOT_FRAC);
+    }
+    return q_mul64((int64_t)w[g] - st->omega_prev[g], st->inv_h_hz,
+                   SINS_Q_RATE_FRAC + 16 - SINS_Q_WDOT_FRAC);
+}
+
+/* eq. (1) (or (3) for STATIC) divided by H, by Newton's method with the analytic Jacobian
+ * (the SymPy derivation of sins_gyro_model_gen.h over H). Returns iterations, -1 at the bound,
+ * -2 singular. */
+static int gyro_solve(const sins_q_state_t *st, int first, const q_angles_t *a, int32_t w[3],
+                      int *sat)
+{
+    const sins_q_config_t *cfg = &st->cfg;
+    const int dyn = (cfg->model == SINS_MODEL_DYNAMIC);
+    int32_t s[3], c[3], cs[3], c2[3];
+    for (int i = 0; i < 3; ++i) {
+        q_sincos(a->beta[AX_GIMBAL(i)], &s[i], &c[i]);
+        cs[i] = (int32_t)q_mul(c[i], s[i], 30);
+        c2[i] = (int32_t)(q_mul(c[i], c[i], 30) - q_mul(s[i], s[i], 30));
+    }
+    for (uint32_t it = 1; it <= cfg->newton_max_iter; ++it) {
+        int32_t J[3][3], r[3];
+        for (int i = 0; i < 3; ++i) {
+            const sins_q_gyro_t *p = &cfg->gyro[i];
+            const int g = AX_GIMBAL(i);
+            const int32_t wi = w[AX_IN(i)], wc = w[AX_CR(i)];
+            const int64_t wdot = wdot_of(st, first, i, w, a);              /* Q16 */
+            const int64_t acc = (dyn ? (int64_t)a->beta_dd[g] * 16 : 0) + wdot; /* Q16 */
+            int64_t res = q_mul64(acc, p->kB, SINS_Q_KB_FRAC + 16 - SINS_Q_RATE_FRAC);
+            res += q_mul(p->kC, a->beta[g], SINS_Q_KC_FRAC + SINS_Q_ANGLE_FRAC - SINS_Q_RATE_FRAC);
+            res += q_mul(c[i], wi, 30) + q_mul(s[i], wc, 30);
+            const unsigned R = SINS_Q_RATE_FRAC;
+            const int64_t wi2 = q_mul(wi, wi, R), wc2 = q_mul(wc, wc, R), wic = q_mul(wi, wc, R);
+            const int64_t tq = q_mul64(wi2 - wc2, cs[i], 30) - q_mul64(wic, c2[i], 30); /* rate format */
+            res += q_mul64(tq, p->kQ, SINS_Q_KQ_FRAC);
+            if (dyn) {
+                res += q_mul(p->kD, a->beta_d[g], SINS_Q_KD_FRAC + SINS_Q_ANGLE_D_FRAC - SINS_Q_RATE_FRAC);
+            }
+            r[i] = q_sat32(-res, sat);
+            /* dr/dw_in = c + Q/H (2 c s w_in - c2 w_cr), dr/dw_cr = s + Q/H (-2 c s w_cr - c2 w_in) */
+            const int64_t din = 2 * q_mul(cs[i], wi, 30) - q_mul(c2[i], wc, 30); /* rate format */
+            const int64_t dcr = -2 * q_mul(cs[i], wc, 30) - q_mul(c2[i], wi, 30);
+            J[i][AX_IN(i)] = q_sat32(c[i] + q_mul64(din, p->kQ, SINS_Q_KQ_FRAC + SINS_Q_RATE_FRAC - 30), sat);
+            J[i][AX_CR(i)] = q_sat32(s[i] + q_mul64(dcr, p->kQ, SINS_Q_KQ_FRAC + SINS_Q_RATE_FRAC - 30), sat);
+            J[i][g] = first ? 0 : q_sat32(q_mul(p->kB, st->inv_h_hz, SINS_Q_KB_FRAC + 16 - 30), sat);
+        }
+        int32_t delta[3];
+        const int32_t det = q_solve3((const int32_t (*)[3])J, r, 1 << 10, delta, sat);
+        if (det < (1 << 10) && det > -(1 << 10)) {
+            return -2;
+        }
+        int32_t step = 0;
+        for (int j = 0; j < 3; ++j) {
+            w[j] = q_sat32((int64_t)w[j] + delta[j], sat);
+            const int32_t ad = delta[j] >= 0 ? delta[j] : -delta[j];
+            step = ad > step ? ad : step;
+        }
+        if (step <= cfg->newton_tol_radps) {
+            return (int)it;
+        }
+    }
+    return -1;
+}
+
+/* eq. (2) (or (4)) divided by m L: A W = rhs with A = [cos phi, sin phi, 0] rows. */
+static int accel_solve(const sins_q_config_t *cfg, const q_angles_t *a, const int64_t domega[3],
+                       int32_t W[3], int *stuck, int *sat)
+{
+    int32_t A[3][3], rhs[3];
+    *stuck = 0;
+    for (int i = 0; i < 3; ++i) {
+        const sins_q_accel_t *p = &cfg->accel[i];
+        const int g = AX_GIMBAL(i);
+        const int32_t phi = a->phi[g];
+        int32_t sphi, cphi;
+        q_sincos(phi, &sphi, &cphi);
+        A[i][AX_IN(i)] = cphi;
+        A[i][AX_CR(i)] = sphi;
+        A[i][g] = 0;
+        int64_t acc = domega[g]; /* Q16 */
+        if (cfg->model == SINS_MODEL_DYNAMIC) {
+            acc += (int64_t)a->phi_dd[g] * 16;
+        }
+        int64_t torque = q_mul(p->kY, phi, SINS_Q_KY_FRAC + SINS_Q_ANGLE_FRAC - SINS_Q_FORCE_FRAC)
+                       + q_mul64(acc, p->kI, SINS_Q_KI_FRAC + 16 - SINS_Q_FORCE_FRAC);
+        if (cfg->model == SINS_MODEL_DYNAMIC) {
+            const int32_t phi_d = a->phi_d[g];
+            torque += q_mul(p->kK, phi_d, SINS_Q_KK_FRAC + SINS_Q_ANGLE_D_FRAC - SINS_Q_FORCE_FRAC);
+            if (p->kF > 0) {
+                const int64_t f = p->kF; /* Qco/(m L) is kept in the force format */
+                if (phi_d > cfg->stick_rate_radps) {
+                    torque += f;
+                } else if (phi_d < -cfg->stick_rate_radps) {
+                    torque -= f;
+                } else {
+                    *stuck = 1;
+                }
+            }
+        }
+        rhs[i] = q_sat32(-torque, sat);
+    }
+    /* det(A) = cos cos cos + sin sin sin (erratum 2), already normalised by prod(m L) */
+    const int32_t det = q_solve3((const int32_t (*)[3])A, rhs, cfg->acc_det_min, W, sat);
+    return (det >= cfg->acc_det_min || det <= -cfg->acc_det_min) ? 0 : -1;
+}
+
+/* ---- Navigation update k-1 -> k (sins.c nav_update) --------------------------------------- */
+
+/* (5 x_k + 8 x_{k-1} - x_{k-2}) h / 12 (the trapezoid alone without x_{k-2}), int64 in the
+ * format of x (sh = frac(x) + DT - out frac). */
+static int64_t step_integral(int64_t x2, int64_t x1, int64_t x0, int have2, int32_t h, unsigned sh)
+{
+    const int64_t curv = have2 ? (x0 - x1) - (x1 - x2) : 0;
+    return q_div(q_mul64(6 * (x1 + x0) - curv, h, sh), 12);
+}
+
+#if defined(__GNUC__)
+__attribute__((noinline))
+#endif
+static void nav_update(sins_q_state_t *st, uint32_t k, const int32_t w1[3], const int32_t f1[3],
+                       int *sat)
+{
+    const int32_t h = st->cfg.dt_s;
+    const int32_t *w0 = st->omega_prev, *f0 = st->W_prev;
+    const int have2 = (k >= 2u);
+    int32_t A0[3], A1[3];
+    int64_t F0[3], F1[3];
+    for (int j = 0; j < 3; ++j) {
+        A0[j] = q_sat32(q_mul(w0[j], h, SINS_Q_RATE_FRAC + SINS_Q_DT_FRAC - 30), sat);
+        A1[j] = q_sat32(q_mul(w1[j], h, SINS_Q_RATE_FRAC + SINS_Q_DT_FRAC - 30), sat);
+        F0[j] = q_mul(f0[j], h, SINS_Q_FORCE_FRAC + SINS_Q_DT_FRAC - SINS_Q_DV_FRAC);
+        F1[j] = q_mul(f1[j], h, SINS_Q_FORCE_FRAC + SINS_Q_DT_FRAC - SINS_Q_DV_FRAC);
+    }
+    /* Attitude, eq. (7): rotation vector (Q40) = int omega + (1/12) A0 x A1 */
+    int64_t rot[3];
+    for (int j = 0; j < 3; ++j) {
+        rot[j] = step_integral(st->omega_prev2[j], w0[j], w1[j], have2, h,
+                               SINS_Q_RATE_FRAC + SINS_Q_DT_FRAC - 40);
+    }
+    {
+        const int64_t cx[3] = {(int64_t)A0[1] * A1[2] - (int64_t)A0[2] * A1[1],
+                               (int64_t)A0[2] * A1[0] - (int64_t)A0[0] * A1[2],
+                               (int64_t)A0[0] * A1[1] - (int64_t)A0[1] * A1[0]}; /* Q60 */
+        for (int j = 0; j < 3; ++j) {
+            rot[j] += q_div(q_rshr(cx[j], 20), 12);
+        }
+    }
+    /* Velocity, eq. (14), Q40 per step: int W + rotation and sculling terms, as sins.c */
+    int64_t dv[3], x00[3], x01[3], x10[3], x11[3], vbar[3], av[3], aav[3];
+    int32_t abar[3];
+    for (int j = 0; j < 3; ++j) {
+        dv[j] = step_integral(st->W_prev2[j], f0[j], f1[j], have2, h,
+                              SINS_Q_FORCE_FRAC + SINS_Q_DT_FRAC - SINS_Q_DV_FRAC);
+        abar[j] = (int32_t)q_rshr((int64_t)A0[j] + A1[j], 1);
+        vbar[j] = q_rshr(F0[j] + F1[j], 1);
+    }
+    cross_q30_64(x00, A0, F0);
+    cross_q30_64(x01, A0, F1);
+    cross_q30_64(x10, A1, F0);
+    cross_q30_64(x11, A1, F1);
+    cross_q30_64(av, abar, vbar);
+    cross_q30_64(aav, abar, av);
+    for (int j = 0; j < 3; ++j) { /* (x00 + x11)/8 + 5 x01/24 + x10/24 + aav/6 */
+        dv[j] += q_div(3 * (x00[j] + x11[j]) + 5 * x01[j] + x10[j] + 4 * aav[j], 24);
+    }
+    int64_t dvl[3]; /* launch axes, Q40 */
+    for (int i = 0; i < 3; ++i) {
+        dvl[i] = 0;
+        for (int j = 0; j < 3; ++j) {
+            dvl[i] += q_mul64(dv[j], st->C_body2launch[i][j], 30);
+        }
+    }
+    const int32_t *w_ie = st->omega_ie_L;
+    const int rotating = st->cfg.earth_rotation;
+    if (rotating) { /* (I - h/2 [w_ie x]) */
+        int64_t t2[3];
+        cross_64(t2, w_ie, dvl, SINS_Q_EARTH_RATE_FRAC);
+        for (int j = 0; j < 3; ++j) {
+            dvl[j] -= q_mul64(t2[j], h, SINS_Q_DT_FRAC + 1);
+        }
+    }
+    int64_t R0[3], V0[3], Rmid[3];
+    for (int j = 0; j < 3; ++j) {
+        R0[j] = st->R_launch_m[j].v;
+        V0[j] = st->V_launch_mps[j].v;
+        Rmid[j] = R0[j] + q_mul64(V0[j], h, SINS_Q_DT_FRAC + 1); /* same formats */
+    }
+    int32_t g32[3];
+    gravity_launch(st, Rmid, g32, sat);
+    int64_t g[3] = {g32[0], g32[1], g32[2]}; /* SINS_Q_GRAV_FRAC */
+    if (rotating) {
+        int32_t Rgeo[3];
+        for (int j = 0; j < 3; ++j) {
+            Rgeo[j] = q_sat32((int64_t)st->R_L_launch_m[j]
+                              + q_rshr(Rmid[j], SINS_Q_POS_FRAC - SINS_Q_PC_FRAC), sat);
+        }
+        /* centrifugal w x (w x R_geo): Q40 x Q7 -> Q24 m/s, then x Q40 -> Q24 m/s^2 */
+        const int64_t wr[3] = {
+            q_rshr((int64_t)w_ie[1] * Rgeo[2] - (int64_t)w_ie[2] * Rgeo[1], 23),
+            q_rshr((int64_t)w_ie[2] * Rgeo[0] - (int64_t)w_ie[0] * Rgeo[2], 23),
+            q_rshr((int64_t)w_ie[0] * Rgeo[1] - (int64_t)w_ie[1] * Rgeo[0], 23)};
+        int64_t cen[3], Vmid[3], cor[3];
+        cross_64(cen, w_ie, wr, SINS_Q_EARTH_RATE_FRAC);
+        for (int j = 0; j < 3; ++j) {
+            g[j] -= cen[j];
+            Vmid[j] = V0[j] + q_rshr(q_rshr(dvl[j], SINS_Q_DV_FRAC - SINS_Q_VEL_FRAC)
+                                     + q_mul64(g[j], h, SINS_Q_GRAV_FRAC + SINS_Q_DT_FRAC - SINS_Q_VEL_FRAC), 1);
+        }
+        cross_64(cor, w_ie, Vmid, SINS_Q_EARTH_RATE_FRAC + SINS_Q_VEL_FRAC - SINS_Q_GRAV_FRAC);
+        for (int j = 0; j < 3; ++j) {
+            g[j] -= 2 * cor[j];
+        }
+    }
+    for (int j = 0; j < 3; ++j) { /* exact: the bits below 2^-32 m/s are carried */
+        q_acc_add(&st->V_launch_mps[j], dvl[j], 1, SINS_Q_DV_FRAC - SINS_Q_VEL_FRAC);
+        q_acc_add(&st->V_launch_mps[j], g[j], h, SINS_Q_GRAV_FRAC + SINS_Q_DT_FRAC - SINS_Q_VEL_FRAC);
+    }
+    for (int j = 0; j < 3; ++j) { /* R += (V_{k-1} + V_k) h / 2, carried */
+        q_acc_add(&st->R_launch_m[j], V0[j] + st->V_launch_mps[j].v, h,
+                  SINS_Q_VEL_FRAC + SINS_Q_DT_FRAC - SINS_Q_POS_FRAC + 1);
+    }
+    /* q += q (x) dq with dq = (cos(th/2) - 1, sin(th/2)/th rot), series to th^8 (|th| <= 1) */
+    int32_t r30[3];
+    int64_t th2 = 0;
+    for (int j = 0; j < 3; ++j) {
+        r30[j] = q_sat32(q_rshr(rot[j], 10), sat);
+        th2 += q_mul(r30[j], r30[j], 30);
+    }
+    if (th2 > Q_ONE30) {
+        th2 = Q_ONE30;
+        *sat = 1;
+    }
+    const int32_t t2 = (int32_t)th2;
+    int32_t dw = (int32_t)-Q32C(1.0 / 10321920.0, 30);
+    dw = (int32_t)(Q32C(1.0 / 46080.0, 30) + q_mul(t2, dw, 30));
+    dw = (int32_t)(-Q32C(1.0 / 384.0, 30) + q_mul(t2, dw, 30));
+    dw = (int32_t)(Q32C(1.0 / 8.0, 30) + q_mul(t2, dw, 30));
+    dw = (int32_t)-q_mul(t2, dw, 30); /* -(th2/8 - th2^2/384 + ...) */
+    int32_t kv = Q32C(1.0 / 185794560.0, 30);
+    kv = (int32_t)(-Q32C(1.0 / 645120.0, 30) + q_mul(t2, kv, 30));
+    kv = (int32_t)(Q32C(1.0 / 3840.0, 30) + q_mul(t2, kv, 30));
+    kv = (int32_t)(-Q32C(1.0 / 48.0, 30) + q_mul(t2, kv, 30));
+    kv = (int32_t)(Q32C(0.5, 30) + q_mul(t2, kv, 30));
+    const int64_t dq[4] = {(int64_t)dw * Q_ONE30, q_mul64(rot[0], kv, 10), q_mul64(rot[1], kv, 10),
+                           q_mul64(rot[2], kv, 10)}; /* Q60 */
+    int32_t q[4];
+    int64_t inc[4];
+    quat_v(st, q);
+    quat_mul_q30_q60(inc, q, dq);
+    for (int i = 0; i < 4; ++i) {
+        q_acc_add(&st->q_body2launch[i], inc[i], 1, 30);
+    }
+    if (rotating) { /* q = exp(-w_ie h / 2) (x) q */
+        quat_v(st, q);
+        int64_t e[4]; /* Q60; e[0] = -(W h)^2 / 8 is below 2^-60 at 50 Hz and above */
+        e[0] = 0;
+        for (int j = 0; j < 3; ++j) {
+            e[1 + j] = -q_mul(w_ie[j], h, SINS_Q_EARTH_RATE_FRAC + SINS_Q_DT_FRAC - 60 + 1);
+        }
+        quat_mul_q60_q30(inc, e, q);
+        for (int i = 0; i < 4; ++i) {
+            q_acc_add(&st->q_body2launch[i], inc[i], 1, 30);
+        }
+    }
+    /* renormalise to first order: q (1 + (1 - |q|^2) / 2) */
+    quat_v(st, q);
+    int64_t n2 = 0;
+    for (int i = 0; i < 4; ++i) {
+        n2 += (int64_t)q[i] * q[i];
+    }
+    const int32_t e30 = q_sat32(q_rshr((INT64_C(1) << 60) - n2, 31), sat);
+    for (int i = 0; i < 4; ++i) {
+        q_acc_add(&st->q_body2launch[i], (int64_t)q[i] * e30, 1, 30);
+    }
+    quat_v(st, q);
+    quat_to_dcm(st->C_body2launch, q, sat);
+}
+
+/* ---- One solution ------------------------------------------------------------------------- */
+
+static void euler_from_C(const int32_t C[3][3], int32_t *pitch, int32_t *yaw, int32_t *roll)
+{
+    /* M = C^T: m11 = C00, m12 = C10, m13 = C20, m23 = C21, m33 = C22 */
+    const uint64_t cy2 = (uint64_t)((int64_t)C[0][0] * C[0][0]) + (uint64_t)((int64_t)C[1][0] * C[1][0]);
+    *yaw = q_atan2(-(int64_t)C[2][0], (int64_t)q_isqrt(cy2));
+    *pitch = q_atan2(C[1][0], C[0][0]);
+    *roll = q_atan2(C[2][1], C[2][2]);
+}
+
+static void geocentric(const sins_q_state_t *st, int32_t *lat, int32_t *lon, int32_t *h, int *sat)
+{
+    int64_t R[3];
+    int32_t P0[3];
+    for (int j = 0; j < 3; ++j) {
+        R[j] = st->R_launch_m[j].v;
+    }
+    launch_to_pc(st, R, P0, sat);
+    const uint64_t xy2 = (uint64_t)((int64_t)P0[0] * P0[0]) + (uint64_t)((int64_t)P0[1] * P0[1]);
+    const uint64_t r2 = xy2 + (uint64_t)((int64_t)P0[2] * P0[2]);
+    const uint32_t r = q_isqrt(r2);
+    if (r == 0u) {
+        const int32_t z0[3] = {0, 0, Q_ONE30};
+        *lat = *lon = 0;
+        *h = -earth_surface_radius(&st->cfg.earth, z0);
+        return;
+    }
+    int32_t u[3];
+    for (int i = 0; i < 3; ++i) {
+        u[i] = (int32_t)q_div((int64_t)P0[i] * Q_ONE30, (int64_t)r);
+    }
+    *lat = q_atan2(P0[2], (int64_t)q_isqrt(xy2));
+    *lon = q_atan2(P0[1], P0[0]);
+    *h = q_sat32((int64_t)r - earth_surface_radius(&st->cfg.earth, u), sat);
+}
+
+static void solve_at(sins_q_state_t *st, int at, int have3, uint32_t k, uint32_t flags,
+                     sins_q_solution_t *out)
+{
+    const sins_q_config_t *cfg = &st->cfg;
+    const int first = (k == 0u);
+    int sat = 0;
+    q_angles_t a;
+    differentiate(st, at, have3, &a, &sat);
+    uint32_t status = flags;
+    if (first || !have3 || at == 2) {
+        status |= SINS_ST_STARTUP;
+    }
+    int32_t w[3], f[3];
+    uint32_t iters = 0u;
+    if (cfg->model == SINS_MODEL_LINEAR) {
+        for (int i = 0; i < 3; ++i) {
+            const int g = AX_GIMBAL(i);
+            w[i] = q_sat32(-q_mul(cfg->gyro[i].kC, a.beta[g],
+                                  SINS_Q_KC_FRAC + SINS_Q_ANGLE_FRAC - SINS_Q_RATE_FRAC), &sat);
+            f[i] = q_sat32(-q_mul(cfg->accel[i].kY, a.phi[g],
+                                  SINS_Q_KY_FRAC + SINS_Q_ANGLE_FRAC - SINS_Q_FORCE_FRAC), &sat);
+        }
+    } else {
+        for (int i = 0; i < 3; ++i) {
+            w[i] = first ? q_sat32(-q_mul(cfg->gyro[i].kC, a.beta[AX_GIMBAL(i)],
+                                          SINS_Q_KC_FRAC + SINS_Q_ANGLE_FRAC - SINS_Q_RATE_FRAC), &sat)
+                         : st->omega_prev[i];
+        }
+        const int rc = gyro_solve(st, first, &a, w, &sat);
+        if (rc == -1) {
+            status |= SINS_ST_NEWTON_NOCONV;
+            st->counters.newton_noconv++;
+            iters = cfg->newton_max_iter;
+        } else if (rc < 0) {
+            status |= SINS_ST_OMEGA_HELD;
+            st->counters.omega_held++;
+            memcpy(w, st->omega_good, sizeof w);
+            iters = cfg->newton_max_iter;
+        } else {
+            iters = (uint32_t)rc;
+        }
+        int64_t domega[3];
+        for (int i = 0; i < 3; ++i) { /* indexed by axis: instrument i's gimbal is axis g */
+            domega[AX_GIMBAL(i)] = wdot_of(st, first, i, w, &a);
+        }
+        int stuck = 0;
+        memcpy(f, st->W_good, sizeof f);
+        if (accel_solve(cfg, &a, domega, f, &stuck, &sat) != 0) {
+            status |= SINS_ST_ACC_SINGULAR;
+            st->counters.acc_singular++;
+            memcpy(f, st->W_good, sizeof f);
+        }
+        if (stuck) {
+            status |= SINS_ST_STICTION;
+            st->counters.stiction++;
+        }
+    }
+    if (!first) {
+        nav_update(st, k, w, f, &sat);
+    }
+    memcpy(st->omega_prev2, st->omega_prev, sizeof w);
+    memcpy(st->W_prev2, st->W_prev, sizeof f);
+    memcpy(st->omega_prev, w, sizeof w);
+    memcpy(st->W_prev, f, sizeof f);
+    memcpy(st->omega_good, w, sizeof w);
+    memcpy(st->W_good, f, sizeof f);
+
+    out->k = k;
+    out->newton_iter = iters;
+    memcpy(out->omega_body_radps, w, sizeof w);
+    memcpy(out->W_body_mps2, f, sizeof f);
+    euler_from_C((const int32_t (*)[3])st->C_body2launch, &out->pitch_rad, &out->yaw_rad,
+                 &out->roll_rad);
+    for (int j = 0; j < 3; ++j) {
+        out->V_launch_mps[j] = st->V_launch_mps[j].v;
+        out->R_launch_m[j] = st->R_launch_m[j].v;
+    }
+    geocentric(st, &out->lat_rad, &out->lon_rad, &out->h_m, &sat);
+    if (sat) {
+        status |= SINS_ST_SATURATED;
+        st->saturated++;
+    }
+    out->status = status;
+    st->counters.solutions_out++;
+}
+
+/* ---- API ---------------------------------------------------------------------------------- */
+
+int sins_q_step(sins_q_state_t *st, const sins_q_sample_t *in, sins_q_solution_t *out)
+{
+    if (st == NULL || in == NULL || out == NULL) {
+        return SINS_E_ARG;
+    }
+    if (st->cfg.dt_s <= 0 || st->finished) {
+        return SINS_E_STATE;
+    }
+    window_push(st, in);
+    st->n_in++;
+    st->counters.samples_in++;
+    if (st->n_in < 2u) {
+        return 0;
+    }
+    const uint32_t k = st->n_in - 2u;
+    const int have3 = (st->n_in >= 3u);
+    const uint32_t flags = st->win_flags[1] | st->win_flags[2] | (have3 ? st->win_flags[0] : 0u);
+    solve_at(st, 1, have3, k, flags, out);
+    return 1;
+}
+
+int sins_q_finish(sins_q_state_t *st, sins_q_solution_t *out)
+{
+    if (st == NULL || out == NULL) {
+        return SINS_E_ARG;
+    }
+    if (st->cfg.dt_s <= 0 || st->finished) {
+        return SINS_E_STATE;
+    }
+    st->finished = 1;
+    if (st->n_in < 2u) {
+        return 0;
+    }
+    const int have3 = (st->n_in >= 3u);
+    const uint32_t flags = st->win_flags[1] | st->win_flags[2] | (have3 ? st->win_flags[0] : 0u);
+    solve_at(st, 2, have3, st->n_in - 1u, flags, out);
+    return 1;
+}

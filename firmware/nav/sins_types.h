@@ -1,0 +1,54 @@
+/*
+ * sins_types.h - what the float core (sins.h) and the fixed-point core (fixed/sins_q.h) share:
+ * the models and options, the status bits of a solution, the run counters and the error codes.
+ * No real type here, so the fixed build includes no floating-point declaration.
+ */
+#ifndef SINS_TYPES_H
+#define SINS_TYPES_H
+
+#include <stdint.h>
+
+typedef enum {
+    SINS_MODEL_LINEAR = 0,  /* scale-factor reading: omega_in = -C beta / H, W_in = -ky phi / (m L) */
+    SINS_MODEL_STATIC = 1,  /* eq. (3)-(4): steady-state balance with cross-axis, Q and domega terms */
+    SINS_MODEL_DYNAMIC = 2  /* eq. (1)-(2): full balance with beta', beta'', phi', phi'', friction */
+} sins_model_t;
+
+typedef enum {
+    SINS_GRAVITY_FLAT = 0,  /* uniform SINS_G0_MPS2 along -YC */
+    SINS_GRAVITY_EARTH = 1  /* triaxial Earth: gradient of MacCullagh's potential at the position */
+} sins_gravity_t;
+
+/* Status bits of a solution. */
+#define SINS_ST_STARTUP        (1u << 0) /* first/last sample: one-sided differences, domega = 0 */
+#define SINS_ST_NEWTON_NOCONV  (1u << 1) /* gyro Newton solve hit its iteration bound */
+#define SINS_ST_OMEGA_HELD     (1u << 2) /* gyro solve failed (non-finite): last good omega held */
+#define SINS_ST_ACC_SINGULAR   (1u << 3) /* accelerometer determinant below acc_det_min: last W held */
+#define SINS_ST_INPUT_REJECTED (1u << 4) /* an angle in the window was out of range or non-finite */
+#define SINS_ST_SAMPLE_MISSING (1u << 5) /* a sample in the window was missing, extrapolated */
+#define SINS_ST_STICTION       (1u << 6) /* an accelerometer with friction is stuck: torque taken 0 */
+#define SINS_ST_NONFINITE      (1u << 7) /* the navigation update went non-finite: state held */
+#define SINS_ST_SATURATED      (1u << 8) /* fixed build: a quantity was clamped to its format */
+
+/* Counters over the whole run (never reset by the core except by sins_init). */
+typedef struct {
+    uint32_t samples_in;
+    uint32_t solutions_out;
+    uint32_t newton_noconv;
+    uint32_t omega_held;
+    uint32_t acc_singular;
+    uint32_t input_rejected;
+    uint32_t samples_missing;
+    uint32_t stiction;
+    uint32_t nonfinite;
+} sins_counters_t;
+
+/* ---- Error codes --------------------------------------------------------------------------- */
+
+#define SINS_OK 0
+#define SINS_E_ARG (-1)         /* NULL pointer */
+#define SINS_E_CONFIG (-2)      /* a configuration value out of its range or non-finite */
+#define SINS_E_UNSUPPORTED (-3) /* option not in this build */
+#define SINS_E_STATE (-4)       /* sins_step/sins_finish before sins_init or after sins_finish */
+
+#endif /* SINS_TYPES_H */
