@@ -266,7 +266,10 @@ $(VENV)/.stamp: requirements.txt
 
 venv: $(VENV)/.stamp  ## create .venv with the pinned Python packages
 
-UNIT_BINS = $(foreach n,$(UNIT_NAMES) test_node,$(HOST)/$(n)_f64 $(HOST)/$(n)_f32)
+UNIT_BINS = $(foreach n,$(UNIT_NAMES) test_node,$(HOST)/$(n)_f64 $(HOST)/$(n)_f32) $(HOST)/test_qmath
+# The fixed-point core against 128-bit integers, libm and the double core.
+$(HOST)/test_qmath: $(HOST)/obj_f64/tests/unit/fixed/test_qmath.o $(HOST)/libsins_q.a $(HOST)/libsins_f64.a
+	$(CC) $^ -lcmocka -lm -o $@
 unit: deps $(UNIT_BINS)  ## CMocka unit tests (core, Earth, node on the fake HAL), both builds
 	@fail=0; for t in $(UNIT_BINS); do \
 	  echo "== $$t"; $$t || fail=1; done; exit $$fail

@@ -35,7 +35,7 @@
 #define SINS_Q_VEL_FRAC 32     /* m/s, int64 + carried remainder: +-2.1e9, 2.3e-10 */
 #define SINS_Q_POS_FRAC 32     /* m, int64 + carried remainder: +-2.1e9, 2.3e-10 */
 #define SINS_Q_PC_FRAC 7       /* m, int32: +-1.67e7, 7.8e-3 (planetocentric position) */
-#define SINS_Q_DT_FRAC 32      /* s, int32: dt <= 1/50 s is 8.6e7, relative 1e-9 at 1 kHz */
+#define SINS_Q_DT_FRAC 36      /* s, int32: 1/50 s is 1.37e9; relative error 3.8e-9 at 1 kHz */
 #define SINS_Q_EARTH_RATE_FRAC 40 /* rad/s, int32: +-1.9e-3 (Earth rate) */
 /* Coefficients of the balances divided by H (gyro) or m L (accelerometer), per instrument: */
 #define SINS_Q_KB_FRAC 40   /* B/H, s: <= 1.9e-3 (1.6e-4 by default) */

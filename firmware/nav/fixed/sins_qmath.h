@@ -67,7 +67,7 @@ int32_t q_atan2(int64_t y, int64_t x);
 uint32_t q_isqrt(uint64_t x);
 
 /* Solves A x = r, A in SINS_Q_UNIT_FRAC, r and x in the same format as each other, by the
- * adjugate with 64-bit minors. Returns det(A) in SINS_Q_UNIT_FRAC; x is set only when
+ * adjugate with 64-bit minors. Returns det(A) in SINS_Q_UNIT_FRAC (clamped to +-2); x is set only when
  * |det| >= det_min (> 0), else x is untouched. *sat set if x had to be clamped. */
 int32_t q_solve3(const int32_t A[3][3], const int32_t r[3], int32_t det_min, int32_t x[3],
                  int *sat);

@@ -1,0 +1,455 @@
+/*
+ * test_qmath.c - the fixed-point core against independent references: the integer helpers
+ * against 128-bit integer arithmetic and libm's double functions (the error bounds stated in
+ * sins_qmath.h), the 3x3 solve against the double solution, the compile-time defaults against
+ * sins_config_default(), and the whole fixed core against the double core on the same samples.
+ */
+#include <math.h>
+#include <setjmp.h>
+#include <stdarg.h>
+#include <stddef.h>
+#include <stdint.h>
+#include <stdlib.h>
+#include <string.h>
+#include <cmocka.h>
+
+#include "sins.h"
+#include "sins_q.h"
+#include "sins_qmath.h"
+
+__extension__ typedef __int128 i128; /* the exact reference (host tests only) */
+__extension__ typedef unsigned __int128 u128;
+#define PI 3.14159265358979323846
+
+#define ASSERT_LE(a, b)                                                                        \
+    do {                                                                                       \
+        const double a_ = (double)(a), b_ = (double)(b);                                       \
+        if (!(a_ <= b_)) {                                                                     \
+            fail_msg("%s = %.6g > %s = %.6g", #a, a_, #b, b_);                                 \
+        }                                                                                      \
+    } while (0)
+
+static uint64_t rng_state = 0x9e3779b97f4a7c15u;
+static uint64_t rnd64(void) /* xorshift64*: reproducible, independent of libc's rand */
+{
+    rng_state ^= rng_state >> 12;
+    rng_state ^= rng_state << 25;
+    rng_state ^= rng_state >> 27;
+    return rng_state * 0x2545f4914f6cdd1dULL;
+}
+static double urand(double lo, double hi) { return lo + (hi - lo) * (double)(rnd64() >> 11) * 0x1p-53; }
+static int64_t srand_bits(unsigned bits) /* uniform in (-2^bits, 2^bits) */
+{
+    const int64_t m = (int64_t)(rnd64() >> (64u - bits));
+    return (rnd64() & 1u) ? m : -m;
+}
+static double qd(int64_t v, int frac) { return ldexp((double)v, -frac); }
+static int32_t q28(double x) { return (int32_t)llround(ldexp(x, SINS_Q_ANGLE_FRAC)); }
+
+/* Exact reference: round(a b / 2^sh), ties away from zero, in 128-bit integers. */
+static i128 ref_mul(int64_t a, int32_t b, unsigned sh)
+{
+    const i128 p = (i128)a * b;
+    const i128 h = (i128)1 << (sh - 1u);
+    return (p >= 0) ? (p + h) >> sh : -((-p + h) >> sh);
+}
+
+static void test_mul64_is_exactly_rounded(void **state)
+{
+    (void)state;
+    for (int n = 0; n < 200000; ++n) {
+        const int64_t a = srand_bits(1u + (unsigned)(rnd64() % 61u));
+        const int32_t b = (int32_t)srand_bits(31u);
+        const unsigned sh = 1u + (unsigned)(rnd64() % 62u);
+        const i128 r = ref_mul(a, b, sh);
+        if (r > INT64_MAX || r < -INT64_MAX) {
+            continue; /* outside the helper's contract */
+        }
+        if ((i128)q_mul64(a, b, sh) != r) {
+            fail_msg("q_mul64(%lld, %d, %u) = %lld, exact %lld", (long long)a, b, sh,
+                     (long long)q_mul64(a, b, sh), (long long)r);
+        }
+    }
+    assert_int_equal(q_rshr(3, 1), 2);   /* 1.5 -> 2 */
+    assert_int_equal(q_rshr(-3, 1), -2); /* -1.5 -> -2: symmetric, no bias */
+    assert_int_equal(q_rshr(INT64_MIN + 1, 62), -2);
+}
+
+static void test_accumulator_carries_every_bit(void **state)
+{
+    (void)state;
+    /* The sum of 100000 products a b 2^-sh equals the accumulator's v + rem 2^-32 exactly. */
+    for (unsigned sh = 1u; sh <= 32u; sh += 7u) {
+        sins_qacc_t acc = {0, 0u};
+        i128 exact = 0; /* in units of 2^-32 of the accumulator's LSB */
+        for (int n = 0; n < 100000; ++n) {
+            const int64_t a = srand_bits(20u); /* the sum stays inside int64 for sh = 1 */
+            const int32_t b = (int32_t)srand_bits(24u);
+            q_acc_add(&acc, a, b, sh);
+            exact += ((i128)a * b) * ((i128)1 << (32u - sh));
+        }
+        const i128 got = (i128)acc.v * ((i128)1 << 32) + acc.rem;
+        assert_true(got == exact);
+    }
+    /* Rounding each increment instead drifts: here by 1e4 LSB over 1e5 steps of 0.4 LSB... */
+    sins_qacc_t acc = {0, 0u};
+    int64_t rounded = 0;
+    for (int n = 0; n < 100000; ++n) {
+        q_acc_add(&acc, 2, 1, 3); /* 0.25 LSB each */
+        rounded += q_rshr(2, 3);  /* rounds to 0 each time */
+    }
+    assert_int_equal(acc.v, 25000); /* ...while the accumulator has all of it */
+    assert_int_equal(rounded, 0);
+}
+
+static void test_div_rounds_to_nearest(void **state)
+{
+    (void)state;
+    for (int n = 0; n < 100000; ++n) {
+        const int64_t num = srand_bits(62u), den = 1 + (int64_t)(rnd64() >> (1u + rnd64() % 60u));
+        const long double r = roundl((long double)num / (long double)den);
+        const int64_t got = q_div(num, den);
+        assert_true(fabsl((long double)got - r) <= 1.0L); /* long double: 64-bit mantissa */
+        const i128 rem = (i128)num - (i128)got * den; /* |rem| <= den / 2 */
+        assert_true(2 * (rem < 0 ? -rem : rem) <= (i128)den);
+    }
+    assert_int_equal(q_div(7, 2), 4);
+    assert_int_equal(q_div(-7, 2), -4);
+    assert_int_equal(q_div(5, 0), 0);
+}
+
+static void test_sincos_within_bound(void **state)
+{
+    (void)state;
+    double worst = 0.0, worst_norm = 0.0;
+    for (int n = 0; n <= 400000; ++n) {
+        const double x = -7.99 + 15.98 * n / 400000.0;
+        const int32_t xq = q28(x);
+        int32_t s, c;
+        q_sincos(xq, &s, &c);
+        const double xr = qd(xq, SINS_Q_ANGLE_FRAC); /* the angle the core was given */
+        worst = fmax(worst, fmax(fabs(qd(s, 30) - sin(xr)), fabs(qd(c, 30) - cos(xr))));
+        worst_norm = fmax(worst_norm, fabs(qd(s, 30) * qd(s, 30) + qd(c, 30) * qd(c, 30) - 1.0));
+    }
+    print_message("q_sincos: max error %.3g, max |s^2 + c^2 - 1| %.3g\n", worst, worst_norm);
+    ASSERT_LE(worst, 4e-9);
+    ASSERT_LE(worst_norm, 8e-9);
+    int32_t s, c;
+    q_sincos(0, &s, &c);
+    assert_int_equal(s, 0);
+    assert_int_equal(c, Q_ONE30);
+}
+
+static void test_atan2_within_bound(void **state)
+{
+    (void)state;
+    double worst = 0.0;
+    for (int n = 0; n < 200000; ++n) {
+        const unsigned bits = 1u + (unsigned)(rnd64() % 60u);
+        const int64_t y = srand_bits(bits), x = srand_bits(bits);
+        if (x == 0 && y == 0) {
+            continue;
+        }
+        const double got = qd(q_atan2(y, x), SINS_Q_ANGLE_FRAC);
+        double err = fabs(got - atan2((double)y, (double)x));
+        err = fmin(err, fabs(err - 2.0 * PI)); /* +-pi are the same direction */
+        worst = fmax(worst, err);
+    }
+    print_message("q_atan2: max error %.3g rad\n", worst);
+    ASSERT_LE(worst, 2e-8);
+    assert_int_equal(q_atan2(0, 0), 0);
+    assert_int_equal(q_atan2(0, 5), 0);
+    ASSERT_LE(fabs(qd(q_atan2(1, 0), SINS_Q_ANGLE_FRAC) - PI / 2), 2e-8);
+    ASSERT_LE(fabs(qd(q_atan2(-1, 0), SINS_Q_ANGLE_FRAC) + PI / 2), 2e-8);
+    ASSERT_LE(fabs(fabs(qd(q_atan2(0, -3), SINS_Q_ANGLE_FRAC)) - PI), 2e-8);
+    ASSERT_LE(fabs(qd(q_atan2((int64_t)1 << 61, -((int64_t)1 << 61)), SINS_Q_ANGLE_FRAC) - 0.75 * PI), 2e-8);
+}
+
+static void test_isqrt_is_floor(void **state)
+{
+    (void)state;
+    const uint64_t edge[] = {0u, 1u, 2u, 3u, 4u, 15u, 16u, UINT64_MAX, UINT64_MAX - 1u,
+                             (uint64_t)UINT32_MAX * UINT32_MAX};
+    for (int n = 0; n < 200010; ++n) {
+        const uint64_t x = (n < 10) ? edge[n] : rnd64() >> (rnd64() % 64u);
+        const uint64_t r = q_isqrt(x);
+        assert_true((u128)r * r <= x);
+        assert_true((u128)(r + 1u) * (r + 1u) > x);
+    }
+}
+
+static void test_solve3_against_double(void **state)
+{
+    (void)state;
+    double worst = 0.0, worst_det = 0.0;
+    for (int n = 0; n < 20000; ++n) {
+        int32_t A[3][3], r[3], x[3] = {0, 0, 0};
+        double Ad[3][3], rd[3];
+        for (int i = 0; i < 3; ++i) {
+            for (int j = 0; j < 3; ++j) {
+                Ad[i][j] = (i == j ? 1.0 : 0.0) + urand(-0.45, 0.45);
+                A[i][j] = (int32_t)llround(ldexp(Ad[i][j], 30));
+                Ad[i][j] = qd(A[i][j], 30);
+            }
+            r[i] = (int32_t)srand_bits(24u); /* x = r / det stays inside int32 */
+            rd[i] = (double)r[i];
+        }
+        int sat = 0;
+        const int32_t det = q_solve3((const int32_t (*)[3])A, r, 1 << 20, x, &sat);
+        const double dd = Ad[0][0] * (Ad[1][1] * Ad[2][2] - Ad[1][2] * Ad[2][1])
+                        - Ad[0][1] * (Ad[1][0] * Ad[2][2] - Ad[1][2] * Ad[2][0])
+                        + Ad[0][2] * (Ad[1][0] * Ad[2][1] - Ad[1][1] * Ad[2][0]);
+        if (fabs(dd) < 1.99) { /* the returned det is clamped to int32 (+-2) */
+            worst_det = fmax(worst_det, fabs(qd(det, 30) - dd));
+        }
+        if (fabs(dd) < 0.05) {
+            continue; /* ill-conditioned: the bound below is for det >= 0.05 */
+        }
+        for (int i = 0; i < 3; ++i) { /* residual of the double equations, in LSB of r */
+            double res = -rd[i];
+            for (int j = 0; j < 3; ++j) {
+                res += Ad[i][j] * (double)x[j];
+            }
+            worst = fmax(worst, fabs(res));
+        }
+        assert_int_equal(sat, 0);
+    }
+    print_message("q_solve3: max residual %.3g LSB of r, det error %.3g\n", worst, worst_det);
+    ASSERT_LE(worst, 3.0);
+    ASSERT_LE(worst_det, 1e-8); /* three cofactors rounded to 2^-30, times |a| < 1.5 */
+    /* singular: det below det_min, x untouched */
+    const int32_t S[3][3] = {{Q_ONE30, 0, 0}, {Q_ONE30, 0, 0}, {0, 0, Q_ONE30}};
+    const int32_t r[3] = {1, 2, 3};
+    int32_t x[3] = {7, 7, 7};
+    int sat = 0;
+    assert_int_equal(q_solve3(S, r, 1 << 20, x, &sat), 0);
+    assert_int_equal(x[0], 7);
+}
+
+/* The compile-time defaults are sins_config_default() in the fixed formats. */
+static void test_defaults_match_the_float_defaults(void **state)
+{
+    (void)state;
+    sins_config_t c;
+    sins_q_config_t q;
+    sins_config_default(&c);
+    sins_q_config_default(&q);
+    for (int i = 0; i < 3; ++i) {
+        const sins_gyro_param_t *g = &c.params.gyro[i];
+        const sins_accel_param_t *a = &c.params.accel[i];
+        const double mL = a->m * a->L;
+        assert_true(llabs(q.gyro[i].kB - llround(ldexp(g->B / g->H, SINS_Q_KB_FRAC))) <= 1);
+        assert_true(llabs(q.gyro[i].kC - llround(ldexp(g->C / g->H, SINS_Q_KC_FRAC))) <= 1);
+        assert_true(llabs(q.gyro[i].kQ - llround(ldexp(g->Q / g->H, SINS_Q_KQ_FRAC))) <= 1);
+        assert_true(llabs(q.gyro[i].kD - llround(ldexp(g->b / g->H, SINS_Q_KD_FRAC))) <= 1);
+        assert_true(llabs(q.accel[i].kY - llround(ldexp(a->ky / mL, SINS_Q_KY_FRAC))) <= 1);
+        assert_true(llabs(q.accel[i].kI - llround(ldexp(a->I / mL, SINS_Q_KI_FRAC))) <= 1);
+        assert_true(llabs(q.accel[i].kK - llround(ldexp(a->kd / mL, SINS_Q_KK_FRAC))) <= 1);
+    }
+    const double L = ldexp(1.0, SINS_Q_EARTH_LEN_LOG2);
+    assert_true(llabs(q.earth.a - llround(ldexp(c.earth.a_m, SINS_Q_PC_FRAC))) <= 1);
+    assert_true(llabs(q.earth.c - llround(ldexp(c.earth.c_m, SINS_Q_PC_FRAC))) <= 1);
+    assert_true(fabs(qd(q.earth.GM, SINS_Q_GM_FRAC) * L * L / c.earth.GM_m3ps2 - 1.0) < 1e-9);
+    assert_true(fabs(qd(q.earth.dCA, SINS_Q_DJ_FRAC) * L * L / c.earth.dCA_m2 - 1.0) < 1e-6);
+    assert_true(fabs(qd(q.earth.dBA, SINS_Q_DJ_FRAC) * L * L / c.earth.dBA_m2 - 1.0) < 1e-6);
+    assert_true(llabs(q.dt_s - llround(ldexp(c.dt_s, SINS_Q_DT_FRAC))) <= 1);
+    assert_true(llabs(q.lat_rad - q28(c.lat_rad)) <= 1 && llabs(q.lon_rad - q28(c.lon_rad)) <= 1);
+    assert_int_equal(q.model, c.model);
+    assert_int_equal(q.gravity, c.gravity);
+    assert_int_equal(q.earth_rotation, c.earth_rotation);
+}
+
+static void test_invalid_config_rejected(void **state)
+{
+    (void)state;
+    static sins_q_state_t st;
+    sins_q_config_t c;
+    sins_q_config_default(&c);
+    assert_int_equal(sins_q_init(&st, &c), SINS_OK);
+    assert_int_equal(sins_q_init(NULL, &c), SINS_E_ARG);
+    for (int n = 0; n < 14; ++n) {
+        sins_q_config_default(&c);
+        switch (n) {
+        case 0: c.gyro[1].kC = 0; break;
+        case 1: c.accel[2].kY = -5; break;
+        case 2: c.accel[0].kF = -1; break;
+        case 3: c.dt_s = (int32_t)llround(ldexp(1.0 / 5000.0, SINS_Q_DT_FRAC)); break;
+        case 4: c.dt_s = (int32_t)llround(ldexp(1.0 / 40.0, SINS_Q_DT_FRAC)); break;
+        case 5: c.lat_rad = q28(1.6); break;
+        case 6: c.model = (sins_model_t)7; break;
+        case 7: c.gravity = (sins_gravity_t)3; break;
+        case 8: c.newton_max_iter = 0u; break;
+        case 9: c.angle_max_rad = q28(3.3); break;
+        case 10: c.acc_det_min = Q_ONE30; break;
+        case 11: c.earth_rotation = 2; break;
+        case 12: c.gyro[0].kB = INT32_MAX; break; /* B/(H dt) >= 1.5: Newton's Jacobian overflows */
+        default: c.yaw_rad = q28(1.6); break;
+        }
+        assert_int_equal(sins_q_init(&st, &c), SINS_E_CONFIG);
+    }
+}
+
+/* ---- the whole core against the double core --------------------------------------------- */
+
+/* Smooth angles quantised to 2^-18 rad (as on the bus), the same values to both cores. */
+static double angle_at(int k, int ch, double amp)
+{
+    const double t = k * 1e-3;
+    const double w = 2.0 + 1.3 * ch;
+    return ldexp(nearbyint(ldexp(amp * sin(w * t + ch) + 0.02 * ch, 18)), -18);
+}
+
+static void run_both(sins_model_t model, sins_gravity_t grav, int rot, int steps, double amp,
+                     double tol_w, double tol_f, double tol_att, double tol_pos)
+{
+    static sins_state_t sd;
+    static sins_q_state_t sq;
+    sins_config_t c;
+    sins_q_config_t q;
+    sins_config_default(&c);
+    sins_q_config_default(&q);
+    c.model = q.model = model;
+    c.gravity = q.gravity = grav;
+    c.earth_rotation = q.earth_rotation = rot;
+    assert_int_equal(sins_init(&sd, &c), SINS_OK);
+    assert_int_equal(sins_q_init(&sq, &q), SINS_OK);
+    double ew = 0, ef = 0, ea = 0, ep = 0;
+    for (int k = 0; k < steps; ++k) {
+        sins_sample_t a = {{0}, {0}, 0};
+        sins_q_sample_t b = {{0}, {0}, 0};
+        for (int j = 0; j < 3; ++j) {
+            a.beta_rad[j] = angle_at(k, j, amp);
+            a.phi_rad[j] = angle_at(k, 3 + j, amp);
+            b.beta_rad[j] = q28(a.beta_rad[j]);
+            b.phi_rad[j] = q28(a.phi_rad[j]);
+        }
+        sins_solution_t o;
+        sins_q_solution_t p;
+        const int r1 = sins_step(&sd, &a, &o), r2 = sins_q_step(&sq, &b, &p);
+        assert_int_equal(r1, r2);
+        if (r1 != 1) {
+            continue;
+        }
+        assert_int_equal(o.k, p.k);
+        assert_int_equal(o.status & ~SINS_ST_NEWTON_NOCONV, p.status & ~SINS_ST_NEWTON_NOCONV);
+        for (int j = 0; j < 3; ++j) {
+            ew = fmax(ew, fabs(o.omega_body_radps[j] - qd(p.omega_body_radps[j], SINS_Q_RATE_FRAC)));
+            ef = fmax(ef, fabs(o.W_body_mps2[j] - qd(p.W_body_mps2[j], SINS_Q_FORCE_FRAC)));
+            ep = fmax(ep, fabs(sins_acc_value(&o.R_launch_m[j]) - qd(p.R_launch_m[j], SINS_Q_POS_FRAC)));
+        }
+        ea = fmax(ea, fabs(o.pitch_rad - qd(p.pitch_rad, SINS_Q_ANGLE_FRAC)));
+        ea = fmax(ea, fabs(o.yaw_rad - qd(p.yaw_rad, SINS_Q_ANGLE_FRAC)));
+        ea = fmax(ea, fabs(o.roll_rad - qd(p.roll_rad, SINS_Q_ANGLE_FRAC)));
+        assert_int_equal(p.status & SINS_ST_SATURATED, 0u);
+    }
+    print_message("model %d gravity %d rotation %d: |d omega| %.3g rad/s, |d W| %.3g m/s^2, "
+                  "|d angle| %.3g rad, |d R| %.3g m\n", model, grav, rot, ew, ef, ea, ep);
+    ASSERT_LE(ew, tol_w);
+    ASSERT_LE(ef, tol_f);
+    ASSERT_LE(ea, tol_att);
+    ASSERT_LE(ep, tol_pos);
+}
+
+static void test_fixed_core_tracks_double_core(void **state)
+{
+    (void)state;
+    /* 10 s at 1 kHz of 0.2 rad swings (rates ~ 10 rad/s, forces ~ 10 m/s^2) */
+    /* measured: 1.3e-8 / 4.8e-8 rad/s, 4e-8 / 9e-7 m/s^2, 7e-8 rad, 5e-6 m */
+    run_both(SINS_MODEL_LINEAR, SINS_GRAVITY_FLAT, 0, 10000, 0.2, 5e-8, 2e-7, 3e-7, 2e-5);
+    run_both(SINS_MODEL_STATIC, SINS_GRAVITY_FLAT, 0, 10000, 0.2, 2e-7, 3e-6, 3e-7, 2e-5);
+    run_both(SINS_MODEL_DYNAMIC, SINS_GRAVITY_FLAT, 0, 10000, 0.2, 2e-7, 3e-6, 3e-7, 2e-5);
+    run_both(SINS_MODEL_DYNAMIC, SINS_GRAVITY_EARTH, 1, 10000, 0.2, 2e-7, 3e-6, 3e-7, 2e-5);
+}
+
+static void test_bad_samples_flagged_like_the_float_core(void **state)
+{
+    (void)state;
+    static sins_q_state_t st;
+    sins_q_config_t c;
+    sins_q_config_default(&c);
+    assert_int_equal(sins_q_init(&st, &c), SINS_OK);
+    sins_q_solution_t o;
+    sins_q_sample_t s = {{0}, {0}, 0};
+    uint32_t seen = 0u;
+    for (int k = 0; k < 40; ++k) {
+        s.missing = (k == 10);
+        s.beta_rad[0] = (k == 20) ? INT32_MAX : q28(0.01);
+        if (sins_q_step(&st, &s, &o) == 1) {
+            seen |= o.status;
+        }
+    }
+    assert_true(seen & SINS_ST_SAMPLE_MISSING);
+    assert_true(seen & SINS_ST_INPUT_REJECTED);
+    assert_int_equal(st.counters.samples_missing, 1u);
+    assert_int_equal(st.counters.input_rejected, 1u);
+    assert_int_equal(sins_q_finish(&st, &o), 1);
+    assert_int_equal(sins_q_step(&st, &s, &o), SINS_E_STATE);
+    /* angles at the edge of the range for long: saturation is flagged, nothing wraps */
+    assert_int_equal(sins_q_init(&st, &c), SINS_OK);
+    uint32_t sat = 0u;
+    for (int k = 0; k < 2000; ++k) {
+        for (int j = 0; j < 3; ++j) {
+            s.beta_rad[j] = (k & 1) ? c.angle_max_rad : -c.angle_max_rad;
+            s.phi_rad[j] = (k & 2) ? c.angle_max_rad : -c.angle_max_rad;
+        }
+        s.missing = 0;
+        if (sins_q_step(&st, &s, &o) == 1) {
+            sat |= o.status & SINS_ST_SATURATED;
+            int32_t qn = 0;
+            for (int i = 0; i < 4; ++i) {
+                qn = (int32_t)(qn + (st.q_body2launch[i].v != 0));
+            }
+            assert_true(qn > 0); /* the quaternion never collapses to zero */
+        }
+    }
+    assert_true(sat != 0u);
+    assert_true(st.saturated > 0u);
+}
+
+static void test_quaternion_stays_unit(void **state)
+{
+    (void)state;
+    static sins_q_state_t st;
+    sins_q_config_t c;
+    sins_q_config_default(&c);
+    c.model = SINS_MODEL_LINEAR;
+    c.gravity = SINS_GRAVITY_FLAT;
+    c.earth_rotation = 0;
+    assert_int_equal(sins_q_init(&st, &c), SINS_OK);
+    sins_q_solution_t o;
+    double worst = 0.0;
+    for (int k = 0; k < 60000; ++k) { /* a coning motion for 60 s */
+        sins_q_sample_t s = {{0}, {0}, 0};
+        s.beta_rad[0] = q28(0.05 * sin(k * 0.01));
+        s.beta_rad[1] = q28(0.05 * cos(k * 0.01));
+        s.beta_rad[2] = q28(0.02);
+        if (sins_q_step(&st, &s, &o) == 1) {
+            double n2 = 0.0;
+            for (int i = 0; i < 4; ++i) {
+                n2 += qd(st.q_body2launch[i].v, 30) * qd(st.q_body2launch[i].v, 30);
+            }
+            worst = fmax(worst, fabs(n2 - 1.0));
+        }
+    }
+    print_message("quaternion: max ||q|^2 - 1| over 60000 steps %.3g\n", worst);
+    ASSERT_LE(worst, 1e-8);
+}
+
+int main(void)
+{
+    const struct CMUnitTest tests[] = {
+        cmocka_unit_test(test_mul64_is_exactly_rounded),
+        cmocka_unit_test(test_accumulator_carries_every_bit),
+        cmocka_unit_test(test_div_rounds_to_nearest),
+        cmocka_unit_test(test_sincos_within_bound),
+        cmocka_unit_test(test_atan2_within_bound),
+        cmocka_unit_test(test_isqrt_is_floor),
+        cmocka_unit_test(test_solve3_against_double),
+        cmocka_unit_test(test_defaults_match_the_float_defaults),
+        cmocka_unit_test(test_invalid_config_rejected),
+        cmocka_unit_test(test_fixed_core_tracks_double_core),
+        cmocka_unit_test(test_bad_samples_flagged_like_the_float_core),
+        cmocka_unit_test(test_quaternion_stays_unit),
+    };
+    return cmocka_run_group_tests_name("fixed point (sins_q)", tests, NULL, NULL);
+}
