@@ -115,6 +115,30 @@ $(MCU)/mcu_replay.elf: $(patsubst %.c,$(MCU)/test/%.o,$(MCU_TEST_SRC)) tests/mcu
 $(MCU)/mcu_replay_host: tests/mcu/mcu_replay.c $(HOST)/libsins_f32.a $(MCU)/vector.h
 	$(CC) $(CFLAGS_CORE) -DSINS_REAL_FLOAT=1 -I$(MCU) $< $(HOST)/libsins_f32.a -lm -o $@
 
+# ---- Cortex-M3 (no FPU, soft float): the fixed-point core and the float core side by side ----
+M3_ARCH   := -mcpu=cortex-m3 -mthumb -mfloat-abi=soft
+M3_CFLAGS = $(CSTD) $(MCU_OPT) -g $(WARN) $(M3_ARCH) -ffunction-sections -fdata-sections \
+            -Ifirmware/nav -Ifirmware/nav/fixed -I$(MCU)
+M3Q_OBJ   := $(patsubst %.c,$(MCU)/m3q/%.o,$(Q_SRC))
+M3F_OBJ   := $(patsubst %.c,$(MCU)/m3f/%.o,$(NAV_SRC))
+$(MCU)/m3q/%.o: %.c $(MCU)/vector.h
+	@mkdir -p $(dir $@)
+	$(ARM_CC) $(M3_CFLAGS) $(DEPFLAGS) -c $< -o $@
+$(MCU)/m3f/%.o: %.c $(MCU)/vector.h
+	@mkdir -p $(dir $@)
+	$(ARM_CC) $(M3_CFLAGS) -DSINS_REAL_FLOAT=1 $(DEPFLAGS) -c $< -o $@
+M3_LINK = $(ARM_CC) $(M3_ARCH) -nostartfiles --specs=nano.specs --specs=rdimon.specs \
+          -T tests/mcu/mps2_an386.ld -Wl,--gc-sections
+# The fixed core on mps2-an385 (its memory map is the an386's), and the float core in soft float.
+$(MCU)/mcu_replay_q_m3.elf: $(M3Q_OBJ) $(MCU)/m3q/tests/mcu/mcu_replay_q.o $(MCU)/m3q/tests/mcu/startup_mps2.o
+	$(M3_LINK) -Wl,-Map=$(MCU)/mcu_replay_q_m3.map $^ -o $@
+$(MCU)/mcu_replay_f32soft_m3.elf: $(M3F_OBJ) $(MCU)/m3f/tests/mcu/mcu_replay.o $(MCU)/m3f/tests/mcu/startup_mps2.o
+	$(M3_LINK) -Wl,-Map=$(MCU)/mcu_replay_f32soft_m3.map $^ -lm -o $@
+# The fixed harness on the host: the target must print the same lines, bit for bit.
+$(MCU)/mcu_replay_q_host: tests/mcu/mcu_replay_q.c $(HOST)/libsins_q.a $(MCU)/vector.h
+	$(CC) $(CFLAGS_CORE) -I$(MCU) $< $(HOST)/libsins_q.a -o $@
+M3_IMAGES := $(MCU)/mcu_replay_q_m3.elf $(MCU)/mcu_replay_f32soft_m3.elf $(MCU)/mcu_replay_q_host
+
 mcu-deps:
 	@tools/deps.sh $(MCU_DEPS)
 
@@ -124,11 +148,11 @@ mcu: mcu-deps venv  ## Cortex-M4F node image: build/mcu/*.elf .bin .map, size an
 	  --roots main,CAN1_RX0_IRQHandler,CAN1_TX_IRQHandler,TIM2_IRQHandler | tee $(MCU)/report.txt
 
 mcu-test: mcu  ## the core on the Cortex-M4F in QEMU against the host float build; image checks and budgets
-	@$(MAKE) --no-print-directory $(MCU)/mcu_replay.elf $(MCU)/mcu_replay_host
+	@$(MAKE) --no-print-directory $(MCU)/mcu_replay.elf $(MCU)/mcu_replay_host $(M3_IMAGES)
 	$(PY) -m pytest -q tests/mcu
 
 bench-mcu: mcu  ## instructions per step on the Cortex-M4F (QEMU insn plugin), flash, RAM, stack
-	@$(MAKE) --no-print-directory $(MCU)/mcu_replay.elf
+	@$(MAKE) --no-print-directory $(MCU)/mcu_replay.elf $(M3_IMAGES)
 	@$(PY) tools/mcu/bench.py
 
 # ---- Hardening: fuzzing (libFuzzer), sanitizers, static analysis, coverage ---------------------

@@ -38,6 +38,9 @@ def header(scenario: str, seconds: float, rate_hz: float) -> str:
 #define VEC_YAW_RAD {f(iv["yaw"])}
 #define VEC_ROLL_RAD {f(iv["roll"])}
 #define VEC_VEL_MPS {{{", ".join(f(v) for v in iv["vel"])}}}
+#define VEC_VEL_X_MPS {f(iv["vel"][0])}
+#define VEC_VEL_Y_MPS {f(iv["vel"][1])}
+#define VEC_VEL_Z_MPS {f(iv["vel"][2])}
 #define VEC_EARTH_GRAVITY {int(iv["gravity"] == "earth")}
 #define VEC_EARTH_ROTATION {int(iv["rotation"])}
 /* beta_x, beta_y, beta_z, phi_x, phi_y, phi_z in 2^-18 rad, one row per sample */

@@ -1,8 +1,8 @@
 /*
- * startup_mps2.c - reset code for the test image on QEMU's mps2-an386 (Cortex-M4F): copies .data,
- * clears .bss, grants the FPU (CPACR), opens the semihosting streams, takes the command line
- * from semihosting (SYS_GET_CMDLINE, QEMU's -semihosting-config arg=...) and exits with main's
- * status (QEMU's own exit status).
+ * startup_mps2.c - reset code for the test images on QEMU's mps2-an386 (Cortex-M4F) and
+ * mps2-an385 (Cortex-M3): copies .data, clears .bss, grants the FPU (CPACR) when there is one,
+ * opens the semihosting streams, takes the command line from semihosting (SYS_GET_CMDLINE,
+ * QEMU's -semihosting-config arg=...) and exits with main's status (QEMU's own exit status).
  */
 #include <stdint.h>
 #include <stdlib.h>
@@ -42,8 +42,10 @@ void Reset_Handler(void)
     for (uint32_t *dst = &_sbss; dst < &_ebss;) {
         *dst++ = 0u;
     }
+#if defined(__ARM_FP) /* the M4F image; the M3 image (mps2-an385) has no FPU */
     *(volatile uint32_t *)0xE000ED88u |= 0xFu << 20; /* CPACR: CP10, CP11 full access */
     __asm volatile("dsb\n isb" ::: "memory");
+#endif
     initialise_monitor_handles();
     static char cmdline[128];
     struct {
