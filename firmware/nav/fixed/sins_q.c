@@ -254,8 +254,8 @@ static int config_valid(const sins_q_config_t *c)
             || c->model == SINS_MODEL_DYNAMIC)
         && (c->gravity == SINS_GRAVITY_FLAT || c->gravity == SINS_GRAVITY_EARTH)
         && (c->earth_rotation == 0 || c->earth_rotation == 1)
-        && e->a > Q32C(1e6, SINS_Q_PC_FRAC) && e->b > Q32C(1e6, SINS_Q_PC_FRAC)
-        && e->c > Q32C(1e6, SINS_Q_PC_FRAC) && e->GM > 0
+        && e->a > Q32C(4.5e6, SINS_Q_PC_FRAC) && e->b > Q32C(4.5e6, SINS_Q_PC_FRAC)
+        && e->c > Q32C(4.5e6, SINS_Q_PC_FRAC) && e->GM > 0 /* 2^60 / axis fits int32 */
         && e->omega_ie >= -Q32C(1e-3, SINS_Q_EARTH_RATE_FRAC)
         && e->omega_ie <= Q32C(1e-3, SINS_Q_EARTH_RATE_FRAC)
         && c->dt_s >= Q32C(1.0 / 4000.0 * 0.999999, SINS_Q_DT_FRAC)
@@ -283,6 +283,11 @@ int sins_q_init(sins_q_state_t *st, const sins_q_config_t *cfg)
     st->cfg = *cfg;
     st->inv_h_hz = (int32_t)q_div(INT64_C(1) << (SINS_Q_DT_FRAC + 16), cfg->dt_s);   /* Q16 */
     st->inv_h2 = (int32_t)q_div((int64_t)st->inv_h_hz * st->inv_h_hz, INT64_C(1) << 26); /* Q6 */
+    st->h12 = (int32_t)q_div((int64_t)cfg->dt_s * 16, 12); /* h/12 at 2^-(DT+4) s */
+    const int32_t axes[3] = {cfg->earth.a, cfg->earth.b, cfg->earth.c};
+    for (int i = 0; i < 3; ++i) {
+        st->inv_axis[i] = (int32_t)q_div(INT64_C(1) << 60, axes[i]); /* 2^30 m / a_i in Q30 */
+    }
     int sat = 0;
     int32_t q[4];
     quat_from_euler(cfg->pitch_rad, cfg->yaw_rad, cfg->roll_rad, q);
@@ -529,13 +534,16 @@ static int accel_solve(const sins_q_config_t *cfg, const q_angles_t *a, const in
 
 /* ---- Navigation update k-1 -> k (sins.c nav_update) --------------------------------------- */
 
-/* (5 x_k + 8 x_{k-1} - x_{k-2}) h / 12 (the trapezoid alone without x_{k-2}), int64 in the
- * format of x (sh = frac(x) + DT - out frac). */
-static int64_t step_integral(int64_t x2, int64_t x1, int64_t x0, int have2, int32_t h, unsigned sh)
+/* (5 x_k + 8 x_{k-1} - x_{k-2}) h / 12 (the trapezoid alone without x_{k-2}); h12 = h/12 at
+ * 2^-(DT+4) s, sh = frac(x) + DT - frac(out): a multiply, no division. */
+static int64_t step_integral(int64_t x2, int64_t x1, int64_t x0, int have2, int32_t h12, unsigned sh)
 {
     const int64_t curv = have2 ? (x0 - x1) - (x1 - x2) : 0;
-    return q_div(q_mul64(6 * (x1 + x0) - curv, h, sh), 12);
+    return q_mul64(6 * (x1 + x0) - curv, h12, sh + 4u);
 }
+
+#define Q_RECIP12_Q32 INT32_C(357913941) /* 2^32 / 12 */
+#define Q_RECIP24_Q32 INT32_C(178956971) /* 2^32 / 24 */
 
 #if defined(__GNUC__)
 __attribute__((noinline))
@@ -557,7 +565,7 @@ static void nav_update(sins_q_state_t *st, uint32_t k, const int32_t w1[3], cons
     /* Attitude, eq. (7): rotation vector (Q40) = int omega + (1/12) A0 x A1 */
     int64_t rot[3];
     for (int j = 0; j < 3; ++j) {
-        rot[j] = step_integral(st->omega_prev2[j], w0[j], w1[j], have2, h,
+        rot[j] = step_integral(st->omega_prev2[j], w0[j], w1[j], have2, st->h12,
                                SINS_Q_RATE_FRAC + SINS_Q_DT_FRAC - 40);
     }
     {
@@ -565,14 +573,14 @@ static void nav_update(sins_q_state_t *st, uint32_t k, const int32_t w1[3], cons
                                (int64_t)A0[2] * A1[0] - (int64_t)A0[0] * A1[2],
                                (int64_t)A0[0] * A1[1] - (int64_t)A0[1] * A1[0]}; /* Q60 */
         for (int j = 0; j < 3; ++j) {
-            rot[j] += q_div(q_rshr(cx[j], 20), 12);
+            rot[j] += q_mul64(q_rshr(cx[j], 20), Q_RECIP12_Q32, 32);
         }
     }
     /* Velocity, eq. (14), Q40 per step: int W + rotation and sculling terms, as sins.c */
     int64_t dv[3], x00[3], x01[3], x10[3], x11[3], vbar[3], av[3], aav[3];
     int32_t abar[3];
     for (int j = 0; j < 3; ++j) {
-        dv[j] = step_integral(st->W_prev2[j], f0[j], f1[j], have2, h,
+        dv[j] = step_integral(st->W_prev2[j], f0[j], f1[j], have2, st->h12,
                               SINS_Q_FORCE_FRAC + SINS_Q_DT_FRAC - SINS_Q_DV_FRAC);
         abar[j] = (int32_t)q_rshr((int64_t)A0[j] + A1[j], 1);
         vbar[j] = q_rshr(F0[j] + F1[j], 1);
@@ -584,7 +592,7 @@ static void nav_update(sins_q_state_t *st, uint32_t k, const int32_t w1[3], cons
     cross_q30_64(av, abar, vbar);
     cross_q30_64(aav, abar, av);
     for (int j = 0; j < 3; ++j) { /* (x00 + x11)/8 + 5 x01/24 + x10/24 + aav/6 */
-        dv[j] += q_div(3 * (x00[j] + x11[j]) + 5 * x01[j] + x10[j] + 4 * aav[j], 24);
+        dv[j] += q_mul64(3 * (x00[j] + x11[j]) + 5 * x01[j] + x10[j] + 4 * aav[j], Q_RECIP24_Q32, 32);
     }
     int64_t dvl[3]; /* launch axes, Q40 */
     for (int i = 0; i < 3; ++i) {
@@ -703,11 +711,12 @@ static void nav_update(sins_q_state_t *st, uint32_t k, const int32_t w1[3], cons
 
 static void euler_from_C(const int32_t C[3][3], int32_t *pitch, int32_t *yaw, int32_t *roll)
 {
-    /* M = C^T: m11 = C00, m12 = C10, m13 = C20, m23 = C21, m33 = C22 */
-    const uint64_t cy2 = (uint64_t)((int64_t)C[0][0] * C[0][0]) + (uint64_t)((int64_t)C[1][0] * C[1][0]);
-    *yaw = q_atan2(-(int64_t)C[2][0], (int64_t)q_isqrt(cy2));
-    *pitch = q_atan2(C[1][0], C[0][0]);
-    *roll = q_atan2(C[2][1], C[2][2]);
+    /* M = C^T: m11 = C00, m12 = C10, m13 = C20, m23 = C21, m33 = C22; cos yaw = |(m11, m12)|,
+     * the CORDIC's own magnitude */
+    uint64_t cy;
+    *pitch = q_atan2(C[1][0], C[0][0], &cy);
+    *yaw = q_atan2(-(int64_t)C[2][0], (int64_t)cy, NULL);
+    *roll = q_atan2(C[2][1], C[2][2], NULL);
 }
 
 static void geocentric(const sins_q_state_t *st, int32_t *lat, int32_t *lon, int32_t *h, int *sat)
@@ -718,8 +727,8 @@ static void geocentric(const sins_q_state_t *st, int32_t *lat, int32_t *lon, int
         R[j] = st->R_launch_m[j].v;
     }
     launch_to_pc(st, R, P0, sat);
-    const uint64_t xy2 = (uint64_t)((int64_t)P0[0] * P0[0]) + (uint64_t)((int64_t)P0[1] * P0[1]);
-    const uint64_t r2 = xy2 + (uint64_t)((int64_t)P0[2] * P0[2]);
+    const uint64_t r2 = (uint64_t)((int64_t)P0[0] * P0[0]) + (uint64_t)((int64_t)P0[1] * P0[1])
+                      + (uint64_t)((int64_t)P0[2] * P0[2]);
     const uint32_t r = q_isqrt(r2);
     if (r == 0u) {
         const int32_t z0[3] = {0, 0, Q_ONE30};
@@ -727,13 +736,17 @@ static void geocentric(const sins_q_state_t *st, int32_t *lat, int32_t *lon, int
         *h = -earth_surface_radius(&st->cfg.earth, z0);
         return;
     }
-    int32_t u[3];
+    uint64_t rxy;
+    *lon = q_atan2(P0[1], P0[0], &rxy);
+    *lat = q_atan2(P0[2], (int64_t)rxy, NULL);
+    /* h = r - rho(u) = r (1 - 1/sqrt(T)), T = sum (P0_i / a_i)^2 = (r / rho)^2: no division */
+    int64_t T = 0;
     for (int i = 0; i < 3; ++i) {
-        u[i] = (int32_t)q_div((int64_t)P0[i] * Q_ONE30, (int64_t)r);
+        const int32_t pn = q_sat32(q_mul(P0[i], st->inv_axis[i], 30), sat); /* Q30 */
+        T += q_mul(pn, pn, 30);
     }
-    *lat = q_atan2(P0[2], (int64_t)q_isqrt(xy2));
-    *lon = q_atan2(P0[1], P0[0]);
-    *h = q_sat32((int64_t)r - earth_surface_radius(&st->cfg.earth, u), sat);
+    const int32_t y = q_rsqrt(q_sat32(T, sat), sat);
+    *h = q_sat32((int64_t)r - q_mul((int32_t)r, y, 30), sat);
 }
 
 static void solve_at(sins_q_state_t *st, int at, int have3, uint32_t k, uint32_t flags,

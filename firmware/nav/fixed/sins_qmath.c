@@ -1,17 +1,10 @@
 /* sins_qmath.c - see sins_qmath.h. Integer only. */
 #include "sins_qmath.h"
 
+#include <stddef.h>
+
 /* |a| as a uint64 without overflow for INT64_MIN. */
 static uint64_t q_abs64(int64_t a) { return (a >= 0) ? (uint64_t)a : (uint64_t)0 - (uint64_t)a; }
-
-/* floor(x / 2^sh) for a signed x without shifting a negative value. */
-static int64_t q_floor_shr(int64_t x, unsigned sh)
-{
-    if (x >= 0) {
-        return (int64_t)((uint64_t)x >> sh);
-    }
-    return -(int64_t)((((uint64_t)0 - (uint64_t)x) + ((UINT64_C(1) << sh) - 1u)) >> sh);
-}
 
 /* |a| |b| as H 2^32 + L (L < 2^32): the 96-bit product from two 64-bit ones. */
 static void q_mag_mul(int64_t a, int32_t b, uint64_t *H, uint32_t *L)
@@ -22,21 +15,6 @@ static void q_mag_mul(int64_t a, int32_t b, uint64_t *H, uint32_t *L)
     const uint64_t p_hi = (ua >> 32) * ub;         /* < 2^62 for |a| < 2^62 */
     *H = p_hi + (p_lo >> 32);
     *L = (uint32_t)(p_lo & 0xffffffffu);
-}
-
-int64_t q_mul64(int64_t a, int32_t b, unsigned sh)
-{
-    uint64_t H;
-    uint32_t L;
-    q_mag_mul(a, b, &H, &L);
-    uint64_t m;
-    if (sh <= 32u) { /* round(M / 2^sh) = H 2^(32-sh) + (L + 2^(sh-1)) >> sh */
-        const uint64_t low = ((uint64_t)L + (UINT64_C(1) << (sh - 1u))) >> sh;
-        m = ((sh == 32u) ? H : (H << (32u - sh))) + low;
-    } else { /* adding half = 2^(sh-33) units of 2^32 to H; the low 32 bits cannot carry past */
-        m = (H + (UINT64_C(1) << (sh - 33u))) >> (sh - 32u);
-    }
-    return ((a < 0) != (b < 0)) ? -(int64_t)m : (int64_t)m;
 }
 
 void q_acc_add(sins_qacc_t *acc, int64_t a, int32_t b, unsigned sh)
@@ -87,6 +65,7 @@ int64_t q_div(int64_t n, int64_t d)
 /* ---- sine and cosine ---------------------------------------------------------------------- */
 
 #define Q_HALF_PI_Q58 INT64_C(452751216129820160) /* pi/2 * 2^58 */
+#define Q_TWO_OVER_PI_Q30 INT64_C(683565276)       /* 2/pi * 2^30 */
 
 /* 1 - r2 t / d, the Horner step of the Taylor series; r2, t in [0, 1] in Q30, d a constant. */
 static int32_t q_horner(int32_t r2, int32_t t, int32_t d)
@@ -97,9 +76,9 @@ static int32_t q_horner(int32_t r2, int32_t t, int32_t d)
 
 void q_sincos(int32_t x, int32_t *s, int32_t *c)
 {
-    /* x = n pi/2 + r, |r| <= pi/4, at 2^-58 rad (x is exact there) */
+    /* x = n pi/2 + r, |r| <= pi/4: n = round(x 2/pi), r at 2^-58 rad (x is exact there) */
+    const int64_t n = q_rshr((int64_t)x * Q_TWO_OVER_PI_Q30, 58); /* |n| <= 6 for |x| < 8 rad */
     const int64_t x58 = (int64_t)x * (INT64_C(1) << 30);
-    const int64_t n = q_div(x58, Q_HALF_PI_Q58); /* |n| <= 6 for |x| < 8 rad */
     const int32_t r = (int32_t)q_rshr(x58 - n * Q_HALF_PI_Q58, 28); /* Q30 */
     const int32_t r2 = (int32_t)q_mul(r, r, 30);
     /* sin r = r (1 - r2/(2 3) (1 - r2/(4 5) (... (1 - r2/(12 13))))), cos alike: to r^13 */
@@ -131,56 +110,100 @@ void q_sincos(int32_t x, int32_t *s, int32_t *c)
     }
 }
 
-/* ---- atan2: CORDIC vectoring -------------------------------------------------------------- */
+/* ---- atan2: CORDIC vectoring in 32-bit words --------------------------------------------- */
 
-#define Q_CORDIC_N 34
-static const int64_t q_atan_tab[Q_CORDIC_N] = { /* atan(2^-i) * 2^34 */
-    INT64_C(13493037705), INT64_C(7965405270), INT64_C(4208701385), INT64_C(2136402539),
-    INT64_C(1072346990), INT64_C(536696252), INT64_C(268413614), INT64_C(134214997),
-    INT64_C(67108523), INT64_C(33554389), INT64_C(16777211), INT64_C(8388607),
-    INT64_C(4194304), INT64_C(2097152), INT64_C(1048576), INT64_C(524288), INT64_C(262144),
-    INT64_C(131072), INT64_C(65536), INT64_C(32768), INT64_C(16384), INT64_C(8192),
-    INT64_C(4096), INT64_C(2048), INT64_C(1024), INT64_C(512), INT64_C(256), INT64_C(128),
-    INT64_C(64), INT64_C(32), INT64_C(16), INT64_C(8), INT64_C(4), INT64_C(2)};
-#define Q_PI_Q34 INT64_C(53972150818)
+#define Q_CORDIC_N 30
+static const int32_t q_atan_tab[Q_CORDIC_N] = { /* atan(2^-i) * 2^31 */
+    1686629713, 995675659, 526087673, 267050317, 134043374, 67087031, 33551702, 16776875,
+    8388565, 4194299, 2097151, 1048576, 524288, 262144, 131072, 65536, 32768, 16384, 8192,
+    4096, 2048, 1024, 512, 256, 128, 64, 32, 16, 8, 4};
+#define Q_PI_Q31 INT64_C(6746518852)      /* pi * 2^31 */
+#define Q_HALF_PI_Q31 INT64_C(3373259426) /* pi/2 * 2^31 */
+#define Q_INV_K_Q32 UINT64_C(2608131496)  /* 1 / prod sqrt(1 + 2^-2i), 30 iterations */
 
-int32_t q_atan2(int64_t y, int64_t x)
+/* floor(y / 2^i) without shifting a negative value */
+static int32_t q_asr32(int32_t y, int i) { return (y >= 0) ? (y >> i) : ~((~y) >> i); }
+
+/* Number of significant bits of m (0 for 0): six halving steps. */
+static unsigned q_bitlen64(uint64_t m)
 {
-    uint64_t m = q_abs64(x) > q_abs64(y) ? q_abs64(x) : q_abs64(y);
-    if (m == 0u) {
-        return 0;
+    unsigned n = 0u;
+    for (unsigned step = 32u; step > 0u; step >>= 1) {
+        if ((m >> step) != 0u) {
+            m >>= step;
+            n += step;
+        }
     }
-    /* scale so that 2^59 <= max(|x|, |y|) < 2^61 (the CORDIC gain 1.65 sqrt 2 keeps it < 2^63) */
-    unsigned up = 0u, down = 0u;
-    for (int i = 0; i < 62 && m < (UINT64_C(1) << 59); ++i) {
-        m <<= 1;
-        ++up;
+    return n + (unsigned)m;
+}
+
+int32_t q_atan2(int64_t y, int64_t x, uint64_t *hyp)
+{
+    uint64_t ax = q_abs64(x), ay = q_abs64(y);
+    const int swap = ay > ax;
+    if (swap) {
+        const uint64_t t = ax;
+        ax = ay;
+        ay = t;
     }
-    for (int i = 0; i < 4 && m >= (UINT64_C(1) << 61); ++i) {
-        m >>= 1;
-        ++down;
+    if (ay == 0u) { /* on an axis (or 0, 0): exact */
+        if (hyp != NULL) {
+            *hyp = ax;
+        }
+        const int32_t half_pi = (int32_t)q_rshr(Q_HALF_PI_Q31, 31u - SINS_Q_ANGLE_FRAC);
+        if (swap) {
+            return (y < 0) ? -half_pi : half_pi;
+        }
+        return (x < 0) ? 2 * half_pi : 0;
     }
-    x = q_floor_shr(x * (INT64_C(1) << up), down);
-    y = q_floor_shr(y * (INT64_C(1) << up), down);
-    int64_t z = 0;
-    if (x < 0) { /* rotate by pi into the right half plane */
-        z = (y >= 0) ? Q_PI_Q34 : -Q_PI_Q34;
-        x = -x;
-        y = -y;
-    }
-    for (int i = 0; i < Q_CORDIC_N; ++i) {
-        const int64_t xs = q_floor_shr(x, (unsigned)i), ys = q_floor_shr(y, (unsigned)i);
-        if (y > 0) {
-            x += ys;
-            y -= xs;
+    /* scale ax into [2^29, 2^30): x grows by the CORDIC gain 1.65 to below 2^32 (unsigned) */
+    const unsigned len = q_bitlen64(ax);
+    const int down = (int)len - 30;
+    uint32_t xc = (down >= 0) ? (uint32_t)(ax >> down) : (uint32_t)(ax << -down);
+    int32_t yc = (int32_t)((down >= 0) ? (ay >> down) : (ay << -down));
+    int64_t z = 0; /* Q31 */
+    for (int i = 0; i < Q_CORDIC_N; ++i) { /* drive y to 0; z collects the angle in [0, pi/4] */
+        const uint32_t xs = xc >> i;
+        const int32_t ys = q_asr32(yc, i);
+        if (yc > 0) {
+            xc += (uint32_t)ys;
+            yc -= (int32_t)xs;
             z += q_atan_tab[i];
         } else {
-            x -= ys;
-            y += xs;
+            xc += (uint32_t)(-(int64_t)ys);
+            yc += (int32_t)xs;
             z -= q_atan_tab[i];
         }
     }
-    return (int32_t)q_rshr(z, 34u - SINS_Q_ANGLE_FRAC);
+    if (hyp != NULL) { /* K |v| / K, back to the caller's units */
+        const uint64_t mag = ((uint64_t)xc * Q_INV_K_Q32 + (UINT64_C(1) << 31)) >> 32;
+        *hyp = (down >= 0) ? (mag << down) : (mag >> -down);
+    }
+    if (swap) {
+        z = Q_HALF_PI_Q31 - z;
+    }
+    if (x < 0) {
+        z = Q_PI_Q31 - z;
+    }
+    if (y < 0) {
+        z = -z;
+    }
+    return (int32_t)q_rshr(z, 31u - SINS_Q_ANGLE_FRAC);
+}
+
+int32_t q_rsqrt(int32_t t, int *sat)
+{
+    const int32_t lo = (int32_t)(Q_ONE30 / 10 * 3); /* 0.3: 1/sqrt stays below 2 in Q30 */
+    if (t < lo) {
+        *sat = 1;
+        t = lo;
+    }
+    int64_t yv = Q_ONE30;
+    for (int i = 0; i < 6; ++i) { /* y <- y (3 - t y^2) / 2: quadratic convergence from 1 */
+        const int64_t ty2 = q_mul64(q_mul(t, (int32_t)yv, 30), (int32_t)yv, 30);
+        yv = q_rshr(yv * (3 * (int64_t)Q_ONE30 - ty2), 31);
+    }
+    return (int32_t)yv;
 }
 
 uint32_t q_isqrt(uint64_t x)
@@ -219,21 +242,20 @@ int32_t q_solve3(const int32_t A[3][3], const int32_t r[3], int32_t det_min, int
     if ((det30 >= 0 ? det30 : -det30) < det_min || det56 == 0) {
         return (int32_t)(det30 > INT32_MAX ? INT32_MAX : (det30 < -INT32_MAX ? -INT32_MAX : det30));
     }
+    /* 1/det once: det = dn 2^(len-31) with dn in [2^30, 2^31), inv = 2^61 / dn (one division),
+     * then x = num 2^30 / det56 = num inv / 2^len */
     const int neg = det56 < 0;
-    const int64_t d = neg ? -det56 : det56;
+    const uint64_t d = q_abs64(det56);
+    const unsigned len = q_bitlen64(d); /* >= 27: |det30| >= det_min >= 1 */
+    const uint64_t dn = (len >= 31u) ? (d >> (len - 31u)) : (d << (31u - len));
+    const uint64_t inv64 = (UINT64_C(1) << 61) / dn; /* (2^30, 2^31]; 2^31 -> 2^31 - 1 */
+    const int32_t inv = (inv64 > (uint64_t)INT32_MAX) ? INT32_MAX : (int32_t)inv64;
     for (int i = 0; i < 3; ++i) {
         int64_t num = 0; /* sum_j adj[i][j] r[j] = sum_j cof[j][i] r[j], units of r times 2^26 */
         for (int j = 0; j < 3; ++j) {
             num += q_mul64(cof[j][i], r[j], 4);
         }
-        /* x = num 2^30 / det56: shift num up as far as it goes, the rest off det */
-        unsigned k = 0u;
-        const uint64_t un = q_abs64(num);
-        for (int b = 0; b < 30 && (un << (k + 1u)) >> (k + 1u) == un && (un << (k + 1u)) < (UINT64_C(1) << 62); ++b) {
-            ++k;
-        }
-        const int64_t dd = (k == 30u) ? d : q_rshr(d, 30u - k);
-        const int64_t q = (dd > 0) ? q_div(num * (INT64_C(1) << k), dd) : 0;
+        const int64_t q = q_mul64(num, inv, len);
         x[i] = q_sat32(neg ? -q : q, sat);
     }
     return (int32_t)(det30 > INT32_MAX ? INT32_MAX : (det30 < -INT32_MAX ? -INT32_MAX : det30));

@@ -45,8 +45,23 @@ static inline int64_t q_mul(int32_t a, int32_t b, unsigned sh)
 }
 
 /* (a b) / 2^sh rounded, a int64 (|a| < 2^62), b int32, 1 <= sh <= 62: the 96-bit product in
- * two 64-bit halves. The result must fit in int64 (the callers' formats see to it). */
-int64_t q_mul64(int64_t a, int32_t b, unsigned sh);
+ * two 64-bit halves (inline: the shifts are constants at every call). The result must fit in
+ * int64 (the callers' formats see to it). About 12 instructions on a Cortex-M3. */
+static inline int64_t q_mul64(int64_t a, int32_t b, unsigned sh)
+{
+    const uint64_t ua = (a >= 0) ? (uint64_t)a : (uint64_t)0 - (uint64_t)a;
+    const uint64_t ub = (b >= 0) ? (uint64_t)b : (uint64_t)0 - (uint64_t)(int64_t)b;
+    const uint64_t p_lo = (ua & 0xffffffffu) * ub; /* < 2^63 */
+    const uint64_t H = (ua >> 32) * ub + (p_lo >> 32);
+    const uint64_t L = p_lo & 0xffffffffu;
+    uint64_t m;
+    if (sh <= 32u) { /* round(M / 2^sh) = H 2^(32-sh) + (L + 2^(sh-1)) >> sh */
+        m = ((sh == 32u) ? H : (H << (32u - sh))) + ((L + (UINT64_C(1) << (sh - 1u))) >> sh);
+    } else { /* adding half = 2^(sh-33) units of 2^32 to H; the low 32 bits cannot carry past */
+        m = (H + (UINT64_C(1) << (sh - 33u))) >> (sh - 32u);
+    }
+    return ((a < 0) != (b < 0)) ? -(int64_t)m : (int64_t)m;
+}
 
 /* acc += a b / 2^sh exactly for sh <= 32 (the bits below the accumulator's unit are carried in
  * acc->rem); for 32 < sh <= 62 the part below 2^-32 of a unit is dropped (< 2^-32 unit a call). */
@@ -56,12 +71,19 @@ void q_acc_add(sins_qacc_t *acc, int64_t a, int32_t b, unsigned sh);
 int64_t q_div(int64_t n, int64_t d);
 
 /* sin and cos of x (rad, SINS_Q_ANGLE_FRAC, any value) in SINS_Q_UNIT_FRAC. Reduced to
- * |r| <= pi/4 by quadrant, then Taylor to r^13: |error| <= 4e-9 (test_qmath). 40 multiplies. */
+ * |r| <= pi/4 by quadrant (a multiply by 2/pi, no division), then Taylor to r^13:
+ * |error| <= 4e-9 (test_qmath). 26 multiplies. */
 void q_sincos(int32_t x, int32_t *s, int32_t *c);
 
-/* atan2(y, x) in SINS_Q_ANGLE_FRAC for any int64 pair with |x|, |y| < 2^61 (0 for 0, 0): CORDIC
- * vectoring, 30 iterations after scaling to 2^60: |error| <= 2e-8 rad (test_qmath). */
-int32_t q_atan2(int64_t y, int64_t x);
+/* atan2(y, x) in SINS_Q_ANGLE_FRAC for any int64 pair (0 for 0, 0): reduced to the first
+ * octant, scaled to 2^29..2^30, CORDIC vectoring in 32-bit words, 30 iterations, no division:
+ * |error| <= 3e-8 rad (test_qmath). If hyp is not NULL it gets sqrt(x^2 + y^2) in the units of
+ * x and y (relative error <= 3e-8). */
+int32_t q_atan2(int64_t y, int64_t x, uint64_t *hyp);
+
+/* 1/sqrt(t) for t in Q30, 0.3 <= t < 2 (clamped to 0.3, *sat set), by 6 Newton steps from 1:
+ * Q30, relative error <= 4e-9 (test_qmath). No division. */
+int32_t q_rsqrt(int32_t t, int *sat);
 
 /* floor(sqrt(x)) of a uint64: bitwise, 32 iterations. */
 uint32_t q_isqrt(uint64_t x);

@@ -143,26 +143,51 @@ static void test_sincos_within_bound(void **state)
 static void test_atan2_within_bound(void **state)
 {
     (void)state;
-    double worst = 0.0;
+    double worst = 0.0, worst_hyp = 0.0;
     for (int n = 0; n < 200000; ++n) {
-        const unsigned bits = 1u + (unsigned)(rnd64() % 60u);
+        const unsigned bits = 1u + (unsigned)(rnd64() % 62u);
         const int64_t y = srand_bits(bits), x = srand_bits(bits);
         if (x == 0 && y == 0) {
             continue;
         }
-        const double got = qd(q_atan2(y, x), SINS_Q_ANGLE_FRAC);
+        uint64_t hyp = 0u;
+        const double got = qd(q_atan2(y, x, &hyp), SINS_Q_ANGLE_FRAC);
         double err = fabs(got - atan2((double)y, (double)x));
         err = fmin(err, fabs(err - 2.0 * PI)); /* +-pi are the same direction */
         worst = fmax(worst, err);
+        const double h = hypot((double)x, (double)y);
+        if (h > 1e9) { /* below that the integer result's own rounding (0.5 / h) dominates */
+            worst_hyp = fmax(worst_hyp, fabs((double)hyp - h) / h);
+        }
     }
-    print_message("q_atan2: max error %.3g rad\n", worst);
-    ASSERT_LE(worst, 2e-8);
-    assert_int_equal(q_atan2(0, 0), 0);
-    assert_int_equal(q_atan2(0, 5), 0);
-    ASSERT_LE(fabs(qd(q_atan2(1, 0), SINS_Q_ANGLE_FRAC) - PI / 2), 2e-8);
-    ASSERT_LE(fabs(qd(q_atan2(-1, 0), SINS_Q_ANGLE_FRAC) + PI / 2), 2e-8);
-    ASSERT_LE(fabs(fabs(qd(q_atan2(0, -3), SINS_Q_ANGLE_FRAC)) - PI), 2e-8);
-    ASSERT_LE(fabs(qd(q_atan2((int64_t)1 << 61, -((int64_t)1 << 61)), SINS_Q_ANGLE_FRAC) - 0.75 * PI), 2e-8);
+    print_message("q_atan2: max error %.3g rad, hypot relative error %.3g\n", worst, worst_hyp);
+    ASSERT_LE(worst, 3e-8);
+    ASSERT_LE(worst_hyp, 3e-8);
+    assert_int_equal(q_atan2(0, 0, NULL), 0);
+    assert_int_equal(q_atan2(0, 5, NULL), 0);
+    ASSERT_LE(fabs(qd(q_atan2(1, 0, NULL), SINS_Q_ANGLE_FRAC) - PI / 2), 3e-8);
+    ASSERT_LE(fabs(qd(q_atan2(-1, 0, NULL), SINS_Q_ANGLE_FRAC) + PI / 2), 3e-8);
+    ASSERT_LE(fabs(fabs(qd(q_atan2(0, -3, NULL), SINS_Q_ANGLE_FRAC)) - PI), 3e-8);
+    ASSERT_LE(fabs(qd(q_atan2(INT64_MAX, -INT64_MAX, NULL), SINS_Q_ANGLE_FRAC) - 0.75 * PI), 3e-8);
+    ASSERT_LE(fabs(qd(q_atan2(INT64_MIN, INT64_MIN, NULL), SINS_Q_ANGLE_FRAC) + 0.75 * PI), 3e-8);
+}
+
+static void test_rsqrt_within_bound(void **state)
+{
+    (void)state;
+    double worst = 0.0;
+    for (int n = 0; n <= 100000; ++n) {
+        const int32_t t = (int32_t)(0.3 * Q_ONE30 + (double)n / 100000.0 * (INT32_MAX - 0.3 * Q_ONE30));
+        int sat = 0;
+        const double y = qd(q_rsqrt(t, &sat), 30);
+        worst = fmax(worst, fabs(y * sqrt(qd(t, 30)) - 1.0));
+        assert_int_equal(sat, 0);
+    }
+    print_message("q_rsqrt: max relative error %.3g\n", worst);
+    ASSERT_LE(worst, 4e-9);
+    int sat = 0;
+    (void)q_rsqrt(Q_ONE30 / 10, &sat); /* below the range: clamped and flagged */
+    assert_int_equal(sat, 1);
 }
 
 static void test_isqrt_is_floor(void **state)
@@ -443,6 +468,7 @@ int main(void)
         cmocka_unit_test(test_div_rounds_to_nearest),
         cmocka_unit_test(test_sincos_within_bound),
         cmocka_unit_test(test_atan2_within_bound),
+        cmocka_unit_test(test_rsqrt_within_bound),
         cmocka_unit_test(test_isqrt_is_floor),
         cmocka_unit_test(test_solve3_against_double),
         cmocka_unit_test(test_defaults_match_the_float_defaults),
