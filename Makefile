@@ -161,7 +161,7 @@ CLANG   ?= clang
 FUZZ_SECONDS ?= 60
 FUZZ_CFLAGS = $(CSTD) -g -O1 $(WARN) -fsanitize=fuzzer,address,undefined -fno-sanitize-recover=all \
               -Ifirmware/nav -Ifirmware/proto/gen -Ifirmware/app -Ihal -Ihal/fake -Itools/replay
-FUZZ_TARGETS := fuzz_node fuzz_step_f64 fuzz_step_f32 fuzz_replay_csv
+FUZZ_TARGETS := fuzz_node fuzz_step_f64 fuzz_step_f32 fuzz_step_q fuzz_replay_csv
 HARDEN_DEPS := clang libclang-rt-14-dev cppcheck clang-tidy gcovr
 
 $(FUZZ)/fuzz_node: tests/fuzz/fuzz_node.c firmware/app/sins_node.c $(CAN_GEN) hal/fake/hal_fake.c $(NAV_SRC)
@@ -173,6 +173,9 @@ $(FUZZ)/fuzz_step_f64: tests/fuzz/fuzz_step.c $(NAV_SRC)
 $(FUZZ)/fuzz_step_f32: tests/fuzz/fuzz_step.c $(NAV_SRC)
 	@mkdir -p $(FUZZ)
 	$(CLANG) $(FUZZ_CFLAGS) -DSINS_REAL_FLOAT=1 $^ -lm -o $@
+$(FUZZ)/fuzz_step_q: tests/fuzz/fuzz_step_q.c $(Q_SRC)
+	@mkdir -p $(FUZZ)
+	$(CLANG) $(FUZZ_CFLAGS) -Ifirmware/nav/fixed $^ -o $@
 $(FUZZ)/fuzz_replay_csv: tests/fuzz/fuzz_replay_csv.c tools/replay/replay_csv.c
 	@mkdir -p $(FUZZ)
 	$(CLANG) $(FUZZ_CFLAGS) $^ -lm -o $@

@@ -47,10 +47,20 @@ def step_seed(model: int, n: int) -> bytes:
     return out
 
 
+def step_q_seed(model: int, n: int) -> bytes:
+    """fuzz_step_q.c: the same motion as step_seed in 2^-28 rad integers, in range (flag 2)."""
+    out = bytes([model, 3]) + bytes([85] * 12)
+    for k in range(n):
+        v = [-0.02 * math.sin(0.01 * k), 0.01, 0.0, -0.2268, 0.001, 0.0]
+        out += struct.pack("<6i", *(round(x * 2**28) for x in v)) + bytes([2 | int(k == n // 2)])
+    return out
+
+
 def main() -> int:
     seeds = {
         "fuzz_node": {"lockstep": node_seed(False, 40), "realtime": node_seed(True, 40)},
         "fuzz_step": {f"model{m}": step_seed(m, 30) for m in range(3)},
+        "fuzz_step_q": {f"model{m}": step_q_seed(m, 30) for m in range(3)},
         "fuzz_replay_csv": {
             "row": b"0.001,0.1,-0.2,3e-5,-0.2268,1e-3,0\n",
             "number": b"  -1.25e-3 \n",

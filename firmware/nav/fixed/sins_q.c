@@ -369,9 +369,11 @@ static void window_push(sins_q_state_t *st, const sins_q_sample_t *in)
     for (int j = 0; j < 3; ++j) {
         const int32_t b1 = (st->n_in >= 1u) ? st->beta_win[1][j] : 0;
         const int32_t p1 = (st->n_in >= 1u) ? st->phi_win[1][j] : 0;
-        /* |b1|, |b0| <= angle_max <= 3.2 rad: 2 b1 - b0 stays inside the format */
-        st->beta_win[2][j] = slope ? 2 * b1 - st->beta_win[0][j] : b1;
-        st->phi_win[2][j] = slope ? 2 * p1 - st->phi_win[0][j] : p1;
+        /* an extrapolation of an extrapolation can leave the format: clamped and flagged */
+        int sat = 0;
+        st->beta_win[2][j] = slope ? q_sat32(2 * (int64_t)b1 - st->beta_win[0][j], &sat) : b1;
+        st->phi_win[2][j] = slope ? q_sat32(2 * (int64_t)p1 - st->phi_win[0][j], &sat) : p1;
+        st->win_flags[2] |= sat ? SINS_ST_SATURATED : 0u;
     }
 }
 
