@@ -210,13 +210,19 @@ $(SAN)/sins_replay_$(1): tools/replay/sins_replay.c tools/replay/replay_csv.c to
 endef
 $(eval $(call san_variant,f64,-DSINS_REAL_FLOAT=0))
 $(eval $(call san_variant,f32,-DSINS_REAL_FLOAT=1))
-SAN_BINS = $(foreach n,$(UNIT_NAMES) test_node,$(SAN)/$(n)_f64 $(SAN)/$(n)_f32)
+SAN_BINS = $(foreach n,$(UNIT_NAMES) test_node,$(SAN)/$(n)_f64 $(SAN)/$(n)_f32) $(SAN)/test_qmath
+$(SAN)/test_qmath: tests/unit/fixed/test_qmath.c $(Q_SRC) $(NAV_SRC)
+	@mkdir -p $(SAN)
+	$(CC) $(CSTD) $(WARN) $(SAN_FLAGS) -DSINS_REAL_FLOAT=0 -Ifirmware/nav -Ifirmware/nav/fixed $^ -lcmocka -lm -o $@
+$(SAN)/sins_replay_q: tools/replay/sins_replay.c tools/replay/replay_csv.c tools/replay/replay_core_q.c $(Q_SRC) $(NAV_SRC)
+	@mkdir -p $(SAN)
+	$(CC) $(CSTD) $(WARN) $(SAN_FLAGS) -DSINS_REAL_FLOAT=0 -Ifirmware/nav -Ifirmware/nav/fixed -Itools/replay $^ -lm -o $@
 
 sanitize: deps venv  ## unit tests and the replay tool under ASan + UBSan, both builds
-	@$(MAKE) --no-print-directory $(SAN_BINS) $(SAN)/sins_replay_f64 $(SAN)/sins_replay_f32
+	@$(MAKE) --no-print-directory $(SAN_BINS) $(SAN)/sins_replay_f64 $(SAN)/sins_replay_f32 $(SAN)/sins_replay_q
 	@$(PY) -m sim.gen maneuver --out $(SAN) --duration 3 >/dev/null
 	@fail=0; for t in $(SAN_BINS); do echo "== $$t"; $$t >/dev/null 2>$(SAN)/last.err || { cat $(SAN)/last.err; fail=1; }; done; \
-	for r in $(SAN)/sins_replay_f64 $(SAN)/sins_replay_f32; do \
+	for r in $(SAN)/sins_replay_f64 $(SAN)/sins_replay_f32 $(SAN)/sins_replay_q; do \
 	  for m in linear static dynamic; do echo "== $$r --model $$m"; \
 	    $$r --model $$m < $(SAN)/maneuver_angles.csv > /dev/null || fail=1; \
 	  done; \
@@ -261,7 +267,11 @@ $(COV)/test_node_$(1): tests/unit/node/test_node.c firmware/app/sins_node.c $(CA
 endef
 $(eval $(call cov_variant,f64,-DSINS_REAL_FLOAT=0))
 $(eval $(call cov_variant,f32,-DSINS_REAL_FLOAT=1))
-COV_BINS = $(foreach n,$(UNIT_NAMES) test_node,$(COV)/$(n)_f64 $(COV)/$(n)_f32)
+COV_BINS = $(foreach n,$(UNIT_NAMES) test_node,$(COV)/$(n)_f64 $(COV)/$(n)_f32) $(COV)/test_qmath
+$(COV)/test_qmath: tests/unit/fixed/test_qmath.c $(Q_SRC) $(NAV_SRC)
+	@mkdir -p $(COV)/q
+	cd $(COV)/q && $(CC) $(CSTD) -O0 -g --coverage -DSINS_REAL_FLOAT=0 -I$(CURDIR)/firmware/nav \
+	  -I$(CURDIR)/firmware/nav/fixed $(addprefix $(CURDIR)/,$^) -lcmocka -lm -o $(CURDIR)/$@
 
 coverage: harden-deps  ## line and branch coverage of firmware/ by the unit tests: build/cov/index.html
 	@rm -rf $(COV) && $(MAKE) --no-print-directory $(COV_BINS)
