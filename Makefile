@@ -147,11 +147,11 @@ mcu: mcu-deps venv  ## Cortex-M4F node image: build/mcu/*.elf .bin .map, size an
 	@$(PY) tools/mcu/report.py --elf $(MCU)/sins_node_stm32f4.elf --obj-dir $(MCU)/node \
 	  --roots main,CAN1_RX0_IRQHandler,CAN1_TX_IRQHandler,TIM2_IRQHandler | tee $(MCU)/report.txt
 
-mcu-test: mcu  ## the core on the Cortex-M4F in QEMU against the host float build; image checks and budgets
+mcu-test: mcu  ## the cores in QEMU (M4F float, M3 fixed point and soft float) against the host; image checks, budgets
 	@$(MAKE) --no-print-directory $(MCU)/mcu_replay.elf $(MCU)/mcu_replay_host $(M3_IMAGES)
 	$(PY) -m pytest -q tests/mcu
 
-bench-mcu: mcu  ## instructions per step on the Cortex-M4F (QEMU insn plugin), flash, RAM, stack
+bench-mcu: mcu  ## instructions per step: Cortex-M4F float; Cortex-M3 fixed point vs soft float; flash, RAM, stack
 	@$(MAKE) --no-print-directory $(MCU)/mcu_replay.elf $(M3_IMAGES)
 	@$(PY) tools/mcu/bench.py
 

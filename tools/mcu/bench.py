@@ -1,6 +1,7 @@
 """make bench-mcu: instructions per navigation step on the Cortex-M4F (QEMU's TCG insn plugin on
-mps2-an386: total of N steps minus a run with zero steps, over N), and the node image's flash,
-static RAM and worst-case stack."""
+mps2-an386: total of N steps minus a run with zero steps, over N), the fixed-point core against
+the soft-float core on the Cortex-M3 (mps2-an385), and the node image's flash, static RAM and
+worst-case stack."""
 
 from __future__ import annotations
 
@@ -20,7 +21,7 @@ def main() -> int:
     plugin = Path(subprocess.run([str(ROOT / "tools" / "mcu" / "build_insn_plugin.sh"), str(MCU)],
                                  capture_output=True, text=True, check=True).stdout.split()[-1])
     print(f"Cortex-M4F (QEMU mps2-an386, TCG insn plugin), {STEPS} steps of the maneuver vector "
-          "at 1 kHz, float build, Earth gravity and rotation on")
+          "at 1 kHz, float build (flat gravity, launch frame inertial: the maneuver scenario)")
     print(f"{'model':>8} {'insn/step':>10} {'of 1 ms at 168 MHz, 1 insn = 1 cycle':>38}")
     for model in ("linear", "static", "dynamic"):
         rc0, _, base = qemu_run.run([model, "0", "0"], plugin=plugin)
@@ -30,6 +31,21 @@ def main() -> int:
             return 1
         per = (total - base) / STEPS
         print(f"{model:>8} {per:10.0f} {100 * per / 168000:37.1f}%")
+    print(f"\nCortex-M3 (QEMU mps2-an385, no FPU), {STEPS} steps: the fixed-point core against "
+          "the float core compiled with -mfloat-abi=soft for the same M3")
+    print(f"{'model':>8} {'fixed':>8} {'soft float':>11} {'ratio':>6}")
+    m3 = {"machine": "mps2-an385", "cpu": "cortex-m3"}
+    for model in ("linear", "static", "dynamic"):
+        per = []
+        for image in (MCU / "mcu_replay_q_m3.elf", MCU / "mcu_replay_f32soft_m3.elf"):
+            rc0, _, base = qemu_run.run([model, "0", "0"], image=image, plugin=plugin, **m3)
+            rc1, _, total = qemu_run.run([model, str(STEPS), "0"], image=image, plugin=plugin,
+                                         **m3)
+            if rc0 or rc1 or base is None or total is None:
+                print(f"{model:>8} the run of {image.name} failed")
+                return 1
+            per.append((total - base) / STEPS)
+        print(f"{model:>8} {per[0]:8.0f} {per[1]:11.0f} {per[1] / per[0]:5.2f}x")
     r = json.loads(subprocess.run(
         [sys.executable, str(ROOT / "tools" / "mcu" / "report.py"), "--elf",
          str(MCU / "sins_node_stm32f4.elf"), "--obj-dir", str(MCU / "node"), "--roots",
