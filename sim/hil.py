@@ -141,11 +141,13 @@ def load(run: HilRun) -> tuple[dict[str, np.ndarray], dict]:
     z = np.load(run.result, allow_pickle=False)
     st = {**json.loads(str(z["stats"])), "latency_s": z["latency_s"]}
     keep = z["k"] < st["samples"] - 1
-    per_sample = ("send_late_s", "skipped")
+    per_sample = ("send_late_s", "skipped", "frame_k", "frame_bus_late_s", "frames_logged_vs_sent")
     sol = {k: z[k][keep] for k in z.files
            if k not in ("stats", "latency_s", "events", *per_sample)}
     st["send_late_s"] = z["send_late_s"] if "send_late_s" in z.files else np.zeros(st["samples"])
     st["skipped"] = z["skipped"] if "skipped" in z.files else np.zeros(st["samples"], bool)
+    for key in ("frame_k", "frame_bus_late_s", "frames_logged_vs_sent"):
+        st[key] = z[key] if key in z.files else np.zeros(0)
     ev = z["events"] if "events" in z.files else np.zeros((0, 3), dtype=np.int64)
     st["events"] = ev
     st["missing_samples"] = np.unique(ev[(ev[:, 0] == 1) & (ev[:, 1] < st["samples"]), 1])
@@ -199,7 +201,13 @@ def realtime_checks(run: HilRun, sol: dict[str, np.ndarray], st: dict) -> dict:
     allowed = set((late_k[:, None] + np.array([-1, 0, 1])).ravel().tolist())
     flagged = sol["k"][(sol["node_flags"] & 1) != 0].tolist()
     missing_total = int(sol["missing_count"].max()) if sol["missing_count"].size else 0
+    bus_late = st["frame_bus_late_s"]
     return {
+        # frames that crossed the bus after the node's deadline although the plant had found
+        # their sample fresh (a stall between its check and the send): the host's own faults,
+        # which the node may count late, as duplicates, or take under an aliased sequence number
+        "host_late_frames": int(np.count_nonzero(bus_late > (NODE_RT_DELAY - 1) / run.rate_hz)),
+        "bus_late_max_ms": float(bus_late.max() * 1e3) if bus_late.size else 0.0,
         "sender_late_samples": int(late_k.size),
         "sender_late_max_ms": float(lat.max() * 1e3) if lat.size else 0.0,
         "unexplained_missing": len(set(flagged) - allowed),
@@ -301,7 +309,11 @@ def soak_checks(run: HilRun, sol: dict[str, np.ndarray], st: dict, row: dict) ->
     inj = st["injected"]
     counted = {key: row.get(key, 0) for key in
                ("dup_count", "dlc_count", "unknown_count", "refused_count", "rejected_count")}
+    host = row.get("host_late_frames", 0)
+    # exact, but for what the host's own late frames (measured on the bus) can add to the dup
+    # count (a frame delayed 16 samples aliases onto a later one); none when there were none
     exact = {key: inj[key] == counted[key] for key in counted}
+    exact["dup_count"] = inj["dup_count"] <= counted["dup_count"] <= inj["dup_count"] + host
     want = set(inj["missing_samples"])
     got = set(st["missing_samples"].tolist())
     late_k = set(sender_late(st, run.rate_hz).tolist())
@@ -316,12 +328,27 @@ def soak_checks(run: HilRun, sol: dict[str, np.ndarray], st: dict, row: dict) ->
         after = (k >= b + 2) & (k < b + 2 + int(run.rate_hz))
         clear = np.array([kk not in near for kk in k[after]], dtype=bool)
         down &= not bool(flagged[after][clear].any())
+    # an out-of-range sample j: SINS_ST_INPUT_REJECTED on the solutions whose window holds it
+    # (j-1..j+1, those of them the decimation sends), clear again from j+2 on
+    status = sol["status"].astype(int)
+    rej = set(inj.get("rejected_samples", []))
+    rej_up = rej_down = True
+    for j in rej:
+        win = (k >= j - 1) & (k <= j + 1)
+        rej_up &= bool(((status[win] & 16) != 0).all())
+        after = (k >= j + 2) & (k <= j + 6)
+        quiet = np.array([not any(abs(int(kk) - r2) <= 1 for r2 in rej) for kk in k[after]],
+                         dtype=bool)
+        rej_down &= not bool(((status[after][quiet] & 16) != 0).any())
     return {
+        "soak_flags_up_when_rejected": rej_up,
+        "soak_flags_down_after_rejected": rej_down,
         "soak_injected": {**{key: inj[key] for key in counted}, "missing": len(want),
                           "dropped_frames": inj["dropped_frames"], "reordered": inj["reordered"],
                           "silences": len(inj["silences"])},
         "soak_counted": {**counted, "missing": len(got)},
         "soak_counts_exact": all(exact.values()),
+        "soak_host_late_frames": host,
         "soak_missing_injected_all_seen": want <= got,
         "soak_missing_extra_explained": (got - want) <= late_k,
         "soak_flags_up_in_silence": up,
@@ -506,12 +533,14 @@ def soak_ok(r: dict) -> list[str]:
         bad.append(f"{r['lost']} solution sets lost, STOP acked {r['stop_acked']}")
     for key in ("soak_counts_exact", "soak_missing_injected_all_seen",
                 "soak_missing_extra_explained", "soak_flags_up_in_silence",
-                "soak_flags_down_after"):
+                "soak_flags_down_after", "soak_flags_up_when_rejected",
+                "soak_flags_down_after_rejected"):
         if not r[key]:
             bad.append(key)
     if r["soak_nonfinite"]:
         bad.append(f"{r['soak_nonfinite']} non-finite solutions")
-    if r["max_diff_vs_replay_lsb"] > 0:
+    if r["max_diff_vs_replay_lsb"] > 0 and r["host_late_frames"] == 0:
+        # with no frame late on the bus the node has exactly the replay's samples
         bad.append(f"differs from sins_replay on the same samples by "
                    f"{r['max_diff_vs_replay_lsb']} LSB")
     clean = r.get("replay_all_samples_pos_err_end_m", r["replay_pos_err_end_m"])
@@ -531,6 +560,10 @@ def soak_table(r: dict) -> str:
     lines.append(f"dropped frames {inj['dropped_frames']}, reorderings {inj['reordered']} "
                  f"(absorbed), silences {inj['silences']} x 200 ms; extra missing samples (host "
                  f"stalls on the plant's side, each sent late) {cnt['missing'] - inj['missing']}")
+    lines.append(f"frames the host's stalls put on the bus after the node's deadline: "
+                 f"{r['host_late_frames']} (latest {r['bus_late_max_ms']:.0f} ms); largest "
+                 f"difference from sins_replay on the node's samples: "
+                 f"{r['max_diff_vs_replay_lsb']:g} LSB")
     lines.append(f"position error {r['pos_err_end_m']:.4g} m; clean run "
                  f"{r.get('replay_all_samples_pos_err_end_m', r['replay_pos_err_end_m']):.4g} m;"
                  f" replay of the same samples {r['replay_pos_err_end_m']:.4g} m")

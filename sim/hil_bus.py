@@ -271,12 +271,14 @@ class _FreshBus:
     """Sends a sensor frame only while its sample is fresh (a stall between a sample's frames
     would put the second out stale, where the 4-bit sequence number can alias it)."""
 
-    def __init__(self, bus: can.BusABC, fresh: Callable[[], bool]) -> None:
+    def __init__(self, bus: can.BusABC, fresh: Callable[[], bool], sent: list[int], k: int) -> None:
         self.bus, self.fresh, self.dropped = bus, fresh, False
+        self.sent, self.k = sent, k
 
     def send(self, msg: can.Message) -> None:
         if self.fresh():
             self.bus.send(msg)
+            self.sent.append(self.k)  # the sample of every sensor frame put on the bus, in order
         else:
             self.dropped = True
 
@@ -305,7 +307,9 @@ def _soak_send(plant: Plant, bus: _FreshBus, plan: dict, k: int, mg: can.Message
         bus.send(can.Message(arbitration_id=gid, data=w.to_bytes(8, "little"),
                              is_extended_id=False))
         bus.send(ma)
-        injected["rejected_count"] += 0 if bus.dropped else 1  # a stale sample is not sent
+        if not bus.dropped:  # a stale sample is not sent
+            injected["rejected_count"] += 1
+            injected["rejected_samples"].append(k)
     else:
         bus.send(mg)
         bus.send(ma)
@@ -363,12 +367,15 @@ def run(
         late, cost = np.zeros(n), np.zeros(n)
         skipped = np.zeros(n, dtype=bool)
         missed = 0
+        frame_k: list[int] = []  # the sample of each 8-byte sensor frame sent, in sending order
+        t0_wall = 0.0
         mg = [can.Message(arbitration_id=gid, data=d, is_extended_id=False) for d in gyro]
         ma = [can.Message(arbitration_id=aid, data=d, is_extended_id=False) for d in accel]
         bus = plant.bus
         inject = init.get("inject", False)
         injected = {"dup_count": 0, "dlc_count": 0, "unknown_count": 0, "refused_count": 0,
-                    "rejected_count": 0, "dropped_frames": 0, "reordered": 0, "silent_samples": 0}
+                    "rejected_count": 0, "dropped_frames": 0, "reordered": 0, "silent_samples": 0,
+                    "rejected_samples": []}
         plan = soak_plan(n, rate) if init.get("soak") else None
         if mode == "lockstep":
             for k in range(n):
@@ -416,19 +423,22 @@ def run(
                 late[k] = now - target
                 if k == 0:  # the schedule starts when sample 0 really leaves (the node's too)
                     t0, target, late[0] = now, now, 0.0
+                    t0_wall = time.time() - (time.perf_counter() - now)
                 if late[k] > stale_s:  # a sensor does not send stale samples: this one is lost
                     skipped[k] = True
                     continue
                 if plan is None:
                     bus.send(mg[k])
                     sent_t[k] = time.time()
+                    frame_k.append(k)
                     if time.perf_counter() - target > stale_s:  # stalled between the frames
                         skipped[k] = True
                     else:
                         bus.send(ma[k])
+                        frame_k.append(k)
                 else:
                     fresh = lambda t=target: time.perf_counter() - t <= stale_s  # noqa: E731
-                    fb = _FreshBus(plant.bus, fresh)
+                    fb = _FreshBus(plant.bus, fresh, frame_k, k)
                     sent_t[k] = _soak_send(plant, fb, plan, k, mg[k], ma[k], gid, injected)
                     skipped[k] = fb.dropped
                 cost[k] = time.perf_counter() - now
@@ -442,7 +452,6 @@ def run(
         if plan is not None:
             injected["missing_samples"] = sorted(
                 np.flatnonzero(plan["silent"] | (plan["kind"] == 1) | (plan["kind"] == 2)).tolist())
-            injected["rejected_samples"] = np.flatnonzero(plan["kind"] == 5).tolist()
             injected["silences"] = _runs(plan["silent"])
         try:  # an overloaded node may take long to reach the command in its queue
             stop_result = plant.command(2, timeout=15.0)
@@ -466,6 +475,12 @@ def run(
             node.wait(5)
     col.decode()
     idx = np.array([int(r["sample_index"]) for r in col.rows], dtype=int)
+    # When each sensor frame really crossed the bus (the kernel's timestamp of the plant's own
+    # copy) against its sample's tick: a stall after the freshness check shows here.
+    own = [m.timestamp for m in plant.log
+           if m.arbitration_id in (gid, aid) and m.dlc == 8] if mode == "realtime" else []
+    fk = np.array(frame_k[: len(own)], dtype=int)
+    frame_late = (np.array(own[: fk.size]) - (t0_wall + fk / rate)) if fk.size else np.zeros(0)
     out = {
         "k": idx,
         "t": idx / rate,
@@ -475,6 +490,9 @@ def run(
         "events": np.array(col.events, dtype=np.int64).reshape(-1, 3),
         "send_late_s": late + cost,  # when the sample's last frame had left, against schedule
         "skipped": skipped,
+        "frame_k": fk,
+        "frame_bus_late_s": frame_late,
+        "frames_logged_vs_sent": np.array([len(own), len(frame_k)]),
     }
     for sig in SOLUTION_SIGNALS:
         out[sig] = np.array([float(r[sig]) for r in col.rows])

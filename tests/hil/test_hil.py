@@ -18,6 +18,8 @@ from sim.hil import (
     probe_runs,
     probe_table,
     run_ok,
+    soak_ok,
+    soak_table,
 )
 
 NATIVE = subprocess.run(["ip", "link", "show", "vcan0"], capture_output=True).returncode == 0
@@ -26,16 +28,18 @@ RUNS = [HilRun("t_lockstep", "maneuver", "lockstep", 1000.0, 3.0, log_formats=("
         HilRun("t_faults", "maneuver", "lockstep", 1000.0, 3.0, inject=True),
         HilRun("t_paper", "paper", "lockstep", 1000.0, 1.0)]
 PROBES = probe_runs(tuple(r for r in PROBE_RATES if r >= RT_MIN), 10.0)
+# The fault-injection soak of the hardening issue, 60 s (`make soak`: 600 s), at the floor rate
+SOAK = HilRun("t_soak", "ascent", "realtime", RT_MIN, 60.0, decimate=5, soak=True)
 
 
 @pytest.fixture(scope="module")
 def results() -> dict[str, dict]:
     """Session 1: lockstep runs and 10 s real-time probes; session 2: 60 s at the highest rate
     that passed its probe."""
-    for r in RUNS + PROBES:
+    for r in [*RUNS, *PROBES, SOAK]:
         r.prepare()
-    execute(RUNS + PROBES, keep_going=True)
-    out = {r.name: evaluate(r) for r in RUNS}
+    execute([*RUNS, *PROBES, SOAK], keep_going=True)
+    out = {r.name: evaluate(r) for r in [*RUNS, SOAK]}
     best, rows = probe_table(PROBES, NATIVE)
     rate = long_run_rate(rows, RT_MIN)
     out["rate"] = {"rate_hz": rate, "best_probe_hz": best}
@@ -123,3 +127,13 @@ def test_candump_log_decodes(results: dict[str, dict]) -> None:
                          capture_output=True, text=True, check=True)
     for name in ("SENSOR_GYRO", "beta_x", "NAV_XY", "NAV_STATUS", "sample_index", "lat"):
         assert name in res.stdout
+
+
+def test_soak_counts_every_fault(results: dict[str, dict]) -> None:
+    """60 s in real time with faults at known rates (sim/hil_bus.py soak_plan): nothing lost, no
+    NaN, every injected fault counted as injected (duplicates: plus at most the frames the host
+    itself put on the bus late, measured there), flags up in each silence and down after, the
+    final position error within 2x of a clean run's."""
+    r = results["t_soak"]
+    print(soak_table(r))
+    assert soak_ok(r) == []
