@@ -47,6 +47,11 @@ $(HOST)/sins_replay: $(call REPLAY_OBJ,f64) $(HOST)/libsins_f64.a
 $(HOST)/sins_replay_f32: $(call REPLAY_OBJ,f32) $(HOST)/libsins_f32.a
 	$(CC) $^ -lm -o $@
 
+# The soak's frame player (a C pacer for rates a Python sender cannot hold in a TCG VM).
+$(HOST)/canplay: tools/hil/canplay.c
+	@mkdir -p $(HOST)
+	$(CC) -std=c11 -O2 -Wall -Wextra -Werror -Wshadow $< -o $@
+
 # The fixed-point twin of the core (firmware/nav/fixed/): integer only, no SINS_REAL_FLOAT.
 $(HOST)/libsins_q.a: $(patsubst %.c,$(HOST)/obj_f64/%.o,$(Q_SRC))
 	$(AR) rcs $@ $^
@@ -287,7 +292,7 @@ coverage: harden-deps  ## line and branch coverage of firmware/ by the unit test
 .PHONY: all help deps venv test unit pytest hil-test gen gen-check lint hil bench bench-hil accuracy clean \
         mcu mcu-deps mcu-test bench-mcu fuzz fuzz-smoke soak harden-deps sanitize static-analysis coverage
 
-all: $(HOST)/sins_replay $(HOST)/sins_replay_f32 $(HOST)/sins_replay_q $(HOST)/sins_node $(HOST)/sins_node_f32  ## replay tools (double, float, fixed point) and CAN nodes
+all: $(HOST)/sins_replay $(HOST)/sins_replay_f32 $(HOST)/sins_replay_q $(HOST)/sins_node $(HOST)/sins_node_f32 $(HOST)/canplay  ## replay tools (double, float, fixed point) and CAN nodes
 
 help:  ## list the targets
 	@grep -E '^[a-z][a-z0-9-]*:.*## ' $(MAKEFILE_LIST) | sed -E 's/:.*## /\t/' | expand -t 12

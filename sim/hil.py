@@ -82,6 +82,7 @@ class HilRun:
     model: str = "dynamic"
     inject: bool = False
     soak: bool = False  # real time with the soak's fault plan (sim/hil_bus.py soak_plan)
+    player: bool = False  # the soak's frames paced by tools/hil/canplay.c (rates Python can't hold)
     log_formats: tuple[str, ...] = ()  # besides the candump -L .log: "asc", "blf"
 
     @property
@@ -108,6 +109,7 @@ class HilRun:
             "build": "double",
             "inject": self.inject,
             "soak": self.soak,
+            "player": self.player,
         }
         (OUT / "runs" / f"{self.name}_init.json").write_text(json.dumps(init))
 
@@ -193,12 +195,29 @@ def sender_late(st: dict, rate_hz: float) -> np.ndarray:
     return np.flatnonzero(late | st["skipped"])
 
 
+def host_explained(st: dict, rate_hz: float) -> set[int]:
+    """The samples a host stall can take: sent late or dropped as stale by the plant, with a
+    frame that crossed the bus after the node's deadline although found fresh (a stall between
+    the check and the send), or whose frames the node saw arrive after the deadline (NODE_EVENT
+    "late": on time on the bus, delivered late, the VM's vCPU stalled in between; the kernel
+    stamps a frame when it is queued and hands it to the sockets after)."""
+    out = set(sender_late(st, rate_hz).tolist())
+    bus_late, fk = st["frame_bus_late_s"], st["frame_k"]
+    if bus_late.size:
+        out |= set(fk[bus_late > (NODE_RT_DELAY - 1) / rate_hz].tolist())
+    ev = st["events"]
+    if ev.size:
+        out |= set(ev[ev[:, 0] == 2][:, 1].tolist())
+    return out
+
+
 def realtime_checks(run: HilRun, sol: dict[str, np.ndarray], st: dict) -> dict:
     """What the node flagged missing against what the plant sent too late to count: every flag
     must be explained by a late send (a host stall on the plant's side), none by the bus."""
     lat = st["send_late_s"]
     late_k = sender_late(st, run.rate_hz)
-    allowed = set((late_k[:, None] + np.array([-1, 0, 1])).ravel().tolist())
+    host = np.array(sorted(host_explained(st, run.rate_hz)), dtype=int)
+    allowed = set((host[:, None] + np.array([-1, 0, 1])).ravel().tolist())
     flagged = sol["k"][(sol["node_flags"] & 1) != 0].tolist()
     missing_total = int(sol["missing_count"].max()) if sol["missing_count"].size else 0
     bus_late = st["frame_bus_late_s"]
@@ -299,6 +318,15 @@ def evaluate(run: HilRun) -> dict:
             c_sol = {s: clean[s][k] for s in SOLUTION_SIGNALS}
             c_sol["t"], c_sol["status"] = sol["t"], np.zeros(k.size)
             row["replay_all_samples_pos_err_end_m"] = errors(c_sol, sc.make(), sc.env).pos_err_end_m
+    if run.soak and sc.make is not None:
+        # a clean run on this host misses what the host's stalls took (the node's missing
+        # samples that were not injected): the soak's faults are judged against that
+        host_missing = np.setdiff1d(missing, np.array(inj.get("missing_samples", []), dtype=int))
+        hm = replay_quantised(run, sc, host_missing)
+        h_sol = {s: hm[s][k] for s in SOLUTION_SIGNALS}
+        h_sol["t"], h_sol["status"] = sol["t"], np.zeros(k.size)
+        row["replay_host_missing_pos_err_end_m"] = errors(h_sol, sc.make(), sc.env).pos_err_end_m
+        row["host_missing_samples"] = int(host_missing.size)
     if run.soak:
         row.update(soak_checks(run, sol, st, row))
     return row
@@ -316,7 +344,7 @@ def soak_checks(run: HilRun, sol: dict[str, np.ndarray], st: dict, row: dict) ->
     exact["dup_count"] = inj["dup_count"] <= counted["dup_count"] <= inj["dup_count"] + host
     want = set(inj["missing_samples"])
     got = set(st["missing_samples"].tolist())
-    late_k = set(sender_late(st, run.rate_hz).tolist())
+    late_k = host_explained(st, run.rate_hz)
     k, flagged = sol["k"], (sol["node_flags"] & 1) != 0
     near = set()
     for j in got:
@@ -543,7 +571,9 @@ def soak_ok(r: dict) -> list[str]:
         # with no frame late on the bus the node has exactly the replay's samples
         bad.append(f"differs from sins_replay on the same samples by "
                    f"{r['max_diff_vs_replay_lsb']} LSB")
-    clean = r.get("replay_all_samples_pos_err_end_m", r["replay_pos_err_end_m"])
+    # a clean run on this host: every sample but those the host's stalls took
+    clean = r.get("replay_host_missing_pos_err_end_m",
+                  r.get("replay_all_samples_pos_err_end_m", r["replay_pos_err_end_m"]))
     if r["pos_err_end_m"] > max(2 * clean, clean + 0.05):
         bad.append(f"position error {r['pos_err_end_m']:.3g} m against a clean run's {clean:.3g} m")
     return bad
@@ -564,16 +594,18 @@ def soak_table(r: dict) -> str:
                  f"{r['host_late_frames']} (latest {r['bus_late_max_ms']:.0f} ms); largest "
                  f"difference from sins_replay on the node's samples: "
                  f"{r['max_diff_vs_replay_lsb']:g} LSB")
-    lines.append(f"position error {r['pos_err_end_m']:.4g} m; clean run "
-                 f"{r.get('replay_all_samples_pos_err_end_m', r['replay_pos_err_end_m']):.4g} m;"
-                 f" replay of the same samples {r['replay_pos_err_end_m']:.4g} m")
+    lines.append(f"position error {r['pos_err_end_m']:.4g} m; clean run on this host (missing "
+                 f"only the {r.get('host_missing_samples', 0)} samples its stalls took) "
+                 f"{r.get('replay_host_missing_pos_err_end_m', float('nan')):.4g} m; with every "
+                 f"sample {r.get('replay_all_samples_pos_err_end_m', float('nan')):.4g} m; "
+                 f"replay of the node's samples {r['replay_pos_err_end_m']:.4g} m")
     return "\n".join(lines)
 
 
 def soak(seconds: float, rate: float) -> int:
     # ascent: a 200 ms blackout in a 1 rad/s maneuver costs ~100 m by physics alone (held rates,
     # then gravity misprojected); in the ascent it costs 7% (both measured with sins_replay)
-    run = HilRun("soak", "ascent", "realtime", rate, seconds, decimate=5, soak=True)
+    run = HilRun("soak", "ascent", "realtime", rate, seconds, decimate=5, soak=True, player=True)
     run.prepare()
     if execute([run]) != 0:
         print("soak: the bus run failed", file=sys.stderr)

@@ -339,6 +339,136 @@ def _soak_send(plant: Plant, bus: _FreshBus, plan: dict, k: int, mg: can.Message
     return t
 
 
+PLAYER = ROOT / "build" / "host" / "canplay"
+_ENTRY = np.dtype([("t_us", "<u4"), ("id", "<u2"), ("dlc", "u1"), ("fresh", "u1"),
+                   ("data", "u1", 8)])
+_REC = np.dtype([("t_ns", "<i8"), ("id", "<u4"), ("dlc", "u1"), ("own", "u1"), ("pad", "u1", 2),
+                 ("data", "u1", 8)])
+
+
+def _soak_schedule(plant: Plant, plan: dict, mg: list[can.Message], ma: list[can.Message],
+                   gid: int, rate: float) -> tuple[np.ndarray, list[tuple[int, str]]]:
+    """The soak's frames as canplay's schedule, one tag (sample, what) per entry: the faults of
+    _soak_send, sample by sample at its tick. Sensor frames are `fresh` (dropped when stale)."""
+    rows: list[tuple[int, int, bytes, int]] = []
+    tags: list[tuple[int, str]] = []
+
+    def add(k: int, fid: int, data: bytes, fresh: int, tag: str) -> None:
+        rows.append((round(k * 1e6 / rate), fid, bytes(data), fresh))
+        tags.append((k, tag))
+
+    for k in range(len(mg)):
+        if plan["silent"][k]:
+            continue
+        kind = int(plan["kind"][k])
+        g, a = bytes(mg[k].data), bytes(ma[k].data)
+        if kind == 1:
+            add(k, ma[k].arbitration_id, a, 1, "a")
+        elif kind == 2:
+            add(k, gid, g, 1, "g")
+        elif kind == 4:
+            add(k, ma[k].arbitration_id, a, 1, "a")
+            add(k, gid, g, 1, "g")
+        elif kind == 5:
+            w = (int.from_bytes(g, "little") & ~((1 << 20) - 1)) | OUT_OF_RANGE_RAW
+            add(k, gid, w.to_bytes(8, "little"), 1, "g5")
+            add(k, ma[k].arbitration_id, a, 1, "a")
+        else:
+            add(k, gid, g, 1, "g")
+            add(k, ma[k].arbitration_id, a, 1, "a")
+            if kind == 3:
+                add(k, gid, g, 1, "dup")
+        r = plan["rand"][k]
+        if plan["garbage"][k] == 1:
+            dlc = int(r[8]) % 9
+            add(k, int(plan["ids"][k]), bytes(r[:dlc].astype(np.uint8).tolist()), 0, "unk")
+        elif plan["garbage"][k] == 2:
+            dlc = int(r[8]) % 8
+            add(k, gid + (k & 1), bytes(r[:dlc].astype(np.uint8).tolist()), 0, "dlc")
+        c = int(plan["command"][k])
+        if c:
+            m = {1: ("CMD", {"command": 4, "mode": 0}), 2: ("CMD", {"command": 3, "mode": 0}),
+                 3: ("INIT_ALT_AZ", {"init_alt": 100.0, "init_azimuth": 0.5}),
+                 4: ("CMD", {"command": 99, "mode": 0})}[c]
+            msg = plant.msg[m[0]]
+            add(k, msg.frame_id, msg.encode(m[1]), 0, "cmd")
+    sch = np.zeros(len(rows), dtype=_ENTRY)
+    for i, (t, fid, data, fresh) in enumerate(rows):
+        sch[i] = (t, fid, len(data), fresh, np.frombuffer(data.ljust(8, b"\0"), np.uint8))
+    return sch, tags
+
+
+def _play(plant: Plant, plan: dict, mg: list[can.Message], ma: list[can.Message], gid: int,
+          aid: int, rate: float, col: _Collector, work: Path) -> dict:
+    """The soak's sample stream through canplay: Python's socket is closed meanwhile (the C
+    player records the bus), then the results are read back in the shapes run() returns."""
+    n = len(mg)
+    sch, tags = _soak_schedule(plant, plan, mg, ma, gid, rate)
+    work.mkdir(parents=True, exist_ok=True)
+    files = [work / f"canplay.{x}" for x in ("sch", "sent", "log")]
+    sch.tofile(files[0])
+    plant.bus.shutdown()
+    stale_us = round((NODE_RT_DELAY - 2) * 1e6 / rate)
+    subprocess.run([str(PLAYER), plant.channel, *map(str, files), str(stale_us)], check=True)
+    sent = np.fromfile(files[1], dtype="<i8")
+    recs = np.fromfile(files[2], dtype=_REC)
+    t0_real = recs[0]["t_ns"] / 1e9
+    injected = {"dup_count": 0, "dlc_count": 0, "unknown_count": 0, "refused_count": 0,
+                "rejected_count": 0, "dropped_frames": 0, "reordered": 0,
+                "silent_samples": int(plan["silent"].sum()), "rejected_samples": []}
+    late = np.full(n, np.nan)
+    skipped = np.zeros(n, dtype=bool)
+    g5_ok: dict[int, int] = {}
+    frame_k: list[int] = []
+    for (k, tag), d in zip(tags, sent.tolist(), strict=True):
+        ok = d >= 0
+        if tag in ("g", "a", "g5", "dup"):
+            if not ok:
+                skipped[k] = True
+                continue
+            frame_k.append(k)
+            if np.isnan(late[k]):
+                late[k] = d / 1e9
+            if tag == "dup":
+                injected["dup_count"] += 1
+            if tag in ("g5", "a") and int(plan["kind"][k]) == 5:
+                g5_ok[k] = g5_ok.get(k, 0) + 1
+        elif ok:
+            key = {"unk": "unknown_count", "dlc": "dlc_count", "cmd": "refused_count"}[tag]
+            injected[key] += 1
+    for k, c in sorted(g5_ok.items()):
+        if c == 2:  # both frames of the out-of-range sample went out
+            injected["rejected_count"] += 1
+            injected["rejected_samples"].append(k)
+    kinds = plan["kind"]
+    injected["dropped_frames"] = int(np.count_nonzero((kinds == 1) | (kinds == 2)))
+    injected["reordered"] = int(np.count_nonzero(kinds == 4))
+    own_ts = []
+    for r in recs[1:]:
+        dlc = int(r["dlc"])
+        msg = can.Message(timestamp=float(r["t_ns"]) / 1e9, arbitration_id=int(r["id"]),
+                          data=bytes(r["data"][:dlc]), is_extended_id=False,
+                          is_rx=not bool(r["own"]))
+        plant.log.append(msg)
+        if r["own"]:
+            if int(r["id"]) in (gid, aid) and dlc == 8:
+                own_ts.append(msg.timestamp)
+        else:
+            col.feed(msg)
+    late = np.nan_to_num(late, nan=0.0)
+    fk = np.array(frame_k[: len(own_ts)], dtype=int)
+    # back on the bus for STOP with the kernel passing only the ack and the health frames: the
+    # node, its stream gone, floods the bus with propagated solutions and missing-sample events
+    # faster than Python reads here, and a full socket would drop the ack
+    keep = [plant.msg[m].frame_id for m in ("CMD_ACK", "HEALTH_A", "HEALTH_B")]
+    plant.bus = can.Bus(interface="socketcan", channel=plant.channel, receive_own_messages=True,
+                        can_filters=[{"can_id": i, "can_mask": 0x7FF} for i in keep])
+    return {"late": late, "skipped": skipped, "injected": injected, "t0_real": t0_real,
+            "sent_t": t0_real + np.arange(n) / rate + late, "frame_k": fk,
+            "frame_late": np.array(own_ts[: fk.size]) - (t0_real + fk / rate),
+            "logged_vs_sent": (len(own_ts), len(frame_k))}
+
+
 def run(
     beta: np.ndarray,
     phi: np.ndarray,
@@ -377,7 +507,13 @@ def run(
                     "rejected_count": 0, "dropped_frames": 0, "reordered": 0, "silent_samples": 0,
                     "rejected_samples": []}
         plan = soak_plan(n, rate) if init.get("soak") else None
-        if mode == "lockstep":
+        played = None
+        if plan is not None and init.get("player"):
+            played = _play(plant, plan, mg, ma, gid, aid, rate, col,
+                           Path(log_paths[0]).parent if log_paths else ROOT / "build" / "hil")
+            late, skipped, injected = played["late"], played["skipped"], played["injected"]
+            sent_t, t0_wall = played["sent_t"], played["t0_real"]
+        elif mode == "lockstep":
             for k in range(n):
                 bus.send(mg[k])
                 sent_t[k] = time.time()
@@ -477,10 +613,15 @@ def run(
     idx = np.array([int(r["sample_index"]) for r in col.rows], dtype=int)
     # When each sensor frame really crossed the bus (the kernel's timestamp of the plant's own
     # copy) against its sample's tick: a stall after the freshness check shows here.
-    own = [m.timestamp for m in plant.log
-           if m.arbitration_id in (gid, aid) and m.dlc == 8] if mode == "realtime" else []
-    fk = np.array(frame_k[: len(own)], dtype=int)
-    frame_late = (np.array(own[: fk.size]) - (t0_wall + fk / rate)) if fk.size else np.zeros(0)
+    if played is not None:
+        fk, frame_late = played["frame_k"], played["frame_late"]
+        own, frame_k = [0] * played["logged_vs_sent"][0], [0] * played["logged_vs_sent"][1]
+    else:
+        own = [m.timestamp for m in plant.log
+               if m.arbitration_id in (gid, aid) and m.dlc == 8] if mode == "realtime" else []
+        fk = np.array(frame_k[: len(own)], dtype=int)
+        frame_late = ((np.array(own[: fk.size]) - (t0_wall + fk / rate)) if fk.size
+                      else np.zeros(0))
     out = {
         "k": idx,
         "t": idx / rate,

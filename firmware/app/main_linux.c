@@ -48,19 +48,22 @@ int main(int argc, char **argv)
     while (!stop_requested) {
         hal_can_frame_t f;
         int r = 0;
-        /* take in every frame already queued before stepping what is due: a late wake-up must
-         * not turn frames still in the socket into missing samples */
+        /* Read the clock first, then take in every frame already queued, then step what is due
+         * at that time: a frame that arrived before `now` is in the socket by then, so no stall
+         * of this process (anywhere in the loop) turns frames it has not read yet into missing
+         * samples. */
+        uint64_t now = hal_time_now_us();
         while (!stop_requested && (r = hal_can_recv(&f, 0)) == 1) {
             /* in arrival order: first the ticks that were due before this frame arrived */
             const uint64_t t = f.t_us ? f.t_us : hal_time_now_us();
             (void)node_on_tick(&node, t);
             node_on_frame(&node, &f, t);
+            now = (t > now) ? t : now; /* never step back in time */
         }
         if (r < 0) {
             fprintf(stderr, "sins_node: receive error %d\n", -r);
             break;
         }
-        const uint64_t now = hal_time_now_us();
         const uint64_t next = node_on_tick(&node, now);
         int64_t timeout = 100000;
         if (next != UINT64_MAX) {

@@ -1,0 +1,212 @@
+/*
+ * canplay - plays a frame schedule onto a SocketCAN interface in real time and records the
+ * whole bus, for the soak at rates a Python sender cannot hold inside a TCG VM (sim/hil_bus.py
+ * builds the schedule and reads the results; the plant model stays in Python).
+ *
+ *   canplay IFACE SCHEDULE SENT LOG STALE_US
+ *
+ * SCHEDULE: records of struct entry below (little-endian, packed), in time order. Each frame is
+ * sent at t0 + t_us (t0: when the first frame really left, as the node anchors its ticks there;
+ * CLOCK_MONOTONIC, absolute sleeps then a short busy wait); a frame with `fresh` set is dropped
+ * instead when it is more than STALE_US late (a sensor
+ * does not send a stale sample). SENT: one int64 per entry, its lateness in ns when it was sent,
+ * or -1 if dropped. LOG: every frame seen on the bus, its own ones too, as struct rec with the
+ * kernel's receive time (SO_TIMESTAMPNS, CLOCK_REALTIME ns); the first record is a marker
+ * (id 0xFFFFFFFF) holding t0 in CLOCK_REALTIME ns. Exit status 0, or 1 with a message.
+ */
+#define _GNU_SOURCE
+#include <errno.h>
+#include <fcntl.h>
+#include <linux/can.h>
+#include <linux/can/raw.h>
+#include <net/if.h>
+#include <stdint.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <sys/ioctl.h>
+#include <sys/socket.h>
+#include <time.h>
+#include <unistd.h>
+
+struct __attribute__((packed)) entry {
+    uint32_t t_us;
+    uint16_t id;
+    uint8_t dlc;
+    uint8_t fresh;
+    uint8_t data[8];
+};
+
+struct __attribute__((packed)) rec {
+    int64_t t_ns;
+    uint32_t id;
+    uint8_t dlc;
+    uint8_t own;
+    uint8_t pad[2];
+    uint8_t data[8];
+};
+
+static int64_t now_ns(clockid_t c)
+{
+    struct timespec ts;
+    clock_gettime(c, &ts);
+    return (int64_t)ts.tv_sec * 1000000000 + ts.tv_nsec;
+}
+
+static struct rec *log_buf;
+static size_t log_n, log_cap;
+
+/* Reads every frame waiting on the socket into the log. */
+static void drain(int fd)
+{
+    for (;;) {
+        struct can_frame f;
+        char ctrl[CMSG_SPACE(sizeof(struct timespec))];
+        struct iovec iov = {&f, sizeof f};
+        struct msghdr m = {0};
+        m.msg_iov = &iov;
+        m.msg_iovlen = 1;
+        m.msg_control = ctrl;
+        m.msg_controllen = sizeof ctrl;
+        const ssize_t r = recvmsg(fd, &m, MSG_DONTWAIT);
+        if (r < (ssize_t)sizeof f) {
+            return;
+        }
+        if (log_n == log_cap) {
+            log_cap = log_cap ? 2 * log_cap : 1u << 16;
+            struct rec *nb = realloc(log_buf, log_cap * sizeof *nb);
+            if (nb == NULL) {
+                fprintf(stderr, "canplay: out of memory for the bus log\n");
+                exit(1);
+            }
+            log_buf = nb;
+        }
+        struct rec *e = &log_buf[log_n++];
+        memset(e, 0, sizeof *e);
+        e->t_ns = now_ns(CLOCK_REALTIME);
+        for (struct cmsghdr *c = CMSG_FIRSTHDR(&m); c != NULL; c = CMSG_NXTHDR(&m, c)) {
+            if (c->cmsg_level == SOL_SOCKET && c->cmsg_type == SO_TIMESTAMPNS) {
+                struct timespec ts;
+                memcpy(&ts, CMSG_DATA(c), sizeof ts);
+                e->t_ns = (int64_t)ts.tv_sec * 1000000000 + ts.tv_nsec;
+            }
+        }
+        e->id = f.can_id & CAN_SFF_MASK;
+        e->dlc = f.can_dlc;
+        e->own = (m.msg_flags & MSG_CONFIRM) != 0;
+        memcpy(e->data, f.data, 8);
+    }
+}
+
+int main(int argc, char **argv)
+{
+    if (argc != 6) {
+        fprintf(stderr, "usage: canplay IFACE SCHEDULE SENT LOG STALE_US\n");
+        return 1;
+    }
+    FILE *sf = fopen(argv[2], "rb");
+    if (sf == NULL) {
+        fprintf(stderr, "canplay: %s: %s\n", argv[2], strerror(errno));
+        return 1;
+    }
+    fseek(sf, 0, SEEK_END);
+    const long bytes = ftell(sf);
+    fseek(sf, 0, SEEK_SET);
+    const size_t n = (size_t)bytes / sizeof(struct entry);
+    struct entry *sch = malloc(n * sizeof *sch + 1);
+    int64_t *sent = malloc(n * sizeof *sent + 1);
+    if (sch == NULL || sent == NULL || fread(sch, sizeof *sch, n, sf) != n) {
+        fprintf(stderr, "canplay: cannot read %s\n", argv[2]);
+        return 1;
+    }
+    fclose(sf);
+    const int64_t stale_ns = atoll(argv[5]) * 1000;
+
+    const int fd = socket(PF_CAN, SOCK_RAW, CAN_RAW);
+    struct ifreq ifr;
+    memset(&ifr, 0, sizeof ifr);
+    snprintf(ifr.ifr_name, sizeof ifr.ifr_name, "%s", argv[1]);
+    if (fd < 0 || ioctl(fd, SIOCGIFINDEX, &ifr) < 0) {
+        fprintf(stderr, "canplay: %s: %s\n", argv[1], strerror(errno));
+        return 1;
+    }
+    const int one = 1, rcvbuf = 64 << 20;
+    setsockopt(fd, SOL_CAN_RAW, CAN_RAW_RECV_OWN_MSGS, &one, sizeof one);
+    setsockopt(fd, SOL_SOCKET, SO_TIMESTAMPNS, &one, sizeof one);
+    if (setsockopt(fd, SOL_SOCKET, SO_RCVBUFFORCE, &rcvbuf, sizeof rcvbuf) < 0) {
+        setsockopt(fd, SOL_SOCKET, SO_RCVBUF, &rcvbuf, sizeof rcvbuf);
+    }
+    struct sockaddr_can addr = {0};
+    addr.can_family = AF_CAN;
+    addr.can_ifindex = ifr.ifr_ifindex;
+    if (bind(fd, (struct sockaddr *)&addr, sizeof addr) < 0) {
+        fprintf(stderr, "canplay: bind: %s\n", strerror(errno));
+        return 1;
+    }
+
+    int64_t t0 = now_ns(CLOCK_MONOTONIC) + 20000000;
+    int64_t t0_real = now_ns(CLOCK_REALTIME) + 20000000;
+    log_cap = 1u << 20;
+    log_buf = malloc(log_cap * sizeof *log_buf);
+    if (log_buf == NULL) {
+        return 1;
+    }
+    memset(&log_buf[0], 0, sizeof log_buf[0]);
+    log_buf[0].t_ns = t0_real;
+    log_buf[0].id = 0xFFFFFFFFu;
+    log_n = 1;
+    for (size_t i = 0; i < n; ++i) {
+        const int64_t target = t0 + (int64_t)sch[i].t_us * 1000;
+        int64_t t = now_ns(CLOCK_MONOTONIC);
+        if (target - t > 300000) { /* sleep to 0.3 ms before, then spin, draining the bus */
+            const int64_t wake = target - 300000;
+            struct timespec ts = {(time_t)(wake / 1000000000), (long)(wake % 1000000000)};
+            while (clock_nanosleep(CLOCK_MONOTONIC, TIMER_ABSTIME, &ts, NULL) == EINTR) {
+            }
+        }
+        drain(fd);
+        while ((t = now_ns(CLOCK_MONOTONIC)) < target) {
+            drain(fd);
+        }
+        if (sch[i].fresh && t - target > stale_ns) {
+            sent[i] = -1;
+            continue;
+        }
+        struct can_frame f;
+        memset(&f, 0, sizeof f);
+        f.can_id = sch[i].id;
+        f.can_dlc = sch[i].dlc;
+        memcpy(f.data, sch[i].data, 8);
+        for (int tries = 0; write(fd, &f, sizeof f) != (ssize_t)sizeof f; ++tries) {
+            if (tries > 1000 || (errno != ENOBUFS && errno != EAGAIN)) {
+                fprintf(stderr, "canplay: write: %s\n", strerror(errno));
+                return 1;
+            }
+            drain(fd);
+        }
+        sent[i] = now_ns(CLOCK_MONOTONIC) - target;
+        if (i == 0) { /* the schedule starts when the first frame really left (the node's too) */
+            t0 += sent[0];
+            t0_real += sent[0];
+            log_buf[0].t_ns = t0_real;
+            sent[0] = 0;
+        }
+    }
+    const int64_t end = now_ns(CLOCK_MONOTONIC) + 300000000;
+    while (now_ns(CLOCK_MONOTONIC) < end) {
+        drain(fd);
+        struct timespec ts = {0, 1000000};
+        nanosleep(&ts, NULL);
+    }
+    FILE *o = fopen(argv[3], "wb");
+    FILE *l = fopen(argv[4], "wb");
+    if (o == NULL || l == NULL || fwrite(sent, sizeof *sent, n, o) != n
+        || fwrite(log_buf, sizeof *log_buf, log_n, l) != log_n) {
+        fprintf(stderr, "canplay: cannot write the results\n");
+        return 1;
+    }
+    fclose(o);
+    fclose(l);
+    close(fd);
+    return 0;
+}
