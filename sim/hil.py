@@ -643,7 +643,7 @@ def main() -> int:
     if args.bench:
         return bench(native, *([tuple(args.bench_rates)] if args.bench_rates else []))
     if args.soak:
-        return soak(args.soak, args.realtime_rate or (1000.0 if native else 200.0))
+        return soak(args.soak, args.realtime_rate or 1000.0)
     dur = 5.0 if args.quick else 60.0
     fixed = [
         HilRun("maneuver_lockstep", "maneuver", "lockstep", 1000.0, 5.0 if args.quick else 20.0),

@@ -399,7 +399,7 @@ def _soak_schedule(plant: Plant, plan: dict, mg: list[can.Message], ma: list[can
 
 
 def _play(plant: Plant, plan: dict, mg: list[can.Message], ma: list[can.Message], gid: int,
-          aid: int, rate: float, col: _Collector, work: Path) -> dict:
+          aid: int, rate: float, col: _Collector, work: Path, candump: Path | None) -> dict:
     """The soak's sample stream through canplay: Python's socket is closed meanwhile (the C
     player records the bus), then the results are read back in the shapes run() returns."""
     n = len(mg)
@@ -409,7 +409,8 @@ def _play(plant: Plant, plan: dict, mg: list[can.Message], ma: list[can.Message]
     sch.tofile(files[0])
     plant.bus.shutdown()
     stale_us = round((NODE_RT_DELAY - 2) * 1e6 / rate)
-    subprocess.run([str(PLAYER), plant.channel, *map(str, files), str(stale_us)], check=True)
+    subprocess.run([str(PLAYER), plant.channel, *map(str, files), str(stale_us),
+                    *([str(candump)] if candump else [])], check=True)
     sent = np.fromfile(files[1], dtype="<i8")
     recs = np.fromfile(files[2], dtype=_REC)
     t0_real = recs[0]["t_ns"] / 1e9
@@ -443,18 +444,15 @@ def _play(plant: Plant, plan: dict, mg: list[can.Message], ma: list[can.Message]
     kinds = plan["kind"]
     injected["dropped_frames"] = int(np.count_nonzero((kinds == 1) | (kinds == 2)))
     injected["reordered"] = int(np.count_nonzero(kinds == 4))
-    own_ts = []
-    for r in recs[1:]:
+    body = recs[1:]
+    own = body["own"] != 0
+    sensor = own & np.isin(body["id"], [gid, aid]) & (body["dlc"] == 8)
+    own_ts = (body["t_ns"][sensor] / 1e9).tolist()
+    # only the node's frames become Messages, for the collector (the player wrote the log)
+    for r in body[~own]:
         dlc = int(r["dlc"])
-        msg = can.Message(timestamp=float(r["t_ns"]) / 1e9, arbitration_id=int(r["id"]),
-                          data=bytes(r["data"][:dlc]), is_extended_id=False,
-                          is_rx=not bool(r["own"]))
-        plant.log.append(msg)
-        if r["own"]:
-            if int(r["id"]) in (gid, aid) and dlc == 8:
-                own_ts.append(msg.timestamp)
-        else:
-            col.feed(msg)
+        col.feed(can.Message(timestamp=float(r["t_ns"]) / 1e9, arbitration_id=int(r["id"]),
+                             data=bytes(r["data"][:dlc]), is_extended_id=False))
     late = np.nan_to_num(late, nan=0.0)
     fk = np.array(frame_k[: len(own_ts)], dtype=int)
     # back on the bus for STOP with the kernel passing only the ack and the health frames: the
@@ -509,8 +507,10 @@ def run(
         plan = soak_plan(n, rate) if init.get("soak") else None
         played = None
         if plan is not None and init.get("player"):
+            dump = next((Path(x) for x in log_paths or [] if str(x).endswith(".log")), None)
             played = _play(plant, plan, mg, ma, gid, aid, rate, col,
-                           Path(log_paths[0]).parent if log_paths else ROOT / "build" / "hil")
+                           dump.parent if dump else ROOT / "build" / "hil", dump)
+            log_paths = [x for x in log_paths or [] if not str(x).endswith(".log")]
             late, skipped, injected = played["late"], played["skipped"], played["injected"]
             sent_t, t0_wall = played["sent_t"], played["t0_real"]
         elif mode == "lockstep":

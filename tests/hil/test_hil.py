@@ -28,8 +28,9 @@ RUNS = [HilRun("t_lockstep", "maneuver", "lockstep", 1000.0, 3.0, log_formats=("
         HilRun("t_faults", "maneuver", "lockstep", 1000.0, 3.0, inject=True),
         HilRun("t_paper", "paper", "lockstep", 1000.0, 1.0)]
 PROBES = probe_runs(tuple(r for r in PROBE_RATES if r >= RT_MIN), 10.0)
-# The fault-injection soak of the hardening issue, 60 s (`make soak`: 600 s), at the floor rate
-SOAK = HilRun("t_soak", "ascent", "realtime", RT_MIN, 60.0, decimate=5, soak=True)
+# The fault-injection soak of the hardening issue, 60 s (`make soak`: 600 s), at 1 kHz: its
+# frames paced by tools/hil/canplay.c (the plant builds them), which holds 1 kHz in the VM
+SOAK = HilRun("t_soak", "ascent", "realtime", 1000.0, 60.0, decimate=5, soak=True, player=True)
 
 
 @pytest.fixture(scope="module")

@@ -3,7 +3,7 @@
  * whole bus, for the soak at rates a Python sender cannot hold inside a TCG VM (sim/hil_bus.py
  * builds the schedule and reads the results; the plant model stays in Python).
  *
- *   canplay IFACE SCHEDULE SENT LOG STALE_US
+ *   canplay IFACE SCHEDULE SENT LOG STALE_US [CANDUMP]
  *
  * SCHEDULE: records of struct entry below (little-endian, packed), in time order. Each frame is
  * sent at t0 + t_us (t0: when the first frame really left, as the node anchors its ticks there;
@@ -12,7 +12,8 @@
  * does not send a stale sample). SENT: one int64 per entry, its lateness in ns when it was sent,
  * or -1 if dropped. LOG: every frame seen on the bus, its own ones too, as struct rec with the
  * kernel's receive time (SO_TIMESTAMPNS, CLOCK_REALTIME ns); the first record is a marker
- * (id 0xFFFFFFFF) holding t0 in CLOCK_REALTIME ns. Exit status 0, or 1 with a message.
+ * (id 0xFFFFFFFF) holding t0 in CLOCK_REALTIME ns. CANDUMP: the same frames as a `candump -L`
+ * text log. Exit status 0, or 1 with a message.
  */
 #define _GNU_SOURCE
 #include <errno.h>
@@ -100,8 +101,8 @@ static void drain(int fd)
 
 int main(int argc, char **argv)
 {
-    if (argc != 6) {
-        fprintf(stderr, "usage: canplay IFACE SCHEDULE SENT LOG STALE_US\n");
+    if (argc != 6 && argc != 7) {
+        fprintf(stderr, "usage: canplay IFACE SCHEDULE SENT LOG STALE_US [CANDUMP]\n");
         return 1;
     }
     FILE *sf = fopen(argv[2], "rb");
@@ -207,6 +208,23 @@ int main(int argc, char **argv)
     }
     fclose(o);
     fclose(l);
+    if (argc == 7) {
+        FILE *c = fopen(argv[6], "w");
+        if (c == NULL) {
+            fprintf(stderr, "canplay: %s: %s\n", argv[6], strerror(errno));
+            return 1;
+        }
+        for (size_t i = 1; i < log_n; ++i) {
+            const struct rec *e = &log_buf[i];
+            fprintf(c, "(%lld.%06lld) %s %03X#", (long long)(e->t_ns / 1000000000),
+                    (long long)(e->t_ns % 1000000000 / 1000), argv[1], (unsigned)e->id);
+            for (unsigned b = 0; b < e->dlc && b < 8u; ++b) {
+                fprintf(c, "%02X", e->data[b]);
+            }
+            fputc('\n', c);
+        }
+        fclose(c);
+    }
     close(fd);
     return 0;
 }
