@@ -147,7 +147,10 @@ void sins_q_config_default(sins_q_config_t *cfg);
  * Cost: 12 polynomial sine/cosine, 2 square roots, a few 64-bit divisions. */
 int sins_q_init(sins_q_state_t *st, const sins_q_config_t *cfg);
 
-/* As sins_step(). Cost (Cortex-M3, `make bench-mcu`): see docs/fixed-point.md. */
+/* As sins_step(). Cost on a Cortex-M3 at -O3 (`make bench-mcu`, flat gravity): 9.1k
+ * instructions (linear), 17.8k (static), 18.0k (dynamic, 2-3 Newton iterations); the float
+ * core in soft float on the same M3 takes 33.3k / 57.9k / 58.9k. No division in the step but
+ * one 64/32 reciprocal per 3x3 solve (and three with Earth gravity). */
 int sins_q_step(sins_q_state_t *st, const sins_q_sample_t *in, sins_q_solution_t *out);
 
 /* As sins_finish(). */
