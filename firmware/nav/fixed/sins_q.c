@@ -177,17 +177,16 @@ static void quat_mul_q30_q60(int64_t out[4], const int32_t p[4], const int64_t q
            + q_mul64(q[0], p[3], 30);
 }
 
-/* Q60 q60 (x) Q30 p (the frame rotation multiplies from the left). */
+/* Q60 p (x) Q30 q (the frame rotation multiplies from the left), as conj(conj q (x) conj p):
+ * the same products, and the symmetric rounding commutes with the signs. */
 static void quat_mul_q60_q30(int64_t out[4], const int64_t p[4], const int32_t q[4])
 {
-    out[0] = q_mul64(p[0], q[0], 30) - q_mul64(p[1], q[1], 30) - q_mul64(p[2], q[2], 30)
-           - q_mul64(p[3], q[3], 30);
-    out[1] = q_mul64(p[0], q[1], 30) + q_mul64(p[1], q[0], 30) + q_mul64(p[2], q[3], 30)
-           - q_mul64(p[3], q[2], 30);
-    out[2] = q_mul64(p[0], q[2], 30) - q_mul64(p[1], q[3], 30) + q_mul64(p[2], q[0], 30)
-           + q_mul64(p[3], q[1], 30);
-    out[3] = q_mul64(p[0], q[3], 30) + q_mul64(p[1], q[2], 30) - q_mul64(p[2], q[1], 30)
-           + q_mul64(p[3], q[0], 30);
+    const int32_t qc[4] = {q[0], -q[1], -q[2], -q[3]};
+    const int64_t pc[4] = {p[0], -p[1], -p[2], -p[3]};
+    quat_mul_q30_q60(out, qc, pc);
+    for (int i = 1; i < 4; ++i) {
+        out[i] = -out[i];
+    }
 }
 
 static void quat_to_dcm(int32_t C[3][3], const int32_t q[4], int *sat)
@@ -284,6 +283,9 @@ int sins_q_init(sins_q_state_t *st, const sins_q_config_t *cfg)
     st->inv_h_hz = (int32_t)q_div(INT64_C(1) << (SINS_Q_DT_FRAC + 16), cfg->dt_s);   /* Q16 */
     st->inv_h2 = (int32_t)q_div((int64_t)st->inv_h_hz * st->inv_h_hz, INT64_C(1) << 26); /* Q6 */
     st->h12 = (int32_t)q_div((int64_t)cfg->dt_s * 16, 12); /* h/12 at 2^-(DT+4) s */
+    for (int i = 0; i < 3; ++i) { /* B/(H h): below 1.5, config_valid checked it */
+        st->jac_gimbal[i] = (int32_t)q_mul(cfg->gyro[i].kB, st->inv_h_hz, SINS_Q_KB_FRAC + 16 - 30);
+    }
     const int32_t axes[3] = {cfg->earth.a, cfg->earth.b, cfg->earth.c};
     for (int i = 0; i < 3; ++i) {
         st->inv_axis[i] = (int32_t)q_div(INT64_C(1) << 60, axes[i]); /* 2^30 m / a_i in Q30 */
@@ -472,7 +474,7 @@ static int gyro_solve(const sins_q_state_t *st, int first, const q_angles_t *a, 
             const int64_t dcr = -2 * q_mul(cs[i], wc, 30) - q_mul(c2[i], wi, 30);
             J[i][AX_IN(i)] = q_sat32(c[i] + q_mul64(din, p->kQ, SINS_Q_KQ_FRAC + SINS_Q_RATE_FRAC - 30), sat);
             J[i][AX_CR(i)] = q_sat32(s[i] + q_mul64(dcr, p->kQ, SINS_Q_KQ_FRAC + SINS_Q_RATE_FRAC - 30), sat);
-            J[i][g] = first ? 0 : q_sat32(q_mul(p->kB, st->inv_h_hz, SINS_Q_KB_FRAC + 16 - 30), sat);
+            J[i][g] = first ? 0 : st->jac_gimbal[i];
         }
         int32_t delta[3];
         const int32_t det = q_solve3((const int32_t (*)[3])J, r, 1 << 10, delta, sat);

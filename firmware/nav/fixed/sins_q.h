@@ -119,6 +119,7 @@ typedef struct {
     int32_t inv_h_hz;        /* 1/dt, Q16 */
     int32_t inv_h2;          /* 1/dt^2, Q6 */
     int32_t h12;             /* dt/12, s, SINS_Q_DT_FRAC + 4 */
+    int32_t jac_gimbal[3];   /* B/(H dt) per gyro: the Jacobian's gimbal column, Q30 */
     int32_t inv_axis[3];     /* 2^23 m / (a, b, c) in Q30 (7.8e-3 m / axis in SINS_Q_PC_FRAC) */
     uint32_t n_in, bad_run;
     int finished;
