@@ -348,12 +348,12 @@ hil: venv all  ## the main job: the node on SocketCAN against the plant (lockste
 bench-hil: venv all  ## HIL latency and the highest real-time rate the node sustains without loss
 	$(PY) -m sim.hil --bench
 
-# 120 s: the ascent scenario's length. Longer, its vehicle leaves the DBC's +-2000 km position
-# range (a 600 s run saturated x and y at 2147.483647 km on the bus) and the error check fails
-# on the protocol's range, not on the node.
-SOAK_SECONDS ?= 120
-soak: venv all  ## fault-injection soak over SocketCAN at 1 kHz, SOAK_SECONDS (120) in real time: build/hil/soak.md
-	$(PY) -m sim.hil --soak $(SOAK_SECONDS)
+# 10 minutes of the cruise scenario (it stays inside the DBC's +-2000 km position range; the
+# ascent left it after 120 s). SOAK_SCENARIO=ascent SOAK_SECONDS=120 for the rocket.
+SOAK_SECONDS ?= 600
+SOAK_SCENARIO ?= cruise
+soak: venv all  ## fault-injection soak over SocketCAN at 1 kHz, SOAK_SECONDS (600) in real time: build/hil/soak.md
+	$(PY) -m sim.hil --soak $(SOAK_SECONDS) --soak-scenario $(SOAK_SCENARIO)
 
 accuracy: venv all  ## every scenario x model x build, rate/noise sweep: build/accuracy/{results.json,report.md,*.png}
 	$(PY) -m sim.accuracy

@@ -18,7 +18,7 @@ import numpy as np
 
 from .csvio import angles_csv, read_solution
 from .evaluate import errors
-from .hil_bus import NODE_RT_DELAY, OUT_OF_RANGE_RAW, SOLUTION_SIGNALS
+from .hil_bus import NODE_RT_DELAY, NODE_RT_EARLY, OUT_OF_RANGE_RAW, SOLUTION_SIGNALS
 from .scenarios import SCENARIOS, Scenario, scenario_log
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -81,8 +81,9 @@ class HilRun:
     decimate: int = 1
     model: str = "dynamic"
     inject: bool = False
-    soak: bool = False  # real time with the soak's fault plan (sim/hil_bus.py soak_plan)
-    player: bool = False  # the soak's frames paced by tools/hil/canplay.c (rates Python can't hold)
+    # real time with the soak's fault plan (sim/hil_bus.py soak_plan), its frames paced by
+    # tools/hil/canplay.c (a rate Python cannot hold in the VM)
+    soak: bool = False
     log_formats: tuple[str, ...] = ()  # besides the candump -L .log: "asc", "blf"
 
     @property
@@ -109,7 +110,6 @@ class HilRun:
             "build": "double",
             "inject": self.inject,
             "soak": self.soak,
-            "player": self.player,
         }
         (OUT / "runs" / f"{self.name}_init.json").write_text(json.dumps(init))
 
@@ -208,6 +208,19 @@ def host_explained(st: dict, rate_hz: float) -> set[int]:
     ev = st["events"]
     if ev.size:
         out |= set(ev[ev[:, 0] == 2][:, 1].tolist())
+    return out
+
+
+def aliased_by_late_frames(st: dict, rate_hz: float) -> set[int]:
+    """Samples a sensor frame the host put on the bus after the node's deadline can be taken
+    for: the node names a frame's sample from its stamp (the latest tick before it plus
+    NODE_RT_EARLY periods) and its 4-bit sequence number, so a frame of sample j stamped L
+    periods late lands on j + 16 m for 16 m <= L + NODE_RT_EARLY."""
+    bus_late, fk = st["frame_bus_late_s"], st["frame_k"]
+    late = bus_late > (NODE_RT_DELAY - 1) / rate_hz
+    out: set[int] = set()
+    for j, lat in zip(fk[late].tolist(), bus_late[late].tolist(), strict=True):
+        out.update(range(j + 16, j + int(lat * rate_hz) + NODE_RT_EARLY + 1, 16))
     return out
 
 
@@ -377,7 +390,9 @@ def soak_checks(run: HilRun, sol: dict[str, np.ndarray], st: dict, row: dict) ->
         "soak_counted": {**counted, "missing": len(got)},
         "soak_counts_exact": all(exact.values()),
         "soak_host_late_frames": host,
-        "soak_missing_injected_all_seen": want <= got,
+        # an injected gap a frame can fill: one the host put on the bus late, stamped so late
+        # that its 4-bit sequence number names a later sample (measured, never assumed)
+        "soak_missing_injected_all_seen": (want - got) <= aliased_by_late_frames(st, run.rate_hz),
         "soak_missing_extra_explained": (got - want) <= late_k,
         "soak_flags_up_in_silence": up,
         "soak_flags_down_after": down,
@@ -602,10 +617,12 @@ def soak_table(r: dict) -> str:
     return "\n".join(lines)
 
 
-def soak(seconds: float, rate: float) -> int:
-    # ascent: a 200 ms blackout in a 1 rad/s maneuver costs ~100 m by physics alone (held rates,
-    # then gravity misprojected); in the ascent it costs 7% (both measured with sins_replay)
-    run = HilRun("soak", "ascent", "realtime", rate, seconds, decimate=5, soak=True, player=True)
+def soak(seconds: float, rate: float, scenario: str = "cruise") -> int:
+    """The fault-injection soak. Its vehicle must stay inside the DBC's position range (+-2000
+    km) for the whole run and move slowly enough that a 200 ms blackout (held rates) costs less
+    than the quantum's own drift: the cruise (10 min). In the 1 rad/s maneuver one blackout
+    costs ~100 m by physics alone; the ascent lasts 120 s (all measured with sins_replay)."""
+    run = HilRun("soak", scenario, "realtime", rate, seconds, decimate=5, soak=True)
     run.prepare()
     if execute([run]) != 0:
         print("soak: the bus run failed", file=sys.stderr)
@@ -636,14 +653,15 @@ def main() -> int:
     ap.add_argument("--bench", action="store_true", help="latency and sustained real-time rate")
     ap.add_argument("--bench-rates", type=float, nargs="+", help="rates for --bench, Hz")
     ap.add_argument("--soak", type=float, metavar="SECONDS",
-                    help="fault-injection soak in real time (at --realtime-rate, default 1000 Hz "
-                    "on native vcan, 200 Hz in the VM)")
+                    help="fault-injection soak in real time (at --realtime-rate, default 1000 Hz)")
+    ap.add_argument("--soak-scenario", default="cruise", choices=sorted(SCENARIOS),
+                    help="the soak's vehicle (default: cruise, 600 s)")
     args = ap.parse_args()
     native = subprocess.run(["ip", "link", "show", "vcan0"], capture_output=True).returncode == 0
     if args.bench:
         return bench(native, *([tuple(args.bench_rates)] if args.bench_rates else []))
     if args.soak:
-        return soak(args.soak, args.realtime_rate or 1000.0)
+        return soak(args.soak, args.realtime_rate or 1000.0, args.soak_scenario)
     dur = 5.0 if args.quick else 60.0
     fixed = [
         HilRun("maneuver_lockstep", "maneuver", "lockstep", 1000.0, 5.0 if args.quick else 20.0),

@@ -17,7 +17,6 @@ import socket
 import subprocess
 import sys
 import time
-from collections.abc import Callable
 from pathlib import Path
 
 import can
@@ -55,6 +54,8 @@ MODELS = {"linear": 0, "static": 1, "dynamic": 2}
 # drops a sample it could not send within NODE_RT_DELAY - 2 periods instead of sending it stale
 # (the 4-bit sequence number cannot tell a frame 16 samples old from a current one)
 NODE_RT_DELAY = int(re.search(r"#define NODE_RT_DELAY (\d+)u",
+                              (ROOT / "firmware" / "app" / "sins_node.h").read_text()).group(1))
+NODE_RT_EARLY = int(re.search(r"#define NODE_RT_EARLY (\d+)u",
                               (ROOT / "firmware" / "app" / "sins_node.h").read_text()).group(1))
 ANGLE_HEADER = "t,beta_x,beta_y,beta_z,phi_x,phi_y,phi_z"
 
@@ -143,65 +144,106 @@ def _sensor_payloads(
     return gyro, accel
 
 
+def decode_signals(msg: cantools.database.Message, data: np.ndarray) -> dict[str, np.ndarray]:
+    """Every signal of `msg` from frames' payloads (N x 8 bytes), vectorised: the DBC's
+    little-endian integer signals as cantools decodes them (raw * scale + offset; integers where
+    scale is 1 and offset 0), checked against cantools on the first frame."""
+    w = np.ascontiguousarray(data, dtype=np.uint8).reshape(-1, 8).view("<u8").ravel()
+    out: dict[str, np.ndarray] = {}
+    for sig in msg.signals:
+        if sig.byte_order != "little_endian" or sig.is_float:
+            raise ValueError(f"{msg.name}.{sig.name}: only little-endian integers are decoded")
+        raw = ((w >> np.uint64(sig.start)) & np.uint64((1 << sig.length) - 1)).astype(np.int64)
+        if sig.is_signed:
+            raw -= (raw >> (sig.length - 1)) << sig.length
+        plain = sig.scale == 1 and sig.offset == 0
+        out[sig.name] = raw if plain else raw * sig.scale + sig.offset
+    if w.size:
+        ref = msg.decode(bytes(data[0]), decode_choices=False)
+        assert all(ref[k] == out[k][0] for k in ref), f"{msg.name}: decoder differs from cantools"
+    return out
+
+
 class _Collector:
-    """Assembles solution sets (NAV_* frames up to NAV_STATUS) from received frames."""
+    """The node's frames as they came, then (decode) its solution sets (the NAV_* frames up to
+    and including NAV_STATUS: a set counts when it holds each of them once), acks, events and
+    health, decoded in bulk."""
 
     def __init__(self, plant: Plant) -> None:
         self.plant = plant
         self.status_id = plant.msg["NAV_STATUS"].frame_id
         self.ack_id = plant.msg["CMD_ACK"].frame_id
-        self.health_ids = {plant.msg["HEALTH_A"].frame_id, plant.msg["HEALTH_B"].frame_id}
-        self.own_ids = {m.frame_id for m in plant.db.messages if m.senders == ["PLANT"]}
         self.event_id = plant.msg["NODE_EVENT"].frame_id
-        self.events: list[tuple[int, int, int]] = []  # (code, sample, count)
-        self.cur: dict[str, float] = {}
-        self.first_t: float | None = None
-        self.rows: list[dict[str, float]] = []
-        self.first_times: list[float] = []
+        self.own_ids = {m.frame_id for m in plant.db.messages if m.senders == ["PLANT"]}
+        self.nav = [m for m in plant.db.messages if m.name.startswith("NAV_")]
+        self.pending: list[tuple[int, bytes, float]] = []
+        self.chunks: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []
+        self.events = np.zeros((0, 3), dtype=np.int64)  # (code, sample, count)
+        self.table: dict[str, np.ndarray] = {}
+        self.first_times = np.zeros(0)
         self.health: dict[str, int] = {}
         self.acks: list[tuple[int, int]] = []
-        self.frames: list[tuple[int, bytes, float]] = []
         self.incomplete = 0
-        self.cur_ids: set[int] = set()
 
     def feed(self, msg: can.Message) -> int | None:
-        """Stores the frame; returns the sample index when a NAV_STATUS closes a set."""
+        """Stores a node's frame; returns the sample index when a NAV_STATUS closes a set."""
         fid = msg.arbitration_id
-        if fid == self.status_id:
-            self.frames.append((fid, bytes(msg.data), msg.timestamp))
-            return int.from_bytes(msg.data[0:4], "little")
-        if fid in self.plant.by_id and fid not in self.own_ids:
-            self.frames.append((fid, bytes(msg.data), msg.timestamp))
+        if fid in self.plant.by_id and fid not in self.own_ids and msg.dlc == 8:
+            self.pending.append((fid, bytes(msg.data), msg.timestamp))
+            if fid == self.status_id:
+                return int.from_bytes(msg.data[0:4], "little")
         return None
 
+    def feed_arrays(self, ids: np.ndarray, data: np.ndarray, ts: np.ndarray) -> None:
+        """Node frames in bulk (ids, N x 8 payloads, timestamps), after those fed so far."""
+        self._flush()
+        self.chunks.append((ids.astype(np.int64), data.astype(np.uint8), ts.astype(float)))
+
+    def _flush(self) -> None:
+        if self.pending:
+            ids = np.array([f[0] for f in self.pending], dtype=np.int64)
+            data = np.frombuffer(b"".join(f[1] for f in self.pending), np.uint8).reshape(-1, 8)
+            self.chunks.append((ids, data, np.array([f[2] for f in self.pending])))
+            self.pending = []
+
     def decode(self) -> None:
-        """After the run: solution sets, acks and health from the stored frames."""
-        for fid, data, ts in self.frames:
-            m = self.plant.by_id[fid]
-            if fid == self.ack_id:
-                a = m.decode(data)
-                self.acks.append((int(a["ack_command"]), int(a["ack_result"])))
-            elif fid == self.event_id:
-                e = m.decode(data, decode_choices=False)
-                self.events.append(
-                    (int(e["event_code"]), int(e["event_sample"]), int(e["event_count"])))
-            elif fid in self.health_ids:
-                self.health.update({k: int(v) for k, v in m.decode(data).items()})
-            else:
-                if fid in self.cur_ids:  # the last set lost its NAV_STATUS: do not mix sets
-                    self.incomplete += 1
-                    self.cur, self.cur_ids, self.first_t = {}, set(), None
-                self.cur_ids.add(fid)
-                if self.first_t is None:
-                    self.first_t = ts
-                self.cur.update(m.decode(data, decode_choices=False))
-                if fid == self.status_id:
-                    if all(sig in self.cur for sig in SOLUTION_SIGNALS):
-                        self.rows.append(dict(self.cur))
-                        self.first_times.append(self.first_t)
-                    else:  # a frame of the set was lost on the way: the set does not count
-                        self.incomplete += 1
-                    self.cur, self.cur_ids, self.first_t = {}, set(), None
+        self._flush()
+        if not self.chunks:
+            return
+        ids = np.concatenate([c[0] for c in self.chunks])
+        data = np.concatenate([c[1] for c in self.chunks])
+        ts = np.concatenate([c[2] for c in self.chunks])
+        m = self.plant.by_id
+        sel = ids == self.ack_id
+        a = decode_signals(m[self.ack_id], data[sel])
+        self.acks = list(zip(a["ack_command"].tolist(), a["ack_result"].tolist(), strict=True))
+        sel = ids == self.event_id
+        e = decode_signals(m[self.event_id], data[sel])
+        self.events = np.stack([e["event_code"], e["event_sample"], e["event_count"]], -1)
+        for name in ("HEALTH_A", "HEALTH_B"):
+            at = np.flatnonzero(ids == self.plant.msg[name].frame_id)
+            if at.size:  # the last one sent
+                h = decode_signals(self.plant.msg[name], data[at[-1:]])
+                self.health.update({k: int(v[0]) for k, v in h.items()})
+        nav_ids = np.array(sorted(x.frame_id for x in self.nav))
+        at = np.flatnonzero(np.isin(ids, nav_ids))
+        nid, ndata = ids[at], data[at]
+        closes = nid == self.status_id
+        set_no = np.cumsum(closes) - closes  # a frame belongs to the set the next status closes
+        n_sets = int(closes.sum())
+        inside = set_no < n_sets
+        pos = np.searchsorted(nav_ids, nid)
+        counts = np.bincount(set_no[inside] * nav_ids.size + pos[inside],
+                             minlength=n_sets * nav_ids.size).reshape(n_sets, nav_ids.size)
+        whole = (counts == 1).all(axis=1)  # each frame of the set once: else a frame was lost
+        self.incomplete = int(n_sets - whole.sum())
+        keep = inside.copy()
+        keep[inside] = whole[set_no[inside]]
+        for msg in self.nav:
+            one = keep & (nid == msg.frame_id)  # one per whole set, in set order
+            self.table.update(decode_signals(msg, ndata[one]))
+        first = np.unique(set_no[keep], return_index=True)[1]
+        self.first_times = ts[at][keep][first]
 
 
 SOAK_UNKNOWN_IDS = np.array([i for i in range(0x300, 0x7F0)])  # no DBC frame lives there
@@ -267,78 +309,6 @@ def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
     return list(zip(np.flatnonzero(d == 1).tolist(), np.flatnonzero(d == -1).tolist(), strict=True))
 
 
-class _FreshBus:
-    """Sends a sensor frame only while its sample is fresh (a stall between a sample's frames
-    would put the second out stale, where the 4-bit sequence number can alias it)."""
-
-    def __init__(self, bus: can.BusABC, fresh: Callable[[], bool], sent: list[int], k: int) -> None:
-        self.bus, self.fresh, self.dropped = bus, fresh, False
-        self.sent, self.k = sent, k
-
-    def send(self, msg: can.Message) -> None:
-        if self.fresh():
-            self.bus.send(msg)
-            self.sent.append(self.k)  # the sample of every sensor frame put on the bus, in order
-        else:
-            self.dropped = True
-
-
-def _soak_send(plant: Plant, bus: _FreshBus, plan: dict, k: int, mg: can.Message,
-               ma: can.Message, gid: int, injected: dict) -> float:
-    """Sample k's frames with its planned fault; returns when its first frame left."""
-    kind = int(plan["kind"][k])
-    t = time.time()
-    if plan["silent"][k]:
-        injected["silent_samples"] += 1
-        return t
-    if kind == 1:
-        bus.send(ma)
-        injected["dropped_frames"] += 1
-    elif kind == 2:
-        bus.send(mg)
-        injected["dropped_frames"] += 1
-    elif kind == 4:
-        bus.send(ma)
-        bus.send(mg)
-        injected["reordered"] += 1
-    elif kind == 5:
-        w = int.from_bytes(mg.data, "little")
-        w = (w & ~((1 << 20) - 1)) | OUT_OF_RANGE_RAW
-        bus.send(can.Message(arbitration_id=gid, data=w.to_bytes(8, "little"),
-                             is_extended_id=False))
-        bus.send(ma)
-        if not bus.dropped:  # a stale sample is not sent
-            injected["rejected_count"] += 1
-            injected["rejected_samples"].append(k)
-    else:
-        bus.send(mg)
-        bus.send(ma)
-        if kind == 3 and not bus.dropped:
-            bus.send(mg)
-            injected["dup_count"] += 0 if bus.dropped else 1
-    r = plan["rand"][k]
-    if plan["garbage"][k] == 1:
-        dlc = int(r[8]) % 9
-        plant.send_raw(int(plan["ids"][k]), bytes(r[:dlc].astype(np.uint8).tolist()))
-        injected["unknown_count"] += 1
-    elif plan["garbage"][k] == 2:
-        dlc = int(r[8]) % 8  # 0..7: never 8
-        plant.send_raw(gid + (k & 1), bytes(r[:dlc].astype(np.uint8).tolist()))
-        injected["dlc_count"] += 1
-    c = int(plan["command"][k])
-    if c == 1:
-        plant.send("CMD", command=4, mode=0)  # INIT_APPLY while navigating
-    elif c == 2:
-        plant.send("CMD", command=3, mode=0)  # RESET while navigating
-    elif c == 3:
-        plant.send("INIT_ALT_AZ", init_alt=100.0, init_azimuth=0.5)  # an INIT frame now
-    elif c == 4:
-        plant.send("CMD", command=99, mode=0)  # no such command
-    if c:
-        injected["refused_count"] += 1
-    return t
-
-
 PLAYER = ROOT / "build" / "host" / "canplay"
 _ENTRY = np.dtype([("t_us", "<u4"), ("id", "<u2"), ("dlc", "u1"), ("fresh", "u1"),
                    ("data", "u1", 8)])
@@ -346,64 +316,75 @@ _REC = np.dtype([("t_ns", "<i8"), ("id", "<u4"), ("dlc", "u1"), ("own", "u1"), (
                  ("data", "u1", 8)])
 
 
-def _soak_schedule(plant: Plant, plan: dict, mg: list[can.Message], ma: list[can.Message],
-                   gid: int, rate: float) -> tuple[np.ndarray, list[tuple[int, str]]]:
-    """The soak's frames as canplay's schedule, one tag (sample, what) per entry: the faults of
-    _soak_send, sample by sample at its tick. Sensor frames are `fresh` (dropped when stale)."""
-    rows: list[tuple[int, int, bytes, int]] = []
-    tags: list[tuple[int, str]] = []
-
-    def add(k: int, fid: int, data: bytes, fresh: int, tag: str) -> None:
-        rows.append((round(k * 1e6 / rate), fid, bytes(data), fresh))
-        tags.append((k, tag))
-
-    for k in range(len(mg)):
-        if plan["silent"][k]:
-            continue
-        kind = int(plan["kind"][k])
-        g, a = bytes(mg[k].data), bytes(ma[k].data)
-        if kind == 1:
-            add(k, ma[k].arbitration_id, a, 1, "a")
-        elif kind == 2:
-            add(k, gid, g, 1, "g")
-        elif kind == 4:
-            add(k, ma[k].arbitration_id, a, 1, "a")
-            add(k, gid, g, 1, "g")
-        elif kind == 5:
-            w = (int.from_bytes(g, "little") & ~((1 << 20) - 1)) | OUT_OF_RANGE_RAW
-            add(k, gid, w.to_bytes(8, "little"), 1, "g5")
-            add(k, ma[k].arbitration_id, a, 1, "a")
-        else:
-            add(k, gid, g, 1, "g")
-            add(k, ma[k].arbitration_id, a, 1, "a")
-            if kind == 3:
-                add(k, gid, g, 1, "dup")
-        r = plan["rand"][k]
-        if plan["garbage"][k] == 1:
-            dlc = int(r[8]) % 9
-            add(k, int(plan["ids"][k]), bytes(r[:dlc].astype(np.uint8).tolist()), 0, "unk")
-        elif plan["garbage"][k] == 2:
-            dlc = int(r[8]) % 8
-            add(k, gid + (k & 1), bytes(r[:dlc].astype(np.uint8).tolist()), 0, "dlc")
-        c = int(plan["command"][k])
-        if c:
-            m = {1: ("CMD", {"command": 4, "mode": 0}), 2: ("CMD", {"command": 3, "mode": 0}),
-                 3: ("INIT_ALT_AZ", {"init_alt": 100.0, "init_azimuth": 0.5}),
-                 4: ("CMD", {"command": 99, "mode": 0})}[c]
-            msg = plant.msg[m[0]]
-            add(k, msg.frame_id, msg.encode(m[1]), 0, "cmd")
-    sch = np.zeros(len(rows), dtype=_ENTRY)
-    for i, (t, fid, data, fresh) in enumerate(rows):
-        sch[i] = (t, fid, len(data), fresh, np.frombuffer(data.ljust(8, b"\0"), np.uint8))
-    return sch, tags
+# the schedule's entry kinds, in the order a sample's entries go out
+TAG_GYRO, TAG_ACCEL, TAG_GYRO_OUT_OF_RANGE, TAG_DUP, TAG_UNKNOWN, TAG_DLC, TAG_CMD = range(7)
+_SENSOR_TAGS = (TAG_GYRO, TAG_ACCEL, TAG_GYRO_OUT_OF_RANGE, TAG_DUP)
 
 
-def _play(plant: Plant, plan: dict, mg: list[can.Message], ma: list[can.Message], gid: int,
-          aid: int, rate: float, col: _Collector, work: Path, candump: Path | None) -> dict:
+def _soak_schedule(plant: Plant, plan: dict, gyro: np.ndarray, accel: np.ndarray,
+                   rate: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The soak's frames as canplay's schedule (vectorised): per sample at its tick, in order,
+    its sensor frames with the planned fault (dropped gyro or accel frame, duplicated gyro frame,
+    the two swapped, beta_x out of range; none in a silence), a garbage frame, a command.
+    gyro, accel: the samples' payloads as little-endian words. Returns the entries and, per
+    entry, its sample and tag (TAG_*). Sensor frames are `fresh` (dropped when stale)."""
+    n = gyro.size
+    gid, aid = plant.msg["SENSOR_GYRO"].frame_id, plant.msg["SENSOR_ACCEL"].frame_id
+    kind, live = plan["kind"], ~plan["silent"]
+    g5 = (gyro & ~np.uint64((1 << 20) - 1)) | np.uint64(OUT_OF_RANGE_RAW)
+    ids, tags = np.zeros((n, 5), np.int64), np.full((n, 5), -1, np.int64)
+    words = np.zeros((n, 5), np.uint64)
+    dlc = np.full((n, 5), 8, np.int64)
+    # slot 0 and 1: the two sensor frames (one when dropped; swapped when reordered)
+    first_accel = (kind == 1) | (kind == 4)
+    tags[:, 0] = np.where(first_accel, TAG_ACCEL, np.where(kind == 5, TAG_GYRO_OUT_OF_RANGE,
+                                                           TAG_GYRO))
+    tags[:, 1] = np.where((kind == 1) | (kind == 2), -1,
+                          np.where(kind == 4, TAG_GYRO, TAG_ACCEL))
+    tags[:, 2] = np.where(kind == 3, TAG_DUP, -1)
+    for c in range(3):
+        t = tags[:, c]
+        ids[:, c] = np.where((t == TAG_ACCEL), aid, gid)
+        words[:, c] = np.where(t == TAG_ACCEL, accel,
+                               np.where(t == TAG_GYRO_OUT_OF_RANGE, g5, gyro))
+        tags[~live, c] = -1
+    # slot 3: garbage, an unknown ID with 0-8 random bytes or a sensor ID with 0-7
+    r = plan["rand"].astype(np.uint64)
+    garbage = plan["garbage"]
+    tags[:, 3] = np.where(garbage == 1, TAG_UNKNOWN, np.where(garbage == 2, TAG_DLC, -1))
+    dlc[:, 3] = np.where(garbage == 1, r[:, 8] % 9, r[:, 8] % 8).astype(np.int64)
+    ids[:, 3] = np.where(garbage == 1, plan["ids"], gid + (np.arange(n) & 1))
+    shift = np.arange(8, dtype=np.uint64) * np.uint64(8)
+    used = np.arange(8)[None, :] < dlc[:, 3:4]
+    words[:, 3] = np.bitwise_or.reduce(np.where(used, r[:, :8] << shift, np.uint64(0)), axis=1)
+    # slot 4: an ill-timed or invalid command
+    cmds = {1: ("CMD", {"command": 4, "mode": 0}), 2: ("CMD", {"command": 3, "mode": 0}),
+            3: ("INIT_ALT_AZ", {"init_alt": 100.0, "init_azimuth": 0.5}),
+            4: ("CMD", {"command": 99, "mode": 0})}
+    for c, (name, sig) in cmds.items():
+        at = plan["command"] == c
+        msg = plant.msg[name]
+        tags[at, 4], ids[at, 4] = TAG_CMD, msg.frame_id
+        words[at, 4] = int.from_bytes(msg.encode(sig), "little")
+    keep = tags.ravel() >= 0
+    sample = np.repeat(np.arange(n), 5)[keep]
+    sch = np.zeros(int(keep.sum()), dtype=_ENTRY)
+    sch["t_us"] = np.round(sample * 1e6 / rate).astype(np.uint32)
+    sch["id"] = ids.ravel()[keep]
+    sch["dlc"] = dlc.ravel()[keep]
+    tag = tags.ravel()[keep]
+    sch["fresh"] = np.isin(tag, _SENSOR_TAGS)
+    sch["data"] = words.ravel()[keep].astype("<u8").view(np.uint8).reshape(-1, 8)
+    return sch, sample, tag
+
+
+def _play(plant: Plant, plan: dict, gyro: np.ndarray, accel: np.ndarray, rate: float,
+          col: _Collector, work: Path, candump: Path | None) -> dict:
     """The soak's sample stream through canplay: Python's socket is closed meanwhile (the C
     player records the bus), then the results are read back in the shapes run() returns."""
-    n = len(mg)
-    sch, tags = _soak_schedule(plant, plan, mg, ma, gid, rate)
+    n = gyro.size
+    gid, aid = plant.msg["SENSOR_GYRO"].frame_id, plant.msg["SENSOR_ACCEL"].frame_id
+    sch, sample, tag = _soak_schedule(plant, plan, gyro, accel, rate)
     work.mkdir(parents=True, exist_ok=True)
     files = [work / f"canplay.{x}" for x in ("sch", "sent", "log")]
     sch.tofile(files[0])
@@ -411,50 +392,37 @@ def _play(plant: Plant, plan: dict, mg: list[can.Message], ma: list[can.Message]
     stale_us = round((NODE_RT_DELAY - 2) * 1e6 / rate)
     subprocess.run([str(PLAYER), plant.channel, *map(str, files), str(stale_us),
                     *([str(candump)] if candump else [])], check=True)
-    sent = np.fromfile(files[1], dtype="<i8")
+    sent = np.fromfile(files[1], dtype="<i8")  # per entry: ns after its tick, -1 if dropped
     recs = np.fromfile(files[2], dtype=_REC)
     t0_real = recs[0]["t_ns"] / 1e9
-    injected = {"dup_count": 0, "dlc_count": 0, "unknown_count": 0, "refused_count": 0,
-                "rejected_count": 0, "dropped_frames": 0, "reordered": 0,
-                "silent_samples": int(plan["silent"].sum()), "rejected_samples": []}
-    late = np.full(n, np.nan)
+    ok = sent >= 0
+    sensor = np.isin(tag, _SENSOR_TAGS)
     skipped = np.zeros(n, dtype=bool)
-    g5_ok: dict[int, int] = {}
-    frame_k: list[int] = []
-    for (k, tag), d in zip(tags, sent.tolist(), strict=True):
-        ok = d >= 0
-        if tag in ("g", "a", "g5", "dup"):
-            if not ok:
-                skipped[k] = True
-                continue
-            frame_k.append(k)
-            if np.isnan(late[k]):
-                late[k] = d / 1e9
-            if tag == "dup":
-                injected["dup_count"] += 1
-            if tag in ("g5", "a") and int(plan["kind"][k]) == 5:
-                g5_ok[k] = g5_ok.get(k, 0) + 1
-        elif ok:
-            key = {"unk": "unknown_count", "dlc": "dlc_count", "cmd": "refused_count"}[tag]
-            injected[key] += 1
-    for k, c in sorted(g5_ok.items()):
-        if c == 2:  # both frames of the out-of-range sample went out
-            injected["rejected_count"] += 1
-            injected["rejected_samples"].append(k)
+    skipped[sample[sensor & ~ok]] = True  # found stale: not sent
+    out_k, out_ns = sample[sensor & ok], sent[sensor & ok]
+    late = np.zeros(n)
+    first_k, first_at = np.unique(out_k, return_index=True)  # entries are in sample order
+    late[first_k] = out_ns[first_at] / 1e9
+    # an out-of-range sample counts when both its frames went out
+    both = np.bincount(sample[ok & np.isin(tag, (TAG_GYRO_OUT_OF_RANGE, TAG_ACCEL))
+                              & (plan["kind"][sample] == 5)], minlength=n) == 2
+    rejected = np.flatnonzero(both).tolist()
     kinds = plan["kind"]
-    injected["dropped_frames"] = int(np.count_nonzero((kinds == 1) | (kinds == 2)))
-    injected["reordered"] = int(np.count_nonzero(kinds == 4))
+    injected = {"dup_count": int(np.count_nonzero(ok & (tag == TAG_DUP))),
+                "dlc_count": int(np.count_nonzero(ok & (tag == TAG_DLC))),
+                "unknown_count": int(np.count_nonzero(ok & (tag == TAG_UNKNOWN))),
+                "refused_count": int(np.count_nonzero(ok & (tag == TAG_CMD))),
+                "rejected_count": len(rejected), "rejected_samples": rejected,
+                "dropped_frames": int(np.count_nonzero((kinds == 1) | (kinds == 2))),
+                "reordered": int(np.count_nonzero(kinds == 4)),
+                "silent_samples": int(plan["silent"].sum())}
     body = recs[1:]
     own = body["own"] != 0
-    sensor = own & np.isin(body["id"], [gid, aid]) & (body["dlc"] == 8)
-    own_ts = (body["t_ns"][sensor] / 1e9).tolist()
-    # only the node's frames become Messages, for the collector (the player wrote the log)
-    for r in body[~own]:
-        dlc = int(r["dlc"])
-        col.feed(can.Message(timestamp=float(r["t_ns"]) / 1e9, arbitration_id=int(r["id"]),
-                             data=bytes(r["data"][:dlc]), is_extended_id=False))
-    late = np.nan_to_num(late, nan=0.0)
-    fk = np.array(frame_k[: len(own_ts)], dtype=int)
+    own_sensor = own & np.isin(body["id"], [gid, aid]) & (body["dlc"] == 8)
+    own_ts = body["t_ns"][own_sensor] / 1e9
+    node = body[~own & (body["dlc"] == 8)]  # the node's frames, for the collector
+    col.feed_arrays(node["id"], node["data"], node["t_ns"] / 1e9)
+    fk = out_k[: own_ts.size]
     # back on the bus for STOP with the kernel passing only the ack and the health frames: the
     # node, its stream gone, floods the bus with propagated solutions and missing-sample events
     # faster than Python reads here, and a full socket would drop the ack
@@ -463,8 +431,8 @@ def _play(plant: Plant, plan: dict, mg: list[can.Message], ma: list[can.Message]
                         can_filters=[{"can_id": i, "can_mask": 0x7FF} for i in keep])
     return {"late": late, "skipped": skipped, "injected": injected, "t0_real": t0_real,
             "sent_t": t0_real + np.arange(n) / rate + late, "frame_k": fk,
-            "frame_late": np.array(own_ts[: fk.size]) - (t0_real + fk / rate),
-            "logged_vs_sent": (len(own_ts), len(frame_k))}
+            "frame_late": own_ts[: fk.size] - (t0_real + fk / rate),
+            "logged_vs_sent": (int(own_ts.size), int(out_k.size))}
 
 
 def run(
@@ -506,9 +474,10 @@ def run(
                     "rejected_samples": []}
         plan = soak_plan(n, rate) if init.get("soak") else None
         played = None
-        if plan is not None and init.get("player"):
+        if plan is not None:  # the soak: paced by canplay (Python cannot hold 1 kHz in the VM)
             dump = next((Path(x) for x in log_paths or [] if str(x).endswith(".log")), None)
-            played = _play(plant, plan, mg, ma, gid, aid, rate, col,
+            words = [np.frombuffer(b"".join(p), "<u8") for p in (gyro, accel)]
+            played = _play(plant, plan, *words, rate, col,
                            dump.parent if dump else ROOT / "build" / "hil", dump)
             log_paths = [x for x in log_paths or [] if not str(x).endswith(".log")]
             late, skipped, injected = played["late"], played["skipped"], played["injected"]
@@ -563,20 +532,14 @@ def run(
                 if late[k] > stale_s:  # a sensor does not send stale samples: this one is lost
                     skipped[k] = True
                     continue
-                if plan is None:
-                    bus.send(mg[k])
-                    sent_t[k] = time.time()
-                    frame_k.append(k)
-                    if time.perf_counter() - target > stale_s:  # stalled between the frames
-                        skipped[k] = True
-                    else:
-                        bus.send(ma[k])
-                        frame_k.append(k)
+                bus.send(mg[k])
+                sent_t[k] = time.time()
+                frame_k.append(k)
+                if time.perf_counter() - target > stale_s:  # stalled between the frames
+                    skipped[k] = True
                 else:
-                    fresh = lambda t=target: time.perf_counter() - t <= stale_s  # noqa: E731
-                    fb = _FreshBus(plant.bus, fresh, frame_k, k)
-                    sent_t[k] = _soak_send(plant, fb, plan, k, mg[k], ma[k], gid, injected)
-                    skipped[k] = fb.dropped
+                    bus.send(ma[k])
+                    frame_k.append(k)
                 cost[k] = time.perf_counter() - now
             end = time.perf_counter() + 0.3 + 5 * period
             while time.perf_counter() < end:
@@ -610,38 +573,39 @@ def run(
             node.kill()
             node.wait(5)
     col.decode()
-    idx = np.array([int(r["sample_index"]) for r in col.rows], dtype=int)
+    tab = col.table
+    idx = tab["sample_index"].astype(int) if tab else np.zeros(0, dtype=int)
     # When each sensor frame really crossed the bus (the kernel's timestamp of the plant's own
     # copy) against its sample's tick: a stall after the freshness check shows here.
     if played is not None:
         fk, frame_late = played["frame_k"], played["frame_late"]
-        own, frame_k = [0] * played["logged_vs_sent"][0], [0] * played["logged_vs_sent"][1]
+        logged_vs_sent = played["logged_vs_sent"]
     else:
         own = [m.timestamp for m in plant.log
                if m.arbitration_id in (gid, aid) and m.dlc == 8] if mode == "realtime" else []
         fk = np.array(frame_k[: len(own)], dtype=int)
         frame_late = ((np.array(own[: fk.size]) - (t0_wall + fk / rate)) if fk.size
                       else np.zeros(0))
+        logged_vs_sent = (len(own), len(frame_k))
     out = {
         "k": idx,
         "t": idx / rate,
-        "status": np.array([int(r["sins_status"]) for r in col.rows]),
-        "node_flags": np.array([int(r["node_flags"]) for r in col.rows]),
-        "missing_count": np.array([int(r["missing_count"]) for r in col.rows]),
-        "events": np.array(col.events, dtype=np.int64).reshape(-1, 3),
+        "status": tab.get("sins_status", np.zeros(0, dtype=int)),
+        "node_flags": tab.get("node_flags", np.zeros(0, dtype=int)),
+        "missing_count": tab.get("missing_count", np.zeros(0, dtype=int)),
+        "events": col.events.astype(np.int64).reshape(-1, 3),
         "send_late_s": late + cost,  # when the sample's last frame had left, against schedule
         "skipped": skipped,
         "frame_k": fk,
         "frame_bus_late_s": frame_late,
-        "frames_logged_vs_sent": np.array([len(own), len(frame_k)]),
+        "frames_logged_vs_sent": np.array(logged_vs_sent),
     }
     for sig in SOLUTION_SIGNALS:
-        out[sig] = np.array([float(r[sig]) for r in col.rows])
+        out[sig] = tab[sig].astype(float) if tab else np.zeros(0)
     # latency: the solution for k leaves once sample k+1 is in
-    out["latency_s"] = np.array(
-        [ft - sent_t[k + 1] for ft, k in zip(col.first_times, idx, strict=True)
-         if k + 1 < n and sent_t[k + 1] > 0 and not skipped[k + 1]]
-    )
+    nxt = np.minimum(idx + 1, n - 1)
+    seen = (idx + 1 < n) & (sent_t[nxt] > 0) & ~skipped[nxt]
+    out["latency_s"] = col.first_times[seen] - sent_t[nxt][seen]
     out["stats"] = np.array(
         json.dumps(
             {

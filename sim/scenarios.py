@@ -9,7 +9,7 @@ import numpy as np
 
 from .params import Params
 from .sensors import AngleLog, SensorErrors, simulate
-from .truth import Ascent, Env, Trajectory, maneuver_default, still, vibration
+from .truth import Ascent, Env, Trajectory, cruise, maneuver_default, still, vibration
 
 
 @dataclass(frozen=True)
@@ -37,6 +37,9 @@ SCENARIOS: dict[str, Scenario] = {s.name: s for s in [
              "sinusoidal rates ~1 rad/s, accelerations ~5 m/s^2; flat gravity, inertial frame"),
     Scenario("ascent", 120.0, 1000.0, Env(gravity="earth", rotation=True), Ascent,
              "vertical launch, roll program, pitch-over to 25 deg; 3-5 g; Earth gravity, rotation"),
+    Scenario("cruise", 600.0, 1000.0, Env(gravity="earth", rotation=True), cruise,
+             "an aircraft at 200 m/s for 10 min: banked S-turns, light turbulence; Earth gravity, "
+             "rotation (the soak's vehicle: it stays within the DBC's position range)"),
     Scenario("vibration", 30.0, 1000.0, Env(gravity="flat", rotation=False), vibration,
              "5-20 Hz angular (10 Hz cone) and linear vibration with sculling content"),
 ]}

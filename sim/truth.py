@@ -268,3 +268,20 @@ def vibration() -> Maneuver:
         roll=[(2.0e-3, w10, 0.0), (1.5e-3, w6, 0.4)],
         accel=([(2.0, w6, 0.3)], [(5.0, w10, 0.0)], [(3.0, 2 * np.pi * 20, 1.0)]),
     )
+
+
+def cruise() -> Maneuver:
+    """An aircraft cruising at 200 m/s along launch X for ten minutes: S-turns banked +-0.35 rad
+    with +-0.4 rad of heading over a 300 s period, a phugoid (+-0.02 rad of pitch over 125 s)
+    with +-200 m of climb and descent, and a lateral acceleration of 2 m/s^2 (body rates below
+    0.01 rad/s, angular accelerations below 2e-4 rad/s^2: what a 200 ms blackout costs, held
+    rates, stays below the 2^-18 rad quantum's own drift); it stays within 130 km of the launch
+    point, inside the DBC's position range."""
+    w_turn = 2 * np.pi / 300.0
+    return Maneuver(
+        pitch=[(0.02, 0.05, 0.0)],
+        yaw=[(0.4, w_turn, 0.0)],
+        roll=[(0.35, w_turn, np.pi / 2)],
+        accel=([(1.0, w_turn, np.pi / 2)], [(0.5, 0.05, np.pi / 2)], [(2.0, w_turn, np.pi / 2)]),
+        vel0=(200.0, 0.0, 0.0),
+    )

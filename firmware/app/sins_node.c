@@ -158,7 +158,7 @@ static void step(sins_node_t *n, int missing)
     sins_solution_t sol;
     const int rc = sins_step(&n->nav, &smp, &sol);
     n->c.rejected += n->nav.counters.input_rejected - rejected_before;
-    n->past_have[n->k_next % NODE_SLOTS] = s0->have;
+    n->past_have[n->k_next % NODE_PAST] = s0->have;
     memset(s0, 0, sizeof *s0);
     n->k_next++;
     if (rc == 1) {
@@ -198,6 +198,38 @@ static void rt_advance(sins_node_t *n, uint64_t t_us)
     }
 }
 
+/* Real time: the sample a frame belongs to, from its arrival stamp and its 4-bit sequence
+ * number: of the 16 samples whose ticks come before t_us + NODE_RT_EARLY periods, the one with
+ * that number. A frame stamped on time names its own sample however late this side takes it in
+ * (the kernel stamps a frame on arrival; a stalled CPU may hand it over tens of periods later,
+ * past what the sequence number alone can tell); a frame stamped 14 or more periods after its
+ * tick (a sender that did not drop a stale sample) still aliases. Cost: O(1). */
+static int64_t rt_sample_of(const sins_node_t *n, uint64_t t_us, uint8_t seq)
+{
+    const int64_t p = (int64_t)n->period_us;
+    const int64_t ahead = (int64_t)(t_us + (uint64_t)NODE_RT_EARLY * n->period_us - n->t_tick_us);
+    int64_t q = ahead / p;
+    if (ahead % p < 0) {
+        q -= 1; /* floor */
+    }
+    const int64_t k_hi = (int64_t)n->k_next + q;
+    return k_hi - (int64_t)(((uint64_t)k_hi - seq) & 15u);
+}
+
+/* A frame for sample k, already stepped: a duplicate if its frame was in, else late (stepped
+ * missing; NODE_EVENT names it). Beyond NODE_PAST samples back it cannot be told: late. */
+static void past_frame(sins_node_t *n, int64_t k, uint8_t bit)
+{
+    const int known = (k >= 0) && ((int64_t)n->k_next - k <= (int64_t)NODE_PAST);
+    if (known && (n->past_have[(uint64_t)k % NODE_PAST] & bit)) {
+        n->c.dup++;
+        return;
+    }
+    n->c.late++; /* real time: stepped as missing, its frame came after the deadline */
+    n->late_this_step = 1u;
+    send_event(n, NODE_EVENT_LATE, (k >= 0) ? (uint32_t)k : 0u, n->c.late);
+}
+
 static void on_sensor(sins_node_t *n, const hal_can_frame_t *f, uint64_t t_us)
 {
     const int is_gyro = (f->id == SINS_CAN_SENSOR_GYRO_FRAME_ID);
@@ -219,30 +251,32 @@ static void on_sensor(sins_node_t *n, const hal_can_frame_t *f, uint64_t t_us)
         seq = a.accel_seq;
     }
     const uint8_t bit = is_gyro ? 1u : 2u;
-    const uint32_t d = (uint32_t)((seq - (n->k_next & 15u)) & 15u);
-    if (d >= NODE_SLOTS) { /* a sample already stepped: k_next - (16 - d) */
-        if (n->past_have[(n->k_next + d) % NODE_SLOTS] & bit) {
-            n->c.dup++;
-        } else {
-            n->c.late++; /* real time: stepped as missing, its frame came after the tick */
-            n->late_this_step = 1u;
-            send_event(n, NODE_EVENT_LATE, n->k_next - (16u - d), n->c.late);
+    uint32_t d;
+    if (n->realtime && n->ticking && n->period_us > 0u) {
+        int64_t k = rt_sample_of(n, t_us, seq);
+        /* a sample beyond the ring: the deadlines of the ones before it have passed by t_us */
+        for (int guard = 0; guard < 4 && k >= (int64_t)n->k_next + (int64_t)NODE_SLOTS; ++guard) {
+            rt_advance(n, t_us);
         }
-        return;
-    }
-    if (!n->realtime && d > 1u) {
-        n->c.ooo++; /* lockstep: only the current and the next sample can be in flight */
-        return;
-    }
-    if (n->realtime && n->ticking &&
-        t_us + (uint64_t)NODE_RT_EARLY * n->period_us <
-            n->t_tick_us + (uint64_t)d * n->period_us) {
-        /* NODE_RT_EARLY periods before the tick of the sample it would be: no sender is that far
-         * ahead; it is a frame 16 samples old whose 4-bit sequence number wrapped. Late. */
-        n->c.late++;
-        n->late_this_step = 1u;
-        send_event(n, NODE_EVENT_LATE, n->k_next + d - 16u, n->c.late);
-        return;
+        if (k < (int64_t)n->k_next) {
+            past_frame(n, k, bit);
+            return;
+        }
+        if (k >= (int64_t)n->k_next + (int64_t)NODE_SLOTS) {
+            n->c.ooo++; /* not reachable with a consistent clock; counted, never stored */
+            return;
+        }
+        d = (uint32_t)(k - (int64_t)n->k_next);
+    } else {
+        d = (uint32_t)((seq - (n->k_next & 15u)) & 15u);
+        if (d >= NODE_SLOTS) { /* a sample already stepped: k_next - (16 - d) */
+            past_frame(n, (int64_t)n->k_next - (int64_t)(16u - d), bit);
+            return;
+        }
+        if (!n->realtime && d > 1u) {
+            n->c.ooo++; /* lockstep: only the current and the next sample can be in flight */
+            return;
+        }
     }
     node_slot_t *s = slot_of(n, n->k_next + d);
     if (s->have & bit) {

@@ -61,6 +61,9 @@ typedef struct {
 #define NODE_RT_DELAY 6u
 #define NODE_RT_SLIP 2u
 #define NODE_RT_EARLY 2u /* a frame this many periods before its sample's tick is an old one */
+/* Frames received of the last NODE_PAST stepped samples: a frame for one of them is told a
+ * duplicate (its frame was in) from a late one (stepped missing) up to NODE_PAST periods on. */
+#define NODE_PAST 64u
 
 typedef struct {
     uint8_t have;       /* bit0 gyro frame, bit1 accel frame */
@@ -78,7 +81,7 @@ typedef struct {
     sins_state_t nav;
     uint32_t k_next;         /* index of the sample to step next */
     node_slot_t slot[NODE_SLOTS];  /* samples k_next .. k_next + NODE_SLOTS - 1, by index mod */
-    uint8_t past_have[NODE_SLOTS]; /* frames received of the last stepped samples, by index mod */
+    uint8_t past_have[NODE_PAST];  /* frames received of the last stepped samples, by index mod */
     uint32_t late_this_step;
     uint32_t overrun_this_step;
     uint64_t period_us;

@@ -28,9 +28,9 @@ RUNS = [HilRun("t_lockstep", "maneuver", "lockstep", 1000.0, 3.0, log_formats=("
         HilRun("t_faults", "maneuver", "lockstep", 1000.0, 3.0, inject=True),
         HilRun("t_paper", "paper", "lockstep", 1000.0, 1.0)]
 PROBES = probe_runs(tuple(r for r in PROBE_RATES if r >= RT_MIN), 10.0)
-# The fault-injection soak of the hardening issue, 60 s (`make soak`: 600 s), at 1 kHz: its
-# frames paced by tools/hil/canplay.c (the plant builds them), which holds 1 kHz in the VM
-SOAK = HilRun("t_soak", "ascent", "realtime", 1000.0, 60.0, decimate=5, soak=True, player=True)
+# The fault-injection soak of the hardening issue, 60 s of the ascent (`make soak`: 600 s of the
+# cruise), at 1 kHz: its frames paced by tools/hil/canplay.c, which holds 1 kHz in the VM
+SOAK = HilRun("t_soak", "ascent", "realtime", 1000.0, 60.0, decimate=5, soak=True)
 
 
 @pytest.fixture(scope="module")
@@ -131,17 +131,14 @@ def test_candump_log_decodes(results: dict[str, dict]) -> None:
 
 
 def test_soak_counts_every_fault(results: dict[str, dict]) -> None:
-    """60 s in real time with faults at known rates (sim/hil_bus.py soak_plan): nothing lost, no
-    NaN, every injected fault counted as injected (duplicates: plus at most the frames the host
-    itself put on the bus late, measured there), flags up in each silence and around each
-    out-of-range sample and down after, the final position error within 2x of a clean run's on
-    this host."""
+    """60 s of the ascent in real time with faults at known rates (sim/hil_bus.py soak_plan):
+    nothing lost, no NaN, every injected fault counted as injected (duplicates: plus at most the
+    frames the host itself put on the bus late, measured there), flags up in each silence and
+    around each out-of-range sample and down after, the final position error within 2x of a
+    clean run's on this host (`make soak`: 10 minutes of the cruise)."""
     r = results["t_soak"]
     print(soak_table(r))
-    # Reported, not judged here (issue 7 is open on them): whether every missing sample the
-    # host's stalls took can be traced to a measured lateness, and whether every injected one was
-    # stepped missing (a frame aliased under its 4-bit sequence can fill it). Longer soaks show
-    # a burst of untraced ones every 60-100 s on this machine; `make soak` still fails on them.
-    host_classified = {"soak_missing_extra_explained", "soak_missing_injected_all_seen"}
-    print("host-stall classification:", {k: r[k] for k in host_classified})
-    assert [b for b in soak_ok(r) if b not in host_classified] == []
+    # every missing sample the injection did not cause traced to a measured lateness (a frame
+    # sent late, or one the node saw arrive after its deadline), and every injected one stepped
+    # missing unless a frame the host put on the bus late could fill it
+    assert soak_ok(r) == []

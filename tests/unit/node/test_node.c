@@ -181,13 +181,13 @@ static void test_faults_are_counted(void **state)
 /* Status frames popped so far: sample index, node flags (one entry per solution). */
 static uint32_t st_flags[256];
 static uint32_t st_n;
-static uint32_t ev_code[64], ev_sample[64], ev_n; /* NODE_EVENT frames */
+static uint32_t ev_code[256], ev_sample[256], ev_n; /* NODE_EVENT frames */
 
 static void drain_flags(void)
 {
     hal_can_frame_t out;
     while (hal_fake_pop_sent(&out)) {
-        if (out.id == SINS_CAN_NODE_EVENT_FRAME_ID && ev_n < 64u) {
+        if (out.id == SINS_CAN_NODE_EVENT_FRAME_ID && ev_n < 256u) {
             struct sins_can_node_event_t e;
             (void)sins_can_node_event_unpack(&e, out.data, 8);
             ev_code[ev_n] = e.event_code;
@@ -343,29 +343,92 @@ static void test_realtime_silence_propagates_and_flags(void **state)
     assert_int_equal(node.nav.counters.samples_missing, 20u - NODE_RT_DELAY);
 }
 
-/* A frame 10 samples old (its sender stalled inside the send) carries the 4-bit sequence number
- * of sample 19: it comes 6 periods before that sample's tick, so the node counts it
- * late instead of taking it for sample 19; sample 19's own frames then go in cleanly. */
+/* A frame 10 periods old carries the 4-bit sequence number of sample 19 as well as its own
+ * (sample 3): stamped 10 periods after sample 3's tick and 6 before sample 19's, it is sample
+ * 3's. Sample 3 complete: a duplicate; sample 3 stepped missing: late, its NODE_EVENT naming 3.
+ * Neither is taken for sample 19, whose own frames then go in cleanly. */
 static void test_realtime_wrapped_sequence_is_late(void **state)
+{
+    (void)state;
+    for (int lost = 0; lost < 2; ++lost) {
+        hal_fake_reset();
+        node_init(&node);
+        start_realtime();
+        uint64_t t = 1000000;
+        for (uint32_t k = 0; k < 25; ++k, t += 1000) {
+            hal_fake_set_time_us(t);
+            send_sample(k, !(lost && k == 3u), 1);
+            if (k == 13u) {
+                send_sample(3, 1, 0); /* sample 3's gyro frame, 10 periods late */
+            }
+            (void)node_on_tick(&node, t + 300);
+            drain_flags();
+        }
+        assert_int_equal(node.c.dup, lost ? 0u : 1u);
+        assert_int_equal(node.c.late, lost ? 1u : 0u);
+        assert_int_equal(node.c.missing, lost ? 1u : 0u);
+        assert_int_equal(ev_n, lost ? 2u : 0u);
+        if (lost) {
+            assert_int_equal(ev_code[0], NODE_EVENT_MISSING);
+            assert_int_equal(ev_code[1], NODE_EVENT_LATE);
+            assert_int_equal(ev_sample[0], 3u);
+            assert_int_equal(ev_sample[1], 3u);
+        }
+        assert_int_equal(st_n, 24u);
+    }
+}
+
+/* The receiving side stalls 30 periods while the sender keeps time: the frames of samples
+ * 10 .. 39 arrive on time (stamped so by the kernel) but are handed to the node only after it
+ * has stepped the samples whose deadlines passed as missing. Each such frame is late and its
+ * NODE_EVENT names its own sample, twice per sample, though most lie more than 16 samples back
+ * (beyond the 4-bit sequence number); the rest go in as current samples; a duplicate of an old
+ * complete sample, delivered in the backlog, is a duplicate. */
+static void test_realtime_frames_delivered_late_keep_their_sample(void **state)
 {
     (void)state;
     start_realtime();
     uint64_t t = 1000000;
-    for (uint32_t k = 0; k < 25; ++k, t += 1000) {
+    for (uint32_t k = 0; k < 10; ++k, t += 1000) {
         hal_fake_set_time_us(t);
         send_sample(k, 1, 1);
-        if (k == 13u) {
-            send_sample(3, 1, 0); /* sample 3's gyro frame, 10 periods late */
-        }
         (void)node_on_tick(&node, t + 300);
-        drain_flags();
     }
-    assert_int_equal(node.c.late, 1u);
-    assert_int_equal(node.c.dup, 0u);
-    assert_int_equal(node.c.missing, 0u);
-    assert_int_equal(ev_n, 1u);
-    assert_int_equal(ev_code[0], NODE_EVENT_LATE);
-    assert_int_equal(ev_sample[0], 3u);
+    const uint64_t t10 = t;
+    const uint64_t t_wake = t10 + 30000u; /* the node runs again at sample 40's tick */
+    (void)node_on_tick(&node, t_wake);
+    const uint32_t stepped = node.k_next; /* 10 .. stepped - 1 went missing */
+    assert_int_equal(stepped, 40u - NODE_RT_DELAY + 1u);
+    for (uint32_t k = 10; k <= 40u; ++k) { /* the backlog, in arrival order, with its stamps */
+        hal_fake_set_time_us(t10 + (k - 10u) * 1000u + 200u);
+        (void)node_on_tick(&node, t10 + (k - 10u) * 1000u + 200u);
+        send_sample(k, 1, 1);
+        if (k == 12u) {
+            send_sample(5, 1, 0); /* sample 5's gyro frame again */
+        }
+    }
+    t = t10 + 31000u;
+    for (uint32_t k = 41; k < 60; ++k, t += 1000) {
+        hal_fake_set_time_us(t);
+        send_sample(k, 1, 1);
+        (void)node_on_tick(&node, t + 300);
+    }
+    drain_flags();
+    assert_int_equal(node.c.missing, stepped - 10u);
+    assert_int_equal(node.c.late, 2u * (stepped - 10u));
+    assert_int_equal(node.c.dup, 1u);
+    assert_int_equal(node.c.ooo, 0u);
+    uint32_t late_for[64] = {0};
+    for (uint32_t i = 0; i < ev_n; ++i) {
+        if (ev_code[i] == NODE_EVENT_LATE) {
+            assert_true(ev_sample[i] >= 10u && ev_sample[i] < stepped);
+            late_for[ev_sample[i]]++;
+        }
+    }
+    for (uint32_t k = 10; k < stepped; ++k) {
+        assert_int_equal(late_for[k], 2u);
+    }
+    assert_int_equal(st_n, 59u); /* every sample stepped once, in order */
 }
 
 int main(void)
@@ -378,6 +441,7 @@ int main(void)
         cmocka_unit_test_setup(test_realtime_host_stall_is_an_overrun, setup),
         cmocka_unit_test_setup(test_realtime_silence_propagates_and_flags, setup),
         cmocka_unit_test_setup(test_realtime_wrapped_sequence_is_late, setup),
+        cmocka_unit_test_setup(test_realtime_frames_delivered_late_keep_their_sample, setup),
     };
     return cmocka_run_group_tests_name("node_" SINS_REAL_NAME, tests, NULL, NULL);
 }

@@ -1,0 +1,119 @@
+"""The HIL rig's bulk paths against their one-at-a-time references: the vectorised DBC decoder
+against cantools, the solution-set assembly on a stream with a lost frame, and the soak's
+schedule against its fault plan."""
+
+from __future__ import annotations
+
+import cantools
+import numpy as np
+import pytest
+
+from sim import hil_bus
+from sim.hil_bus import (
+    DBC,
+    TAG_ACCEL,
+    TAG_CMD,
+    TAG_DLC,
+    TAG_DUP,
+    TAG_GYRO,
+    TAG_GYRO_OUT_OF_RANGE,
+    TAG_UNKNOWN,
+    decode_signals,
+    soak_plan,
+)
+
+DB = cantools.database.load_file(str(DBC))
+
+
+@pytest.mark.parametrize("msg", DB.messages, ids=lambda m: m.name)
+def test_bulk_decoder_equals_cantools(msg: cantools.database.Message) -> None:
+    """Random payloads (every bit pattern, signed extremes included) decode as cantools does."""
+    rng = np.random.default_rng(msg.frame_id)
+    data = rng.integers(0, 256, (300, 8), dtype=np.uint8)
+    data[0], data[1] = 0xFF, 0x00
+    got = decode_signals(msg, data)
+    for i in range(data.shape[0]):
+        ref = msg.decode(bytes(data[i]), decode_choices=False, scaling=True)
+        for name, v in ref.items():
+            assert got[name][i] == v, (name, i)
+
+
+class _Plant:
+    """The parts of hil_bus.Plant the collector and the schedule use (no bus)."""
+
+    def __init__(self) -> None:
+        self.db = DB
+        self.msg = {m.name: m for m in DB.messages}
+        self.by_id = {m.frame_id: m for m in DB.messages}
+
+
+def _solution_frames(k: int) -> list[tuple[int, bytes]]:
+    nav = [m for m in DB.messages if m.name.startswith("NAV_") and m.name != "NAV_STATUS"]
+    out = []
+    for m in nav:
+        sig = {s.name: 0.1 * (k % 7) if s.scale != 1 else 1 for s in m.signals}
+        out.append((m.frame_id, m.encode(sig)))
+    st = DB.get_message_by_name("NAV_STATUS")
+    out.append((st.frame_id, st.encode({"sample_index": k, "nav_mode": 1, "node_flags": k % 3,
+                                        "sins_status": 0, "missing_count": k // 2})))
+    return out
+
+
+def test_collector_keeps_whole_sets_only() -> None:
+    """Sets of the nine NAV_* frames and NAV_STATUS: one with a frame lost, one whose status was
+    lost (merged into the next): those count as incomplete, the rest decode in order."""
+    frames: list[tuple[int, bytes]] = []
+    for k in range(20):
+        f = _solution_frames(k)
+        if k == 5:
+            f = f[:3] + f[4:]  # NAV_YAW_H lost
+        if k == 9:
+            f = f[:-1]  # NAV_STATUS lost: sets 9 and 10 merge
+        frames += f
+    ev = DB.get_message_by_name("NODE_EVENT")
+    frames.insert(30, (ev.frame_id, ev.encode({"event_code": 1, "event_sample": 3,
+                                               "event_count": 1})))
+    col = hil_bus._Collector(_Plant())  # type: ignore[arg-type]
+    ids = np.array([f[0] for f in frames])
+    data = np.frombuffer(b"".join(f[1] for f in frames), np.uint8).reshape(-1, 8)
+    col.feed_arrays(ids, data, np.arange(ids.size) * 1e-3)
+    col.decode()
+    want = [k for k in range(20) if k not in (5, 9, 10)]
+    assert col.table["sample_index"].tolist() == want
+    assert col.incomplete == 2
+    assert col.table["missing_count"].tolist() == [k // 2 for k in want]
+    assert np.allclose(col.table["x"], [0.1 * (k % 7) for k in want])
+    assert col.events.tolist() == [[1, 3, 1]]
+    first = [i for i, (fid, _) in enumerate(frames)
+             if fid == DB.get_message_by_name("NAV_RATE").frame_id]
+    assert np.allclose(col.first_times, [first[k] * 1e-3 for k in want])
+
+
+def test_soak_schedule_follows_the_plan() -> None:
+    """Every sample's entries at its tick: the sensor frames its fault leaves (none in a
+    silence), one garbage frame where planned, one command where planned."""
+    n, rate = 40000, 1000.0
+    plan = soak_plan(n, rate)
+    rng = np.random.default_rng(3)
+    gyro = rng.integers(0, 2**60, n, dtype=np.uint64) | (np.arange(n, dtype=np.uint64) % 16 << 60)
+    accel = rng.integers(0, 2**60, n, dtype=np.uint64)
+    sch, sample, tag = hil_bus._soak_schedule(_Plant(), plan, gyro, accel, rate)  # type: ignore[arg-type]
+    assert np.all(np.diff(sample) >= 0) and np.all(sch["t_us"] == np.round(sample * 1e3))
+    kind, live = plan["kind"], ~plan["silent"]
+    per = lambda t: np.bincount(sample[tag == t], minlength=n)  # noqa: E731
+    assert np.array_equal(per(TAG_GYRO), (live & (kind != 1) & (kind != 5)).astype(int))
+    assert np.array_equal(per(TAG_ACCEL), (live & (kind != 2)).astype(int))
+    assert np.array_equal(per(TAG_DUP), (live & (kind == 3)).astype(int))
+    assert np.array_equal(per(TAG_GYRO_OUT_OF_RANGE), (live & (kind == 5)).astype(int))
+    assert np.array_equal(per(TAG_UNKNOWN) + per(TAG_DLC), (plan["garbage"] > 0).astype(int))
+    assert np.array_equal(per(TAG_CMD), (plan["command"] > 0).astype(int))
+    words = sch["data"].copy().view("<u8").ravel()
+    g = tag == TAG_GYRO
+    assert np.array_equal(words[g], gyro[sample[g]]) and np.all(sch["dlc"][g] == 8)
+    r = tag == TAG_GYRO_OUT_OF_RANGE
+    assert np.all(words[r] & ((1 << 20) - 1) == hil_bus.OUT_OF_RANGE_RAW)
+    assert np.array_equal(words[r] >> 20, gyro[sample[r]] >> 20)
+    swapped = (tag == TAG_ACCEL) & (kind[sample] == 4)  # reordered: the accel frame goes first
+    first = np.r_[True, sample[1:] != sample[:-1]]
+    assert np.all(first[swapped])
+    assert np.all(sch["dlc"][tag == TAG_DLC] < 8) and np.all(sch["fresh"] == (tag <= TAG_DUP))
