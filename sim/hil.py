@@ -300,6 +300,7 @@ def evaluate(run: HilRun) -> dict:
         "latency_max_ms": float(lat.max() * 1e3) if lat.size else float("nan"),
         "node_flag_missing": int(np.count_nonzero(sol["node_flags"] & 1)),
         "incomplete_sets": st.get("incomplete_sets", 0),
+        "kernel_backlog_drops": st.get("kernel_backlog_drops", 0),
         "injected": st.get("injected", {}),
         "stop_acked": st.get("stop_result", 0) == 0,
         "acks": st.get("acks", []),
@@ -466,6 +467,7 @@ def report(rows: list[dict], path: Path, figures: list[Path] | None = None) -> s
         "rejected_count",
         "refused_count",
         "overrun_count",
+        "kernel_backlog_drops",
         "node_flag_missing",
         "sender_late_samples",
         "sender_late_max_ms",
@@ -605,6 +607,9 @@ def soak_table(r: dict) -> str:
     lines.append(f"dropped frames {inj['dropped_frames']}, reorderings {inj['reordered']} "
                  f"(absorbed), silences {inj['silences']} x 200 ms; extra missing samples (host "
                  f"stalls on the plant's side, each sent late) {cnt['missing'] - inj['missing']}")
+    lines.append(f"solution sets {r['solutions']} of {r['solutions'] + r['lost']}, incomplete "
+                 f"{r.get('incomplete_sets', 0)}; frames the kernel dropped from its receive "
+                 f"backlog: {r.get('kernel_backlog_drops', 0)}")
     lines.append(f"frames the host's stalls put on the bus after the node's deadline: "
                  f"{r['host_late_frames']} (latest {r['bus_late_max_ms']:.0f} ms); largest "
                  f"difference from sins_replay on the node's samples: "

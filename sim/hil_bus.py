@@ -435,6 +435,16 @@ def _play(plant: Plant, plan: dict, gyro: np.ndarray, accel: np.ndarray, rate: f
             "logged_vs_sent": (int(own_ts.size), int(out_k.size))}
 
 
+def kernel_backlog_drops() -> int:
+    """Frames the kernel dropped from its per-CPU receive backlogs so far (the second column of
+    /proc/net/softnet_stat, summed): frames lost between a send and the sockets. 0 if unreadable."""
+    try:
+        lines = Path("/proc/net/softnet_stat").read_text().split("\n")
+    except OSError:
+        return 0
+    return sum(int(x.split()[1], 16) for x in lines if x.strip())
+
+
 def run(
     beta: np.ndarray,
     phi: np.ndarray,
@@ -448,6 +458,7 @@ def run(
         [str(NODE[init.get("build", "double")]), "--if", channel], stderr=subprocess.PIPE, text=True
     )
     plant = Plant(channel)
+    drops0 = kernel_backlog_drops()
     try:
         time.sleep(0.3)
         if node.poll() is not None:
@@ -617,6 +628,7 @@ def run(
                 "solutions_expected": len(range(0, n - 1, decimate)),
                 "solutions": int(idx.size),
                 "incomplete_sets": col.incomplete,
+                "kernel_backlog_drops": kernel_backlog_drops() - drops0,
                 "injected": injected,
                 "stop_result": stop_result,
                 "health": col.health,

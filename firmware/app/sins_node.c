@@ -50,6 +50,7 @@ void node_init(sins_node_t *n)
     memset(n, 0, sizeof *n);
     n->mode = NODE_STANDBY;
     n->decimate = 1u;
+    n->staged_timing.decimate = 1u;
     sins_config_default(&n->staged);
     n->applied = n->staged;
 }
@@ -175,6 +176,13 @@ static void step(sins_node_t *n, int missing)
     }
 }
 
+/* Real time: the tick of sample k, t0 + k s / rate_hz in whole microseconds (no drift against
+ * a sender at any rate, where adding a rounded period would drift: 1 ms in 10 s at 300 Hz). */
+static uint64_t rt_tick(const sins_node_t *n, uint32_t k)
+{
+    return n->t0_us + (uint64_t)k * 1000000u / n->rate_hz;
+}
+
 /* Real time: when sample k_next counts as missing, NODE_RT_DELAY periods after its tick. */
 static uint64_t rt_deadline(const sins_node_t *n)
 {
@@ -194,7 +202,7 @@ static void rt_advance(sins_node_t *n, uint64_t t_us)
         } else {
             break;
         }
-        n->t_tick_us += n->period_us;
+        n->t_tick_us = rt_tick(n, n->k_next);
     }
 }
 
@@ -295,6 +303,7 @@ static void on_sensor(sins_node_t *n, const hal_can_frame_t *f, uint64_t t_us)
     if (n->realtime) {
         if (!n->ticking && slot_of(n, n->k_next)->have == 3u) { /* the first sample: clock */
             n->ticking = 1;
+            n->t0_us = t_us - (uint64_t)n->k_next * 1000000u / n->rate_hz;
             n->t_tick_us = t_us;
             n->t_wake_us = t_us;
         }
@@ -364,9 +373,8 @@ static void staged_frame(sins_node_t *n, const hal_can_frame_t *f)
         c->model = (sins_model_t)m.init_model;
         c->gravity = m.init_gravity ? SINS_GRAVITY_EARTH : SINS_GRAVITY_FLAT;
         c->earth_rotation = m.init_rotation ? 1 : 0;
-        n->realtime = m.init_realtime ? 1 : 0;
-        n->decimate = (m.init_decimate > 0u) ? m.init_decimate : 1u;
-        n->period_us = (m.init_rate > 0u) ? (uint64_t)(1000000u / m.init_rate) : 0u;
+        n->staged_timing.realtime = m.init_realtime ? 1 : 0;
+        n->staged_timing.decimate = (m.init_decimate > 0u) ? m.init_decimate : 1u;
         break;
     }
     case SINS_CAN_INIT_VXY_FRAME_ID: {
@@ -430,6 +438,10 @@ static void on_command(sins_node_t *n, const hal_can_frame_t *f)
                 result = NODE_E_CONFIG;
             } else {
                 n->applied = n->staged;
+                n->realtime = n->staged_timing.realtime;
+                n->decimate = n->staged_timing.decimate;
+                n->rate_hz = (uint32_t)(rate + 0.5); /* 50 .. 4000: checked above */
+                n->period_us = 1000000u / n->rate_hz;
                 n->configured = 1;
                 restart_nav(n);
             }

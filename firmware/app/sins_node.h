@@ -51,16 +51,19 @@ typedef struct {
     uint32_t solutions;
 } node_counters_t;
 
-/* Sample buffer: the 4-bit sequence number of the sensor frames tells NODE_SLOTS samples ahead
- * from NODE_SLOTS behind. In real time the node steps sample k at its tick (t0 + k/rate) or when
- * it completes after that; it is stepped as missing NODE_RT_DELAY periods after its tick (the
- * jitter budget; the sequence number tells samples apart within NODE_SLOTS, so a sender must drop
- * a sample it cannot send in time rather than send it stale). A node woken more than
- * NODE_RT_SLIP periods after the time it asked for counts an overrun (flag and NODE_EVENT). */
+/* Sample buffer: in lockstep the 4-bit sequence number of the sensor frames tells NODE_SLOTS
+ * samples ahead from NODE_SLOTS behind. In real time the node steps sample k at its tick
+ * (t0 + k/rate) or when it completes after that; it is stepped as missing NODE_RT_DELAY periods
+ * after its tick (the jitter budget). A real-time frame's sample is the one with its sequence
+ * number among the 16 whose ticks come before its arrival stamp + NODE_RT_EARLY periods: a frame
+ * stamped on time keeps its sample however late it is read, one stamped 14 or more periods late
+ * aliases (a sender must drop a sample it cannot send in time rather than send it stale). A node
+ * woken more than NODE_RT_SLIP periods after the time it asked for counts an overrun (flag and
+ * NODE_EVENT). */
 #define NODE_SLOTS 8u
 #define NODE_RT_DELAY 6u
 #define NODE_RT_SLIP 2u
-#define NODE_RT_EARLY 2u /* a frame this many periods before its sample's tick is an old one */
+#define NODE_RT_EARLY 2u /* no sender is this many periods ahead of a sample's tick */
 /* Frames received of the last NODE_PAST stepped samples: a frame for one of them is told a
  * duplicate (its frame was in) from a late one (stepped missing) up to NODE_PAST periods on. */
 #define NODE_PAST 64u
@@ -71,11 +74,19 @@ typedef struct {
     sins_real_t phi[3];
 } node_slot_t;
 
+/* How the node runs a configuration (INIT_OPT): staged with the core's, applied with it. */
+typedef struct {
+    int realtime;            /* 0 lockstep: step when a sample is complete; 1 on the tick */
+    uint32_t decimate;       /* send every N-th solution */
+} node_timing_t;
+
 typedef struct {
     node_mode_t mode;
     int configured;          /* a successful INIT_APPLY since power-up */
-    int realtime;            /* 0 lockstep: step when a sample is complete; 1 on the tick */
-    uint32_t decimate;       /* send every N-th solution */
+    int realtime;            /* applied: see node_timing_t */
+    uint32_t decimate;
+    uint32_t rate_hz;        /* applied: 1 / dt of the core's configuration */
+    node_timing_t staged_timing;
     sins_config_t staged;    /* built from INIT_* frames */
     sins_config_t applied;
     sins_state_t nav;
@@ -84,8 +95,9 @@ typedef struct {
     uint8_t past_have[NODE_PAST];  /* frames received of the last stepped samples, by index mod */
     uint32_t late_this_step;
     uint32_t overrun_this_step;
-    uint64_t period_us;
-    uint64_t t_tick_us;      /* real time: when sample k_next is due */
+    uint64_t period_us;      /* 1 s / rate_hz, rounded down (deadlines, slack) */
+    uint64_t t0_us;          /* real time: the tick of sample 0 (its arrival) */
+    uint64_t t_tick_us;      /* real time: when sample k_next is due, t0 + k_next s / rate_hz */
     uint64_t t_wake_us;      /* real time: the wake-up time node_on_tick last asked for */
     int ticking;
     node_counters_t c;

@@ -16,6 +16,36 @@
 #include "hal_can.h"
 
 static int can_fd = -1;
+static int64_t rt_to_mono_us; /* CLOCK_MONOTONIC - CLOCK_REALTIME, the last good reading */
+static int have_offset;
+
+static int64_t clock_us(clockid_t id)
+{
+    struct timespec ts;
+    clock_gettime(id, &ts);
+    return (int64_t)ts.tv_sec * 1000000 + ts.tv_nsec / 1000;
+}
+
+/* CLOCK_MONOTONIC - CLOCK_REALTIME, read between two monotonic readings at most
+ * OFFSET_WINDOW_US apart: a stall of this process between the two clocks (tens of ms in a
+ * stalled VM) would shift a frame's stamp by as much and name it a later sample. A reading that
+ * is not tight keeps the last good offset (it moves only when the wall clock is set or slewed);
+ * 0 on success, -1 when there has never been a tight one. Cost: up to 3 x 3 clock reads. */
+#define OFFSET_WINDOW_US 200
+static int realtime_offset(int64_t *offset_us)
+{
+    for (int attempt = 0; attempt < 3; ++attempt) {
+        const int64_t m1 = clock_us(CLOCK_MONOTONIC);
+        const int64_t rt = clock_us(CLOCK_REALTIME);
+        const int64_t m2 = clock_us(CLOCK_MONOTONIC);
+        if (m2 - m1 <= OFFSET_WINDOW_US) {
+            *offset_us = (m1 + (m2 - m1) / 2) - rt;
+            have_offset = 1;
+            return 0;
+        }
+    }
+    return have_offset ? 0 : -1;
+}
 
 int hal_can_open(const char *ifname)
 {
@@ -99,14 +129,9 @@ int hal_can_recv(hal_can_frame_t *frame, int64_t timeout_us)
         /* the kernel's arrival stamp (CLOCK_REALTIME), moved onto CLOCK_MONOTONIC */
         struct timeval tv;
         frame->t_us = 0u;
-        if (ioctl(can_fd, SIOCGSTAMP, &tv) == 0) {
-            struct timespec rt, mono;
-            clock_gettime(CLOCK_REALTIME, &rt);
-            clock_gettime(CLOCK_MONOTONIC, &mono);
-            const int64_t rt_us = (int64_t)rt.tv_sec * 1000000 + rt.tv_nsec / 1000;
-            const int64_t mono_us = (int64_t)mono.tv_sec * 1000000 + mono.tv_nsec / 1000;
+        if (ioctl(can_fd, SIOCGSTAMP, &tv) == 0 && realtime_offset(&rt_to_mono_us) == 0) {
             const int64_t st_us = (int64_t)tv.tv_sec * 1000000 + tv.tv_usec;
-            const int64_t t = mono_us - (rt_us - st_us);
+            const int64_t t = st_us + rt_to_mono_us;
             frame->t_us = (t > 0) ? (uint64_t)t : 0u;
         }
         return 1;

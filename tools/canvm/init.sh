@@ -4,6 +4,12 @@
 mount -t proc proc /proc
 mount -t sysfs sys /sys
 mount -t devtmpfs dev /dev
+# Between a frame's send and its delivery to the sockets the kernel queues it per CPU (the
+# backlog, 1000 frames by default) and drops it silently when that is full (can_send ignores
+# netif_rx's verdict): a stalled vCPU with a node catching up must not lose frames there, where a
+# real bus has no such queue. rmem_max lets the node's 4 MiB socket buffer take.
+echo 100000 > /proc/sys/net/core/netdev_max_backlog
+echo 16777216 > /proc/sys/net/core/rmem_max
 for m in virtio_ring virtio virtio_pci_legacy_dev virtio_pci_modern_dev virtio_pci netfs fscache \
          9pnet 9pnet_virtio 9p can can-raw can-dev vcan; do
     insmod /modules/$m.ko || echo "canvm: insmod $m failed"

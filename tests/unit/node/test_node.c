@@ -431,6 +431,49 @@ static void test_realtime_frames_delivered_late_keep_their_sample(void **state)
     assert_int_equal(st_n, 59u); /* every sample stepped once, in order */
 }
 
+/* A rate whose period is not a whole number of microseconds (300 Hz: 3333.3 us): the node's
+ * ticks follow t0 + k s / rate, not a rounded period added up (that one ran 0.33 us a sample
+ * ahead of the sender: past the deadline's 6 periods after 60000 samples, every sample late). */
+static void test_realtime_ticks_do_not_drift(void **state)
+{
+    (void)state;
+    st_n = 0u;
+    ev_n = 0u;
+    init_frames(50.0, 300, 1);
+    assert_int_equal(cmd(NODE_CMD_INIT_APPLY), NODE_OK);
+    assert_int_equal(cmd(NODE_CMD_START), NODE_OK);
+    const uint64_t t0 = 1000000u;
+    for (uint32_t k = 0; k < 80000u; ++k) {
+        const uint64_t t = t0 + (uint64_t)k * 1000000u / 300u + 100u; /* the sender's clock */
+        hal_fake_set_time_us(t);
+        send_sample(k, 1, 1);
+        (void)node_on_tick(&node, t + 50u);
+        hal_can_frame_t out;
+        while (hal_fake_pop_sent(&out)) {
+        }
+    }
+    assert_int_equal(node.k_next, 80000u);
+    assert_int_equal(node.c.missing + node.c.late + node.c.dup + node.c.ooo + node.c.overrun, 0u);
+}
+
+/* INIT frames in STANDBY after an INIT_APPLY are staged, not run: the node starts with what was
+ * applied; an INIT_APPLY of a bad staged rate is refused and changes nothing. */
+static void test_staged_timing_waits_for_apply(void **state)
+{
+    (void)state;
+    init_frames(50.0, 1000, 1);
+    assert_int_equal(cmd(NODE_CMD_INIT_APPLY), NODE_OK);
+    init_frames(50.0, 0, 0); /* rate 0, lockstep: staged only */
+    assert_int_equal(cmd(NODE_CMD_START), NODE_OK);
+    assert_int_equal(node.realtime, 1);
+    assert_int_equal(node.rate_hz, 1000u);
+    assert_int_equal(node.period_us, 1000u);
+    assert_int_equal(cmd(NODE_CMD_STOP), NODE_OK);
+    assert_int_equal(cmd(NODE_CMD_INIT_APPLY), NODE_E_CONFIG);
+    assert_int_equal(node.realtime, 1);
+    assert_int_equal(node.rate_hz, 1000u);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -442,6 +485,8 @@ int main(void)
         cmocka_unit_test_setup(test_realtime_silence_propagates_and_flags, setup),
         cmocka_unit_test_setup(test_realtime_wrapped_sequence_is_late, setup),
         cmocka_unit_test_setup(test_realtime_frames_delivered_late_keep_their_sample, setup),
+        cmocka_unit_test_setup(test_realtime_ticks_do_not_drift, setup),
+        cmocka_unit_test_setup(test_staged_timing_waits_for_apply, setup),
     };
     return cmocka_run_group_tests_name("node_" SINS_REAL_NAME, tests, NULL, NULL);
 }
