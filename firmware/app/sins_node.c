@@ -195,13 +195,11 @@ static uint64_t rt_deadline(const sins_node_t *n)
 static void rt_advance(sins_node_t *n, uint64_t t_us)
 {
     for (int guard = 0; guard < 64 && t_us >= n->t_tick_us; ++guard) {
-        if (slot_of(n, n->k_next)->have == 3u) {
-            step(n, 0);
-        } else if (t_us >= rt_deadline(n)) {
-            step(n, 1);
-        } else {
+        const int complete = (slot_of(n, n->k_next)->have == 3u);
+        if (!complete && t_us < rt_deadline(n)) {
             break;
         }
+        step(n, !complete);
         n->t_tick_us = rt_tick(n, n->k_next);
     }
 }
