@@ -125,21 +125,22 @@ class Plant:
 
 def _sensor_payloads(
     plant: Plant, beta: np.ndarray, phi: np.ndarray
-) -> tuple[list[bytes], list[bytes]]:
-    """Pre-encoded frames (quantised exactly as the log already is, to 2^-18 rad)."""
+) -> tuple[np.ndarray, np.ndarray]:
+    """The sensor frames' payloads as little-endian 64-bit words (quantised exactly as the log
+    already is, to 2^-18 rad; the 4-bit sequence number on top)."""
     q = 2.0**-18
     b = np.clip(np.round(beta / q), -(1 << 19), (1 << 19) - 1).astype(np.int64)
     p = np.clip(np.round(phi / q), -(1 << 19), (1 << 19) - 1).astype(np.int64)
     seq = np.arange(beta.shape[0]) & 15
 
-    def pack(a: np.ndarray) -> list[bytes]:
+    def pack(a: np.ndarray) -> np.ndarray:
         m = (1 << 20) - 1
         words = (a[:, 0] & m) | ((a[:, 1] & m) << 20) | ((a[:, 2] & m) << 40) | (seq << 60)
-        return [int(w).to_bytes(8, "little") for w in words.astype(np.uint64)]
+        return words.astype(np.uint64)
 
     gyro, accel = pack(b), pack(p)
     # cross-check the hand packing against cantools on the first sample
-    dec = plant.msg["SENSOR_GYRO"].decode(gyro[0])
+    dec = plant.msg["SENSOR_GYRO"].decode(int(gyro[0]).to_bytes(8, "little"))
     assert abs(dec["beta_x"] - beta[0, 0]) < 1e-12 and dec["gyro_seq"] == 0
     return gyro, accel
 
@@ -476,19 +477,23 @@ def run(
         missed = 0
         frame_k: list[int] = []  # the sample of each 8-byte sensor frame sent, in sending order
         t0_wall = 0.0
-        mg = [can.Message(arbitration_id=gid, data=d, is_extended_id=False) for d in gyro]
-        ma = [can.Message(arbitration_id=aid, data=d, is_extended_id=False) for d in accel]
+        plan = soak_plan(n, rate) if init.get("soak") else None
+        def frames(fid: int, words: np.ndarray) -> list[can.Message]:
+            return [can.Message(arbitration_id=fid, data=int(w).to_bytes(8, "little"),
+                                is_extended_id=False) for w in words]
+
+        # the frames Python sends itself (the soak's go to canplay as words)
+        mg = frames(gid, gyro) if plan is None else []
+        ma = frames(aid, accel) if plan is None else []
         bus = plant.bus
         inject = init.get("inject", False)
         injected = {"dup_count": 0, "dlc_count": 0, "unknown_count": 0, "refused_count": 0,
                     "rejected_count": 0, "dropped_frames": 0, "reordered": 0, "silent_samples": 0,
                     "rejected_samples": []}
-        plan = soak_plan(n, rate) if init.get("soak") else None
         played = None
         if plan is not None:  # the soak: paced by canplay (Python cannot hold 1 kHz in the VM)
             dump = next((Path(x) for x in log_paths or [] if str(x).endswith(".log")), None)
-            words = [np.frombuffer(b"".join(p), "<u8") for p in (gyro, accel)]
-            played = _play(plant, plan, *words, rate, col,
+            played = _play(plant, plan, gyro, accel, rate, col,
                            dump.parent if dump else ROOT / "build" / "hil", dump)
             log_paths = [x for x in log_paths or [] if not str(x).endswith(".log")]
             late, skipped, injected = played["late"], played["skipped"], played["injected"]

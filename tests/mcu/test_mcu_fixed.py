@@ -53,12 +53,20 @@ def test_fixed_core_object_code_has_no_floating_point() -> None:
     assert {s for s in soft if FLOAT_CALL.match(s)} >= {"__aeabi_fmul", "__aeabi_fadd"}
 
 
+def target_and_host(image: Path, host_tool: str, model: str) -> tuple[str, str]:
+    """What the M3 image and the same program built for the host print for 5000 steps of the
+    maneuver, every 250th solution."""
+    args = [model, "5000", "250"]
+    rc, out, _ = qemu_run.run(args, image=image, **M3)
+    assert rc == 0, out
+    host = subprocess.run([str(MCU / host_tool), *args], capture_output=True, text=True,
+                          check=True).stdout
+    return out, host
+
+
 @pytest.mark.parametrize("model", MODELS)
 def test_m3_fixed_core_equals_host_bit_for_bit(model: str) -> None:
-    rc, out, _ = qemu_run.run([model, "5000", "250"], image=Q_IMAGE, **M3)
-    assert rc == 0, out
-    host = subprocess.run([str(MCU / "mcu_replay_q_host"), model, "5000", "250"],
-                          capture_output=True, text=True, check=True).stdout
+    out, host = target_and_host(Q_IMAGE, "mcu_replay_q_host", model)
     t = [x for x in out.splitlines() if x.startswith("S ")]
     h = [x for x in host.splitlines() if x.startswith("S ")]
     assert len(t) == 21 and t[-1].split()[1] == "4999"
@@ -67,10 +75,7 @@ def test_m3_fixed_core_equals_host_bit_for_bit(model: str) -> None:
 
 @pytest.mark.parametrize("model", MODELS)
 def test_m3_soft_float_core_equals_host_float_build(model: str) -> None:
-    rc, out, _ = qemu_run.run([model, "5000", "250"], image=F_IMAGE, **M3)
-    assert rc == 0, out
-    host = subprocess.run([str(MCU / "mcu_replay_host"), model, "5000", "250"],
-                          capture_output=True, text=True, check=True).stdout
+    out, host = target_and_host(F_IMAGE, "mcu_replay_host", model)
     t, h = parse(out), parse(host)
     assert (t["k"] == h["k"]).all() and (t["status"] == h["status"]).all()
     for key, tol in TOL.items():
