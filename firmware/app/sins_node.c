@@ -176,11 +176,17 @@ static void step(sins_node_t *n, int missing)
     }
 }
 
-/* Real time: the tick of sample k, t0 + k s / rate_hz in whole microseconds (no drift against
- * a sender at any rate, where adding a rounded period would drift: 1 ms in 10 s at 300 Hz). */
-static uint64_t rt_tick(const sins_node_t *n, uint32_t k)
+/* Real time: on to the next sample's tick, t0 + k s / rate_hz rounded down to the microsecond,
+ * by the whole period and the carried remainder of 1 s / rate_hz (no drift against a sender at
+ * any rate, where the rounded period alone would drift: 1 ms in 10 s at 300 Hz; no division). */
+static void rt_next_tick(sins_node_t *n)
 {
-    return n->t0_us + (uint64_t)k * 1000000u / n->rate_hz;
+    n->t_tick_us += n->period_us;
+    n->tick_rem += 1000000u % n->rate_hz;
+    if (n->tick_rem >= n->rate_hz) {
+        n->tick_rem -= n->rate_hz;
+        n->t_tick_us += 1u;
+    }
 }
 
 /* Real time: when sample k_next counts as missing, NODE_RT_DELAY periods after its tick. */
@@ -200,7 +206,7 @@ static void rt_advance(sins_node_t *n, uint64_t t_us)
             break;
         }
         step(n, !complete);
-        n->t_tick_us = rt_tick(n, n->k_next);
+        rt_next_tick(n);
     }
 }
 
@@ -301,7 +307,7 @@ static void on_sensor(sins_node_t *n, const hal_can_frame_t *f, uint64_t t_us)
     if (n->realtime) {
         if (!n->ticking && slot_of(n, n->k_next)->have == 3u) { /* the first sample: clock */
             n->ticking = 1;
-            n->t0_us = t_us - (uint64_t)n->k_next * 1000000u / n->rate_hz;
+            n->tick_rem = 0u; /* sample 0's tick: its arrival */
             n->t_tick_us = t_us;
             n->t_wake_us = t_us;
         }

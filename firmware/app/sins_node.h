@@ -96,8 +96,8 @@ typedef struct {
     uint32_t late_this_step;
     uint32_t overrun_this_step;
     uint64_t period_us;      /* 1 s / rate_hz, rounded down (deadlines, slack) */
-    uint64_t t0_us;          /* real time: the tick of sample 0 (its arrival) */
     uint64_t t_tick_us;      /* real time: when sample k_next is due, t0 + k_next s / rate_hz */
+    uint32_t tick_rem;       /* real time: what t_tick_us rounds off, in 1/rate_hz us */
     uint64_t t_wake_us;      /* real time: the wake-up time node_on_tick last asked for */
     int ticking;
     node_counters_t c;
