@@ -165,6 +165,16 @@ def decode_signals(msg: cantools.database.Message, data: np.ndarray) -> dict[str
     return out
 
 
+def unwrap_counter(wire: np.ndarray, bits: int = 16) -> int:
+    """The total a counter reached, from its successive wire values modulo 2**bits (HEALTH_*
+    carries the node's 32-bit counters modulo 2**16): the first value plus every step taken
+    modulo 2**bits. Exact while fewer than 2**bits counts fall between two frames."""
+    v = np.asarray(wire, dtype=np.int64)
+    if v.size == 0:
+        return 0
+    return int(v[0] + np.sum(np.diff(v) % (1 << bits)))
+
+
 class _Collector:
     """The node's frames as they came, then (decode) its solution sets (the NAV_* frames up to
     and including NAV_STATUS: a set counts when it holds each of them once), acks, events and
@@ -223,9 +233,9 @@ class _Collector:
         self.events = np.stack([e["event_code"], e["event_sample"], e["event_count"]], -1)
         for name in ("HEALTH_A", "HEALTH_B"):
             at = np.flatnonzero(ids == self.plant.msg[name].frame_id)
-            if at.size:  # the last one sent
-                h = decode_signals(self.plant.msg[name], data[at[-1:]])
-                self.health.update({k: int(v[0]) for k, v in h.items()})
+            if at.size:
+                h = decode_signals(self.plant.msg[name], data[at])
+                self.health.update({k: unwrap_counter(v) for k, v in h.items()})
         nav_ids = np.array(sorted(x.frame_id for x in self.nav))
         at = np.flatnonzero(np.isin(ids, nav_ids))
         nid, ndata = ids[at], data[at]

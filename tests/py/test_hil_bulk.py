@@ -117,3 +117,25 @@ def test_soak_schedule_follows_the_plan() -> None:
     first = np.r_[True, sample[1:] != sample[:-1]]
     assert np.all(first[swapped])
     assert np.all(sch["dlc"][tag == TAG_DLC] < 8) and np.all(sch["fresh"] == (tag <= TAG_DUP))
+
+
+def test_collector_unwraps_health_counters() -> None:
+    """The node's 32-bit counters go on the wire modulo 2**16: the totals the collector reports
+    equal the true ones through several wraps (true counts drawn here, encoded by cantools)."""
+    rng = np.random.default_rng(11)
+    names = ("HEALTH_A", "HEALTH_B")
+    sigs = {n: [s.name for s in DB.get_message_by_name(n).signals] for n in names}
+    steps = {s: rng.integers(0, 9000, 40) for n in names for s in sigs[n]}  # < 2**16 per frame
+    true = {s: np.cumsum(v) for s, v in steps.items()}
+    assert max(int(t[-1]) for t in true.values()) > 3 * 65536  # several wraps
+    frames: list[tuple[int, bytes]] = []
+    for i in range(40):
+        for n in names:
+            msg = DB.get_message_by_name(n)
+            frames.append((msg.frame_id, msg.encode({s: int(true[s][i]) % 65536 for s in sigs[n]})))
+    col = hil_bus._Collector(_Plant())  # type: ignore[arg-type]
+    ids = np.array([f[0] for f in frames])
+    data = np.frombuffer(b"".join(f[1] for f in frames), np.uint8).reshape(-1, 8)
+    col.feed_arrays(ids, data, np.arange(ids.size) * 1e-3)
+    col.decode()
+    assert col.health == {s: int(t[-1]) for s, t in true.items()}

@@ -736,6 +736,8 @@ struct sins_can_nav_status_t {
     uint8_t sins_status;
 
     /**
+     * Samples stepped as missing so far, modulo 2^16 (the node keeps 32 bits)
+     *
      * Range: 0..65535 (0..65535 -)
      * Scale: 1
      * Offset: 0
@@ -745,6 +747,8 @@ struct sins_can_nav_status_t {
 
 /**
  * Signals in message HEALTH_A.
+ *
+ * Counters of the node, modulo 2^16 (the node keeps 32 bits); sent every 100 solution sets and after STOP. A receiver sums the steps modulo 2^16.
  *
  * All signal values are as on the CAN bus.
  */
@@ -780,6 +784,8 @@ struct sins_can_health_a_t {
 
 /**
  * Signals in message HEALTH_B.
+ *
+ * Counters of the node, modulo 2^16 (the node keeps 32 bits); sent every 100 solution sets and after STOP. A receiver sums the steps modulo 2^16.
  *
  * All signal values are as on the CAN bus.
  */
