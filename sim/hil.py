@@ -621,6 +621,14 @@ def soak_table(r: dict) -> str:
                  f"{r['host_late_frames']} (latest {r['bus_late_max_ms']:.0f} ms); largest "
                  f"difference from sins_replay on the node's samples: "
                  f"{r['max_diff_vs_replay_lsb']:g} LSB")
+    yes = {True: "yes", False: "NO"}
+    lines.append(f"flags up in every silence {yes[r['soak_flags_up_in_silence']]}, down after "
+                 f"{yes[r['soak_flags_down_after']]}; up at every out-of-range sample "
+                 f"{yes[r['soak_flags_up_when_rejected']]}, down after "
+                 f"{yes[r['soak_flags_down_after_rejected']]}; non-finite values on the bus "
+                 f"{r['soak_nonfinite']}; overruns {r.get('overrun_count', 0)}, late frames "
+                 f"{r.get('late_count', 0)}; solution latency p50 {r['latency_p50_ms']:.2f} ms, "
+                 f"p99 {r['latency_p99_ms']:.1f} ms, max {r['latency_max_ms']:.0f} ms")
     lines.append(f"position error {r['pos_err_end_m']:.4g} m; clean run on this host (missing "
                  f"only the {r.get('host_missing_samples', 0)} samples its stalls took) "
                  f"{r.get('replay_host_missing_pos_err_end_m', float('nan')):.4g} m; with every "
@@ -640,14 +648,11 @@ def soak(seconds: float, rate: float, scenario: str = "cruise") -> int:
         print("soak: the bus run failed", file=sys.stderr)
         return 1
     r = evaluate(run)
-    text = soak_table(r)
+    bad = soak_ok(r)
+    text = soak_table(r) + ("\nsoak: FAILED:\n  " + "\n  ".join(bad) if bad else "\nsoak: PASSED")
     print(text)
     (OUT / "soak.md").write_text("# Soak\n\n```\n" + text + "\n```\n")
-    bad = soak_ok(r)
-    if bad:
-        print("soak: FAILED:\n  " + "\n  ".join(bad), file=sys.stderr)
-        return 1
-    return 0
+    return 1 if bad else 0
 
 
 def main() -> int:
