@@ -18,13 +18,7 @@ import numpy as np
 
 from .csvio import angles_csv, read_solution
 from .evaluate import errors
-from .hil_bus import (
-    NODE_RT_DELAY,
-    NODE_RT_EARLY,
-    OUT_OF_RANGE_RAW,
-    SOLUTION_SIGNALS,
-    unwrap_counter,
-)
+from .hil_bus import NODE_RT_DELAY, NODE_RT_EARLY, OUT_OF_RANGE_RAW, SOLUTION_SIGNALS
 from .scenarios import SCENARIOS, Scenario, scenario_log
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -238,8 +232,7 @@ def realtime_checks(run: HilRun, sol: dict[str, np.ndarray], st: dict) -> dict:
     host = np.array(sorted(host_explained(st, run.rate_hz)), dtype=int)
     allowed = set((host[:, None] + np.array([-1, 0, 1])).ravel().tolist())
     flagged = sol["k"][(sol["node_flags"] & 1) != 0].tolist()
-    # NAV_STATUS carries the node's missing counter modulo 2**16: summed over the sets in order
-    missing_total = unwrap_counter(sol["missing_count"][np.argsort(sol["k"], kind="stable")])
+    missing_total = int(sol["missing_count"].max()) if sol["missing_count"].size else 0
     bus_late = st["frame_bus_late_s"]
     return {
         # frames that crossed the bus after the node's deadline although the plant had found

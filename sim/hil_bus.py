@@ -165,14 +165,15 @@ def decode_signals(msg: cantools.database.Message, data: np.ndarray) -> dict[str
     return out
 
 
-def unwrap_counter(wire: np.ndarray, bits: int = 16) -> int:
-    """The total a counter reached, from its successive wire values modulo 2**bits (HEALTH_*
-    carries the node's 32-bit counters modulo 2**16): the first value plus every step taken
-    modulo 2**bits. Exact while fewer than 2**bits counts fall between two frames."""
+def unwrap_counts(wire: np.ndarray, bits: int = 16) -> np.ndarray:
+    """The totals a counter reached, from its successive wire values modulo 2**bits (the node
+    sends its 32-bit counters modulo 2**16: HEALTH_*, NAV_STATUS missing_count): the first value
+    plus every step taken modulo 2**bits. Exact while fewer than 2**bits counts fall between two
+    frames."""
     v = np.asarray(wire, dtype=np.int64)
     if v.size == 0:
-        return 0
-    return int(v[0] + np.sum(np.diff(v) % (1 << bits)))
+        return v
+    return v[0] + np.r_[0, np.cumsum(np.diff(v) % (1 << bits))]
 
 
 class _Collector:
@@ -235,7 +236,7 @@ class _Collector:
             at = np.flatnonzero(ids == self.plant.msg[name].frame_id)
             if at.size:
                 h = decode_signals(self.plant.msg[name], data[at])
-                self.health.update({k: unwrap_counter(v) for k, v in h.items()})
+                self.health.update({k: int(unwrap_counts(v)[-1]) for k, v in h.items()})
         nav_ids = np.array(sorted(x.frame_id for x in self.nav))
         at = np.flatnonzero(np.isin(ids, nav_ids))
         nid, ndata = ids[at], data[at]
@@ -253,6 +254,8 @@ class _Collector:
         for msg in self.nav:
             one = keep & (nid == msg.frame_id)  # one per whole set, in set order
             self.table.update(decode_signals(msg, ndata[one]))
+        if "missing_count" in self.table:  # the sets in the order sent
+            self.table["missing_count"] = unwrap_counts(self.table["missing_count"])
         first = np.unique(set_no[keep], return_index=True)[1]
         self.first_times = ts[at][keep][first]
 

@@ -47,7 +47,7 @@ class _Plant:
         self.by_id = {m.frame_id: m for m in DB.messages}
 
 
-def _solution_frames(k: int) -> list[tuple[int, bytes]]:
+def _solution_frames(k: int, missing: int | None = None) -> list[tuple[int, bytes]]:
     nav = [m for m in DB.messages if m.name.startswith("NAV_") and m.name != "NAV_STATUS"]
     out = []
     for m in nav:
@@ -55,7 +55,8 @@ def _solution_frames(k: int) -> list[tuple[int, bytes]]:
         out.append((m.frame_id, m.encode(sig)))
     st = DB.get_message_by_name("NAV_STATUS")
     out.append((st.frame_id, st.encode({"sample_index": k, "nav_mode": 1, "node_flags": k % 3,
-                                        "sins_status": 0, "missing_count": k // 2})))
+                                        "sins_status": 0,
+                                        "missing_count": k // 2 if missing is None else missing})))
     return out
 
 
@@ -139,3 +140,23 @@ def test_collector_unwraps_health_counters() -> None:
     col.feed_arrays(ids, data, np.arange(ids.size) * 1e-3)
     col.decode()
     assert col.health == {s: int(t[-1]) for s, t in true.items()}
+
+
+def test_collector_unwraps_missing_count() -> None:
+    """NAV_STATUS carries the node's missing-sample counter modulo 2**16: the collector's table
+    holds the true running totals through several wraps, a set lost on the way included."""
+    rng = np.random.default_rng(12)
+    true = np.cumsum(rng.integers(0, 20000, 30))
+    assert true[-1] > 3 * 65536
+    frames: list[tuple[int, bytes]] = []
+    for k in range(30):
+        f = _solution_frames(k, int(true[k]) % 65536)
+        frames += f[1:] if k == 17 else f  # set 17 loses NAV_RATE: incomplete, dropped
+    col = hil_bus._Collector(_Plant())  # type: ignore[arg-type]
+    ids = np.array([f[0] for f in frames])
+    data = np.frombuffer(b"".join(f[1] for f in frames), np.uint8).reshape(-1, 8)
+    col.feed_arrays(ids, data, np.arange(ids.size) * 1e-3)
+    col.decode()
+    want = [k for k in range(30) if k != 17]
+    assert col.table["sample_index"].tolist() == want
+    assert col.table["missing_count"].tolist() == true[want].tolist()

@@ -785,7 +785,7 @@ struct sins_can_health_a_t {
 /**
  * Signals in message HEALTH_B.
  *
- * Counters of the node, modulo 2^16 (the node keeps 32 bits); sent every 100 solution sets and after STOP. A receiver sums the steps modulo 2^16.
+ * More counters, sent and wrapped as HEALTH_A.
  *
  * All signal values are as on the CAN bus.
  */
