@@ -268,7 +268,8 @@ def soak_plan(n: int, rate: float, seed: int = 7) -> dict[str, np.ndarray]:
     frames dropped, 1% of the samples duplicated, 1% reordered by one frame, 0.1% with an angle
     out of range; a 200 ms silence every 30 s; garbage on 10% of the frames (half unknown IDs with
     random payloads and DLCs, half sensor IDs with a wrong DLC); every 10 s an ill-timed command
-    (INIT_APPLY or RESET while navigating, an INIT frame, an unknown code)."""
+    (INIT_APPLY or RESET while navigating, an INIT frame, an unknown code); the head of the
+    stream (sample 0) loses its accelerometer frame."""
     rng = np.random.default_rng(seed)
     kind = np.zeros(n, dtype=np.int8)  # 0 none, 1/2 drop gyro/accel, 3 dup, 4 reorder, 5 range
     u = rng.random(n)
@@ -282,7 +283,9 @@ def soak_plan(n: int, rate: float, seed: int = 7) -> dict[str, np.ndarray]:
     for k0 in range(per // 2, n - width - 10, per):
         silent[k0:k0 + width] = True
     kind[silent] = 0
-    kind[: int(rate)] = 0  # the first second clean (the node's clock starts)
+    kind[: int(rate)] = 0  # the first second clean, but for:
+    kind[0] = 2  # the head of the stream: sample 0's accel frame lost (the node names samples by
+    # its first frame; anchored on the first complete sample it took sample 16 for 0: a CI failure)
     kind[-10:] = 0
     garbage = np.where(rng.random(n) < 0.2, rng.integers(1, 3, n), 0)  # 1 unknown, 2 wrong DLC
     garbage[silent] = 0

@@ -228,6 +228,21 @@ static int64_t rt_sample_of(const sins_node_t *n, uint64_t t_us, uint8_t seq)
     return k_hi - (int64_t)(((uint64_t)k_hi - seq) & 15u);
 }
 
+/* Real time: the clock starts at the first sensor frame after START, which names sample `seq`
+ * (a sender's stream starts at sample 0, sequence number 0; fewer than 16 of its first samples
+ * lost): sample 0's tick is that many periods before the frame's stamp, sample seq's is the
+ * stamp, and the samples before it are stepped missing at their deadlines. Anchoring on the
+ * first complete sample instead took sample 16 for sample 0 when a frame of sample 0 was lost
+ * (every sample after named 16 too early). Cost: O(1), one 32-bit division. */
+static void rt_start_clock(sins_node_t *n, uint64_t t_us, uint8_t seq)
+{
+    const uint64_t back_us = (uint64_t)((uint32_t)(seq & 15u) * 1000000u / n->rate_hz);
+    n->ticking = 1;
+    n->tick_rem = 0u;
+    n->t_tick_us = (t_us > back_us) ? t_us - back_us : 0u;
+    n->t_wake_us = t_us;
+}
+
 /* A frame for sample k, already stepped: a duplicate if its frame was in, else late (stepped
  * missing; NODE_EVENT names it). Beyond NODE_PAST samples back it cannot be told: late. */
 static void past_frame(sins_node_t *n, int64_t k, uint8_t bit)
@@ -264,7 +279,10 @@ static void on_sensor(sins_node_t *n, const hal_can_frame_t *f, uint64_t t_us)
     }
     const uint8_t bit = is_gyro ? 1u : 2u;
     uint32_t d;
-    if (n->realtime && n->ticking && n->period_us > 0u) {
+    if (n->realtime && n->period_us > 0u) {
+        if (!n->ticking) {
+            rt_start_clock(n, t_us, seq);
+        }
         int64_t k = rt_sample_of(n, t_us, seq);
         /* a sample beyond the ring: the deadlines of the ones before it have passed by t_us */
         for (int guard = 0; guard < 4 && k >= (int64_t)n->k_next + (int64_t)NODE_SLOTS; ++guard) {
@@ -305,12 +323,6 @@ static void on_sensor(sins_node_t *n, const hal_can_frame_t *f, uint64_t t_us)
         }
     }
     if (n->realtime) {
-        if (!n->ticking && slot_of(n, n->k_next)->have == 3u) { /* the first sample: clock */
-            n->ticking = 1;
-            n->tick_rem = 0u; /* sample 0's tick: its arrival */
-            n->t_tick_us = t_us;
-            n->t_wake_us = t_us;
-        }
         if (n->ticking) {
             rt_advance(n, t_us);
         }

@@ -53,7 +53,8 @@ typedef struct {
 
 /* Sample buffer: in lockstep the 4-bit sequence number of the sensor frames tells NODE_SLOTS
  * samples ahead from NODE_SLOTS behind. In real time the node steps sample k at its tick
- * (t0 + k/rate) or when it completes after that; it is stepped as missing NODE_RT_DELAY periods
+ * (t0 + k/rate; the first sensor frame after START, of sample seq, is stamped at t0 + seq/rate)
+ * or when it completes after that; it is stepped as missing NODE_RT_DELAY periods
  * after its tick (the jitter budget). A real-time frame's sample is the one with its sequence
  * number among the 16 whose ticks come before its arrival stamp + NODE_RT_EARLY periods: a frame
  * stamped on time keeps its sample however late it is read, one stamped 14 or more periods late

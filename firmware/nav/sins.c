@@ -211,8 +211,12 @@ static void window_push(sins_state_t *st, const sins_sample_t *in)
         sins_v3_copy(st->beta_win[2], in->beta_rad);
         sins_v3_copy(st->phi_win[2], in->phi_rad);
         st->win_flags[2] = 0u;
-        if (st->bad_run > N_EXTRAPOLATE) {
-            /* back after a gap whose angles were held: differences across the gap would be a
+        if (st->bad_run > 0u && st->bad_run == st->n_in) {
+            st->head_lost = st->bad_run; /* the solution for sample head_lost - 1 starts afresh */
+        }
+        if (st->bad_run > N_EXTRAPOLATE || (st->bad_run > 0u && st->bad_run == st->n_in)) {
+            /* back after a gap whose angles were held, or the first good sample after a lost
+             * head of the stream (the window held zeros): differences across the gap would be a
              * step, not a rate (a spike in beta'' and phi''); restart them from this sample.
              * The slots keep their flags, so the solutions around the gap stay flagged. */
             for (int s = 0; s < 2; ++s) {
@@ -468,7 +472,11 @@ static void solve_at(sins_state_t *st, int at, int have3, uint32_t k, uint32_t f
 {
     const sins_config_t *cfg = &st->cfg;
     const sins_params_t *p = &cfg->params;
-    const int first = (k == 0u);
+    /* A lost head of the stream (no good sample yet, or the first solution after it, whose
+     * window restarted at the first good sample): treated as k = 0, the navigation state held
+     * at the initial one (nothing measured to integrate; zero angles would read free fall). */
+    const int head = (st->bad_run == st->n_in) || (st->head_lost > 0u && k + 1u == st->head_lost);
+    const int first = (k == 0u) || head;
     sins_angles_t a;
     differentiate(st, at, have3, &a);
     uint32_t status = flags;
@@ -551,6 +559,10 @@ static void solve_at(sins_state_t *st, int at, int have3, uint32_t k, uint32_t f
             status |= SINS_ST_NONFINITE;
             st->counters.nonfinite++;
         }
+    }
+    if (head) { /* the integrals' history starts here, as at k = 0 */
+        sins_v3_copy(st->omega_prev, w);
+        sins_v3_copy(st->W_prev, f);
     }
     sins_v3_copy(st->omega_prev2, st->omega_prev);
     sins_v3_copy(st->W_prev2, st->W_prev);

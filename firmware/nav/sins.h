@@ -108,6 +108,7 @@ typedef struct {
     sins_real_t h_s;                 /* dt_s */
     uint32_t n_in;                   /* samples pushed so far */
     uint32_t bad_run;                /* consecutive rejected or missing samples */
+    uint32_t head_lost;              /* bad samples before the first good one (0: none) */
     int finished;                    /* sins_finish() was called */
     uint32_t win_flags[3];           /* ST_INPUT_REJECTED / ST_SAMPLE_MISSING per window slot */
     sins_real_t beta_win[3][3];      /* angle window [slot][axis], slots k-1, k, k+1 */
@@ -147,7 +148,8 @@ int sins_init(sins_state_t *st, const sins_config_t *cfg);
 /* Pushes sample n (n = number of samples pushed before). From the second sample on, writes the
  * solution for sample n-1 to *out and returns 1; the first call returns 0 (priming the
  * differentiator). Returns SINS_E_ARG / SINS_E_STATE on misuse. Never fails on bad data: an
- * out-of-range, non-finite or missing sample is replaced by linear extrapolation and flagged.
+ * out-of-range, non-finite or missing sample is replaced by linear extrapolation and flagged;
+ * before the first good sample the state is held at the initial one (docs/equations.md).
  * Cost per call (`make bench`, x86-64, gcc -O2): linear 2.1k instructions (double) / 2.0k
  * (float); static and dynamic 6.0k / 4.7k, of which a 3x3 Newton solve of 2-3 iterations
  * (bounded by newton_max_iter) and 12 trig calls. No loop is unbounded; no recursion; stack use

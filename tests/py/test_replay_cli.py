@@ -119,8 +119,17 @@ def test_missing_row_is_extrapolated_and_flagged(replay_bins: dict[str, Path]) -
     flagged = np.flatnonzero(sol["status"].astype(int) & 32)
     assert flagged.tolist() == [19, 20, 21]
     assert np.allclose(sol["fy"], 9.80665, rtol=1e-9)  # still at rest, 1 g up
-    bad = _run(replay_bins["double"], [ANGLE_HEADER, "0,,,,,,", *_rows(3)[1:]])
-    assert bad.returncode == 2 and "first row" in bad.stderr
+    # a lost head (rows 0 and 1): the state held until row 2, which restarts the window; from
+    # solution 3 on the same specific force as with every row, the flags on solutions 0-2
+    rows = _rows(10)
+    for i in (0, 1):
+        rows[i] = rows[i].split(",")[0] + ",,,,,,"
+    head = _run(replay_bins["double"], [ANGLE_HEADER, *rows], "--model", "dynamic",
+                "--gravity", "flat", "--earth-rotation", "off")
+    assert head.returncode == 0, head.stderr
+    hs = read_solution(head.stdout)
+    assert (hs["status"].astype(int) & 32).nonzero()[0].tolist() == [0, 1, 2]
+    assert np.allclose(hs["fy"][3:], 9.80665, rtol=1e-9) and np.all(hs["vx"] == 0.0)
     rows = _rows(10)
     rows[1] = rows[1].split(",")[0] + ",,,,,,"  # the second may be missing: t gives the rate
     ok = _run(replay_bins["double"], [ANGLE_HEADER, *rows], "--gravity", "flat",

@@ -491,6 +491,74 @@ static void test_bad_samples_are_flagged_and_never_propagate_nan(void **state)
     assert_int_equal(sins_step(&st, &(sins_sample_t){{0}, {0}, 0}, &sol), SINS_E_STATE);
 }
 
+/* The first m samples of the stream lost: the window starts at the first good sample (as after a
+ * held gap) and the navigation state is held at the initial one until then (zero angles would
+ * read free fall). With constant angles the head-lost run is the clean run m - 1 samples later:
+ * the same omega and W from the second solution after the gap on, the same velocity and position
+ * m - 1 samples on, the initial state before. (The window once kept the lost head's zero angles:
+ * a step read as a rate, 7.9e-4 in omega and W, and free fall integrated meanwhile.) */
+static void test_lost_head_of_stream_restarts_the_window(void **state)
+{
+    (void)state;
+    sins_config_t cfg;
+    test_config_flat(&cfg);
+    cfg.vel_launch_mps[0] = SINS_R(30.0);
+    static sins_state_t clean, head;
+    enum { N = 60 };
+    static sins_solution_t ref[N];
+    const sins_sample_t s = {{SINS_R(0.01), SINS_R(-0.004), SINS_R(0.002)},
+                             {SINS_R(0.03), SINS_R(-0.2), SINS_R(0.01)}, 0};
+    assert_int_equal(sins_init(&clean, &cfg), SINS_OK);
+    for (uint32_t k = 0; k <= N; ++k) {
+        sins_solution_t o;
+        if (sins_step(&clean, &s, &o) == 1) {
+            ref[o.k] = o;
+        }
+    }
+    const uint32_t heads[] = {1u, 2u, 5u}; /* 5: beyond N_EXTRAPOLATE */
+    for (unsigned i = 0; i < sizeof heads / sizeof heads[0]; ++i) {
+        const uint32_t m = heads[i];
+        assert_int_equal(sins_init(&head, &cfg), SINS_OK);
+        double err_wf = 0.0, err_vr = 0.0, err_held = 0.0;
+        for (uint32_t k = 0; k <= N; ++k) {
+            sins_sample_t h = s;
+            h.missing = (k < m);
+            sins_solution_t b;
+            if (sins_step(&head, &h, &b) != 1) {
+                continue;
+            }
+            const double vx = (double)sins_acc_value(&b.V_launch_mps[0]);
+            if (b.k + 1u < m) {
+                assert_true(b.status & SINS_ST_SAMPLE_MISSING);
+            }
+            if (b.k < m) { /* held: the initial state */
+                err_held = fmax(err_held, fabs(vx - 30.0));
+                err_held = fmax(err_held, fabs((double)sins_acc_value(&b.R_launch_m[0])));
+                continue;
+            }
+            const sins_solution_t *a = &ref[b.k];
+            const sins_solution_t *a_nav = &ref[b.k + 1u - m];
+            for (int j = 0; j < 3; ++j) {
+                if (b.k >= m + 1u) {
+                    err_wf = fmax(err_wf, fabs((double)(a->omega_body_radps[j]
+                                                        - b.omega_body_radps[j])));
+                    err_wf = fmax(err_wf, fabs((double)(a->W_body_mps2[j] - b.W_body_mps2[j])));
+                }
+                err_vr = fmax(err_vr, fabs((double)sins_acc_value(&a_nav->V_launch_mps[j])
+                                           - (double)sins_acc_value(&b.V_launch_mps[j])));
+                err_vr = fmax(err_vr, fabs((double)sins_acc_value(&a_nav->R_launch_m[j])
+                                           - (double)sins_acc_value(&b.R_launch_m[j])));
+            }
+        }
+        assert_int_equal(head.counters.samples_missing, m);
+        print_message("lost head of %u: omega/W %.3g, V/R %.3g, held %.3g\n", (unsigned)m,
+                      err_wf, err_vr, err_held);
+        assert_true(err_wf < TOL(1e-12, 1e-5));
+        assert_true(err_vr < TOL(1e-9, 1e-4));
+        assert_true(err_held < TOL(1e-12, 1e-5));
+    }
+}
+
 static void test_invalid_configuration_is_rejected(void **state)
 {
     (void)state;
@@ -646,6 +714,7 @@ int main(void)
         cmocka_unit_test(test_singular_accelerometer_holds_last_good_value),
         cmocka_unit_test(test_newton_iteration_bound_sets_flag),
         cmocka_unit_test(test_bad_samples_are_flagged_and_never_propagate_nan),
+        cmocka_unit_test(test_lost_head_of_stream_restarts_the_window),
         cmocka_unit_test(test_invalid_configuration_is_rejected),
     };
     return cmocka_run_group_tests_name("inversion_" SINS_REAL_NAME, tests, NULL, NULL);

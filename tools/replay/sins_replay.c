@@ -346,6 +346,7 @@ int main(int argc, char **argv)
     printf("%s\n", OUT_HEADER);
 
     double first_row[7] = {0};
+    int first_missing = 0;
     while (fgets(line, sizeof line, stdin) != NULL) {
         ++lineno;
         if (strchr(line, '\n') == NULL && !feof(stdin)) {
@@ -364,11 +365,8 @@ int main(int argc, char **argv)
             err = "expected 7 finite numbers t,beta_x,beta_y,beta_z,phi_x,phi_y,phi_z";
             break;
         }
-        if (missing && rows == 0) {
-            err = "the first row must hold a sample (it starts the differentiator)";
-            break;
-        }
-        if (rows == 0) {
+        if (rows == 0) { /* may be missing: the core holds the state until a good sample */
+            first_missing = missing;
             memcpy(first_row, v, sizeof first_row);
             t_first = t_prev = v[0];
             ++rows;
@@ -388,6 +386,7 @@ int main(int argc, char **argv)
                 smp.beta_rad[j] = (sins_real_t)first_row[1 + j];
                 smp.phi_rad[j] = (sins_real_t)first_row[4 + j];
             }
+            smp.missing = first_missing;
             (void)replay_core_step(&smp, &sol); /* primes the differentiator, no solution yet */
             t_pending = t_first;
         } else if (fabs((v[0] - t_prev) - dt) > 0.01 * dt) {

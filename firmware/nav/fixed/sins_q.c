@@ -351,7 +351,12 @@ static void window_push(sins_q_state_t *st, const sins_q_sample_t *in)
         memcpy(st->beta_win[2], in->beta_rad, sizeof st->beta_win[2]);
         memcpy(st->phi_win[2], in->phi_rad, sizeof st->phi_win[2]);
         st->win_flags[2] = 0u;
-        if (st->bad_run > N_EXTRAPOLATE) { /* back after a held gap: restart the differences */
+        /* back after a held gap, or the first good sample after a lost head of the stream:
+         * restart the differences (as the float core) */
+        if (st->bad_run > 0u && st->bad_run == st->n_in) {
+            st->head_lost = st->bad_run;
+        }
+        if (st->bad_run > N_EXTRAPOLATE || (st->bad_run > 0u && st->bad_run == st->n_in)) {
             for (int s = 0; s < 2; ++s) {
                 memcpy(st->beta_win[s], in->beta_rad, sizeof st->beta_win[s]);
                 memcpy(st->phi_win[s], in->phi_rad, sizeof st->phi_win[s]);
@@ -757,7 +762,9 @@ static void solve_at(sins_q_state_t *st, int at, int have3, uint32_t k, uint32_t
                      sins_q_solution_t *out)
 {
     const sins_q_config_t *cfg = &st->cfg;
-    const int first = (k == 0u);
+    /* a lost head of the stream: as k = 0, the state held (sins.c solve_at) */
+    const int head = (st->bad_run == st->n_in) || (st->head_lost > 0u && k + 1u == st->head_lost);
+    const int first = (k == 0u) || head;
     int sat = 0;
     q_angles_t a;
     differentiate(st, at, have3, &a, &sat);
@@ -812,6 +819,10 @@ static void solve_at(sins_q_state_t *st, int at, int have3, uint32_t k, uint32_t
     }
     if (!first) {
         nav_update(st, k, w, f, &sat);
+    }
+    if (head) {
+        memcpy(st->omega_prev, w, sizeof w);
+        memcpy(st->W_prev, f, sizeof f);
     }
     memcpy(st->omega_prev2, st->omega_prev, sizeof w);
     memcpy(st->W_prev2, st->W_prev, sizeof f);

@@ -121,7 +121,7 @@ typedef struct {
     int32_t h12;             /* dt/12, s, SINS_Q_DT_FRAC + 4 */
     int32_t jac_gimbal[3];   /* B/(H dt) per gyro: the Jacobian's gimbal column, Q30 */
     int32_t inv_axis[3];     /* 2^23 m / (a, b, c) in Q30 (7.8e-3 m / axis in SINS_Q_PC_FRAC) */
-    uint32_t n_in, bad_run;
+    uint32_t n_in, bad_run, head_lost;
     int finished;
     uint32_t win_flags[3];
     int32_t beta_win[3][3], phi_win[3][3]; /* SINS_Q_ANGLE_FRAC, slots k-1, k, k+1 */

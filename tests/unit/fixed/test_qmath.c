@@ -44,6 +44,8 @@ static int64_t srand_bits(unsigned bits) /* uniform in (-2^bits, 2^bits) */
     return (rnd64() & 1u) ? m : -m;
 }
 static double qd(int64_t v, int frac) { return ldexp((double)v, -frac); }
+static long long llmax(long long a, long long b) { return (a > b) ? a : b; }
+
 static int32_t q28(double x) { return (int32_t)llround(ldexp(x, SINS_Q_ANGLE_FRAC)); }
 
 /* Exact reference: round(a b / 2^sh), ties away from zero, in 128-bit integers. */
@@ -431,6 +433,68 @@ static void test_bad_samples_flagged_like_the_float_core(void **state)
     assert_true(st.saturated > 0u);
 }
 
+/* The fixed twin of test_lost_head_of_stream_restarts_the_window (test_inversion.c): with the
+ * first m samples lost the window starts at the first good one and the state is held until
+ * then; with constant angles the run is the clean one m - 1 samples later, bit for bit. */
+static void test_lost_head_of_stream_restarts_the_window(void **state)
+{
+    (void)state;
+    static sins_q_state_t clean, head;
+    enum { N = 60 };
+    static sins_q_solution_t ref[N];
+    sins_q_config_t c;
+    sins_q_config_default(&c);
+    const sins_q_sample_t s = {{q28(0.01), q28(-0.004), q28(0.002)},
+                               {q28(0.03), q28(-0.2), q28(0.01)}, 0};
+    assert_int_equal(sins_q_init(&clean, &c), SINS_OK);
+    for (uint32_t k = 0; k <= N; ++k) {
+        sins_q_solution_t o;
+        if (sins_q_step(&clean, &s, &o) == 1) {
+            ref[o.k] = o;
+        }
+    }
+    const uint32_t heads[] = {1u, 2u, 5u};
+    for (unsigned i = 0; i < sizeof heads / sizeof heads[0]; ++i) {
+        const uint32_t m = heads[i];
+        assert_int_equal(sins_q_init(&head, &c), SINS_OK);
+        long long err_wf = 0, err_vr = 0, err_held = 0;
+        for (uint32_t k = 0; k <= N; ++k) {
+            sins_q_sample_t h = s;
+            h.missing = (k < m);
+            sins_q_solution_t b;
+            if (sins_q_step(&head, &h, &b) != 1) {
+                continue;
+            }
+            if (b.k < m) { /* held: the initial state */
+                for (int j = 0; j < 3; ++j) {
+                    err_held = llmax(err_held, llabs((long long)(b.V_launch_mps[j]
+                                                                 - ref[0].V_launch_mps[j])));
+                    err_held = llmax(err_held, llabs((long long)(b.R_launch_m[j]
+                                                                 - ref[0].R_launch_m[j])));
+                }
+                continue;
+            }
+            const sins_q_solution_t *a = &ref[b.k], *a_nav = &ref[b.k + 1u - m];
+            for (int j = 0; j < 3; ++j) {
+                if (b.k >= m + 1u) {
+                    err_wf = llmax(err_wf, llabs((long long)a->omega_body_radps[j]
+                                                 - b.omega_body_radps[j]));
+                    err_wf = llmax(err_wf, llabs((long long)a->W_body_mps2[j] - b.W_body_mps2[j]));
+                }
+                err_vr = llmax(err_vr, llabs((long long)(a_nav->V_launch_mps[j]
+                                                         - b.V_launch_mps[j])));
+                err_vr = llmax(err_vr, llabs((long long)(a_nav->R_launch_m[j] - b.R_launch_m[j])));
+            }
+        }
+        assert_int_equal(head.counters.samples_missing, m);
+        print_message("lost head of %u: omega/W %lld LSB, V/R %lld LSB, held %lld LSB\n",
+                      (unsigned)m, err_wf, err_vr, err_held);
+        assert_int_equal(err_wf, 0); /* the same operations on the same numbers */
+        assert_int_equal(err_vr, 0);
+        assert_int_equal(err_held, 0);
+    }
+}
+
 static void test_quaternion_stays_unit(void **state)
 {
     (void)state;
@@ -475,6 +539,7 @@ int main(void)
         cmocka_unit_test(test_invalid_config_rejected),
         cmocka_unit_test(test_fixed_core_tracks_double_core),
         cmocka_unit_test(test_bad_samples_flagged_like_the_float_core),
+        cmocka_unit_test(test_lost_head_of_stream_restarts_the_window),
         cmocka_unit_test(test_quaternion_stays_unit),
     };
     return cmocka_run_group_tests_name("fixed point (sins_q)", tests, NULL, NULL);

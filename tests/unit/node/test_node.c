@@ -305,6 +305,45 @@ static void test_realtime_host_stall_is_an_overrun(void **state)
     assert_int_equal(missing_events, 40u);
 }
 
+/* The head of the stream lost: sample 0's accelerometer frame, or whole samples 0 .. lost - 1.
+ * The clock starts at the first frame, which names its own sample by its sequence number: the
+ * samples before it are stepped missing at their deadlines, every later sample keeps its name
+ * (stepped on arrival once the gap is behind), nothing counts late, duplicate or out of order.
+ * (The clock once started at the first complete sample, taking sample 16 for sample 0.) */
+static void test_realtime_lost_first_samples_keep_the_names(void **state)
+{
+    (void)state;
+    const uint32_t heads[] = {0u, 3u, 12u}; /* 0: only sample 0's accel frame lost */
+    for (unsigned h = 0; h < sizeof heads / sizeof heads[0]; ++h) {
+        const uint32_t lost = heads[h];
+        hal_fake_reset();
+        node_init(&node);
+        start_realtime();
+        uint64_t t = 1000000;
+        for (uint32_t k = 0; k < 60; ++k, t += 1000) {
+            hal_fake_set_time_us(t);
+            if (lost == 0u && k == 0u) {
+                send_sample(k, 1, 0);
+            } else if (k >= lost) {
+                send_sample(k, 1, 1);
+            }
+            if (k >= lost + NODE_RT_DELAY) {
+                assert_int_equal(node.k_next, k + 1u); /* stepped on arrival, as sample k */
+            }
+            (void)node_on_tick(&node, t + 300);
+            drain_flags(); /* NAV_STATUS indices run 0, 1, 2, ... */
+        }
+        const uint32_t n_lost = (lost == 0u) ? 1u : lost;
+        assert_int_equal(node.c.missing, n_lost);
+        assert_int_equal(node.c.late + node.c.dup + node.c.ooo + node.c.overrun, 0u);
+        assert_int_equal(st_n, 59u);
+        for (uint32_t k = 0; k < st_n; ++k) {
+            const int hit = (k <= n_lost); /* windows k - 1 .. k + 1 holding a lost sample */
+            assert_int_equal(st_flags[k] & NODE_FLAG_MISSING, hit ? NODE_FLAG_MISSING : 0u);
+        }
+    }
+}
+
 /* The sensor stream stops while the node keeps time: from NODE_RT_DELAY periods after the next
  * sample's tick on, one missing sample per period, each flagged, propagated with the last rates;
  * when the stream comes back (its sequence numbers on from the node's count) the flag clears. */
@@ -482,6 +521,7 @@ int main(void)
         cmocka_unit_test_setup(test_faults_are_counted, setup),
         cmocka_unit_test_setup(test_realtime_missing_and_late, setup),
         cmocka_unit_test_setup(test_realtime_host_stall_is_an_overrun, setup),
+        cmocka_unit_test_setup(test_realtime_lost_first_samples_keep_the_names, setup),
         cmocka_unit_test_setup(test_realtime_silence_propagates_and_flags, setup),
         cmocka_unit_test_setup(test_realtime_wrapped_sequence_is_late, setup),
         cmocka_unit_test_setup(test_realtime_frames_delivered_late_keep_their_sample, setup),
