@@ -211,10 +211,11 @@ static void window_push(sins_state_t *st, const sins_sample_t *in)
         sins_v3_copy(st->beta_win[2], in->beta_rad);
         sins_v3_copy(st->phi_win[2], in->phi_rad);
         st->win_flags[2] = 0u;
-        if (st->bad_run > 0u && st->bad_run == st->n_in) {
+        const int after_head = (st->bad_run > 0u && st->bad_run == st->n_in);
+        if (after_head) {
             st->head_lost = st->bad_run; /* the solution for sample head_lost - 1 starts afresh */
         }
-        if (st->bad_run > N_EXTRAPOLATE || (st->bad_run > 0u && st->bad_run == st->n_in)) {
+        if (st->bad_run > N_EXTRAPOLATE || after_head) {
             /* back after a gap whose angles were held, or the first good sample after a lost
              * head of the stream (the window held zeros): differences across the gap would be a
              * step, not a rate (a spike in beta'' and phi''); restart them from this sample.

@@ -353,10 +353,11 @@ static void window_push(sins_q_state_t *st, const sins_q_sample_t *in)
         st->win_flags[2] = 0u;
         /* back after a held gap, or the first good sample after a lost head of the stream:
          * restart the differences (as the float core) */
-        if (st->bad_run > 0u && st->bad_run == st->n_in) {
+        const int after_head = (st->bad_run > 0u && st->bad_run == st->n_in);
+        if (after_head) {
             st->head_lost = st->bad_run;
         }
-        if (st->bad_run > N_EXTRAPOLATE || (st->bad_run > 0u && st->bad_run == st->n_in)) {
+        if (st->bad_run > N_EXTRAPOLATE || after_head) {
             for (int s = 0; s < 2; ++s) {
                 memcpy(st->beta_win[s], in->beta_rad, sizeof st->beta_win[s]);
                 memcpy(st->phi_win[s], in->phi_rad, sizeof st->phi_win[s]);

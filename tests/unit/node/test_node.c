@@ -316,8 +316,7 @@ static void test_realtime_lost_first_samples_keep_the_names(void **state)
     const uint32_t heads[] = {0u, 3u, 12u}; /* 0: only sample 0's accel frame lost */
     for (unsigned h = 0; h < sizeof heads / sizeof heads[0]; ++h) {
         const uint32_t lost = heads[h];
-        hal_fake_reset();
-        node_init(&node);
+        (void)setup(NULL);
         start_realtime();
         uint64_t t = 1000000;
         for (uint32_t k = 0; k < 60; ++k, t += 1000) {
@@ -390,8 +389,7 @@ static void test_realtime_wrapped_sequence_is_late(void **state)
 {
     (void)state;
     for (int lost = 0; lost < 2; ++lost) {
-        hal_fake_reset();
-        node_init(&node);
+        (void)setup(NULL);
         start_realtime();
         uint64_t t = 1000000;
         for (uint32_t k = 0; k < 25; ++k, t += 1000) {
