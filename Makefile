@@ -10,7 +10,9 @@ CC      ?= cc
 
 WARN    := -Wall -Wextra -Werror -Wconversion -Wdouble-promotion -Wshadow -Wpedantic -Wvla \
            -Wstrict-prototypes -Wmissing-prototypes -Wcast-qual -Wundef
-CSTD    := -std=c11
+# One source for the release version: VERSION (C tools print it with --version, pyproject reads it).
+SINS_VERSION := $(shell cat VERSION)
+CSTD    := -std=c11 -DSINS_VERSION='"$(SINS_VERSION)"'
 OPT     ?= -O2 -g
 CFLAGS_CORE := $(CSTD) $(OPT) $(WARN) -Ifirmware/nav -Ifirmware/nav/fixed -Ifirmware/proto/gen -Ifirmware/app -Ihal -Ihal/fake
 DEPFLAGS = -MMD -MP
