@@ -37,7 +37,30 @@ void sins_config_default(sins_config_t *cfg)
     c.acc_det_min = SINS_R(1e-3);
     c.angle_max_rad = SINS_R(1.5);
     c.stick_rate_radps = SINS_R(1e-4);
+    sins_config_limits_from_params(&c);
     *cfg = c;
+}
+
+/* docs/equations.md "Implausible results": the linear reading at the angle limit, C/H theta_max
+ * and ky/(m L) theta_max (17.7 rad/s and 65 m/s^2 by default), is the instruments' scale range;
+ * the limits leave it 50 % headroom for the nonlinear and dynamic terms of the balances. A rate
+ * within that range changing at the gyros' highest natural frequency sqrt(C/B) (42.6 Hz) has an
+ * angular acceleration of at most omega_max sqrt(C/B): the Newton step bound. */
+void sins_config_limits_from_params(sins_config_t *cfg)
+{
+    sins_real_t kc = SINS_R(0.0), ky = SINS_R(0.0), wn = SINS_R(0.0);
+    for (int i = 0; i < 3; ++i) {
+        const sins_gyro_param_t *g = &cfg->params.gyro[i];
+        const sins_accel_param_t *a = &cfg->params.accel[i];
+        const sins_real_t kci = g->C / g->H, kyi = a->ky / (a->m * a->L);
+        const sins_real_t wni = SINS_SQRT(g->C / g->B);
+        kc = (kci > kc) ? kci : kc; /* NaN parameters leave 0: sins_init refuses them anyway */
+        ky = (kyi > ky) ? kyi : ky;
+        wn = (wni > wn) ? wni : wn;
+    }
+    cfg->omega_max_radps = SINS_R(1.5) * kc * cfg->angle_max_rad;
+    cfg->force_max_mps2 = SINS_R(1.5) * ky * cfg->angle_max_rad;
+    cfg->wdot_max_radps2 = cfg->omega_max_radps * wn;
 }
 
 /* ---- Attitude helpers ---------------------------------------------------------------------- */
@@ -152,7 +175,9 @@ static int config_valid(const sins_config_t *c)
         && c->newton_max_iter >= 1u && c->newton_max_iter <= 32u
         && positive_finite(c->newton_tol_radps) && positive_finite(c->acc_det_min)
         && c->acc_det_min < SINS_R(1.0) && positive_finite(c->angle_max_rad)
-        && c->angle_max_rad <= SINS_R(3.2) && positive_finite(c->stick_rate_radps);
+        && c->angle_max_rad <= SINS_R(3.2) && positive_finite(c->stick_rate_radps)
+        && positive_finite(c->omega_max_radps) && positive_finite(c->force_max_mps2)
+        && positive_finite(c->wdot_max_radps2);
 }
 
 int sins_init(sins_state_t *st, const sins_config_t *cfg)
@@ -194,16 +219,42 @@ static int angle_ok(const sins_state_t *st, sins_real_t x)
     return SINS_ISFINITE(x) && SINS_FABS(x) <= st->cfg.angle_max_rad;
 }
 
+/* What window_push changes, kept to push a sample again as rejected (an implausible one). */
+typedef struct {
+    sins_real_t beta_win[3][3], phi_win[3][3];
+    uint32_t win_flags[3];
+    uint64_t bad_run, head_lost;
+} window_saved_t;
+
+static void window_save(const sins_state_t *st, window_saved_t *w)
+{
+    memcpy(w->beta_win, st->beta_win, sizeof w->beta_win);
+    memcpy(w->phi_win, st->phi_win, sizeof w->phi_win);
+    memcpy(w->win_flags, st->win_flags, sizeof w->win_flags);
+    w->bad_run = st->bad_run;
+    w->head_lost = st->head_lost;
+}
+
+static void window_restore(sins_state_t *st, const window_saved_t *w)
+{
+    memcpy(st->beta_win, w->beta_win, sizeof w->beta_win);
+    memcpy(st->phi_win, w->phi_win, sizeof w->phi_win);
+    memcpy(st->win_flags, w->win_flags, sizeof w->win_flags);
+    st->bad_run = w->bad_run;
+    st->head_lost = w->head_lost;
+}
+
 /* Shifts the window and stores sample n in slot 2; a bad sample is extrapolated from the last
- * two slots for N_EXTRAPOLATE ticks, then held. */
-static void window_push(sins_state_t *st, const sins_sample_t *in)
+ * two slots for N_EXTRAPOLATE ticks, then held. reject != 0 (SINS_ST_IMPLAUSIBLE) rejects an
+ * in-range sample. Returns 1 when the sample was taken as it is. */
+static int window_push(sins_state_t *st, const sins_sample_t *in, uint32_t reject)
 {
     for (int s = 0; s < 2; ++s) {
         sins_v3_copy(st->beta_win[s], st->beta_win[s + 1]);
         sins_v3_copy(st->phi_win[s], st->phi_win[s + 1]);
         st->win_flags[s] = st->win_flags[s + 1];
     }
-    int ok = !in->missing;
+    int ok = !in->missing && reject == 0u;
     for (int j = 0; j < 3 && ok; ++j) {
         ok = angle_ok(st, in->beta_rad[j]) && angle_ok(st, in->phi_rad[j]);
     }
@@ -226,13 +277,14 @@ static void window_push(sins_state_t *st, const sins_sample_t *in)
             }
         }
         st->bad_run = 0u;
-        return;
+        return 1;
     }
-    st->win_flags[2] = in->missing ? SINS_ST_SAMPLE_MISSING : SINS_ST_INPUT_REJECTED;
+    st->win_flags[2] = in->missing ? SINS_ST_SAMPLE_MISSING : (SINS_ST_INPUT_REJECTED | reject);
     if (in->missing) {
         st->counters.samples_missing++;
     } else {
         st->counters.input_rejected++;
+        st->counters.implausible += (reject != 0u) ? 1u : 0u;
     }
     st->bad_run++;
     /* n_in == 0: nothing to extrapolate from, the window starts at zero angles (flagged). */
@@ -244,6 +296,7 @@ static void window_push(sins_state_t *st, const sins_sample_t *in)
         st->beta_win[2][j] = b1 + slope * (b1 - st->beta_win[0][j]);
         st->phi_win[2][j] = p1 + slope * (p1 - st->phi_win[0][j]);
     }
+    return 0;
 }
 
 /* Differentiator at window slot `at` (1: central, the steady state; 2: one-sided, at the end).
@@ -365,7 +418,7 @@ static void step_integral(const sins_real_t x2[3], const sins_real_t x1[3], cons
 #if defined(__GNUC__)
 __attribute__((noinline))
 #endif
-static void nav_update(sins_state_t *st, uint32_t k, const sins_real_t w1[3], const sins_real_t f1[3])
+static void nav_update(sins_state_t *st, uint64_t k, const sins_real_t w1[3], const sins_real_t f1[3])
 {
     const sins_real_t h = st->h_s;
     const sins_real_t *w0 = st->omega_prev, *f0 = st->W_prev;
@@ -468,25 +521,31 @@ static int nav_state_finite(const sins_state_t *st)
 
 /* ---- One solution -------------------------------------------------------------------------- */
 
-static void solve_at(sins_state_t *st, int at, int have3, uint32_t k, uint32_t flags,
-                     sins_solution_t *out)
+/* What the inversion read for one sample, before anything is committed to the state. */
+typedef struct {
+    sins_real_t w[3], f[3];
+    uint32_t status;
+    uint32_t iters;
+} inversion_t;
+
+/* A lost head of the stream (no good sample yet, or the first solution after it, whose window
+ * restarted at the first good sample): treated as k = 0, the navigation state held at the
+ * initial one (nothing measured to integrate; zero angles would read free fall). */
+static int head_of_stream(const sins_state_t *st, uint64_t k)
+{
+    return (st->bad_run == st->n_in) || (st->head_lost > 0u && k + 1u == st->head_lost);
+}
+
+/* Rate and specific force of the window's sample `at` (state untouched). */
+static void invert(const sins_state_t *st, int at, int have3, int first, inversion_t *r)
 {
     const sins_config_t *cfg = &st->cfg;
     const sins_params_t *p = &cfg->params;
-    /* A lost head of the stream (no good sample yet, or the first solution after it, whose
-     * window restarted at the first good sample): treated as k = 0, the navigation state held
-     * at the initial one (nothing measured to integrate; zero angles would read free fall). */
-    const int head = (st->bad_run == st->n_in) || (st->head_lost > 0u && k + 1u == st->head_lost);
-    const int first = (k == 0u) || head;
     sins_angles_t a;
     differentiate(st, at, have3, &a);
-    uint32_t status = flags;
-    if (first || !have3 || at == 2) {
-        status |= SINS_ST_STARTUP;
-    }
-
-    sins_real_t w[3], f[3];
-    uint32_t iters = 0u;
+    sins_real_t *w = r->w, *f = r->f;
+    r->status = 0u;
+    r->iters = 0u;
     if (cfg->model == SINS_MODEL_LINEAR) {
         for (int i = 0; i < 3; ++i) {
             const int g = (i + 2) % 3;
@@ -508,16 +567,14 @@ static void solve_at(sins_state_t *st, int at, int have3, uint32_t k, uint32_t f
         const int rc = sins_gyro_solve(p, cfg->model, &a, coef, wdot_const, cfg->newton_max_iter,
                                        cfg->newton_tol_radps, w);
         if (rc == -1 && sins_v3_isfinite(w)) {
-            status |= SINS_ST_NEWTON_NOCONV;
-            st->counters.newton_noconv++;
-            iters = cfg->newton_max_iter;
+            r->status |= SINS_ST_NEWTON_NOCONV;
+            r->iters = cfg->newton_max_iter;
         } else if (rc < 0) {
-            status |= SINS_ST_OMEGA_HELD;
-            st->counters.omega_held++;
+            r->status |= SINS_ST_OMEGA_HELD;
             sins_v3_copy(w, st->omega_good);
-            iters = cfg->newton_max_iter;
+            r->iters = cfg->newton_max_iter;
         } else {
-            iters = (uint32_t)rc;
+            r->iters = (uint32_t)rc;
         }
         sins_real_t domega[3];
         for (int i = 0; i < 3; ++i) {
@@ -527,24 +584,58 @@ static void solve_at(sins_state_t *st, int at, int have3, uint32_t k, uint32_t f
         sins_v3_copy(f, st->W_good);
         if (sins_accel_solve(p, cfg->model, &a, domega, cfg->acc_det_min, cfg->stick_rate_radps,
                              f, &stuck) != 0 || !sins_v3_isfinite(f)) {
-            status |= SINS_ST_ACC_SINGULAR;
-            st->counters.acc_singular++;
+            r->status |= SINS_ST_ACC_SINGULAR;
             sins_v3_copy(f, st->W_good);
         }
         if (stuck) {
-            status |= SINS_ST_STICTION;
-            st->counters.stiction++;
+            r->status |= SINS_ST_STICTION;
         }
     }
     if (!sins_v3_isfinite(w)) { /* cannot happen for finite angles; belt and braces */
         sins_v3_copy(w, st->omega_good);
-        status |= SINS_ST_OMEGA_HELD;
+        r->status |= SINS_ST_OMEGA_HELD;
     }
     if (!sins_v3_isfinite(f)) {
         sins_v3_copy(f, st->W_good);
-        status |= SINS_ST_ACC_SINGULAR;
+        r->status |= SINS_ST_ACC_SINGULAR;
     }
+}
 
+/* The plausibility check (docs/equations.md "Implausible results"): every |omega_i| and |W_i|
+ * within its limit, and the Newton step from the previous rate, |omega_k - omega_{k-1}| (the
+ * angular acceleration of the implicit differencer times h), within wdot_max h. */
+static int plausible(const sins_state_t *st, const inversion_t *r, int first)
+{
+    const sins_config_t *cfg = &st->cfg;
+    const sins_real_t step_max = cfg->wdot_max_radps2 * st->h_s;
+    int ok = 1;
+    for (int i = 0; i < 3; ++i) {
+        ok = ok && SINS_FABS(r->w[i]) <= cfg->omega_max_radps
+             && SINS_FABS(r->f[i]) <= cfg->force_max_mps2
+             && (first || SINS_FABS(r->w[i] - st->omega_prev[i]) <= step_max);
+    }
+    return ok;
+}
+
+/* Still implausible after the newest sample was rejected: the last good rate and force held. */
+static void hold_implausible(const sins_state_t *st, inversion_t *r)
+{
+    sins_v3_copy(r->w, st->omega_good);
+    sins_v3_copy(r->f, st->W_good);
+    r->status = (r->status & ~(SINS_ST_NEWTON_NOCONV | SINS_ST_ACC_SINGULAR | SINS_ST_STICTION))
+              | SINS_ST_IMPLAUSIBLE | SINS_ST_OMEGA_HELD;
+}
+
+/* Commits the inversion r of sample k: counters, navigation update, rate history, output. */
+static void commit(sins_state_t *st, uint64_t k, int head, int first, uint32_t status,
+                   const inversion_t *r, sins_solution_t *out)
+{
+    const sins_config_t *cfg = &st->cfg;
+    const sins_real_t *w = r->w, *f = r->f;
+    st->counters.newton_noconv += (status & SINS_ST_NEWTON_NOCONV) ? 1u : 0u;
+    st->counters.omega_held += (status & SINS_ST_OMEGA_HELD) ? 1u : 0u;
+    st->counters.acc_singular += (status & SINS_ST_ACC_SINGULAR) ? 1u : 0u;
+    st->counters.stiction += (status & SINS_ST_STICTION) ? 1u : 0u;
     if (!first) {
         sins_acc_t q_saved[4], V_saved[3], R_saved[3];
         const sins_m3_t C_saved = st->C_body2launch;
@@ -574,7 +665,7 @@ static void solve_at(sins_state_t *st, int at, int have3, uint32_t k, uint32_t f
 
     out->k = k;
     out->status = status;
-    out->newton_iter = iters;
+    out->newton_iter = r->iters;
     sins_v3_copy(out->omega_body_radps, w);
     sins_v3_copy(out->W_body_mps2, f);
     sins_m3_t M;
@@ -593,6 +684,11 @@ static void solve_at(sins_state_t *st, int at, int have3, uint32_t k, uint32_t f
     st->counters.solutions_out++;
 }
 
+static uint32_t window_flags(const sins_state_t *st, int have3)
+{
+    return st->win_flags[1] | st->win_flags[2] | (have3 ? st->win_flags[0] : 0u);
+}
+
 /* ---- API ----------------------------------------------------------------------------------- */
 
 int sins_step(sins_state_t *st, const sins_sample_t *in, sins_solution_t *out)
@@ -603,16 +699,38 @@ int sins_step(sins_state_t *st, const sins_sample_t *in, sins_solution_t *out)
     if (st->h_s <= SINS_R(0.0) || st->finished) {
         return SINS_E_STATE;
     }
-    window_push(st, in);
+    window_saved_t saved;
+    window_save(st, &saved);
+    const int taken = window_push(st, in, 0u);
     st->n_in++;
     st->counters.samples_in++;
     if (st->n_in < 2u) {
         return 0;
     }
-    const uint32_t k = st->n_in - 2u;
+    const uint64_t k = st->n_in - 2u;
     const int have3 = (st->n_in >= 3u);
-    const uint32_t flags = st->win_flags[1] | st->win_flags[2] | (have3 ? st->win_flags[0] : 0u);
-    solve_at(st, 1, have3, k, flags, out);
+    int head = head_of_stream(st, k);
+    int first = (k == 0u) || head;
+    inversion_t r;
+    invert(st, 1, have3, first, &r);
+    if (!plausible(st, &r, first)) {
+        if (taken) {
+            /* the solution was plausible before this sample came in: it is the culprit, rejected
+             * like an out-of-range one (extrapolated, flagged) and the sample solved again */
+            window_restore(st, &saved);
+            st->n_in--;
+            (void)window_push(st, in, SINS_ST_IMPLAUSIBLE);
+            st->n_in++;
+            head = head_of_stream(st, k);
+            first = (k == 0u) || head;
+            invert(st, 1, have3, first, &r);
+        }
+        if (!plausible(st, &r, first)) {
+            hold_implausible(st, &r);
+        }
+    }
+    const uint32_t startup = (first || !have3) ? SINS_ST_STARTUP : 0u;
+    commit(st, k, head, first, window_flags(st, have3) | r.status | startup, &r, out);
     return 1;
 }
 
@@ -629,7 +747,29 @@ int sins_finish(sins_state_t *st, sins_solution_t *out)
         return 0;
     }
     const int have3 = (st->n_in >= 3u);
-    const uint32_t flags = st->win_flags[1] | st->win_flags[2] | (have3 ? st->win_flags[0] : 0u);
-    solve_at(st, 2, have3, st->n_in - 1u, flags, out);
+    const uint64_t k = st->n_in - 1u;
+    const int head = head_of_stream(st, k);
+    const int first = (k == 0u) || head;
+    inversion_t r;
+    invert(st, 2, have3, first, &r);
+    if (!plausible(st, &r, first)) { /* no later sample to solve again with: held */
+        hold_implausible(st, &r);
+    }
+    commit(st, k, head, first, window_flags(st, have3) | r.status | SINS_ST_STARTUP, &r, out);
     return 1;
+}
+
+int sins_test_set_sample_count(sins_state_t *st, uint64_t n_in)
+{
+    if (st == NULL) {
+        return SINS_E_ARG;
+    }
+    if (st->h_s <= SINS_R(0.0) || st->finished || st->n_in < 3u || st->bad_run == st->n_in) {
+        return SINS_E_STATE;
+    }
+    if (n_in < st->n_in) {
+        return SINS_E_ARG;
+    }
+    st->n_in = n_in;
+    return SINS_OK;
 }

@@ -79,6 +79,11 @@ typedef struct {
     sins_real_t acc_det_min;        /* |det| of the accelerometer system below this is singular */
     sins_real_t angle_max_rad;      /* |beta|, |phi| above this (or non-finite) is rejected */
     sins_real_t stick_rate_radps;   /* |phi'| below this counts as stuck when Qco > 0 */
+    /* Plausibility limits of the inversion (SINS_ST_IMPLAUSIBLE; defaults from the instruments'
+     * ranges by sins_config_limits_from_params(), docs/equations.md "Implausible results"): */
+    sins_real_t omega_max_radps;    /* |omega_i| above this is implausible */
+    sins_real_t force_max_mps2;     /* |W_i| above this is implausible */
+    sins_real_t wdot_max_radps2;    /* Newton step |omega_k - omega_{k-1}| above wdot_max dt_s */
 } sins_config_t;
 
 /* ---- Samples and solutions ----------------------------------------------------------------- */
@@ -90,7 +95,8 @@ typedef struct {
 } sins_sample_t;
 
 typedef struct {
-    uint32_t k;                     /* sample index this solution describes, t = t0 + k dt_s */
+    uint64_t k;                     /* sample index this solution describes, t = t0 + k dt_s
+                                     * (64 bits: no wrap in 5.8e6 years at 4 kHz) */
     uint32_t status;                /* SINS_ST_* bits */
     uint32_t newton_iter;           /* Newton iterations used for this sample (0: linear model) */
     sins_real_t omega_body_radps[3];/* recovered body rate, body axes */
@@ -106,9 +112,9 @@ typedef struct {
 typedef struct {
     sins_config_t cfg;
     sins_real_t h_s;                 /* dt_s */
-    uint32_t n_in;                   /* samples pushed so far */
-    uint32_t bad_run;                /* consecutive rejected or missing samples */
-    uint32_t head_lost;              /* bad samples before the first good one (0: none) */
+    uint64_t n_in;                   /* samples pushed so far */
+    uint64_t bad_run;                /* consecutive rejected or missing samples */
+    uint64_t head_lost;              /* bad samples before the first good one (0: none) */
     int finished;                    /* sins_finish() was called */
     uint32_t win_flags[3];           /* ST_INPUT_REJECTED / ST_SAMPLE_MISSING per window slot */
     sins_real_t beta_win[3][3];      /* angle window [slot][axis], slots k-1, k, k+1 */
@@ -136,6 +142,15 @@ typedef struct {
  * default launch point, level start at rest. Cost: O(1), no failure. */
 void sins_config_default(sins_config_t *cfg);
 
+/* Sets the plausibility limits from cfg's instruments and angle_max_rad (what
+ * sins_config_default does for the default ones; call it again after changing them):
+ *   omega_max_radps = 1.5 max_i(C_i / H_i) angle_max_rad        (26.6 rad/s by default)
+ *   force_max_mps2  = 1.5 max_i(ky_i / (m_i L_i)) angle_max_rad (97.5 m/s^2)
+ *   wdot_max_radps2 = omega_max_radps max_i sqrt(C_i / B_i)      (7.12e3 rad/s^2)
+ * i.e. 1.5 times the linear reading at the angle limit, and that rate changing at the gyros'
+ * highest natural frequency (derivation in docs/equations.md). Cost: O(1). */
+void sins_config_limits_from_params(sins_config_t *cfg);
+
 /* The model named "linear", "static" or "dynamic" (the tools' --model). Returns 1 and sets
  * *model, or 0 for any other name (then *model is untouched). */
 int sins_model_from_name(const char *name, sins_model_t *model);
@@ -149,7 +164,8 @@ int sins_init(sins_state_t *st, const sins_config_t *cfg);
  * solution for sample n-1 to *out and returns 1; the first call returns 0 (priming the
  * differentiator). Returns SINS_E_ARG / SINS_E_STATE on misuse. Never fails on bad data: an
  * out-of-range, non-finite or missing sample is replaced by linear extrapolation and flagged;
- * before the first good sample the state is held at the initial one (docs/equations.md).
+ * so is a sample that makes the inversion implausible (SINS_ST_IMPLAUSIBLE); before the first
+ * good sample the state is held at the initial one (docs/equations.md).
  * Cost per call (`make bench`, x86-64, gcc -O2): linear 2.1k instructions (double) / 2.0k
  * (float); static and dynamic 6.0k / 4.7k, of which a 3x3 Newton solve of 2-3 iterations
  * (bounded by newton_max_iter) and 12 trig calls. No loop is unbounded; no recursion; stack use
@@ -160,6 +176,16 @@ int sins_step(sins_state_t *st, const sins_sample_t *in, sins_solution_t *out);
  * differences, SINS_ST_STARTUP set) and returns 1; returns 0 if fewer than two samples were
  * pushed. Further sins_step calls return SINS_E_STATE. */
 int sins_finish(sins_state_t *st, sins_solution_t *out);
+
+/* TEST HOOK, for tests only (never in navigation): continues the stream as if n_in samples had
+ * been pushed so far, the last of them being the last one pushed. Only the sample count moves
+ * (so the next solution is for sample n_in - 1); the window, the navigation state, the rate
+ * history and the counters are kept, so the run goes on exactly as it would have. It lets a test
+ * reach the count's large values (2^32 at 1 kHz is 49.7 days) without pushing every sample.
+ * Returns SINS_OK; SINS_E_ARG for a NULL st or an n_in below the current count; SINS_E_STATE
+ * before sins_init, after sins_finish, before three samples were pushed or while the head of
+ * the stream is still lost (no good sample yet). Cost: O(1). */
+int sins_test_set_sample_count(sins_state_t *st, uint64_t n_in);
 
 /* The direction cosine matrix M_launch2body of the current attitude (v_body = M v_launch). */
 void sins_get_M_launch2body(const sins_state_t *st, sins_m3_t *M);

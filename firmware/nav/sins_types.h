@@ -29,8 +29,16 @@ typedef enum {
 #define SINS_ST_STICTION       (1u << 6) /* an accelerometer with friction is stuck: torque taken 0 */
 #define SINS_ST_NONFINITE      (1u << 7) /* the navigation update went non-finite: state held */
 #define SINS_ST_SATURATED      (1u << 8) /* fixed build: a quantity was clamped to its format */
+#define SINS_ST_IMPLAUSIBLE    (1u << 9) /* the inversion read a rate, specific force or Newton step
+                                          * beyond its plausibility limit (sins_config_t
+                                          * omega_max_radps, force_max_mps2, wdot_max_radps2): the
+                                          * newest sample of the window is rejected (with
+                                          * SINS_ST_INPUT_REJECTED, extrapolated like any rejected
+                                          * sample) and the sample solved again; still implausible,
+                                          * the last good rate and force are held (SINS_ST_OMEGA_HELD) */
 
-/* Counters over the whole run (never reset by the core except by sins_init). */
+/* Counters over the whole run (never reset by the core except by sins_init); 32 bits, they wrap
+ * modulo 2^32 (the sample index itself is 64 bits: sins_solution_t.k). */
 typedef struct {
     uint32_t samples_in;
     uint32_t solutions_out;
@@ -41,6 +49,7 @@ typedef struct {
     uint32_t samples_missing;
     uint32_t stiction;
     uint32_t nonfinite;
+    uint32_t implausible;   /* samples rejected as implausible (also counted in input_rejected) */
 } sins_counters_t;
 
 /* ---- Error codes --------------------------------------------------------------------------- */

@@ -397,6 +397,9 @@ static void test_singular_accelerometer_holds_last_good_value(void **state)
     (void)state;
     sins_config_t cfg;
     test_config_flat(&cfg);
+    /* the jump into the singular attitude in one sample is itself implausible (it would be
+     * rejected as such): the limits are lifted to reach the singular system alone */
+    cfg.omega_max_radps = cfg.force_max_mps2 = cfg.wdot_max_radps2 = SINS_R(1e30);
     static sins_state_t st;
     assert_int_equal(sins_init(&st, &cfg), SINS_OK);
     sins_sample_t good = {{SINS_R(-0.01), SINS_R(0.02), SINS_R(0.005)},
