@@ -52,6 +52,11 @@ void sins_q_config_default(sins_q_config_t *cfg)
         .acc_det_min = Q32C(1e-3, SINS_Q_UNIT_FRAC),
         .angle_max_rad = Q32C(1.5, SINS_Q_ANGLE_FRAC),
         .stick_rate_radps = Q32C(1e-4, SINS_Q_ANGLE_D_FRAC),
+        /* sins_config_limits_from_params() of the defaults: 1.5 max(C/H) angle_max, 1.5
+         * max(ky/(m L)) angle_max, omega_max max sqrt(C/B) (sqrt(2.8 / 3.9e-5) = 267.9457) */
+        .omega_max_radps = Q32C(1.5 * 1.5 * 2.8 / 0.237, SINS_Q_RATE_FRAC),
+        .force_max_mps2 = Q32C(1.5 * 1.5 * 15.6e-3 / (30e-3 * 12e-3), SINS_Q_FORCE_FRAC),
+        .wdot_max_radps2 = Q32C(1.5 * 1.5 * 2.8 / 0.237 * 267.94565082283344, SINS_Q_WDOT_FRAC),
     };
     *cfg = d;
 }
@@ -267,7 +272,8 @@ static int config_valid(const sins_q_config_t *c)
         && c->newton_max_iter >= 1u && c->newton_max_iter <= 32u && c->newton_tol_radps >= 1
         && c->acc_det_min > 0 && c->acc_det_min < Q_ONE30
         && c->angle_max_rad > 0 && c->angle_max_rad <= Q32C(3.2, SINS_Q_ANGLE_FRAC)
-        && c->stick_rate_radps > 0;
+        && c->stick_rate_radps > 0
+        && c->omega_max_radps > 0 && c->force_max_mps2 > 0 && c->wdot_max_radps2 > 0;
 }
 
 int sins_q_init(sins_q_state_t *st, const sins_q_config_t *cfg)
@@ -283,6 +289,8 @@ int sins_q_init(sins_q_state_t *st, const sins_q_config_t *cfg)
     st->inv_h_hz = (int32_t)q_div(INT64_C(1) << (SINS_Q_DT_FRAC + 16), cfg->dt_s);   /* Q16 */
     st->inv_h2 = (int32_t)q_div((int64_t)st->inv_h_hz * st->inv_h_hz, INT64_C(1) << 26); /* Q6 */
     st->h12 = (int32_t)q_div((int64_t)cfg->dt_s * 16, 12); /* h/12 at 2^-(DT+4) s */
+    st->step_max = q_mul(cfg->wdot_max_radps2, cfg->dt_s,
+                         SINS_Q_WDOT_FRAC + SINS_Q_DT_FRAC - SINS_Q_RATE_FRAC);
     for (int i = 0; i < 3; ++i) { /* B/(H h): below 1.5, config_valid checked it */
         st->jac_gimbal[i] = (int32_t)q_mul(cfg->gyro[i].kB, st->inv_h_hz, SINS_Q_KB_FRAC + 16 - 30);
     }
@@ -336,14 +344,40 @@ static int angle_ok(const sins_q_state_t *st, int32_t x)
     return x <= st->cfg.angle_max_rad && x >= -st->cfg.angle_max_rad;
 }
 
-static void window_push(sins_q_state_t *st, const sins_q_sample_t *in)
+/* What window_push changes, kept to push a sample again as rejected (sins.c). */
+typedef struct {
+    int32_t beta_win[3][3], phi_win[3][3];
+    uint32_t win_flags[3];
+    uint64_t bad_run, head_lost;
+} window_saved_t;
+
+static void window_save(const sins_q_state_t *st, window_saved_t *w)
+{
+    memcpy(w->beta_win, st->beta_win, sizeof w->beta_win);
+    memcpy(w->phi_win, st->phi_win, sizeof w->phi_win);
+    memcpy(w->win_flags, st->win_flags, sizeof w->win_flags);
+    w->bad_run = st->bad_run;
+    w->head_lost = st->head_lost;
+}
+
+static void window_restore(sins_q_state_t *st, const window_saved_t *w)
+{
+    memcpy(st->beta_win, w->beta_win, sizeof w->beta_win);
+    memcpy(st->phi_win, w->phi_win, sizeof w->phi_win);
+    memcpy(st->win_flags, w->win_flags, sizeof w->win_flags);
+    st->bad_run = w->bad_run;
+    st->head_lost = w->head_lost;
+}
+
+/* reject != 0 (SINS_ST_IMPLAUSIBLE) rejects an in-range sample; returns 1 if it was taken. */
+static int window_push(sins_q_state_t *st, const sins_q_sample_t *in, uint32_t reject)
 {
     for (int s = 0; s < 2; ++s) {
         memcpy(st->beta_win[s], st->beta_win[s + 1], sizeof st->beta_win[s]);
         memcpy(st->phi_win[s], st->phi_win[s + 1], sizeof st->phi_win[s]);
         st->win_flags[s] = st->win_flags[s + 1];
     }
-    int ok = !in->missing;
+    int ok = !in->missing && reject == 0u;
     for (int j = 0; j < 3 && ok; ++j) {
         ok = angle_ok(st, in->beta_rad[j]) && angle_ok(st, in->phi_rad[j]);
     }
@@ -364,13 +398,14 @@ static void window_push(sins_q_state_t *st, const sins_q_sample_t *in)
             }
         }
         st->bad_run = 0u;
-        return;
+        return 1;
     }
-    st->win_flags[2] = in->missing ? SINS_ST_SAMPLE_MISSING : SINS_ST_INPUT_REJECTED;
+    st->win_flags[2] = in->missing ? SINS_ST_SAMPLE_MISSING : (SINS_ST_INPUT_REJECTED | reject);
     if (in->missing) {
         st->counters.samples_missing++;
     } else {
         st->counters.input_rejected++;
+        st->counters.implausible += (reject != 0u) ? 1u : 0u;
     }
     st->bad_run++;
     const int slope = (st->n_in >= 2u && st->bad_run <= N_EXTRAPOLATE);
@@ -383,6 +418,7 @@ static void window_push(sins_q_state_t *st, const sins_q_sample_t *in)
         st->phi_win[2][j] = slope ? q_sat32(2 * (int64_t)p1 - st->phi_win[0][j], &sat) : p1;
         st->win_flags[2] |= sat ? SINS_ST_SATURATED : 0u;
     }
+    return 0;
 }
 
 typedef struct {
@@ -558,7 +594,7 @@ static int64_t step_integral(int64_t x2, int64_t x1, int64_t x0, int have2, int3
 #if defined(__GNUC__)
 __attribute__((noinline))
 #endif
-static void nav_update(sins_q_state_t *st, uint32_t k, const int32_t w1[3], const int32_t f1[3],
+static void nav_update(sins_q_state_t *st, uint64_t k, const int32_t w1[3], const int32_t f1[3],
                        int *sat)
 {
     const int32_t h = st->cfg.dt_s;
@@ -759,83 +795,119 @@ static void geocentric(const sins_q_state_t *st, int32_t *lat, int32_t *lon, int
     *h = q_sat32((int64_t)r - q_mul((int32_t)r, y, 30), sat);
 }
 
-static void solve_at(sins_q_state_t *st, int at, int have3, uint32_t k, uint32_t flags,
-                     sins_q_solution_t *out)
+/* What the inversion read for one sample, before anything is committed (sins.c inversion_t). */
+typedef struct {
+    int32_t w[3], f[3];
+    uint32_t status, iters;
+    int sat;
+} q_inversion_t;
+
+/* a lost head of the stream: as k = 0, the state held (sins.c head_of_stream) */
+static int head_of_stream(const sins_q_state_t *st, uint64_t k)
+{
+    return (st->bad_run == st->n_in) || (st->head_lost > 0u && k + 1u == st->head_lost);
+}
+
+static void invert(const sins_q_state_t *st, int at, int have3, int first, q_inversion_t *r)
 {
     const sins_q_config_t *cfg = &st->cfg;
-    /* a lost head of the stream: as k = 0, the state held (sins.c solve_at) */
-    const int head = (st->bad_run == st->n_in) || (st->head_lost > 0u && k + 1u == st->head_lost);
-    const int first = (k == 0u) || head;
-    int sat = 0;
+    int32_t *w = r->w, *f = r->f;
+    r->sat = 0;
+    r->status = 0u;
+    r->iters = 0u;
     q_angles_t a;
-    differentiate(st, at, have3, &a, &sat);
-    uint32_t status = flags;
-    if (first || !have3 || at == 2) {
-        status |= SINS_ST_STARTUP;
-    }
-    int32_t w[3], f[3];
-    uint32_t iters = 0u;
+    differentiate(st, at, have3, &a, &r->sat);
     if (cfg->model == SINS_MODEL_LINEAR) {
         for (int i = 0; i < 3; ++i) {
             const int g = AX_GIMBAL(i);
             w[i] = q_sat32(-q_mul(cfg->gyro[i].kC, a.beta[g],
-                                  SINS_Q_KC_FRAC + SINS_Q_ANGLE_FRAC - SINS_Q_RATE_FRAC), &sat);
+                                  SINS_Q_KC_FRAC + SINS_Q_ANGLE_FRAC - SINS_Q_RATE_FRAC), &r->sat);
             f[i] = q_sat32(-q_mul(cfg->accel[i].kY, a.phi[g],
-                                  SINS_Q_KY_FRAC + SINS_Q_ANGLE_FRAC - SINS_Q_FORCE_FRAC), &sat);
+                                  SINS_Q_KY_FRAC + SINS_Q_ANGLE_FRAC - SINS_Q_FORCE_FRAC), &r->sat);
         }
-    } else {
-        for (int i = 0; i < 3; ++i) {
-            w[i] = first ? q_sat32(-q_mul(cfg->gyro[i].kC, a.beta[AX_GIMBAL(i)],
-                                          SINS_Q_KC_FRAC + SINS_Q_ANGLE_FRAC - SINS_Q_RATE_FRAC), &sat)
-                         : st->omega_prev[i];
-        }
-        const int rc = gyro_solve(st, first, &a, w, &sat);
-        if (rc == -1) {
-            status |= SINS_ST_NEWTON_NOCONV;
-            st->counters.newton_noconv++;
-            iters = cfg->newton_max_iter;
-        } else if (rc < 0) {
-            status |= SINS_ST_OMEGA_HELD;
-            st->counters.omega_held++;
-            memcpy(w, st->omega_good, sizeof w);
-            iters = cfg->newton_max_iter;
-        } else {
-            iters = (uint32_t)rc;
-        }
-        int64_t domega[3];
-        for (int i = 0; i < 3; ++i) { /* indexed by axis: instrument i's gimbal is axis g */
-            domega[AX_GIMBAL(i)] = wdot_of(st, first, i, w, &a);
-        }
-        int stuck = 0;
-        memcpy(f, st->W_good, sizeof f);
-        if (accel_solve(cfg, &a, domega, f, &stuck, &sat) != 0) {
-            status |= SINS_ST_ACC_SINGULAR;
-            st->counters.acc_singular++;
-            memcpy(f, st->W_good, sizeof f);
-        }
-        if (stuck) {
-            status |= SINS_ST_STICTION;
-            st->counters.stiction++;
-        }
+        return;
     }
+    for (int i = 0; i < 3; ++i) {
+        w[i] = first ? q_sat32(-q_mul(cfg->gyro[i].kC, a.beta[AX_GIMBAL(i)],
+                                      SINS_Q_KC_FRAC + SINS_Q_ANGLE_FRAC - SINS_Q_RATE_FRAC), &r->sat)
+                     : st->omega_prev[i];
+    }
+    const int rc = gyro_solve(st, first, &a, w, &r->sat);
+    if (rc == -1) {
+        r->status |= SINS_ST_NEWTON_NOCONV;
+        r->iters = cfg->newton_max_iter;
+    } else if (rc < 0) {
+        r->status |= SINS_ST_OMEGA_HELD;
+        memcpy(w, st->omega_good, sizeof r->w);
+        r->iters = cfg->newton_max_iter;
+    } else {
+        r->iters = (uint32_t)rc;
+    }
+    int64_t domega[3];
+    for (int i = 0; i < 3; ++i) { /* indexed by axis: instrument i's gimbal is axis g */
+        domega[AX_GIMBAL(i)] = wdot_of(st, first, i, w, &a);
+    }
+    int stuck = 0;
+    memcpy(f, st->W_good, sizeof r->f);
+    if (accel_solve(cfg, &a, domega, f, &stuck, &r->sat) != 0) {
+        r->status |= SINS_ST_ACC_SINGULAR;
+        memcpy(f, st->W_good, sizeof r->f);
+    }
+    if (stuck) {
+        r->status |= SINS_ST_STICTION;
+    }
+}
+
+/* sins.c plausible(): |w_i| <= omega_max, |f_i| <= force_max, |w_i - w_prev_i| <= wdot_max h. */
+static int plausible(const sins_q_state_t *st, const q_inversion_t *r, int first)
+{
+    const sins_q_config_t *cfg = &st->cfg;
+    int ok = 1;
+    for (int i = 0; i < 3; ++i) {
+        const int64_t w = r->w[i], f = r->f[i], dw = (int64_t)r->w[i] - st->omega_prev[i];
+        ok = ok && w <= cfg->omega_max_radps && w >= -(int64_t)cfg->omega_max_radps
+             && f <= cfg->force_max_mps2 && f >= -(int64_t)cfg->force_max_mps2
+             && (first || (dw <= st->step_max && dw >= -st->step_max));
+    }
+    return ok;
+}
+
+static void hold_implausible(const sins_q_state_t *st, q_inversion_t *r)
+{
+    memcpy(r->w, st->omega_good, sizeof r->w);
+    memcpy(r->f, st->W_good, sizeof r->f);
+    r->status = (r->status & ~(SINS_ST_NEWTON_NOCONV | SINS_ST_ACC_SINGULAR | SINS_ST_STICTION))
+              | SINS_ST_IMPLAUSIBLE | SINS_ST_OMEGA_HELD;
+    r->sat = 0; /* what saturated was not used */
+}
+
+static void commit(sins_q_state_t *st, uint64_t k, int head, int first, uint32_t status,
+                   const q_inversion_t *r, sins_q_solution_t *out)
+{
+    const int32_t *w = r->w, *f = r->f;
+    int sat = r->sat;
+    st->counters.newton_noconv += (status & SINS_ST_NEWTON_NOCONV) ? 1u : 0u;
+    st->counters.omega_held += (status & SINS_ST_OMEGA_HELD) ? 1u : 0u;
+    st->counters.acc_singular += (status & SINS_ST_ACC_SINGULAR) ? 1u : 0u;
+    st->counters.stiction += (status & SINS_ST_STICTION) ? 1u : 0u;
     if (!first) {
         nav_update(st, k, w, f, &sat);
     }
     if (head) {
-        memcpy(st->omega_prev, w, sizeof w);
-        memcpy(st->W_prev, f, sizeof f);
+        memcpy(st->omega_prev, w, sizeof r->w);
+        memcpy(st->W_prev, f, sizeof r->f);
     }
-    memcpy(st->omega_prev2, st->omega_prev, sizeof w);
-    memcpy(st->W_prev2, st->W_prev, sizeof f);
-    memcpy(st->omega_prev, w, sizeof w);
-    memcpy(st->W_prev, f, sizeof f);
-    memcpy(st->omega_good, w, sizeof w);
-    memcpy(st->W_good, f, sizeof f);
+    memcpy(st->omega_prev2, st->omega_prev, sizeof r->w);
+    memcpy(st->W_prev2, st->W_prev, sizeof r->f);
+    memcpy(st->omega_prev, w, sizeof r->w);
+    memcpy(st->W_prev, f, sizeof r->f);
+    memcpy(st->omega_good, w, sizeof r->w);
+    memcpy(st->W_good, f, sizeof r->f);
 
     out->k = k;
-    out->newton_iter = iters;
-    memcpy(out->omega_body_radps, w, sizeof w);
-    memcpy(out->W_body_mps2, f, sizeof f);
+    out->newton_iter = r->iters;
+    memcpy(out->omega_body_radps, w, sizeof r->w);
+    memcpy(out->W_body_mps2, f, sizeof r->f);
     euler_from_C((const int32_t (*)[3])st->C_body2launch, &out->pitch_rad, &out->yaw_rad,
                  &out->roll_rad);
     for (int j = 0; j < 3; ++j) {
@@ -851,6 +923,11 @@ static void solve_at(sins_q_state_t *st, int at, int have3, uint32_t k, uint32_t
     st->counters.solutions_out++;
 }
 
+static uint32_t window_flags(const sins_q_state_t *st, int have3)
+{
+    return st->win_flags[1] | st->win_flags[2] | (have3 ? st->win_flags[0] : 0u);
+}
+
 /* ---- API ---------------------------------------------------------------------------------- */
 
 int sins_q_step(sins_q_state_t *st, const sins_q_sample_t *in, sins_q_solution_t *out)
@@ -861,16 +938,36 @@ int sins_q_step(sins_q_state_t *st, const sins_q_sample_t *in, sins_q_solution_t
     if (st->cfg.dt_s <= 0 || st->finished) {
         return SINS_E_STATE;
     }
-    window_push(st, in);
+    window_saved_t saved;
+    window_save(st, &saved);
+    const int taken = window_push(st, in, 0u);
     st->n_in++;
     st->counters.samples_in++;
     if (st->n_in < 2u) {
         return 0;
     }
-    const uint32_t k = st->n_in - 2u;
+    const uint64_t k = st->n_in - 2u;
     const int have3 = (st->n_in >= 3u);
-    const uint32_t flags = st->win_flags[1] | st->win_flags[2] | (have3 ? st->win_flags[0] : 0u);
-    solve_at(st, 1, have3, k, flags, out);
+    int head = head_of_stream(st, k);
+    int first = (k == 0u) || head;
+    q_inversion_t r;
+    invert(st, 1, have3, first, &r);
+    if (!plausible(st, &r, first)) {
+        if (taken) { /* the newest sample is the culprit: rejected, solved again (sins.c) */
+            window_restore(st, &saved);
+            st->n_in--;
+            (void)window_push(st, in, SINS_ST_IMPLAUSIBLE);
+            st->n_in++;
+            head = head_of_stream(st, k);
+            first = (k == 0u) || head;
+            invert(st, 1, have3, first, &r);
+        }
+        if (!plausible(st, &r, first)) {
+            hold_implausible(st, &r);
+        }
+    }
+    const uint32_t startup = (first || !have3) ? SINS_ST_STARTUP : 0u;
+    commit(st, k, head, first, window_flags(st, have3) | r.status | startup, &r, out);
     return 1;
 }
 
@@ -887,7 +984,29 @@ int sins_q_finish(sins_q_state_t *st, sins_q_solution_t *out)
         return 0;
     }
     const int have3 = (st->n_in >= 3u);
-    const uint32_t flags = st->win_flags[1] | st->win_flags[2] | (have3 ? st->win_flags[0] : 0u);
-    solve_at(st, 2, have3, st->n_in - 1u, flags, out);
+    const uint64_t k = st->n_in - 1u;
+    const int head = head_of_stream(st, k);
+    const int first = (k == 0u) || head;
+    q_inversion_t r;
+    invert(st, 2, have3, first, &r);
+    if (!plausible(st, &r, first)) {
+        hold_implausible(st, &r);
+    }
+    commit(st, k, head, first, window_flags(st, have3) | r.status | SINS_ST_STARTUP, &r, out);
     return 1;
+}
+
+int sins_q_test_set_sample_count(sins_q_state_t *st, uint64_t n_in)
+{
+    if (st == NULL) {
+        return SINS_E_ARG;
+    }
+    if (st->cfg.dt_s <= 0 || st->finished || st->n_in < 3u || st->bad_run == st->n_in) {
+        return SINS_E_STATE;
+    }
+    if (n_in < st->n_in) {
+        return SINS_E_ARG;
+    }
+    st->n_in = n_in;
+    return SINS_OK;
 }

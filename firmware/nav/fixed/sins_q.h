@@ -11,7 +11,8 @@
  *
  * Same pipeline, models, fault handling, status bits and counters as the float core (sins.h,
  * whose SINS_MODEL_*, SINS_GRAVITY_*, SINS_ST_* and SINS_E_* it uses): the solution for sample k
- * comes with sample k+1; a missing or out-of-range sample is extrapolated and flagged.
+ * comes with sample k+1; a missing or out-of-range sample is extrapolated and flagged, and so
+ * is one that makes the inversion implausible (SINS_ST_IMPLAUSIBLE, the same limits and policy).
  * No heap, no globals, no recursion, every loop bounded.
  */
 #ifndef SINS_Q_H
@@ -93,6 +94,10 @@ typedef struct {
     int32_t acc_det_min;       /* SINS_Q_UNIT_FRAC, 0 < x < 1 */
     int32_t angle_max_rad;     /* SINS_Q_ANGLE_FRAC, 0 < x <= 3.2 rad */
     int32_t stick_rate_radps;  /* SINS_Q_ANGLE_D_FRAC, > 0 */
+    /* plausibility limits (SINS_ST_IMPLAUSIBLE), as sins_config_t's; > 0 */
+    int32_t omega_max_radps;   /* SINS_Q_RATE_FRAC: a saturated rate (32 rad/s) is beyond it */
+    int32_t force_max_mps2;    /* SINS_Q_FORCE_FRAC: a saturated force (128 m/s^2) is beyond it */
+    int32_t wdot_max_radps2;   /* SINS_Q_WDOT_FRAC: Newton step |w_k - w_{k-1}| <= wdot_max dt */
 } sins_q_config_t;
 
 /* ---- Samples and solutions ---------------------------------------------------------------- */
@@ -103,7 +108,8 @@ typedef struct {
 } sins_q_sample_t;
 
 typedef struct {
-    uint32_t k, status, newton_iter;
+    uint64_t k;                   /* sample index, 64 bits as sins_solution_t's */
+    uint32_t status, newton_iter;
     int32_t omega_body_radps[3];  /* SINS_Q_RATE_FRAC */
     int32_t W_body_mps2[3];       /* SINS_Q_FORCE_FRAC */
     int32_t pitch_rad, yaw_rad, roll_rad; /* SINS_Q_ANGLE_FRAC */
@@ -121,7 +127,8 @@ typedef struct {
     int32_t h12;             /* dt/12, s, SINS_Q_DT_FRAC + 4 */
     int32_t jac_gimbal[3];   /* B/(H dt) per gyro: the Jacobian's gimbal column, Q30 */
     int32_t inv_axis[3];     /* 2^23 m / (a, b, c) in Q30 (7.8e-3 m / axis in SINS_Q_PC_FRAC) */
-    uint32_t n_in, bad_run, head_lost;
+    int64_t step_max;        /* wdot_max_radps2 dt_s, SINS_Q_RATE_FRAC (int64: 142 rad/s at 50 Hz) */
+    uint64_t n_in, bad_run, head_lost;
     int finished;
     uint32_t win_flags[3];
     int32_t beta_win[3][3], phi_win[3][3]; /* SINS_Q_ANGLE_FRAC, slots k-1, k, k+1 */
@@ -156,5 +163,8 @@ int sins_q_step(sins_q_state_t *st, const sins_q_sample_t *in, sins_q_solution_t
 
 /* As sins_finish(). */
 int sins_q_finish(sins_q_state_t *st, sins_q_solution_t *out);
+
+/* TEST HOOK, for tests only: as sins_test_set_sample_count() (sins.h). */
+int sins_q_test_set_sample_count(sins_q_state_t *st, uint64_t n_in);
 
 #endif /* SINS_Q_H */
