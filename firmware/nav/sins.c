@@ -220,28 +220,28 @@ static int angle_ok(const sins_state_t *st, sins_real_t x)
 }
 
 /* What window_push changes, kept to push a sample again as rejected (an implausible one). */
-typedef struct {
-    sins_real_t beta_win[3][3], phi_win[3][3];
-    uint32_t win_flags[3];
-    uint64_t bad_run, head_lost;
-} window_saved_t;
-
-static void window_save(const sins_state_t *st, window_saved_t *w)
+static void window_save(const sins_state_t *st, sins_window_saved_t *w)
 {
     memcpy(w->beta_win, st->beta_win, sizeof w->beta_win);
     memcpy(w->phi_win, st->phi_win, sizeof w->phi_win);
     memcpy(w->win_flags, st->win_flags, sizeof w->win_flags);
     w->bad_run = st->bad_run;
     w->head_lost = st->head_lost;
+    w->samples_missing = st->counters.samples_missing;
+    w->input_rejected = st->counters.input_rejected;
+    w->implausible = st->counters.implausible;
 }
 
-static void window_restore(sins_state_t *st, const window_saved_t *w)
+static void window_restore(sins_state_t *st, const sins_window_saved_t *w)
 {
     memcpy(st->beta_win, w->beta_win, sizeof w->beta_win);
     memcpy(st->phi_win, w->phi_win, sizeof w->phi_win);
     memcpy(st->win_flags, w->win_flags, sizeof w->win_flags);
     st->bad_run = w->bad_run;
     st->head_lost = w->head_lost;
+    st->counters.samples_missing = w->samples_missing;
+    st->counters.input_rejected = w->input_rejected;
+    st->counters.implausible = w->implausible;
 }
 
 /* Shifts the window and stores sample n in slot 2; a bad sample is extrapolated from the last
@@ -691,6 +691,39 @@ static uint32_t window_flags(const sins_state_t *st, int have3)
 
 /* ---- API ----------------------------------------------------------------------------------- */
 
+/* Pushes the sample that the solution for k reads last again as rejected (SINS_ST_IMPLAUSIBLE),
+ * with everything pushed after it; returns 0 when that sample was not taken as it came (a
+ * missing, rejected or extrapolated one: nothing to reject). The dynamic model reads sample k+1
+ * (slot 2) through its central differences: the sample just pushed. The linear and static
+ * models read the angles at k alone (slot 1): the sample pushed one call earlier, which no
+ * solution has read yet; the window goes back to before it (win_last). */
+static int reject_newest_read(sins_state_t *st, const sins_sample_t *in, int taken,
+                              sins_window_saved_t *saved)
+{
+    static const sins_sample_t implausible = {{0}, {0}, 0}; /* angles unused: extrapolated */
+    if (st->cfg.model == SINS_MODEL_DYNAMIC) {
+        if (!taken) {
+            return 0;
+        }
+        window_restore(st, saved);
+        st->n_in--;
+        (void)window_push(st, in, SINS_ST_IMPLAUSIBLE);
+        st->n_in++;
+        return 1;
+    }
+    if (st->win_flags[1] != 0u) {
+        return 0;
+    }
+    window_restore(st, &st->win_last);
+    st->n_in -= 2u;
+    (void)window_push(st, &implausible, SINS_ST_IMPLAUSIBLE);
+    st->n_in++;
+    window_save(st, saved); /* the window before this call's sample, for the next call */
+    (void)window_push(st, in, 0u);
+    st->n_in++;
+    return 1;
+}
+
 int sins_step(sins_state_t *st, const sins_sample_t *in, sins_solution_t *out)
 {
     if (st == NULL || in == NULL || out == NULL) {
@@ -699,12 +732,13 @@ int sins_step(sins_state_t *st, const sins_sample_t *in, sins_solution_t *out)
     if (st->h_s <= SINS_R(0.0) || st->finished) {
         return SINS_E_STATE;
     }
-    window_saved_t saved;
+    sins_window_saved_t saved;
     window_save(st, &saved);
     const int taken = window_push(st, in, 0u);
     st->n_in++;
     st->counters.samples_in++;
     if (st->n_in < 2u) {
+        st->win_last = saved;
         return 0;
     }
     const uint64_t k = st->n_in - 2u;
@@ -714,13 +748,10 @@ int sins_step(sins_state_t *st, const sins_sample_t *in, sins_solution_t *out)
     inversion_t r;
     invert(st, 1, have3, first, &r);
     if (!plausible(st, &r, first)) {
-        if (taken) {
-            /* the solution was plausible before this sample came in: it is the culprit, rejected
-             * like an out-of-range one (extrapolated, flagged) and the sample solved again */
-            window_restore(st, &saved);
-            st->n_in--;
-            (void)window_push(st, in, SINS_ST_IMPLAUSIBLE);
-            st->n_in++;
+        /* the solution was plausible before the sample it reads last came in: that sample is
+         * the culprit, rejected like an out-of-range one (extrapolated, flagged), and the
+         * solution computed again; when that is not possible or not enough, held */
+        if (reject_newest_read(st, in, taken, &saved)) {
             head = head_of_stream(st, k);
             first = (k == 0u) || head;
             invert(st, 1, have3, first, &r);
@@ -729,6 +760,7 @@ int sins_step(sins_state_t *st, const sins_sample_t *in, sins_solution_t *out)
             hold_implausible(st, &r);
         }
     }
+    st->win_last = saved;
     const uint32_t startup = (first || !have3) ? SINS_ST_STARTUP : 0u;
     commit(st, k, head, first, window_flags(st, have3) | r.status | startup, &r, out);
     return 1;

@@ -109,6 +109,14 @@ typedef struct {
 
 /* ---- State (caller-owned; treat as opaque) ------------------------------------------------- */
 
+/* What pushing a sample changes in the window: kept to push a sample again as rejected. */
+typedef struct {
+    sins_real_t beta_win[3][3], phi_win[3][3];
+    uint32_t win_flags[3];
+    uint64_t bad_run, head_lost;
+    uint32_t samples_missing, input_rejected, implausible;
+} sins_window_saved_t;
+
 typedef struct {
     sins_config_t cfg;
     sins_real_t h_s;                 /* dt_s */
@@ -134,6 +142,8 @@ typedef struct {
     sins_real_t R_L_launch_m[3];     /* Earth's centre to the launch point, launch axes */
     sins_real_t omega_ie_L_radps[3]; /* Earth rate in launch axes (zero with rotation off) */
     sins_counters_t counters;
+    sins_window_saved_t win_last;    /* the window before the last push: the linear and static
+                                      * models solve the sample pushed one call earlier */
 } sins_state_t;
 
 /* ---- API ----------------------------------------------------------------------------------- */

@@ -494,6 +494,191 @@ static void test_bad_samples_are_flagged_and_never_propagate_nan(void **state)
     assert_int_equal(sins_step(&st, &(sins_sample_t){{0}, {0}, 0}, &sol), SINS_E_STATE);
 }
 
+/* ---- Implausible results (issue 15, defect 6) ----------------------------------------------- */
+
+/* A smooth motion on every instrument (rates of order 1 rad/s, forces of order 1 g). */
+static sins_sample_t smooth_sample(int k)
+{
+    const double t = 1e-3 * k;
+    sins_sample_t s = {{0}, {0}, 0};
+    for (int j = 0; j < 3; ++j) {
+        s.beta_rad[j] = (sins_real_t)(0.05 * sin(3.0 * t + j) + 0.01 * j);
+        s.phi_rad[j] = (sins_real_t)(0.1 * cos(2.0 * t + 0.5 * j) - (j == 0 ? 0.2268 : 0.0));
+    }
+    return s;
+}
+
+/* One in-range sample that the instruments cannot have produced: a 1 rad gyro deflection
+ * (rate check), a 0.5 rad pendulum deflection (force check) and a 0.1 rad gyro deflection
+ * (within the rate limit; beyond the force and Newton-step limits). Each is flagged
+ * SINS_ST_IMPLAUSIBLE on the first solution whose window holds it and
+ * then treated exactly like a sample out of range: every solution (rate, force, attitude,
+ * velocity, position) equals bit for bit that of the same stream with the sample at 2 rad
+ * (rejected by angle_max_rad), the status bits the same but for SINS_ST_IMPLAUSIBLE. No solution
+ * ever leaves the limits. Before the check the 1 rad sample read 783 rad/s with status 0 and
+ * left vz 3.7 m/s off for good. */
+static void test_implausible_sample_is_rejected_like_an_out_of_range_one(void **state)
+{
+    (void)state;
+    sins_config_t cfg;
+    test_config_flat(&cfg);
+    static sins_state_t sp, sr, sc;
+    enum { N = 300, AT = 120 };
+    const struct { sins_model_t model; int beta; int axis; double value; } cases[] = {
+        {SINS_MODEL_DYNAMIC, 1, 2, 1.0}, {SINS_MODEL_DYNAMIC, 0, 1, 0.5},
+        {SINS_MODEL_DYNAMIC, 1, 0, 0.1}, {SINS_MODEL_STATIC, 1, 2, 1.0},
+        {SINS_MODEL_LINEAR, 1, 2, 1.0}};
+    for (unsigned c = 0; c < sizeof cases / sizeof cases[0]; ++c) {
+        cfg.model = cases[c].model;
+        /* the linear and static models read the angles at k alone: the culprit is the sample
+         * they solve; the solution before it, out before the culprit came in, does not read it
+         * (the same values as the rejected run, without its flag) */
+        const uint32_t first_flagged = (cases[c].model == SINS_MODEL_DYNAMIC) ? AT - 1u : AT;
+        assert_int_equal(sins_init(&sp, &cfg), SINS_OK);
+        assert_int_equal(sins_init(&sr, &cfg), SINS_OK);
+        assert_int_equal(sins_init(&sc, &cfg), SINS_OK);
+        uint32_t seen = 0u;
+        double w_max = 0.0, f_max = 0.0, dv_clean = 0.0, diff = 0.0;
+        for (int k = 0; k < N; ++k) {
+            const sins_sample_t clean = smooth_sample(k);
+            sins_sample_t spike = clean, range = clean;
+            if (k == AT) {
+                sins_real_t *x = cases[c].beta ? spike.beta_rad : spike.phi_rad;
+                sins_real_t *y = cases[c].beta ? range.beta_rad : range.phi_rad;
+                x[cases[c].axis] = (sins_real_t)cases[c].value;
+                y[cases[c].axis] = SINS_R(2.0);
+            }
+            sins_solution_t a, b, o;
+            const int ra = sins_step(&sp, &spike, &a), rb = sins_step(&sr, &range, &b);
+            (void)sins_step(&sc, &clean, &o);
+            assert_int_equal(ra, rb);
+            if (ra != 1) {
+                continue;
+            }
+            seen |= a.status;
+            if (a.k != first_flagged - 1u || cases[c].model == SINS_MODEL_DYNAMIC) {
+                assert_int_equal(a.status & ~SINS_ST_IMPLAUSIBLE, b.status);
+            } else {
+                assert_int_equal(a.status, b.status & ~SINS_ST_INPUT_REJECTED);
+            }
+            assert_int_equal((a.status & SINS_ST_IMPLAUSIBLE) != 0,
+                             a.k >= first_flagged && a.k <= AT + 1u);
+            for (int j = 0; j < 3; ++j) {
+                diff = fmax(diff, fabs((double)(a.omega_body_radps[j] - b.omega_body_radps[j])));
+                diff = fmax(diff, fabs((double)(a.W_body_mps2[j] - b.W_body_mps2[j])));
+                diff = fmax(diff, fabs((double)(sins_acc_value(&a.V_launch_mps[j])
+                                                - sins_acc_value(&b.V_launch_mps[j]))));
+                diff = fmax(diff, fabs((double)(sins_acc_value(&a.R_launch_m[j])
+                                                - sins_acc_value(&b.R_launch_m[j]))));
+                w_max = fmax(w_max, fabs((double)a.omega_body_radps[j]));
+                f_max = fmax(f_max, fabs((double)a.W_body_mps2[j]));
+                dv_clean = fmax(dv_clean, fabs((double)(sins_acc_value(&a.V_launch_mps[j])
+                                                        - sins_acc_value(&o.V_launch_mps[j]))));
+            }
+            diff = fmax(diff, fabs((double)(a.pitch_rad - b.pitch_rad)));
+            diff = fmax(diff, fabs((double)(a.yaw_rad - b.yaw_rad)));
+            diff = fmax(diff, fabs((double)(a.roll_rad - b.roll_rad)));
+        }
+        print_message("model %d, implausible %s[%d] = %g rad: max |omega| %.3g rad/s, |W| %.3g "
+                      "m/s^2, |dV| against the clean run %.3g m/s, against the rejected run %.3g\n",
+                      cases[c].model, cases[c].beta ? "beta" : "phi", cases[c].axis,
+                      cases[c].value, w_max, f_max,
+                      dv_clean, diff);
+        assert_true(seen & SINS_ST_IMPLAUSIBLE);
+        assert_true(diff == 0.0);
+        assert_int_equal(sp.counters.implausible, 1u);
+        assert_int_equal(sp.counters.input_rejected, 1u);
+        assert_int_equal(sr.counters.implausible, 0u);
+        assert_true(w_max <= (double)cfg.omega_max_radps && f_max <= (double)cfg.force_max_mps2);
+        /* the extrapolated sample costs what extrapolation costs: measured 5.3e-6 m/s (double) */
+        assert_true(dv_clean < TOL(1e-4, 1e-3));
+    }
+}
+
+/* The limits' defaults are the documented derivation from the instruments (computed here in
+ * double from the default parameters), the three are refused when not positive and finite, and
+ * raising one lets through what only it caught: in the linear model (whose readings can never
+ * pass the rate and force limits: 17.7 rad/s and 65 m/s^2 at angle_max) a 1 rad gyro sample
+ * is caught by the Newton-step check alone (a step of 11.8 rad/s in 1 ms). A 0.05 rad sample
+ * in the dynamic model (a 0.032 rad spike on the motion) is caught one solution late: the
+ * solution before reads a 7.0 rad/s step, just within wdot_max h = 7.1 rad/s (the detection
+ * threshold, docs/equations.md); the solutions after are flagged. */
+static void test_plausibility_limits_defaults_and_effect(void **state)
+{
+    (void)state;
+    sins_config_t cfg;
+    sins_config_default(&cfg);
+    double kc = 0.0, ky = 0.0, wn = 0.0;
+    for (int i = 0; i < 3; ++i) {
+        const sins_gyro_param_t *g = &cfg.params.gyro[i];
+        const sins_accel_param_t *a = &cfg.params.accel[i];
+        kc = fmax(kc, (double)g->C / (double)g->H);
+        ky = fmax(ky, (double)a->ky / ((double)a->m * (double)a->L));
+        wn = fmax(wn, sqrt((double)g->C / (double)g->B));
+    }
+    const double th = (double)cfg.angle_max_rad;
+    ASSERT_NEAR(cfg.omega_max_radps, 1.5 * kc * th, 1.5 * kc * th * TOL(1e-15, 1e-6));
+    ASSERT_NEAR(cfg.force_max_mps2, 1.5 * ky * th, 1.5 * ky * th * TOL(1e-15, 1e-6));
+    ASSERT_NEAR(cfg.wdot_max_radps2, 1.5 * kc * th * wn, 1.5 * kc * th * wn * TOL(1e-15, 1e-6));
+    ASSERT_NEAR(cfg.omega_max_radps, 26.58, 0.01);
+    ASSERT_NEAR(cfg.force_max_mps2, 97.5, 0.01);
+    ASSERT_NEAR(cfg.wdot_max_radps2, 7122.6, 0.1);
+    static sins_state_t st;
+    const sins_real_t bad[] = {SINS_R(0.0), SINS_R(-1.0), SINS_R(NAN), SINS_R(INFINITY)};
+    for (int f = 0; f < 3; ++f) {
+        for (size_t b = 0; b < sizeof bad / sizeof bad[0]; ++b) {
+            sins_config_t c = cfg;
+            sins_real_t *p = (f == 0) ? &c.omega_max_radps
+                           : (f == 1) ? &c.force_max_mps2 : &c.wdot_max_radps2;
+            *p = bad[b];
+            assert_int_equal(sins_init(&st, &c), SINS_E_CONFIG);
+        }
+    }
+    /* limits follow the instruments: a stiffer gyro (C x 2) doubles the rate limit */
+    sins_config_t stiff = cfg;
+    for (int i = 0; i < 3; ++i) {
+        stiff.params.gyro[i].C *= SINS_R(2.0);
+    }
+    sins_config_limits_from_params(&stiff);
+    ASSERT_NEAR(stiff.omega_max_radps, 2.0 * (double)cfg.omega_max_radps, 1e-4);
+    for (int lift = 0; lift < 2; ++lift) {
+        sins_config_t c;
+        test_config_flat(&c);
+        c.model = SINS_MODEL_LINEAR;
+        if (lift) {
+            c.wdot_max_radps2 = SINS_R(1e30);
+        }
+        assert_int_equal(sins_init(&st, &c), SINS_OK);
+        uint32_t seen = 0u;
+        for (int k = 0; k < 200; ++k) {
+            sins_sample_t s = smooth_sample(k);
+            if (k == 120) {
+                s.beta_rad[0] = SINS_R(1.0);
+            }
+            sins_solution_t o;
+            if (sins_step(&st, &s, &o) == 1) {
+                seen |= o.status;
+            }
+        }
+        assert_int_equal((seen & SINS_ST_IMPLAUSIBLE) != 0, !lift);
+        assert_int_equal(st.counters.implausible, lift ? 0u : 1u);
+    }
+    test_config_flat(&cfg);
+    assert_int_equal(sins_init(&st, &cfg), SINS_OK);
+    uint32_t seen = 0u;
+    for (int k = 0; k < 200; ++k) {
+        sins_sample_t s = smooth_sample(k);
+        if (k == 120) {
+            s.beta_rad[0] = SINS_R(0.05);
+        }
+        sins_solution_t o;
+        if (sins_step(&st, &s, &o) == 1) {
+            seen |= o.status;
+        }
+    }
+    assert_true(seen & SINS_ST_IMPLAUSIBLE);
+}
+
 /* The first m samples of the stream lost: the window starts at the first good sample (as after a
  * held gap) and the navigation state is held at the initial one until then (zero angles would
  * read free fall). With constant angles the head-lost run is the clean run m - 1 samples later:
@@ -718,6 +903,8 @@ int main(void)
         cmocka_unit_test(test_newton_iteration_bound_sets_flag),
         cmocka_unit_test(test_bad_samples_are_flagged_and_never_propagate_nan),
         cmocka_unit_test(test_lost_head_of_stream_restarts_the_window),
+        cmocka_unit_test(test_implausible_sample_is_rejected_like_an_out_of_range_one),
+        cmocka_unit_test(test_plausibility_limits_defaults_and_effect),
         cmocka_unit_test(test_invalid_configuration_is_rejected),
     };
     return cmocka_run_group_tests_name("inversion_" SINS_REAL_NAME, tests, NULL, NULL);

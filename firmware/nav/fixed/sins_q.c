@@ -345,28 +345,28 @@ static int angle_ok(const sins_q_state_t *st, int32_t x)
 }
 
 /* What window_push changes, kept to push a sample again as rejected (sins.c). */
-typedef struct {
-    int32_t beta_win[3][3], phi_win[3][3];
-    uint32_t win_flags[3];
-    uint64_t bad_run, head_lost;
-} window_saved_t;
-
-static void window_save(const sins_q_state_t *st, window_saved_t *w)
+static void window_save(const sins_q_state_t *st, sins_q_window_saved_t *w)
 {
     memcpy(w->beta_win, st->beta_win, sizeof w->beta_win);
     memcpy(w->phi_win, st->phi_win, sizeof w->phi_win);
     memcpy(w->win_flags, st->win_flags, sizeof w->win_flags);
     w->bad_run = st->bad_run;
     w->head_lost = st->head_lost;
+    w->samples_missing = st->counters.samples_missing;
+    w->input_rejected = st->counters.input_rejected;
+    w->implausible = st->counters.implausible;
 }
 
-static void window_restore(sins_q_state_t *st, const window_saved_t *w)
+static void window_restore(sins_q_state_t *st, const sins_q_window_saved_t *w)
 {
     memcpy(st->beta_win, w->beta_win, sizeof w->beta_win);
     memcpy(st->phi_win, w->phi_win, sizeof w->phi_win);
     memcpy(st->win_flags, w->win_flags, sizeof w->win_flags);
     st->bad_run = w->bad_run;
     st->head_lost = w->head_lost;
+    st->counters.samples_missing = w->samples_missing;
+    st->counters.input_rejected = w->input_rejected;
+    st->counters.implausible = w->implausible;
 }
 
 /* reject != 0 (SINS_ST_IMPLAUSIBLE) rejects an in-range sample; returns 1 if it was taken. */
@@ -930,6 +930,35 @@ static uint32_t window_flags(const sins_q_state_t *st, int have3)
 
 /* ---- API ---------------------------------------------------------------------------------- */
 
+/* sins.c reject_newest_read(): the dynamic model reads the sample just pushed last, the
+ * linear and static models the one pushed a call earlier. */
+static int reject_newest_read(sins_q_state_t *st, const sins_q_sample_t *in, int taken,
+                              sins_q_window_saved_t *saved)
+{
+    static const sins_q_sample_t implausible = {{0}, {0}, 0};
+    if (st->cfg.model == SINS_MODEL_DYNAMIC) {
+        if (!taken) {
+            return 0;
+        }
+        window_restore(st, saved);
+        st->n_in--;
+        (void)window_push(st, in, SINS_ST_IMPLAUSIBLE);
+        st->n_in++;
+        return 1;
+    }
+    if (st->win_flags[1] != 0u) {
+        return 0;
+    }
+    window_restore(st, &st->win_last);
+    st->n_in -= 2u;
+    (void)window_push(st, &implausible, SINS_ST_IMPLAUSIBLE);
+    st->n_in++;
+    window_save(st, saved);
+    (void)window_push(st, in, 0u);
+    st->n_in++;
+    return 1;
+}
+
 int sins_q_step(sins_q_state_t *st, const sins_q_sample_t *in, sins_q_solution_t *out)
 {
     if (st == NULL || in == NULL || out == NULL) {
@@ -938,12 +967,13 @@ int sins_q_step(sins_q_state_t *st, const sins_q_sample_t *in, sins_q_solution_t
     if (st->cfg.dt_s <= 0 || st->finished) {
         return SINS_E_STATE;
     }
-    window_saved_t saved;
+    sins_q_window_saved_t saved;
     window_save(st, &saved);
     const int taken = window_push(st, in, 0u);
     st->n_in++;
     st->counters.samples_in++;
     if (st->n_in < 2u) {
+        st->win_last = saved;
         return 0;
     }
     const uint64_t k = st->n_in - 2u;
@@ -952,12 +982,8 @@ int sins_q_step(sins_q_state_t *st, const sins_q_sample_t *in, sins_q_solution_t
     int first = (k == 0u) || head;
     q_inversion_t r;
     invert(st, 1, have3, first, &r);
-    if (!plausible(st, &r, first)) {
-        if (taken) { /* the newest sample is the culprit: rejected, solved again (sins.c) */
-            window_restore(st, &saved);
-            st->n_in--;
-            (void)window_push(st, in, SINS_ST_IMPLAUSIBLE);
-            st->n_in++;
+    if (!plausible(st, &r, first)) { /* the culprit rejected and solved again, or held */
+        if (reject_newest_read(st, in, taken, &saved)) {
             head = head_of_stream(st, k);
             first = (k == 0u) || head;
             invert(st, 1, have3, first, &r);
@@ -966,6 +992,7 @@ int sins_q_step(sins_q_state_t *st, const sins_q_sample_t *in, sins_q_solution_t
             hold_implausible(st, &r);
         }
     }
+    st->win_last = saved;
     const uint32_t startup = (first || !have3) ? SINS_ST_STARTUP : 0u;
     commit(st, k, head, first, window_flags(st, have3) | r.status | startup, &r, out);
     return 1;

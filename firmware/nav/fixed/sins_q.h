@@ -120,6 +120,14 @@ typedef struct {
 } sins_q_solution_t;
 
 /* ---- State (caller-owned; treat as opaque) ------------------------------------------------ */
+/* What pushing a sample changes in the window (sins.h sins_window_saved_t). */
+typedef struct {
+    int32_t beta_win[3][3], phi_win[3][3];
+    uint32_t win_flags[3];
+    uint64_t bad_run, head_lost;
+    uint32_t samples_missing, input_rejected, implausible;
+} sins_q_window_saved_t;
+
 typedef struct {
     sins_q_config_t cfg;
     int32_t inv_h_hz;        /* 1/dt, Q16 */
@@ -144,6 +152,7 @@ typedef struct {
     int32_t omega_ie_L[3];       /* SINS_Q_EARTH_RATE_FRAC */
     sins_counters_t counters;
     uint32_t saturated;          /* solutions with SINS_ST_SATURATED */
+    sins_q_window_saved_t win_last; /* the window before the last push (sins.h) */
 } sins_q_state_t;
 
 /* ---- API: as sins.h ----------------------------------------------------------------------- */
