@@ -284,6 +284,12 @@ static void test_defaults_match_the_float_defaults(void **state)
     assert_int_equal(q.model, c.model);
     assert_int_equal(q.gravity, c.gravity);
     assert_int_equal(q.earth_rotation, c.earth_rotation);
+    /* the plausibility limits: sins_config_limits_from_params() of the same instruments */
+    assert_true(llabs(q.omega_max_radps - llround(ldexp(c.omega_max_radps, SINS_Q_RATE_FRAC))) <= 1);
+    assert_true(llabs(q.force_max_mps2 - llround(ldexp(c.force_max_mps2, SINS_Q_FORCE_FRAC))) <= 1);
+    assert_true(fabs(qd(q.wdot_max_radps2, SINS_Q_WDOT_FRAC) / c.wdot_max_radps2 - 1.0) < 1e-9);
+    /* below the formats' saturation (32 rad/s, 128 m/s^2): a clamped value is implausible */
+    assert_true(q.omega_max_radps < INT32_MAX && q.force_max_mps2 < INT32_MAX);
 }
 
 static void test_invalid_config_rejected(void **state)
@@ -294,7 +300,7 @@ static void test_invalid_config_rejected(void **state)
     sins_q_config_default(&c);
     assert_int_equal(sins_q_init(&st, &c), SINS_OK);
     assert_int_equal(sins_q_init(NULL, &c), SINS_E_ARG);
-    for (int n = 0; n < 14; ++n) {
+    for (int n = 0; n < 17; ++n) {
         sins_q_config_default(&c);
         switch (n) {
         case 0: c.gyro[1].kC = 0; break;
@@ -310,6 +316,9 @@ static void test_invalid_config_rejected(void **state)
         case 10: c.acc_det_min = Q_ONE30; break;
         case 11: c.earth_rotation = 2; break;
         case 12: c.gyro[0].kB = INT32_MAX; break; /* B/(H dt) >= 1.5: Newton's Jacobian overflows */
+        case 13: c.omega_max_radps = 0; break;
+        case 14: c.force_max_mps2 = -1; break;
+        case 15: c.wdot_max_radps2 = 0; break;
         default: c.yaw_rad = q28(1.6); break;
         }
         assert_int_equal(sins_q_init(&st, &c), SINS_E_CONFIG);
@@ -495,6 +504,99 @@ static void test_lost_head_of_stream_restarts_the_window(void **state)
     }
 }
 
+/* ---- implausible results: the policy and bit of the float cores (issue 15, defect 6) ----- */
+
+/* The smooth motion of test_inversion.c's smooth_sample, quantised to 2^-18 rad. */
+static double smooth_angle(int k, int ch)
+{
+    const double t = 1e-3 * k;
+    const int j = ch % 3;
+    const double x = (ch < 3) ? 0.05 * sin(3.0 * t + j) + 0.01 * j
+                              : 0.1 * cos(2.0 * t + 0.5 * j) - (j == 0 ? 0.2268 : 0.0);
+    return ldexp(nearbyint(ldexp(x, 18)), -18);
+}
+
+/* A single in-range sample the instruments cannot have produced (the cases of
+ * test_implausible_sample_is_rejected_like_an_out_of_range_one): the fixed core flags it
+ * SINS_ST_IMPLAUSIBLE on the same solutions as the double core, rejects it (its solutions are
+ * those of the same stream with the sample out of range, bit for bit) and stays within
+ * 1e-6 rad/s and 1e-5 m/s^2 of the double core on every solution. Before, the fixed core only
+ * saturated (rates clamped at 32 rad/s, flagged 0x102) and integrated the clamped values. */
+static void test_implausible_sample_like_the_float_core(void **state)
+{
+    (void)state;
+    static sins_state_t sd;
+    static sins_q_state_t sq, sr;
+    enum { N = 300, AT = 120 };
+    const struct { sins_model_t model; int ch; double value; } cases[] = {
+        {SINS_MODEL_DYNAMIC, 2, 1.0}, {SINS_MODEL_DYNAMIC, 4, 0.5}, {SINS_MODEL_DYNAMIC, 0, 0.1},
+        {SINS_MODEL_STATIC, 2, 1.0}, {SINS_MODEL_LINEAR, 2, 1.0}};
+    for (unsigned c = 0; c < sizeof cases / sizeof cases[0]; ++c) {
+        sins_config_t dc;
+        sins_q_config_t qc;
+        sins_config_default(&dc);
+        sins_q_config_default(&qc);
+        dc.model = qc.model = cases[c].model;
+        dc.gravity = qc.gravity = SINS_GRAVITY_FLAT;
+        dc.earth_rotation = qc.earth_rotation = 0;
+        assert_int_equal(sins_init(&sd, &dc), SINS_OK);
+        assert_int_equal(sins_q_init(&sq, &qc), SINS_OK);
+        assert_int_equal(sins_q_init(&sr, &qc), SINS_OK);
+        uint32_t seen = 0u;
+        double ew = 0.0, ef = 0.0;
+        long long diff = 0;
+        for (int k = 0; k < N; ++k) {
+            sins_sample_t a = {{0}, {0}, 0};
+            sins_q_sample_t b = {{0}, {0}, 0};
+            for (int ch = 0; ch < 6; ++ch) {
+                const double x = (k == AT && ch == cases[c].ch) ? cases[c].value : smooth_angle(k, ch);
+                sins_real_t *pa = (ch < 3) ? &a.beta_rad[ch] : &a.phi_rad[ch - 3];
+                int32_t *pb = (ch < 3) ? &b.beta_rad[ch] : &b.phi_rad[ch - 3];
+                *pa = x;
+                *pb = q28(x);
+            }
+            sins_q_sample_t r = b;
+            if (k == AT) {
+                int32_t *pr = (cases[c].ch < 3) ? &r.beta_rad[cases[c].ch] : &r.phi_rad[cases[c].ch - 3];
+                *pr = q28(2.0);
+            }
+            sins_solution_t o;
+            sins_q_solution_t p, pr;
+            const int r1 = sins_step(&sd, &a, &o), r2 = sins_q_step(&sq, &b, &p);
+            assert_int_equal(r1, r2);
+            assert_int_equal(sins_q_step(&sr, &r, &pr), r2);
+            if (r1 != 1) {
+                continue;
+            }
+            seen |= p.status;
+            const uint32_t mask = ~(SINS_ST_NEWTON_NOCONV | SINS_ST_SATURATED);
+            assert_int_equal(o.status & mask, p.status & mask);
+            if (p.k + 1u != AT || cases[c].model == SINS_MODEL_DYNAMIC) {
+                assert_int_equal(p.status & ~SINS_ST_IMPLAUSIBLE, pr.status);
+            }
+            for (int j = 0; j < 3; ++j) {
+                ew = fmax(ew, fabs(o.omega_body_radps[j] - qd(p.omega_body_radps[j], SINS_Q_RATE_FRAC)));
+                ef = fmax(ef, fabs(o.W_body_mps2[j] - qd(p.W_body_mps2[j], SINS_Q_FORCE_FRAC)));
+                diff = llmax(diff, llabs((long long)p.omega_body_radps[j] - pr.omega_body_radps[j]));
+                diff = llmax(diff, llabs((long long)p.W_body_mps2[j] - pr.W_body_mps2[j]));
+                diff = llmax(diff, llabs((long long)(p.V_launch_mps[j] - pr.V_launch_mps[j])));
+                diff = llmax(diff, llabs((long long)(p.R_launch_m[j] - pr.R_launch_m[j])));
+                assert_true(llabs(p.omega_body_radps[j]) <= qc.omega_max_radps);
+                assert_true(llabs(p.W_body_mps2[j]) <= qc.force_max_mps2);
+            }
+        }
+        print_message("model %d, implausible channel %d = %g rad: fixed vs double %.3g rad/s, "
+                      "%.3g m/s^2; vs the rejected run %lld LSB\n", cases[c].model, cases[c].ch,
+                      cases[c].value, ew, ef, diff);
+        assert_true(seen & SINS_ST_IMPLAUSIBLE);
+        assert_int_equal(sq.counters.implausible, 1u);
+        assert_int_equal(sd.counters.implausible, 1u);
+        assert_int_equal(diff, 0);
+        ASSERT_LE(ew, 1e-6);
+        ASSERT_LE(ef, 1e-5);
+    }
+}
+
 static void test_quaternion_stays_unit(void **state)
 {
     (void)state;
@@ -541,6 +643,7 @@ int main(void)
         cmocka_unit_test(test_bad_samples_flagged_like_the_float_core),
         cmocka_unit_test(test_lost_head_of_stream_restarts_the_window),
         cmocka_unit_test(test_quaternion_stays_unit),
+        cmocka_unit_test(test_implausible_sample_like_the_float_core),
     };
     return cmocka_run_group_tests_name("fixed point (sins_q)", tests, NULL, NULL);
 }
