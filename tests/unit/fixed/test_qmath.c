@@ -597,6 +597,61 @@ static void test_implausible_sample_like_the_float_core(void **state)
     }
 }
 
+/* The fixed twin of test_sample_index_runs_through_2_pow_32 (test_nav.c): through 2^32 by
+ * sins_q_test_set_sample_count(), no solution lost, the 64-bit index contiguous, every
+ * solution bit for bit that of the run without the jump. */
+static void test_sample_index_runs_through_2_pow_32(void **state)
+{
+    (void)state;
+    static sins_q_state_t a, b;
+    sins_q_config_t c;
+    sins_q_config_default(&c);
+    enum { N = 60, JUMP_AT = 20 };
+    const uint64_t jump_to = (UINT64_C(1) << 32) - 10u, shift = jump_to - JUMP_AT;
+    assert_int_equal(sins_q_init(&a, &c), SINS_OK);
+    assert_int_equal(sins_q_init(&b, &c), SINS_OK);
+    uint64_t next = 0;
+    int solutions = 0, crossed = 0;
+    for (int k = 0; k < N; ++k) {
+        sins_q_sample_t s = {{0}, {0}, 0};
+        for (int j = 0; j < 3; ++j) {
+            s.beta_rad[j] = q28(0.02 * sin(5.0e-3 * k + j));
+            s.phi_rad[j] = q28(0.05 * cos(3.0e-3 * k + j) - (j == 0 ? 0.2268 : 0.0));
+        }
+        if (k == JUMP_AT) {
+            assert_int_equal(sins_q_test_set_sample_count(&b, jump_to), SINS_OK);
+            next = jump_to - 1u;
+        }
+        sins_q_solution_t oa, ob;
+        const int ra = sins_q_step(&a, &s, &oa), rb = sins_q_step(&b, &s, &ob);
+        assert_int_equal(ra, rb);
+        if (rb != 1) {
+            continue;
+        }
+        ++solutions;
+        assert_true(ob.k == next);
+        assert_true(ob.k == oa.k + (k >= JUMP_AT ? shift : 0u));
+        crossed += (ob.k == (UINT64_C(1) << 32));
+        ++next;
+        assert_true(ob.status == oa.status && ob.newton_iter == oa.newton_iter);
+        assert_true(memcmp(ob.omega_body_radps, oa.omega_body_radps, sizeof ob.omega_body_radps) == 0);
+        assert_true(memcmp(ob.W_body_mps2, oa.W_body_mps2, sizeof ob.W_body_mps2) == 0);
+        assert_true(memcmp(ob.V_launch_mps, oa.V_launch_mps, sizeof ob.V_launch_mps) == 0);
+        assert_true(memcmp(ob.R_launch_m, oa.R_launch_m, sizeof ob.R_launch_m) == 0);
+        assert_true(ob.pitch_rad == oa.pitch_rad && ob.yaw_rad == oa.yaw_rad
+                    && ob.roll_rad == oa.roll_rad && ob.lat_rad == oa.lat_rad
+                    && ob.lon_rad == oa.lon_rad && ob.h_m == oa.h_m);
+    }
+    assert_int_equal(solutions, N - 1);
+    assert_int_equal(crossed, 1);
+    assert_int_equal(sins_q_test_set_sample_count(&b, 5u), SINS_E_ARG);
+    assert_int_equal(sins_q_test_set_sample_count(NULL, 5u), SINS_E_ARG);
+    sins_q_solution_t o;
+    assert_int_equal(sins_q_finish(&b, &o), 1);
+    assert_true(o.k == next);
+    assert_int_equal(sins_q_test_set_sample_count(&b, UINT64_MAX), SINS_E_STATE);
+}
+
 static void test_quaternion_stays_unit(void **state)
 {
     (void)state;
@@ -644,6 +699,7 @@ int main(void)
         cmocka_unit_test(test_lost_head_of_stream_restarts_the_window),
         cmocka_unit_test(test_quaternion_stays_unit),
         cmocka_unit_test(test_implausible_sample_like_the_float_core),
+        cmocka_unit_test(test_sample_index_runs_through_2_pow_32),
     };
     return cmocka_run_group_tests_name("fixed point (sins_q)", tests, NULL, NULL);
 }

@@ -511,6 +511,35 @@ static void test_staged_timing_waits_for_apply(void **state)
     assert_int_equal(node.rate_hz, 1000u);
 }
 
+/* The sample index through 2^32 (49.7 days at 1 kHz; issue 15, defect 7): the core counts in
+ * 64 bits, NAV_STATUS carries the index modulo 2^32, so it runs on 0xFFFFFFFF, 0, 1 with no
+ * solution lost (before, the core re-primed at the wrap: 2 solutions lost, the index jumped to
+ * 0). Reached by the core's test hook and the node's own index set to the same count. */
+static void test_sample_index_wraps_on_the_wire(void **state)
+{
+    (void)state;
+    init_frames(50.0, 1000, 0);
+    assert_int_equal(cmd(NODE_CMD_INIT_APPLY), NODE_OK);
+    assert_int_equal(cmd(NODE_CMD_START), NODE_OK);
+    uint32_t next = 0;
+    for (uint32_t k = 0; k < 32; ++k) {
+        send_sample(k, 1, 1);
+        (void)drain_status(&next);
+    }
+    const uint32_t to = 0xFFFFFFF0u; /* the same sequence number (k & 15) as sample 32 */
+    assert_int_equal(sins_test_set_sample_count(&node.nav, to), SINS_OK);
+    node.k_next = to;
+    next = to - 1u; /* the last sample stepped is now sample to - 1 */
+    int n = 0;
+    for (uint32_t k = to; k != 24u; ++k) { /* 0xFFFFFFF0 .. 0xFFFFFFFF, 0 .. 23 */
+        send_sample(k, 1, 1);
+        n += drain_status(&next);
+    }
+    assert_int_equal(n, 40);
+    assert_int_equal(next, 23u);
+    assert_int_equal(node.c.missing + node.c.dup + node.c.ooo, 0u);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -525,6 +554,7 @@ int main(void)
         cmocka_unit_test_setup(test_realtime_frames_delivered_late_keep_their_sample, setup),
         cmocka_unit_test_setup(test_realtime_ticks_do_not_drift, setup),
         cmocka_unit_test_setup(test_staged_timing_waits_for_apply, setup),
+        cmocka_unit_test_setup(test_sample_index_wraps_on_the_wire, setup),
     };
     return cmocka_run_group_tests_name("node_" SINS_REAL_NAME, tests, NULL, NULL);
 }
