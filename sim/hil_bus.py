@@ -256,6 +256,8 @@ class _Collector:
             self.table.update(decode_signals(msg, ndata[one]))
         if "missing_count" in self.table:  # the sets in the order sent
             self.table["missing_count"] = unwrap_counts(self.table["missing_count"])
+        if "sample_index" in self.table:  # the core's 64-bit index, modulo 2^32 on the wire
+            self.table["sample_index"] = unwrap_counts(self.table["sample_index"], 32)
         first = np.unique(set_no[keep], return_index=True)[1]
         self.first_times = ts[at][keep][first]
 
@@ -537,7 +539,7 @@ def run(
                         msg = plant.recv(2.0)
                         if msg is None:
                             raise TimeoutError(f"lockstep: no solution for sample {k - 1}")
-                        if col.feed(msg) == k - 1:
+                        if col.feed(msg) == (k - 1) % (1 << 32):  # the index modulo 2^32
                             break
         else:
             # one thread: send on the sample clock, receive in between (no GIL contention);

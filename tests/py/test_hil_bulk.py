@@ -160,3 +160,19 @@ def test_collector_unwraps_missing_count() -> None:
     want = [k for k in range(30) if k != 17]
     assert col.table["sample_index"].tolist() == want
     assert col.table["missing_count"].tolist() == true[want].tolist()
+
+
+def test_collector_unwraps_the_sample_index() -> None:
+    """NAV_STATUS carries the node's 64-bit sample index modulo 2^32 (49.7 days at 1 kHz): the
+    collector reads it on through the wrap like the other wrapped counters, not as a new run."""
+    start = (1 << 32) - 3
+    frames: list[tuple[int, bytes]] = []
+    for k in range(start, start + 6):
+        f = _solution_frames(k % (1 << 32), missing=0)
+        frames += f
+    col = hil_bus._Collector(_Plant())  # type: ignore[arg-type]
+    ids = np.array([f[0] for f in frames])
+    data = np.frombuffer(b"".join(f[1] for f in frames), np.uint8).reshape(-1, 8)
+    col.feed_arrays(ids, data, np.arange(ids.size) * 1e-3)
+    col.decode()
+    assert col.table["sample_index"].tolist() == list(range(start, start + 6))
