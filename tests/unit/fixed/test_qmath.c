@@ -652,6 +652,74 @@ static void test_sample_index_runs_through_2_pow_32(void **state)
     assert_int_equal(sins_q_test_set_sample_count(&b, UINT64_MAX), SINS_E_STATE);
 }
 
+/* The fixed twin of test_gap_on_moving_angles_follows_the_policy (test_inversion.c): gaps of
+ * 1, 2, 3 and 6 samples in a ramp and a sinusoid, every model; the run with the gap equals, bit
+ * for bit, the run fed the policy's angles (extrapolated for 2 samples, x_n = 2 x_{n-1} -
+ * x_{n-2}, then held), SINS_ST_SAMPLE_MISSING on exactly the solutions whose window holds a gap
+ * sample; up to the restart after a held gap, to the end for the others. */
+static void test_gap_on_moving_angles_follows_the_policy(void **state)
+{
+    (void)state;
+    static sins_q_state_t sg, sf;
+    enum { N = 100, G = 40 };
+    const int gaps[] = {1, 2, 3, 6};
+    const sins_model_t models[] = {SINS_MODEL_LINEAR, SINS_MODEL_STATIC, SINS_MODEL_DYNAMIC};
+    int compared = 0;
+    for (int sine = 0; sine < 2; ++sine) {
+        for (unsigned gi = 0; gi < sizeof gaps / sizeof gaps[0]; ++gi) {
+            for (unsigned mi = 0; mi < sizeof models / sizeof models[0]; ++mi) {
+                const int L = gaps[gi];
+                sins_q_config_t c;
+                sins_q_config_default(&c);
+                c.model = models[mi];
+                assert_int_equal(sins_q_init(&sg, &c), SINS_OK);
+                assert_int_equal(sins_q_init(&sf, &c), SINS_OK);
+                int64_t xf[N][6];
+                for (int n = 0; n < N; ++n) {
+                    for (int ch = 0; ch < 6; ++ch) {
+                        const double x = sine ? 0.1 * sin(0.05 * n + ch) + (ch == 3 ? -0.2268 : 0.0)
+                                              : -0.05 + 1e-4 * (ch + 1) * n + (ch == 3 ? -0.2268 : 0.0);
+                        const int r = n - G + 1;
+                        xf[n][ch] = (r < 1 || r > L) ? q28(ldexp(nearbyint(ldexp(x, 18)), -18))
+                                  : (r <= 2) ? 2 * xf[n - 1][ch] - xf[n - 2][ch] : xf[n - 1][ch];
+                    }
+                }
+                const uint64_t last = (L > 2) ? (uint64_t)(G + L - 2) : (uint64_t)N;
+                for (int n = 0; n < N; ++n) {
+                    sins_q_sample_t a = {{0}, {0}, 0};
+                    for (int j = 0; j < 3; ++j) {
+                        a.beta_rad[j] = (int32_t)xf[n][j];
+                        a.phi_rad[j] = (int32_t)xf[n][3 + j];
+                    }
+                    const sins_q_sample_t b = a;
+                    a.missing = (n >= G && n < G + L);
+                    if (a.missing) {
+                        a.beta_rad[0] = INT32_MAX; /* never read */
+                    }
+                    sins_q_solution_t og, of;
+                    const int rg = sins_q_step(&sg, &a, &og), rf = sins_q_step(&sf, &b, &of);
+                    assert_int_equal(rg, rf);
+                    if (rg != 1 || og.k > last) {
+                        continue;
+                    }
+                    const int touched = (og.k + 1u >= G) && (og.k <= (uint64_t)(G + L));
+                    assert_int_equal(og.status, of.status | (touched ? SINS_ST_SAMPLE_MISSING : 0u));
+                    assert_true(memcmp(og.omega_body_radps, of.omega_body_radps,
+                                       sizeof og.omega_body_radps) == 0);
+                    assert_true(memcmp(og.W_body_mps2, of.W_body_mps2, sizeof og.W_body_mps2) == 0);
+                    assert_true(memcmp(og.V_launch_mps, of.V_launch_mps, sizeof og.V_launch_mps) == 0);
+                    assert_true(memcmp(og.R_launch_m, of.R_launch_m, sizeof og.R_launch_m) == 0);
+                    assert_true(og.pitch_rad == of.pitch_rad && og.yaw_rad == of.yaw_rad
+                                && og.roll_rad == of.roll_rad);
+                    ++compared;
+                }
+                assert_int_equal(sg.counters.samples_missing, (uint32_t)L);
+            }
+        }
+    }
+    print_message("gaps on a ramp and a sinusoid: %d solutions equal to the policy's\n", compared);
+}
+
 static void test_quaternion_stays_unit(void **state)
 {
     (void)state;
@@ -700,6 +768,7 @@ int main(void)
         cmocka_unit_test(test_quaternion_stays_unit),
         cmocka_unit_test(test_implausible_sample_like_the_float_core),
         cmocka_unit_test(test_sample_index_runs_through_2_pow_32),
+        cmocka_unit_test(test_gap_on_moving_angles_follows_the_policy),
     };
     return cmocka_run_group_tests_name("fixed point (sins_q)", tests, NULL, NULL);
 }
