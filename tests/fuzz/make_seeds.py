@@ -56,11 +56,32 @@ def step_q_seed(model: int, n: int) -> bytes:
     return out
 
 
+def step_faults_seed(n: int, q: bool) -> bytes:
+    """fuzz_step.c / fuzz_step_q.c: the dynamic model with dry friction (bytes 11-13 odd), a
+    gap of 8 samples (one record pushed 8 times), a 1 rad gyro spike (in range, implausible) and
+    an angle at the range's edge: the input classes of issue 15."""
+    out = bytes([2, 3]) + bytes([85] * 9) + bytes([33, 33, 33])
+    for k in range(n):
+        v = [-0.02 * math.sin(0.01 * k), 0.01, 0.0, -0.2268, 0.001, 0.0]
+        flag = 2 if q else 0  # the fixed target's in-range values as they are
+        if k == n // 4:
+            flag |= 1 | (3 << 3)  # missing, 8 times
+        if k == n // 2:
+            v[2] = 1.0  # a spike within angle_max: implausible
+        if k == 3 * n // 4:
+            flag |= 4 | (1 << 5)  # channel 1 at +angle_max
+        out += (struct.pack("<6i", *(round(x * 2**28) for x in v)) if q
+                else struct.pack("<6f", *v)) + bytes([flag])
+    return out
+
+
 def main() -> int:
     seeds = {
         "fuzz_node": {"lockstep": node_seed(False, 40), "realtime": node_seed(True, 40)},
-        "fuzz_step": {f"model{m}": step_seed(m, 30) for m in range(3)},
-        "fuzz_step_q": {f"model{m}": step_q_seed(m, 30) for m in range(3)},
+        "fuzz_step": {**{f"model{m}": step_seed(m, 30) for m in range(3)},
+                      "faults": step_faults_seed(40, False)},
+        "fuzz_step_q": {**{f"model{m}": step_q_seed(m, 30) for m in range(3)},
+                        "faults": step_faults_seed(40, True)},
         "fuzz_replay_csv": {
             "row": b"0.001,0.1,-0.2,3e-5,-0.2268,1e-3,0\n",
             "number": b"  -1.25e-3 \n",
