@@ -72,6 +72,10 @@ int replay_core_init(const sins_config_t *c)
     q.acc_det_min = q32(c->acc_det_min, SINS_Q_UNIT_FRAC, &ok);
     q.angle_max_rad = q32(c->angle_max_rad, SINS_Q_ANGLE_FRAC, &ok);
     q.stick_rate_radps = q32(c->stick_rate_radps, SINS_Q_ANGLE_D_FRAC, &ok);
+    /* the plausibility limits, clamped to the formats (a saturated value is beyond any limit) */
+    q.omega_max_radps = (int32_t)to_q(fmin(c->omega_max_radps, 31.9), SINS_Q_RATE_FRAC, 1.0, 2147483647.0, &ok);
+    q.force_max_mps2 = (int32_t)to_q(fmin(c->force_max_mps2, 127.9), SINS_Q_FORCE_FRAC, 1.0, 2147483647.0, &ok);
+    q.wdot_max_radps2 = (int32_t)to_q(fmin(c->wdot_max_radps2, 32767.0), SINS_Q_WDOT_FRAC, 1.0, 2147483647.0, &ok);
     /* newton_tol_radps keeps the fixed build's default: the float one is relative to its eps */
     return ok ? sins_q_init(&st, &q) : SINS_E_CONFIG;
 }
