@@ -745,7 +745,7 @@ int sins_step(sins_state_t *st, const sins_sample_t *in, sins_solution_t *out)
     const int have3 = (st->n_in >= 3u);
     int head = head_of_stream(st, k);
     int first = (k == 0u) || head;
-    inversion_t r;
+    inversion_t r = {{0}, {0}, 0u, 0u};
     invert(st, 1, have3, first, &r);
     if (!plausible(st, &r, first)) {
         /* the solution was plausible before the sample it reads last came in: that sample is
@@ -782,7 +782,7 @@ int sins_finish(sins_state_t *st, sins_solution_t *out)
     const uint64_t k = st->n_in - 1u;
     const int head = head_of_stream(st, k);
     const int first = (k == 0u) || head;
-    inversion_t r;
+    inversion_t r = {{0}, {0}, 0u, 0u};
     invert(st, 2, have3, first, &r);
     if (!plausible(st, &r, first)) { /* no later sample to solve again with: held */
         hold_implausible(st, &r);

@@ -980,7 +980,7 @@ int sins_q_step(sins_q_state_t *st, const sins_q_sample_t *in, sins_q_solution_t
     const int have3 = (st->n_in >= 3u);
     int head = head_of_stream(st, k);
     int first = (k == 0u) || head;
-    q_inversion_t r;
+    q_inversion_t r = {{0}, {0}, 0u, 0u, 0};
     invert(st, 1, have3, first, &r);
     if (!plausible(st, &r, first)) { /* the culprit rejected and solved again, or held */
         if (reject_newest_read(st, in, taken, &saved)) {
@@ -1014,7 +1014,7 @@ int sins_q_finish(sins_q_state_t *st, sins_q_solution_t *out)
     const uint64_t k = st->n_in - 1u;
     const int head = head_of_stream(st, k);
     const int first = (k == 0u) || head;
-    q_inversion_t r;
+    q_inversion_t r = {{0}, {0}, 0u, 0u, 0};
     invert(st, 2, have3, first, &r);
     if (!plausible(st, &r, first)) {
         hold_implausible(st, &r);
