@@ -4,25 +4,36 @@
 #include <math.h>
 #include <string.h>
 
+#include "hal_time.h"
 #include "sins_can.h"
 
 #define ANGLE_LSB (1.0 / 262144.0) /* 2^-18 rad */
 #define DEG_PER_RAD (180.0 / 3.14159265358979323846)
 #define HEALTH_EVERY 100u
 
-static int64_t q_round(double v, double scale, int64_t lo, int64_t hi)
+/* v / scale rounded to the signal's integer range [lo, hi]; a value beyond it (clipped) or not
+ * finite (sent as 0) sets *sat: the set's NAV_STATUS then carries NODE_FLAG_SATURATED. */
+static int64_t q_round(double v, double scale, int64_t lo, int64_t hi, int *sat)
 {
-    if (!(v == v)) { /* NaN: never on the wire; the core does not produce it */
+    if (!(v == v)) { /* NaN: never on the wire as a number */
+        *sat = 1;
         return 0;
     }
     const double r = v / scale;
-    if (r >= (double)hi) return hi;
-    if (r <= (double)lo) return lo;
-    return (int64_t)llround(r);
+    if (r > (double)hi + 0.5) {
+        *sat = 1;
+        return hi;
+    }
+    if (r < (double)lo - 0.5) {
+        *sat = 1;
+        return lo;
+    }
+    const int64_t q = (int64_t)llround(r);
+    return (q > hi) ? hi : (q < lo) ? lo : q; /* within half an LSB of the limit: not clipped */
 }
 
-#define Q32(v, s) ((int32_t)q_round((v), (s), INT32_MIN, INT32_MAX))
-#define Q21(v, s) ((int32_t)q_round((v), (s), -(1 << 20), (1 << 20) - 1))
+#define Q32(v, s) ((int32_t)q_round((v), (s), INT32_MIN, INT32_MAX, &sat))
+#define Q21(v, s) ((int32_t)q_round((v), (s), -(1 << 20), (1 << 20) - 1, &sat))
 
 static void send(sins_node_t *n, uint32_t id, const uint8_t data[8])
 {
@@ -66,6 +77,11 @@ void node_send_health(sins_node_t *n)
                                           (uint16_t)n->c.refused, (uint16_t)n->c.overrun};
     (void)sins_can_health_b_pack(d, &b, sizeof d);
     send(n, SINS_CAN_HEALTH_B_FRAME_ID, d);
+    const struct sins_can_health_c_t c = {(uint16_t)n->c.saturated, (uint16_t)n->c.future,
+                                          (uint16_t)n->c.breaks};
+    memset(d, 0, sizeof d);
+    (void)sins_can_health_c_pack(d, &c, sizeof d);
+    send(n, SINS_CAN_HEALTH_C_FRAME_ID, d);
 }
 
 /* NODE_EVENT: one timing fault as it happens (real-time mode), so that a log names each sample. */
@@ -79,9 +95,13 @@ static void send_event(sins_node_t *n, uint8_t code, uint32_t sample, uint32_t c
 
 static double accv(const sins_acc_t *a) { return (double)a->hi + (double)a->lo; }
 
-/* The output set of one solution: nine NAV_* frames, then NAV_STATUS (the set's delimiter). */
+/* The output set of one solution: nine NAV_* frames, then NAV_STATUS (the set's delimiter).
+ * A value beyond its signal's DBC range goes out clipped to the limit, and that set's
+ * NAV_STATUS carries NODE_FLAG_SATURATED (counted: saturated, HEALTH_C). Once a 0.8 rad gyro
+ * angle sent NAV_RATE -10.48576 rad/s for the core's -13.59 with no flag. */
 static void send_solution(sins_node_t *n, const sins_solution_t *s, uint32_t node_flags)
 {
+    int sat = 0;
     uint8_t d[8];
     memset(d, 0, sizeof d);
     const struct sins_can_nav_rate_t r = {Q21((double)s->omega_body_radps[0], 1e-5),
@@ -122,6 +142,10 @@ static void send_solution(sins_node_t *n, const sins_solution_t *s, uint32_t nod
                                              Q32((double)s->lon_rad, 2e-9)};
     (void)sins_can_nav_latlon_pack(d, &ll, 8);
     send(n, SINS_CAN_NAV_LATLON_FRAME_ID, d);
+    if (sat) {
+        node_flags |= NODE_FLAG_SATURATED;
+        n->c.saturated++;
+    }
     const struct sins_can_nav_status_t st = {s->k, (uint8_t)n->mode, (uint8_t)(node_flags & 15u),
                                              (uint8_t)(s->status & 0xFFu),
                                              (uint16_t)n->c.missing};
@@ -233,14 +257,24 @@ static int64_t rt_sample_of(const sins_node_t *n, uint64_t t_us, uint8_t seq)
  * lost): sample 0's tick is that many periods before the frame's stamp, sample seq's is the
  * stamp, and the samples before it are stepped missing at their deadlines. Anchoring on the
  * first complete sample instead took sample 16 for sample 0 when a frame of sample 0 was lost
- * (every sample after named 16 too early). Cost: O(1), one 32-bit division. */
+ * (every sample after named 16 too early). t_us is internal (NODE_T_BIAS_US on), so sample 0's
+ * tick is never before 0. Cost: O(1), one 32-bit division. */
 static void rt_start_clock(sins_node_t *n, uint64_t t_us, uint8_t seq)
 {
     const uint64_t back_us = (uint64_t)((uint32_t)(seq & 15u) * 1000000u / n->rate_hz);
     n->ticking = 1;
     n->tick_rem = 0u;
-    n->t_tick_us = (t_us > back_us) ? t_us - back_us : 0u;
+    n->t_tick_us = t_us - back_us; /* t_us >= NODE_T_BIAS_US > 15 periods at 50 Hz */
     n->t_wake_us = t_us;
+}
+
+/* Lockstep: a stream break (see sins_node.h): reported, the health sent, navigation stopped. */
+static void stream_break(sins_node_t *n)
+{
+    n->c.breaks++;
+    send_event(n, NODE_EVENT_BREAK, n->k_next, n->c.breaks);
+    n->mode = NODE_STANDBY;
+    node_send_health(n);
 }
 
 /* A frame for sample k, already stepped: a duplicate if its frame was in, else late (stepped
@@ -255,6 +289,29 @@ static void past_frame(sins_node_t *n, int64_t k, uint8_t bit)
     n->c.late++; /* real time: stepped as missing, its frame came after the deadline */
     n->late_this_step = 1u;
     send_event(n, NODE_EVENT_LATE, (k >= 0) ? (uint32_t)k : 0u, n->c.late);
+}
+
+/* Lockstep: a frame of neither the current nor the next sample (its offset d from k_next by
+ * sequence number: 2 .. 15). One frame of the sample just stepped (d = 15) is a duplicate (or
+ * late, if that sample went missing); any other is out of order. Such frames of one sample
+ * completing it (both frames: not a stray frame) are a stream break. Returns 1 at a break. */
+static int off_stream(sins_node_t *n, uint8_t seq, uint8_t bit, uint32_t d)
+{
+    if (n->off_have == 0u || n->off_seq != seq) {
+        n->off_seq = seq;
+        n->off_have = 0u;
+    }
+    n->off_have |= bit;
+    if (n->off_have == 3u) {
+        stream_break(n);
+        return 1;
+    }
+    if (d == 15u) {
+        past_frame(n, (int64_t)n->k_next - 1, bit);
+    } else {
+        n->c.ooo++; /* lockstep: only the current and the next sample can be in flight */
+    }
+    return 0;
 }
 
 static void on_sensor(sins_node_t *n, const hal_can_frame_t *f, uint64_t t_us)
@@ -280,6 +337,11 @@ static void on_sensor(sins_node_t *n, const hal_can_frame_t *f, uint64_t t_us)
     const uint8_t bit = is_gyro ? 1u : 2u;
     uint32_t d;
     if (n->realtime && n->period_us > 0u) {
+        if (t_us > hal_time_now_us() + NODE_T_BIAS_US + (uint64_t)NODE_RT_FUTURE * n->period_us) {
+            n->c.future++; /* stamped after now: not a sample's frame, the schedule untouched */
+            send_event(n, NODE_EVENT_FUTURE, n->k_next, n->c.future);
+            return;
+        }
         if (!n->ticking) {
             rt_start_clock(n, t_us, seq);
         }
@@ -299,14 +361,11 @@ static void on_sensor(sins_node_t *n, const hal_can_frame_t *f, uint64_t t_us)
         d = (uint32_t)(k - (int64_t)n->k_next);
     } else {
         d = (uint32_t)((seq - (n->k_next & 15u)) & 15u);
-        if (d >= NODE_SLOTS) { /* a sample already stepped: k_next - (16 - d) */
-            past_frame(n, (int64_t)n->k_next - (int64_t)(16u - d), bit);
+        if (d > 1u) {
+            (void)off_stream(n, seq, bit, d);
             return;
         }
-        if (!n->realtime && d > 1u) {
-            n->c.ooo++; /* lockstep: only the current and the next sample can be in flight */
-            return;
-        }
+        n->off_have = 0u; /* back on the stream: earlier stray frames stay counted */
     }
     node_slot_t *s = slot_of(n, n->k_next + d);
     if (s->have & bit) {
@@ -328,8 +387,13 @@ static void on_sensor(sins_node_t *n, const hal_can_frame_t *f, uint64_t t_us)
         }
         return;
     }
-    /* lockstep: step every complete sample; a complete next sample means the current is lost */
+    /* lockstep: step every complete sample; a complete next sample means the current is lost:
+     * its frame that came names it; with none, a whole sample (or 17, ...) was lost: a break */
     if (slot_of(n, n->k_next + 1u)->have == 3u && slot_of(n, n->k_next)->have != 3u) {
+        if (slot_of(n, n->k_next)->have == 0u) {
+            stream_break(n);
+            return;
+        }
         step(n, 1);
     }
     while (slot_of(n, n->k_next)->have == 3u) {
@@ -337,11 +401,12 @@ static void on_sensor(sins_node_t *n, const hal_can_frame_t *f, uint64_t t_us)
     }
 }
 
-uint64_t node_on_tick(sins_node_t *n, uint64_t t_us)
+uint64_t node_on_tick(sins_node_t *n, uint64_t t_caller_us)
 {
     if (n->mode != NODE_NAVIGATING || !n->realtime || !n->ticking) {
         return UINT64_MAX;
     }
+    const uint64_t t_us = t_caller_us + NODE_T_BIAS_US; /* internal time */
     /* The node itself ran late (woken NODE_RT_SLIP periods after the time it asked for): an
      * overrun, counted and flagged. The samples whose deadline passed meanwhile are missing:
      * a sensor does not send stale samples, and the 4-bit sequence number cannot wait for them. */
@@ -353,7 +418,7 @@ uint64_t node_on_tick(sins_node_t *n, uint64_t t_us)
     rt_advance(n, t_us);
     const uint64_t next = (slot_of(n, n->k_next)->have == 3u) ? n->t_tick_us : rt_deadline(n);
     n->t_wake_us = (next > t_us) ? next : t_us;
-    return next;
+    return (next > NODE_T_BIAS_US) ? next - NODE_T_BIAS_US : 0u; /* the caller's time */
 }
 
 static void staged_frame(sins_node_t *n, const hal_can_frame_t *f)
@@ -415,6 +480,7 @@ static void restart_nav(sins_node_t *n)
     n->k_next = 0u;
     memset(n->past_have, 0, sizeof n->past_have);
     n->ticking = 0;
+    n->off_have = 0u;
     n->late_this_step = 0u;
     n->overrun_this_step = 0u;
     memset(n->slot, 0, sizeof n->slot);
@@ -502,7 +568,7 @@ void node_on_frame(sins_node_t *n, const hal_can_frame_t *f, uint64_t t_us)
         on_command(n, f);
     } else if (f->id == SINS_CAN_SENSOR_GYRO_FRAME_ID || f->id == SINS_CAN_SENSOR_ACCEL_FRAME_ID) {
         if (n->mode == NODE_NAVIGATING) {
-            on_sensor(n, f, t_us);
+            on_sensor(n, f, t_us + NODE_T_BIAS_US); /* internal time, see NODE_T_BIAS_US */
         }
     } else if (n->mode == NODE_NAVIGATING) { /* INIT_* would re-initialise: refused */
         n->c.refused++;

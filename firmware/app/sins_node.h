@@ -30,11 +30,16 @@ typedef enum { NODE_STANDBY = 0, NODE_NAVIGATING = 1 } node_mode_t;
 #define NODE_FLAG_MISSING 1u
 #define NODE_FLAG_LATE 2u
 #define NODE_FLAG_OVERRUN 4u
+#define NODE_FLAG_SATURATED 8u /* a value of this set clipped to its DBC range (or not finite) */
 
 /* event_code of NODE_EVENT */
 #define NODE_EVENT_MISSING 1u /* a sample stepped without its frames (event_sample: its index) */
 #define NODE_EVENT_LATE 2u    /* a frame of a sample already stepped as missing */
 #define NODE_EVENT_OVERRUN 3u /* the node woke > NODE_RT_SLIP periods late */
+#define NODE_EVENT_BREAK 4u   /* lockstep: the stream jumped (event_sample: the first sample not
+                               * received); the node stopped (STANDBY), see on_sensor */
+#define NODE_EVENT_FUTURE 5u  /* real time: a frame stamped after the HAL clock's now, ignored
+                               * (event_sample: the next sample to step) */
 
 typedef struct {
     uint32_t frames_rx;
@@ -49,6 +54,9 @@ typedef struct {
     uint32_t overrun;   /* real-time mode: the node woke > NODE_RT_SLIP periods late */
     uint32_t tx_errors;
     uint32_t solutions;
+    uint32_t saturated; /* solution sets sent with a value clipped to its DBC range (HEALTH_C) */
+    uint32_t future;    /* real time: frames stamped beyond NODE_RT_FUTURE periods after now */
+    uint32_t breaks;    /* lockstep: stream breaks (a whole sample lost or a jump) */
 } node_counters_t;
 
 /* Sample buffer: in lockstep the 4-bit sequence number of the sensor frames tells NODE_SLOTS
@@ -65,6 +73,25 @@ typedef struct {
 #define NODE_RT_DELAY 6u
 #define NODE_RT_SLIP 2u
 #define NODE_RT_EARLY 2u /* no sender is this many periods ahead of a sample's tick */
+/* A real-time frame stamped more than NODE_RT_FUTURE periods after the HAL clock's now
+ * (hal_time_now_us, the clock the stamps are on) cannot have arrived yet: counted (future,
+ * NODE_EVENT_FUTURE) and ignored, the schedule untouched. Taken for a sample, one frame stamped
+ * 1 s ahead stepped 256 samples missing and made every later on-time frame late. */
+#define NODE_RT_FUTURE 2u
+/* Internal times are the caller's plus NODE_T_BIAS_US, so that sample 0's tick, up to 15
+ * periods (300 ms at 50 Hz) before the first frame, exists when that frame comes right after
+ * the clock's origin (an MCU just after boot): clamped to 0 it named the stream wrongly (30
+ * samples missing, 70 late). */
+#define NODE_T_BIAS_US 1000000u
+/* Lockstep names a sample by its 4-bit sequence number alone (no clock): the current sample and
+ * the next can be in flight, and one frame of the sample just stepped may come again (a
+ * duplicate). Any other complete sample (both frames, with one sequence number) means whole
+ * samples were lost, and how many is known only modulo 16 (a gap of 2 and one of 18 look
+ * alike), as is a whole sample lost before a complete next one: the node does not guess, it
+ * reports a stream break (NODE_EVENT_BREAK, HEALTH_C), sends its health and goes to STANDBY
+ * (START begins a new run). A gap of a multiple of 16 whole samples is invisible to the
+ * sequence number: a lockstep sender must wait for the node (as sim/hil_bus.py does) or run in
+ * real time, where the arrival stamps name every sample. */
 /* Frames received of the last NODE_PAST stepped samples: a frame for one of them is told a
  * duplicate (its frame was in) from a late one (stepped missing) up to NODE_PAST periods on. */
 #define NODE_PAST 64u
@@ -94,6 +121,8 @@ typedef struct {
     uint32_t k_next;         /* index of the sample to step next */
     node_slot_t slot[NODE_SLOTS];  /* samples k_next .. k_next + NODE_SLOTS - 1, by index mod */
     uint8_t past_have[NODE_PAST];  /* frames received of the last stepped samples, by index mod */
+    uint8_t off_seq;         /* lockstep: the frames off the stream lately, of one sample */
+    uint8_t off_have;
     uint32_t late_this_step;
     uint32_t overrun_this_step;
     uint64_t period_us;      /* 1 s / rate_hz, rounded down (deadlines, slack) */
@@ -116,7 +145,7 @@ void node_on_frame(sins_node_t *n, const hal_can_frame_t *f, uint64_t t_us);
  * plus up to 64 navigation steps and their output sets. */
 uint64_t node_on_tick(sins_node_t *n, uint64_t t_us);
 
-/* Sends HEALTH_A and HEALTH_B now. */
+/* Sends HEALTH_A, HEALTH_B and HEALTH_C now (HEALTH_C last). */
 void node_send_health(sins_node_t *n);
 
 #endif /* SINS_NODE_H */

@@ -2263,3 +2263,88 @@ bool sins_can_node_event_event_count_is_in_phys_range(double value)
 {
     return ((value >= 0.0) && (value <= 65535.0));
 }
+
+int sins_can_health_c_pack(
+    uint8_t *dst_p,
+    const struct sins_can_health_c_t *src_p,
+    size_t size)
+{
+    if (size < 8u) {
+        return (-EINVAL);
+    }
+
+    memset(&dst_p[0], 0, 8);
+
+    dst_p[0] |= pack_left_shift_u16(src_p->saturated_count, 0u, 0xffu);
+    dst_p[1] |= pack_right_shift_u16(src_p->saturated_count, 8u, 0xffu);
+    dst_p[2] |= pack_left_shift_u16(src_p->future_count, 0u, 0xffu);
+    dst_p[3] |= pack_right_shift_u16(src_p->future_count, 8u, 0xffu);
+    dst_p[4] |= pack_left_shift_u16(src_p->break_count, 0u, 0xffu);
+    dst_p[5] |= pack_right_shift_u16(src_p->break_count, 8u, 0xffu);
+
+    return (8);
+}
+
+int sins_can_health_c_unpack(
+    struct sins_can_health_c_t *dst_p,
+    const uint8_t *src_p,
+    size_t size)
+{
+    if (size < 8u) {
+        return (-EINVAL);
+    }
+
+    dst_p->saturated_count = unpack_right_shift_u16(src_p[0], 0u, 0xffu);
+    dst_p->saturated_count |= unpack_left_shift_u16(src_p[1], 8u, 0xffu);
+    dst_p->future_count = unpack_right_shift_u16(src_p[2], 0u, 0xffu);
+    dst_p->future_count |= unpack_left_shift_u16(src_p[3], 8u, 0xffu);
+    dst_p->break_count = unpack_right_shift_u16(src_p[4], 0u, 0xffu);
+    dst_p->break_count |= unpack_left_shift_u16(src_p[5], 8u, 0xffu);
+
+    return (0);
+}
+
+int sins_can_health_c_init(struct sins_can_health_c_t *msg_p)
+{
+    if (msg_p == NULL) return -1;
+
+    memset(msg_p, 0, sizeof(struct sins_can_health_c_t));
+
+    return 0;
+}
+
+bool sins_can_health_c_saturated_count_is_in_range(uint16_t value)
+{
+    (void)value;
+
+    return (true);
+}
+
+bool sins_can_health_c_saturated_count_is_in_phys_range(double value)
+{
+    return ((value >= 0.0) && (value <= 65535.0));
+}
+
+bool sins_can_health_c_future_count_is_in_range(uint16_t value)
+{
+    (void)value;
+
+    return (true);
+}
+
+bool sins_can_health_c_future_count_is_in_phys_range(double value)
+{
+    return ((value >= 0.0) && (value <= 65535.0));
+}
+
+bool sins_can_health_c_break_count_is_in_range(uint16_t value)
+{
+    (void)value;
+
+    return (true);
+}
+
+bool sins_can_health_c_break_count_is_in_phys_range(double value)
+{
+    return ((value >= 0.0) && (value <= 65535.0));
+}

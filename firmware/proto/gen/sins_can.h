@@ -68,6 +68,7 @@ extern "C" {
 #define SINS_CAN_HEALTH_A_FRAME_ID (0x210u)
 #define SINS_CAN_HEALTH_B_FRAME_ID (0x211u)
 #define SINS_CAN_NODE_EVENT_FRAME_ID (0x212u)
+#define SINS_CAN_HEALTH_C_FRAME_ID (0x213u)
 
 /* Frame lengths in bytes. */
 #define SINS_CAN_CMD_LENGTH (8u)
@@ -93,6 +94,7 @@ extern "C" {
 #define SINS_CAN_HEALTH_A_LENGTH (8u)
 #define SINS_CAN_HEALTH_B_LENGTH (8u)
 #define SINS_CAN_NODE_EVENT_LENGTH (8u)
+#define SINS_CAN_HEALTH_C_LENGTH (8u)
 
 /* Extended or standard frame types. */
 #define SINS_CAN_CMD_IS_EXTENDED (0)
@@ -118,6 +120,7 @@ extern "C" {
 #define SINS_CAN_HEALTH_A_IS_EXTENDED (0)
 #define SINS_CAN_HEALTH_B_IS_EXTENDED (0)
 #define SINS_CAN_NODE_EVENT_IS_EXTENDED (0)
+#define SINS_CAN_HEALTH_C_IS_EXTENDED (0)
 
 /* Frame cycle times in milliseconds. */
 
@@ -159,6 +162,7 @@ extern "C" {
 #define SINS_CAN_HEALTH_A_NAME "HEALTH_A"
 #define SINS_CAN_HEALTH_B_NAME "HEALTH_B"
 #define SINS_CAN_NODE_EVENT_NAME "NODE_EVENT"
+#define SINS_CAN_HEALTH_C_NAME "HEALTH_C"
 
 /* Signal Names. */
 #define SINS_CAN_CMD_COMMAND_NAME "command"
@@ -225,6 +229,9 @@ extern "C" {
 #define SINS_CAN_NODE_EVENT_EVENT_CODE_NAME "event_code"
 #define SINS_CAN_NODE_EVENT_EVENT_SAMPLE_NAME "event_sample"
 #define SINS_CAN_NODE_EVENT_EVENT_COUNT_NAME "event_count"
+#define SINS_CAN_HEALTH_C_SATURATED_COUNT_NAME "saturated_count"
+#define SINS_CAN_HEALTH_C_FUTURE_COUNT_NAME "future_count"
+#define SINS_CAN_HEALTH_C_BREAK_COUNT_NAME "break_count"
 
 /**
  * Signals in message CMD.
@@ -849,6 +856,34 @@ struct sins_can_node_event_t {
      * Offset: 0
      */
     uint16_t event_count;
+};
+
+/**
+ * Signals in message HEALTH_C.
+ *
+ * All signal values are as on the CAN bus.
+ */
+struct sins_can_health_c_t {
+    /**
+     * Range: 0..65535 (0..65535 -)
+     * Scale: 1
+     * Offset: 0
+     */
+    uint16_t saturated_count;
+
+    /**
+     * Range: 0..65535 (0..65535 -)
+     * Scale: 1
+     * Offset: 0
+     */
+    uint16_t future_count;
+
+    /**
+     * Range: 0..65535 (0..65535 -)
+     * Scale: 1
+     * Offset: 0
+     */
+    uint16_t break_count;
 };
 
 /**
@@ -3109,6 +3144,109 @@ bool sins_can_node_event_event_count_is_in_range(uint16_t value);
  * @return true if in range, false otherwise.
  */
 bool sins_can_node_event_event_count_is_in_phys_range(double value);
+
+/**
+ * Pack message HEALTH_C.
+ *
+ * @param[out] dst_p Buffer to pack the message into.
+ * @param[in] src_p Data to pack.
+ * @param[in] size Size of dst_p.
+ *
+ * @return Size of packed data, or negative error code.
+ */
+int sins_can_health_c_pack(
+    uint8_t *dst_p,
+    const struct sins_can_health_c_t *src_p,
+    size_t size);
+
+/**
+ * Unpack message HEALTH_C.
+ *
+ * @param[out] dst_p Object to unpack the message into.
+ * @param[in] src_p Message to unpack.
+ * @param[in] size Size of src_p.
+ *
+ * @return zero(0) or negative error code.
+ */
+int sins_can_health_c_unpack(
+    struct sins_can_health_c_t *dst_p,
+    const uint8_t *src_p,
+    size_t size);
+
+/**
+ * Init message fields to default values from HEALTH_C.
+ *
+ * @param[in] msg_p Message to init.
+ *
+ * @return zero(0) on success or (-1) in case of nullptr argument.
+ */
+int sins_can_health_c_init(struct sins_can_health_c_t *msg_p);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool sins_can_health_c_saturated_count_is_in_range(uint16_t value);
+
+/**
+ * Check that given physical value is in allowed range before encoding.
+ *
+ * Use this BEFORE calling _encode() to avoid silent integer overflow:
+ *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
+ *   is_in_phys_range(-1.0) correctly returns false.
+ *
+ * @param[in] value Physical signal value to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool sins_can_health_c_saturated_count_is_in_phys_range(double value);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool sins_can_health_c_future_count_is_in_range(uint16_t value);
+
+/**
+ * Check that given physical value is in allowed range before encoding.
+ *
+ * Use this BEFORE calling _encode() to avoid silent integer overflow:
+ *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
+ *   is_in_phys_range(-1.0) correctly returns false.
+ *
+ * @param[in] value Physical signal value to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool sins_can_health_c_future_count_is_in_phys_range(double value);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool sins_can_health_c_break_count_is_in_range(uint16_t value);
+
+/**
+ * Check that given physical value is in allowed range before encoding.
+ *
+ * Use this BEFORE calling _encode() to avoid silent integer overflow:
+ *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
+ *   is_in_phys_range(-1.0) correctly returns false.
+ *
+ * @param[in] value Physical signal value to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool sins_can_health_c_break_count_is_in_phys_range(double value);
 
 
 #ifdef __cplusplus
