@@ -58,11 +58,13 @@ static void init_frames(double lat_deg, uint16_t rate, int realtime)
     deliver(&f);
 }
 
+static int32_t gyro_x_raw = 100; /* beta_x of the gyro frames send_sample makes, 2^-18 rad */
+
 static void send_sample(uint32_t k, int gyro, int accel)
 {
     uint8_t d[8] = {0};
     if (gyro) {
-        const struct sins_can_sensor_gyro_t g = {100, -50, 20, (uint8_t)(k & 15u)};
+        const struct sins_can_sensor_gyro_t g = {gyro_x_raw, -50, 20, (uint8_t)(k & 15u)};
         (void)sins_can_sensor_gyro_pack(d, &g, 8);
         const hal_can_frame_t f = frame8(SINS_CAN_SENSOR_GYRO_FRAME_ID, d);
         deliver(&f);
@@ -96,6 +98,7 @@ static int drain_status(uint32_t *next)
 static int setup(void **state)
 {
     (void)state;
+    gyro_x_raw = 100;
     hal_fake_reset();
     node_init(&node);
     return 0;
@@ -511,6 +514,219 @@ static void test_staged_timing_waits_for_apply(void **state)
     assert_int_equal(node.rate_hz, 1000u);
 }
 
+/* What the wire told of a run: NAV_STATUS (index, flags, missing_count), NODE_EVENT codes. */
+typedef struct {
+    uint32_t sets, max_index, missing_wire, flags_or, breaks, futures, events;
+    int indices_in_order;
+} wire_t;
+
+static void wire_drain(wire_t *w)
+{
+    hal_can_frame_t out;
+    while (hal_fake_pop_sent(&out)) {
+        if (out.id == SINS_CAN_NAV_STATUS_FRAME_ID) {
+            struct sins_can_nav_status_t s;
+            (void)sins_can_nav_status_unpack(&s, out.data, 8);
+            if (w->sets > 0u && s.sample_index != w->max_index + 1u) {
+                w->indices_in_order = 0;
+            }
+            w->max_index = s.sample_index;
+            w->missing_wire = s.missing_count;
+            w->flags_or |= s.node_flags;
+            w->sets++;
+        } else if (out.id == SINS_CAN_NODE_EVENT_FRAME_ID) {
+            struct sins_can_node_event_t e;
+            (void)sins_can_node_event_unpack(&e, out.data, 8);
+            w->events++;
+            w->breaks += (e.event_code == 4u);   /* NODE_EVENT_BREAK */
+            w->futures += (e.event_code == 5u);  /* NODE_EVENT_FUTURE */
+        }
+    }
+}
+
+/* Whole samples 10 .. 10 + gap - 1 lost, then 40 more samples (sequence numbers k & 15).
+ * Whatever the node does, no solution names a sample other than its own: either it names the
+ * samples after the gap by their true index (the last set is sample N - 2's, the gap's samples
+ * counted missing), or it reports a stream break and sends no set past the gap (the last is
+ * sample 8's, which sample 9 completes). Lockstep cannot see a gap of a multiple of 16 (the
+ * stream then looks whole to the sequence number): those are left out there. The issue's gap of
+ * 2 once gave 16 samples' time lost: sample 26 stepped as sample 10, missing_count 0. */
+static void run_gap(int realtime, uint32_t gap, wire_t *w)
+{
+    (void)setup(NULL);
+    memset(w, 0, sizeof *w);
+    w->indices_in_order = 1;
+    init_frames(50.0, 1000, realtime);
+    assert_int_equal(cmd(NODE_CMD_INIT_APPLY), NODE_OK);
+    assert_int_equal(cmd(NODE_CMD_START), NODE_OK);
+    const uint32_t n = 10u + gap + 40u;
+    uint64_t t = 1000000u;
+    for (uint32_t k = 0; k < n; ++k, t += 1000u) {
+        hal_fake_set_time_us(t);
+        if (k < 10u || k >= 10u + gap) {
+            send_sample(k, 1, 1);
+        }
+        if (realtime) {
+            (void)node_on_tick(&node, t + 300u);
+        }
+        wire_drain(w);
+    }
+}
+
+static void test_gaps_never_relabel_a_sample(void **state)
+{
+    (void)state;
+    for (int realtime = 0; realtime < 2; ++realtime) {
+        for (uint32_t gap = 1u; gap <= 40u; ++gap) {
+            if (!realtime && gap % 16u == 0u) {
+                continue; /* invisible to a 4-bit sequence number without a clock */
+            }
+            wire_t w;
+            run_gap(realtime, gap, &w);
+            const uint32_t n = 10u + gap + 40u;
+            print_message("%s gap %2u: %u sets, last index %u (true last %u), missing %u, "
+                          "breaks %u\n", realtime ? "real time" : "lockstep", gap, w.sets,
+                          w.max_index, n - 2u, w.missing_wire, w.breaks);
+            assert_true(w.indices_in_order);
+            if (w.breaks == 0u) { /* resynchronised: every sample by its own index */
+                assert_int_equal(w.max_index, n - 2u);
+                assert_int_equal(w.missing_wire, gap);
+                assert_true(w.flags_or & NODE_FLAG_MISSING);
+            } else { /* a reported break: nothing named past the gap */
+                assert_int_equal(w.breaks, 1u);
+                assert_int_equal(w.max_index, 8u);
+                assert_int_equal(node.mode, NODE_STANDBY);
+            }
+            assert_true(realtime ? (w.breaks == 0u) : (w.breaks == 1u));
+        }
+    }
+}
+
+/* Real time at 1 kHz: after 20 good samples, one gyro frame stamped 1 s ahead of the clock
+ * (a wall-clock step under the Linux HAL's old stamps), then the stream goes on. The frame is
+ * counted and ignored; the schedule is untouched: no sample missing, nothing late, one set
+ * per sample. It once stepped 256 samples missing at once (256 NODE_EVENTs, 275 sets) and then
+ * took every on-time frame for late. */
+static void test_realtime_future_stamp_is_ignored(void **state)
+{
+    (void)state;
+    start_realtime();
+    wire_t w;
+    memset(&w, 0, sizeof w);
+    w.indices_in_order = 1;
+    uint64_t t = 1000000u;
+    for (uint32_t k = 0; k < 60u; ++k, t += 1000u) {
+        hal_fake_set_time_us(t);
+        send_sample(k, 1, 1);
+        if (k == 20u) {
+            uint8_t d[8] = {0};
+            const struct sins_can_sensor_gyro_t g = {100, -50, 20, (uint8_t)((k + 1u) & 15u)};
+            (void)sins_can_sensor_gyro_pack(d, &g, 8);
+            const hal_can_frame_t f = frame8(SINS_CAN_SENSOR_GYRO_FRAME_ID, d);
+            node_on_frame(&node, &f, t + 1000000u); /* stamped 1 s after now */
+        }
+        (void)node_on_tick(&node, t + 300u);
+        wire_drain(&w);
+    }
+    print_message("future stamp: %u sets, missing %u, late %u, events %u\n", w.sets,
+                  node.c.missing, node.c.late, w.events);
+    assert_int_equal(node.c.missing, 0u);
+    assert_int_equal(node.c.late + node.c.dup + node.c.ooo, 0u);
+    assert_int_equal(w.sets, 59u);
+    assert_int_equal(w.max_index, 58u);
+    assert_int_equal(node.c.future, 1u);
+    assert_int_equal(w.futures, 1u);
+    assert_int_equal(w.events, 1u);
+}
+
+/* Decoded raw integer of a signal at its limit: a clipped value (or one exactly at the limit). */
+static int at_limit(int64_t raw, unsigned bits)
+{
+    const int64_t hi = ((int64_t)1 << (bits - 1u)) - 1, lo = -((int64_t)1 << (bits - 1u));
+    return raw == hi || raw == lo;
+}
+
+/* A gyro angle of 0.8 rad in one sample (in the core's range): the core's rate passes the
+ * NAV_RATE range (+-10.48575 rad/s) in the sets that use the sample. Every set whose rate
+ * went out at a limit carries NODE_FLAG_SATURATED in its own NAV_STATUS, no other set does,
+ * and the counter (HEALTH_C) holds how many. It once went out clipped with node_flags 0. */
+static void test_saturated_values_are_flagged(void **state)
+{
+    (void)state;
+    init_frames(50.0, 1000, 0);
+    assert_int_equal(cmd(NODE_CMD_INIT_APPLY), NODE_OK);
+    assert_int_equal(cmd(NODE_CMD_START), NODE_OK);
+    uint32_t sets = 0u, clipped = 0u, flagged = 0u;
+    int rate_clipped = 0;
+    for (uint32_t k = 0; k < 30u; ++k) {
+        gyro_x_raw = (k == 12u) ? (int32_t)llround(0.8 * 262144.0) : 100;
+        send_sample(k, 1, 1);
+        hal_can_frame_t out;
+        while (hal_fake_pop_sent(&out)) {
+            if (out.id == SINS_CAN_NAV_RATE_FRAME_ID || out.id == SINS_CAN_NAV_FORCE_FRAME_ID) {
+                uint64_t word = 0u;
+                memcpy(&word, out.data, 8);
+                for (unsigned j = 0; j < 3u; ++j) {
+                    int64_t raw = (int64_t)((word >> (21u * j)) & ((1u << 21) - 1u));
+                    raw -= (raw >> 20) << 21; /* sign of the 21-bit field */
+                    rate_clipped |= at_limit(raw, 21u);
+                }
+            } else if (out.id == SINS_CAN_NAV_STATUS_FRAME_ID) {
+                struct sins_can_nav_status_t s;
+                (void)sins_can_nav_status_unpack(&s, out.data, 8);
+                const int flag = (s.node_flags & NODE_FLAG_SATURATED) != 0u;
+                assert_int_equal(flag, rate_clipped);
+                clipped += (uint32_t)rate_clipped;
+                flagged += (uint32_t)flag;
+                rate_clipped = 0;
+                sets++;
+            }
+        }
+    }
+    print_message("saturation: %u of %u sets clipped, %u flagged, counter %u\n", clipped, sets,
+                  flagged, node.c.saturated);
+    assert_true(clipped >= 1u);
+    assert_int_equal(node.c.saturated, clipped);
+    node_send_health(&node); /* HEALTH_C carries the count */
+    hal_can_frame_t out;
+    uint32_t health_c = 0u;
+    while (hal_fake_pop_sent(&out)) {
+        if (out.id == SINS_CAN_HEALTH_C_FRAME_ID) {
+            struct sins_can_health_c_t h;
+            (void)sins_can_health_c_unpack(&h, out.data, 8);
+            health_c = h.saturated_count;
+        }
+    }
+    assert_int_equal(health_c, clipped);
+}
+
+/* Real time with the clock near its origin: the first frame (sample 5, the first five lost)
+ * comes at 2 ms, when sample 0's tick lies 3 ms before the origin. Every sample keeps its
+ * name: the five are missing, nothing is late. Clamped to 0, sample 0's tick once moved 3 ms
+ * on, and every later sample was named 3 too early (with 0: 30 missing, 70 late). */
+static void test_realtime_clock_near_zero(void **state)
+{
+    (void)state;
+    const uint32_t first[] = {0u, 5u, 15u};
+    for (unsigned h = 0; h < 3u; ++h) {
+        (void)setup(NULL);
+        start_realtime();
+        for (uint32_t k = first[h]; k < 60u; ++k) {
+            const uint64_t t = (uint64_t)(k - first[h]) * 1000u + 2000u; /* first frame at 2 ms */
+            hal_fake_set_time_us(t);
+            send_sample(k, 1, 1);
+            (void)node_on_tick(&node, t + 300u);
+            drain_flags();
+        }
+        print_message("clock near 0, first sample %u: missing %u, late %u, next %u\n",
+                      first[h], node.c.missing, node.c.late, node.k_next);
+        assert_int_equal(node.c.missing, first[h]);
+        assert_int_equal(node.c.late + node.c.dup + node.c.ooo + node.c.future, 0u);
+        assert_int_equal(node.k_next, 60u);
+        assert_int_equal(st_n, 59u);
+    }
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -525,6 +741,10 @@ int main(void)
         cmocka_unit_test_setup(test_realtime_frames_delivered_late_keep_their_sample, setup),
         cmocka_unit_test_setup(test_realtime_ticks_do_not_drift, setup),
         cmocka_unit_test_setup(test_staged_timing_waits_for_apply, setup),
+        cmocka_unit_test_setup(test_gaps_never_relabel_a_sample, setup),
+        cmocka_unit_test_setup(test_realtime_future_stamp_is_ignored, setup),
+        cmocka_unit_test_setup(test_saturated_values_are_flagged, setup),
+        cmocka_unit_test_setup(test_realtime_clock_near_zero, setup),
     };
     return cmocka_run_group_tests_name("node_" SINS_REAL_NAME, tests, NULL, NULL);
 }
