@@ -2,9 +2,10 @@
  * main_linux.c - the navigation node as a Linux process on SocketCAN:
  *   sins_node [--if vcan0]
  * Lockstep mode steps on the frames; real-time mode on its own tick (hal_time). SIGINT/SIGTERM
- * send a last HEALTH pair and exit 0.
+ * send a last HEALTH set and exit 0; a receive error of the CAN socket exits 2 with its cause.
  */
 #define _POSIX_C_SOURCE 200809L
+#include <errno.h>
 #include <signal.h>
 #include <stdio.h>
 #include <string.h>
@@ -34,7 +35,17 @@ int main(int argc, char **argv)
     }
     const int rc = hal_can_open(ifname);
     if (rc != 0) {
-        fprintf(stderr, "sins_node: cannot open %s: error %d\n", ifname, -rc);
+        fprintf(stderr, "sins_node: cannot open %s: %s (errno %d)\n", ifname, strerror(-rc), -rc);
+        if (-rc == EAFNOSUPPORT || -rc == EPROTONOSUPPORT) { /* 97, 93: no AF_CAN here */
+            fprintf(stderr, "sins_node: this kernel has no SocketCAN (modules can, can_raw); "
+                            "run it in the CAN VM: tools/canvm/canvm.sh -- %s --if %s\n",
+                    argv[0], ifname);
+        } else if (-rc == ENODEV) { /* 19: no such interface */
+            fprintf(stderr, "sins_node: no interface %s; create it: sudo modprobe vcan && "
+                            "sudo ip link add dev %s type vcan && sudo ip link set up %s "
+                            "(or run it in the CAN VM: tools/canvm/canvm.sh -- %s)\n",
+                    ifname, ifname, ifname, argv[0]);
+        }
         return 1;
     }
     struct sigaction sa;
@@ -45,6 +56,7 @@ int main(int argc, char **argv)
     static sins_node_t node;
     node_init(&node);
     fprintf(stderr, "sins_node: listening on %s (%s build)\n", ifname, SINS_REAL_NAME);
+    int rx_error = 0;
     while (!stop_requested) {
         hal_can_frame_t f;
         int r = 0;
@@ -61,7 +73,7 @@ int main(int argc, char **argv)
             now = (t > now) ? t : now; /* never step back in time */
         }
         if (r < 0) {
-            fprintf(stderr, "sins_node: receive error %d\n", -r);
+            rx_error = r;
             break;
         }
         const uint64_t next = node_on_tick(&node, now);
@@ -75,11 +87,16 @@ int main(int argc, char **argv)
             (void)node_on_tick(&node, t);
             node_on_frame(&node, &f, t);
         } else if (r < 0) {
-            fprintf(stderr, "sins_node: receive error %d\n", -r);
+            rx_error = r;
             break;
         }
     }
     node_send_health(&node);
     hal_can_close();
+    if (rx_error < 0) { /* the bus is gone (interface down, removed): not a clean end */
+        fprintf(stderr, "sins_node: receive error on %s: %s (errno %d)\n", ifname,
+                strerror(-rx_error), -rx_error);
+        return 2;
+    }
     return 0;
 }

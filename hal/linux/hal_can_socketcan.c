@@ -1,4 +1,15 @@
-/* hal_can_socketcan.c - hal_can.h over a Linux raw AF_CAN socket. */
+/* hal_can_socketcan.c - hal_can.h over a Linux raw AF_CAN socket.
+ *
+ * Arrival stamps: the kernel stamps a received frame on CLOCK_REALTIME only (SIOCGSTAMP,
+ * SO_TIMESTAMP(NS), and SO_TIMESTAMPING's software receive stamps alike; hardware stamps are
+ * on the controller's clock), so no socket option gives CLOCK_MONOTONIC, the hal_time clock.
+ * The stamp is moved onto it by the offset between the two clocks, and guarded against a step
+ * of the wall clock (settimeofday, an NTP step) while frames sit in the socket: such a frame
+ * was stamped on the old wall clock, and the offset read now would put it seconds in the future
+ * (a step back) or the past (a step on). Of the stamp by the offset now and by the offset before
+ * the step, the one between the previous frame's stamp and now (frames queue in order and cannot
+ * arrive after they are read) is taken, else the stamp is clamped into that interval: a stamp is
+ * never later than the read, never before the previous frame's. */
 #define _GNU_SOURCE
 #include <errno.h>
 #include <linux/can.h>
@@ -17,7 +28,10 @@
 
 static int can_fd = -1;
 static int64_t rt_to_mono_us; /* CLOCK_MONOTONIC - CLOCK_REALTIME, the last good reading */
+static int64_t rt_to_mono_before_us; /* the offset before its last step (OFFSET_STEP_US) */
 static int have_offset;
+static int64_t last_stamp_us; /* the previous frame's stamp on CLOCK_MONOTONIC */
+#define OFFSET_STEP_US 1000 /* an offset change beyond this is a step of the wall clock */
 
 static int64_t clock_us(clockid_t id)
 {
@@ -39,7 +53,14 @@ static int realtime_offset(int64_t *offset_us)
         const int64_t rt = clock_us(CLOCK_REALTIME);
         const int64_t m2 = clock_us(CLOCK_MONOTONIC);
         if (m2 - m1 <= OFFSET_WINDOW_US) {
-            *offset_us = (m1 + (m2 - m1) / 2) - rt;
+            const int64_t off = (m1 + (m2 - m1) / 2) - rt;
+            const int64_t change = off - *offset_us;
+            if (!have_offset) {
+                rt_to_mono_before_us = off;
+            } else if (change > OFFSET_STEP_US || change < -OFFSET_STEP_US) {
+                rt_to_mono_before_us = *offset_us; /* the wall clock stepped */
+            }
+            *offset_us = off;
             have_offset = 1;
             return 0;
         }
@@ -131,7 +152,15 @@ int hal_can_recv(hal_can_frame_t *frame, int64_t timeout_us)
         frame->t_us = 0u;
         if (ioctl(can_fd, SIOCGSTAMP, &tv) == 0 && realtime_offset(&rt_to_mono_us) == 0) {
             const int64_t st_us = (int64_t)tv.tv_sec * 1000000 + tv.tv_usec;
-            const int64_t t = st_us + rt_to_mono_us;
+            const int64_t now_us = clock_us(CLOCK_MONOTONIC);
+            const int64_t lo_us = (last_stamp_us < now_us) ? last_stamp_us : now_us;
+            int64_t t = st_us + rt_to_mono_us;
+            const int64_t t_before = st_us + rt_to_mono_before_us;
+            if ((t < lo_us || t > now_us) && t_before >= lo_us && t_before <= now_us) {
+                t = t_before; /* stamped before the wall clock's step */
+            }
+            t = (t > now_us) ? now_us : (t < lo_us) ? lo_us : t;
+            last_stamp_us = t;
             frame->t_us = (t > 0) ? (uint64_t)t : 0u;
         }
         return 1;
