@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import subprocess
 import sys
 from dataclasses import dataclass
@@ -18,7 +19,13 @@ import numpy as np
 
 from .csvio import angles_csv, read_solution
 from .evaluate import errors
-from .hil_bus import NODE_RT_DELAY, NODE_RT_EARLY, OUT_OF_RANGE_RAW, SOLUTION_SIGNALS
+from .hil_bus import (
+    NODE_RT_DELAY,
+    NODE_RT_EARLY,
+    OUT_OF_RANGE_RAW,
+    SOLUTION_SIGNALS,
+    check_soak_seconds,
+)
 from .scenarios import SCENARIOS, Scenario, scenario_log
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -122,9 +129,11 @@ class HilRun:
         )
 
 
-def execute(runs: list[HilRun], extra: str = "", keep_going: bool = False) -> int:
+def execute(runs: list[HilRun], extra: str = "", keep_going: bool = False,
+            vm_timeout_s: float = 0.0) -> int:
     """All runs in one go on a CAN-capable kernel (the VM when this one has none); keep_going
-    runs the rest after a failed run (its result file is then missing)."""
+    runs the rest after a failed run (its result file is then missing); vm_timeout_s raises the
+    VM's CANVM_TIMEOUT (default 3600 s) to at least that."""
     script = OUT / "runs" / "run_all.sh"
     for r in runs:
         r.result.unlink(missing_ok=True)
@@ -132,9 +141,12 @@ def execute(runs: list[HilRun], extra: str = "", keep_going: bool = False) -> in
     if extra:
         lines.append(extra)
     script.write_text("\n".join(lines) + "\n")
+    env = dict(os.environ)
+    if vm_timeout_s > float(env.get("CANVM_TIMEOUT", 3600)):
+        env["CANVM_TIMEOUT"] = str(int(np.ceil(vm_timeout_s)))
     return subprocess.run(
-        [str(CANVM), "--share", str(ROOT), "--", "sh", str(script)], cwd=ROOT, check=False
-    ).returncode
+        [str(CANVM), "--share", str(ROOT), "--", "sh", str(script)], cwd=ROOT, check=False,
+        env=env).returncode
 
 
 def load(run: HilRun) -> tuple[dict[str, np.ndarray], dict]:
@@ -637,7 +649,9 @@ def soak(seconds: float, rate: float, scenario: str = "cruise") -> int:
     costs ~100 m by physics alone; the ascent lasts 120 s (all measured with sins_replay)."""
     run = HilRun("soak", scenario, "realtime", rate, seconds, decimate=5, soak=True)
     run.prepare()
-    if execute([run]) != 0:
+    # the VM's job: boot, the schedule, the run itself, STOP (a soak past the default 3600 s
+    # timeout was killed)
+    if execute([run], vm_timeout_s=1.25 * seconds + 900.0) != 0:
         print("soak: the bus run failed", file=sys.stderr)
         return 1
     r = evaluate(run)
@@ -646,6 +660,14 @@ def soak(seconds: float, rate: float, scenario: str = "cruise") -> int:
     print(text)
     (OUT / "soak.md").write_text("# Soak\n\n```\n" + text + "\n```\n")
     return 1 if bad else 0
+
+
+def host_mem_mb() -> float:
+    """This host's available memory in MB (MemAvailable), for a soak on its own vcan0."""
+    for line in Path("/proc/meminfo").read_text().splitlines():
+        if line.startswith("MemAvailable:"):
+            return int(line.split()[1]) / 1024
+    return 2048.0
 
 
 def main() -> int:
@@ -670,8 +692,15 @@ def main() -> int:
     native = subprocess.run(["ip", "link", "show", "vcan0"], capture_output=True).returncode == 0
     if args.bench:
         return bench(native, *([tuple(args.bench_rates)] if args.bench_rates else []))
-    if args.soak:
-        return soak(args.soak, args.realtime_rate or 1000.0, args.soak_scenario)
+    if args.soak is not None:
+        rate = args.realtime_rate or 1000.0
+        try:  # before anything runs: memory of the VM (or of this host with vcan0)
+            check_soak_seconds(args.soak, rate, host_mem_mb() if native
+                               else float(os.environ.get("CANVM_MEM", 2048)))
+        except ValueError as e:
+            print(f"hil: soak refused: {e}", file=sys.stderr)
+            return 2
+        return soak(args.soak, rate, args.soak_scenario)
     dur = 5.0 if args.quick else 60.0
     fixed = [
         HilRun("maneuver_lockstep", "maneuver", "lockstep", 1000.0, 5.0 if args.quick else 20.0),

@@ -232,7 +232,7 @@ class _Collector:
         sel = ids == self.event_id
         e = decode_signals(m[self.event_id], data[sel])
         self.events = np.stack([e["event_code"], e["event_sample"], e["event_count"]], -1)
-        for name in ("HEALTH_A", "HEALTH_B"):
+        for name in ("HEALTH_A", "HEALTH_B", "HEALTH_C"):
             at = np.flatnonzero(ids == self.plant.msg[name].frame_id)
             if at.size:
                 h = decode_signals(self.plant.msg[name], data[at])
@@ -327,10 +327,48 @@ def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
 
 
 PLAYER = ROOT / "build" / "host" / "canplay"
-_ENTRY = np.dtype([("t_us", "<u4"), ("id", "<u2"), ("dlc", "u1"), ("fresh", "u1"),
+# canplay's struct entry (tools/hil/canplay.c): 64-bit microseconds (32 bits wrapped at 71.6 min)
+_ENTRY = np.dtype([("t_us", "<u8"), ("id", "<u2"), ("dlc", "u1"), ("fresh", "u1"),
                    ("data", "u1", 8)])
 _REC = np.dtype([("t_ns", "<i8"), ("id", "<u4"), ("dlc", "u1"), ("own", "u1"), ("pad", "u1", 2),
                  ("data", "u1", 8)])
+
+
+def tick_us(sample: np.ndarray, rate: float) -> np.ndarray:
+    """Sample k's tick after sample 0's, k s / rate in whole microseconds (64 bits; exact while
+    k * 1e6 / rate < 2**53 us, 285 years)."""
+    return np.round(np.asarray(sample, dtype=np.float64) * 1e6 / rate).astype(np.uint64)
+
+
+# What the soak holds in memory per sample, measured (tracemalloc, 2e5 samples at 1 kHz): the
+# plan and the schedule in Python peak at 490 B; canplay holds the schedule, the lateness and
+# the bus log (24 B per frame, ~4.3 frames per sample at decimation 5, its buffer doubling);
+# the results read back take about as much again. Rounded up to 1000 B.
+SOAK_BYTES_PER_SAMPLE = 1000
+SOAK_RESERVE_MB = 512  # the VM's kernel, Python, numpy and cantools
+SAMPLE_INDEX_LIMIT = 2**32  # NAV_STATUS sample_index and NODE_EVENT event_sample: 32 bits
+
+
+def soak_capacity_s(rate: float, mem_mb: float) -> float:
+    """The longest soak at `rate` that the rig can hold with `mem_mb` of memory (the CAN VM's
+    CANVM_MEM, or this host's when it has vcan0)."""
+    by_memory = (mem_mb - SOAK_RESERVE_MB) * 2**20 / SOAK_BYTES_PER_SAMPLE / rate
+    return max(0.0, min(by_memory, (SAMPLE_INDEX_LIMIT - 1) / rate))
+
+
+def check_soak_seconds(seconds: float, rate: float, mem_mb: float) -> None:
+    """Refuses a soak duration the rig cannot hold (ValueError naming the limit and the fix)."""
+    if not (np.isfinite(seconds) and seconds > 0):
+        raise ValueError(f"SOAK_SECONDS={seconds!r}: must be a positive number of seconds")
+    if not (np.isfinite(rate) and rate > 0):
+        raise ValueError(f"soak rate {rate!r} Hz: must be positive")
+    cap = soak_capacity_s(rate, mem_mb)
+    if seconds > cap:
+        need = SOAK_RESERVE_MB + seconds * rate * SOAK_BYTES_PER_SAMPLE / 2**20
+        raise ValueError(
+            f"SOAK_SECONDS={seconds:g} at {rate:g} Hz: the rig holds at most {cap:.0f} s with "
+            f"{mem_mb:g} MB (~{SOAK_BYTES_PER_SAMPLE} B per sample); this run needs ~{need:.0f} "
+            f"MB: set CANVM_MEM (MB) higher, or shorten the soak")
 
 
 # the schedule's entry kinds, in the order a sample's entries go out
@@ -386,7 +424,7 @@ def _soak_schedule(plant: Plant, plan: dict, gyro: np.ndarray, accel: np.ndarray
     keep = tags.ravel() >= 0
     sample = np.repeat(np.arange(n), 5)[keep]
     sch = np.zeros(int(keep.sum()), dtype=_ENTRY)
-    sch["t_us"] = np.round(sample * 1e6 / rate).astype(np.uint32)
+    sch["t_us"] = tick_us(sample, rate)
     sch["id"] = ids.ravel()[keep]
     sch["dlc"] = dlc.ravel()[keep]
     tag = tags.ravel()[keep]
@@ -443,7 +481,7 @@ def _play(plant: Plant, plan: dict, gyro: np.ndarray, accel: np.ndarray, rate: f
     # back on the bus for STOP with the kernel passing only the ack and the health frames: the
     # node, its stream gone, floods the bus with propagated solutions and missing-sample events
     # faster than Python reads here, and a full socket would drop the ack
-    keep = [plant.msg[m].frame_id for m in ("CMD_ACK", "HEALTH_A", "HEALTH_B")]
+    keep = [plant.msg[m].frame_id for m in ("CMD_ACK", "HEALTH_A", "HEALTH_B", "HEALTH_C")]
     plant.bus = can.Bus(interface="socketcan", channel=plant.channel, receive_own_messages=True,
                         can_filters=[{"can_id": i, "can_mask": 0x7FF} for i in keep])
     return {"late": late, "skipped": skipped, "injected": injected, "t0_real": t0_real,
@@ -593,7 +631,7 @@ def run(
             msg = plant.recv(0.1)
             if msg is not None:
                 col.feed(msg)
-                if msg.arbitration_id == plant.msg["HEALTH_B"].frame_id:
+                if msg.arbitration_id == plant.msg["HEALTH_C"].frame_id:  # the set's last
                     break
     finally:
         plant.write_logs(log_paths or [])

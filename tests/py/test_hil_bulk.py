@@ -4,6 +4,11 @@ schedule against its fault plan."""
 
 from __future__ import annotations
 
+import errno
+import os
+import re
+import subprocess
+
 import cantools
 import numpy as np
 import pytest
@@ -99,7 +104,7 @@ def test_soak_schedule_follows_the_plan() -> None:
     gyro = rng.integers(0, 2**60, n, dtype=np.uint64) | (np.arange(n, dtype=np.uint64) % 16 << 60)
     accel = rng.integers(0, 2**60, n, dtype=np.uint64)
     sch, sample, tag = hil_bus._soak_schedule(_Plant(), plan, gyro, accel, rate)  # type: ignore[arg-type]
-    assert np.all(np.diff(sample) >= 0) and np.all(sch["t_us"] == np.round(sample * 1e3))
+    assert np.all(np.diff(sample) >= 0) and np.all(sch["t_us"] == sample.astype(np.uint64) * 1000)
     kind, live = plan["kind"], ~plan["silent"]
     per = lambda t: np.bincount(sample[tag == t], minlength=n)  # noqa: E731
     assert np.array_equal(per(TAG_GYRO), (live & (kind != 1) & (kind != 5)).astype(int))
@@ -124,7 +129,7 @@ def test_collector_unwraps_health_counters() -> None:
     """The node's 32-bit counters go on the wire modulo 2**16: the totals the collector reports
     equal the true ones through several wraps (true counts drawn here, encoded by cantools)."""
     rng = np.random.default_rng(11)
-    names = ("HEALTH_A", "HEALTH_B")
+    names = ("HEALTH_A", "HEALTH_B", "HEALTH_C")
     sigs = {n: [s.name for s in DB.get_message_by_name(n).signals] for n in names}
     steps = {s: rng.integers(0, 9000, 40) for n in names for s in sigs[n]}  # < 2**16 per frame
     true = {s: np.cumsum(v) for s, v in steps.items()}
@@ -160,3 +165,65 @@ def test_collector_unwraps_missing_count() -> None:
     want = [k for k in range(30) if k != 17]
     assert col.table["sample_index"].tolist() == want
     assert col.table["missing_count"].tolist() == true[want].tolist()
+
+
+def test_schedule_times_hold_every_sample_index() -> None:
+    """canplay's schedule holds the tick of every sample the wire can name (2**32 - 1, at the
+    slowest rate) exactly: 32-bit microseconds wrapped at 71.6 min (sample 4294968 at 1 kHz went
+    out at 704 us). The Python record and canplay's packed struct agree field by field."""
+    k = np.array([0, 4294967, 4294968, 10**8, 2**32 - 1], dtype=np.int64)
+    for rate in (50.0, 300.0, 1000.0, 4000.0):
+        t = hil_bus.tick_us(k, rate)
+        exact = [round(int(x) * 10**6 / rate) for x in k]  # Python integers, no float wrap
+        assert t.tolist() == exact
+        assert np.all(np.diff(t.astype(np.float64)) > 0)
+        assert np.iinfo(hil_bus._ENTRY["t_us"]).max >= int(t[-1])
+    src = (hil_bus.ROOT / "tools" / "hil" / "canplay.c").read_text()
+    body = re.search(r"struct __attribute__\(\(packed\)\) entry \{(.*?)\};", src, re.S)
+    assert body is not None
+    ctype = {"uint64_t": "u8", "uint32_t": "u4", "uint16_t": "u2", "uint8_t": "u1"}
+    c = [(name, ctype[t], int(n) if n else 1)
+         for t, name, n in re.findall(r"(uint\d+_t) (\w+)(?:\[(\d+)\])?;", body.group(1))]
+    py = []
+    for name in hil_bus._ENTRY.names:
+        dt = hil_bus._ENTRY[name]
+        py.append((name, dt.base.str.lstrip("<|"), dt.shape[0] if dt.shape else 1))
+    assert c == py
+
+
+def test_soak_duration_the_rig_cannot_hold_is_refused() -> None:
+    """SOAK_SECONDS within the rig's memory runs, beyond it is refused naming the limit and the
+    fix; non-positive or non-finite durations are refused; at any memory the 32-bit sample index
+    bounds the run."""
+    hil_bus.check_soak_seconds(600.0, 1000.0, 2048.0)  # the CI soak
+    cap = hil_bus.soak_capacity_s(1000.0, 2048.0)
+    assert 600.0 < cap < 4 * 3600.0
+    with pytest.raises(ValueError, match="CANVM_MEM"):
+        hil_bus.check_soak_seconds(cap + 1.0, 1000.0, 2048.0)
+    # twice the samples need about twice the memory above the reserve
+    assert hil_bus.soak_capacity_s(2000.0, 2048.0) == pytest.approx(cap / 2)
+    for bad in (0.0, -5.0, float("nan"), float("inf")):
+        with pytest.raises(ValueError, match="SOAK_SECONDS"):
+            hil_bus.check_soak_seconds(bad, 1000.0, 2048.0)
+    huge = hil_bus.soak_capacity_s(50.0, 1e12)
+    assert huge * 50.0 < 2**32
+
+
+def test_node_open_error_says_what_to_do() -> None:
+    """sins_node on an interface it cannot open exits 1 naming the errno's meaning and what to
+    do (this kernel without CAN: EAFNOSUPPORT, use the CAN VM; with CAN: create the vcan). It
+    once said only "cannot open vcan0: error 97"."""
+    node = hil_bus.NODE["double"]
+    if not node.exists():
+        pytest.skip("build/host/sins_node not built (make all)")
+    r = subprocess.run([str(node), "--if", "sinsnone0"], capture_output=True, text=True,
+                       timeout=10)
+    assert r.returncode == 1
+    m = re.search(r"cannot open sinsnone0: (.*) \(errno (\d+)\)", r.stderr)
+    assert m is not None, r.stderr
+    code = int(m.group(2))
+    assert m.group(1) == os.strerror(code)
+    if code in (errno.EAFNOSUPPORT, errno.EPROTONOSUPPORT):
+        assert "tools/canvm/canvm.sh" in r.stderr
+    elif code == errno.ENODEV:
+        assert "type vcan" in r.stderr and "tools/canvm/canvm.sh" in r.stderr

@@ -31,7 +31,7 @@
 #include <unistd.h>
 
 struct __attribute__((packed)) entry {
-    uint32_t t_us;
+    uint64_t t_us; /* after the first frame; 64 bits (32 wrapped at 71.6 min) */
     uint16_t id;
     uint8_t dlc;
     uint8_t fresh;
