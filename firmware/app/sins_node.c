@@ -11,8 +11,9 @@
 #define DEG_PER_RAD (180.0 / 3.14159265358979323846)
 #define HEALTH_EVERY 100u
 
-/* v / scale rounded to the signal's integer range [lo, hi]; a value beyond it (clipped) or not
- * finite (sent as 0) sets *sat: the set's NAV_STATUS then carries NODE_FLAG_SATURATED. */
+/* v / scale rounded to the signal's integer range [lo, hi]. A value that rounds to a limit or
+ * beyond (clipped: the receiver cannot tell it from one at the limit) or is not finite (sent as
+ * 0) sets *sat: the set's NAV_STATUS then carries NODE_FLAG_SATURATED. */
 static int64_t q_round(double v, double scale, int64_t lo, int64_t hi, int *sat)
 {
     if (!(v == v)) { /* NaN: never on the wire as a number */
@@ -20,16 +21,15 @@ static int64_t q_round(double v, double scale, int64_t lo, int64_t hi, int *sat)
         return 0;
     }
     const double r = v / scale;
-    if (r > (double)hi + 0.5) {
+    if (r >= (double)hi - 0.5) {
         *sat = 1;
         return hi;
     }
-    if (r < (double)lo - 0.5) {
+    if (r <= (double)lo + 0.5) {
         *sat = 1;
         return lo;
     }
-    const int64_t q = (int64_t)llround(r);
-    return (q > hi) ? hi : (q < lo) ? lo : q; /* within half an LSB of the limit: not clipped */
+    return (int64_t)llround(r);
 }
 
 #define Q32(v, s) ((int32_t)q_round((v), (s), INT32_MIN, INT32_MAX, &sat))

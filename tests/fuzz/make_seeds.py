@@ -18,13 +18,20 @@ DB = cantools.database.load_file(str(ROOT / "firmware" / "proto" / "sins.dbc"))
 IDS = [0x80, 0x81, 0x82, 0x83, 0x84, 0x85, 0x86, 0x100, 0x101]  # fuzz_node.c's selector table
 
 
-def rec(name: str, tick: bool = False, dt_50us: int = 0, **sig: float) -> bytes:
+def rec(name: str, tick: bool = False, dt_50us: int = 0, ahead_10ms: int = 0,
+        **sig: float) -> bytes:
+    """One record; ahead_10ms > 0 stamps the frame that many 10 ms after the clock (future)."""
     m = DB.get_message_by_name(name)
     data = m.encode(sig)
-    return bytes([IDS.index(m.frame_id), 0, 0, (dt_50us << 1) | int(tick)]) + data
+    ahead = 128 | ahead_10ms if ahead_10ms else 0
+    return bytes([IDS.index(m.frame_id), ahead, 0, (dt_50us << 1) | int(tick)]) + data
 
 
-def node_seed(realtime: bool, n: int) -> bytes:
+def node_seed(realtime: bool, n: int, lost: range = range(0), future_at: int = -1,
+              big_at: int = -1) -> bytes:
+    """INIT, START, n samples (those in `lost` left out whole: a gap), STOP; sample future_at
+    has a gyro frame stamped 1 s ahead first, sample big_at a 0.8 rad gyro angle (NAV_RATE
+    saturates)."""
     out = rec("INIT_LATLON", init_lat=0.87, init_lon=0.63)
     out += rec("INIT_OPT", init_roll=0.0, init_rate=1000, init_model=2, init_gravity=1,
                init_rotation=1, init_realtime=int(realtime), init_decimate=1)
@@ -32,6 +39,14 @@ def node_seed(realtime: bool, n: int) -> bytes:
     for k in range(n):
         b = [-0.02 * math.sin(0.01 * k), 0.01, 0.003 * k / n]
         p = [-0.2268, 0.001, 0.0]
+        if k == big_at:
+            b[0] = 0.8
+        if k in lost:
+            out += rec("CMD", tick=True, dt_50us=20, command=99, mode=0)  # time passes
+            continue
+        if k == future_at:
+            out += rec("SENSOR_GYRO", ahead_10ms=100, beta_x=b[0], beta_y=b[1], beta_z=b[2],
+                       gyro_seq=(k + 1) & 15)
         out += rec("SENSOR_GYRO", dt_50us=10, beta_x=b[0], beta_y=b[1], beta_z=b[2],
                    gyro_seq=k & 15)
         out += rec("SENSOR_ACCEL", tick=True, dt_50us=10, phi_x=p[0], phi_y=p[1], phi_z=p[2],
@@ -58,7 +73,13 @@ def step_q_seed(model: int, n: int) -> bytes:
 
 def main() -> int:
     seeds = {
-        "fuzz_node": {"lockstep": node_seed(False, 40), "realtime": node_seed(True, 40)},
+        "fuzz_node": {"lockstep": node_seed(False, 40), "realtime": node_seed(True, 40),
+                      # the input classes of issue 15: gaps, a future stamp, saturation
+                      "lockstep_gap2": node_seed(False, 40, lost=range(10, 12)),
+                      "lockstep_gap18": node_seed(False, 50, lost=range(10, 28)),
+                      "realtime_gap20": node_seed(True, 60, lost=range(10, 30)),
+                      "realtime_future": node_seed(True, 40, future_at=20),
+                      "lockstep_saturating": node_seed(False, 30, big_at=12)},
         "fuzz_step": {f"model{m}": step_seed(m, 30) for m in range(3)},
         "fuzz_step_q": {f"model{m}": step_q_seed(m, 30) for m in range(3)},
         "fuzz_replay_csv": {
