@@ -316,6 +316,8 @@ def evaluate(run: HilRun) -> dict:
         "injected": st.get("injected", {}),
         "stop_acked": st.get("stop_result", 0) == 0,
         "acks": st.get("acks", []),
+        "saturation": st.get("saturation", {}),
+        "break_events": st.get("break_events", 0),
         **{k: int(v) for k, v in st["health"].items()},
     }
     missing = st["missing_samples"]
@@ -594,6 +596,9 @@ def soak_ok(r: dict) -> list[str]:
                 "soak_flags_down_after_rejected"):
         if not r[key]:
             bad.append(key)
+    if r.get("saturation", {}).get("mismatched", 0):
+        bad.append(f"{r['saturation']['mismatched']} solution sets flagged saturated iff not "
+                   "at a limit")
     if r["soak_nonfinite"]:
         bad.append(f"{r['soak_nonfinite']} non-finite solutions")
     if r["max_diff_vs_replay_lsb"] > 0 and r["host_late_frames"] == 0:

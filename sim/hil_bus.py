@@ -317,7 +317,67 @@ def init_frames(plant: Plant, init: dict) -> None:
 
 
 OUT_OF_RANGE_RAD = 1.9  # beta_x beyond the core's angle_max_rad (1.5 rad)
+SATURATING_RAD = 1.0  # beta_x within the core's range whose rate passes NAV_RATE's 10.5 rad/s
+NODE_FLAG_SATURATED = 8  # firmware/app/sins_node.h
+NODE_EVENT_BREAK = 4
 OUT_OF_RANGE_RAW = round(OUT_OF_RANGE_RAD * 2**18)  # 2^-18 rad, positive: fits 20 bits signed
+
+
+def _with_seq(word: int, k: int, beta_x_rad: float | None = None) -> bytes:
+    """A sensor payload (little-endian word) renamed to sample k (its 4-bit sequence number),
+    its first angle replaced when beta_x_rad is given."""
+    w = (word & ~(15 << 60)) | ((k & 15) << 60)
+    if beta_x_rad is not None:
+        w = (w & ~((1 << 20) - 1)) | (round(beta_x_rad * 2**18) & ((1 << 20) - 1))
+    return w.to_bytes(8, "little")
+
+
+def _lockstep_tail(plant: Plant, col: _Collector, gyro: np.ndarray, accel: np.ndarray,
+                   injected: dict) -> None:
+    """Faults a real bus can carry, after a lockstep run's last sample (the rig waits for each
+    solution, so they cannot sit inside it): sample n with a gyro angle of SATURATING_RAD (the
+    rate of solution n - 1 passes NAV_RATE's range: that set must carry NODE_FLAG_SATURATED),
+    then a complete sample 3 further on (whole samples lost: the node reports a stream break and
+    goes to STANDBY; its first frame is out of order)."""
+    n = gyro.size
+    gid, aid = plant.msg["SENSOR_GYRO"].frame_id, plant.msg["SENSOR_ACCEL"].frame_id
+    plant.send_raw(gid, _with_seq(int(gyro[-1]), n, SATURATING_RAD))
+    plant.send_raw(aid, _with_seq(int(accel[-1]), n))
+    end = time.monotonic() + 2.0
+    while time.monotonic() < end:
+        msg = plant.recv(0.1)
+        if msg is not None and col.feed(msg) == n - 1:
+            break
+    injected["saturating_samples"] = 1
+    plant.send_raw(gid, _with_seq(int(gyro[-1]), n + 4))
+    plant.send_raw(aid, _with_seq(int(accel[-1]), n + 4))
+    injected["break_count"] = 1
+    injected["ooo_count"] = 1
+    end = time.monotonic() + 2.0
+    while time.monotonic() < end:
+        msg = plant.recv(0.1)
+        if msg is not None:
+            col.feed(msg)
+            if msg.arbitration_id == plant.msg["NODE_EVENT"].frame_id and msg.data[0] == \
+                    NODE_EVENT_BREAK:
+                break
+
+
+def saturation_check(db_msgs: list, tab: dict[str, np.ndarray]) -> dict[str, int]:
+    """Solution sets with a value at its signal's limit (the node clips there) against those
+    flagged NODE_FLAG_SATURATED: the node flags exactly the sets at a limit."""
+    if "node_flags" not in tab:
+        return {"sets_at_limit": 0, "sets_flagged": 0, "mismatched": 0}
+    at = np.zeros(tab["node_flags"].size, dtype=bool)
+    for m in db_msgs:
+        if not m.name.startswith("NAV_") or m.name == "NAV_STATUS":
+            continue
+        for sig in m.signals:
+            raw = np.round(np.asarray(tab[sig.name], dtype=float) / sig.scale).astype(np.int64)
+            at |= (raw == (1 << (sig.length - 1)) - 1) | (raw == -(1 << (sig.length - 1)))
+    flagged = (tab["node_flags"].astype(np.int64) & NODE_FLAG_SATURATED) != 0
+    return {"sets_at_limit": int(at.sum()), "sets_flagged": int(flagged.sum()),
+            "mismatched": int(np.count_nonzero(at != flagged))}
 
 
 def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
@@ -577,6 +637,8 @@ def run(
                             raise TimeoutError(f"lockstep: no solution for sample {k - 1}")
                         if col.feed(msg) == k - 1:
                             break
+            if inject:
+                _lockstep_tail(plant, col, gyro, accel, injected)
         else:
             # one thread: send on the sample clock, receive in between (no GIL contention);
             # no garbage-collector pauses while the clock runs
@@ -691,6 +753,9 @@ def run(
                 "injected": injected,
                 "stop_result": stop_result,
                 "health": col.health,
+                "saturation": saturation_check(plant.db.messages, tab),
+                "break_events": int(np.count_nonzero(col.events[:, 0] == NODE_EVENT_BREAK))
+                if col.events.size else 0,
                 "acks": plant.acks + col.acks,
             }
         )

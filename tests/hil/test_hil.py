@@ -64,10 +64,19 @@ def test_faults_are_counted_as_injected(results: dict[str, dict]) -> None:
     r = results["t_faults"]
     inj = r["injected"]
     assert inj["dup_count"] > 0 and inj["dlc_count"] > 0 and inj["unknown_count"] > 0
-    for key in ("dup_count", "dlc_count", "unknown_count", "refused_count"):
+    for key in ("dup_count", "dlc_count", "unknown_count", "refused_count", "break_count",
+                "ooo_count"):
         assert r[key] == inj[key], key
-    assert r["ooo_count"] == 0 and r["late_count"] == 0
+    assert r["late_count"] == 0
     assert r["lost"] == 0 and r["max_diff_vs_replay_lsb"] == 0  # the faults change nothing
+    # after the last sample (sim/hil_bus.py _lockstep_tail): a saturating gyro angle, then a
+    # jump of the sequence numbers: the set at a DBC limit flagged (and no other), a stream
+    # break reported once (NODE_EVENT, HEALTH_C)
+    sat = r["saturation"]
+    print(f"lockstep tail: {sat}, break events {r['break_events']}, saturated_count "
+          f"{r['saturated_count']}")
+    assert sat["mismatched"] == 0 and sat["sets_flagged"] == r["saturated_count"]
+    assert r["break_events"] == 1
 
 
 def test_refused_commands_are_refused(results: dict[str, dict]) -> None:

@@ -227,3 +227,35 @@ def test_node_open_error_says_what_to_do() -> None:
         assert "tools/canvm/canvm.sh" in r.stderr
     elif code == errno.ENODEV:
         assert "type vcan" in r.stderr and "tools/canvm/canvm.sh" in r.stderr
+
+
+def test_saturation_check_and_tail_payloads() -> None:
+    """The rig's saturation check counts a set at a signal's raw limit (either end, any NAV_*
+    signal) and compares it with the node's flag; the lockstep tail's payloads decode (cantools)
+    to the sample and angle meant."""
+    col = hil_bus._Collector(_Plant())  # type: ignore[arg-type]
+    frames: list[tuple[int, bytes]] = []
+    for k in range(6):
+        frames += _solution_frames(k)
+    ids = np.array([f[0] for f in frames])
+    data = np.frombuffer(b"".join(f[1] for f in frames), np.uint8).reshape(-1, 8).copy()
+    rate = DB.get_message_by_name("NAV_RATE")
+    wz = (1 << 20) - 1  # wz at +max, set 2; x at -2**31, set 4 (flagged); set 5 flagged only
+    for k, fid, word in ((2, rate.frame_id, wz << 42),
+                         (4, DB.get_message_by_name("NAV_XY").frame_id, 1 << 31)):
+        at = np.flatnonzero(ids == fid)[k]
+        data[at] = np.frombuffer(int(word).to_bytes(8, "little"), np.uint8)
+    status = np.flatnonzero(ids == DB.get_message_by_name("NAV_STATUS").frame_id)
+    for k in (4, 5):
+        data[status[k], 4] |= hil_bus.NODE_FLAG_SATURATED << 4  # node_flags: bits 36-39
+    col.feed_arrays(ids, data, np.arange(ids.size) * 1e-3)
+    col.decode()
+    assert hil_bus.saturation_check(DB.messages, col.table) == {
+        "sets_at_limit": 2, "sets_flagged": 2, "mismatched": 2}
+    g = DB.get_message_by_name("SENSOR_GYRO")
+    word = int.from_bytes(g.encode({"beta_x": 0.1, "beta_y": -0.2, "beta_z": 0.3, "gyro_seq": 7}),
+                          "little")
+    d = g.decode(hil_bus._with_seq(word, 1234, hil_bus.SATURATING_RAD))
+    assert d["gyro_seq"] == 1234 & 15 and d["beta_x"] == hil_bus.SATURATING_RAD
+    assert d["beta_y"] == pytest.approx(-0.2, abs=4e-6)
+    assert d["beta_z"] == pytest.approx(0.3, abs=4e-6)
