@@ -12,7 +12,8 @@ typedef struct {
     uint32_t id;     /* 11-bit standard identifier */
     uint8_t dlc;     /* 0..8 */
     uint8_t data[8];
-    uint64_t t_us;   /* received: arrival time on the hal_time clock (0 if the port has none) */
+    uint64_t t_us;   /* received: arrival time on the hal_time clock, never after the read (0:
+                      * the port has none) */
 } hal_can_frame_t;
 
 /* Opens the interface (e.g. "vcan0"). Returns 0 or a negative errno-style code. */
