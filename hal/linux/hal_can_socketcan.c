@@ -8,8 +8,9 @@
  * was stamped on the old wall clock, and the offset read now would put it seconds in the future
  * (a step back) or the past (a step on). Of the stamp by the offset now and by the offset before
  * the step, the one between the previous frame's stamp and now (frames queue in order and cannot
- * arrive after they are read) is taken, else the stamp is clamped into that interval: a stamp is
- * never later than the read, never before the previous frame's. */
+ * arrive after they are read) is taken (the later if both are), else the stamp is clamped into
+ * that interval: never later than the read, never before the previous frame's
+ * (hal_can_stamp.h, tested in tests/unit/node/test_node.c). */
 #define _GNU_SOURCE
 #include <errno.h>
 #include <linux/can.h>
@@ -25,6 +26,7 @@
 #include <unistd.h>
 
 #include "hal_can.h"
+#include "hal_can_stamp.h"
 
 static int can_fd = -1;
 static int64_t rt_to_mono_us; /* CLOCK_MONOTONIC - CLOCK_REALTIME, the last good reading */
@@ -138,6 +140,9 @@ int hal_can_recv(hal_can_frame_t *frame, int64_t timeout_us)
         }
         struct can_frame f;
         const ssize_t n = read(can_fd, &f, sizeof f);
+        if (n < 0) {
+            return (errno == EINTR || errno == EAGAIN) ? 0 : -errno; /* e.g. ENETDOWN: link down */
+        }
         if (n != (ssize_t)sizeof f) {
             return -EIO;
         }
@@ -152,14 +157,8 @@ int hal_can_recv(hal_can_frame_t *frame, int64_t timeout_us)
         frame->t_us = 0u;
         if (ioctl(can_fd, SIOCGSTAMP, &tv) == 0 && realtime_offset(&rt_to_mono_us) == 0) {
             const int64_t st_us = (int64_t)tv.tv_sec * 1000000 + tv.tv_usec;
-            const int64_t now_us = clock_us(CLOCK_MONOTONIC);
-            const int64_t lo_us = (last_stamp_us < now_us) ? last_stamp_us : now_us;
-            int64_t t = st_us + rt_to_mono_us;
-            const int64_t t_before = st_us + rt_to_mono_before_us;
-            if ((t < lo_us || t > now_us) && t_before >= lo_us && t_before <= now_us) {
-                t = t_before; /* stamped before the wall clock's step */
-            }
-            t = (t > now_us) ? now_us : (t < lo_us) ? lo_us : t;
+            const int64_t t = hal_can_mono_stamp_us(st_us, rt_to_mono_us, rt_to_mono_before_us,
+                                                    last_stamp_us, clock_us(CLOCK_MONOTONIC));
             last_stamp_us = t;
             frame->t_us = (t > 0) ? (uint64_t)t : 0u;
         }

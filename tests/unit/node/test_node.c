@@ -1,5 +1,6 @@
 /* test_node.c - the CAN node against the fake HAL: commands, lockstep, faults, real time. */
 #include <math.h>
+#include <stdlib.h>
 #include <setjmp.h>
 #include <stdarg.h>
 #include <stddef.h>
@@ -8,6 +9,7 @@
 #include <cmocka.h>
 
 #include "hal_fake.h"
+#include "linux/hal_can_stamp.h" /* the Linux port's stamp guard: pure, no socket */
 #include "sins_can.h"
 #include "sins_node.h"
 
@@ -727,6 +729,41 @@ static void test_realtime_clock_near_zero(void **state)
     }
 }
 
+/* The Linux port's stamps (hal/linux/hal_can_stamp.h): three frames arrive 1 ms apart, then the
+ * wall clock steps (back, or on) by 1 s before they are read. Each keeps its true arrival time
+ * (the offset from before the step), a frame stamped after the step too; with no record of the
+ * step a stamp is clamped between the previous frame's and the read. By the offset read now
+ * alone (the old port) they went 1 s into the future, where the node took them for samples a
+ * second ahead (test_realtime_future_stamp_is_ignored). */
+static void test_linux_stamps_survive_a_wall_clock_step(void **state)
+{
+    (void)state;
+    const int64_t real_minus_mono = 1700000000000000; /* CLOCK_REALTIME - CLOCK_MONOTONIC */
+    for (int dir = -1; dir <= 1; dir += 2) {
+        const int64_t step_us = dir * 1000000; /* the wall clock steps by this */
+        const int64_t off_before = -real_minus_mono, off_now = off_before - step_us;
+        int64_t last = 0;
+        for (int64_t i = 0; i < 3; ++i) {
+            const int64_t arrival = 100000000 + i * 1000, read = 100010000 + i * 10;
+            const int64_t st_rt = arrival + real_minus_mono; /* stamped before the step */
+            const int64_t t = hal_can_mono_stamp_us(st_rt, off_now, off_before, last, read);
+            print_message("step %+lld us: frame %lld at %lld us, stamped %lld (old port: %+lld "
+                          "us off)\n", (long long)step_us, (long long)i, (long long)arrival,
+                          (long long)t, (long long)(st_rt + off_now - arrival));
+            assert_true(t == arrival);
+            assert_true(llabs(st_rt + off_now - arrival) == 1000000); /* the old port's error */
+            last = t;
+        }
+        const int64_t arrival = 100011000, read = 100012000; /* stamped after the step */
+        const int64_t st_rt = arrival + real_minus_mono + step_us;
+        assert_true(hal_can_mono_stamp_us(st_rt, off_now, off_before, last, read) == arrival);
+        /* no record of the step (off_before already moved on): clamped into [last, read] */
+        const int64_t future = hal_can_mono_stamp_us(st_rt + 5000000, off_now, off_now, last, read);
+        const int64_t past = hal_can_mono_stamp_us(st_rt - 5000000, off_now, off_now, last, read);
+        assert_true(future == read && past == last);
+    }
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -745,6 +782,7 @@ int main(void)
         cmocka_unit_test_setup(test_realtime_future_stamp_is_ignored, setup),
         cmocka_unit_test_setup(test_saturated_values_are_flagged, setup),
         cmocka_unit_test_setup(test_realtime_clock_near_zero, setup),
+        cmocka_unit_test_setup(test_linux_stamps_survive_a_wall_clock_step, setup),
     };
     return cmocka_run_group_tests_name("node_" SINS_REAL_NAME, tests, NULL, NULL);
 }
