@@ -3,12 +3,15 @@ the plant through python-can. One VM session runs every bus run; the checks run 
 
 from __future__ import annotations
 
+import errno
+import os
 import subprocess
 import sys
 
 import pytest
 
 from sim.hil import (
+    OUT,
     PROBE_RATES,
     SENDER_LATE_MAX,
     HilRun,
@@ -21,6 +24,7 @@ from sim.hil import (
     soak_ok,
     soak_table,
 )
+from sim.hil_bus import NODE
 
 NATIVE = subprocess.run(["ip", "link", "show", "vcan0"], capture_output=True).returncode == 0
 RT_MIN = 1000.0 if NATIVE else 200.0  # the issue's floor: 1 kHz on native vcan, 200 Hz in the VM
@@ -31,6 +35,11 @@ PROBES = probe_runs(tuple(r for r in PROBE_RATES if r >= RT_MIN), 10.0)
 # The fault-injection soak of the hardening issue, 60 s of the ascent (`make soak`: 600 s of the
 # cruise), at 1 kHz: its frames paced by tools/hil/canplay.c, which holds 1 kHz in the VM
 SOAK = HilRun("t_soak", "ascent", "realtime", 1000.0, 60.0, decimate=5, soak=True)
+# After the runs of session 1: the node with vcan0 taken down under it (a CAN read error) must
+# exit non-zero naming the cause; it once exited 0. Killed after 5 s if it does not exit.
+READ_ERROR = (f"{NODE['double']} --if vcan0 2> {OUT}/read_error.err & pid=$!; sleep 1; "
+              f"ip link set vcan0 down; ( sleep 5; kill $pid 2>/dev/null ) & wait $pid; "
+              f"echo $? > {OUT}/read_error.rc; ip link set vcan0 up")
 
 
 @pytest.fixture(scope="module")
@@ -39,7 +48,8 @@ def results() -> dict[str, dict]:
     that passed its probe."""
     for r in [*RUNS, *PROBES, SOAK]:
         r.prepare()
-    execute([*RUNS, *PROBES, SOAK], keep_going=True)
+    (OUT / "read_error.rc").unlink(missing_ok=True)
+    execute([*RUNS, *PROBES, SOAK], keep_going=True, extra=READ_ERROR)
     out = {r.name: evaluate(r) for r in [*RUNS, SOAK]}
     best, rows = probe_table(PROBES, NATIVE)
     rate = long_run_rate(rows, RT_MIN)
@@ -151,3 +161,13 @@ def test_soak_counts_every_fault(results: dict[str, dict]) -> None:
     # sent late, or one the node saw arrive after its deadline), and every injected one stepped
     # missing unless a frame the host put on the bus late could fill it
     assert soak_ok(r) == []
+
+
+def test_node_exits_non_zero_on_a_read_error(results: dict[str, dict]) -> None:
+    """vcan0 taken down under a running node: its socket read fails (ENETDOWN); the node exits
+    2 with the cause (strerror) instead of 0."""
+    rc = int((OUT / "read_error.rc").read_text())
+    err = (OUT / "read_error.err").read_text()
+    print(f"read error: exit {rc}: {err.strip()}")
+    assert rc == 2
+    assert os.strerror(errno.ENETDOWN) in err
