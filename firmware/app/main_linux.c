@@ -2,7 +2,7 @@
  * main_linux.c - the navigation node as a Linux process on SocketCAN:
  *   sins_node [--if vcan0]
  * Lockstep mode steps on the frames; real-time mode on its own tick (hal_time). SIGINT/SIGTERM
- * send a last HEALTH set and exit 0; a receive error of the CAN socket exits 2 with its cause.
+ * send a last HEALTH pair and exit 0.
  */
 #define _POSIX_C_SOURCE 200809L
 #include <errno.h>
