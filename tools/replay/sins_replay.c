@@ -1,11 +1,13 @@
 /*
- * sins_replay - host replay tool: instrument angles (CSV on stdin) -> navigation solution (CSV on
- * stdout) through the navigation core. Built three times from the same sources: double
- * (sins_replay), float (sins_replay_f32) and fixed point (sins_replay_q); the build links the
- * core behind replay_core.h. Run with --help for the interface.
+ * sins_replay - host replay tool: instrument angles (CSV) -> navigation solution (CSV) through
+ * the navigation core. Built three times from the same sources: double (sins_replay), float
+ * (sins_replay_f32) and fixed point (sins_replay_q); the build links the core behind
+ * replay_core.h. Run with --help for the interface.
  */
 #include <errno.h>
+#include <getopt.h>
 #include <math.h>
+#include <stdarg.h>
 #include <stddef.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -15,62 +17,141 @@
 #include "replay_csv.h"
 #include "sins.h"
 
-#define LINE_MAX_CHARS 4096
-#define DEG2RAD (3.14159265358979323846 / 180.0)
-#define EXIT_BAD_INPUT 2
+#ifndef SINS_VERSION
+#define SINS_VERSION "unknown"
+#endif
 
-static const char *const IN_HEADER = "t,beta_x,beta_y,beta_z,phi_x,phi_y,phi_z";
+#define LINE_CAP 65536          /* a data or header line, before any '#' comment */
+#define PARAMS_LINE_CAP 4096    /* a --params line, before any '#' comment */
+#define DEG2RAD (3.14159265358979323846 / 180.0)
+#define EXIT_BAD_OPTION 1
+#define EXIT_BAD_INPUT 2
+#define MAX_SETTINGS 128
+#define TIME_TOL_DEFAULT 0.01
+
 static const char *const OUT_HEADER =
     "t,wx,wy,wz,fx,fy,fz,pitch,yaw,roll,vx,vy,vz,x,y,z,lat,lon,h,status";
+static const char *prog = "sins_replay";
 
 static void usage(FILE *f)
 {
     fprintf(f,
-        "usage: sins_replay [options] < angles.csv > solution.csv   (arithmetic: %s)\n"
+        "usage: %s [options] [INPUT [OUTPUT]]   (version %s, arithmetic: %s)\n"
+        "       %s [options] < angles.csv > solution.csv\n"
         "\n"
-        "Input (stdin): CSV, header '%s',\n"
-        "  t in s, angles in rad, rows at a constant rate taken from t (the first step; snapped\n"
-        "  to a whole number of Hz when within 0.05%% of one; 50..4000 Hz). A later step that\n"
-        "  differs from the first by more than 1%% is an error. A row 't,,,,,,' (no angles) is a\n"
-        "  missing sample: the core extrapolates it and flags the solutions that use it (32).\n"
-        "Output (stdout): CSV, header\n"
+        "INPUT (default or '-': stdin): CSV of instrument angles. The first line that is not\n"
+        "  blank or a comment is the header; it names the columns t,beta_x,beta_y,beta_z,phi_x,\n"
+        "  phi_y,phi_z in any order, blanks around names allowed, extra columns ignored, each\n"
+        "  name optionally with a unit in brackets: t[s] t[ms] t[us] t[ns], angles [rad] [mrad]\n"
+        "  [urad] [deg] (default s and rad). '#' starts a comment to the end of any line; blank\n"
+        "  lines are skipped; a NUL byte anywhere is an error. Every row has the header's number\n"
+        "  of fields. A row whose six angle fields are all empty (e.g. 't,,,,,,') is a missing\n"
+        "  sample: the core extrapolates it and flags the solutions that use it (32).\n"
+        "  Time base: rows are consecutive samples at a constant rate. The rate is --rate, or\n"
+        "  is estimated from the first %d rows of the t column (the median step refined by\n"
+        "  counting slots t_k - t_0 = k dt, snapped to a whole number of Hz when within 0.05%%\n"
+        "  of one; 50..4000 Hz). Then every row k must lie within --time-tolerance periods of\n"
+        "  its slot t_0 + k dt (default %.2f): a dropped, repeated or drifting row is an error\n"
+        "  naming its line.\n"
+        "OUTPUT (default or '-': stdout): CSV, header\n"
         "  '%s'\n"
-        "  one row per input row, in input order: body rate (rad/s) and specific force (m/s^2) in\n"
-        "  body axes, pitch/yaw/roll (rad), velocity (m/s) and position (m) in launch axes, lat/lon\n"
-        "  (rad, geocentric) and h (m, along the radius over the triaxial ellipsoid) of the\n"
-        "  current position, and status:\n"
+        "  one row per input row, in input order: t (s, the row's own t), body rate (rad/s) and\n"
+        "  specific force (m/s^2) in body axes, pitch/yaw/roll (rad), velocity (m/s) and\n"
+        "  position (m) in launch axes, lat/lon (rad, geocentric) and h (m, along the radius\n"
+        "  over the triaxial ellipsoid) of the current position, and status:\n"
         "    1 startup/end (one-sided differences)   2 Newton not converged   4 rate held\n"
         "    8 accelerometer system singular, W held 16 input angle rejected  32 sample missing\n"
         "    64 accelerometer stuck in friction      128 navigation update non-finite, held\n"
-        "  Each row's t is the instant it describes; the dynamic model's central differences\n"
-        "  need the next sample, so the core runs one sample behind the input (the last row uses\n"
-        "  one-sided differences).\n"
-        "\n"
-        "Options:\n"
+        "  The dynamic model's central differences need the next sample, so the core runs one\n"
+        "  sample behind the input (the last row uses one-sided differences).\n"
+        "\n",
+        prog, SINS_VERSION, replay_core_name(), prog, REPLAY_RATE_WINDOW, TIME_TOL_DEFAULT,
+        OUT_HEADER);
+    fprintf(f,
+        "Options (also as --opt=value; unambiguous prefixes accepted):\n"
         "  --model linear|static|dynamic   inversion model (default dynamic)\n"
         "  --gravity flat|earth            gravity: uniform 9.80665 m/s^2 along -YC, or the triaxial\n"
         "                                  Earth (MacCullagh potential) at the position (default earth)\n"
         "  --earth-rotation on|off         on: the launch frame is Earth-fixed and the gyros sense\n"
         "                                  inertial rate; off: the launch frame is inertial (default on)\n"
-        "  --lat DEG --lon DEG --alt M     launch point, geocentric (default 50, 36.25, 0)\n"
+        "  --lat DEG --lon DEG --alt M     launch point, geocentric, |lat| <= 90, |lon| <= 360,\n"
+        "                                  |alt| <= 1e7 m (default 50, 36.25, 0)\n"
         "  --azimuth DEG                   launch azimuth of XC from north (default 0)\n"
-        "  --pitch DEG --yaw DEG --roll DEG  initial attitude (default 0)\n"
+        "  --pitch DEG --yaw DEG --roll DEG  initial attitude, |yaw| <= 90 (default 0)\n"
         "  --vel VX,VY,VZ                  initial velocity, launch axes, m/s (default 0)\n"
-        "  --params FILE                   'key = value' lines overriding the defaults; keys\n"
+        "  --params FILE                   lines 'key = value' overriding the defaults; keys\n"
         "                                  Q1..3 H1..3 C1..3 B1..3 b1..3 (gyros), m1..3 L1..3\n"
-        "                                  ky1..3 I1..3 kd1..3 Qco1..3 (accelerometers), SI units;\n"
-        "                                  '#' starts a comment\n"
+        "                                  ky1..3 I1..3 kd1..3 Qco1..3 (accelerometers), SI units,\n"
+        "                                  each > 0 (Qco >= 0); '#' starts a comment; any other\n"
+        "                                  line is an error naming the file and line\n"
+        "  --rate HZ                       the sample rate (50..4000), instead of estimating it\n"
+        "  --time-scale s|ms|us|ns         unit of the t column (default: the header's, else s;\n"
+        "                                  an option that contradicts the header is an error)\n"
+        "  --time-tolerance FRAC           distance of a t from its slot allowed, in periods\n"
+        "                                  (0 < FRAC <= 0.5, default %.2f)\n"
         "  --decimate N                    write every N-th row (default 1)\n"
         "  --full-precision                every number with 17 significant digits\n"
         "  --angles-rad                    the angle options above are in radians\n"
-        "  --help                          this text\n"
+        "  -h, --help                      this text\n"
+        "  -V, --version                   the version and the arithmetic\n"
         "\n"
-        "Exit status: 0 ok; 1 bad option; 2 malformed input (reported on stderr with its line\n"
-        "number, after every row already computed has been written).\n",
-        replay_core_name(), IN_HEADER, OUT_HEADER);
+        "Exit status: 0 ok; 1 bad option, option value, --params file or file that cannot be\n"
+        "opened (the option or file line named); 2 malformed input, no samples included (reported\n"
+        "on stderr with its line, column and cause, after every row already computed has been\n"
+        "written).\n",
+        TIME_TOL_DEFAULT);
 }
 
-/* Looks a --params key up: returns a pointer to the parameter or NULL. */
+/* ---- Settings: real-valued options and --params entries, checked by the core one by one ---- */
+
+typedef struct {
+    char what[192];    /* "--lat 200" or "p.txt:3: H1 = 0", for messages */
+    const char *hint;  /* the accepted range */
+    size_t off;        /* byte offset of the first sins_real_t in sins_config_t */
+    int n;             /* values */
+    int angle;         /* degrees unless --angles-rad */
+    double v[3];
+} setting_t;
+
+typedef struct {
+    sins_config_t cfg;
+    setting_t set[MAX_SETTINGS];
+    int nset;
+    unsigned long decimate;
+    const char *params_path;
+    const char *in_path, *out_path;
+    int full;
+    int rad;            /* --angles-rad: angle options in radians */
+    double rate_hz;     /* 0: estimate from t */
+    double time_scale;  /* 0: the header's unit, else seconds per unit of t */
+    double time_tol;
+} options_t;
+
+static void apply_setting(sins_config_t *c, const setting_t *s, int rad)
+{
+    sins_real_t *p = (sins_real_t *)(void *)((unsigned char *)c + s->off);
+    const double scale = (s->angle && !rad) ? DEG2RAD : 1.0;
+    for (int i = 0; i < s->n; ++i) {
+        p[i] = (sins_real_t)(s->v[i] * scale);
+    }
+}
+
+static setting_t *add_setting(options_t *o, size_t off, int n, int angle, const char *hint)
+{
+    if (o->nset >= MAX_SETTINGS) {
+        fprintf(stderr, "%s: more than %d settings\n", prog, MAX_SETTINGS);
+        return NULL;
+    }
+    setting_t *s = &o->set[o->nset++];
+    memset(s, 0, sizeof *s);
+    s->off = off;
+    s->n = n;
+    s->angle = angle;
+    s->hint = hint;
+    return s;
+}
+
+/* Looks a --params key up: returns a pointer to the parameter in p or NULL. */
 static sins_real_t *param_slot(sins_params_t *p, const char *key)
 {
     static const struct {
@@ -100,54 +181,321 @@ static sins_real_t *param_slot(sins_params_t *p, const char *key)
     return NULL;
 }
 
-static int load_params(const char *path, sins_params_t *p)
+static const char *const PARAM_HINT =
+    "gyro and accelerometer parameters > 0, Qco >= 0; the fixed-point build also needs the "
+    "ratios representable";
+
+/* Reads the --params file into settings. Returns 1, or 0 after a message naming the line. */
+static int load_params(const char *path, options_t *o)
 {
     FILE *f = fopen(path, "r");
     if (f == NULL) {
-        fprintf(stderr, "sins_replay: cannot open --params file '%s': %s\n", path, strerror(errno));
+        fprintf(stderr, "%s: cannot open --params file '%s': %s\n", prog, path, strerror(errno));
         return 0;
     }
-    char line[LINE_MAX_CHARS];
-    int lineno = 0, ok = 1;
-    while (ok && fgets(line, sizeof line, f) != NULL) {
+    static char line[PARAMS_LINE_CAP];
+    long lineno = 0;
+    int ok = 1, r;
+    size_t len = 0;
+    while (ok && (r = replay_read_line(f, line, sizeof line, &len)) != REPLAY_LINE_EOF) {
         ++lineno;
-        char *hash = strchr(line, '#');
-        if (hash != NULL) {
-            *hash = '\0';
-        }
-        char key[32];
-        char val[256];
-        char *eq = strchr(line, '=');
-        if (eq == NULL) {
-            if (strspn(line, " \t\r\n") != strlen(line)) {
-                fprintf(stderr, "%s:%d: expected 'key = value'\n", path, lineno);
-                ok = 0;
-            }
-            continue;
-        }
-        *eq = '\0';
-        if (sscanf(line, " %31s", key) != 1 || sscanf(eq + 1, " %255s", val) != 1) {
-            fprintf(stderr, "%s:%d: expected 'key = value'\n", path, lineno);
+        if (r == REPLAY_LINE_TOO_LONG) {
+            fprintf(stderr, "%s: %s:%ld: line longer than %d characters before any '#'\n", prog, path,
+                    lineno, PARAMS_LINE_CAP - 1);
             ok = 0;
+            break;
+        }
+        if (r == REPLAY_LINE_NUL) {
+            fprintf(stderr, "%s: %s:%ld: NUL byte in the line\n", prog, path, lineno);
+            ok = 0;
+            break;
+        }
+        const char *key = NULL;
+        double v = 0.0;
+        const int kv = replay_parse_assignment(line, &key, &v);
+        if (kv == REPLAY_KV_BLANK) {
             continue;
         }
-        double v;
-        sins_real_t *slot = param_slot(p, key);
+        if (kv != REPLAY_KV_OK) {
+            fprintf(stderr, "%s: %s:%ld: %s\n", prog, path, lineno, replay_kv_error(kv));
+            ok = 0;
+            break;
+        }
+        sins_real_t *slot = param_slot(&o->cfg.params, key);
         if (slot == NULL) {
-            fprintf(stderr, "%s:%d: unknown parameter '%s'\n", path, lineno, key);
+            fprintf(stderr, "%s: %s:%ld: unknown parameter '%s' (see --help)\n", prog, path,
+                    lineno, key);
             ok = 0;
-        } else if (!replay_parse_double(val, &v)) {
-            fprintf(stderr, "%s:%d: '%s' is not a finite number\n", path, lineno, val);
-            ok = 0;
-        } else {
-            *slot = (sins_real_t)v;
+            break;
         }
+        setting_t *s = add_setting(o, (size_t)((unsigned char *)slot - (unsigned char *)&o->cfg),
+                                   1, 0, PARAM_HINT);
+        if (s == NULL) {
+            ok = 0;
+            break;
+        }
+        s->v[0] = v;
+        snprintf(s->what, sizeof s->what, "%s:%ld: %s = %.17g", path, lineno, key, v);
+    }
+    if (ok && ferror(f)) {
+        fprintf(stderr, "%s: read error: %s\n", path, strerror(errno));
+        ok = 0;
     }
     fclose(f);
     return ok;
 }
 
+/* Checks the configuration with the core before any input is read: each setting alone on the
+ * defaults, so that a rejected one is named. Returns 1 if the whole configuration is accepted. */
+static int check_config(const options_t *o)
+{
+    sins_config_t base;
+    sins_config_default(&base);
+    base.model = o->cfg.model;
+    base.gravity = o->cfg.gravity;
+    base.earth_rotation = o->cfg.earth_rotation;
+    base.dt_s = (sins_real_t)(o->rate_hz > 0.0 ? 1.0 / o->rate_hz : 1e-3);
+    sins_config_t full = base;
+    for (int i = 0; i < o->nset; ++i) {
+        apply_setting(&full, &o->set[i], o->rad);
+    }
+    if (replay_core_init(&full) == SINS_OK) {
+        return 1;
+    }
+    int named = 0;
+    for (int i = 0; i < o->nset; ++i) {
+        sins_config_t c = base;
+        apply_setting(&c, &o->set[i], o->rad);
+        if (replay_core_init(&c) != SINS_OK) {
+            fprintf(stderr, "%s: %s: not accepted by the %s core (%s)\n", prog, o->set[i].what,
+                    replay_core_name(), o->set[i].hint);
+            named = 1;
+        }
+    }
+    if (!named) {
+        fprintf(stderr, "%s: the options together are not accepted by the %s core\n", prog,
+                replay_core_name());
+    }
+    return 0;
+}
+
+/* ---- Options ---------------------------------------------------------------------------------- */
+
+enum {
+    OPT_MODEL = 256, OPT_GRAVITY, OPT_EARTH_ROTATION, OPT_LAT, OPT_LON, OPT_ALT, OPT_AZIMUTH,
+    OPT_PITCH, OPT_YAW, OPT_ROLL, OPT_VEL, OPT_PARAMS, OPT_DECIMATE, OPT_FULL, OPT_ANGLES_RAD,
+    OPT_RATE, OPT_TIME_SCALE, OPT_TIME_TOL
+};
+
+static const struct option LONG_OPTS[] = {
+    {"model", required_argument, NULL, OPT_MODEL},
+    {"gravity", required_argument, NULL, OPT_GRAVITY},
+    {"earth-rotation", required_argument, NULL, OPT_EARTH_ROTATION},
+    {"lat", required_argument, NULL, OPT_LAT},
+    {"lon", required_argument, NULL, OPT_LON},
+    {"alt", required_argument, NULL, OPT_ALT},
+    {"azimuth", required_argument, NULL, OPT_AZIMUTH},
+    {"pitch", required_argument, NULL, OPT_PITCH},
+    {"yaw", required_argument, NULL, OPT_YAW},
+    {"roll", required_argument, NULL, OPT_ROLL},
+    {"vel", required_argument, NULL, OPT_VEL},
+    {"params", required_argument, NULL, OPT_PARAMS},
+    {"decimate", required_argument, NULL, OPT_DECIMATE},
+    {"full-precision", no_argument, NULL, OPT_FULL},
+    {"angles-rad", no_argument, NULL, OPT_ANGLES_RAD},
+    {"rate", required_argument, NULL, OPT_RATE},
+    {"time-scale", required_argument, NULL, OPT_TIME_SCALE},
+    {"time-tolerance", required_argument, NULL, OPT_TIME_TOL},
+    {"help", no_argument, NULL, 'h'},
+    {"version", no_argument, NULL, 'V'},
+    {NULL, 0, NULL, 0},
+};
+
+static const char *opt_name(int c)
+{
+    for (size_t i = 0; LONG_OPTS[i].name != NULL; ++i) {
+        if (LONG_OPTS[i].val == c) {
+            return LONG_OPTS[i].name;
+        }
+    }
+    return "?";
+}
+
+/* A real-valued option: one number (or VX,VY,VZ for --vel) into a setting. */
+static int real_option(options_t *o, int c, const char *arg)
+{
+    static const struct {
+        int opt;
+        size_t off;
+        int n, angle;
+        const char *hint;
+    } table[] = {
+        {OPT_LAT, offsetof(sins_config_t, lat_rad), 1, 1, "|lat| <= 90 deg"},
+        {OPT_LON, offsetof(sins_config_t, lon_rad), 1, 1, "|lon| <= 360 deg"},
+        {OPT_ALT, offsetof(sins_config_t, alt_m), 1, 0, "|alt| <= 1e7 m"},
+        {OPT_AZIMUTH, offsetof(sins_config_t, azimuth_rad), 1, 1, "a finite angle"},
+        {OPT_PITCH, offsetof(sins_config_t, pitch_rad), 1, 1, "a finite angle"},
+        {OPT_YAW, offsetof(sins_config_t, yaw_rad), 1, 1, "|yaw| <= 90 deg"},
+        {OPT_ROLL, offsetof(sins_config_t, roll_rad), 1, 1, "a finite angle"},
+        {OPT_VEL, offsetof(sins_config_t, vel_launch_mps), 3, 0,
+         "finite; the fixed-point build also needs them representable"},
+    };
+    for (size_t i = 0; i < sizeof table / sizeof table[0]; ++i) {
+        if (table[i].opt != c) {
+            continue;
+        }
+        double v[3] = {0};
+        char buf[256];
+        snprintf(buf, sizeof buf, "%s", arg);
+        const int ok = (table[i].n == 1) ? replay_parse_double(buf, &v[0])
+                                         : (replay_parse_row(buf, v, 3) == 3);
+        if (!ok) {
+            fprintf(stderr, "%s: --%s '%s': needs %s\n", prog, opt_name(c), arg,
+                    table[i].n == 1 ? "a finite number" : "three finite numbers VX,VY,VZ");
+            return 0;
+        }
+        setting_t *s = add_setting(o, table[i].off, table[i].n, table[i].angle, table[i].hint);
+        if (s == NULL) {
+            return 0;
+        }
+        memcpy(s->v, v, sizeof v);
+        snprintf(s->what, sizeof s->what, "--%s %s", opt_name(c), arg);
+        return 1;
+    }
+    return 0;
+}
+
+static double time_unit(const char *s)
+{
+    static const struct {
+        const char *name;
+        double scale;
+    } units[] = {{"s", 1.0}, {"ms", 1e-3}, {"us", 1e-6}, {"ns", 1e-9}};
+    for (size_t i = 0; i < sizeof units / sizeof units[0]; ++i) {
+        if (strcmp(s, units[i].name) == 0) {
+            return units[i].scale;
+        }
+    }
+    return 0.0;
+}
+
+/* Returns 1 ok, 0 bad option (message printed), -1 --help or --version shown. */
+static int parse_options(int argc, char **argv, options_t *o)
+{
+    memset(o, 0, sizeof *o);
+    sins_config_default(&o->cfg);
+    o->decimate = 1;
+    o->time_tol = TIME_TOL_DEFAULT;
+    int c;
+    optind = 1;
+    while ((c = getopt_long(argc, argv, "hV", LONG_OPTS, NULL)) != -1) {
+        double v = 0.0;
+        switch (c) {
+        case 'h':
+            usage(stdout);
+            return -1;
+        case 'V':
+            printf("%s %s (%s core)\n", prog, SINS_VERSION, replay_core_name());
+            return -1;
+        case OPT_MODEL:
+            if (!sins_model_from_name(optarg, &o->cfg.model)) {
+                fprintf(stderr, "%s: --model '%s': must be linear, static or dynamic\n", prog,
+                        optarg);
+                return 0;
+            }
+            break;
+        case OPT_GRAVITY:
+            if (strcmp(optarg, "flat") == 0 || strcmp(optarg, "earth") == 0) {
+                o->cfg.gravity = (optarg[0] == 'f') ? SINS_GRAVITY_FLAT : SINS_GRAVITY_EARTH;
+            } else {
+                fprintf(stderr, "%s: --gravity '%s': must be flat or earth\n", prog, optarg);
+                return 0;
+            }
+            break;
+        case OPT_EARTH_ROTATION:
+            if (strcmp(optarg, "on") == 0 || strcmp(optarg, "off") == 0) {
+                o->cfg.earth_rotation = (strcmp(optarg, "on") == 0);
+            } else {
+                fprintf(stderr, "%s: --earth-rotation '%s': must be on or off\n", prog, optarg);
+                return 0;
+            }
+            break;
+        case OPT_LAT: case OPT_LON: case OPT_ALT: case OPT_AZIMUTH: case OPT_PITCH: case OPT_YAW:
+        case OPT_ROLL: case OPT_VEL:
+            if (!real_option(o, c, optarg)) {
+                return 0;
+            }
+            break;
+        case OPT_PARAMS:
+            o->params_path = optarg;
+            break;
+        case OPT_ANGLES_RAD:
+            o->rad = 1;
+            break;
+        case OPT_FULL:
+            o->full = 1;
+            break;
+        case OPT_DECIMATE:
+            if (!replay_parse_double(optarg, &v) || v < 1.0 || v > 1e9 || v != floor(v)) {
+                fprintf(stderr, "%s: --decimate '%s': needs a whole number >= 1\n", prog, optarg);
+                return 0;
+            }
+            o->decimate = (unsigned long)v;
+            break;
+        case OPT_RATE:
+            if (!replay_parse_double(optarg, &v) || v < 50.0 || v > 4000.0) {
+                fprintf(stderr, "%s: --rate '%s': needs a rate in Hz, 50..4000\n", prog, optarg);
+                return 0;
+            }
+            o->rate_hz = v;
+            break;
+        case OPT_TIME_SCALE:
+            o->time_scale = time_unit(optarg);
+            if (o->time_scale == 0.0) {
+                fprintf(stderr, "%s: --time-scale '%s': must be s, ms, us or ns\n", prog, optarg);
+                return 0;
+            }
+            break;
+        case OPT_TIME_TOL:
+            if (!replay_parse_double(optarg, &v) || !(v > 0.0) || v > 0.5) {
+                fprintf(stderr, "%s: --time-tolerance '%s': needs 0 < FRAC <= 0.5 (periods)\n",
+                        prog, optarg);
+                return 0;
+            }
+            o->time_tol = v;
+            break;
+        default: /* getopt_long printed the cause */
+            fprintf(stderr, "%s: see --help\n", prog);
+            return 0;
+        }
+    }
+    if (optind < argc) {
+        o->in_path = argv[optind++];
+    }
+    if (optind < argc) {
+        o->out_path = argv[optind++];
+    }
+    if (optind < argc) {
+        fprintf(stderr, "%s: unexpected argument '%s' (INPUT and OUTPUT given already)\n", prog,
+                argv[optind]);
+        return 0;
+    }
+    if (o->params_path != NULL && !load_params(o->params_path, o)) {
+        return 0;
+    }
+    if (!check_config(o)) {
+        return 0;
+    }
+    for (int i = 0; i < o->nset; ++i) {
+        apply_setting(&o->cfg, &o->set[i], o->rad);
+    }
+    return 1;
+}
+
+/* ---- Output ----------------------------------------------------------------------------------- */
+
 typedef struct {
+    FILE *out;
     unsigned long decimate;
     unsigned long rows_out;
     int full;
@@ -170,257 +518,284 @@ static void write_row(writer_t *w, double t, const sins_solution_t *s)
         (double)s->lat_rad, (double)s->lon_rad, (double)s->h_m};
     if (w->full) {
         for (int i = 0; i < 19; ++i) {
-            printf("%.17g,", v[i]);
+            fprintf(w->out, "%.17g,", v[i]);
         }
-        printf("%u\n", (unsigned)s->status);
+        fprintf(w->out, "%u\n", (unsigned)s->status);
     } else {
-        printf("%.9f,%.10g,%.10g,%.10g,%.10g,%.10g,%.10g,%.12g,%.12g,%.12g,"
-               "%.9f,%.9f,%.9f,%.6f,%.6f,%.6f,%.12g,%.12g,%.4f,%u\n",
-               v[0], v[1], v[2], v[3], v[4], v[5], v[6], v[7], v[8], v[9], v[10], v[11], v[12],
-               v[13], v[14], v[15], v[16], v[17], v[18], (unsigned)s->status);
+        fprintf(w->out,
+                "%.9f,%.10g,%.10g,%.10g,%.10g,%.10g,%.10g,%.12g,%.12g,%.12g,"
+                "%.9f,%.9f,%.9f,%.6f,%.6f,%.6f,%.12g,%.12g,%.4f,%u\n",
+                v[0], v[1], v[2], v[3], v[4], v[5], v[6], v[7], v[8], v[9], v[10], v[11], v[12],
+                v[13], v[14], v[15], v[16], v[17], v[18], (unsigned)s->status);
     }
     w->rows_out++;
 }
 
+/* ---- Input ------------------------------------------------------------------------------------ */
+
 typedef struct {
-    sins_config_t cfg;
-    unsigned long decimate;
-    const char *params_path;
-    int full;
-    int rad; /* --angles-rad: angle options in radians */
-} options_t;
+    FILE *f;
+    const char *name;   /* for messages */
+    long lineno;        /* physical lines read */
+    replay_header_t hdr;
+    char msg[320];      /* the cause of the last error */
+} input_t;
 
-static int opt_value(int argc, char **argv, int *i, double *v)
-{
-    if (*i + 1 >= argc || !replay_parse_double(argv[*i + 1], v)) {
-        fprintf(stderr, "sins_replay: %s needs a finite number\n", argv[*i]);
-        return 0;
-    }
-    ++*i;
-    return 1;
-}
+enum { ROW_EOF = 0, ROW_OK = 1, ROW_ERROR = -1 };
 
-/* Returns 1 ok, 0 bad option, -1 --help shown. */
-static int parse_options(int argc, char **argv, options_t *o)
+/* The next non-blank line into line. Returns ROW_OK, ROW_EOF or ROW_ERROR (msg set). */
+static int next_line(input_t *in, char *line)
 {
-    sins_config_default(&o->cfg);
-    o->decimate = 1;
-    o->params_path = NULL;
-    o->full = 0;
-    o->rad = 0;
-    for (int i = 1; i < argc; ++i) { /* a units switch applies to every angle option */
-        if (strcmp(argv[i], "--angles-rad") == 0) {
-            o->rad = 1;
+    for (;;) { /* bounded by the input */
+        size_t len = 0;
+        const int r = replay_read_line(in->f, line, LINE_CAP, &len);
+        if (r == REPLAY_LINE_EOF) {
+            if (ferror(in->f)) {
+                snprintf(in->msg, sizeof in->msg, "read error: %s", strerror(errno));
+                return ROW_ERROR;
+            }
+            return ROW_EOF;
+        }
+        ++in->lineno;
+        if (r == REPLAY_LINE_TOO_LONG) {
+            snprintf(in->msg, sizeof in->msg, "line longer than %d characters before any '#'",
+                     LINE_CAP - 1);
+            return ROW_ERROR;
+        }
+        if (r == REPLAY_LINE_NUL) {
+            snprintf(in->msg, sizeof in->msg, "NUL byte in the line (not a text file?)");
+            return ROW_ERROR;
+        }
+        if (strspn(line, " \t\r") != len) {
+            return ROW_OK;
         }
     }
-    const double ang = o->rad ? 1.0 : DEG2RAD;
-    for (int i = 1; i < argc; ++i) {
-        const char *a = argv[i];
-        const char *next = (i + 1 < argc) ? argv[i + 1] : NULL;
-        double v = 0.0;
-        if (strcmp(a, "--help") == 0 || strcmp(a, "-h") == 0) {
-            usage(stdout);
-            return -1;
-        } else if (strcmp(a, "--model") == 0 && next != NULL) {
-            ++i;
-            if (!sins_model_from_name(next, &o->cfg.model)) {
-                fprintf(stderr, "sins_replay: --model must be linear, static or dynamic\n");
-                return 0;
-            }
-        } else if (strcmp(a, "--gravity") == 0 && next != NULL) {
-            ++i;
-            if (strcmp(next, "flat") == 0) {
-                o->cfg.gravity = SINS_GRAVITY_FLAT;
-            } else if (strcmp(next, "earth") == 0) {
-                o->cfg.gravity = SINS_GRAVITY_EARTH;
-            } else {
-                fprintf(stderr, "sins_replay: --gravity must be flat or earth\n");
-                return 0;
-            }
-        } else if (strcmp(a, "--earth-rotation") == 0 && next != NULL) {
-            ++i;
-            if (strcmp(next, "on") == 0 || strcmp(next, "off") == 0) {
-                o->cfg.earth_rotation = (strcmp(next, "on") == 0);
-            } else {
-                fprintf(stderr, "sins_replay: --earth-rotation must be on or off\n");
-                return 0;
-            }
-        } else if (strcmp(a, "--lat") == 0) {
-            if (!opt_value(argc, argv, &i, &v)) return 0;
-            o->cfg.lat_rad = (sins_real_t)(v * ang);
-        } else if (strcmp(a, "--lon") == 0) {
-            if (!opt_value(argc, argv, &i, &v)) return 0;
-            o->cfg.lon_rad = (sins_real_t)(v * ang);
-        } else if (strcmp(a, "--alt") == 0) {
-            if (!opt_value(argc, argv, &i, &v)) return 0;
-            o->cfg.alt_m = (sins_real_t)v;
-        } else if (strcmp(a, "--azimuth") == 0) {
-            if (!opt_value(argc, argv, &i, &v)) return 0;
-            o->cfg.azimuth_rad = (sins_real_t)(v * ang);
-        } else if (strcmp(a, "--pitch") == 0) {
-            if (!opt_value(argc, argv, &i, &v)) return 0;
-            o->cfg.pitch_rad = (sins_real_t)(v * ang);
-        } else if (strcmp(a, "--yaw") == 0) {
-            if (!opt_value(argc, argv, &i, &v)) return 0;
-            o->cfg.yaw_rad = (sins_real_t)(v * ang);
-        } else if (strcmp(a, "--roll") == 0) {
-            if (!opt_value(argc, argv, &i, &v)) return 0;
-            o->cfg.roll_rad = (sins_real_t)(v * ang);
-        } else if (strcmp(a, "--vel") == 0 && next != NULL) {
-            ++i;
-            char buf[256];
-            double vel[3];
-            snprintf(buf, sizeof buf, "%s", next);
-            if (replay_parse_row(buf, vel, 3) != 3) {
-                fprintf(stderr, "sins_replay: --vel needs VX,VY,VZ\n");
-                return 0;
-            }
-            for (int j = 0; j < 3; ++j) {
-                o->cfg.vel_launch_mps[j] = (sins_real_t)vel[j];
-            }
-        } else if (strcmp(a, "--angles-rad") == 0) {
-            o->rad = 1;
-        } else if (strcmp(a, "--full-precision") == 0) {
-            o->full = 1;
-        } else if (strcmp(a, "--params") == 0 && next != NULL) {
-            o->params_path = next;
-            ++i;
-        } else if (strcmp(a, "--decimate") == 0) {
-            if (!opt_value(argc, argv, &i, &v)) return 0;
-            if (v < 1.0 || v > 1e9 || v != floor(v)) {
-                fprintf(stderr, "sins_replay: --decimate needs a whole number >= 1\n");
-                return 0;
-            }
-            o->decimate = (unsigned long)v;
-        } else {
-            fprintf(stderr, "sins_replay: unknown option or missing value: %s (see --help)\n", a);
-            return 0;
-        }
-    }
-    if (o->params_path != NULL && !load_params(o->params_path, &o->cfg.params)) {
-        return 0;
-    }
-    return 1;
 }
 
-static double snap_rate(double dt)
+static int next_row(input_t *in, char *line, double v[REPLAY_NCOL], int *missing)
 {
-    const double hz = 1.0 / dt, whole = floor(hz + 0.5);
-    return (fabs(hz - whole) <= 5e-4 * whole) ? 1.0 / whole : dt;
+    const int r = next_line(in, line);
+    if (r != ROW_OK) {
+        return r;
+    }
+    return replay_parse_data_row(line, &in->hdr, v, missing, in->msg, sizeof in->msg) ? ROW_OK
+                                                                                        : ROW_ERROR;
 }
 
-static void strip_eol(char *line)
+static void report(const input_t *in, long line, const char *fmt, ...)
 {
-    size_t n = strlen(line);
-    while (n > 0 && (line[n - 1] == '\n' || line[n - 1] == '\r')) {
-        line[--n] = '\0';
-    }
+    va_list ap;
+    va_start(ap, fmt);
+    fprintf(stderr, "%s: %s line %ld: ", prog, in->name, line);
+    vfprintf(stderr, fmt, ap);
+    fputc('\n', stderr);
+    va_end(ap);
 }
+
+/* ---- The run ---------------------------------------------------------------------------------- */
+
+typedef struct {
+    writer_t w;
+    sins_solution_t sol;
+    long k;            /* rows stepped */
+    double t_pending;  /* t of the row the next solution describes */
+} run_t;
+
+static void feed(run_t *r, const double v[REPLAY_NCOL], int missing)
+{
+    sins_sample_t smp;
+    memset(&smp, 0, sizeof smp);
+    for (int j = 0; j < 3; ++j) {
+        smp.beta_rad[j] = (sins_real_t)v[1 + j];
+        smp.phi_rad[j] = (sins_real_t)v[4 + j];
+    }
+    smp.missing = missing;
+    const int got = replay_core_step(&smp, &r->sol);
+    if (r->k > 0 && got == 1) {
+        write_row(&r->w, r->t_pending, &r->sol);
+    }
+    r->t_pending = v[0];
+    ++r->k;
+}
+
+static double win_v[REPLAY_RATE_WINDOW][REPLAY_NCOL];
+static double win_t[REPLAY_RATE_WINDOW];
+static int win_missing[REPLAY_RATE_WINDOW];
+static long win_line[REPLAY_RATE_WINDOW];
 
 int main(int argc, char **argv)
 {
-    options_t o;
+    if (argc > 0 && argv[0] != NULL) {
+        const char *slash = strrchr(argv[0], '/');
+        prog = (slash != NULL) ? slash + 1 : argv[0];
+    }
+    static options_t o;
     const int po = parse_options(argc, argv, &o);
     if (po <= 0) {
-        return po < 0 ? 0 : 1;
+        return po < 0 ? 0 : EXIT_BAD_OPTION;
     }
-    static char line[LINE_MAX_CHARS];
-    writer_t w = {o.decimate, 0, o.full};
-    sins_solution_t sol;
-    sins_sample_t smp = {{0}, {0}, 0};
-    double t_first = 0.0, t_prev = 0.0, dt = 0.0, t_pending = 0.0;
-    long lineno = 0, rows = 0;
+    static char line[LINE_CAP];
+    input_t in;
+    memset(&in, 0, sizeof in);
+    in.f = stdin;
+    in.name = "stdin";
+    if (o.in_path != NULL && strcmp(o.in_path, "-") != 0) {
+        in.f = fopen(o.in_path, "r");
+        in.name = o.in_path;
+        if (in.f == NULL) {
+            fprintf(stderr, "%s: cannot open input '%s': %s\n", prog, o.in_path, strerror(errno));
+            return EXIT_BAD_OPTION;
+        }
+    }
+
+    /* the header: the first line that is not blank or a comment */
+    int r = next_line(&in, line);
+    if (r != ROW_OK) {
+        report(&in, r == ROW_EOF ? 1 : in.lineno, "%s", r == ROW_EOF
+               ? "empty input (or only blank and comment lines), expected a header naming "
+                 "t,beta_x,beta_y,beta_z,phi_x,phi_y,phi_z"
+               : in.msg);
+        return EXIT_BAD_INPUT;
+    }
+    const long header_line = in.lineno;
+    if (!replay_parse_header(line, &in.hdr, in.msg, sizeof in.msg)) {
+        report(&in, header_line, "header: %s", in.msg);
+        return EXIT_BAD_INPUT;
+    }
+    if (o.time_scale > 0.0) {
+        if (in.hdr.t_unit_given && in.hdr.scale[0] != o.time_scale) {
+            report(&in, header_line, "column %d: the header's unit of t contradicts --time-scale",
+                   in.hdr.index[0] + 1);
+            return EXIT_BAD_INPUT;
+        }
+        in.hdr.scale[0] = o.time_scale;
+    }
+
+    run_t run;
+    memset(&run, 0, sizeof run);
+    run.w = (writer_t){stdout, o.decimate, 0, o.full};
+    if (o.out_path != NULL && strcmp(o.out_path, "-") != 0) {
+        run.w.out = fopen(o.out_path, "w");
+        if (run.w.out == NULL) {
+            fprintf(stderr, "%s: cannot open output '%s': %s\n", prog, o.out_path,
+                    strerror(errno));
+            return EXIT_BAD_OPTION;
+        }
+    }
+    fprintf(run.w.out, "%s\n", OUT_HEADER);
+
+    /* the rate window: rows read ahead to estimate the rate from */
+    int nwin = 0, err = 0;
+    long err_line = 0;
+    double v[REPLAY_NCOL];
+    int missing = 0;
+    while (nwin < REPLAY_RATE_WINDOW && (r = next_row(&in, line, v, &missing)) == ROW_OK) {
+        memcpy(win_v[nwin], v, sizeof v);
+        win_t[nwin] = v[0];
+        win_missing[nwin] = missing;
+        win_line[nwin] = in.lineno;
+        ++nwin;
+    }
+    if (nwin < REPLAY_RATE_WINDOW && r == ROW_ERROR) {
+        err = 1;
+        err_line = in.lineno;
+    }
+    if (nwin == 0) {
+        if (err) {
+            report(&in, err_line, "%s", in.msg);
+        } else {
+            report(&in, in.lineno, "no samples (the header on line %ld, then no rows)",
+                   header_line);
+        }
+        return EXIT_BAD_INPUT;
+    }
+    double dt = 0.0;
+    if (o.rate_hz > 0.0) {
+        dt = 1.0 / o.rate_hz;
+    } else if (nwin < 2) {
+        if (err) {
+            report(&in, err_line, "%s", in.msg);
+        } else {
+            report(&in, in.lineno, "need at least two rows to take the rate from t (or --rate)");
+        }
+        return EXIT_BAD_INPUT;
+    } else {
+        dt = replay_estimate_period(win_t, nwin);
+        if (!(dt > 0.0)) {
+            report(&in, win_line[1], "column %d (t): the time stamps do not increase",
+                   in.hdr.index[0] + 1);
+            return EXIT_BAD_INPUT;
+        }
+    }
+    o.cfg.dt_s = (sins_real_t)dt;
+    const int ir = replay_core_init(&o.cfg);
+    if (ir != SINS_OK) {
+        report(&in, win_line[nwin > 1 ? 1 : 0], "%s (rate %.3f Hz from %s)",
+               ir == SINS_E_CONFIG ? "sample rate outside 50-4000 Hz or not accepted by the core"
+                                   : "unsupported option",
+               1.0 / dt, o.rate_hz > 0.0 ? "--rate" : "the t column");
+        return EXIT_BAD_INPUT;
+    }
+
+    const double t0 = win_t[0];
+    int bad_slot = 0;
+    double bad_t = 0.0;
+    for (int i = 0; i < nwin && !bad_slot; ++i) {
+        if (!replay_time_on_slot(t0, dt, i, win_t[i], o.time_tol)) {
+            bad_slot = 1;
+            err = 1;
+            err_line = win_line[i];
+            bad_t = win_t[i];
+            break;
+        }
+        feed(&run, win_v[i], win_missing[i]);
+    }
+    while (!err && nwin == REPLAY_RATE_WINDOW) { /* the rest, streamed */
+        r = next_row(&in, line, v, &missing);
+        if (r == ROW_EOF) {
+            break;
+        }
+        if (r == ROW_ERROR) {
+            err = 1;
+            err_line = in.lineno;
+            break;
+        }
+        if (!replay_time_on_slot(t0, dt, run.k, v[0], o.time_tol)) {
+            bad_slot = 1;
+            err = 1;
+            err_line = in.lineno;
+            bad_t = v[0];
+            break;
+        }
+        feed(&run, v, missing);
+    }
+    if (run.k > 0 && replay_core_finish(&run.sol) == 1) {
+        write_row(&run.w, run.t_pending, &run.sol);
+    }
     int rc = 0;
-    const char *err = NULL;
-
-    if (fgets(line, sizeof line, stdin) == NULL) {
-        fprintf(stderr, "sins_replay: line 1: empty input, expected header '%s'\n", IN_HEADER);
-        return EXIT_BAD_INPUT;
+    if (fflush(run.w.out) != 0 || ferror(run.w.out)) {
+        fprintf(stderr, "%s: write error: %s\n", prog, strerror(errno));
+        rc = 1;
     }
-    lineno = 1;
-    strip_eol(line);
-    if (strcmp(line, IN_HEADER) != 0) {
-        fprintf(stderr, "sins_replay: line 1: expected header '%s'\n", IN_HEADER);
-        return EXIT_BAD_INPUT;
-    }
-    printf("%s\n", OUT_HEADER);
-
-    double first_row[7] = {0};
-    int first_missing = 0;
-    while (fgets(line, sizeof line, stdin) != NULL) {
-        ++lineno;
-        if (strchr(line, '\n') == NULL && !feof(stdin)) {
-            err = "line too long";
-            break;
+    if (err) {
+        if (bad_slot) {
+            const double t = bad_t;
+            report(&in, err_line,
+                   "column %d (t): uneven time step: t = %.9g s is %.3g periods from its slot "
+                   "t0 + k/rate = %.9g s (row k = %ld, rate %.6g Hz %s; tolerance %.3g periods)",
+                   in.hdr.index[0] + 1, t, ((t - t0) - (double)run.k * dt) / dt,
+                   t0 + (double)run.k * dt, run.k, 1.0 / dt,
+                   o.rate_hz > 0.0 ? "from --rate" : "estimated from the t column", o.time_tol);
+        } else {
+            report(&in, err_line, "%s", in.msg);
         }
-        strip_eol(line);
-        double v[7] = {0};
-        int missing = 0;
-        char *comma = strchr(line, ',');
-        if (comma != NULL && strcmp(comma, ",,,,,,") == 0) { /* "t,,,,,,": no sample at t */
-            *comma = '\0';
-            missing = replay_parse_double(line, &v[0]);
-        }
-        if (!missing && replay_parse_row(line, v, 7) != 7) {
-            err = "expected 7 finite numbers t,beta_x,beta_y,beta_z,phi_x,phi_y,phi_z";
-            break;
-        }
-        if (rows == 0) { /* may be missing: the core holds the state until a good sample */
-            first_missing = missing;
-            memcpy(first_row, v, sizeof first_row);
-            t_first = t_prev = v[0];
-            ++rows;
-            continue;
-        }
-        if (rows == 1) {
-            dt = snap_rate(v[0] - t_first);
-            o.cfg.dt_s = (sins_real_t)dt;
-            const int ir = replay_core_init(&o.cfg);
-            if (ir != SINS_OK) {
-                fprintf(stderr, "sins_replay: line %ld: %s (rate %.3f Hz)\n", lineno,
-                        ir == SINS_E_CONFIG ? "invalid configuration or sample rate outside 50-4000 Hz"
-                                            : "unsupported option", 1.0 / (v[0] - t_first));
-                return EXIT_BAD_INPUT;
-            }
-            for (int j = 0; j < 3; ++j) {
-                smp.beta_rad[j] = (sins_real_t)first_row[1 + j];
-                smp.phi_rad[j] = (sins_real_t)first_row[4 + j];
-            }
-            smp.missing = first_missing;
-            (void)replay_core_step(&smp, &sol); /* primes the differentiator, no solution yet */
-            t_pending = t_first;
-        } else if (fabs((v[0] - t_prev) - dt) > 0.01 * dt) {
-            err = "uneven time step (the rate is taken from the first step)";
-            break;
-        }
-        for (int j = 0; j < 3; ++j) {
-            smp.beta_rad[j] = (sins_real_t)v[1 + j];
-            smp.phi_rad[j] = (sins_real_t)v[4 + j];
-        }
-        smp.missing = missing;
-        if (replay_core_step(&smp, &sol) == 1) {
-            write_row(&w, t_pending, &sol);
-        }
-        t_pending = v[0];
-        t_prev = v[0];
-        ++rows;
-    }
-    if (rows == 1) {
-        fprintf(stderr, "sins_replay: line %ld: need at least two rows to take the rate from t\n",
-                lineno);
-        return EXIT_BAD_INPUT;
-    }
-    if (rows >= 2 && replay_core_finish(&sol) == 1) {
-        write_row(&w, t_pending, &sol);
-    }
-    if (err != NULL) {
-        fflush(stdout);
-        fprintf(stderr, "sins_replay: line %ld: %s\n", lineno, err);
         rc = EXIT_BAD_INPUT;
     }
-    if (fflush(stdout) != 0) {
-        fprintf(stderr, "sins_replay: write error: %s\n", strerror(errno));
-        rc = 1;
+    if (run.w.out != stdout) {
+        fclose(run.w.out);
+    }
+    if (in.f != stdin) {
+        fclose(in.f);
     }
     return rc;
 }
