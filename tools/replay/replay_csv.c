@@ -298,7 +298,7 @@ static int cmp_double(const void *a, const void *b)
     return (x > y) - (x < y);
 }
 
-double replay_estimate_period(const double *t, int n)
+double replay_estimate_period(const double *t, int n, double tol)
 {
     static double steps[REPLAY_RATE_WINDOW];
     if (n < 2 || n > REPLAY_RATE_WINDOW) {
@@ -308,17 +308,35 @@ double replay_estimate_period(const double *t, int n)
         steps[i - 1] = t[i] - t[i - 1];
     }
     qsort(steps, (size_t)(n - 1), sizeof steps[0], cmp_double);
-    double dt = steps[(n - 1) / 2];
-    if (!(dt > 0.0) || !isfinite(dt)) {
+    const double median = steps[(n - 1) / 2];
+    if (!(median > 0.0) || !isfinite(median)) {
         return 0.0;
     }
-    /* refine: t_i - t_0 = k_i dt, k_i counted with the estimate so far (its error shrinks as
-     * 1/k, so the next row's slot is never mis-counted for a steady clock) */
-    for (int i = 1; i < n; ++i) {
+    /* least squares t_i - t_0 = a + k_i dt over the rows while they stay on the line: k_i the
+     * nearest slot under the fit so far (the median step before two slots are known); the fit
+     * stops at the first row off its slot by more than 1/4 period, or by more than tol periods
+     * once 8 rows are in (then the check of every row names that one) */
+    double sk = 0.0, st = 0.0, skk = 0.0, skt = 0.0, a = 0.0, dt = median;
+    int used = 0;
+    for (int i = 0; i < n; ++i) {
         const double span = t[i] - t[0];
-        const double k = floor(span / dt + 0.5);
-        if (k >= 1.0 && fabs(span - k * dt) <= 0.25 * dt) {
-            dt = span / k;
+        const double k = floor((span - a) / dt + 0.5);
+        const double r = span - (a + k * dt);
+        if (!isfinite(r) || fabs(r) > 0.25 * dt || (used >= 8 && fabs(r) > tol * dt)) {
+            break;
+        }
+        sk += k;
+        st += span;
+        skk += k * k;
+        skt += k * span;
+        ++used;
+        const double den = (double)used * skk - sk * sk;
+        if (den > 0.0) {
+            const double b = ((double)used * skt - sk * st) / den;
+            if (b > 0.0 && isfinite(b)) {
+                dt = b;
+                a = (st - dt * sk) / (double)used;
+            }
         }
     }
     const double hz = 1.0 / dt, whole = floor(hz + 0.5);

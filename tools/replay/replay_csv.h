@@ -82,12 +82,13 @@ int replay_parse_data_row(char *line, const replay_header_t *h, double v[REPLAY_
 
 #define REPLAY_RATE_WINDOW 1024 /* rows the rate is estimated from before the run starts */
 
-/* The sample period of the time stamps t[0..n-1] (n <= REPLAY_RATE_WINDOW, seconds): the median
- * step, refined over the whole window by counting slots, t_i - t_0 = k_i dt (k_i the nearest
- * whole number), so that rounded stamps and a few dropped or jittered rows do not bias it; then
- * snapped to a whole number of Hz when within 0.05% of one. Returns 0 when n < 2 or the stamps
- * do not increase (median step <= 0). */
-double replay_estimate_period(const double *t, int n);
+/* The sample period of the time stamps t[0..n-1] (n <= REPLAY_RATE_WINDOW, seconds): a least
+ * squares line t_i - t_0 = a + k_i dt over the rows while they stay on it (k_i the nearest slot,
+ * counted from the median step at first, so that rounded stamps, a jittered first row and a
+ * dropped row do not bias it; the fit stops at the first row off its slot by more than tol
+ * periods once 8 rows are in), then snapped to a whole number of Hz when within 0.05% of one.
+ * Returns 0 when n < 2 or the stamps do not increase (median step <= 0). */
+double replay_estimate_period(const double *t, int n, double tol);
 
 /* 1 if t is within tol periods of its slot t0 + k dt, else 0. */
 int replay_time_on_slot(double t0, double dt, long k, double t, double tol);

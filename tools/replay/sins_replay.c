@@ -48,11 +48,12 @@ static void usage(FILE *f)
         "  of fields. A row whose six angle fields are all empty (e.g. 't,,,,,,') is a missing\n"
         "  sample: the core extrapolates it and flags the solutions that use it (32).\n"
         "  Time base: rows are consecutive samples at a constant rate. The rate is --rate, or\n"
-        "  is estimated from the first %d rows of the t column (the median step refined by\n"
-        "  counting slots t_k - t_0 = k dt, snapped to a whole number of Hz when within 0.05%%\n"
-        "  of one; 50..4000 Hz). Then every row k must lie within --time-tolerance periods of\n"
-        "  its slot t_0 + k dt (default %.2f): a dropped, repeated or drifting row is an error\n"
-        "  naming its line.\n"
+        "  is estimated from the first %d rows of the t column (a least-squares line through\n"
+        "  t against the slot counted from the median step, over the rows that stay on it;\n"
+        "  snapped to a whole number of Hz when within 0.05%% of one; 50..4000 Hz). Then every\n"
+        "  row k (counted from 0, missing rows included) must lie within --time-tolerance\n"
+        "  periods of its slot t_0 + k dt, t_0 the first row's t (default %.2f): a dropped,\n"
+        "  repeated or drifting row is an error naming its line.\n"
         "OUTPUT (default or '-': stdout): CSV, header\n"
         "  '%s'\n"
         "  one row per input row, in input order: t (s, the row's own t), body rate (rad/s) and\n"
@@ -720,7 +721,7 @@ int main(int argc, char **argv)
         }
         return EXIT_BAD_INPUT;
     } else {
-        dt = replay_estimate_period(win_t, nwin);
+        dt = replay_estimate_period(win_t, nwin, o.time_tol);
         if (!(dt > 0.0)) {
             report(&in, win_line[1], "column %d (t): the time stamps do not increase",
                    in.hdr.index[0] + 1);
