@@ -136,3 +136,241 @@ def test_missing_row_is_extrapolated_and_flagged(replay_bins: dict[str, Path]) -
               "--earth-rotation", "off")
     assert ok.returncode == 0, ok.stderr
     assert (read_solution(ok.stdout)["status"].astype(int) & 32).nonzero()[0].tolist() == [0, 1, 2]
+
+
+# ---- Issue 15 (defects 4, 5, 9) and issue 16 item 3: hostile input and the command line ----
+
+def _solution_without_t(text: str) -> dict[str, np.ndarray]:
+    sol = read_solution(text)
+    return {c: v for c, v in sol.items() if c != "t"}
+
+
+def _same_solution(a: str, b: str) -> bool:
+    sa, sb = _solution_without_t(a), _solution_without_t(b)
+    return sa["wx"].size > 0 and all(np.array_equal(sa[c], sb[c]) for c in sa)
+
+
+GYRO_ROWS = [ANGLE_HEADER, *_rows(20, angles=f"0,0,-0.01,{PHI_1G!r},0,0")]
+
+
+def test_params_comment_of_any_length_is_a_comment(replay_bins: dict[str, Path],
+                                                   tmp_path: Path) -> None:
+    """A comment longer than any line buffer stays a comment: its tail ('H1 = 1e-3') must not
+    take effect (the old fgets split made it a parameter: wx = -5378 rad/s, exit 0)."""
+    b = replay_bins["double"]
+    params = tmp_path / "p.txt"
+    # the old reader's 4095-character buffer ended right before 'H1': the tail was a line
+    params.write_text("#" + "x" * 4094 + "H1 = 1e-3\n" + "C1 = 2.8 # the default\n" + "#" * 9000
+                      + "\n")
+    base = _run(b, GYRO_ROWS, "--model", "linear")
+    res = _run(b, GYRO_ROWS, "--model", "linear", "--params", str(params))
+    assert res.returncode == 0, res.stderr
+    assert _same_solution(res.stdout, base.stdout)
+    # a parameter line too long to hold is refused, naming the line, never split
+    params.write_text("C1 = 2.8\nH1 = " + "0" * 5000 + "1\n")
+    res = _run(b, GYRO_ROWS, "--params", str(params))
+    assert res.returncode == 1 and f"{params}:2:" in res.stderr
+
+
+@pytest.mark.parametrize("bad", [
+    "H1 garbage = 0.3 0.4 junk", "H1 = 0.3 0.4", "H1 = 0.3junk", "H1 = 0.3 junk", "= 0.3",
+    "H1 0.3", "H1 == 0.3", "H1 = nan", "H1 = inf", "H1 =", "H1", "1H = 0.3", "H1 = 1e999",
+    "H1 = 0.3, 0.4", "H 1 = 0.3", "Hx = 0.3",
+])
+def test_params_line_is_exactly_key_number(replay_bins: dict[str, Path], tmp_path: Path,
+                                           bad: str) -> None:
+    """Anything but `key = one finite number [# comment]` exits 1 naming the file and line
+    (the old parser took 'H1 garbage = 0.3 0.4 junk' as H1 = 0.3, exit 0)."""
+    params = tmp_path / "p.txt"
+    params.write_text(f"# gyro 1\nC1 = 5.6   # stiffer\n\n{bad}\n")
+    res = _run(replay_bins["double"], GYRO_ROWS, "--params", str(params))
+    assert res.returncode == 1, (bad, res.stderr)
+    assert f"{params}:4:" in res.stderr
+    assert res.stdout == ""
+
+
+def test_rate_is_judged_from_the_whole_time_column(replay_bins: dict[str, Path]) -> None:
+    """A 1 kHz file whose first step is 0.9951 ms runs at 1 kHz: the same solution as the clean
+    file (the old tool took 1004.9 Hz from the first step, with status 0)."""
+    clean = _rows(300)
+    jittered = list(clean)
+    jittered[1] = "0.0009951," + LEVEL
+    for build in ("double", "float", "fixed"):
+        a = _run(replay_bins[build], [ANGLE_HEADER, *clean])
+        b = _run(replay_bins[build], [ANGLE_HEADER, *jittered])
+        assert a.returncode == 0 and b.returncode == 0, b.stderr
+        assert _same_solution(a.stdout, b.stdout), build
+    # rounded stamps of a rate that is no whole multiple of the print resolution pass
+    rows = [f"{k / 3000:.6f},{LEVEL}" for k in range(3000)]
+    assert _run(replay_bins["double"], [ANGLE_HEADER, *rows]).returncode == 0
+
+
+def test_drift_is_judged_against_the_slot_not_the_last_step(
+        replay_bins: dict[str, Path]) -> None:
+    """Steps 0.9% long after 100 good rows: each step passes a step-to-step check, the t column
+    does not: row k = 101 (line 103) is the first 1% of a period off t0 + k dt (the old tool
+    accepted the whole file, exit 0)."""
+    t = [k * 1e-3 for k in range(100)] + [99e-3 + j * 1.009e-3 for j in range(1, 21)]
+    res = _run(replay_bins["double"], [ANGLE_HEADER, *[f"{x!r},{LEVEL}" for x in t]])
+    assert res.returncode == 2
+    assert "line 103" in res.stderr and "column 1 (t)" in res.stderr
+    assert read_solution(res.stdout)["t"].size == 101  # the rows before it, computed
+    # a stated rate is held against every row, the first step included
+    res = _run(replay_bins["double"], [ANGLE_HEADER, *_rows(50)], "--rate", "1005")
+    assert res.returncode == 2 and "line 4" in res.stderr  # k = 2: 0.0199 periods off
+    assert _run(replay_bins["double"], [ANGLE_HEADER, *_rows(50)], "--rate",
+                "1000").returncode == 0
+
+
+def test_header_only_is_no_samples(replay_bins: dict[str, Path]) -> None:
+    for build in ("double", "float", "fixed"):
+        res = _run(replay_bins[build], ["# a log", ANGLE_HEADER, "", "# nothing else"])
+        assert res.returncode == 2 and "no samples" in res.stderr, res.stderr
+
+
+@pytest.mark.parametrize("args,needle", [
+    (["--lat", "200"], "--lat 200"), (["--yaw=91"], "--yaw 91"), (["--lat", "-90.5"], "--lat"),
+    (["--alt", "2e7"], "--alt 2e7"), (["--yaw", "2", "--angles-rad"], "--yaw 2"),
+    (["--rate", "10"], "--rate"), (["--time-tolerance", "0"], "--time-tolerance"),
+    (["--decimate", "0"], "--decimate"), (["--time-scale", "min"], "--time-scale"),
+    (["--vel", "1,2"], "--vel"), (["--lat", "1e999"], "--lat"),
+])
+def test_invalid_option_value_exits_1_naming_it(replay_bins: dict[str, Path], args: list[str],
+                                                needle: str) -> None:
+    """The old tool ran into the core with them and blamed 'line 3' with exit 2."""
+    for build in ("double", "float", "fixed"):
+        res = _run(replay_bins[build], [ANGLE_HEADER, *_rows(10)], *args)
+        assert res.returncode == 1, (build, res.stderr)
+        assert needle in res.stderr and "line 3" not in res.stderr
+
+
+def test_rejected_parameter_exits_1_naming_file_and_line(replay_bins: dict[str, Path],
+                                                         tmp_path: Path) -> None:
+    params = tmp_path / "p.txt"
+    params.write_text("C1 = 5.6\nH1 = 0\nQco2 = -1\n")
+    for build in ("double", "float", "fixed"):
+        res = _run(replay_bins[build], [ANGLE_HEADER, *_rows(10)], "--params", str(params))
+        assert res.returncode == 1, res.stderr
+        assert f"{params}:2: H1 = 0" in res.stderr and f"{params}:3: Qco2 = -1" in res.stderr
+        assert f"{params}:1" not in res.stderr
+
+
+def test_bad_second_row_reports_its_cause(replay_bins: dict[str, Path]) -> None:
+    """The old tool said 'need at least two rows' for any bad second row."""
+    res = _run(replay_bins["double"], [ANGLE_HEADER, "0,0,0,0,0,0,0", "0.001,0,x,0,0,0,0"])
+    assert res.returncode == 2
+    assert "line 3" in res.stderr and "column 3 (beta_y)" in res.stderr
+    assert "two rows" not in res.stderr
+
+
+def test_text_after_nul_is_an_error(replay_bins: dict[str, Path]) -> None:
+    """A NUL byte hides the rest of a line from C string functions: the old tool ignored
+    '\\0junk' after a last line without a newline, with exit 0."""
+    body = ANGLE_HEADER + "\n" + "\n".join(_rows(5)) + "\n" + _rows(6)[5] + "\0junk"
+    res = subprocess.run([str(replay_bins["double"])], input=body.encode(), capture_output=True,
+                         check=False)
+    assert res.returncode == 2 and b"line 7" in res.stderr and b"NUL" in res.stderr
+    assert read_solution(res.stdout.decode())["t"].size == 5
+
+
+def test_long_lines_are_never_split(replay_bins: dict[str, Path]) -> None:
+    """A data line longer than the buffer is an error naming it, a long comment line is a
+    comment (the old tool split both at 4095 characters)."""
+    rows = _rows(10)
+    long_comment = ["# " + "y" * 70000]
+    res = _run(replay_bins["double"], [ANGLE_HEADER, *long_comment, *rows])
+    assert res.returncode == 0, res.stderr
+    assert read_solution(res.stdout)["t"].size == 10
+    res = _run(replay_bins["double"], [ANGLE_HEADER, *rows[:5], rows[5] + " " * 70000, *rows[6:]])
+    assert res.returncode == 2 and "line 7" in res.stderr and "longer" in res.stderr
+
+
+def test_files_as_arguments_and_getopt_forms(replay_bins: dict[str, Path],
+                                             tmp_path: Path) -> None:
+    b = replay_bins["double"]
+    rows = [ANGLE_HEADER, *_rows(30)]
+    ref = _run(b, rows, "--model", "static")
+    src = tmp_path / "angles.csv"
+    src.write_text("\n".join(rows) + "\n")
+    out = tmp_path / "sol.csv"
+    res = subprocess.run([str(b), "--model=static", str(src), str(out)], capture_output=True,
+                         text=True, check=False)
+    assert res.returncode == 0 and res.stdout == "", res.stderr
+    assert out.read_text() == ref.stdout
+    res = subprocess.run([str(b), str(src), "-", "--model", "static"], capture_output=True,
+                         text=True, check=False)  # options after the files, '-' for stdout
+    assert res.stdout == ref.stdout
+    res = _run(b, rows, "-", "--model=static")  # '-' for stdin
+    assert res.stdout == ref.stdout
+    missing = _run(b, [], str(tmp_path / "nope.csv"))
+    assert missing.returncode == 1 and "nope.csv" in missing.stderr
+    version = (Path(__file__).resolve().parents[2] / "VERSION").read_text().strip()
+    for build in ("double", "float", "fixed"):
+        v = _run(replay_bins[build], [], "--version")
+        assert v.returncode == 0 and version in v.stdout
+        h = _run(replay_bins[build], [], "-h")
+        assert h.returncode == 0
+        for opt in ("--time-scale", "--rate", "--time-tolerance", "--params", "--version",
+                    "INPUT", "OUTPUT", "[ms]", "#"):
+            assert opt in h.stdout, opt
+    bad = _run(b, rows, str(src), str(out), "third")
+    assert bad.returncode == 1
+
+
+@pytest.mark.parametrize("build", ["double", "float", "fixed"])
+def test_columns_by_name(replay_bins: dict[str, Path], build: str) -> None:
+    """Reordered columns, blanks, units, extra columns and comment lines give the solution of
+    the canonical file; t in ms or us by header unit or --time-scale gives it too."""
+    b = replay_bins[build]
+    n = 40
+    rng = np.random.default_rng(7)
+    ang = np.column_stack([rng.normal(0, 1e-3, (n, 3)), PHI_1G + rng.normal(0, 1e-4, (n, 3))])
+    t = np.arange(n) * 1e-3
+    canon = [ANGLE_HEADER, *[",".join([f"{t[k]:.6f}", *(repr(float(x)) for x in ang[k])])
+                             for k in range(n)]]
+    ref = _run(b, canon)
+    assert ref.returncode == 0, ref.stderr
+    order = [6, 0, 3, 1, 5, 2, 4]  # phi_z, t, beta_z, beta_x, phi_y, beta_y, phi_x
+    names = ["t[ms]", "beta_x [rad]", "beta_y", "beta_z[rad]", " phi_x", "phi_y ", "phi_z[rad]"]
+    hdr = ",".join(["note", *[names[j] for j in order], "temp_C[degC]"])
+    body = []
+    for k in range(n):
+        vals = [f"{t[k] * 1e3:.3f}", *(repr(float(x)) for x in ang[k])]
+        body.append(",".join(["x", *[vals[j] for j in order], "21.5"]))
+        if k == 10:
+            body.append("# a comment line between rows")
+            body.append("")
+    res = _run(b, ["# logged on the bench", hdr, *body])
+    assert res.returncode == 0, res.stderr
+    sol, want = read_solution(res.stdout), read_solution(ref.stdout)
+    assert all(np.array_equal(sol[c], want[c]) for c in want)
+    us = [ANGLE_HEADER, *[f"{round(t[k] * 1e6)}," + r.split(",", 1)[1] for k, r in
+                          enumerate(canon[1:])]]
+    res = _run(b, us, "--time-scale", "us")
+    assert res.returncode == 0, res.stderr
+    assert all(np.array_equal(read_solution(res.stdout)[c], want[c]) for c in want)
+    us[0] = us[0].replace("t,", "t[us],", 1)
+    assert _run(b, us).stdout == res.stdout
+    clash = _run(b, us, "--time-scale=ms")
+    assert clash.returncode == 2 and "line 1" in clash.stderr and "column 1" in clash.stderr
+
+
+@pytest.mark.parametrize("lines,needle", [
+    (["t,beta_x,beta_y,beta_z,phi_x,phi_y"], "no column 'phi_z'"),
+    (["t,beta_x,beta_y,beta_z,phi_x,phi_y,phi_z,beta_x"], "column 8: 'beta_x' repeats column 2"),
+    (["t,beta_x[deg/s],beta_y,beta_z,phi_x,phi_y,phi_z"], "column 2 (beta_x): unknown unit"),
+    (["t[h],beta_x,beta_y,beta_z,phi_x,phi_y,phi_z"], "column 1 (t): unknown unit"),
+    (["t,beta_x[rad,beta_y,beta_z,phi_x,phi_y,phi_z"], "column 2"),
+    ([ANGLE_HEADER, "0,0,0,0,0,0,0", "0.001,0,0,0,0,0"], "line 3: 6 fields, the header has 7"),
+    ([ANGLE_HEADER, "0,0,0,0,0,0,0", "0.001,0,0,0,0,0,0,0"], "line 3: more than the header"),
+    ([ANGLE_HEADER, "0,0,0,0,0,0,0", "0.001,0,,0,0,0,0"], "line 3: column 3 (beta_y): empty"),
+    ([ANGLE_HEADER, "0,0,0,0,0,0,0", ",0,0,0,0,0,0"], "line 3: column 1 (t): empty"),
+    ([ANGLE_HEADER, "0,0,0,0,0,0,0", "0.001,0,0,0,0,0,1e999"], "column 7 (phi_z)"),
+    ([ANGLE_HEADER, "0,0,0,0,0,0,0", "0,0,0,0,0,0,0"], "line 3"),  # t does not increase
+])
+def test_input_errors_name_line_column_cause(replay_bins: dict[str, Path], lines: list[str],
+                                             needle: str) -> None:
+    res = _run(replay_bins["double"], [*lines, *(["0.002,0,0,0,0,0,0"] if len(lines) > 1
+                                                  else [])])
+    assert res.returncode == 2, res.stderr
+    assert needle in res.stderr, res.stderr
