@@ -316,7 +316,7 @@ double replay_estimate_period(const double *t, int n, double tol)
      * nearest slot under the fit so far (the median step before two slots are known); the fit
      * stops at the first row off its slot by more than 1/4 period, or by more than tol periods
      * once 8 rows are in (then the check of every row names that one) */
-    double sk = 0.0, st = 0.0, skk = 0.0, skt = 0.0, a = 0.0, dt = median;
+    double sk = 0.0, st = 0.0, skk = 0.0, skt = 0.0, a = 0.0, dt = median, k_max = 1.0;
     int used = 0;
     for (int i = 0; i < n; ++i) {
         const double span = t[i] - t[0];
@@ -330,6 +330,7 @@ double replay_estimate_period(const double *t, int n, double tol)
         skk += k * k;
         skt += k * span;
         ++used;
+        k_max = fmax(k_max, k);
         const double den = (double)used * skk - sk * sk;
         if (den > 0.0) {
             const double b = ((double)used * skt - sk * st) / den;
@@ -339,8 +340,11 @@ double replay_estimate_period(const double *t, int n, double tol)
             }
         }
     }
+    /* snap within the fit's own uncertainty: every row lies within tol periods of the line, so
+     * the slope is known to about 2 tol / k_max (relative), and never more loosely than 0.05% */
     const double hz = 1.0 / dt, whole = floor(hz + 0.5);
-    return (whole >= 1.0 && fabs(hz - whole) <= 5e-4 * whole) ? 1.0 / whole : dt;
+    const double snap = fmin(5e-4, 2.0 * tol / k_max);
+    return (whole >= 1.0 && fabs(hz - whole) <= snap * whole) ? 1.0 / whole : dt;
 }
 
 int replay_time_on_slot(double t0, double dt, long k, double t, double tol)

@@ -86,7 +86,8 @@ int replay_parse_data_row(char *line, const replay_header_t *h, double v[REPLAY_
  * squares line t_i - t_0 = a + k_i dt over the rows while they stay on it (k_i the nearest slot,
  * counted from the median step at first, so that rounded stamps, a jittered first row and a
  * dropped row do not bias it; the fit stops at the first row off its slot by more than tol
- * periods once 8 rows are in), then snapped to a whole number of Hz when within 0.05% of one.
+ * periods once 8 rows are in), then snapped to a whole number of Hz when within the fit's
+ * uncertainty of one (2 tol / slots spanned, relative, at most 0.05%).
  * Returns 0 when n < 2 or the stamps do not increase (median step <= 0). */
 double replay_estimate_period(const double *t, int n, double tol);
 
