@@ -65,6 +65,19 @@ def main() -> int:
             "row": b"0.001,0.1,-0.2,3e-5,-0.2268,1e-3,0\n",
             "number": b"  -1.25e-3 \n",
             "bad": b"0.1,,nan,inf,1e999\n",
+            # issue 15/16: whole files through the line reader, header by names, params lines
+            "file": b"t,beta_x,beta_y,beta_z,phi_x,phi_y,phi_z\n"
+                    + b"".join(b"%.6f,0.1,-0.2,3e-5,-0.2268,1e-3,0\n" % (k * 1e-3) for k in range(8))
+                    + b"0.008,,,,,,\n",
+            "reordered_units": b"# bench log\nnote, phi_z[rad], t [ms],beta_x[deg],beta_y,beta_z,"
+                               b"phi_x,phi_y,temp[C]\nx,0,0,0.1,0,0,-0.2268,0,21\n"
+                               b"x,0,1,0.1,0,0,-0.2268,0,21 # comment\r\n\nx,0,2,,,,,,21\n",
+            "long_lines": b"t,beta_x,beta_y,beta_z,phi_x,phi_y,phi_z\n#" + b"x" * 5000
+                          + b"H1 = 1e-3\n" + b"0" * 5000 + b",0,0,0,0,0,0\n0.001,0,0,0,0,0,0",
+            "nul": b"t,beta_x,beta_y,beta_z,phi_x,phi_y,phi_z\n0,0,0,0,0,0,0\n"
+                   b"0.001,0,0,0,0,0,0\x00junk",
+            "params": b"# gyro 1\nC1 = 5.6   # stiffer\n\nH1 garbage = 0.3 0.4 junk\n"
+                      b"Qco2=0\r\nH2 = nan\n= 1\n",
         },
     }
     for target, files in seeds.items():
