@@ -9,11 +9,19 @@
 # The command runs as root with vcan0 up, in the current directory; its exit status is returned.
 # Needs (installed with apt-get when missing): qemu-system-x86, busybox-static, iproute2.
 # Cache: $CANVM_CACHE (default build/canvm): the kernel package and the initramfs.
+# What the VM can read: the WHOLE host filesystem, read-only, exported over 9p with
+# security_model=none (QEMU serves the files with its own host privileges and the guest's
+# root can read everything the user running QEMU can, e.g. /root and /etc/shadow when that is
+# root); it can write only the share. The forwarded environment (PATH, HOME, LANG, CI,
+# PYTHON*, SINS_*) and the command are quoted (quote.sh) and never executed as shell text.
+# Run it only for commands you would run on the host; see tools/canvm/README.md.
 # Tuning: CANVM_ACCEL (tcg), CANVM_CPU (max), CANVM_MEM (2048), CANVM_SMP (min(nproc, 2)),
 # CANVM_QEMU_EXTRA (more qemu options), CANVM_TIMEOUT (3600 s).
 set -euo pipefail
 
 here=$(cd "$(dirname "$0")" && pwd)
+# shellcheck source=tools/canvm/quote.sh
+. "$here/quote.sh"
 force_vm=0
 share=$(pwd)
 while [ $# -gt 0 ]; do
@@ -66,10 +74,11 @@ fi
 # The command, the directory to run it in and the place for its exit status, via the share.
 job=$(mktemp -d "$share/.canvm.XXXXXX")
 trap 'rm -rf "$job"' EXIT
-printf '%q ' "$@" > "$job/cmd"
+# Everything is quoted for the VM's /bin/sh (quote.sh): values arrive verbatim, none executed.
+canvm_cmd_file "$@" > "$job/cmd"
 pwd > "$job/cwd"
 echo "$share" > "$job/share"
-env | grep -E '^(PATH|HOME|LANG|CI|PYTHON[A-Z]*|SINS_[A-Z_]*)=' | sed 's/^/export /; s/=\(.*\)$/="\1"/' > "$job/env" || true
+canvm_env_file > "$job/env"
 rel=${job#"$share"/}
 cpus=$(nproc); [ "$cpus" -gt 2 ] && cpus=2
 timeout "${CANVM_TIMEOUT:-3600}" qemu-system-x86_64 -accel "${CANVM_ACCEL:-tcg}" ${CANVM_QEMU_EXTRA:-} -cpu "${CANVM_CPU:-max}" -m "${CANVM_MEM:-2048}" -smp "${CANVM_SMP:-$cpus}" \

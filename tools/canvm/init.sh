@@ -27,7 +27,9 @@ mount -t tmpfs run /mnt/run 2>/dev/null
 # the share goes over its own path last: under /tmp or /run it must land on the tmpfs
 mkdir -p "/mnt$share" 2>/dev/null
 mount --bind /share "/mnt$share" || { echo "canvm: cannot mount the share at $share"; poweroff -f; }
-chroot /mnt /bin/sh -c ". $share/$job/env; export HOME=/tmp; ip link add dev vcan0 type vcan && ip link set up vcan0 && ip link set lo up; cd \"\$(cat $share/$job/cwd)\" && eval \"\$(cat $share/$job/cmd)\"; echo \$? > $share/$job/rc"
+# the job's directory is an argument ($1), never part of the script text; env and cmd hold only
+# quoted words (quote.sh), so sourcing and eval run the command and nothing else
+chroot /mnt /bin/sh -c '. "$1/env"; export HOME=/tmp; ip link add dev vcan0 type vcan && ip link set up vcan0 && ip link set lo up; cd "$(cat "$1/cwd")" && eval "$(cat "$1/cmd")"; echo $? > "$1/rc"' sh "$share/$job"
 sync
 umount "/mnt$share" 2>/dev/null
 poweroff -f
