@@ -50,7 +50,7 @@ $(HOST)/sins_replay_f32: $(call REPLAY_OBJ,f32) $(HOST)/libsins_f32.a
 	$(CC) $^ -lm -o $@
 
 # The soak's frame player (a C pacer for rates a Python sender cannot hold in a TCG VM).
-$(HOST)/canplay: tools/hil/canplay.c
+$(HOST)/canplay: tools/hil/canplay.c tools/hil/canplay_fmt.h
 	@mkdir -p $(HOST)
 	$(CC) -std=c11 -O2 -Wall -Wextra -Werror -Wshadow $< -o $@
 

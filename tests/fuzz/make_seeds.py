@@ -67,7 +67,8 @@ def main() -> int:
             "bad": b"0.1,,nan,inf,1e999\n",
             # issue 15/16: whole files through the line reader, header by names, params lines
             "file": b"t,beta_x,beta_y,beta_z,phi_x,phi_y,phi_z\n"
-                    + b"".join(b"%.6f,0.1,-0.2,3e-5,-0.2268,1e-3,0\n" % (k * 1e-3) for k in range(8))
+                    + b"".join(b"%.6f,0.1,-0.2,3e-5,-0.2268,1e-3,0\n" % (k * 1e-3)
+                               for k in range(8))
                     + b"0.008,,,,,,\n",
             "reordered_units": b"# bench log\nnote, phi_z[rad], t [ms],beta_x[deg],beta_y,beta_z,"
                                b"phi_x,phi_y,temp[C]\nx,0,0,0.1,0,0,-0.2268,0,21\n"

@@ -5,15 +5,18 @@
  *
  *   canplay IFACE SCHEDULE SENT LOG STALE_US [CANDUMP]
  *
- * SCHEDULE: records of struct entry below (little-endian, packed), in time order. Each frame is
+ * SCHEDULE: records of struct canplay_entry below (little-endian, packed), in time order. Each frame is
  * sent at t0 + t_us (t0: when the first frame really left, as the node anchors its ticks there;
  * CLOCK_MONOTONIC, absolute sleeps then a short busy wait); a frame with `fresh` set is dropped
  * instead when it is more than STALE_US late (a sensor
  * does not send a stale sample). SENT: one int64 per entry, its lateness in ns when it was sent,
- * or -1 if dropped. LOG: every frame seen on the bus, its own ones too, as struct rec with the
+ * or -1 if dropped. LOG: every frame seen on the bus, its own ones too, as struct canplay_rec with the
  * kernel's receive time (SO_TIMESTAMPNS, CLOCK_REALTIME ns); the first record is a marker
- * (id 0xFFFFFFFF) holding t0 in CLOCK_REALTIME ns. CANDUMP: the same frames as a `candump -L`
- * text log. Exit status 0, or 1 with a message.
+ * (id 0xFFFFFFFF) holding t0 in CLOCK_REALTIME ns; an extended (29-bit) ID is recorded with
+ * CAN_EFF_FLAG (bit 31), a remote frame with CAN_RTR_FLAG (bit 30), as Linux's can_id. CANDUMP:
+ * the same frames as a `candump -L` text log (8-digit IDs for extended frames). A schedule whose
+ * size is not a whole number of entries is refused. Exit status 0, or 1 with a message.
+ * Records: canplay_fmt.h.
  */
 #define _GNU_SOURCE
 #include <errno.h>
@@ -30,22 +33,7 @@
 #include <time.h>
 #include <unistd.h>
 
-struct __attribute__((packed)) entry {
-    uint32_t t_us;
-    uint16_t id;
-    uint8_t dlc;
-    uint8_t fresh;
-    uint8_t data[8];
-};
-
-struct __attribute__((packed)) rec {
-    int64_t t_ns;
-    uint32_t id;
-    uint8_t dlc;
-    uint8_t own;
-    uint8_t pad[2];
-    uint8_t data[8];
-};
+#include "canplay_fmt.h"
 
 static int64_t now_ns(clockid_t c)
 {
@@ -54,7 +42,7 @@ static int64_t now_ns(clockid_t c)
     return (int64_t)ts.tv_sec * 1000000000 + ts.tv_nsec;
 }
 
-static struct rec *log_buf;
+static struct canplay_rec *log_buf;
 static size_t log_n, log_cap;
 
 /* Reads every frame waiting on the socket into the log. */
@@ -75,14 +63,14 @@ static void drain(int fd)
         }
         if (log_n == log_cap) {
             log_cap = log_cap ? 2 * log_cap : 1u << 16;
-            struct rec *nb = realloc(log_buf, log_cap * sizeof *nb);
+            struct canplay_rec *nb = realloc(log_buf, log_cap * sizeof *nb);
             if (nb == NULL) {
                 fprintf(stderr, "canplay: out of memory for the bus log\n");
                 exit(1);
             }
             log_buf = nb;
         }
-        struct rec *e = &log_buf[log_n++];
+        struct canplay_rec *e = &log_buf[log_n++];
         memset(e, 0, sizeof *e);
         e->t_ns = now_ns(CLOCK_REALTIME);
         for (struct cmsghdr *c = CMSG_FIRSTHDR(&m); c != NULL; c = CMSG_NXTHDR(&m, c)) {
@@ -92,7 +80,7 @@ static void drain(int fd)
                 e->t_ns = (int64_t)ts.tv_sec * 1000000000 + ts.tv_nsec;
             }
         }
-        e->id = f.can_id & CAN_SFF_MASK;
+        e->id = canplay_rec_id(f.can_id);
         e->dlc = f.can_dlc;
         e->own = (m.msg_flags & MSG_CONFIRM) != 0;
         memcpy(e->data, f.data, 8);
@@ -110,18 +98,31 @@ int main(int argc, char **argv)
         fprintf(stderr, "canplay: %s: %s\n", argv[2], strerror(errno));
         return 1;
     }
-    fseek(sf, 0, SEEK_END);
-    const long bytes = ftell(sf);
-    fseek(sf, 0, SEEK_SET);
-    const size_t n = (size_t)bytes / sizeof(struct entry);
-    struct entry *sch = malloc(n * sizeof *sch + 1);
+    const long bytes = (fseek(sf, 0, SEEK_END) == 0) ? ftell(sf) : -1L;
+    const long entries = canplay_entries(bytes);
+    if (entries < 0 || fseek(sf, 0, SEEK_SET) != 0) {
+        fprintf(stderr, "canplay: %s: %ld bytes is not a whole number of %zu-byte entries "
+                "(%ld trailing bytes): refused\n", argv[2], bytes, sizeof(struct canplay_entry),
+                bytes < 0 ? 0L : bytes % (long)sizeof(struct canplay_entry));
+        return 1;
+    }
+    const size_t n = (size_t)entries;
+    struct canplay_entry *sch = malloc(n * sizeof *sch + 1);
     int64_t *sent = malloc(n * sizeof *sent + 1);
     if (sch == NULL || sent == NULL || fread(sch, sizeof *sch, n, sf) != n) {
         fprintf(stderr, "canplay: cannot read %s\n", argv[2]);
         return 1;
     }
     fclose(sf);
-    const int64_t stale_ns = atoll(argv[5]) * 1000;
+    char *stale_end = NULL;
+    errno = 0;
+    const long long stale_us = strtoll(argv[5], &stale_end, 10);
+    if (stale_end == argv[5] || *stale_end != '\0' || errno != 0 || stale_us < 0 || stale_us > 1000000000LL) {
+        fprintf(stderr, "canplay: STALE_US '%s': needs a whole number of microseconds >= 0\n",
+                argv[5]);
+        return 1;
+    }
+    const int64_t stale_ns = (int64_t)stale_us * 1000;
 
     const int fd = socket(PF_CAN, SOCK_RAW, CAN_RAW);
     struct ifreq ifr;
@@ -215,13 +216,9 @@ int main(int argc, char **argv)
             return 1;
         }
         for (size_t i = 1; i < log_n; ++i) {
-            const struct rec *e = &log_buf[i];
-            fprintf(c, "(%lld.%06lld) %s %03X#", (long long)(e->t_ns / 1000000000),
-                    (long long)(e->t_ns % 1000000000 / 1000), argv[1], (unsigned)e->id);
-            for (unsigned b = 0; b < e->dlc && b < 8u; ++b) {
-                fprintf(c, "%02X", e->data[b]);
-            }
-            fputc('\n', c);
+            char text[96];
+            canplay_candump_line(text, sizeof text, &log_buf[i], argv[1]);
+            fprintf(c, "%s\n", text);
         }
         fclose(c);
     }
