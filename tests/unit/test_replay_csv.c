@@ -87,7 +87,9 @@ static int read_all(const char *text, size_t size, size_t cap, line_t *out, int 
         assert_int_equal(strlen(buf), len); /* no NUL before len, always terminated */
         assert_true(len < cap);
         out[n].status = r;
-        snprintf(out[n].text, sizeof out[n].text, "%s", buf);
+        const size_t keep = len < sizeof out[n].text - 1u ? len : sizeof out[n].text - 1u;
+        memcpy(out[n].text, buf, keep);
+        out[n].text[keep] = '\0';
         ++n;
     }
     fclose(f);
