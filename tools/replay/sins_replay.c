@@ -712,15 +712,17 @@ int main(int argc, char **argv)
         return EXIT_BAD_INPUT;
     }
     double dt = 0.0;
-    if (o.rate_hz > 0.0) {
-        dt = 1.0 / o.rate_hz;
-    } else if (nwin < 2) {
+    if (nwin < 2) {
         if (err) {
             report(&in, err_line, "%s", in.msg);
         } else {
-            report(&in, in.lineno, "need at least two rows to take the rate from t (or --rate)");
+            report(&in, in.lineno, "need at least two rows to take the rate from t (and the "
+                   "core differentiates the angles)");
         }
         return EXIT_BAD_INPUT;
+    }
+    if (o.rate_hz > 0.0) {
+        dt = 1.0 / o.rate_hz;
     } else {
         dt = replay_estimate_period(win_t, nwin, o.time_tol);
         if (!(dt > 0.0)) {
