@@ -327,7 +327,8 @@ def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
 
 
 PLAYER = ROOT / "build" / "host" / "canplay"
-_ENTRY = np.dtype([("t_us", "<u4"), ("id", "<u2"), ("dlc", "u1"), ("fresh", "u1"),
+# canplay's struct entry (tools/hil/canplay.c): 64-bit microseconds (32 bits wrapped at 71.6 min)
+_ENTRY = np.dtype([("t_us", "<u8"), ("id", "<u2"), ("dlc", "u1"), ("fresh", "u1"),
                    ("data", "u1", 8)])
 _REC = np.dtype([("t_ns", "<i8"), ("id", "<u4"), ("dlc", "u1"), ("own", "u1"), ("pad", "u1", 2),
                  ("data", "u1", 8)])

@@ -12,13 +12,13 @@
 static void test_schedule_size(void **state)
 {
     (void)state;
-    assert_int_equal(sizeof(struct canplay_entry), 16);
+    assert_int_equal(sizeof(struct canplay_entry), 20); /* sim/hil_bus.py _ENTRY */
     assert_int_equal(sizeof(struct canplay_rec), 24);
     assert_int_equal(canplay_entries(0), 0);
-    assert_int_equal(canplay_entries(16), 1);
-    assert_int_equal(canplay_entries(16 * 1000), 1000);
-    for (long extra = 1; extra < 16; ++extra) { /* the old player dropped these silently */
-        assert_int_equal(canplay_entries(16 * 3 + extra), -1);
+    assert_int_equal(canplay_entries(20), 1);
+    assert_int_equal(canplay_entries(20 * 1000), 1000);
+    for (long extra = 1; extra < 20; ++extra) { /* the old player dropped these silently */
+        assert_int_equal(canplay_entries(20 * 3 + extra), -1);
     }
     assert_int_equal(canplay_entries(-1), -1);
 }

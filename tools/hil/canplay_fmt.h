@@ -10,10 +10,10 @@
 #include <stdint.h>
 #include <stdio.h>
 
-/* One schedule entry (little-endian, packed, 16 bytes): sent at t0 + t_us; `fresh` frames are
- * dropped instead when stale. */
+/* One schedule entry (little-endian, packed, 20 bytes): sent at t0 + t_us; `fresh` frames are
+ * dropped instead when stale. t_us is 64 bits (32 wrapped at 71.6 min; sim/hil_bus.py _ENTRY). */
 struct __attribute__((packed)) canplay_entry {
-    uint32_t t_us;
+    uint64_t t_us;
     uint16_t id;
     uint8_t dlc;
     uint8_t fresh;

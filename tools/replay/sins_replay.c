@@ -64,6 +64,8 @@ static void usage(FILE *f)
         "    1 startup/end (one-sided differences)   2 Newton not converged   4 rate held\n"
         "    8 accelerometer system singular, W held 16 input angle rejected  32 sample missing\n"
         "    64 accelerometer stuck in friction      128 navigation update non-finite, held\n"
+        "    256 clamped to its format (fixed point) 512 implausible rate, force or step: the\n"
+        "                                                sample rejected (16) or the rate held (4)\n"
         "  The dynamic model's central differences need the next sample, so the core runs one\n"
         "  sample behind the input (the last row uses one-sided differences).\n"
         "\n",
