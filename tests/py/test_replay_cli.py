@@ -374,3 +374,23 @@ def test_input_errors_name_line_column_cause(replay_bins: dict[str, Path], lines
                                                   else [])])
     assert res.returncode == 2, res.stderr
     assert needle in res.stderr, res.stderr
+
+
+def test_azimuth_turns_the_launch_frame(replay_bins: dict[str, Path]) -> None:
+    """--azimuth is XC's bearing from north: flying 100 m/s along XC for 0.2 s (level, flat
+    gravity, no rotation: no acceleration) goes north at azimuth 0 and east at azimuth 90."""
+    rows = [ANGLE_HEADER, *_rows(201)]
+    flat = ("--model", "static", "--gravity", "flat", "--earth-rotation", "off", "--vel",
+            "100,0,0")
+    for build in ("double", "float", "fixed"):
+        moved = {}
+        for az in (0, 90):
+            res = _run(replay_bins[build], rows, *flat, f"--azimuth={az}", "--full-precision")
+            assert res.returncode == 0, res.stderr
+            sol = read_solution(res.stdout)
+            assert np.isclose(sol["x"][-1], 20.0, rtol=1e-3)
+            moved[az] = (sol["lat"][-1] - sol["lat"][0], sol["lon"][-1] - sol["lon"][0])
+        r = 6.37e6  # the arc of 20 m, in rad, to 1%; the other way under 5% of it (float lon)
+        assert np.isclose(moved[0][0], 20.0 / r, rtol=0.01) and abs(moved[0][1]) < 0.05 * 20 / r
+        assert abs(moved[90][0]) < 0.05 * 20 / r
+        assert np.isclose(moved[90][1] * np.cos(np.radians(50.0)), 20.0 / r, rtol=0.01)
