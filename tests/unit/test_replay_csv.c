@@ -225,6 +225,8 @@ static void test_header_by_names(void **state)
         assert_true(h.scale[j] == 1.0);
     }
     assert_int_equal(h.t_unit_given, 0);
+    assert_int_equal(header("\xef\xbb\xbft,beta_x,beta_y,beta_z,phi_x,phi_y,phi_z", &h, msg), 1);
+    assert_int_equal(h.index[0], 0);
     assert_int_equal(header(" x , phi_z[mrad], t [ms],beta_x[deg],beta_y , beta_z,phi_x,phi_y,"
                             "y[whatever]", &h, msg), 1);
     assert_int_equal(h.nfields, 9);

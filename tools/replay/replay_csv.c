@@ -175,6 +175,9 @@ int replay_parse_header(char *line, replay_header_t *h, char *msg, size_t msg_ca
     h->t_unit_given = 0;
     h->nfields = 0;
     char *field = line;
+    if (strncmp(field, "\xef\xbb\xbf", 3) == 0) { /* a UTF-8 byte-order mark (spreadsheets) */
+        field += 3;
+    }
     for (int col = 0; field != NULL; ++col) {
         if (col >= REPLAY_MAX_FIELDS) {
             snprintf(msg, msg_cap, "more than %d columns", REPLAY_MAX_FIELDS);
@@ -226,7 +229,7 @@ int replay_parse_header(char *line, replay_header_t *h, char *msg, size_t msg_ca
         if (h->index[j] < 0) {
             snprintf(msg, msg_cap,
                      "no column '%s' (the header names t,beta_x,beta_y,beta_z,phi_x,phi_y,phi_z "
-                     "in any order, extra columns allowed)",
+                     "in any order, comma-separated, extra columns allowed)",
                      REPLAY_COLUMN_NAMES[j]);
             return 0;
         }

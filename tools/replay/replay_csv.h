@@ -65,7 +65,7 @@ typedef struct {
 
 /* Parses a header line: comma-separated names, each optionally followed by a unit in brackets
  * ("beta_x[rad]", "t [ms]"); blanks around names are ignored; columns in any order; extra
- * columns ignored (their units too). Units: t s|ms|us|ns, angles rad|mrad|urad|deg. Returns 1,
+ * columns ignored (their units too); a leading UTF-8 byte-order mark is skipped. Units: t s|ms|us|ns, angles rad|mrad|urad|deg. Returns 1,
  * or 0 with the cause in msg (column numbers 1-based): a missing or repeated column, an unknown
  * unit, too many fields. Modifies line. */
 int replay_parse_header(char *line, replay_header_t *h, char *msg, size_t msg_cap);
