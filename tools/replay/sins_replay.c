@@ -239,7 +239,7 @@ static int load_params(const char *path, options_t *o)
             break;
         }
         s->v[0] = v;
-        snprintf(s->what, sizeof s->what, "%s:%ld: %s = %.17g", path, lineno, key, v);
+        snprintf(s->what, sizeof s->what, "%s:%ld: %s = %.15g", path, lineno, key, v);
     }
     if (ok && ferror(f)) {
         fprintf(stderr, "%s: read error: %s\n", path, strerror(errno));
