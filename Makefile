@@ -74,6 +74,9 @@ $(HOST)/sins_node_f32: $(call NODE_OBJ,f32) $(HOST)/obj_f32/firmware/app/main_li
 # The node's unit tests link the fake HAL port.
 $(HOST)/test_node_%: $(HOST)/obj_%/tests/unit/node/test_node.o $(call NODE_OBJ,%) $(HOST)/obj_%/hal/fake/hal_fake.o $(HOST)/libsins_%.a
 	$(CC) $^ -lcmocka -lm -o $@
+# The node's bus-load refusal (INIT_APPLY against node_set_bus).
+$(HOST)/test_node_busload_%: $(HOST)/obj_%/tests/unit/node/test_node_busload.o $(call NODE_OBJ,%) $(HOST)/obj_%/hal/fake/hal_fake.o $(HOST)/libsins_%.a
+	$(CC) $^ -lcmocka -lm -o $@
 
 $(HOST)/sins_bench_%: $(HOST)/obj_%/tools/bench/sins_bench.o $(HOST)/libsins_%.a
 	$(CC) $^ -lm -o $@
@@ -310,7 +313,7 @@ $(VENV)/.stamp: requirements.txt
 
 venv: $(VENV)/.stamp  ## create .venv with the pinned Python packages
 
-UNIT_BINS = $(foreach n,$(UNIT_NAMES) test_node,$(HOST)/$(n)_f64 $(HOST)/$(n)_f32) $(HOST)/test_qmath
+UNIT_BINS = $(foreach n,$(UNIT_NAMES) test_node test_node_busload,$(HOST)/$(n)_f64 $(HOST)/$(n)_f32) $(HOST)/test_qmath
 # The fixed-point core against 128-bit integers, libm and the double core.
 $(HOST)/test_qmath: $(HOST)/obj_f64/tests/unit/fixed/test_qmath.o $(HOST)/libsins_q.a $(HOST)/libsins_f64.a
 	$(CC) $^ -lcmocka -lm -o $@

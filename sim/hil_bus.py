@@ -104,7 +104,7 @@ class Plant:
         while time.monotonic() < end:
             msg = self.recv(0.1)
             if msg is not None and msg.arbitration_id == self.msg["CMD_ACK"].frame_id:
-                ack = self.msg["CMD_ACK"].decode(msg.data)
+                ack = self.msg["CMD_ACK"].decode(msg.data, decode_choices=False)
                 self.acks.append((int(ack["ack_command"]), int(ack["ack_result"])))
                 if int(ack["ack_command"]) == code:
                     return int(ack["ack_result"])

@@ -1,12 +1,14 @@
 /*
  * main_linux.c - the navigation node as a Linux process on SocketCAN:
- *   sins_node [--if vcan0]
+ *   sins_node [--if CANIF] [--bitrate BPS] [--bus-load-max PCT]   (--help: the options)
  * Lockstep mode steps on the frames; real-time mode on its own tick (hal_time). SIGINT/SIGTERM
  * send a last HEALTH pair and exit 0.
  */
 #define _POSIX_C_SOURCE 200809L
+#include <getopt.h>
 #include <signal.h>
 #include <stdio.h>
+#include <stdlib.h>
 #include <string.h>
 
 #include "hal_can.h"
@@ -21,17 +23,108 @@ static void on_signal(int sig)
     stop_requested = 1;
 }
 
-int main(int argc, char **argv)
+#ifndef SINS_VERSION
+#define SINS_VERSION "unknown"
+#endif
+
+typedef struct {
+    const char *ifname;
+    uint32_t bitrate_bps;  /* the bus INIT_APPLY checks a real-time configuration against */
+    uint32_t load_max_pct;
+} node_args_t;
+
+static void usage(FILE *f)
 {
-    const char *ifname = "vcan0";
-    for (int i = 1; i < argc; ++i) {
-        if (strcmp(argv[i], "--if") == 0 && i + 1 < argc) {
-            ifname = argv[++i];
-        } else {
-            fprintf(stderr, "usage: %s [--if CANIF]\n", argv[0]);
-            return 1;
+    fprintf(f,
+        "usage: sins_node [options]   (%s build)\n"
+        "The navigation node on a SocketCAN interface: protocol firmware/proto/sins.dbc,\n"
+        "commands CMD/INIT_* from the plant, solutions NAV_* (docs/can.md).\n"
+        "\n"
+        "Options (--opt VALUE or --opt=VALUE):\n"
+        "  -i, --if CANIF           interface (default vcan0; a real adapter: can0)\n"
+        "  -b, --bitrate BPS        the bus's bit rate, 0 for no limit (default 1000000)\n"
+        "  -l, --bus-load-max PCT   INIT_APPLY refuses a real-time rate and decimation whose\n"
+        "                           worst-case bus load (stuffed frames) exceeds PCT %% of\n"
+        "                           BPS, ack_result E_BUS_LOAD (default 80; 1..100)\n"
+        "  -h, --help               this text\n"
+        "  -V, --version            the version\n"
+        "\n"
+        "SIGINT/SIGTERM send a last HEALTH pair and exit 0. Exit status 1: bad option or the\n"
+        "interface cannot be opened.\n",
+        SINS_REAL_NAME);
+}
+
+/* A whole number in [lo, hi] filling all of s. */
+static int parse_u32(const char *s, unsigned long lo, unsigned long hi, uint32_t *out)
+{
+    char *end = NULL;
+    const unsigned long v = strtoul(s, &end, 10);
+    if (end == s || *end != '\0' || s[0] == '-' || v < lo || v > hi) {
+        return 0;
+    }
+    *out = (uint32_t)v;
+    return 1;
+}
+
+/* Returns 1: run; 0: --help or --version shown (exit 0); -1: bad usage (exit 1). */
+static int parse_args(int argc, char **argv, node_args_t *a)
+{
+    static const struct option longopts[] = {
+        {"if", required_argument, NULL, 'i'},
+        {"bitrate", required_argument, NULL, 'b'},
+        {"bus-load-max", required_argument, NULL, 'l'},
+        {"help", no_argument, NULL, 'h'},
+        {"version", no_argument, NULL, 'V'},
+        {NULL, 0, NULL, 0},
+    };
+    a->ifname = "vcan0";
+    a->bitrate_bps = 1000000u;
+    a->load_max_pct = 80u;
+    int c;
+    while ((c = getopt_long(argc, argv, "i:b:l:hV", longopts, NULL)) != -1) {
+        switch (c) {
+        case 'i':
+            a->ifname = optarg;
+            break;
+        case 'b':
+            if (!parse_u32(optarg, 0ul, 1000000ul, &a->bitrate_bps)) {
+                fprintf(stderr, "sins_node: --bitrate needs 0..1000000 bit/s, got '%s'\n", optarg);
+                return -1;
+            }
+            break;
+        case 'l':
+            if (!parse_u32(optarg, 1ul, 100ul, &a->load_max_pct)) {
+                fprintf(stderr, "sins_node: --bus-load-max needs 1..100 %%, got '%s'\n", optarg);
+                return -1;
+            }
+            break;
+        case 'h':
+            usage(stdout);
+            return 0;
+        case 'V':
+            printf("sins_node %s (%s build)\n", SINS_VERSION, SINS_REAL_NAME);
+            return 0;
+        default: /* getopt_long has named the option */
+            fprintf(stderr, "usage: sins_node [--if CANIF] [--bitrate BPS] [--bus-load-max PCT] "
+                            "(see --help)\n");
+            return -1;
         }
     }
+    if (optind < argc) {
+        fprintf(stderr, "sins_node: unexpected argument '%s' (see --help)\n", argv[optind]);
+        return -1;
+    }
+    return 1;
+}
+
+int main(int argc, char **argv)
+{
+    node_args_t args;
+    const int pa = parse_args(argc, argv, &args);
+    if (pa <= 0) {
+        return pa < 0 ? 1 : 0;
+    }
+    const char *ifname = args.ifname;
     const int rc = hal_can_open(ifname);
     if (rc != 0) {
         fprintf(stderr, "sins_node: cannot open %s: error %d\n", ifname, -rc);
@@ -44,6 +137,7 @@ int main(int argc, char **argv)
     sigaction(SIGTERM, &sa, NULL);
     static sins_node_t node;
     node_init(&node);
+    node_set_bus(&node, args.bitrate_bps, args.load_max_pct);
     fprintf(stderr, "sins_node: listening on %s (%s build)\n", ifname, SINS_REAL_NAME);
     while (!stop_requested) {
         hal_can_frame_t f;

@@ -17,6 +17,7 @@ int main(void)
         }
     }
     node_init(&node);
+    node_set_bus(&node, 1000000u, 80u); /* bxCAN at 1 Mbit/s (hal_can_bxcan.c) */
     for (;;) {
         hal_can_frame_t f;
         while (hal_can_recv(&f, 0) == 1) { /* in arrival order, ticks due before each */

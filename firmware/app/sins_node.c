@@ -420,6 +420,27 @@ static void restart_nav(sins_node_t *n)
     memset(n->slot, 0, sizeof n->slot);
 }
 
+void node_set_bus(sins_node_t *n, uint32_t bitrate_bps, uint32_t load_max_pct)
+{
+    n->bus_bitrate_bps = bitrate_bps;
+    n->bus_load_max_pct = load_max_pct;
+}
+
+/* Whether the staged timing fits the bus (sins_node.h): the worst-case bits per second times
+ * HEALTH_EVERY * decimate, L = bits * rate * (2 HEALTH_EVERY decimate + SET_FRAMES HEALTH_EVERY
+ * + 2), against max_pct % of the bit rate; integers only (L < 2^42). */
+static int bus_load_ok(const sins_node_t *n, uint32_t rate_hz)
+{
+    if (!n->staged_timing.realtime || n->bus_bitrate_bps == 0u) {
+        return 1;
+    }
+    const uint64_t dec = n->staged_timing.decimate;
+    const uint64_t per = (uint64_t)HEALTH_EVERY * dec;
+    const uint64_t frames = 2u * per + (uint64_t)NODE_SET_FRAMES * HEALTH_EVERY + 2u;
+    const uint64_t bits = (uint64_t)NODE_FRAME_BITS_MAX * rate_hz * frames;
+    return 100u * bits <= (uint64_t)n->bus_load_max_pct * n->bus_bitrate_bps * per;
+}
+
 static void on_command(sins_node_t *n, const hal_can_frame_t *f)
 {
     struct sins_can_cmd_t m;
@@ -452,6 +473,8 @@ static void on_command(sins_node_t *n, const hal_can_frame_t *f)
             sins_state_t probe;
             if (rate < 49.999 || rate > 4000.001 || sins_init(&probe, &n->staged) != SINS_OK) {
                 result = NODE_E_CONFIG;
+            } else if (!bus_load_ok(n, (uint32_t)(rate + 0.5))) {
+                result = NODE_E_BUS_LOAD;
             } else {
                 n->applied = n->staged;
                 n->realtime = n->staged_timing.realtime;

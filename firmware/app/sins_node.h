@@ -102,6 +102,8 @@ typedef struct {
     uint64_t t_wake_us;      /* real time: the wake-up time node_on_tick last asked for */
     int ticking;
     node_counters_t c;
+    uint32_t bus_bitrate_bps;  /* the bus the node is on (node_set_bus); 0: no limit */
+    uint32_t bus_load_max_pct; /* real time: the highest worst-case bus load INIT_APPLY accepts */
 } sins_node_t;
 
 /* Power-up: STANDBY, defaults staged (sins_config_default), nothing configured. */
@@ -118,5 +120,19 @@ uint64_t node_on_tick(sins_node_t *n, uint64_t t_us);
 
 /* Sends HEALTH_A and HEALTH_B now. */
 void node_send_health(sins_node_t *n);
+
+/* Bus load. In real time the bus carries per sample the 2 sensor frames, per solution set (every
+ * decimate-th sample) NODE_SET_FRAMES, per 100 sets HEALTH_A/B; each an 8-byte frame with an
+ * 11-bit ID: 111 bits, NODE_FRAME_BITS_MAX with the worst case of 24 stuff bits. INIT_APPLY of a
+ * real-time configuration whose worst-case load exceeds bus_load_max_pct of bus_bitrate_bps is
+ * refused (NODE_E_BUS_LOAD): a full set every sample at 1 kHz is 162 % of 1 Mbit/s. Lockstep is
+ * never refused (the plant waits for each set, the bus sets the pace). sim/busload.py computes
+ * the same figures from the DBC. */
+#define NODE_E_BUS_LOAD (-5)
+#define NODE_SET_FRAMES 10u
+#define NODE_FRAME_BITS_MAX 135u
+
+/* Sets the bus INIT_APPLY checks against (node_init: bitrate 0, no limit). */
+void node_set_bus(sins_node_t *n, uint32_t bitrate_bps, uint32_t load_max_pct);
 
 #endif /* SINS_NODE_H */
