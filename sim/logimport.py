@@ -83,6 +83,8 @@ def read_log(path: Path) -> list[can.Message]:
     finally:
         if ext != ".blf":
             src.f.close()
+    if not out:
+        raise LogError(f"{path}: no CAN frames in the log")
     return out
 
 
@@ -123,7 +125,8 @@ def split_runs(msgs: list[can.Message], db: cantools.database.Database) -> list[
     dlc = np.array([m.dlc for m in msgs], dtype=np.int64)
     data = np.zeros((n, 8), dtype=np.uint8)
     for i, m in enumerate(msgs):
-        data[i, : min(len(m.data), 8)] = bytes(m.data)[:8]
+        b = bytes(m.data)[:8]
+        data[i, : len(b)] = np.frombuffer(b, dtype=np.uint8)
     cmd = db.get_message_by_name("CMD")
     init_ids = {m.frame_id: m for m in db.messages if m.name.startswith("INIT_")}
     starts, inits, staged = [], [], {}
