@@ -37,8 +37,8 @@ def node_lib(tmp_path_factory: pytest.TempPathFactory) -> ctypes.CDLL:
     """The node (double build) and the fake HAL as a shared library."""
     d = tmp_path_factory.mktemp("node")
     shim = d / "shim.c"
-    shim.write_text('#include <stddef.h>\n#include "sins_node.h"\n'
-                    "size_t node_size(void);\nsize_t node_size(void) { return sizeof(sins_node_t); }\n")
+    shim.write_text('#include <stddef.h>\n#include "sins_node.h"\nsize_t node_size(void);\n'
+                    "size_t node_size(void) { return sizeof(sins_node_t); }\n")
     srcs = [ROOT / "firmware/app/sins_node.c", ROOT / "firmware/proto/gen/sins_can.c",
             ROOT / "hal/fake/hal_fake.c", *sorted((ROOT / "firmware/nav").glob("*.c")), shim]
     inc = [f"-I{ROOT / p}" for p in ("firmware/nav", "firmware/proto/gen", "firmware/app", "hal",
@@ -102,8 +102,8 @@ def _bus(lib: ctypes.CDLL, init: dict, beta: np.ndarray, phi: np.ndarray, drop: 
                                              is_extended_id=False)))
                 t += 20e-6
         if k % 41 == 3 and not lost:  # the gyro frame again: the node keeps the first
-            timed.append((t, can.Message(arbitration_id=gid, data=int(gyro[k]).to_bytes(8, "little"),
-                                         is_extended_id=False)))
+            again = int(gyro[k]).to_bytes(8, "little")
+            timed.append((t, can.Message(arbitration_id=gid, data=again, is_extended_id=False)))
         if k % 53 == 9:  # a short frame on a sensor ID, an unknown ID
             timed.append((t, can.Message(arbitration_id=gid, data=bytes(5), is_extended_id=False)))
             timed.append((t, can.Message(arbitration_id=0x345, data=bytes(range(8)),
