@@ -291,12 +291,11 @@ def replay_options(init: dict[str, float]) -> list[str]:
 
 
 def estimate_rate(t: np.ndarray, k: np.ndarray) -> float:
-    """The sample rate from sensor frame times and indices (median slope), whole Hz."""
-    dk, dt = np.diff(k), np.diff(t)
-    ok = (dk > 0) & (dt > 0)
-    if not ok.any():
+    """The sample rate from sensor frame times and indices (least-squares slope of k over t),
+    whole Hz; meaningful for a log paced in real time."""
+    if k.size < 3 or np.ptp(t) <= 0 or np.ptp(k) <= 0:
         raise LogError("cannot estimate the sample rate from the frame times: give --rate")
-    return float(np.round(np.median(dk[ok] / dt[ok])))
+    return float(np.round(np.polyfit(t - t[0], k.astype(float), 1)[0]))
 
 
 def _version() -> str:
@@ -346,7 +345,8 @@ def main(argv: list[str] | None = None) -> int:
         realtime = (a.mode == "realtime" or
                     (a.mode == "auto" and bool(run.init.get("init_realtime", 0))))
         if not rate:
-            g = np.flatnonzero(run.ids == db.get_message_by_name("SENSOR_GYRO").frame_id)
+            g = np.flatnonzero((run.ids == db.get_message_by_name("SENSOR_GYRO").frame_id)
+                               & (run.dlc == 8))
             seq = (run.data[g].view("<u8").ravel() >> np.uint64(60)).astype(np.int64)
             rate = estimate_rate(run.t[g], indices_by_sequence(seq))
             print(f"sins-logimport: no INIT_OPT in the run, rate estimated {rate:g} Hz from the "

@@ -270,3 +270,28 @@ def test_bad_inputs_are_refused(tmp_path: Path, capsys: pytest.CaptureFixture) -
         assert str(path) in err and what in err, err
     assert logimport.main([str(empty), "--run", "3"]) == 2
     assert "holds 1 run" in capsys.readouterr().err
+
+
+def test_log_without_init_frames(node_lib: ctypes.CDLL, tmp_path: Path,
+                                 capsys: pytest.CaptureFixture) -> None:
+    """A bench log with the sensor frames only: the rate estimated from the frame times (and
+    said so), the samples as with the INIT frames; given --rate and --mode, the same again."""
+    beta, phi, init = _angles(RATE, 120)
+    init = {**init, "rate": RATE, "model": "dynamic", "decimate": 1}
+    bus = _bus(node_lib, init, beta, phi, {40: "gyro"}, True)
+    full = _convert(_write(bus, tmp_path / "full.log"), tmp_path)[0]
+    sensor_ids = {DB.get_message_by_name(n).frame_id for n in ("SENSOR_GYRO", "SENSOR_ACCEL")}
+    bare = _write([m for m in bus if m.arbitration_id in sensor_ids], tmp_path / "bare.log")
+    capsys.readouterr()
+    assert _convert(bare, tmp_path, "--mode", "realtime")[0] == full
+    assert "rate estimated 500 Hz" in capsys.readouterr().err
+    assert _convert(bare, tmp_path, "--mode", "realtime", "--rate", "500")[0] == full
+
+
+def test_cli_help_and_version(capsys: pytest.CaptureFixture) -> None:
+    for arg in ("--help", "--version"):
+        with pytest.raises(SystemExit) as e:
+            logimport.main([arg])
+        assert e.value.code == 0
+    out = capsys.readouterr().out
+    assert "candump" in out and (ROOT / "VERSION").read_text().strip() in out

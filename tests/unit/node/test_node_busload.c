@@ -137,12 +137,38 @@ static void test_refusal_matches_the_load_everywhere(void **state)
     assert_true(refused > 100 && applied > 100); /* both sides of the boundary were reached */
 }
 
+/* The DBC's value tables (generated _CHOICE macros) name the node's own codes. */
+static void test_value_tables_match_the_node(void **state)
+{
+    (void)state;
+    assert_int_equal(SINS_CAN_CMD_COMMAND_START_CHOICE, NODE_CMD_START);
+    assert_int_equal(SINS_CAN_CMD_COMMAND_STOP_CHOICE, NODE_CMD_STOP);
+    assert_int_equal(SINS_CAN_CMD_COMMAND_RESET_CHOICE, NODE_CMD_RESET);
+    assert_int_equal(SINS_CAN_CMD_COMMAND_INIT_APPLY_CHOICE, NODE_CMD_INIT_APPLY);
+    assert_int_equal(SINS_CAN_CMD_ACK_ACK_COMMAND_INIT_FRAME_CHOICE, NODE_CMD_INIT_FRAME);
+    assert_int_equal(SINS_CAN_CMD_ACK_ACK_RESULT_OK_CHOICE, NODE_OK);
+    assert_int_equal(SINS_CAN_CMD_ACK_ACK_RESULT_E_CONFIG_CHOICE, NODE_E_CONFIG);
+    assert_int_equal(SINS_CAN_CMD_ACK_ACK_RESULT_E_REFUSED_CHOICE, NODE_E_REFUSED);
+    assert_int_equal(SINS_CAN_CMD_ACK_ACK_RESULT_E_NOT_READY_CHOICE, NODE_E_NOT_READY);
+    assert_int_equal(SINS_CAN_CMD_ACK_ACK_RESULT_E_UNKNOWN_CHOICE, NODE_E_UNKNOWN);
+    assert_int_equal(SINS_CAN_CMD_ACK_ACK_RESULT_E_BUS_LOAD_CHOICE, NODE_E_BUS_LOAD);
+    assert_int_equal(SINS_CAN_CMD_ACK_ACK_MODE_NAVIGATING_CHOICE, NODE_NAVIGATING);
+    assert_int_equal(SINS_CAN_NAV_STATUS_NAV_MODE_STANDBY_CHOICE, NODE_STANDBY);
+    assert_int_equal(SINS_CAN_INIT_OPT_INIT_MODEL_LINEAR_CHOICE, SINS_MODEL_LINEAR);
+    assert_int_equal(SINS_CAN_INIT_OPT_INIT_MODEL_STATIC_CHOICE, SINS_MODEL_STATIC);
+    assert_int_equal(SINS_CAN_INIT_OPT_INIT_MODEL_DYNAMIC_CHOICE, SINS_MODEL_DYNAMIC);
+    assert_int_equal(SINS_CAN_NODE_EVENT_EVENT_CODE_SAMPLE_MISSING_CHOICE, NODE_EVENT_MISSING);
+    assert_int_equal(SINS_CAN_NODE_EVENT_EVENT_CODE_FRAME_LATE_CHOICE, NODE_EVENT_LATE);
+    assert_int_equal(SINS_CAN_NODE_EVENT_EVENT_CODE_OVERRUN_CHOICE, NODE_EVENT_OVERRUN);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
         cmocka_unit_test_setup(test_full_set_at_1khz_is_refused_on_1mbit, setup),
         cmocka_unit_test_setup(test_lockstep_and_unlimited_bus_are_not_refused, setup),
         cmocka_unit_test_setup(test_refusal_matches_the_load_everywhere, setup),
+        cmocka_unit_test(test_value_tables_match_the_node),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
