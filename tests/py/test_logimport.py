@@ -157,9 +157,9 @@ def _replay(angles: str, opts: list[str]) -> dict[str, np.ndarray]:
     return read_solution(res.stdout)
 
 
-def _max_lsb(node: dict[str, np.ndarray], rep: dict[str, np.ndarray]) -> float:
+def _max_lsb(node: dict[str, np.ndarray], rep: dict[str, np.ndarray], rate: float = RATE) -> float:
     """The largest difference in DBC LSBs, the replay rounded to the DBC grid, row by time."""
-    k_node, k_rep = np.round(node["t"] * RATE).astype(int), np.round(rep["t"] * RATE).astype(int)
+    k_node, k_rep = np.round(node["t"] * rate).astype(int), np.round(rep["t"] * rate).astype(int)
     at = np.searchsorted(k_rep, k_node)
     assert np.array_equal(k_rep[at], k_node)
     assert np.array_equal(node["status"], rep["status"][at])  # the core's flags too
@@ -295,3 +295,28 @@ def test_cli_help_and_version(capsys: pytest.CaptureFixture) -> None:
         assert e.value.code == 0
     out = capsys.readouterr().out
     assert "candump" in out and (ROOT / "VERSION").read_text().strip() in out
+
+
+def test_recorded_hil_log(replay_bins: dict, tmp_path: Path) -> None:
+    """A real HIL run (sim.hil_bus in the CAN VM, the maneuver in real time at 200 Hz, every
+    5th set, 5 s; the bus recorded by the plant, written by python-can's BLF writer; 58 kB):
+    the plant dropped 22 samples as stale under the host's stalls, and the node named each in a
+    NODE_EVENT. Converted back, the missing rows are exactly those samples, and sins_replay on
+    the angles equals every solution set on the bus to the last bit (0 LSB, the same flags)."""
+    log = ROOT / "tests" / "py" / "data" / "hil_realtime_200hz.blf"
+    angles, sol_text, _ = _convert(log, tmp_path)
+    rows = angles.splitlines()[1:]
+    missing = [i for i, r in enumerate(rows) if r.endswith(",,,,,,")]
+    run = logimport.split_runs(logimport.read_log(log), DB)[0]
+    ev = logimport.decode(DB.get_message_by_name("NODE_EVENT"),
+                          run.data[run.ids == DB.get_message_by_name("NODE_EVENT").frame_id])
+    named = ev["event_sample"][ev["event_code"] == logimport.EVENT_SAMPLE_MISSING]
+    assert len(rows) == 1001 and len(missing) == 22
+    assert missing == sorted(named[named < len(rows)].tolist())
+    assert _convert(log, tmp_path, "--node-missing")[0] == angles
+    rate = float(run.init["init_rate"])
+    sol = read_solution(sol_text)
+    sol = {c: v[np.round(sol["t"] * rate) < len(rows) - 1] for c, v in sol.items()}
+    assert sol["t"].size == 200  # every set of the stream (0, 5, .. 995)
+    rep = _replay(angles, logimport.replay_options(run.init))
+    assert _max_lsb(sol, rep, rate) == 0.0
