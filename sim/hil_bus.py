@@ -584,10 +584,13 @@ def run(
             injected["missing_samples"] = sorted(
                 np.flatnonzero(plan["silent"] | (plan["kind"] == 1) | (plan["kind"] == 2)).tolist())
             injected["silences"] = _runs(plan["silent"])
+        before_stop = len(plant.log)
         try:  # an overloaded node may take long to reach the command in its queue
             stop_result = plant.command(2, timeout=15.0)
         except TimeoutError:
             stop_result = None
+        for msg in plant.log[before_stop:]:  # the backlog read while waiting for the ack:
+            col.feed(msg)  # solution sets on the bus, not lost (a loaded VM: 74 of 200 sets)
         end = time.monotonic() + 1.0
         while time.monotonic() < end:
             msg = plant.recv(0.1)
