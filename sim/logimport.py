@@ -121,7 +121,9 @@ def split_runs(msgs: list[can.Message], db: cantools.database.Database) -> list[
     configuration, applied by INIT_APPLY)."""
     n = len(msgs)
     t = np.array([m.timestamp for m in msgs], dtype=float)
-    ids = np.array([m.arbitration_id if not m.is_extended_id else -1 for m in msgs], np.int64)
+    # extended IDs, remote and error frames are none of the protocol's: ID -1
+    ids = np.array([-1 if m.is_extended_id or m.is_remote_frame or m.is_error_frame
+                    else m.arbitration_id for m in msgs], np.int64)
     dlc = np.array([m.dlc for m in msgs], dtype=np.int64)
     data = np.zeros((n, 8), dtype=np.uint8)
     for i, m in enumerate(msgs):
