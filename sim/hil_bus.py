@@ -104,7 +104,7 @@ class Plant:
         while time.monotonic() < end:
             msg = self.recv(0.1)
             if msg is not None and msg.arbitration_id == self.msg["CMD_ACK"].frame_id:
-                ack = self.msg["CMD_ACK"].decode(msg.data)
+                ack = self.msg["CMD_ACK"].decode(msg.data, decode_choices=False)
                 self.acks.append((int(ack["ack_command"]), int(ack["ack_result"])))
                 if int(ack["ack_command"]) == code:
                     return int(ack["ack_result"])
@@ -684,10 +684,13 @@ def run(
             injected["missing_samples"] = sorted(
                 np.flatnonzero(plan["silent"] | (plan["kind"] == 1) | (plan["kind"] == 2)).tolist())
             injected["silences"] = _runs(plan["silent"])
+        before_stop = len(plant.log)
         try:  # an overloaded node may take long to reach the command in its queue
             stop_result = plant.command(2, timeout=15.0)
         except TimeoutError:
             stop_result = None
+        for msg in plant.log[before_stop:]:  # the backlog read while waiting for the ack:
+            col.feed(msg)  # solution sets on the bus, not lost (a loaded VM: 74 of 200 sets)
         end = time.monotonic() + 1.0
         while time.monotonic() < end:
             msg = plant.recv(0.1)

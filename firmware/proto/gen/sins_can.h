@@ -123,7 +123,21 @@ extern "C" {
 #define SINS_CAN_HEALTH_C_IS_EXTENDED (0)
 
 /* Frame cycle times in milliseconds. */
-
+#define SINS_CAN_SENSOR_GYRO_CYCLE_TIME_MS (1u)
+#define SINS_CAN_SENSOR_ACCEL_CYCLE_TIME_MS (1u)
+#define SINS_CAN_NAV_RATE_CYCLE_TIME_MS (1u)
+#define SINS_CAN_NAV_FORCE_CYCLE_TIME_MS (1u)
+#define SINS_CAN_NAV_ATT_CYCLE_TIME_MS (1u)
+#define SINS_CAN_NAV_YAW_H_CYCLE_TIME_MS (1u)
+#define SINS_CAN_NAV_VXY_CYCLE_TIME_MS (1u)
+#define SINS_CAN_NAV_VZ_CYCLE_TIME_MS (1u)
+#define SINS_CAN_NAV_XY_CYCLE_TIME_MS (1u)
+#define SINS_CAN_NAV_Z_CYCLE_TIME_MS (1u)
+#define SINS_CAN_NAV_LATLON_CYCLE_TIME_MS (1u)
+#define SINS_CAN_NAV_STATUS_CYCLE_TIME_MS (1u)
+#define SINS_CAN_HEALTH_A_CYCLE_TIME_MS (100u)
+#define SINS_CAN_HEALTH_B_CYCLE_TIME_MS (100u)
+#define SINS_CAN_HEALTH_C_CYCLE_TIME_MS (100u)
 
 /* Signal choices. */
 #define SINS_CAN_CMD_COMMAND_START_CHOICE (1u)
@@ -131,12 +145,43 @@ extern "C" {
 #define SINS_CAN_CMD_COMMAND_RESET_CHOICE (3u)
 #define SINS_CAN_CMD_COMMAND_INIT_APPLY_CHOICE (4u)
 
+#define SINS_CAN_INIT_OPT_INIT_MODEL_LINEAR_CHOICE (0u)
+#define SINS_CAN_INIT_OPT_INIT_MODEL_STATIC_CHOICE (1u)
+#define SINS_CAN_INIT_OPT_INIT_MODEL_DYNAMIC_CHOICE (2u)
+
+#define SINS_CAN_INIT_OPT_INIT_GRAVITY_FLAT_CHOICE (0u)
+#define SINS_CAN_INIT_OPT_INIT_GRAVITY_EARTH_CHOICE (1u)
+
+#define SINS_CAN_INIT_OPT_INIT_ROTATION_OFF_CHOICE (0u)
+#define SINS_CAN_INIT_OPT_INIT_ROTATION_ON_CHOICE (1u)
+
+#define SINS_CAN_INIT_OPT_INIT_REALTIME_LOCKSTEP_CHOICE (0u)
+#define SINS_CAN_INIT_OPT_INIT_REALTIME_REALTIME_CHOICE (1u)
+
+#define SINS_CAN_CMD_ACK_ACK_COMMAND_START_CHOICE (1u)
+#define SINS_CAN_CMD_ACK_ACK_COMMAND_STOP_CHOICE (2u)
+#define SINS_CAN_CMD_ACK_ACK_COMMAND_RESET_CHOICE (3u)
+#define SINS_CAN_CMD_ACK_ACK_COMMAND_INIT_APPLY_CHOICE (4u)
+#define SINS_CAN_CMD_ACK_ACK_COMMAND_INIT_FRAME_CHOICE (16u)
+
+#define SINS_CAN_CMD_ACK_ACK_RESULT_E_BUS_LOAD_CHOICE (-5)
+#define SINS_CAN_CMD_ACK_ACK_RESULT_E_UNKNOWN_CHOICE (-4)
+#define SINS_CAN_CMD_ACK_ACK_RESULT_E_NOT_READY_CHOICE (-3)
+#define SINS_CAN_CMD_ACK_ACK_RESULT_E_REFUSED_CHOICE (-2)
+#define SINS_CAN_CMD_ACK_ACK_RESULT_E_CONFIG_CHOICE (-1)
+#define SINS_CAN_CMD_ACK_ACK_RESULT_OK_CHOICE (0)
+
+#define SINS_CAN_CMD_ACK_ACK_MODE_STANDBY_CHOICE (0u)
+#define SINS_CAN_CMD_ACK_ACK_MODE_NAVIGATING_CHOICE (1u)
+
 #define SINS_CAN_NAV_STATUS_NAV_MODE_STANDBY_CHOICE (0u)
 #define SINS_CAN_NAV_STATUS_NAV_MODE_NAVIGATING_CHOICE (1u)
 
 #define SINS_CAN_NODE_EVENT_EVENT_CODE_SAMPLE_MISSING_CHOICE (1u)
 #define SINS_CAN_NODE_EVENT_EVENT_CODE_FRAME_LATE_CHOICE (2u)
 #define SINS_CAN_NODE_EVENT_EVENT_CODE_OVERRUN_CHOICE (3u)
+#define SINS_CAN_NODE_EVENT_EVENT_CODE_STREAM_BREAK_CHOICE (4u)
+#define SINS_CAN_NODE_EVENT_EVENT_CODE_FRAME_FUTURE_CHOICE (5u)
 
 /* Frame Names. */
 #define SINS_CAN_CMD_NAME "CMD"
@@ -727,7 +772,7 @@ struct sins_can_nav_status_t {
     uint8_t nav_mode;
 
     /**
-     * bit0 sample missing (propagated), bit1 late frames this step, bit2 step overrun
+     * bit0 sample missing (propagated), bit1 late frames this step, bit2 step overrun, bit3 a value of this set clipped to its DBC range (or not finite)
      *
      * Range: 0..15 (0..15 -)
      * Scale: 1
@@ -860,6 +905,8 @@ struct sins_can_node_event_t {
 
 /**
  * Signals in message HEALTH_C.
+ *
+ * Counters of input the node refused or flagged (saturated sets, future-stamped frames, lockstep stream breaks), sent and wrapped as HEALTH_A, after HEALTH_B.
  *
  * All signal values are as on the CAN bus.
  */
