@@ -50,7 +50,7 @@ $(HOST)/sins_replay_f32: $(call REPLAY_OBJ,f32) $(HOST)/libsins_f32.a
 	$(CC) $^ -lm -o $@
 
 # The soak's frame player (a C pacer for rates a Python sender cannot hold in a TCG VM).
-$(HOST)/canplay: tools/hil/canplay.c
+$(HOST)/canplay: tools/hil/canplay.c tools/hil/canplay_fmt.h
 	@mkdir -p $(HOST)
 	$(CC) -std=c11 -O2 -Wall -Wextra -Werror -Wshadow $< -o $@
 
@@ -73,6 +73,9 @@ $(HOST)/sins_node_f32: $(call NODE_OBJ,f32) $(HOST)/obj_f32/firmware/app/main_li
 	$(CC) $^ -lm -o $@
 # The node's unit tests link the fake HAL port.
 $(HOST)/test_node_%: $(HOST)/obj_%/tests/unit/node/test_node.o $(call NODE_OBJ,%) $(HOST)/obj_%/hal/fake/hal_fake.o $(HOST)/libsins_%.a
+	$(CC) $^ -lcmocka -lm -o $@
+# The node's bus-load refusal (INIT_APPLY against node_set_bus).
+$(HOST)/test_node_busload_%: $(HOST)/obj_%/tests/unit/node/test_node_busload.o $(call NODE_OBJ,%) $(HOST)/obj_%/hal/fake/hal_fake.o $(HOST)/libsins_%.a
 	$(CC) $^ -lcmocka -lm -o $@
 
 $(HOST)/sins_bench_%: $(HOST)/obj_%/tools/bench/sins_bench.o $(HOST)/libsins_%.a
@@ -310,7 +313,7 @@ $(VENV)/.stamp: requirements.txt
 
 venv: $(VENV)/.stamp  ## create .venv with the pinned Python packages
 
-UNIT_BINS = $(foreach n,$(UNIT_NAMES) test_node,$(HOST)/$(n)_f64 $(HOST)/$(n)_f32) $(HOST)/test_qmath
+UNIT_BINS = $(foreach n,$(UNIT_NAMES) test_node test_node_busload,$(HOST)/$(n)_f64 $(HOST)/$(n)_f32) $(HOST)/test_qmath
 # The fixed-point core against 128-bit integers, libm and the double core.
 $(HOST)/test_qmath: $(HOST)/obj_f64/tests/unit/fixed/test_qmath.o $(HOST)/libsins_q.a $(HOST)/libsins_f64.a
 	$(CC) $^ -lcmocka -lm -o $@

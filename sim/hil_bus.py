@@ -104,7 +104,7 @@ class Plant:
         while time.monotonic() < end:
             msg = self.recv(0.1)
             if msg is not None and msg.arbitration_id == self.msg["CMD_ACK"].frame_id:
-                ack = self.msg["CMD_ACK"].decode(msg.data)
+                ack = self.msg["CMD_ACK"].decode(msg.data, decode_choices=False)
                 self.acks.append((int(ack["ack_command"]), int(ack["ack_result"])))
                 if int(ack["ack_command"]) == code:
                     return int(ack["ack_result"])
@@ -232,7 +232,7 @@ class _Collector:
         sel = ids == self.event_id
         e = decode_signals(m[self.event_id], data[sel])
         self.events = np.stack([e["event_code"], e["event_sample"], e["event_count"]], -1)
-        for name in ("HEALTH_A", "HEALTH_B"):
+        for name in ("HEALTH_A", "HEALTH_B", "HEALTH_C"):
             at = np.flatnonzero(ids == self.plant.msg[name].frame_id)
             if at.size:
                 h = decode_signals(self.plant.msg[name], data[at])
@@ -319,7 +319,67 @@ def init_frames(plant: Plant, init: dict) -> None:
 
 
 OUT_OF_RANGE_RAD = 1.9  # beta_x beyond the core's angle_max_rad (1.5 rad)
+SATURATING_RAD = 1.0  # beta_x within the core's range whose rate passes NAV_RATE's 10.5 rad/s
+NODE_FLAG_SATURATED = 8  # firmware/app/sins_node.h
+NODE_EVENT_BREAK = 4
 OUT_OF_RANGE_RAW = round(OUT_OF_RANGE_RAD * 2**18)  # 2^-18 rad, positive: fits 20 bits signed
+
+
+def _with_seq(word: int, k: int, beta_x_rad: float | None = None) -> bytes:
+    """A sensor payload (little-endian word) renamed to sample k (its 4-bit sequence number),
+    its first angle replaced when beta_x_rad is given."""
+    w = (word & ~(15 << 60)) | ((k & 15) << 60)
+    if beta_x_rad is not None:
+        w = (w & ~((1 << 20) - 1)) | (round(beta_x_rad * 2**18) & ((1 << 20) - 1))
+    return w.to_bytes(8, "little")
+
+
+def _lockstep_tail(plant: Plant, col: _Collector, gyro: np.ndarray, accel: np.ndarray,
+                   injected: dict) -> None:
+    """Faults a real bus can carry, after a lockstep run's last sample (the rig waits for each
+    solution, so they cannot sit inside it): sample n with a gyro angle of SATURATING_RAD (the
+    rate of solution n - 1 passes NAV_RATE's range: that set must carry NODE_FLAG_SATURATED),
+    then a complete sample 3 further on (whole samples lost: the node reports a stream break and
+    goes to STANDBY; its first frame is out of order)."""
+    n = gyro.size
+    gid, aid = plant.msg["SENSOR_GYRO"].frame_id, plant.msg["SENSOR_ACCEL"].frame_id
+    plant.send_raw(gid, _with_seq(int(gyro[-1]), n, SATURATING_RAD))
+    plant.send_raw(aid, _with_seq(int(accel[-1]), n))
+    end = time.monotonic() + 2.0
+    while time.monotonic() < end:
+        msg = plant.recv(0.1)
+        if msg is not None and col.feed(msg) == n - 1:
+            break
+    injected["saturating_samples"] = 1
+    plant.send_raw(gid, _with_seq(int(gyro[-1]), n + 4))
+    plant.send_raw(aid, _with_seq(int(accel[-1]), n + 4))
+    injected["break_count"] = 1
+    injected["ooo_count"] = 1
+    end = time.monotonic() + 2.0
+    while time.monotonic() < end:
+        msg = plant.recv(0.1)
+        if msg is not None:
+            col.feed(msg)
+            if msg.arbitration_id == plant.msg["NODE_EVENT"].frame_id and msg.data[0] == \
+                    NODE_EVENT_BREAK:
+                break
+
+
+def saturation_check(db_msgs: list, tab: dict[str, np.ndarray]) -> dict[str, int]:
+    """Solution sets with a value at its signal's limit (the node clips there) against those
+    flagged NODE_FLAG_SATURATED: the node flags exactly the sets at a limit."""
+    if "node_flags" not in tab:
+        return {"sets_at_limit": 0, "sets_flagged": 0, "mismatched": 0}
+    at = np.zeros(tab["node_flags"].size, dtype=bool)
+    for m in db_msgs:
+        if not m.name.startswith("NAV_") or m.name == "NAV_STATUS":
+            continue
+        for sig in m.signals:
+            raw = np.round(np.asarray(tab[sig.name], dtype=float) / sig.scale).astype(np.int64)
+            at |= (raw == (1 << (sig.length - 1)) - 1) | (raw == -(1 << (sig.length - 1)))
+    flagged = (tab["node_flags"].astype(np.int64) & NODE_FLAG_SATURATED) != 0
+    return {"sets_at_limit": int(at.sum()), "sets_flagged": int(flagged.sum()),
+            "mismatched": int(np.count_nonzero(at != flagged))}
 
 
 def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
@@ -329,10 +389,48 @@ def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
 
 
 PLAYER = ROOT / "build" / "host" / "canplay"
-_ENTRY = np.dtype([("t_us", "<u4"), ("id", "<u2"), ("dlc", "u1"), ("fresh", "u1"),
+# canplay's struct entry (tools/hil/canplay.c): 64-bit microseconds (32 bits wrapped at 71.6 min)
+_ENTRY = np.dtype([("t_us", "<u8"), ("id", "<u2"), ("dlc", "u1"), ("fresh", "u1"),
                    ("data", "u1", 8)])
 _REC = np.dtype([("t_ns", "<i8"), ("id", "<u4"), ("dlc", "u1"), ("own", "u1"), ("pad", "u1", 2),
                  ("data", "u1", 8)])
+
+
+def tick_us(sample: np.ndarray, rate: float) -> np.ndarray:
+    """Sample k's tick after sample 0's, k s / rate in whole microseconds (64 bits; exact while
+    k * 1e6 / rate < 2**53 us, 285 years)."""
+    return np.round(np.asarray(sample, dtype=np.float64) * 1e6 / rate).astype(np.uint64)
+
+
+# What the soak holds in memory per sample, measured (tracemalloc, 2e5 samples at 1 kHz): the
+# plan and the schedule in Python peak at 490 B; canplay holds the schedule, the lateness and
+# the bus log (24 B per frame, ~4.3 frames per sample at decimation 5, its buffer doubling);
+# the results read back take about as much again. Rounded up to 1000 B.
+SOAK_BYTES_PER_SAMPLE = 1000
+SOAK_RESERVE_MB = 512  # the VM's kernel, Python, numpy and cantools
+SAMPLE_INDEX_LIMIT = 2**32  # NAV_STATUS sample_index and NODE_EVENT event_sample: 32 bits
+
+
+def soak_capacity_s(rate: float, mem_mb: float) -> float:
+    """The longest soak at `rate` that the rig can hold with `mem_mb` of memory (the CAN VM's
+    CANVM_MEM, or this host's when it has vcan0)."""
+    by_memory = (mem_mb - SOAK_RESERVE_MB) * 2**20 / SOAK_BYTES_PER_SAMPLE / rate
+    return max(0.0, min(by_memory, (SAMPLE_INDEX_LIMIT - 1) / rate))
+
+
+def check_soak_seconds(seconds: float, rate: float, mem_mb: float) -> None:
+    """Refuses a soak duration the rig cannot hold (ValueError naming the limit and the fix)."""
+    if not (np.isfinite(seconds) and seconds > 0):
+        raise ValueError(f"SOAK_SECONDS={seconds!r}: must be a positive number of seconds")
+    if not (np.isfinite(rate) and rate > 0):
+        raise ValueError(f"soak rate {rate!r} Hz: must be positive")
+    cap = soak_capacity_s(rate, mem_mb)
+    if seconds > cap:
+        need = SOAK_RESERVE_MB + seconds * rate * SOAK_BYTES_PER_SAMPLE / 2**20
+        raise ValueError(
+            f"SOAK_SECONDS={seconds:g} at {rate:g} Hz: the rig holds at most {cap:.0f} s with "
+            f"{mem_mb:g} MB (~{SOAK_BYTES_PER_SAMPLE} B per sample); this run needs ~{need:.0f} "
+            f"MB: set CANVM_MEM (MB) higher, or shorten the soak")
 
 
 # the schedule's entry kinds, in the order a sample's entries go out
@@ -388,7 +486,7 @@ def _soak_schedule(plant: Plant, plan: dict, gyro: np.ndarray, accel: np.ndarray
     keep = tags.ravel() >= 0
     sample = np.repeat(np.arange(n), 5)[keep]
     sch = np.zeros(int(keep.sum()), dtype=_ENTRY)
-    sch["t_us"] = np.round(sample * 1e6 / rate).astype(np.uint32)
+    sch["t_us"] = tick_us(sample, rate)
     sch["id"] = ids.ravel()[keep]
     sch["dlc"] = dlc.ravel()[keep]
     tag = tags.ravel()[keep]
@@ -445,7 +543,7 @@ def _play(plant: Plant, plan: dict, gyro: np.ndarray, accel: np.ndarray, rate: f
     # back on the bus for STOP with the kernel passing only the ack and the health frames: the
     # node, its stream gone, floods the bus with propagated solutions and missing-sample events
     # faster than Python reads here, and a full socket would drop the ack
-    keep = [plant.msg[m].frame_id for m in ("CMD_ACK", "HEALTH_A", "HEALTH_B")]
+    keep = [plant.msg[m].frame_id for m in ("CMD_ACK", "HEALTH_A", "HEALTH_B", "HEALTH_C")]
     plant.bus = can.Bus(interface="socketcan", channel=plant.channel, receive_own_messages=True,
                         can_filters=[{"can_id": i, "can_mask": 0x7FF} for i in keep])
     return {"late": late, "skipped": skipped, "injected": injected, "t0_real": t0_real,
@@ -541,6 +639,8 @@ def run(
                             raise TimeoutError(f"lockstep: no solution for sample {k - 1}")
                         if col.feed(msg) == (k - 1) % (1 << 32):  # the index modulo 2^32
                             break
+            if inject:
+                _lockstep_tail(plant, col, gyro, accel, injected)
         else:
             # one thread: send on the sample clock, receive in between (no GIL contention);
             # no garbage-collector pauses while the clock runs
@@ -586,16 +686,19 @@ def run(
             injected["missing_samples"] = sorted(
                 np.flatnonzero(plan["silent"] | (plan["kind"] == 1) | (plan["kind"] == 2)).tolist())
             injected["silences"] = _runs(plan["silent"])
+        before_stop = len(plant.log)
         try:  # an overloaded node may take long to reach the command in its queue
             stop_result = plant.command(2, timeout=15.0)
         except TimeoutError:
             stop_result = None
+        for msg in plant.log[before_stop:]:  # the backlog read while waiting for the ack:
+            col.feed(msg)  # solution sets on the bus, not lost (a loaded VM: 74 of 200 sets)
         end = time.monotonic() + 1.0
         while time.monotonic() < end:
             msg = plant.recv(0.1)
             if msg is not None:
                 col.feed(msg)
-                if msg.arbitration_id == plant.msg["HEALTH_B"].frame_id:
+                if msg.arbitration_id == plant.msg["HEALTH_C"].frame_id:  # the set's last
                     break
     finally:
         plant.write_logs(log_paths or [])
@@ -655,6 +758,9 @@ def run(
                 "injected": injected,
                 "stop_result": stop_result,
                 "health": col.health,
+                "saturation": saturation_check(plant.db.messages, tab),
+                "break_events": int(np.count_nonzero(col.events[:, 0] == NODE_EVENT_BREAK))
+                if col.events.size else 0,
                 "acks": plant.acks + col.acks,
             }
         )

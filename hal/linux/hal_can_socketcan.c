@@ -1,4 +1,16 @@
-/* hal_can_socketcan.c - hal_can.h over a Linux raw AF_CAN socket. */
+/* hal_can_socketcan.c - hal_can.h over a Linux raw AF_CAN socket.
+ *
+ * Arrival stamps: the kernel stamps a received frame on CLOCK_REALTIME only (SIOCGSTAMP,
+ * SO_TIMESTAMP(NS), and SO_TIMESTAMPING's software receive stamps alike; hardware stamps are
+ * on the controller's clock), so no socket option gives CLOCK_MONOTONIC, the hal_time clock.
+ * The stamp is moved onto it by the offset between the two clocks, and guarded against a step
+ * of the wall clock (settimeofday, an NTP step) while frames sit in the socket: such a frame
+ * was stamped on the old wall clock, and the offset read now would put it seconds in the future
+ * (a step back) or the past (a step on). Of the stamp by the offset now and by the offset before
+ * the step, the one between the previous frame's stamp and now (frames queue in order and cannot
+ * arrive after they are read) is taken (the later if both are), else the stamp is clamped into
+ * that interval: never later than the read, never before the previous frame's
+ * (hal_can_stamp.h, tested in tests/unit/node/test_node.c). */
 #define _GNU_SOURCE
 #include <errno.h>
 #include <linux/can.h>
@@ -14,10 +26,14 @@
 #include <unistd.h>
 
 #include "hal_can.h"
+#include "hal_can_stamp.h"
 
 static int can_fd = -1;
 static int64_t rt_to_mono_us; /* CLOCK_MONOTONIC - CLOCK_REALTIME, the last good reading */
+static int64_t rt_to_mono_before_us; /* the offset before its last step (OFFSET_STEP_US) */
 static int have_offset;
+static int64_t last_stamp_us; /* the previous frame's stamp on CLOCK_MONOTONIC */
+#define OFFSET_STEP_US 1000 /* an offset change beyond this is a step of the wall clock */
 
 static int64_t clock_us(clockid_t id)
 {
@@ -39,7 +55,14 @@ static int realtime_offset(int64_t *offset_us)
         const int64_t rt = clock_us(CLOCK_REALTIME);
         const int64_t m2 = clock_us(CLOCK_MONOTONIC);
         if (m2 - m1 <= OFFSET_WINDOW_US) {
-            *offset_us = (m1 + (m2 - m1) / 2) - rt;
+            const int64_t off = (m1 + (m2 - m1) / 2) - rt;
+            const int64_t change = off - *offset_us;
+            if (!have_offset) {
+                rt_to_mono_before_us = off;
+            } else if (change > OFFSET_STEP_US || change < -OFFSET_STEP_US) {
+                rt_to_mono_before_us = *offset_us; /* the wall clock stepped */
+            }
+            *offset_us = off;
             have_offset = 1;
             return 0;
         }
@@ -117,6 +140,9 @@ int hal_can_recv(hal_can_frame_t *frame, int64_t timeout_us)
         }
         struct can_frame f;
         const ssize_t n = read(can_fd, &f, sizeof f);
+        if (n < 0) {
+            return (errno == EINTR || errno == EAGAIN) ? 0 : -errno; /* e.g. ENETDOWN: link down */
+        }
         if (n != (ssize_t)sizeof f) {
             return -EIO;
         }
@@ -131,7 +157,9 @@ int hal_can_recv(hal_can_frame_t *frame, int64_t timeout_us)
         frame->t_us = 0u;
         if (ioctl(can_fd, SIOCGSTAMP, &tv) == 0 && realtime_offset(&rt_to_mono_us) == 0) {
             const int64_t st_us = (int64_t)tv.tv_sec * 1000000 + tv.tv_usec;
-            const int64_t t = st_us + rt_to_mono_us;
+            const int64_t t = hal_can_mono_stamp_us(st_us, rt_to_mono_us, rt_to_mono_before_us,
+                                                    last_stamp_us, clock_us(CLOCK_MONOTONIC));
+            last_stamp_us = t;
             frame->t_us = (t > 0) ? (uint64_t)t : 0u;
         }
         return 1;

@@ -68,6 +68,7 @@ extern "C" {
 #define SINS_CAN_HEALTH_A_FRAME_ID (0x210u)
 #define SINS_CAN_HEALTH_B_FRAME_ID (0x211u)
 #define SINS_CAN_NODE_EVENT_FRAME_ID (0x212u)
+#define SINS_CAN_HEALTH_C_FRAME_ID (0x213u)
 
 /* Frame lengths in bytes. */
 #define SINS_CAN_CMD_LENGTH (8u)
@@ -93,6 +94,7 @@ extern "C" {
 #define SINS_CAN_HEALTH_A_LENGTH (8u)
 #define SINS_CAN_HEALTH_B_LENGTH (8u)
 #define SINS_CAN_NODE_EVENT_LENGTH (8u)
+#define SINS_CAN_HEALTH_C_LENGTH (8u)
 
 /* Extended or standard frame types. */
 #define SINS_CAN_CMD_IS_EXTENDED (0)
@@ -118,9 +120,24 @@ extern "C" {
 #define SINS_CAN_HEALTH_A_IS_EXTENDED (0)
 #define SINS_CAN_HEALTH_B_IS_EXTENDED (0)
 #define SINS_CAN_NODE_EVENT_IS_EXTENDED (0)
+#define SINS_CAN_HEALTH_C_IS_EXTENDED (0)
 
 /* Frame cycle times in milliseconds. */
-
+#define SINS_CAN_SENSOR_GYRO_CYCLE_TIME_MS (1u)
+#define SINS_CAN_SENSOR_ACCEL_CYCLE_TIME_MS (1u)
+#define SINS_CAN_NAV_RATE_CYCLE_TIME_MS (1u)
+#define SINS_CAN_NAV_FORCE_CYCLE_TIME_MS (1u)
+#define SINS_CAN_NAV_ATT_CYCLE_TIME_MS (1u)
+#define SINS_CAN_NAV_YAW_H_CYCLE_TIME_MS (1u)
+#define SINS_CAN_NAV_VXY_CYCLE_TIME_MS (1u)
+#define SINS_CAN_NAV_VZ_CYCLE_TIME_MS (1u)
+#define SINS_CAN_NAV_XY_CYCLE_TIME_MS (1u)
+#define SINS_CAN_NAV_Z_CYCLE_TIME_MS (1u)
+#define SINS_CAN_NAV_LATLON_CYCLE_TIME_MS (1u)
+#define SINS_CAN_NAV_STATUS_CYCLE_TIME_MS (1u)
+#define SINS_CAN_HEALTH_A_CYCLE_TIME_MS (100u)
+#define SINS_CAN_HEALTH_B_CYCLE_TIME_MS (100u)
+#define SINS_CAN_HEALTH_C_CYCLE_TIME_MS (100u)
 
 /* Signal choices. */
 #define SINS_CAN_CMD_COMMAND_START_CHOICE (1u)
@@ -128,12 +145,43 @@ extern "C" {
 #define SINS_CAN_CMD_COMMAND_RESET_CHOICE (3u)
 #define SINS_CAN_CMD_COMMAND_INIT_APPLY_CHOICE (4u)
 
+#define SINS_CAN_INIT_OPT_INIT_MODEL_LINEAR_CHOICE (0u)
+#define SINS_CAN_INIT_OPT_INIT_MODEL_STATIC_CHOICE (1u)
+#define SINS_CAN_INIT_OPT_INIT_MODEL_DYNAMIC_CHOICE (2u)
+
+#define SINS_CAN_INIT_OPT_INIT_GRAVITY_FLAT_CHOICE (0u)
+#define SINS_CAN_INIT_OPT_INIT_GRAVITY_EARTH_CHOICE (1u)
+
+#define SINS_CAN_INIT_OPT_INIT_ROTATION_OFF_CHOICE (0u)
+#define SINS_CAN_INIT_OPT_INIT_ROTATION_ON_CHOICE (1u)
+
+#define SINS_CAN_INIT_OPT_INIT_REALTIME_LOCKSTEP_CHOICE (0u)
+#define SINS_CAN_INIT_OPT_INIT_REALTIME_REALTIME_CHOICE (1u)
+
+#define SINS_CAN_CMD_ACK_ACK_COMMAND_START_CHOICE (1u)
+#define SINS_CAN_CMD_ACK_ACK_COMMAND_STOP_CHOICE (2u)
+#define SINS_CAN_CMD_ACK_ACK_COMMAND_RESET_CHOICE (3u)
+#define SINS_CAN_CMD_ACK_ACK_COMMAND_INIT_APPLY_CHOICE (4u)
+#define SINS_CAN_CMD_ACK_ACK_COMMAND_INIT_FRAME_CHOICE (16u)
+
+#define SINS_CAN_CMD_ACK_ACK_RESULT_E_BUS_LOAD_CHOICE (-5)
+#define SINS_CAN_CMD_ACK_ACK_RESULT_E_UNKNOWN_CHOICE (-4)
+#define SINS_CAN_CMD_ACK_ACK_RESULT_E_NOT_READY_CHOICE (-3)
+#define SINS_CAN_CMD_ACK_ACK_RESULT_E_REFUSED_CHOICE (-2)
+#define SINS_CAN_CMD_ACK_ACK_RESULT_E_CONFIG_CHOICE (-1)
+#define SINS_CAN_CMD_ACK_ACK_RESULT_OK_CHOICE (0)
+
+#define SINS_CAN_CMD_ACK_ACK_MODE_STANDBY_CHOICE (0u)
+#define SINS_CAN_CMD_ACK_ACK_MODE_NAVIGATING_CHOICE (1u)
+
 #define SINS_CAN_NAV_STATUS_NAV_MODE_STANDBY_CHOICE (0u)
 #define SINS_CAN_NAV_STATUS_NAV_MODE_NAVIGATING_CHOICE (1u)
 
 #define SINS_CAN_NODE_EVENT_EVENT_CODE_SAMPLE_MISSING_CHOICE (1u)
 #define SINS_CAN_NODE_EVENT_EVENT_CODE_FRAME_LATE_CHOICE (2u)
 #define SINS_CAN_NODE_EVENT_EVENT_CODE_OVERRUN_CHOICE (3u)
+#define SINS_CAN_NODE_EVENT_EVENT_CODE_STREAM_BREAK_CHOICE (4u)
+#define SINS_CAN_NODE_EVENT_EVENT_CODE_FRAME_FUTURE_CHOICE (5u)
 
 /* Frame Names. */
 #define SINS_CAN_CMD_NAME "CMD"
@@ -159,6 +207,7 @@ extern "C" {
 #define SINS_CAN_HEALTH_A_NAME "HEALTH_A"
 #define SINS_CAN_HEALTH_B_NAME "HEALTH_B"
 #define SINS_CAN_NODE_EVENT_NAME "NODE_EVENT"
+#define SINS_CAN_HEALTH_C_NAME "HEALTH_C"
 
 /* Signal Names. */
 #define SINS_CAN_CMD_COMMAND_NAME "command"
@@ -225,6 +274,9 @@ extern "C" {
 #define SINS_CAN_NODE_EVENT_EVENT_CODE_NAME "event_code"
 #define SINS_CAN_NODE_EVENT_EVENT_SAMPLE_NAME "event_sample"
 #define SINS_CAN_NODE_EVENT_EVENT_COUNT_NAME "event_count"
+#define SINS_CAN_HEALTH_C_SATURATED_COUNT_NAME "saturated_count"
+#define SINS_CAN_HEALTH_C_FUTURE_COUNT_NAME "future_count"
+#define SINS_CAN_HEALTH_C_BREAK_COUNT_NAME "break_count"
 
 /**
  * Signals in message CMD.
@@ -720,7 +772,7 @@ struct sins_can_nav_status_t {
     uint8_t nav_mode;
 
     /**
-     * bit0 sample missing (propagated), bit1 late frames this step, bit2 step overrun
+     * bit0 sample missing (propagated), bit1 late frames this step, bit2 step overrun, bit3 a value of this set clipped to its DBC range (or not finite)
      *
      * Range: 0..15 (0..15 -)
      * Scale: 1
@@ -849,6 +901,36 @@ struct sins_can_node_event_t {
      * Offset: 0
      */
     uint16_t event_count;
+};
+
+/**
+ * Signals in message HEALTH_C.
+ *
+ * Counters of input the node refused or flagged (saturated sets, future-stamped frames, lockstep stream breaks), sent and wrapped as HEALTH_A, after HEALTH_B.
+ *
+ * All signal values are as on the CAN bus.
+ */
+struct sins_can_health_c_t {
+    /**
+     * Range: 0..65535 (0..65535 -)
+     * Scale: 1
+     * Offset: 0
+     */
+    uint16_t saturated_count;
+
+    /**
+     * Range: 0..65535 (0..65535 -)
+     * Scale: 1
+     * Offset: 0
+     */
+    uint16_t future_count;
+
+    /**
+     * Range: 0..65535 (0..65535 -)
+     * Scale: 1
+     * Offset: 0
+     */
+    uint16_t break_count;
 };
 
 /**
@@ -3109,6 +3191,109 @@ bool sins_can_node_event_event_count_is_in_range(uint16_t value);
  * @return true if in range, false otherwise.
  */
 bool sins_can_node_event_event_count_is_in_phys_range(double value);
+
+/**
+ * Pack message HEALTH_C.
+ *
+ * @param[out] dst_p Buffer to pack the message into.
+ * @param[in] src_p Data to pack.
+ * @param[in] size Size of dst_p.
+ *
+ * @return Size of packed data, or negative error code.
+ */
+int sins_can_health_c_pack(
+    uint8_t *dst_p,
+    const struct sins_can_health_c_t *src_p,
+    size_t size);
+
+/**
+ * Unpack message HEALTH_C.
+ *
+ * @param[out] dst_p Object to unpack the message into.
+ * @param[in] src_p Message to unpack.
+ * @param[in] size Size of src_p.
+ *
+ * @return zero(0) or negative error code.
+ */
+int sins_can_health_c_unpack(
+    struct sins_can_health_c_t *dst_p,
+    const uint8_t *src_p,
+    size_t size);
+
+/**
+ * Init message fields to default values from HEALTH_C.
+ *
+ * @param[in] msg_p Message to init.
+ *
+ * @return zero(0) on success or (-1) in case of nullptr argument.
+ */
+int sins_can_health_c_init(struct sins_can_health_c_t *msg_p);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool sins_can_health_c_saturated_count_is_in_range(uint16_t value);
+
+/**
+ * Check that given physical value is in allowed range before encoding.
+ *
+ * Use this BEFORE calling _encode() to avoid silent integer overflow:
+ *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
+ *   is_in_phys_range(-1.0) correctly returns false.
+ *
+ * @param[in] value Physical signal value to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool sins_can_health_c_saturated_count_is_in_phys_range(double value);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool sins_can_health_c_future_count_is_in_range(uint16_t value);
+
+/**
+ * Check that given physical value is in allowed range before encoding.
+ *
+ * Use this BEFORE calling _encode() to avoid silent integer overflow:
+ *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
+ *   is_in_phys_range(-1.0) correctly returns false.
+ *
+ * @param[in] value Physical signal value to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool sins_can_health_c_future_count_is_in_phys_range(double value);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool sins_can_health_c_break_count_is_in_range(uint16_t value);
+
+/**
+ * Check that given physical value is in allowed range before encoding.
+ *
+ * Use this BEFORE calling _encode() to avoid silent integer overflow:
+ *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
+ *   is_in_phys_range(-1.0) correctly returns false.
+ *
+ * @param[in] value Physical signal value to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool sins_can_health_c_break_count_is_in_phys_range(double value);
 
 
 #ifdef __cplusplus
