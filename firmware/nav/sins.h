@@ -113,7 +113,7 @@ typedef struct {
 typedef struct {
     sins_real_t beta_win[3][3], phi_win[3][3];
     uint32_t win_flags[3];
-    uint64_t bad_run, head_lost;
+    uint64_t bad_run, head_lost, restart_at;
     uint32_t samples_missing, input_rejected, implausible;
 } sins_window_saved_t;
 
@@ -123,6 +123,7 @@ typedef struct {
     uint64_t n_in;                   /* samples pushed so far */
     uint64_t bad_run;                /* consecutive rejected or missing samples */
     uint64_t head_lost;              /* bad samples before the first good one (0: none) */
+    uint64_t restart_at;             /* k + 1 of the first solution after a held gap (0: none) */
     int finished;                    /* sins_finish() was called */
     uint32_t win_flags[3];           /* ST_INPUT_REJECTED / ST_SAMPLE_MISSING per window slot */
     sins_real_t beta_win[3][3];      /* angle window [slot][axis], slots k-1, k, k+1 */

@@ -769,6 +769,57 @@ static void test_gap_on_moving_angles_follows_the_policy(void **state)
     print_message("gaps on a ramp and a sinusoid: %d solutions equal to the policy's\n", compared);
 }
 
+/* No lock-out: an angle that steps and stays (0.8 rad on a gyro: -13.6 rad/s, a change beyond
+ * the Newton-step limit) is rejected while it is a step (three samples: implausible, then held)
+ * and read from the restart after that held gap on, its rates started afresh there; so is a
+ * rate that changed during a gap of 10 missing samples. From then on every solution is
+ * plausible and unflagged and reads what a stream of the new angles from the start reads
+ * (-13.47 rad/s). Without the fresh start the stale rate before the gap made every later
+ * solution an implausible step: held at the old rate for good. */
+static void test_a_lasting_change_is_read_after_the_gap(void **state)
+{
+    (void)state;
+    static sins_state_t st, ref;
+    for (int gap = 0; gap < 2; ++gap) {
+        sins_config_t cfg;
+        test_config_flat(&cfg);
+        assert_int_equal(sins_init(&st, &cfg), SINS_OK);
+        assert_int_equal(sins_init(&ref, &cfg), SINS_OK);
+        int bad_after = 0, n_ok = 0;
+        double w_last = 0.0, err = 0.0;
+        for (int k = 0; k < 100; ++k) {
+            sins_sample_t s = {{SINS_R(0.01), SINS_R(0.0), SINS_R(0.0)},
+                               {SINS_R(-0.2268), SINS_R(0.0), SINS_R(0.0)}, 0};
+            if (k >= 40) {
+                s.beta_rad[2] = SINS_R(0.8); /* gyro 1 (input X) reads beta_Z */
+            }
+            sins_sample_t r = s;
+            r.beta_rad[2] = SINS_R(0.8);
+            s.missing = gap && (k >= 40 && k < 50);
+            sins_solution_t o, p;
+            const int got = sins_step(&st, &s, &o);
+            (void)sins_step(&ref, &r, &p);
+            if (got != 1 || o.k < 60u) {
+                continue;
+            }
+            bad_after |= (o.status != 0u);
+            w_last = (double)o.omega_body_radps[0];
+            for (int j = 0; j < 3; ++j) {
+                err = fmax(err, fabs((double)(o.omega_body_radps[j] - p.omega_body_radps[j])));
+                err = fmax(err, fabs((double)(o.W_body_mps2[j] - p.W_body_mps2[j])));
+            }
+            ++n_ok;
+        }
+        print_message("a lasting step after %s: omega_x %.4f rad/s, %.3g from the run with the "
+                      "new angle throughout, flags after %d\n", gap ? "a 10-sample gap" : "no gap",
+                      w_last, err, bad_after);
+        assert_int_equal(bad_after, 0);
+        assert_int_equal(n_ok, 39);
+        assert_true(w_last < -13.0);
+        assert_true(err < TOL(1e-9, 1e-4));
+    }
+}
+
 /* The first m samples of the stream lost: the window starts at the first good sample (as after a
  * held gap) and the navigation state is held at the initial one until then (zero angles would
  * read free fall). With constant angles the head-lost run is the clean run m - 1 samples later:
@@ -996,6 +1047,7 @@ int main(void)
         cmocka_unit_test(test_gap_on_moving_angles_follows_the_policy),
         cmocka_unit_test(test_implausible_sample_is_rejected_like_an_out_of_range_one),
         cmocka_unit_test(test_plausibility_limits_defaults_and_effect),
+        cmocka_unit_test(test_a_lasting_change_is_read_after_the_gap),
         cmocka_unit_test(test_invalid_configuration_is_rejected),
     };
     return cmocka_run_group_tests_name("inversion_" SINS_REAL_NAME, tests, NULL, NULL);

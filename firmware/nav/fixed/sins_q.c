@@ -352,6 +352,7 @@ static void window_save(const sins_q_state_t *st, sins_q_window_saved_t *w)
     memcpy(w->win_flags, st->win_flags, sizeof w->win_flags);
     w->bad_run = st->bad_run;
     w->head_lost = st->head_lost;
+    w->restart_at = st->restart_at;
     w->samples_missing = st->counters.samples_missing;
     w->input_rejected = st->counters.input_rejected;
     w->implausible = st->counters.implausible;
@@ -364,6 +365,7 @@ static void window_restore(sins_q_state_t *st, const sins_q_window_saved_t *w)
     memcpy(st->win_flags, w->win_flags, sizeof w->win_flags);
     st->bad_run = w->bad_run;
     st->head_lost = w->head_lost;
+    st->restart_at = w->restart_at;
     st->counters.samples_missing = w->samples_missing;
     st->counters.input_rejected = w->input_rejected;
     st->counters.implausible = w->implausible;
@@ -390,6 +392,9 @@ static int window_push(sins_q_state_t *st, const sins_q_sample_t *in, uint32_t r
         const int after_head = (st->bad_run > 0u && st->bad_run == st->n_in);
         if (after_head) {
             st->head_lost = st->bad_run;
+        }
+        if (st->bad_run > N_EXTRAPOLATE && !after_head) {
+            st->restart_at = st->n_in; /* (sins.c) */
         }
         if (st->bad_run > N_EXTRAPOLATE || after_head) {
             for (int s = 0; s < 2; ++s) {
@@ -808,6 +813,16 @@ static int head_of_stream(const sins_q_state_t *st, uint64_t k)
     return (st->bad_run == st->n_in) || (st->head_lost > 0u && k + 1u == st->head_lost);
 }
 
+/* The first solution after a held gap (its window restarted at the first good sample): its
+ * rates start afresh as at k = 0 (the linear reading as the Newton start and the derivative of
+ * the linear reading as domega, no step check), since the last rate before the gap is stale; the
+ * navigation goes on. Without it a rate that changed over the gap read as an angular
+ * acceleration (omega_k - omega_before) / h, which the plausibility check rejects for good. */
+static int restarted(const sins_q_state_t *st, uint64_t k)
+{
+    return st->restart_at > 0u && k + 1u == st->restart_at;
+}
+
 static void invert(const sins_q_state_t *st, int at, int have3, int first, q_inversion_t *r)
 {
     const sins_q_config_t *cfg = &st->cfg;
@@ -980,15 +995,17 @@ int sins_q_step(sins_q_state_t *st, const sins_q_sample_t *in, sins_q_solution_t
     const int have3 = (st->n_in >= 3u);
     int head = head_of_stream(st, k);
     int first = (k == 0u) || head;
+    int fresh = first || restarted(st, k);
     q_inversion_t r = {{0}, {0}, 0u, 0u, 0};
-    invert(st, 1, have3, first, &r);
-    if (!plausible(st, &r, first)) { /* the culprit rejected and solved again, or held */
+    invert(st, 1, have3, fresh, &r);
+    if (!plausible(st, &r, fresh)) { /* the culprit rejected and solved again, or held */
         if (reject_newest_read(st, in, taken, &saved)) {
             head = head_of_stream(st, k);
             first = (k == 0u) || head;
-            invert(st, 1, have3, first, &r);
+            fresh = first || restarted(st, k);
+            invert(st, 1, have3, fresh, &r);
         }
-        if (!plausible(st, &r, first)) {
+        if (!plausible(st, &r, fresh)) {
             hold_implausible(st, &r);
         }
     }
@@ -1014,9 +1031,10 @@ int sins_q_finish(sins_q_state_t *st, sins_q_solution_t *out)
     const uint64_t k = st->n_in - 1u;
     const int head = head_of_stream(st, k);
     const int first = (k == 0u) || head;
+    const int fresh = first || restarted(st, k);
     q_inversion_t r = {{0}, {0}, 0u, 0u, 0};
-    invert(st, 2, have3, first, &r);
-    if (!plausible(st, &r, first)) {
+    invert(st, 2, have3, fresh, &r);
+    if (!plausible(st, &r, fresh)) {
         hold_implausible(st, &r);
     }
     commit(st, k, head, first, window_flags(st, have3) | r.status | SINS_ST_STARTUP, &r, out);

@@ -124,7 +124,7 @@ typedef struct {
 typedef struct {
     int32_t beta_win[3][3], phi_win[3][3];
     uint32_t win_flags[3];
-    uint64_t bad_run, head_lost;
+    uint64_t bad_run, head_lost, restart_at;
     uint32_t samples_missing, input_rejected, implausible;
 } sins_q_window_saved_t;
 
@@ -137,6 +137,7 @@ typedef struct {
     int32_t inv_axis[3];     /* 2^23 m / (a, b, c) in Q30 (7.8e-3 m / axis in SINS_Q_PC_FRAC) */
     int64_t step_max;        /* wdot_max_radps2 dt_s, SINS_Q_RATE_FRAC (int64: 142 rad/s at 50 Hz) */
     uint64_t n_in, bad_run, head_lost;
+    uint64_t restart_at;     /* sins.h */
     int finished;
     uint32_t win_flags[3];
     int32_t beta_win[3][3], phi_win[3][3]; /* SINS_Q_ANGLE_FRAC, slots k-1, k, k+1 */

@@ -720,6 +720,52 @@ static void test_gap_on_moving_angles_follows_the_policy(void **state)
     print_message("gaps on a ramp and a sinusoid: %d solutions equal to the policy's\n", compared);
 }
 
+/* The fixed twin of test_a_lasting_change_is_read_after_the_gap (test_inversion.c): a gyro
+ * angle that steps to 0.8 rad and stays, with or without a 10-sample gap over the step, is read
+ * after the held gap (rates started afresh there), every solution from 20 samples on unflagged
+ * and bit for bit the run with the new angle throughout (not locked out). */
+static void test_a_lasting_change_is_read_after_the_gap(void **state)
+{
+    (void)state;
+    static sins_q_state_t st, ref;
+    for (int gap = 0; gap < 2; ++gap) {
+        sins_q_config_t c;
+        sins_q_config_default(&c);
+        c.gravity = SINS_GRAVITY_FLAT;
+        c.earth_rotation = 0;
+        assert_int_equal(sins_q_init(&st, &c), SINS_OK);
+        assert_int_equal(sins_q_init(&ref, &c), SINS_OK);
+        int bad_after = 0, n_ok = 0;
+        long long err = 0;
+        for (int k = 0; k < 100; ++k) {
+            sins_q_sample_t s = {{q28(0.01), 0, 0}, {q28(-0.2268), 0, 0}, 0};
+            if (k >= 40) {
+                s.beta_rad[2] = q28(0.8);
+            }
+            sins_q_sample_t r = s;
+            r.beta_rad[2] = q28(0.8);
+            s.missing = gap && (k >= 40 && k < 50);
+            sins_q_solution_t o, p;
+            const int got = sins_q_step(&st, &s, &o);
+            (void)sins_q_step(&ref, &r, &p);
+            if (got != 1 || o.k < 60u) {
+                continue;
+            }
+            bad_after |= (o.status != 0u);
+            for (int j = 0; j < 3; ++j) {
+                err = llmax(err, llabs((long long)o.omega_body_radps[j] - p.omega_body_radps[j]));
+                err = llmax(err, llabs((long long)o.W_body_mps2[j] - p.W_body_mps2[j]));
+            }
+            ++n_ok;
+        }
+        print_message("a lasting step (gap %d): %lld LSB from the run with the new angle, "
+                      "flags after %d\n", gap, err, bad_after);
+        assert_int_equal(bad_after, 0);
+        assert_int_equal(n_ok, 39);
+        assert_int_equal(err, 0); /* measured: bit for bit */
+    }
+}
+
 static void test_quaternion_stays_unit(void **state)
 {
     (void)state;
@@ -769,6 +815,7 @@ int main(void)
         cmocka_unit_test(test_implausible_sample_like_the_float_core),
         cmocka_unit_test(test_sample_index_runs_through_2_pow_32),
         cmocka_unit_test(test_gap_on_moving_angles_follows_the_policy),
+        cmocka_unit_test(test_a_lasting_change_is_read_after_the_gap),
     };
     return cmocka_run_group_tests_name("fixed point (sins_q)", tests, NULL, NULL);
 }

@@ -661,7 +661,9 @@ static void test_saturated_values_are_flagged(void **state)
     uint32_t sets = 0u, clipped = 0u, flagged = 0u;
     int rate_clipped = 0;
     for (uint32_t k = 0; k < 30u; ++k) {
-        gyro_x_raw = (k == 12u) ? (int32_t)llround(0.8 * 262144.0) : 100;
+        /* 0.8 rad from sample 12 on (-13.59 rad/s): a one-sample spike is implausible and
+         * rejected by the core (issue 15, defect 6), a held deflection is read after the gap */
+        gyro_x_raw = (k >= 12u) ? (int32_t)llround(0.8 * 262144.0) : 100;
         send_sample(k, 1, 1);
         hal_can_frame_t out;
         while (hal_fake_pop_sent(&out)) {
