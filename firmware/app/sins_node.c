@@ -494,7 +494,7 @@ void node_set_bus(sins_node_t *n, uint32_t bitrate_bps, uint32_t load_max_pct)
 
 /* Whether the staged timing fits the bus (sins_node.h): the worst-case bits per second times
  * HEALTH_EVERY * decimate, L = bits * rate * (2 HEALTH_EVERY decimate + SET_FRAMES HEALTH_EVERY
- * + 2), against max_pct % of the bit rate; integers only (L < 2^42). */
+ * + HEALTH_FRAMES), against max_pct % of the bit rate; integers only (L < 2^42). */
 static int bus_load_ok(const sins_node_t *n, uint32_t rate_hz)
 {
     if (!n->staged_timing.realtime || n->bus_bitrate_bps == 0u) {
@@ -502,7 +502,7 @@ static int bus_load_ok(const sins_node_t *n, uint32_t rate_hz)
     }
     const uint64_t dec = n->staged_timing.decimate;
     const uint64_t per = (uint64_t)HEALTH_EVERY * dec;
-    const uint64_t frames = 2u * per + (uint64_t)NODE_SET_FRAMES * HEALTH_EVERY + 2u;
+    const uint64_t frames = 2u * per + (uint64_t)NODE_SET_FRAMES * HEALTH_EVERY + NODE_HEALTH_FRAMES;
     const uint64_t bits = (uint64_t)NODE_FRAME_BITS_MAX * rate_hz * frames;
     return 100u * bits <= (uint64_t)n->bus_load_max_pct * n->bus_bitrate_bps * per;
 }

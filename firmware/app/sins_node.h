@@ -151,7 +151,7 @@ uint64_t node_on_tick(sins_node_t *n, uint64_t t_us);
 void node_send_health(sins_node_t *n);
 
 /* Bus load. In real time the bus carries per sample the 2 sensor frames, per solution set (every
- * decimate-th sample) NODE_SET_FRAMES, per 100 sets HEALTH_A/B; each an 8-byte frame with an
+ * decimate-th sample) NODE_SET_FRAMES, per 100 sets HEALTH_A/B/C; each an 8-byte frame with an
  * 11-bit ID: 111 bits, NODE_FRAME_BITS_MAX with the worst case of 24 stuff bits. INIT_APPLY of a
  * real-time configuration whose worst-case load exceeds bus_load_max_pct of bus_bitrate_bps is
  * refused (NODE_E_BUS_LOAD): a full set every sample at 1 kHz is 162 % of 1 Mbit/s. Lockstep is
@@ -159,6 +159,7 @@ void node_send_health(sins_node_t *n);
  * the same figures from the DBC. */
 #define NODE_E_BUS_LOAD (-5)
 #define NODE_SET_FRAMES 10u
+#define NODE_HEALTH_FRAMES 3u /* HEALTH_A, HEALTH_B, HEALTH_C every HEALTH_EVERY sets */
 #define NODE_FRAME_BITS_MAX 135u
 
 /* Sets the bus INIT_APPLY checks against (node_init: bitrate 0, no limit). */

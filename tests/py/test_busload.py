@@ -87,10 +87,10 @@ def test_cycle_times_and_the_node_agree() -> None:
 
 
 def test_load_scales_and_the_issue_case_does_not_fit() -> None:
-    """A full set every sample at 1 kHz is 12.02 frames a millisecond: 162 % of 1 Mbit/s
+    """A full set every sample at 1 kHz is 12.03 frames a millisecond: 162 % of 1 Mbit/s
     (the issue's case); the load is linear in the rate and in 1/bit rate."""
     full = float(busload.load(1000.0, 1.0, 1e6))
-    assert abs(full - 100.0 * 135 * (2 + 10 + 2 / 100) * 1000 / 1e6) < 1e-9
+    assert abs(full - 100.0 * 135 * (2 + 10 + 3 / 100) * 1000 / 1e6) < 1e-9  # HEALTH_A/B/C
     assert full > 100.0
     assert abs(float(busload.load(500.0, 1.0, 5e5)) - full) < 1e-9
     sensors_only = 100.0 * 2 * 135 * 1000 / 1e6

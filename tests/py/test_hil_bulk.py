@@ -178,8 +178,8 @@ def test_schedule_times_hold_every_sample_index() -> None:
         assert t.tolist() == exact
         assert np.all(np.diff(t.astype(np.float64)) > 0)
         assert np.iinfo(hil_bus._ENTRY["t_us"]).max >= int(t[-1])
-    src = (hil_bus.ROOT / "tools" / "hil" / "canplay.c").read_text()
-    body = re.search(r"struct __attribute__\(\(packed\)\) entry \{(.*?)\};", src, re.S)
+    src = (hil_bus.ROOT / "tools" / "hil" / "canplay_fmt.h").read_text()
+    body = re.search(r"struct __attribute__\(\(packed\)\) canplay_entry \{(.*?)\};", src, re.S)
     assert body is not None
     ctype = {"uint64_t": "u8", "uint32_t": "u4", "uint16_t": "u2", "uint8_t": "u1"}
     c = [(name, ctype[t], int(n) if n else 1)

@@ -52,6 +52,7 @@ def node_lib(tmp_path_factory: pytest.TempPathFactory) -> ctypes.CDLL:
     lib.node_on_tick.argtypes = [ctypes.c_void_p, ctypes.c_uint64]
     lib.node_on_frame.argtypes = [ctypes.c_void_p, ctypes.POINTER(_Frame), ctypes.c_uint64]
     lib.node_set_bus.argtypes = [ctypes.c_void_p, ctypes.c_uint32, ctypes.c_uint32]
+    lib.hal_fake_set_time_us.argtypes = [ctypes.c_uint64]
     return lib
 
 
@@ -118,6 +119,7 @@ def _bus(lib: ctypes.CDLL, init: dict, beta: np.ndarray, phi: np.ndarray, drop: 
 
     for t, m in timed:
         t_us = round(t * 1e6)
+        lib.hal_fake_set_time_us(t_us)  # the HAL clock reads the frame's time (main_linux.c)
         if m is None:
             lib.node_on_tick(node, t_us)
             collect(t)
@@ -131,6 +133,7 @@ def _bus(lib: ctypes.CDLL, init: dict, beta: np.ndarray, phi: np.ndarray, drop: 
         lib.node_on_frame(node, ctypes.byref(f), t_us)
         collect(t)
     if realtime:  # the deadlines of the last samples
+        lib.hal_fake_set_time_us(round((timed[-1][0] + 10 / RATE) * 1e6))
         lib.node_on_tick(node, round((timed[-1][0] + 10 / RATE) * 1e6))
         collect(timed[-1][0] + 10 / RATE)
     for m in bus:

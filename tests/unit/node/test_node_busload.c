@@ -65,12 +65,12 @@ static int setup(void **state)
 /* Worst-case load in %, from first principles: 8-byte classic frame with an 11-bit ID is
  * 1+11+1+1+1+4+64+15 = 98 stuffable bits (24 stuff bits at most, one per 4 after the first)
  * + 13 fixed (CRC delimiter, ACK 2, EOF 7, IFS 3); 2 sensor frames a sample, 10 NAV frames a
- * set, 2 HEALTH frames every 100 sets. */
+ * set, 3 HEALTH frames (A, B, C) every 100 sets. */
 static double load_pct(double rate_hz, double decimate, double bitrate)
 {
     const double bits = 98.0 + floor((98.0 - 1.0) / 4.0) + 13.0;
     const double sets = rate_hz / decimate;
-    return 100.0 * bits * (2.0 * rate_hz + 10.0 * sets + 2.0 * sets / 100.0) / bitrate;
+    return 100.0 * bits * (2.0 * rate_hz + 10.0 * sets + 3.0 * sets / 100.0) / bitrate;
 }
 
 static void test_full_set_at_1khz_is_refused_on_1mbit(void **state)
