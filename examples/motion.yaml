@@ -1,0 +1,11 @@
+# A motion file (python -m sim.motion examples/motion.yaml --out build/motion): segments in order.
+- {kind: start, speed: 15, gravity: flat}
+- {kind: accel, duration: 4, accel: 2.5}
+- {kind: turn, duration: 8, angle: 90, bank: 25}
+- {kind: pitch, duration: 3, angle: 8}
+- {kind: cruise, duration: 3}
+- {kind: pitch, duration: 3, angle: -8}
+- {kind: oscillation, duration: 4, axis: roll, amplitude: 3, freq: 1.5}
+- {kind: rate, duration: 3, yaw_rate: 10, roll_rate: -5}
+- {kind: accel, duration: 5, accel: -5}
+- {kind: rest, duration: 2}
