@@ -6,6 +6,6 @@
 - {kind: cruise, duration: 3}
 - {kind: pitch, duration: 3, angle: -8}
 - {kind: oscillation, duration: 4, axis: roll, amplitude: 3, freq: 1.5}
-- {kind: rate, duration: 3, yaw_rate: 10, roll_rate: -5}
+- {kind: rate, duration: 3, heading_rate: 10, roll_rate: -5}
 - {kind: accel, duration: 5, accel: -5}
 - {kind: rest, duration: 2}

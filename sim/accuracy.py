@@ -16,6 +16,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 
+from . import __version__
 from .evaluate import error_series, errors
 from .scenarios import SCENARIOS, Scenario, scenario_log
 from .sensors import NOISE_ON
@@ -119,6 +120,7 @@ def _markdown(rows: list[dict], plots: list[Path], sweep_scenario: str) -> str:
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__)
+    ap.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
     ap.add_argument("--scenarios", default=",".join(SCENARIOS), help="comma-separated subset")
     ap.add_argument("--sweep", default="maneuver", help="scenario of the rate and noise sweep")
     ap.add_argument("--duration-scale", type=float, default=1.0,

@@ -16,6 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
+from . import __version__
 from .csvio import angles_csv, read_solution
 from .evaluate import errors
 from .hil_bus import NODE_RT_DELAY, NODE_RT_EARLY, OUT_OF_RANGE_RAW, SOLUTION_SIGNALS
@@ -650,6 +651,7 @@ def soak(seconds: float, rate: float, scenario: str = "cruise") -> int:
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
     ap.add_argument("--quick", action="store_true", help="short runs (the test suite)")
     ap.add_argument(
         "--realtime-rate",

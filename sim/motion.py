@@ -12,20 +12,26 @@ A file is a YAML list of mappings or a CSV file with one segment per line, `kind
     turn, 10, angle=90, bank=20             # heading change (deg, + to the right), bank (deg)
     pitch, 4, angle=10                      # climb (+) or pitch-over (-), deg
     oscillation, 6, axis=roll, amplitude=2, freq=1.5
-    rate, 3, pitch_rate=0, yaw_rate=-5, roll_rate=10   # constant Euler-angle rates, deg/s
+    rate, 3, heading_rate=-5, roll_rate=10  # constant rates, deg/s (also pitch_rate, accel)
     cruise, 5                               # hold: no rates, constant speed
     rest, 2                                 # at rest (the speed must be zero)
 
-The vehicle moves along its body X axis (no sideslip) with the speed of the segments' along-track
-accelerations; the attitude is the pitch, yaw and roll of docs/conventions.md (yaw about the launch
-vertical when the pitch is zero: a right turn is a negative yaw rate). A segment's commands start
-with a smooth (C2, quintic) ramp of `ramp` seconds (default 0.5, set on `start`), so rates and
-angular accelerations stay finite and every segment's totals hold exactly: `turn` changes the
-heading by `angle`, `accel` the speed by accel x duration, `pitch` the pitch by `angle` (the last
-segment's ramp-down is cut by the end of the file). Every error names the file's line.
+The vehicle moves along its body X axis (no sideslip) at the speed the segments' along-track
+accelerations give. Its attitude is a heading (about the launch vertical YC, + to the right:
+from XC towards ZC, i.e. from north towards east at azimuth 0), a pitch (nose up +) and a roll
+(right wing down +), applied in that order (aerospace Z-Y-X in the launch frame; the truth file
+and the replay's initial attitude carry the pitch/yaw/roll of docs/conventions.md computed from
+it). Each segment's commands start with a smooth (C2, quintic) ramp of `ramp` seconds (default
+0.5, set on `start`; every segment lasts at least that), so that rates stay continuous and
+angular accelerations finite, and every segment's totals hold exactly: `turn` changes the heading
+by `angle`, `pitch` (alias `climb`, `pitch-over`) the pitch by `angle`, `accel` the speed by
+accel x duration, `rate` each angle by rate x duration (the last segment's ramp-down is cut by
+the end of the file). `turn` banks by `bank` over its first quarter and back over its last;
+`oscillation` adds amplitude sin(2 pi freq t) to one angle (heading, pitch or roll) under a
+smooth envelope. Every error names the file's line.
 
-start keys: pitch, yaw, roll (deg), speed (m/s), ramp (s), gravity (flat|earth), rotation (on|off),
-lat, lon (deg, geocentric), alt (m), azimuth (deg): the launch point and Env of sim.truth.
+start keys: heading, pitch, roll (deg), speed (m/s), ramp (s), gravity (flat|earth; default flat),
+rotation (on|off), lat, lon (deg, geocentric), alt (m), azimuth (deg): the launch point (Env).
 """
 
 from __future__ import annotations
@@ -42,13 +48,13 @@ import numpy as np
 from . import __version__
 from .truth import Env, Trajectory, _smoothstep
 
-ANGLE_KEYS = ("pitch", "yaw", "roll")
+ANGLE_KEYS = ("heading", "pitch", "roll")  # the channels, in this order
 ENV_KEYS = {"gravity", "rotation", "lat", "lon", "alt", "azimuth"}
-START_KEYS = {"pitch", "yaw", "roll", "speed", "ramp"} | ENV_KEYS
+START_KEYS = {"heading", "pitch", "roll", "speed", "ramp"} | ENV_KEYS
 KEYS: dict[str, tuple[set[str], set[str]]] = {  # kind: (required, optional) beside duration
     "rest": (set(), set()),
     "cruise": (set(), set()),
-    "rate": (set(), {"pitch_rate", "yaw_rate", "roll_rate", "accel"}),
+    "rate": (set(), {"heading_rate", "pitch_rate", "roll_rate", "accel"}),
     "accel": ({"accel"}, set()),
     "turn": ({"angle"}, {"bank"}),
     "pitch": ({"angle"}, set()),
@@ -106,17 +112,81 @@ class _Channel:
         return out
 
 
+def _rx(a: np.ndarray) -> np.ndarray:
+    c, s = np.cos(a), np.sin(a)
+    o, z = np.ones_like(a), np.zeros_like(a)
+    return np.stack([np.stack([o, z, z], -1), np.stack([z, c, s], -1),
+                     np.stack([z, -s, c], -1)], -2)
+
+
+def _rz(a: np.ndarray) -> np.ndarray:
+    c, s = np.cos(a), np.sin(a)
+    o, z = np.ones_like(a), np.zeros_like(a)
+    return np.stack([np.stack([c, s, z], -1), np.stack([-s, c, z], -1),
+                     np.stack([z, z, o], -1)], -2)
+
+
+def _ry(a: np.ndarray) -> np.ndarray:
+    c, s = np.cos(a), np.sin(a)
+    o, z = np.ones_like(a), np.zeros_like(a)
+    return np.stack([np.stack([c, z, -s], -1), np.stack([z, o, z], -1),
+                     np.stack([s, z, c], -1)], -2)
+
+
 class SegmentTrajectory(Trajectory):
-    """A trajectory made of segments: Euler angles and along-body-X speed, all C2 in time."""
+    """A trajectory made of segments: heading, pitch, roll and the along-body-X speed, all C2.
+
+    The attitude uses the aerospace order in the launch frame, M = Rx(roll) Rz(pitch)
+    Ry(-heading): the heading turns about the launch vertical YC (+ to the right, from XC
+    towards ZC), the pitch about the new starboard axis, the roll about body X; singular only
+    at +-90 deg of pitch. `euler` gives the angles of docs/conventions.md (M = Rx(gamma)
+    Ry(psi) Rz(theta)) extracted from M, for the truth file and the replay's initial attitude.
+    """
 
     def __init__(self, angles: list[_Channel], speed: _Channel, duration_s: float) -> None:
         self.angles, self.speed, self.duration_s = angles, speed, duration_s
         self.vel0 = tuple(float(x) for x in self.velocity_launch(np.zeros(1))[0])
 
-    def euler(self, t: np.ndarray, order: int = 0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def hpr(self, t: np.ndarray, order: int = 0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Heading, pitch, roll (rad) of the motion file and their time derivatives."""
         t = np.asarray(t, dtype=float)
-        th, ps, ga = (c.eval(t, order) for c in self.angles)
-        return th, ps, ga
+        h, p, r = (c.eval(t, order) for c in self.angles)
+        return h, p, r
+
+    def M(self, t: np.ndarray) -> np.ndarray:
+        h, p, r = self.hpr(t)
+        return _rx(r) @ _rz(p) @ _ry(-h)
+
+    def euler(self, t: np.ndarray, order: int = 0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Pitch theta, yaw psi, roll gamma of docs/conventions.md (order 0 only)."""
+        if order != 0:
+            raise NotImplementedError("SegmentTrajectory gives its rates through omega_body")
+        M = self.M(t)
+        psi = -np.arcsin(np.clip(M[:, 0, 2], -1.0, 1.0))
+        return np.arctan2(M[:, 0, 1], M[:, 0, 0]), psi, np.arctan2(M[:, 1, 2], M[:, 2, 2])
+
+    def omega_body(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """omega = r' e_x + Rx(r) (p' e_z) + Rx(r) Rz(p) (-h' e_y) and its derivative, using
+        d/dt (R(a) v) = -a' e x (R v) + R v' for each frame rotation R about the axis e."""
+        t = np.asarray(t, dtype=float)
+        _, p, r = self.hpr(t)
+        h1, p1, r1 = self.hpr(t, 1)
+        h2, p2, r2 = self.hpr(t, 2)
+        z = np.zeros_like(t)
+        ex = np.stack([np.ones_like(t), z, z], -1)
+        ez = np.stack([z, z, np.ones_like(t)], -1)
+        Rx, Rz = _rx(r), _rz(p)
+        a, da = p1[:, None] * ez, p2[:, None] * ez                      # pitch rate, e_z
+        b = np.stack([z, -h1, z], -1)                                   # heading rate, -e_y
+        db = np.stack([z, -h2, z], -1)
+        mv = lambda m, v: np.einsum("nij,nj->ni", m, v)  # noqa: E731
+        Rx_a, Rz_b = mv(Rx, a), mv(Rz, b)
+        Rx_Rz_b = mv(Rx, Rz_b)
+        w = r1[:, None] * ex + Rx_a + Rx_Rz_b
+        dw = (r2[:, None] * ex - r1[:, None] * np.cross(ex, Rx_a) + mv(Rx, da)
+              - r1[:, None] * np.cross(ex, Rx_Rz_b)
+              + mv(Rx, -p1[:, None] * np.cross(ez, Rz_b) + mv(Rz, db)))
+        return w, dw
 
     def velocity_launch(self, t: np.ndarray) -> np.ndarray:
         """V = v X_body: body X in launch axes is the first row of M."""
@@ -238,7 +308,7 @@ def build(rows: list[Row], rate_hz: float | None = None, name: str = "motion") -
     speed = _Channel()
     env, ramp = Env(gravity="flat"), 0.5
     t0, v_nom = 0.0, 0.0
-    rates = {"pitch_rate": 0.0, "yaw_rate": 0.0, "roll_rate": 0.0, "accel": 0.0}
+    rates = {"heading_rate": 0.0, "pitch_rate": 0.0, "roll_rate": 0.0, "accel": 0.0}
     n_seg = 0
     for index, (line_no, kind_raw, values) in enumerate(rows):
         kind = ALIASES.get(kind_raw, kind_raw)
@@ -288,7 +358,7 @@ def build(rows: list[Row], rate_hz: float | None = None, name: str = "motion") -
         elif kind == "accel":
             new["accel"] = num["accel"]
         elif kind == "turn":
-            new["yaw_rate"] = -num["angle"] / dur  # a right turn (+) is a negative yaw
+            new["heading_rate"] = num["angle"] / dur
             bank = math.radians(num.get("bank", 0.0))
             if abs(bank) >= math.pi / 2:
                 raise MotionError(f"{name}, line {line_no}: turn: bank {num['bank']:g} deg "
@@ -299,10 +369,10 @@ def build(rows: list[Row], rate_hz: float | None = None, name: str = "motion") -
         elif kind == "pitch":
             new["pitch_rate"] = num["angle"] / dur
         elif kind == "oscillation":
-            axis = str(values["axis"]).lower()
+            axis = {"yaw": "heading"}.get(str(values["axis"]).lower(), str(values["axis"]).lower())
             if axis not in ANGLE_KEYS:
                 raise MotionError(f"{name}, line {line_no}: oscillation: axis = {axis!r}: "
-                                  f"pitch, yaw or roll")
+                                  f"heading (yaw), pitch or roll")
             freq, amp = num["freq"], math.radians(num["amplitude"])
             if freq <= 0.0:
                 raise MotionError(f"{name}, line {line_no}: oscillation: freq must be > 0")
@@ -318,7 +388,7 @@ def build(rows: list[Row], rate_hz: float | None = None, name: str = "motion") -
         if v_end < -1e-9:
             raise MotionError(f"{name}, line {line_no}: {kind}: the speed would reach "
                               f"{v_end:g} m/s (the vehicle moves forward only)")
-        for key, ch in (("pitch_rate", angles[0]), ("yaw_rate", angles[1]),
+        for key, ch in (("heading_rate", angles[0]), ("pitch_rate", angles[1]),
                         ("roll_rate", angles[2]), ("accel", speed)):
             d = new[key] - rates[key]
             if d:
