@@ -304,6 +304,15 @@ def _env(line_no: int, values: dict[str, str | float]) -> Env:
 def build(rows: list[Row], rate_hz: float | None = None, name: str = "motion") -> Motion:
     """Validate the segments and build the trajectory. `rate_hz`, if given, also checks that
     every oscillation is well below the Nyquist rate (a quarter of the sample rate)."""
+    try:
+        return _build(rows, rate_hz, name)
+    except MotionError as exc:
+        if str(exc).startswith(f"{name}, "):
+            raise
+        raise MotionError(f"{name}, {exc}") from None
+
+
+def _build(rows: list[Row], rate_hz: float | None, name: str) -> Motion:
     angles = [_Channel() for _ in ANGLE_KEYS]
     speed = _Channel()
     env, ramp = Env(gravity="flat"), 0.5
