@@ -20,9 +20,10 @@ from . import __version__
 from .csvio import angles_csv, read_solution
 from .evaluate import errors
 from .hil_bus import NODE_RT_DELAY, NODE_RT_EARLY, OUT_OF_RANGE_RAW, SOLUTION_SIGNALS
+from .paths import repo_root
 from .scenarios import SCENARIOS, Scenario, scenario_log
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = repo_root()  # the checkout (SINS_ROOT or the current directory when installed)
 OUT = ROOT / "build" / "hil"
 CANVM = ROOT / "tools" / "canvm" / "canvm.sh"
 REPLAY = ROOT / "build" / "host" / "sins_replay"

@@ -23,7 +23,9 @@ import can
 import cantools
 import numpy as np
 
-ROOT = Path(__file__).resolve().parent.parent
+from .paths import repo_root
+
+ROOT = repo_root()  # the checkout (SINS_ROOT or the current directory when installed)
 DBC = ROOT / "firmware" / "proto" / "sins.dbc"
 NODE = {
     "double": ROOT / "build" / "host" / "sins_node",

@@ -4,14 +4,14 @@ the acceptance tests and `make accuracy` share this."""
 from __future__ import annotations
 
 from dataclasses import dataclass
-from pathlib import Path
 
 from .evaluate import Errors, errors, run_replay
+from .paths import repo_root
 from .scenarios import SCENARIOS, Scenario, scenario_log
 from .sensors import AngleLog
 from .truth import Trajectory
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = repo_root()  # the checkout (SINS_ROOT or the current directory when installed)
 REPLAY = {"double": ROOT / "build" / "host" / "sins_replay",
           "float": ROOT / "build" / "host" / "sins_replay_f32",
           "fixed": ROOT / "build" / "host" / "sins_replay_q"}
