@@ -1,4 +1,4 @@
-"""Instrument parameters of CONVENTIONS.md (Table 1 of the paper plus the assumed values)."""
+"""Instrument parameters of docs/conventions.md (Table 1 of the paper plus the assumed values)."""
 
 from __future__ import annotations
 
@@ -37,7 +37,7 @@ class Params:
         path.write_text("\n".join(lines) + "\n")
 
 
-# Instrument i: input axis i, cross axis (i+1)%3, gimbal (angle) axis (i+2)%3 (CONVENTIONS.md).
+# Instrument i: input axis i, cross axis (i+1)%3, gimbal (angle) axis (i+2)%3 (docs/conventions.md).
 AX_IN = np.array([0, 1, 2])
 AX_CR = np.array([1, 2, 0])
 AX_GIMBAL = np.array([2, 0, 1])

@@ -5,7 +5,7 @@ Every instrument is a damped element J x'' + c x' + k x = F(x, t) - friction:
   gyro i:  J = B_i, c = b_i,  k = C_i,  F = -Q_i((wi^2 - wc^2) sin x cos x - wi wc cos 2x)
                                           - H_i (wc sin x + wi cos x) - B_i domega_g;
   accel i: J = I_i, c = kd_i, k = ky_i, F = -m_i L_i (Wi cos x + Wc sin x) - I_i domega_g,
-with wi/wc (Wi/Wc) the input/cross-axis components and g the gimbal axis (CONVENTIONS.md).
+with wi/wc (Wi/Wc) the input/cross-axis components and g the gimbal axis (docs/conventions.md).
 Friction (accelerometers, Qco > 0), Karnopp's model: inside the velocity band |x'| < V_STICK the
 element sticks (x' = 0, x'' = 0) while the rest of the torque stays within Qco, and slips with
 the torque reduced by Qco once it exceeds it; outside the band the friction is -Qco sign(x'). A

@@ -1,7 +1,7 @@
 """Truth trajectories in the launch frame and the body-frame inputs they give the instruments.
 
 A trajectory prescribes the attitude as Euler angles (pitch theta, yaw psi, roll gamma of
-CONVENTIONS.md, relative to the launch frame) with analytic derivatives, and the launch-frame
+docs/conventions.md, relative to the launch frame) with analytic derivatives, and the launch-frame
 kinematic acceleration; velocity and position follow in closed form (harmonic motion) or by
 Gauss-Legendre quadrature of the analytic acceleration (exact to rounding). `body_inputs` adds the
 environment: flat or triaxial-Earth gravity, and Earth rotation (the gyros then sense inertial rate,

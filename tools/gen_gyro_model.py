@@ -23,7 +23,7 @@ ROOT = Path(__file__).resolve().parent.parent
 GEN_H = ROOT / "firmware" / "nav" / "sins_gyro_model_gen.h"
 VEC_H = ROOT / "tests" / "unit" / "gyro_model_vectors.h"
 
-# Instrument parameters (CONVENTIONS.md): Q, H, C, B, b of one gyro.
+# Instrument parameters (docs/conventions.md): Q, H, C, B, b of one gyro.
 Q, H, C, B, b = sp.symbols("Q H C B b", positive=True)
 beta, beta_d, beta_dd = sp.symbols("beta beta_d beta_dd", real=True)
 w_in, w_cr, wdot = sp.symbols("w_in w_cr wdot", real=True)

@@ -3,7 +3,7 @@
  *
  * Strapdown inertial navigation from the raw deflection angles of three spring-restrained rate
  * gyros (beta) and three pendulous accelerometers (phi), after Gordin & Kopysov (2010); frames,
- * parameters and errata in shared/spec/CONVENTIONS.md, derivations in docs/equations.md.
+ * parameters and errata in docs/conventions.md, derivations in docs/equations.md.
  *
  * The core does no I/O and keeps no globals: all state lives in a caller-owned sins_state_t
  * (sizeof printed by `make bench`), time is the sample index k at the fixed period dt_s.
@@ -33,7 +33,7 @@
 
 #define SINS_G0_MPS2 9.80665
 
-/* ---- Instrument parameters (Table 1 of the paper + CONVENTIONS.md) ------------------------ */
+/* ---- Instrument parameters (Table 1 of the paper + docs/conventions.md) --------------------- */
 
 typedef struct {
     sins_real_t Q; /* kg m^2, Q_i = I0 + I_i */
@@ -70,7 +70,7 @@ typedef struct {
     sins_real_t lon_rad;            /* launch point, longitude (east) */
     sins_real_t alt_m;              /* launch point height along the radial */
     sins_real_t azimuth_rad;        /* launch azimuth of XC from north towards east */
-    sins_real_t pitch_rad;          /* initial attitude, CONVENTIONS.md "Attitude" */
+    sins_real_t pitch_rad;          /* initial attitude, docs/conventions.md "Attitude" */
     sins_real_t yaw_rad;
     sins_real_t roll_rad;
     sins_real_t vel_launch_mps[3];  /* initial velocity, launch axes */
@@ -132,7 +132,7 @@ typedef struct {
 
 /* ---- API ----------------------------------------------------------------------------------- */
 
-/* Defaults of CONVENTIONS.md: dynamic model, triaxial Earth gravity with Earth rotation, 1000 Hz,
+/* Defaults of docs/conventions.md: dynamic model, triaxial Earth gravity with Earth rotation, 1000 Hz,
  * default launch point, level start at rest. Cost: O(1), no failure. */
 void sins_config_default(sins_config_t *cfg);
 
@@ -189,7 +189,7 @@ int sins_accel_solve(const sins_params_t *p, sins_model_t model, const sins_angl
                      const sins_real_t domega[3], sins_real_t det_min, sins_real_t stick_rate,
                      sins_real_t W[3], int *stuck);
 
-/* Euler angles of CONVENTIONS.md from M_launch2body, and M from them (eq. (8), erratum 3). */
+/* Euler angles of docs/conventions.md from M_launch2body, and M from them (eq. (8), erratum 3). */
 void sins_euler_from_M(const sins_m3_t *M, sins_real_t *pitch, sins_real_t *yaw,
                        sins_real_t *roll);
 void sins_M_from_euler(sins_real_t pitch, sins_real_t yaw, sins_real_t roll, sins_m3_t *M);

@@ -1,7 +1,7 @@
 /*
  * sins_earth.h - the triaxial Earth of the paper: MacCullagh gravity (eq. 15, 19 corrected), the
  * triaxial Krasovsky ellipsoid (eq. 17, 20-21), the launch frame and its link to planetocentric
- * axes (eq. 16, 18). Planetocentric axes O0 X0 Y0 Z0 are right-handed (CONVENTIONS.md): Z0 polar,
+ * axes (eq. 16, 18). Planetocentric axes O0 X0 Y0 Z0 are right-handed (docs/conventions.md): Z0 polar,
  * X0 at longitude 0, Y0 at 90 deg E. Errata 5-9 are derived in docs/equations.md.
  * No state, no heap; every function is O(1).
  */
@@ -20,7 +20,7 @@ typedef struct {
     sins_real_t omega_ie_radps; /* Earth rate about Z0 */
 } sins_earth_param_t;
 
-/* The constants of CONVENTIONS.md (A, B, C = 8.0101e37, 8.0103e37, 8.0365e37 kg m^2,
+/* The constants of docs/conventions.md (A, B, C = 8.0101e37, 8.0103e37, 8.0365e37 kg m^2,
  * M = 5.9742e24 kg, f = 6.6742e-11, a, b, c = 6378351.3, 6378137.7, 6356863 m). */
 void sins_earth_default(sins_earth_param_t *e);
 

@@ -1,7 +1,7 @@
 /*
  * sins_inversion.c - recovery of body rate and specific force from the instrument angles:
  * the gyro balance of eq. (1)/(3) by Newton's method, the accelerometer balance of eq. (2)/(4)
- * as a 3x3 linear system (errata 1 and 2 of CONVENTIONS.md: neither eq. (5) nor eq. (6) is used).
+ * as a 3x3 linear system (errata 1 and 2 of docs/conventions.md: neither eq. (5) nor eq. (6) is used).
  */
 #include "sins.h"
 #include "sins_gyro_model_gen.h"

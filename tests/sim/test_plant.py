@@ -48,7 +48,7 @@ def test_small_signal_natural_frequency_and_damping(n: int) -> None:
     wn, zeta = abs(s[0]), -s[0].real / abs(s[0])
     assert wn == pytest.approx(np.sqrt(k / J), rel=0.01)
     assert zeta == pytest.approx(c / (2 * np.sqrt(k * J)), rel=0.01)
-    assert 0.5 < zeta < 0.8  # the assumed parameters of CONVENTIONS.md
+    assert 0.5 < zeta < 0.8  # the assumed parameters of docs/conventions.md
 
 
 def _integrate_truth(traj, env: Env, T: float, h: float) -> tuple[np.ndarray, np.ndarray]:

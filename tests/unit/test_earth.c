@@ -17,7 +17,7 @@ static double urand(double lo, double hi) { return lo + (hi - lo) * rand() / (do
 #define C_EARTH 8.0365e37
 #define DEG (3.14159265358979323846 / 180.0)
 
-/* U = fM/r + f(A + B + C - 3I)/(2 r^3), I = A ux^2 + B uy^2 + C uz^2 (CONVENTIONS.md). */
+/* U = fM/r + f(A + B + C - 3I)/(2 r^3), I = A ux^2 + B uy^2 + C uz^2 (docs/conventions.md). */
 static double potential(const double P[3], double A, double B, double C)
 {
     const double r = sqrt(P[0] * P[0] + P[1] * P[1] + P[2] * P[2]);

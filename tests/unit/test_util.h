@@ -38,7 +38,7 @@ static inline void test_config_flat(sins_config_t *c)
     c->earth_rotation = 0;
 }
 
-/* Instrument i: input axis i, cross axis (i+1)%3, gimbal axis (i+2)%3 (CONVENTIONS.md). */
+/* Instrument i: input axis i, cross axis (i+1)%3, gimbal axis (i+2)%3 (docs/conventions.md). */
 static inline int ax_in(int i) { return i; }
 static inline int ax_cr(int i) { return (i + 1) % 3; }
 static inline int ax_g(int i) { return (i + 2) % 3; }
