@@ -20,7 +20,10 @@ from pathlib import Path
 import cantools
 import numpy as np
 
-ROOT = Path(__file__).resolve().parent.parent
+from . import __version__
+from .paths import repo_root
+
+ROOT = repo_root()  # the checkout (SINS_ROOT or the current directory when installed)
 DBC = ROOT / "firmware" / "proto" / "sins.dbc"
 DEFAULT_RATE_HZ = 1000.0  # the rate the DBC's GenMsgCycleTime describes (sins_config_default)
 RATES_HZ = (50, 100, 200, 250, 500, 1000, 2000, 4000)
@@ -95,14 +98,6 @@ def markdown_table(bitrate: float, rates: tuple[int, ...] = RATES_HZ,
     return "\n".join(lines)
 
 
-def _version() -> str:
-    try:
-        from sim import __version__  # type: ignore[attr-defined]
-        return str(__version__)
-    except ImportError:
-        return (ROOT / "VERSION").read_text().strip()
-
-
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="sins-busload", description=__doc__.splitlines()[0],
                                  epilog="Cells over 100 %% are bold (that combination does not "
@@ -113,7 +108,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--no-stuffing", action="store_true",
                     help="frames without stuff bits (the lower bound) instead of the worst case")
     ap.add_argument("--budget", type=float, default=BUDGET_PCT, help="%% (default 80)")
-    ap.add_argument("--version", action="version", version=f"%(prog)s {_version()}")
+    ap.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
     a = ap.parse_args(argv)
     if any(x <= 0 for x in a.rates + a.decimations + a.bitrate):
         ap.error("rates, decimations and bit rates must be positive")

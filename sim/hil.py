@@ -17,6 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
+from . import __version__
 from .csvio import angles_csv, read_solution
 from .evaluate import errors
 from .hil_bus import (
@@ -26,9 +27,10 @@ from .hil_bus import (
     SOLUTION_SIGNALS,
     check_soak_seconds,
 )
+from .paths import repo_root
 from .scenarios import SCENARIOS, Scenario, scenario_log
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = repo_root()  # the checkout (SINS_ROOT or the current directory when installed)
 OUT = ROOT / "build" / "hil"
 CANVM = ROOT / "tools" / "canvm" / "canvm.sh"
 REPLAY = ROOT / "build" / "host" / "sins_replay"
@@ -677,6 +679,7 @@ def host_mem_mb() -> float:
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
     ap.add_argument("--quick", action="store_true", help="short runs (the test suite)")
     ap.add_argument(
         "--realtime-rate",

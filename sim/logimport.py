@@ -26,7 +26,10 @@ import can
 import cantools
 import numpy as np
 
-ROOT = Path(__file__).resolve().parent.parent
+from . import __version__
+from .paths import repo_root
+
+ROOT = repo_root()  # the checkout (SINS_ROOT or the current directory when installed)
 DBC = ROOT / "firmware" / "proto" / "sins.dbc"
 ANGLE_HEADER = "t,beta_x,beta_y,beta_z,phi_x,phi_y,phi_z"
 SOLUTION_SIGNALS = ("wx", "wy", "wz", "fx", "fy", "fz", "pitch", "yaw", "roll", "vx", "vy", "vz",
@@ -300,14 +303,6 @@ def estimate_rate(t: np.ndarray, k: np.ndarray) -> float:
     return float(np.round(np.polyfit(t - t[0], k.astype(float), 1)[0]))
 
 
-def _version() -> str:
-    try:
-        from sim import __version__  # type: ignore[attr-defined]
-        return str(__version__)
-    except ImportError:
-        return (ROOT / "VERSION").read_text().strip()
-
-
 def _write(path: str, text: str) -> None:
     if path == "-":
         sys.stdout.write(text)
@@ -333,7 +328,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--node-missing", action="store_true",
                     help="also write as missing the samples the node reported stepping "
                     "without their frames (NODE_EVENT): the samples as the node had them")
-    ap.add_argument("--version", action="version", version=f"%(prog)s {_version()}")
+    ap.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
     a = ap.parse_args(argv)
     if a.rate is not None and not 50.0 <= a.rate <= 4000.0:
         ap.error("--rate must be 50..4000 Hz")
