@@ -538,8 +538,7 @@ static void on_command(sins_node_t *n, const hal_can_frame_t *f)
             result = NODE_E_REFUSED;
         } else {
             const double rate = (n->staged.dt_s > SINS_R(0.0)) ? 1.0 / (double)n->staged.dt_s : 0.0;
-            sins_state_t probe;
-            if (rate < 49.999 || rate > 4000.001 || sins_init(&probe, &n->staged) != SINS_OK) {
+            if (rate < 49.999 || rate > 4000.001 || sins_config_check(&n->staged) != SINS_OK) {
                 result = NODE_E_CONFIG;
             } else if (!bus_load_ok(n, (uint32_t)(rate + 0.5))) {
                 result = NODE_E_BUS_LOAD;

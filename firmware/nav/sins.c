@@ -180,12 +180,20 @@ static int config_valid(const sins_config_t *c)
         && positive_finite(c->wdot_max_radps2);
 }
 
+int sins_config_check(const sins_config_t *cfg)
+{
+    if (cfg == NULL) {
+        return SINS_E_ARG;
+    }
+    return config_valid(cfg) ? SINS_OK : SINS_E_CONFIG;
+}
+
 int sins_init(sins_state_t *st, const sins_config_t *cfg)
 {
     if (st == NULL || cfg == NULL) {
         return SINS_E_ARG;
     }
-    *st = (sins_state_t){0};
+    memset(st, 0, sizeof *st); /* no zero temporary of the whole state on the stack */
     if (!config_valid(cfg)) {
         return SINS_E_CONFIG;
     }
@@ -747,13 +755,12 @@ int sins_step(sins_state_t *st, const sins_sample_t *in, sins_solution_t *out)
     if (st->h_s <= SINS_R(0.0) || st->finished) {
         return SINS_E_STATE;
     }
-    sins_window_saved_t saved;
-    window_save(st, &saved);
+    window_save(st, &st->win_now); /* in the state, not on the stack (the MCU's budget) */
     const int taken = window_push(st, in, 0u);
     st->n_in++;
     st->counters.samples_in++;
     if (st->n_in < 2u) {
-        st->win_last = saved;
+        st->win_last = st->win_now;
         return 0;
     }
     const uint64_t k = st->n_in - 2u;
@@ -767,7 +774,7 @@ int sins_step(sins_state_t *st, const sins_sample_t *in, sins_solution_t *out)
         /* the solution was plausible before the sample it reads last came in: that sample is
          * the culprit, rejected like an out-of-range one (extrapolated, flagged), and the
          * solution computed again; when that is not possible or not enough, held */
-        if (reject_newest_read(st, in, taken, &saved)) {
+        if (reject_newest_read(st, in, taken, &st->win_now)) {
             head = head_of_stream(st, k);
             first = (k == 0u) || head;
             fresh = first || restarted(st, k);
@@ -777,7 +784,7 @@ int sins_step(sins_state_t *st, const sins_sample_t *in, sins_solution_t *out)
             hold_implausible(st, &r);
         }
     }
-    st->win_last = saved;
+    st->win_last = st->win_now;
     const uint32_t startup = (first || !have3) ? SINS_ST_STARTUP : 0u;
     commit(st, k, head, first, window_flags(st, have3) | r.status | startup, &r, out);
     return 1;

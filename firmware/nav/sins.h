@@ -145,6 +145,7 @@ typedef struct {
     sins_counters_t counters;
     sins_window_saved_t win_last;    /* the window before the last push: the linear and static
                                       * models solve the sample pushed one call earlier */
+    sins_window_saved_t win_now;     /* the window before this push (scratch of sins_step) */
 } sins_state_t;
 
 /* ---- API ----------------------------------------------------------------------------------- */
@@ -165,6 +166,10 @@ void sins_config_limits_from_params(sins_config_t *cfg);
 /* The model named "linear", "static" or "dynamic" (the tools' --model). Returns 1 and sets
  * *model, or 0 for any other name (then *model is untouched). */
 int sins_model_from_name(const char *name, sins_model_t *model);
+
+/* Checks cfg alone, as sins_init does: SINS_OK, SINS_E_ARG (NULL) or SINS_E_CONFIG. For a caller
+ * that validates a configuration without a state (no sins_state_t on its stack). Cost: O(1). */
+int sins_config_check(const sins_config_t *cfg);
 
 /* Checks cfg and sets the state to the initial conditions at the first sample.
  * Returns SINS_OK, SINS_E_ARG or SINS_E_CONFIG (state then unusable).

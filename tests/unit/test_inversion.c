@@ -972,7 +972,7 @@ static void test_each_invalid_field_is_rejected(void **state)
             }
             *p = bad[b];
             ++tried;
-            refused += (sins_init(&st, &c) == SINS_E_CONFIG);
+            refused += (sins_init(&st, &c) == SINS_E_CONFIG && sins_config_check(&c) == SINS_E_CONFIG);
         }
     }
     assert_int_equal(refused, tried);
@@ -999,9 +999,12 @@ static void test_each_invalid_field_is_rejected(void **state)
         default: c.acc_det_min = SINS_R(1.0); break;
         }
         assert_int_equal(sins_init(&st, &c), SINS_E_CONFIG);
+        assert_int_equal(sins_config_check(&c), SINS_E_CONFIG);
     }
+    assert_int_equal(sins_config_check(NULL), SINS_E_ARG);
     sins_config_t c;
     sins_config_default(&c);
+    assert_int_equal(sins_config_check(&c), SINS_OK);
     c.pitch_rad = SINS_R(-3.0); /* pitch and roll are free angles; yaw is within +-90 deg */
     c.roll_rad = SINS_R(3.0);
     c.earth_rotation = 0;

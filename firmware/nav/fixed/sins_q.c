@@ -982,13 +982,12 @@ int sins_q_step(sins_q_state_t *st, const sins_q_sample_t *in, sins_q_solution_t
     if (st->cfg.dt_s <= 0 || st->finished) {
         return SINS_E_STATE;
     }
-    sins_q_window_saved_t saved;
-    window_save(st, &saved);
+    window_save(st, &st->win_now); /* in the state, not on the stack (the MCU's budget) */
     const int taken = window_push(st, in, 0u);
     st->n_in++;
     st->counters.samples_in++;
     if (st->n_in < 2u) {
-        st->win_last = saved;
+        st->win_last = st->win_now;
         return 0;
     }
     const uint64_t k = st->n_in - 2u;
@@ -999,7 +998,7 @@ int sins_q_step(sins_q_state_t *st, const sins_q_sample_t *in, sins_q_solution_t
     q_inversion_t r = {{0}, {0}, 0u, 0u, 0};
     invert(st, 1, have3, fresh, &r);
     if (!plausible(st, &r, fresh)) { /* the culprit rejected and solved again, or held */
-        if (reject_newest_read(st, in, taken, &saved)) {
+        if (reject_newest_read(st, in, taken, &st->win_now)) {
             head = head_of_stream(st, k);
             first = (k == 0u) || head;
             fresh = first || restarted(st, k);
@@ -1009,7 +1008,7 @@ int sins_q_step(sins_q_state_t *st, const sins_q_sample_t *in, sins_q_solution_t
             hold_implausible(st, &r);
         }
     }
-    st->win_last = saved;
+    st->win_last = st->win_now;
     const uint32_t startup = (first || !have3) ? SINS_ST_STARTUP : 0u;
     commit(st, k, head, first, window_flags(st, have3) | r.status | startup, &r, out);
     return 1;

@@ -154,6 +154,7 @@ typedef struct {
     sins_counters_t counters;
     uint32_t saturated;          /* solutions with SINS_ST_SATURATED */
     sins_q_window_saved_t win_last; /* the window before the last push (sins.h) */
+    sins_q_window_saved_t win_now;  /* the window before this push (sins.h) */
 } sins_q_state_t;
 
 /* ---- API: as sins.h ----------------------------------------------------------------------- */
