@@ -149,7 +149,7 @@ static void send_solution(sins_node_t *n, const sins_solution_t *s, uint32_t nod
     /* the core's 64-bit index modulo 2^32 on the wire (the rig unwraps it like a counter) */
     const struct sins_can_nav_status_t st = {(uint32_t)(s->k & 0xFFFFFFFFu), (uint8_t)n->mode,
                                              (uint8_t)(node_flags & 15u),
-                                             (uint8_t)(s->status & 0xFFu),
+                                             (uint16_t)(s->status & 0x3FFu), /* SINS_ST_* bits 0-9 */
                                              (uint16_t)n->c.missing};
     (void)sins_can_nav_status_pack(d, &st, 8);
     send(n, SINS_CAN_NAV_STATUS_FRAME_ID, d);

@@ -394,3 +394,22 @@ def test_azimuth_turns_the_launch_frame(replay_bins: dict[str, Path]) -> None:
         assert np.isclose(moved[0][0], 20.0 / r, rtol=0.01) and abs(moved[0][1]) < 0.05 * 20 / r
         assert abs(moved[90][0]) < 0.05 * 20 / r
         assert np.isclose(moved[90][1] * np.cos(np.radians(50.0)), 20.0 / r, rtol=0.01)
+
+
+@pytest.mark.parametrize("build", ["double", "float", "fixed"])
+def test_plausibility_limits_follow_the_params(replay_bins: dict[str, Path], tmp_path: Path,
+                                               build: str) -> None:
+    """The rate limit is 1.5 (C/H) angle_max (sins_config_limits_from_params): with H halved by
+    --params, a constant beta of 1.2 rad reads (C/H') 1.2 = 28.4 rad/s in the linear model, above
+    the default instruments' limit (26.6 rad/s) and far below the limit of the instruments given
+    (53.2 rad/s), so no sample may be flagged implausible (512); with limits left at the
+    defaults every one was."""
+    params = tmp_path / "half_h.params"
+    params.write_text("".join(f"H{i} = 0.1185\n" for i in (1, 2, 3)))
+    angles = f"1.2,1.2,1.2,{PHI_1G!r},0,0"
+    r = _run(replay_bins[build], [ANGLE_HEADER, *_rows(20, angles=angles)], "--model", "linear",
+             "--gravity", "flat", "--earth-rotation", "off", "--params", str(params))
+    assert r.returncode == 0, r.stderr
+    sol = read_solution(r.stdout)
+    assert np.all((sol["status"].astype(int) & 512) == 0)
+    assert np.allclose(np.abs(sol["wx"]), 2.8 / 0.1185 * 1.2, rtol=1e-3)

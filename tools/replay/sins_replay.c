@@ -493,6 +493,7 @@ static int parse_options(int argc, char **argv, options_t *o)
     for (int i = 0; i < o->nset; ++i) {
         apply_setting(&o->cfg, &o->set[i], o->rad);
     }
+    sins_config_limits_from_params(&o->cfg); /* the plausibility limits follow --params */
     return 1;
 }
 

@@ -1879,9 +1879,10 @@ int sins_can_nav_status_pack(
     dst_p[1] |= pack_right_shift_u32(src_p->sample_index, 8u, 0xffu);
     dst_p[2] |= pack_right_shift_u32(src_p->sample_index, 16u, 0xffu);
     dst_p[3] |= pack_right_shift_u32(src_p->sample_index, 24u, 0xffu);
-    dst_p[4] |= pack_left_shift_u8(src_p->nav_mode, 0u, 0x0fu);
-    dst_p[4] |= pack_left_shift_u8(src_p->node_flags, 4u, 0xf0u);
-    dst_p[5] |= pack_left_shift_u8(src_p->sins_status, 0u, 0xffu);
+    dst_p[4] |= pack_left_shift_u8(src_p->nav_mode, 0u, 0x03u);
+    dst_p[4] |= pack_left_shift_u8(src_p->node_flags, 2u, 0x3cu);
+    dst_p[4] |= pack_left_shift_u16(src_p->sins_status, 6u, 0xc0u);
+    dst_p[5] |= pack_right_shift_u16(src_p->sins_status, 2u, 0xffu);
     dst_p[6] |= pack_left_shift_u16(src_p->missing_count, 0u, 0xffu);
     dst_p[7] |= pack_right_shift_u16(src_p->missing_count, 8u, 0xffu);
 
@@ -1901,9 +1902,10 @@ int sins_can_nav_status_unpack(
     dst_p->sample_index |= unpack_left_shift_u32(src_p[1], 8u, 0xffu);
     dst_p->sample_index |= unpack_left_shift_u32(src_p[2], 16u, 0xffu);
     dst_p->sample_index |= unpack_left_shift_u32(src_p[3], 24u, 0xffu);
-    dst_p->nav_mode = unpack_right_shift_u8(src_p[4], 0u, 0x0fu);
-    dst_p->node_flags = unpack_right_shift_u8(src_p[4], 4u, 0xf0u);
-    dst_p->sins_status = unpack_right_shift_u8(src_p[5], 0u, 0xffu);
+    dst_p->nav_mode = unpack_right_shift_u8(src_p[4], 0u, 0x03u);
+    dst_p->node_flags = unpack_right_shift_u8(src_p[4], 2u, 0x3cu);
+    dst_p->sins_status = unpack_right_shift_u16(src_p[4], 6u, 0xc0u);
+    dst_p->sins_status |= unpack_left_shift_u16(src_p[5], 2u, 0xffu);
     dst_p->missing_count = unpack_right_shift_u16(src_p[6], 0u, 0xffu);
     dst_p->missing_count |= unpack_left_shift_u16(src_p[7], 8u, 0xffu);
 
@@ -1933,12 +1935,12 @@ bool sins_can_nav_status_sample_index_is_in_phys_range(double value)
 
 bool sins_can_nav_status_nav_mode_is_in_range(uint8_t value)
 {
-    return (value <= 1u);
+    return (value <= 3u);
 }
 
 bool sins_can_nav_status_nav_mode_is_in_phys_range(double value)
 {
-    return ((value >= 0.0) && (value <= 1.0));
+    return ((value >= 0.0) && (value <= 3.0));
 }
 
 bool sins_can_nav_status_node_flags_is_in_range(uint8_t value)
@@ -1951,16 +1953,14 @@ bool sins_can_nav_status_node_flags_is_in_phys_range(double value)
     return ((value >= 0.0) && (value <= 15.0));
 }
 
-bool sins_can_nav_status_sins_status_is_in_range(uint8_t value)
+bool sins_can_nav_status_sins_status_is_in_range(uint16_t value)
 {
-    (void)value;
-
-    return (true);
+    return (value <= 1023u);
 }
 
 bool sins_can_nav_status_sins_status_is_in_phys_range(double value)
 {
-    return ((value >= 0.0) && (value <= 255.0));
+    return ((value >= 0.0) && (value <= 1023.0));
 }
 
 bool sins_can_nav_status_missing_count_is_in_range(uint16_t value)

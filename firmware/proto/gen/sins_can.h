@@ -765,7 +765,7 @@ struct sins_can_nav_status_t {
     uint32_t sample_index;
 
     /**
-     * Range: 0..1 (0..1 -)
+     * Range: 0..3 (0..3 -)
      * Scale: 1
      * Offset: 0
      */
@@ -781,11 +781,13 @@ struct sins_can_nav_status_t {
     uint8_t node_flags;
 
     /**
-     * Range: 0..255 (0..255 -)
+     * The core's SINS_ST_* bits 0-9 of this sample (firmware/nav/sins_types.h; bit 8 SATURATED is the fixed build's only, bit 9 IMPLAUSIBLE)
+     *
+     * Range: 0..1023 (0..1023 -)
      * Scale: 1
      * Offset: 0
      */
-    uint8_t sins_status;
+    uint16_t sins_status;
 
     /**
      * Samples stepped as missing so far, modulo 2^16 (the node keeps 32 bits)
@@ -2802,7 +2804,7 @@ bool sins_can_nav_status_node_flags_is_in_phys_range(double value);
  *
  * @return true if in range, false otherwise.
  */
-bool sins_can_nav_status_sins_status_is_in_range(uint8_t value);
+bool sins_can_nav_status_sins_status_is_in_range(uint16_t value);
 
 /**
  * Check that given physical value is in allowed range before encoding.
