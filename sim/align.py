@@ -29,6 +29,7 @@ from .sensors import QUANTUM_RAD, AngleLog
 
 # --- thresholds (the C implementation contract, docs/alignment.md) ---
 MIN_SAMPLES = 200
+LEVEL_S = 2.0                          # level from the last LEVEL_S of the window
 SMOOTH_S = 0.02                        # moving average of the angles for the derivative terms
 AZ_UNCERTAIN_RAD = math.radians(5.0)   # 1-sigma azimuth above this: `uncertain`
 END_FRACTION = 0.1                     # the drift is the difference of the end segments' means
@@ -296,10 +297,6 @@ def align(log: AngleLog, lat_deg: float, lon_deg: float, az_deg: float, alt_m: f
     var_rate = kw**2 * (sig_g**2 * dt * max(T - 4 * tau_end / 3, dt) / base**2 + bq_g**2)
     var_rate = var_rate + 2 * (kf * sig_a / g_plumb) ** 2 / (n_end * base**2)
     sigma_rate = math.sqrt(float(np.mean(var_rate)))
-    # level: accelerometer mean, the quantum, and the gyro random walk that the rotation brings in
-    var_lev = (kf**2 * (sig_a**2 / n + bq_a**2)) / g_plumb**2 + kw**2 * sig_g**2 * dt * T / 3
-    sigma_level = math.sqrt(float(np.mean(var_lev)))
-
     # pass 1 (inertial b0): drift -> horizontal Earth rate, level at t0
     def solve(series: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         mean = series.mean(axis=0)
@@ -333,7 +330,7 @@ def align(log: AngleLog, lat_deg: float, lon_deg: float, az_deg: float, alt_m: f
                        f"{g_plumb:.4f} m/s^2", T, **diag)
     nb = max(1, round(BLOCK_S / dt))
     nblk = n // nb
-    blocks = G[: nblk * nb].reshape(nblk, nb, 3).mean(axis=1)
+    blocks = G[: nblk * nb].reshape(nblk, nb, 3).mean(axis=1) if nblk else f0[None, :]
     dev = float(np.max(np.linalg.norm(blocks - f0, axis=1)))
     tol_b = BLOCK_TOL_MPS2 + 6 * float(np.max(kf * sig_a)) / math.sqrt(nb)
     if dev > tol_b:
@@ -363,20 +360,38 @@ def align(log: AngleLog, lat_deg: float, lon_deg: float, az_deg: float, alt_m: f
 
     # --- attitude ---
     sigma_az = sigma_rate / w_h_expected
-    if heading_deg is not None:
-        M0 = level_from_heading(up_b0, up_L, math.radians(heading_deg))
-        status, external = "ok", True
-    else:
-        M0 = triad(f0, w_perp, f_L, w_L)
-        status, external = ("uncertain" if sigma_az > AZ_UNCERTAIN_RAD else "ok"), False
+    M0 = triad(f0, w_perp, f_L, w_L)
     # the body at the end: C_b_L(T) = C_bT_b0 exp(w_e_b0 T) C_b0_L, with w_e_b0 = M0 w_L
     q_e = _qexp(M0 @ w_L * tau[-1])
     R_e = np.array([_qrot(q_e, e) for e in np.eye(3)]).T
     R_b = np.array([_qrot(q[-1], e) for e in np.eye(3)]).T   # C_b0_bT
     M_end = R_b.T @ R_e @ M0
+    # level at the end from the last LEVEL_S: W rotated into the end body (against the Earth),
+    # so that the gyros' random walk and quantum bias act over LEVEL_S, not T
+    n_lev = min(n, max(2, round(LEVEL_S / dt)))
+    rel_end = rel[-1] * np.array([1.0, -1.0, -1.0, -1.0])     # conjugate: b0 -> bT
+    up_b_end = _unit(_qrot(_qmul(np.tile(rel_end, (n_lev, 1)), rel[-n_lev:]),
+                           W[-n_lev:]).mean(axis=0))
+    tau_l = n_lev * dt
+    var_lev = (kf**2 * (sig_a**2 / n_lev + bq_a**2)) / g_plumb**2 + kw**2 * (
+        sig_g**2 * dt * tau_l / 3 + (bq_g * tau_l / 2) ** 2)
+    sigma_level = math.sqrt(float(np.mean(var_lev)))
+    if heading_deg is not None:
+        M_end = level_from_heading(up_b_end, up_L, math.radians(heading_deg))
+        status, external = "ok", True
+    else:
+        # re-level the propagated attitude: the smallest turn taking M_end up_L to up_b_end
+        a = M_end @ up_L
+        ax = np.cross(a, up_b_end)
+        s_ax = float(np.linalg.norm(ax))
+        if s_ax > 0:
+            ang = math.atan2(s_ax, float(a @ up_b_end))
+            R = _qexp(ax / s_ax * ang)
+            M_end = np.array([_qrot(R, c) for c in M_end.T]).T
+        status, external = ("uncertain" if sigma_az > AZ_UNCERTAIN_RAD else "ok"), False
     up_b_end = M_end @ up_L
     res = AlignResult(status=status, reason="ok", message="", window_s=T,
-                      M_start=M0.tolist(), M_end=M_end.tolist(),
+                      M_start=((R_b.T @ R_e).T @ M_end).tolist(), M_end=M_end.tolist(),
                       level_pitch_deg=math.degrees(math.asin(float(np.clip(up_b_end[0], -1, 1)))),
                       level_roll_deg=math.degrees(math.atan2(-up_b_end[2], up_b_end[1])),
                       sigma_level_deg=math.degrees(sigma_level),
