@@ -30,6 +30,8 @@ from .sensors import QUANTUM_RAD, AngleLog
 # --- thresholds (the C implementation contract, docs/alignment.md) ---
 MIN_SAMPLES = 200
 LEVEL_S = 2.0                          # level from the last LEVEL_S of the window
+STILL_K = 3.0                          # still if the block means scatter < STILL_K sigma
+STILL_ABS_MPS2 = 1e-6                  # ... plus this (rounding)
 SMOOTH_S = 0.02                        # moving average of the angles for the derivative terms
 AZ_UNCERTAIN_RAD = math.radians(5.0)   # 1-sigma azimuth above this: `uncertain`
 END_FRACTION = 0.1                     # the drift is the difference of the end segments' means
@@ -375,6 +377,16 @@ def align(log: AngleLog, lat_deg: float, lon_deg: float, az_deg: float, alt_m: f
     tau_l = n_lev * dt
     var_lev = (kf**2 * (sig_a**2 / n_lev + bq_a**2)) / g_plumb**2 + kw**2 * (
         sig_g**2 * dt * tau_l / 3 + (bq_g * tau_l / 2) ** 2)
+    # a still body (the 1 s block means of W in body axes scatter no more than the noise):
+    # the plain mean over the whole window, the accelerometers' floor
+    blk_b = W[: nblk * nb].reshape(nblk, nb, 3).mean(axis=1) if nblk >= 2 else W[None, :1]
+    spread = float(np.sqrt(np.mean(np.sum((blk_b - blk_b.mean(axis=0)) ** 2, axis=1))))
+    still_tol = STILL_K * math.sqrt(float(np.sum((kf * sig_a) ** 2)) / nb) + STILL_ABS_MPS2
+    still = nblk >= 2 and spread <= still_tol
+    diag.update(still=still, block_spread_mps2=spread, still_tol_mps2=still_tol)
+    if still:
+        up_b_end = _unit(W.mean(axis=0))
+        var_lev = (kf**2 * (sig_a**2 / n + bq_a**2)) / g_plumb**2
     sigma_level = math.sqrt(float(np.mean(var_lev)))
     if heading_deg is not None:
         M_end = level_from_heading(up_b_end, up_L, math.radians(heading_deg))

@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .align import AlignResult, align, heading_of, references
+from .align import LEVEL_S, AlignResult, align, heading_of, references
 from .params import Params
 from .rest_scenarios import REST_CASES, RestCase, rest_case_log
 from .sensors import QUANTUM_RAD
@@ -39,10 +39,12 @@ def errors_deg(case: RestCase, r: AlignResult, t_end: float) -> tuple[float, flo
 
 def floor(case: RestCase, T: float, noise_rad: float, rate_hz: float = 1000.0,
           p: Params | None = None) -> tuple[float, float, float]:
-    """(level_accel_deg, level_gyro_deg, azimuth_deg) 1-sigma floors, docs/alignment.md:
-    level = (ky/mL) sigma / (g sqrt N) from the accelerometers, (C/H) sigma sqrt(dt T/3) from the
-    gyros' angle random walk brought in by following the sway; azimuth = (C/H) sigma / sqrt(N) /
-    omega_h. With pure quantisation (no dither) the mean keeps a bias up to q/2 per instrument."""
+    """(level_still_deg, level_sway_deg, azimuth_deg) 1-sigma floors, docs/alignment.md:
+    still body: level = (ky/mL) sigma / (g sqrt N) over the whole window; swaying body: the
+    accelerometers over the last LEVEL_S plus the gyros' angle random walk (C/H) sigma
+    sqrt(dt LEVEL_S / 3) that following the sway brings in; azimuth = (C/H) sigma / sqrt(N) /
+    omega_h. With pure quantisation (no dither) the mean keeps a bias up to q/2 per instrument
+    and none of it falls with T."""
     p = p or Params()
     f_L, w_L = references(case.lat_deg, case.lon_deg, case.az_deg)
     g = float(np.linalg.norm(f_L))
@@ -52,16 +54,18 @@ def floor(case: RestCase, T: float, noise_rad: float, rate_hz: float = 1000.0,
     kw, kf = float(np.mean(p.C / p.H)), float(np.mean(p.ky / (p.m * p.L)))
     if noise_rad == 0.0:
         q2 = QUANTUM_RAD / 2
-        return (math.degrees(kf * q2 / g), 0.0, math.degrees(kw * q2 / w_h))
-    lev_a = kf * noise_rad / (g * math.sqrt(n))
-    lev_g = kw * noise_rad * math.sqrt(T / (3 * rate_hz))
-    return (math.degrees(lev_a), math.degrees(lev_g),
+        return (math.degrees(kf * q2 / g), math.degrees(kf * q2 / g),
+                math.degrees(kw * q2 / w_h))
+    n_l = LEVEL_S * rate_hz
+    lev_sway = math.hypot(kf * noise_rad / (g * math.sqrt(n_l)),
+                          kw * noise_rad * math.sqrt(LEVEL_S / (3 * rate_hz)))
+    return (math.degrees(kf * noise_rad / (g * math.sqrt(n))), math.degrees(lev_sway),
             math.degrees(kw * noise_rad / math.sqrt(n) / w_h))
 
 
 def run(cases: list[str], windows: tuple[float, ...], seeds: int) -> str:
     rows = ["| case | noise (rad) | T (s) | status | level err (deg) | level sigma (deg) | "
-            "level floor acc / gyro (deg) | azimuth err (deg) | azimuth sigma (deg) | "
+            "level floor still / sway (deg) | azimuth err (deg) | azimuth sigma (deg) | "
             "azimuth floor (deg) |", "|" + "---|" * 10]
     for name in cases:
         case = REST_CASES[name]
@@ -71,6 +75,7 @@ def run(cases: list[str], windows: tuple[float, ...], seeds: int) -> str:
                 for T in windows:
                     r = align(log, case.lat_deg, case.lon_deg, case.az_deg, window_s=T)
                     fa, fg, fz = floor(case, T, noise)
+                    kind = "(still)" if r.diagnostics.get("still") else "(sway)"
                     if r.status == "refused":
                         rows.append(f"| {name} | {noise:g} | {T:g} | refused ({r.reason}) |"
                                     + " |" * 6)
@@ -79,8 +84,8 @@ def run(cases: list[str], windows: tuple[float, ...], seeds: int) -> str:
                     az = "-" if dh is None else f"{dh:+.3f}"
                     sz = f"{r.sigma_azimuth_deg:.3f}"
                     rows.append(f"| {name} | {noise:g} | {T:g} | {r.status} | {lev:.2e} | "
-                                f"{r.sigma_level_deg:.2e} | {fa:.1e} / {fg:.1e} | {az} | {sz} | "
-                                f"{fz:.3f} |")
+                                f"{r.sigma_level_deg:.2e} | {fa:.1e} / {fg:.1e} {kind} | "
+                                f"{az} | {sz} | {fz:.3f} |")
     return "\n".join(rows) + "\n"
 
 

@@ -15,7 +15,7 @@ from sim.params import Params
 from sim.rest import rest_body_inputs
 from sim.rest_scenarios import REST_CASES, RestCase, RestPose, exact_angles, rest_case_log
 from sim.sensors import SensorErrors, simulate
-from sim.truth import Env, Maneuver, M_launch2body
+from sim.truth import Env, M_launch2body, Maneuver
 
 STILL = ["rest-kharkiv", "rest-kharkiv-az", "rest-equator", "rest-north", "rest-south"]
 
