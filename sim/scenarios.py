@@ -8,6 +8,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .params import Params
+from .rest_scenarios import REST_CASES
 from .sensors import AngleLog, SensorErrors, simulate
 from .truth import Ascent, Env, Trajectory, cruise, maneuver_default, still, vibration
 
@@ -43,6 +44,13 @@ SCENARIOS: dict[str, Scenario] = {s.name: s for s in [
     Scenario("vibration", 30.0, 1000.0, Env(gravity="flat", rotation=False), vibration,
              "5-20 Hz angular (10 Hz cone) and linear vibration with sculling content"),
 ]}
+# Rest scenarios for self-alignment (issue 14; sim/rest_scenarios.py, docs/alignment.md); kept
+# out of SCENARIOS so that the accuracy report's default set does not change.
+REST_SCENARIOS: dict[str, Scenario] = {c.name: Scenario(
+    c.name, 300.0, 1000.0, c.env(), c.trajectory,
+    f"at rest, pose (pitch, yaw, roll) {c.pose_deg} deg, at {c.lat_deg} N {c.lon_deg} E, "
+    f"azimuth {c.az_deg} deg" + ("; parked-vehicle sway 0.05 deg at 0.5-2 Hz" if c.sway else ""))
+    for c in REST_CASES.values()}
 
 
 def paper_log(duration_s: float, rate_hz: float) -> AngleLog:
