@@ -449,7 +449,7 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     r = align(log, a.lat, a.lon, a.azimuth, a.alt, window_s=a.align, heading_deg=a.align_yaw)
     print(json.dumps(asdict(r), indent=1) if a.json else r.line())
-    return 2 if r.status == "refused" else 0
+    return {"refused": 2, "uncertain": 3}.get(r.status, 0)
 
 
 if __name__ == "__main__":
