@@ -332,25 +332,32 @@ def align(log: AngleLog, lat_deg: float, lon_deg: float, az_deg: float, alt_m: f
                        f"{g_plumb:.4f} m/s^2", T, **diag)
     nb = max(1, round(BLOCK_S / dt))
     nblk = n // nb
-    blocks = G[: nblk * nb].reshape(nblk, nb, 3).mean(axis=1) if nblk else f0[None, :]
-    dev = float(np.max(np.linalg.norm(blocks - f0, axis=1)))
+    # residual of a least-squares line: a gyro bias (the quantum's, up to q/2 C/H) turns G
+    # slowly and steadily; an acceleration does not follow a line
+    tcen = tau - tau.mean()
+    resid = G - G.mean(axis=0) - np.outer(tcen, (tcen @ G) / (tcen @ tcen))
+    blocks = resid[: nblk * nb].reshape(nblk, nb, 3).mean(axis=1) if nblk else resid[:1] * 0
+    dev = float(np.max(np.linalg.norm(blocks, axis=1)))
     tol_b = BLOCK_TOL_MPS2 + 6 * float(np.max(kf * sig_a)) / math.sqrt(nb)
     if dev > tol_b:
         return _refuse("acceleration", f"specific force moved by {dev:.4f} m/s^2 over {BLOCK_S:g}"
                        f" s blocks (limit {tol_b:.4f})", T, **diag)
     rel = _qmul(derot, q)                        # body against the Earth-fixed b0
-    exc = float(np.max(2 * np.arcsin(np.clip(np.linalg.norm(rel[:, 1:], axis=1), 0, 1))))
+    rv = 2 * np.arcsin(np.clip(np.linalg.norm(rel[:, 1:], axis=1), 0, 1))[:, None] * (
+        rel[:, 1:] / np.maximum(np.linalg.norm(rel[:, 1:], axis=1), 1e-300)[:, None])
+    rv = rv * np.sign(rel[:, :1])                # rotation vector of the turn since t0
+    tc = tau - tau.mean()
+    slope = (tc @ rv) / (tc @ tc)
+    # excursion about a least-squares line (a gyro's quantum bias turns steadily; the rate
+    # tests below bound the line's slope)
+    exc = float(np.max(np.linalg.norm(rv - rv.mean(axis=0) - np.outer(tc, slope), axis=1)))
     diag["excursion_rad"] = exc
     if exc > ROTATION_TOL_RAD:
         return _refuse("rotation", f"turned by {math.degrees(exc):.3f} deg against the Earth "
                        f"(limit {math.degrees(ROTATION_TOL_RAD):.2f})", T, **diag)
     # turn about the vertical against the Earth: least-squares slope of the angle (a sway's
     # net turn over the window drops out of a fit, not of an end-point difference)
-    rv = 2 * np.arcsin(np.clip(np.linalg.norm(rel[:, 1:], axis=1), 0, 1))[:, None] * (
-        rel[:, 1:] / np.maximum(np.linalg.norm(rel[:, 1:], axis=1), 1e-300)[:, None])
-    rv = rv * np.sign(rel[:, :1])
-    tc = tau - tau.mean()
-    w_v_meas = float((tc @ (rv @ up_b0)) / (tc @ tc))
+    w_v_meas = float(slope @ up_b0)
     diag["w_v_relative_radps"] = w_v_meas
     tol_r = RATE_TOL_RADPS + 5 * sigma_rate
     if abs(w_v_meas) > tol_r:
