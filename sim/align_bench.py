@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .align import LEVEL_S, AlignResult, align, heading_of, references
+from .align import LEVEL_S, AlignResult, align, heading_of, invert, references, triad
 from .params import Params
 from .rest_scenarios import REST_CASES, RestCase, rest_case_log
 from .sensors import QUANTUM_RAD
@@ -63,6 +63,21 @@ def floor(case: RestCase, T: float, noise_rad: float, rate_hz: float = 1000.0,
             math.degrees(kw * noise_rad / math.sqrt(n) / w_h))
 
 
+def plain_average_error_deg(case: RestCase, log: object, T: float) -> float:
+    """Heading error of the naive estimator (TRIAD of the plain means of W and omega in body
+    axes, no sway following): the sway's net turn over the window biases the rate mean."""
+    from .sensors import AngleLog
+    assert isinstance(log, AngleLog)
+    n = round(T * float(1.0 / (log.t[1] - log.t[0]))) + 1
+    w, W = invert(AngleLog(t=log.t[:n], beta=log.beta[:n], phi=log.phi[:n]))
+    f_L, w_L = references(case.lat_deg, case.lon_deg, case.az_deg)
+    up = f_L / np.linalg.norm(f_L)
+    M = triad(W.mean(axis=0), w.mean(axis=0), f_L, w_L)
+    traj = case.trajectory()
+    Mt = M_launch2body(*(np.asarray(a)[0] for a in traj.euler(np.array([float(log.t[n - 1])]))))
+    return (math.degrees(heading_of(M, up) - heading_of(Mt, up)) + 180.0) % 360.0 - 180.0
+
+
 def run(cases: list[str], windows: tuple[float, ...], seeds: int) -> str:
     rows = ["| case | noise (rad) | T (s) | status | level err (deg) | level sigma (deg) | "
             "level floor still / sway (deg) | azimuth err (deg) | azimuth sigma (deg) | "
@@ -86,6 +101,21 @@ def run(cases: list[str], windows: tuple[float, ...], seeds: int) -> str:
                     rows.append(f"| {name} | {noise:g} | {T:g} | {r.status} | {lev:.2e} | "
                                 f"{r.sigma_level_deg:.2e} | {fa:.1e} / {fg:.1e} {kind} | "
                                 f"{az} | {sz} | {fz:.3f} |")
+    sway = [n for n in cases if REST_CASES[n].sway]
+    if sway:
+        rows += ["", "Without following the sway (plain means of W and omega in body axes):", "",
+                 "| case | noise (rad) | T (s) | plain-average heading err (deg) | followed "
+                 "(deg) |", "|---|---|---|---|---|"]
+        for name in sway:
+            case = REST_CASES[name]
+            for noise in (0.0, NOISE_RAD):
+                log = rest_case_log(case, max(windows), noise_rad=noise)
+                for T in windows:
+                    r = align(log, case.lat_deg, case.lon_deg, case.az_deg, window_s=T)
+                    _, dh = errors_deg(case, r, r.window_s)
+                    followed = "-" if dh is None else f"{dh:+.3f}"
+                    rows.append(f"| {name} | {noise:g} | {T:g} | "
+                                f"{plain_average_error_deg(case, log, T):+.3f} | {followed} |")
     return "\n".join(rows) + "\n"
 
 

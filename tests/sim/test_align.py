@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from sim.align import align, heading_of, references
-from sim.align_bench import errors_deg, floor
+from sim.align_bench import errors_deg, floor, plain_average_error_deg
 from sim.params import Params
 from sim.rest import rest_body_inputs
 from sim.rest_scenarios import REST_CASES, RestCase, RestPose, exact_angles, rest_case_log
@@ -170,3 +170,4 @@ def test_sway_is_followed_not_refused() -> None:
     lev, dh = errors_deg(case, r, r.window_s)
     assert abs(dh) < 3 * r.sigma_azimuth_deg
     assert lev < 4 * r.sigma_level_deg
+    assert abs(plain_average_error_deg(case, log, r.window_s)) > 5 * r.sigma_azimuth_deg
