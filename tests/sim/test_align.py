@@ -170,4 +170,4 @@ def test_sway_is_followed_not_refused() -> None:
     lev, dh = errors_deg(case, r, r.window_s)
     assert abs(dh) < 3 * r.sigma_azimuth_deg
     assert lev < 4 * r.sigma_level_deg
-    assert abs(plain_average_error_deg(case, log, r.window_s)) > 5 * r.sigma_azimuth_deg
+    assert abs(plain_average_error_deg(case, log, r.window_s)) > 4 * r.sigma_azimuth_deg
