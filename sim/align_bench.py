@@ -29,10 +29,13 @@ def errors_deg(case: RestCase, r: AlignResult, t_end: float) -> tuple[float, flo
     Mt = M_launch2body(*(np.asarray(a)[0] for a in traj.euler(np.array([t_end]))))
     f_L, _ = references(case.lat_deg, case.lon_deg, case.az_deg)
     up = f_L / np.linalg.norm(f_L)
-    if r.M_end is None:
+    if r.level_pitch_deg is None or r.level_roll_deg is None:
         return float("nan"), None
-    Me = np.array(r.M_end)
-    lev = math.degrees(math.acos(float(np.clip((Me @ up) @ (Mt @ up), -1.0, 1.0))))
+    lp, lr = math.radians(r.level_pitch_deg), math.radians(r.level_roll_deg)
+    up_b = np.array([math.sin(lp), math.cos(lp) * math.cos(lr), -math.cos(lp) * math.sin(lr)])
+    lev = math.degrees(float(np.linalg.norm(np.cross(up_b, Mt @ up))))
+    if r.M_end is None:
+        return lev, None
     dh = (r.heading_deg - math.degrees(heading_of(Mt, up)) + 180.0) % 360.0 - 180.0
     return lev, dh
 
