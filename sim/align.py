@@ -41,7 +41,8 @@ BLOCK_TOL_MPS2 = 0.02                  # block mean off the window mean by more:
 ROTATION_TOL_RAD = math.radians(0.5)   # excursion against the Earth above this: `rotation`
 RATE_TOL_RADPS = 1.0e-5                # plus 5 sigma: the Earth-rate consistency tests
 
-REASONS = ("ok", "bad_input", "acceleration", "rotation", "rate")
+REASONS = ("ok", "bad_input", "acceleration", "rotation", "rate", "geometry")
+VERTICAL_X_SIN = 0.999                 # body X this close to the vertical: no heading of X
 
 
 # --------------------------------------------------------------------------------------------
@@ -396,6 +397,10 @@ def align(log: AngleLog, lat_deg: float, lon_deg: float, az_deg: float, alt_m: f
         var_lev = (kf**2 * (sig_a**2 / n + bq_a**2)) / g_plumb**2
     sigma_level = math.sqrt(float(np.mean(var_lev)))
     if heading_deg is not None:
+        if abs(float(up_b_end[0])) > VERTICAL_X_SIN or not math.isfinite(heading_deg):
+            return _refuse("geometry", "an external heading needs body X off the vertical "
+                           f"(|sin| {abs(float(up_b_end[0])):.4f} > {VERTICAL_X_SIN}) and finite",
+                           T, **diag)
         M_end = level_from_heading(up_b_end, up_L, math.radians(heading_deg))
         status, external = "ok", True
     else:

@@ -135,6 +135,16 @@ def test_external_heading_only_levels() -> None:
     assert _angle_deg(E) < 3 * r.sigma_level_deg
 
 
+def test_external_heading_refused_for_vertical_body_x() -> None:
+    """Body X along the plumb line (a rocket on the pad): a heading of X is undefined, so an
+    external heading is refused with a reason instead of a NaN attitude."""
+    case = RestCase("pad", 50.0, 36.25, 0.0, (90.19, 0.0, 0.0))
+    r = align(exact_angles(case, 1.0), 50.0, 36.25, 0.0, heading_deg=10.0, quantum_rad=0.0)
+    assert r.status == "refused" and r.reason == "geometry", r.line()
+    r = align(exact_angles(case, 1.0), 50.0, 36.25, 0.0, quantum_rad=0.0)
+    assert r.status == "ok" and np.all(np.isfinite(r.M_end))
+
+
 def _sim(traj: object, env: Env, T: float, rate: float, noise: float) -> object:
     err = SensorErrors(noise_rad=noise, seed=11) if noise else None
     return simulate(traj, Params(), T, rate_hz=rate, env=env, errors=err)  # type: ignore[arg-type]
