@@ -13,14 +13,15 @@ import shutil
 import subprocess
 import sys
 import sysconfig
+import tomllib
 from pathlib import Path
 
 import pytest
 
 ROOT = Path(__file__).resolve().parents[2]
 VERSION = (ROOT / "VERSION").read_text().strip()
-SCRIPTS = ["sins-gen", "sins-motion", "sins-accuracy", "sins-hil", "sins-logimport",
-           "sins-navout", "sins-plot"]
+# every console script pyproject.toml declares (the one list of them)
+SCRIPTS = sorted(tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]["scripts"])
 
 
 def run(cmd: list[str], **kw) -> subprocess.CompletedProcess:
