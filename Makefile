@@ -294,7 +294,7 @@ coverage: harden-deps  ## line and branch coverage of firmware/ by the unit test
 
 .SECONDARY:
 
-.PHONY: all help deps venv test unit pytest hil-test gen gen-check lint hil bench bench-hil accuracy clean \
+.PHONY: all help deps venv test unit pytest hil-test gen gen-check lint hil bench bench-hil accuracy calibrate clean \
         mcu mcu-deps mcu-test bench-mcu fuzz fuzz-smoke soak harden-deps sanitize static-analysis coverage
 
 all: $(HOST)/sins_replay $(HOST)/sins_replay_f32 $(HOST)/sins_replay_q $(HOST)/sins_node $(HOST)/sins_node_f32 $(HOST)/canplay  ## replay tools (double, float, fixed point) and CAN nodes
@@ -362,6 +362,11 @@ soak: venv all  ## fault-injection soak over SocketCAN at 1 kHz, SOAK_SECONDS (6
 
 accuracy: venv all  ## every scenario x model x build, rate/noise sweep: build/accuracy/{results.json,report.md,*.png}
 	$(PY) -m sim.accuracy
+
+# One instrument draw: table program (190 s of table time), calibration, the 30 s maneuver with
+# nominal, identified and true parameters. CALIB_FLAGS=--instrument-terms once the replay takes them.
+calibrate: venv $(HOST)/sins_replay  ## draw instruments, run the table program, calibrate, replay: build/calib/report.md
+	$(PY) -m sim.campaign --draws 1 --workers 1 --out $(BUILD)/calib --results draws.csv $(CALIB_FLAGS)
 
 bench: deps $(HOST)/sins_bench_f64 $(HOST)/sins_bench_f32  ## ns and instructions per step, each model and build
 	@tools/bench.sh $(HOST)

@@ -10,6 +10,7 @@ sim/calibrate.py: t, reference w, dw, f (body axes), then the raw angles.
 
 from __future__ import annotations
 
+import itertools
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -70,7 +71,7 @@ def _tilts() -> tuple[TableRun, float]:
              (c, d, d), (c, -d, 3 * d), (-c, d, -d), (-c, -d, -3 * d),
              (c, d, -3 * d), (-c, -d, d), (c, -d, -d), (-c, d, 3 * d)]
     steps, t = [], 2.0
-    for a, b in zip(poses[:-1], poses[1:], strict=True):
+    for a, b in itertools.pairwise(poses):
         steps.append((t, 1.0, tuple(float(y - x) for x, y in zip(a, b, strict=True))))
         t += 3.0
     return TableRun(steps=steps), t
