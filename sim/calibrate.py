@@ -257,7 +257,8 @@ def fit_instrument(runs: list[Run], n: int, p: Params) -> InstrumentFit:
             continue
         sigma = np.full(len(names), np.nan)
         sigma[free] = sig_th
-        corr = cov_u / np.sqrt(np.outer(np.diag(cov_u), np.diag(cov_u)))
+        with np.errstate(invalid="ignore", divide="ignore"):
+            corr = cov_u / np.sqrt(np.outer(np.diag(cov_u), np.diag(cov_u)))
         pairs = [(names_free[a], names_free[b], float(corr[a, b]))
                  for a in range(len(names_free)) for b in range(a + 1, len(names_free))
                  if abs(corr[a, b]) > 0.9]

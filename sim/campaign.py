@@ -63,12 +63,13 @@ def fold_scale(p: Params, t: InstrumentTerms) -> Params:
 
 def one_draw(seed: int, workdir: str, table_scale: float = 1.0, maneuver_s: float = 30.0,
              models: tuple[str, ...] = ("dynamic",), instrument_terms: bool = False,
-             binary: str | None = None) -> list[dict]:
+             binary: str | None = None, warmup_s: float = 1.0) -> list[dict]:
     """Table program -> calibration -> maneuver for one draw; one row per model and set."""
     t0 = time.perf_counter()
     p, terms = draw(seed)
     wd = Path(workdir) / f"draw{seed:05d}"
-    runs = write_runs(wd / "runs", p, terms, noise_rad=1e-6, seed=seed, scale=table_scale)
+    runs = write_runs(wd / "runs", p, terms, noise_rad=1e-6, seed=seed, scale=table_scale,
+                      warmup_s=warmup_s)
     t_table = time.perf_counter() - t0
     res = calibrate(runs)
     t_cal = time.perf_counter() - t0 - t_table
@@ -170,7 +171,7 @@ def run_draws(seeds: list[int], workdir: Path, scheduler: str | None, workers: i
         client = Client(scheduler)
     else:
         cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                               dashboard_address=None)
+                               dashboard_address=":0")
         client = Client(cluster)
     try:
         futs = [client.submit(one_draw, s, str(workdir), pure=False, **kw) for s in seeds]

@@ -131,14 +131,14 @@ def calib_csv(path: Path, traj: Trajectory, log: AngleLog, env: Env = TABLE_ENV)
 
 def write_runs(out_dir: Path, p: Params, terms: InstrumentTerms, noise_rad: float = 1e-6,
                seed: int = 1, rate_hz: float = 1000.0, scale: float = 1.0,
-               quantum_rad: float | None = 2.0**-18) -> list[Path]:
+               quantum_rad: float | None = 2.0**-18, warmup_s: float = 1.0) -> list[Path]:
     """Simulate the table program on one instrument set; one CSV per segment."""
     out_dir.mkdir(parents=True, exist_ok=True)
     paths = []
     for k, s in enumerate(program(scale)):
         err = instrument_errors(terms, noise_rad, seed + 7919 * k)
         log = simulate(s.run, p, s.duration_s, rate_hz=rate_hz, env=TABLE_ENV, errors=err,
-                       quantum_rad=quantum_rad)
+                       quantum_rad=quantum_rad, warmup_s=warmup_s)
         path = out_dir / f"{s.name}.csv"
         calib_csv(path, s.run, log)
         paths.append(path)

@@ -1,0 +1,137 @@
+"""sim.calibrate: identification on plant runs (sim.sensors' RK4, an independent implementation of
+eq. (1)-(2)) recovers the drawn parameters within its own 3 sigma; bad runs are refused by name."""
+
+from __future__ import annotations
+
+import subprocess
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from sim import calibrate as cal
+from sim.campaign import draw
+from sim.params import InstrumentTerms, Params, read_params
+from sim.sensors import simulate
+from sim.table import TABLE_ENV, TableRun, _multisine, calib_csv, instrument_errors
+from sim.truth import still
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def _rich_runs() -> list[tuple[str, TableRun, float]]:
+    """Two short runs exciting every term: rates about all axes at once, 1-15 Hz oscillation,
+    a tilted start (gravity along every input and cross axis as the body turns)."""
+    osc = _multisine(1.0, [1.0, 5.0, 15.0])
+    return [("rich_a", TableRun(e0=(0.3, 0.2, 0.1), rate=(1.5, 2.0, 2.5),
+                                harmonics=(osc, osc[::-1], osc)), 3.0),
+            ("rich_b", TableRun(e0=(-0.4, -0.3, 0.5), rate=(-2.5, 1.0, -1.5),
+                                harmonics=(osc[::-1], osc, osc)), 3.0)]
+
+
+@pytest.fixture(scope="module")
+def drawn(tmp_path_factory: pytest.TempPathFactory) -> tuple[Params, InstrumentTerms, list[Path]]:
+    d = tmp_path_factory.mktemp("calib")
+    p, terms = draw(11)
+    paths = []
+    for k, (name, run, dur) in enumerate(_rich_runs()):
+        log = simulate(run, p, dur, env=TABLE_ENV, errors=instrument_errors(terms, 1e-6, 5 + k),
+                       warmup_s=0.3)
+        calib_csv(d / f"{name}.csv", run, log)
+        paths.append(d / f"{name}.csv")
+    return p, terms, paths
+
+
+def _truth(p: Params, t: InstrumentTerms, n: int) -> np.ndarray:
+    i = n % 3
+    if n < 3:
+        return np.array([p.Q[i] / p.C[i], p.H[i] / p.C[i], p.B[i] / p.C[i], p.b[i] / p.C[i],
+                         t.gbias[i], t.gscale[i], *t.gmis[i]])
+    return np.array([p.m[i] * p.L[i] / p.ky[i], p.I[i] / p.ky[i], p.kd[i] / p.ky[i],
+                     t.abias[i], t.ascale[i], *t.amis[i]])
+
+
+def test_recovers_drawn_instruments_within_3_sigma(drawn) -> None:
+    p, terms, paths = drawn
+    res = cal.calibrate(paths)
+    nominal_off = []
+    for n, ft in enumerate(res.fits):
+        true = _truth(p, terms, n)
+        free = ~np.isnan(ft.sigma)
+        z = (ft.value - true)[free] / ft.sigma[free]
+        names = np.array(ft.names)[free]
+        assert np.all(np.abs(z) < 3.0), (ft.label, dict(zip(names, z, strict=True)))
+        # the essential ratios are always free, and far better than the +-3% draw
+        assert free[1] if n < 3 else free[0]
+        k = 1 if n < 3 else 0
+        nominal_off.append(abs(ft.value[k] / true[k] - 1))
+    assert max(nominal_off) < 1e-3
+
+
+def test_params_file_round_trip_and_replay_accepts_physical(drawn, tmp_path: Path) -> None:
+    _, _, paths = drawn
+    out = tmp_path / "id.params"
+    assert cal.main(["--out", str(out), *map(str, paths)]) == 0
+    p, t = read_params(out)
+    res = cal.calibrate(paths)
+    np.testing.assert_array_equal(p.H, res.params.H)
+    np.testing.assert_array_equal(t.gmis, res.terms.gmis)
+    assert (tmp_path / "id_residuals.png").stat().st_size > 0
+    assert "1-sigma" in (tmp_path / "id.params.md").read_text()
+    phys = tmp_path / "phys.params"
+    assert cal.main(["--out", str(phys), "--physical-only", *map(str, paths)]) == 0
+    assert "gbias" not in phys.read_text()
+    binary = ROOT / "build" / "host" / "sins_replay"
+    if binary.exists():  # today's replay accepts the physical-only file
+        csv = "t,beta_x,beta_y,beta_z,phi_x,phi_y,phi_z\n" + "".join(
+            f"{k / 1000:.3f},0,0,0,0,0,0\n" for k in range(20))
+        r = subprocess.run([str(binary), "--params", str(phys)], input=csv, text=True,
+                           capture_output=True, check=False)
+        assert r.returncode == 0, r.stderr
+
+
+def test_unexciting_run_refused_naming_file(tmp_path: Path) -> None:
+    path = tmp_path / "at_rest.csv"
+    calib_csv(path, still(), simulate(still(), Params(), 1.0, env=TABLE_ENV, warmup_s=0.2))
+    with pytest.raises(cal.CalibrationError, match=r"at_rest\.csv.*H/C is not determined"):
+        cal.calibrate([path])
+
+
+@pytest.mark.parametrize("mutate, what", [
+    (lambda lines: ["t,wx,wy", *lines[1:]], "header lacks"),
+    (lambda lines: [*lines[:5], lines[5].replace(lines[5].split(",")[3], "nan", 1), *lines[6:]],
+     "non-finite"),
+    (lambda lines: lines[:50] + lines[51:], "not a constant rate"),
+    (lambda lines: lines[:30], "rows, at least"),
+    (lambda lines: [*lines[:5], "0.1,x" + lines[5][lines[5].index(",", 2):], *lines[6:]],
+     "not numbers"),
+])
+def test_malformed_runs_refused_naming_file(drawn, tmp_path: Path, mutate, what: str) -> None:
+    lines = drawn[2][0].read_text().splitlines()
+    bad = tmp_path / "bad_run.csv"
+    bad.write_text("\n".join(mutate(lines)) + "\n")
+    with pytest.raises(cal.CalibrationError, match=rf"bad_run\.csv.*{what}"):
+        cal.calibrate([drawn[2][1], bad])
+    assert cal.main(["--out", str(tmp_path / "x.params"), str(bad)]) == 2
+
+
+def test_params_write_read_round_trip(tmp_path: Path) -> None:
+    p, t = draw(3)
+    path = tmp_path / "p.params"
+    p.write(path, t)
+    q, u = read_params(path)
+    for f in ("Q", "H", "C", "ky", "kd"):
+        np.testing.assert_array_equal(getattr(q, f), getattr(p, f))
+    np.testing.assert_array_equal(u.amis, t.amis)
+    np.testing.assert_array_equal(u.gscale, t.gscale)
+    path.write_text("gbias4 = 1\n")
+    with pytest.raises(ValueError, match="unknown key"):
+        read_params(path)
+
+
+def test_cli_help_and_version() -> None:
+    for mod in ("sim.calibrate", "sim.campaign"):
+        for flag in ("--help", "--version"):
+            r = subprocess.run([str(ROOT / ".venv" / "bin" / "python"), "-m", mod, flag],
+                               cwd=ROOT, capture_output=True, text=True, check=False)
+            assert r.returncode == 0 and r.stdout.strip(), (mod, flag, r.stderr)
