@@ -9,6 +9,7 @@ import numpy as np
 
 from .params import Params
 from .sensors import AngleLog, SensorErrors, simulate
+from .table import _tilts
 from .truth import Ascent, Env, Trajectory, cruise, maneuver_default, still, vibration
 
 
@@ -42,6 +43,9 @@ SCENARIOS: dict[str, Scenario] = {s.name: s for s in [
              "rotation (the soak's vehicle: it stays within the DBC's position range)"),
     Scenario("vibration", 30.0, 1000.0, Env(gravity="flat", rotation=False), vibration,
              "5-20 Hz angular (10 Hz cone) and linear vibration with sculling content"),
+    Scenario("table", 41.0, 1000.0, Env(gravity="flat", rotation=False), lambda: _tilts()[0],
+             "calibration table: 14 static tilts with smooth moves (the whole program, 13 runs "
+             "of spins, pairs, 0.5-20 Hz oscillations and tilts: sim/table.py, make calibrate)"),
 ]}
 
 
