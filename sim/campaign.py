@@ -25,14 +25,14 @@ from . import __version__
 from .api import replay, replay_binary
 from .calibrate import calibrate, plot_residuals, report_md
 from .evaluate import errors
-from .params import InstrumentTerms, Params
-from .sensors import simulate
+from .params import AX_GIMBAL, InstrumentTerms, Params
+from .sensors import AngleLog, simulate
 from .table import instrument_errors, write_runs
 from .truth import Env, maneuver_default
 
 QUANTUM_RAD = 2.0**-18
 PHYS = ("Q", "H", "C", "B", "b", "m", "L", "ky", "I", "kd")
-SETS = ("nominal", "identified", "true")
+SETS = ("nominal", "identified", "true", "identified_pickoff", "true_pickoff")
 
 
 def draw(seed: int, tol: float = 0.03, offset_quanta: float = 20.0, mis_rad: float = 1e-3,
@@ -61,6 +61,16 @@ def fold_scale(p: Params, t: InstrumentTerms) -> Params:
     return q
 
 
+def correct_pickoff(log: AngleLog, t: InstrumentTerms) -> AngleLog:
+    """x = (y - bias) / (1 + scale) per instrument, as the core will (docs/calibration.md)."""
+    beta, phi = log.beta.copy(), log.phi.copy()
+    for i in range(3):
+        g = AX_GIMBAL[i]
+        beta[:, g] = (beta[:, g] - t.gbias[i]) / (1 + t.gscale[i])
+        phi[:, g] = (phi[:, g] - t.abias[i]) / (1 + t.ascale[i])
+    return AngleLog(t=log.t, beta=beta, phi=phi)
+
+
 def one_draw(seed: int, workdir: str, table_scale: float = 1.0, maneuver_s: float = 30.0,
              models: tuple[str, ...] = ("dynamic",), instrument_terms: bool = False,
              binary: str | None = None, warmup_s: float = 1.0) -> list[dict]:
@@ -79,14 +89,17 @@ def one_draw(seed: int, workdir: str, table_scale: float = 1.0, maneuver_s: floa
     traj = maneuver_default()
     log = simulate(traj, p, maneuver_s, env=env, errors=instrument_errors(terms, 1e-6, seed + 3))
     true_p = p if instrument_terms else fold_scale(p, terms)
-    sets = {"nominal": (Params(), None), "true": (true_p, terms),
-            "identified": (res.params if instrument_terms else res.params_folded, res.terms)}
+    sets = {"nominal": (Params(), None, log), "true": (true_p, terms, log),
+            "identified": (res.params if instrument_terms else res.params_folded, res.terms, log)}
+    if not instrument_terms:  # what the pickoff terms will give: applied to the log in Python
+        sets["identified_pickoff"] = (res.params, None, correct_pickoff(log, res.terms))
+        sets["true_pickoff"] = (p, None, correct_pickoff(log, terms))
     rows = []
-    for name, (pp, tt) in sets.items():
+    for name, (pp, tt, lg) in sets.items():
         path = wd / f"{name}.params"
         pp.write(path, tt, instrument_terms=instrument_terms)
         for model in models:
-            sol = replay(log, traj, env, model=model, extra=["--params", str(path)],
+            sol = replay(lg, traj, env, model=model, extra=["--params", str(path)],
                          binary=Path(binary) if binary else None)
             e = errors(sol, traj, env)
             rows.append({"seed": seed, "model": model, "set": name,

@@ -21,7 +21,7 @@ def test_tiny_campaign_on_local_cluster(tmp_path: Path) -> None:
     assert all(np.isfinite(r["pos_err_m"]) and r["t_draw_s"] > 0 for r in rows)
     assert (tmp_path / "work" / "draw00007" / "calibration.md").exists()
     table = campaign.summarize(rows)
-    assert sum("| dynamic |" in line for line in table) == 3
+    assert sum("| dynamic |" in line for line in table) == len(campaign.SETS)
     campaign.write_table(rows, tmp_path / "r.parquet")
     campaign.write_table(rows, tmp_path / "r.csv")
     import pyarrow.parquet as pq
@@ -37,3 +37,21 @@ def test_draw_respects_tolerances() -> None:
         assert np.all(np.abs(getattr(p, f) / getattr(nominal, f) - 1) <= 0.03)
     assert np.all(np.abs(np.concatenate([t.gbias, t.abias])) <= 20 * 2.0**-18)
     assert np.any(t.gmis != 0)
+
+
+def test_correct_pickoff_inverts_the_plant_pickoff() -> None:
+    """The plant applies (1 + scale) x + bias (sim/sensors.py); correct_pickoff undoes it."""
+    from sim.sensors import simulate
+    from sim.table import TABLE_ENV, TableRun, instrument_errors
+    run = TableRun(e0=(0.3, 0.2, 0.1), rate=(1.0, -2.0, 1.5))
+    _, t = campaign.draw(9)
+    t.gmis[:] = 0.0
+    t.amis[:] = 0.0
+    p = campaign.Params()
+    clean = simulate(run, p, 0.2, env=TABLE_ENV, quantum_rad=None, warmup_s=0.2)
+    raw = simulate(run, p, 0.2, env=TABLE_ENV, quantum_rad=None, warmup_s=0.2,
+                   errors=instrument_errors(t, 0.0, 1))
+    assert np.abs(raw.beta - clean.beta).max() > 1e-5  # the terms do act
+    fixed = campaign.correct_pickoff(raw, t)
+    np.testing.assert_allclose(fixed.beta, clean.beta, rtol=0, atol=1e-15)
+    np.testing.assert_allclose(fixed.phi, clean.phi, rtol=0, atol=1e-15)
