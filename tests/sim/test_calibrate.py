@@ -135,3 +135,19 @@ def test_cli_help_and_version() -> None:
             r = subprocess.run([str(ROOT / ".venv" / "bin" / "python"), "-m", mod, flag],
                                cwd=ROOT, capture_output=True, text=True, check=False)
             assert r.returncode == 0 and r.stdout.strip(), (mod, flag, r.stderr)
+
+
+def test_kernel_derivatives_are_exact_on_polynomials() -> None:
+    """g' * x = g * x' and g'' * x = g * x'' (integration by parts) on the sampled kernel: the
+    moments sum(g) = 1, sum(g') = sum(g'') = 0, sum(g' s) = 1, sum(g'' s^2) = 2 at s = t + k h.
+    A kernel truncated at 5 sigma (the first version) gave sum(g'') = -0.12 s^-2: every
+    accelerometer ratio came out 1.5e-4 low (13 sigma)."""
+    for h in (1e-3, 2.5e-4):
+        K = cal._kernels(h)
+        half = (K.shape[1] - 1) // 2
+        s = np.arange(-half, half + 1) * h
+        scale = 1.0 / cal.SIGMA_S**2
+        assert abs(K[0].sum() - 1.0) < 1e-12
+        assert abs(K[1].sum()) < 1e-9 / cal.SIGMA_S and abs(K[2].sum()) < 1e-9 * scale
+        assert abs(K[1] @ s - 1.0) < 1e-9 and abs(K[2] @ s) < 1e-9 / cal.SIGMA_S
+        assert abs(K[2] @ (s * s) - 2.0) < 1e-9
