@@ -208,7 +208,8 @@ def main(argv: list[str] | None = None) -> int:
                                  epilog="docs/calibration.md: method, figures, clusters")
     ap.add_argument("--draws", type=int, default=100, help="instrument draws (default 100)")
     ap.add_argument("--seed", type=int, default=1, help="first draw's seed")
-    ap.add_argument("--models", default="dynamic", help="comma list of linear,static,dynamic")
+    ap.add_argument("--models", default="linear,static,dynamic",
+                    help="comma list of linear,static,dynamic (default all three)")
     ap.add_argument("--scheduler", help="tcp://HOST:PORT of a running Dask scheduler "
                     "(default: a LocalCluster on this machine)")
     ap.add_argument("--workers", type=int, default=2, help="LocalCluster workers (default 2)")

@@ -20,7 +20,7 @@ import pytest
 ROOT = Path(__file__).resolve().parents[2]
 VERSION = (ROOT / "VERSION").read_text().strip()
 SCRIPTS = ["sins-gen", "sins-motion", "sins-accuracy", "sins-hil", "sins-logimport",
-           "sins-navout", "sins-plot"]
+           "sins-navout", "sins-plot", "sins-calibrate", "sins-campaign"]
 
 
 def run(cmd: list[str], **kw) -> subprocess.CompletedProcess:
