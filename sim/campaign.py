@@ -164,11 +164,14 @@ def plot(rows: list[dict], path: Path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     fig, ax = plt.subplots(figsize=(7, 4))
+    model = "dynamic" if any(r["model"] == "dynamic" for r in rows) else rows[0]["model"]
     for s in SETS:
-        pe = [r["pos_err_m"] for r in rows if r["set"] == s]
+        pe = [r["pos_err_m"] for r in rows if r["set"] == s and r["model"] == model]
+        if not pe:
+            continue
         ax.plot(sorted(pe), np.linspace(0, 1, len(pe)), marker=".", label=s)
     ax.set_xscale("log")
-    ax.set_xlabel("position error at the end of the maneuver (m)")
+    ax.set_xlabel(f"position error at the end of the maneuver (m), {model} model")
     ax.set_ylabel("fraction of draws")
     ax.legend()
     fig.tight_layout()
