@@ -332,7 +332,11 @@ def report_md(res: Result, plot: Path | None = None) -> str:
             "(cross rate times angle, cos x): where the data do not separate them the scale is "
             "fixed at 0 and H/C carries (1 + scale) H/C. The physical-only params file (for a "
             "replay without the instrument keys) folds the identified scale into Q/C, H/C and "
-            "mL/ky the same way, which is what an uncorrected pickoff needs to first order."]
+            "mL/ky the same way, which is what an uncorrected pickoff needs to first order.", "",
+            "The 1-sigma values are statistical. On quantised data with long constant stretches "
+            "(constant-rate spins, dwells) the quantiser adds a systematic error to the offsets "
+            "and misalignment that they do not include (docs/calibration.md: a few % of a "
+            "quantum)."]
     if plot is not None:
         out += ["", f"![residuals]({plot.name})"]
     return "\n".join(out) + "\n"
