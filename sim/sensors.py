@@ -12,6 +12,10 @@ the torque reduced by Qco once it exceeds it; outside the band the friction is -
 step whose Euler prediction takes the velocity through zero where static friction can hold ends
 stuck: the band alone lets RK4 stages straddle zero and the element creep (Qco/J h is far wider
 than any useful band).
+
+The RK4 runs in C (sim/_rk4.c via sim/_rk4.py, bit-identical to integrate_instrument_py, the
+Python reference kept here); the integrated angles are cached in build/cache/ keyed on all their
+inputs and the plant's source (sim/cache.py).
 """
 
 from __future__ import annotations
@@ -22,6 +26,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.spatial.transform import Rotation
 
+from . import _rk4, cache
 from .params import AX_CR, AX_GIMBAL, AX_IN, Params
 from .truth import Env, Trajectory, body_inputs
 
@@ -63,7 +68,7 @@ NOISE_ON = SensorErrors(noise_rad=1e-5)
 def _forcing(p: Params, w: np.ndarray, dw: np.ndarray, f: np.ndarray,
              errors: SensorErrors | None) -> list[tuple]:
     """Per instrument (gyros 1-3, accelerometers 1-3): (J, c, k, Qco, Qv, Hv, A, Bc, P, Qq, R),
-    F = -Qv (A s c - Bc c2) - Hv (P s + Qq c) - R, as Python lists over time."""
+    F = -Qv (A s c - Bc c2) - Hv (P s + Qq c) - R, as float64 arrays over time."""
     mis = errors.drawn()["misalign"] if errors and errors.misalign_rad else None
     out = []
     for n in range(6):
@@ -73,13 +78,13 @@ def _forcing(p: Params, w: np.ndarray, dw: np.ndarray, f: np.ndarray,
         dg = dwv[:, AX_GIMBAL[i]]
         if n < 3:
             wi, wc = wv[:, AX_IN[i]], wv[:, AX_CR[i]]
-            out.append((p.B[i], p.b[i], p.C[i], 0.0, p.Q[i], p.H[i], (wi * wi - wc * wc).tolist(),
-                        (wi * wc).tolist(), wc.tolist(), wi.tolist(), (p.B[i] * dg).tolist()))
+            out.append((p.B[i], p.b[i], p.C[i], 0.0, p.Q[i], p.H[i], wi * wi - wc * wc,
+                        wi * wc, wc, wi, p.B[i] * dg))
         else:
             fi, fc = fv[:, AX_IN[i]], fv[:, AX_CR[i]]
-            zeros = [0.0] * len(fi)
+            zeros = np.zeros(len(fi))
             out.append((p.I[i], p.kd[i], p.ky[i], p.Qco[i], 0.0, p.m[i] * p.L[i], zeros, zeros,
-                        fc.tolist(), fi.tolist(), (p.I[i] * dg).tolist()))
+                        fc, fi, p.I[i] * dg))
     return out
 
 
@@ -87,8 +92,23 @@ def integrate_instrument(coef: tuple, h: float, n_steps: int, every: int,
                          x0: float | None = None, v0: float = 0.0) -> list[float]:
     """RK4 of one instrument over n_steps sub-steps (forcing given at every half step); returns x
     at every `every`-th step, starting with the initial value: x0, v0 if given, else the static
-    balance at rest."""
-    J, c, k, qco, Qv, Hv, A, Bc, P, Qq, R = coef
+    balance at rest. In C when it can be built (bit-identical), else integrate_instrument_py."""
+    return _integrate(coef, h, n_steps, every, x0, v0).tolist()
+
+
+def _integrate(coef: tuple, h: float, n_steps: int, every: int, x0: float | None = None,
+               v0: float = 0.0) -> np.ndarray:
+    lib = _rk4.load()
+    if lib is None:
+        return np.array(integrate_instrument_py(coef, h, n_steps, every, x0, v0))
+    return _rk4.integrate(lib, coef, h, n_steps, every, x0, v0)
+
+
+def integrate_instrument_py(coef: tuple, h: float, n_steps: int, every: int,
+                            x0: float | None = None, v0: float = 0.0) -> list[float]:
+    """The Python reference of integrate_instrument (the C version must agree bit for bit)."""
+    J, c, k, qco, Qv, Hv, *forcing = coef
+    A, Bc, P, Qq, R = (f.tolist() if isinstance(f, np.ndarray) else f for f in forcing)
     sin, cos = math.sin, math.cos
 
     def torque(x: float, v: float, j: int) -> float:
@@ -153,12 +173,27 @@ def simulate(traj: Trajectory, p: Params, duration_s: float, rate_hz: float = 10
     n_warm = round(warmup_s * rate_hz) * substeps
     n_samples = round(duration_s * rate_hz) + 1
     n_steps = n_warm + (n_samples - 1) * substeps
-    t_half = -n_warm * h + 0.5 * h * np.arange(2 * n_steps + 1)
-    w, dw, f = body_inputs(traj, t_half, env)
-    coefs = _forcing(p, w, dw, f, errors)
-    del w, dw, f
-    xs = np.array([integrate_instrument(cf, h, n_steps, substeps) for cf in coefs]).T
-    xs = xs[n_warm // substeps:]
+
+    def integrate() -> dict[str, np.ndarray]:
+        t_half = -n_warm * h + 0.5 * h * np.arange(2 * n_steps + 1)
+        w, dw, f = body_inputs(traj, t_half, env)
+        coefs = _forcing(p, w, dw, f, errors)
+        del w, dw, f
+        xs = np.array([_integrate(cf, h, n_steps, substeps) for cf in coefs]).T
+        return {"xs": xs[n_warm // substeps:]}
+
+    # Bias, scale, noise and quantum act on the sampled angle below: only the misalignment
+    # enters the dynamics, so only it is part of the key (and the noise generator's state, which
+    # each call advances, stays out of the cache).
+    mis = errors.drawn()["misalign"] if errors and errors.misalign_rad else None
+    try:
+        k = cache.key(traj=traj, params=p, duration_s=duration_s, rate_hz=rate_hz,
+                      substeps=substeps, warmup_s=warmup_s, env=env, misalign=mis,
+                      n_steps=n_steps)
+    except ValueError:
+        xs = integrate()["xs"]  # an input the cache cannot key on (a trajectory from outside)
+    else:
+        xs = cache.cached_arrays(k, integrate)["xs"]
     if errors is not None:
         d = errors.drawn()
         xs = (1.0 + d["scale"]) * xs + d["bias"]
