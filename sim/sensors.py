@@ -30,6 +30,10 @@ from . import _rk4, cache
 from .params import AX_CR, AX_GIMBAL, AX_IN, Params
 from .truth import Env, Trajectory, body_inputs
 
+# The forcing is evaluated in blocks of this many half steps: cache-sized numpy temporaries,
+# 2.5x less CPU than one pass over the soak's 12 million half steps (tools/bench/plant_bench.py).
+FORCING_BLOCK = 16384
+
 QUANTUM_RAD = 2.0**-18
 V_STICK_RADPS = 1e-6  # Karnopp's stick band
 
@@ -86,6 +90,27 @@ def _forcing(p: Params, w: np.ndarray, dw: np.ndarray, f: np.ndarray,
             out.append((p.I[i], p.kd[i], p.ky[i], p.Qco[i], 0.0, p.m[i] * p.L[i], zeros, zeros,
                         fc, fi, p.I[i] * dg))
     return out
+
+
+def _blockwise(traj: Trajectory, env: Env) -> bool:
+    """True when body_inputs is elementwise in time, so that blocks give the very same values:
+    the base class's velocity and position integrate over the whole time grid (quadrature with
+    the requested times as knots), so a trajectory that needs them is taken in one pass."""
+    needs_r = env.gravity != "flat" or env.rotation
+    cls = type(traj)
+    return not ((needs_r and cls.position_launch is Trajectory.position_launch)
+                or (env.rotation and cls.velocity_launch is Trajectory.velocity_launch))
+
+
+def forcing(traj: Trajectory, p: Params, t_half: np.ndarray, env: Env,
+            errors: SensorErrors | None, block: int = FORCING_BLOCK) -> list[tuple]:
+    """_forcing of body_inputs over t_half, in blocks where that gives the same values."""
+    if not _blockwise(traj, env) or t_half.size <= block:
+        return _forcing(p, *body_inputs(traj, t_half, env), errors)
+    parts = [_forcing(p, *body_inputs(traj, t_half[a:a + block], env), errors)
+             for a in range(0, t_half.size, block)]
+    return [tuple(cf[:6]) + tuple(np.concatenate([pt[n][q] for pt in parts]) for q in range(6, 11))
+            for n, cf in enumerate(parts[0])]
 
 
 def integrate_instrument(coef: tuple, h: float, n_steps: int, every: int,
@@ -176,9 +201,7 @@ def simulate(traj: Trajectory, p: Params, duration_s: float, rate_hz: float = 10
 
     def integrate() -> dict[str, np.ndarray]:
         t_half = -n_warm * h + 0.5 * h * np.arange(2 * n_steps + 1)
-        w, dw, f = body_inputs(traj, t_half, env)
-        coefs = _forcing(p, w, dw, f, errors)
-        del w, dw, f
+        coefs = forcing(traj, p, t_half, env, errors)
         xs = np.array([_integrate(cf, h, n_steps, substeps) for cf in coefs]).T
         return {"xs": xs[n_warm // substeps:]}
 

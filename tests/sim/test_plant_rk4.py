@@ -181,3 +181,26 @@ def test_a_damaged_entry_is_recomputed(tmp_path: Path) -> None:
     got = cache.cached_arrays(k, lambda: {"a": np.ones(3)})
     assert np.array_equal(got["a"], np.ones(3))
     assert np.array_equal(cache.cached_arrays(k, lambda: {"a": np.zeros(3)})["a"], np.ones(3))
+
+
+def _forcing_cases() -> list[tuple[str, object, object]]:
+    from sim import motion
+    from sim.truth import Env
+    m = motion.load(Path(__file__).resolve().parents[2] / "examples" / "motion.yaml")
+    cases = [(name, sc.make(), sc.env) for name, sc in SCENARIOS.items() if sc.make is not None]
+    return [*cases, ("motion.yaml", m.trajectory, m.env), ("motion.yaml flat", m.trajectory, Env())]
+
+
+@pytest.mark.parametrize("case", _forcing_cases(), ids=lambda c: c[0])
+def test_blockwise_forcing_equals_one_pass(case: tuple) -> None:
+    """The forcing in blocks (odd-sized, so that block edges fall everywhere) is bit-identical to
+    one body_inputs over all times, misalignment included; trajectories whose truth integrates
+    over the whole grid are taken in one pass."""
+    _, traj, env = case
+    h, n = 1e-4, 3000
+    t_half = -0.3 + 0.5 * h * np.arange(2 * n + 1)
+    errs = SensorErrors(misalign_rad=1e-3, seed=7)
+    one = sensors._forcing(Params(), *body_inputs(traj, t_half, env), errs)
+    blocks = sensors.forcing(traj, Params(), t_half, env, errs, block=777)
+    for a, b in zip(one, blocks, strict=True):
+        assert all(np.array_equal(np.asarray(x), np.asarray(y)) for x, y in zip(a, b, strict=True))
