@@ -80,6 +80,12 @@ $(HOST)/test_node_busload_%: $(HOST)/obj_%/tests/unit/node/test_node_busload.o $
 
 $(HOST)/sins_bench_%: $(HOST)/obj_%/tools/bench/sins_bench.o $(HOST)/libsins_%.a
 	$(CC) $^ -lm -o $@
+# The fixed-point core on the same samples (sins_q_step): tools/bench/sins_bench.c -DSINS_BENCH_Q.
+$(HOST)/obj_f64/tools/bench/sins_bench_q.o: tools/bench/sins_bench.c | $(HOST)/obj_f64
+	@mkdir -p $(dir $@)
+	$(CC) $(CFLAGS_CORE) -DSINS_REAL_FLOAT=0 -DSINS_BENCH_Q $(DEPFLAGS) -c $< -o $@
+$(HOST)/sins_bench_q: $(HOST)/obj_f64/tools/bench/sins_bench_q.o $(HOST)/libsins_q.a $(HOST)/libsins_f64.a
+	$(CC) $^ -lm -o $@
 
 # Shared double build of the core, for the Python tests that put it beside outside libraries.
 $(HOST)/libsins_f64.so: $(NAV_SRC) $(NAV_HDR)
@@ -363,7 +369,7 @@ soak: venv all  ## fault-injection soak over SocketCAN at 1 kHz, SOAK_SECONDS (6
 accuracy: venv all  ## every scenario x model x build, rate/noise sweep: build/accuracy/{results.json,report.md,*.png}
 	$(PY) -m sim.accuracy
 
-bench: deps $(HOST)/sins_bench_f64 $(HOST)/sins_bench_f32  ## ns and instructions per step, each model and build
+bench: deps $(HOST)/sins_bench_f64 $(HOST)/sins_bench_f32 $(HOST)/sins_bench_q all  ## ns and instructions per step, steps/s, replay samples/s, each model and build
 	@tools/bench.sh $(HOST)
 
 clean:  ## remove build outputs (keeps .venv)

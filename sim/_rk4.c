@@ -44,14 +44,17 @@ static double acc(const element_t *e, double x, double v, long j)
 
 long plant_rk4(const double *par, const double *A, const double *Bc, const double *P,
                const double *Qq, const double *R, long n_forcing, double h, long n_steps,
-               long every, int has_x0, double x0, double v0, double *out, long n_out);
+               long every, int has_x0, double x0, double v0, double *out, long n_out,
+               double *xv_end);
 
 /* par = (J, c, k, Qco, Qv, Hv); A..R have n_forcing >= 2 n_steps + 1 entries; out receives x
- * at step 0 and at every `every`-th step (n_out >= 1 + n_steps / every). Returns the number
- * of values written, or -1 when the sizes do not fit. */
+ * at step 0 and at every `every`-th step (n_out >= 1 + n_steps / every); xv_end (if not NULL)
+ * the final x and x', to go on from there in the next block. Returns the number of values
+ * written, or -1 when the sizes do not fit. */
 long plant_rk4(const double *par, const double *A, const double *Bc, const double *P,
                const double *Qq, const double *R, long n_forcing, double h, long n_steps,
-               long every, int has_x0, double x0, double v0, double *out, long n_out)
+               long every, int has_x0, double x0, double v0, double *out, long n_out,
+               double *xv_end)
 {
     if (n_steps < 0 || every < 1 || n_forcing < 2 * n_steps + 1 || n_out < 1 + n_steps / every) {
         return -1;
@@ -97,6 +100,10 @@ long plant_rk4(const double *par, const double *A, const double *Bc, const doubl
         if (sample) {
             out[m++] = x;
         }
+    }
+    if (xv_end != NULL) {
+        xv_end[0] = x;
+        xv_end[1] = v;
     }
     return m;
 }

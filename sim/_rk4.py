@@ -67,7 +67,7 @@ def load() -> ctypes.CDLL | None:
             f.restype = ctypes.c_long
             f.argtypes = [_dp, _dp, _dp, _dp, _dp, _dp, ctypes.c_long, ctypes.c_double,
                           ctypes.c_long, ctypes.c_long, ctypes.c_int, ctypes.c_double,
-                          ctypes.c_double, _dp, ctypes.c_long]
+                          ctypes.c_double, _dp, ctypes.c_long, _dp]
             _LIB.append(lib)
         except OSError as e:
             warnings.warn(f"plant RK4 in Python (slow): {e}", RuntimeWarning, stacklevel=2)
@@ -85,6 +85,12 @@ def _arr(a: object, n: int) -> np.ndarray:
 def integrate(lib: ctypes.CDLL, coef: tuple, h: float, n_steps: int, every: int,
               x0: float | None, v0: float) -> np.ndarray:
     """plant_rk4 on one instrument's coefficients (sim/sensors.py integrate_instrument)."""
+    return integrate_state(lib, coef, h, n_steps, every, x0, v0)[0]
+
+
+def integrate_state(lib: ctypes.CDLL, coef: tuple, h: float, n_steps: int, every: int,
+                    x0: float | None, v0: float) -> tuple[np.ndarray, float, float]:
+    """As integrate, and the final x, x' (to continue in the next block of forcing)."""
     J, c, k, qco, Qv, Hv, *forcing = coef
     if n_steps < 0 or every < 1:
         raise ValueError(f"n_steps {n_steps} must be >= 0 and every {every} >= 1")
@@ -92,10 +98,11 @@ def integrate(lib: ctypes.CDLL, coef: tuple, h: float, n_steps: int, every: int,
     A, Bc, P, Qq, R = (_arr(f, n_f) for f in forcing)
     par = np.array([J, c, k, qco, Qv, Hv], dtype=np.float64)
     out = np.empty(1 + n_steps // every)
+    xv = np.empty(2)
     ptr = [a.ctypes.data_as(_dp) for a in (par, A, Bc, P, Qq, R)]
     m = lib.plant_rk4(*ptr, n_f, h, n_steps, every, int(x0 is not None),
                       0.0 if x0 is None else float(x0), float(v0), out.ctypes.data_as(_dp),
-                      out.size)
+                      out.size, xv.ctypes.data_as(_dp))
     if m != out.size:
         raise ValueError(f"plant_rk4 refused its arguments ({m})")
-    return out
+    return out, float(xv[0]), float(xv[1])

@@ -184,6 +184,33 @@ def integrate_instrument_py(coef: tuple, h: float, n_steps: int, every: int,
     return out
 
 
+def _integrate_all(traj: Trajectory, p: Params, env: Env, errors: SensorErrors | None, h: float,
+                   n_warm: int, n_steps: int, every: int) -> np.ndarray:
+    """x of the six instruments at every `every`-th sub-step from -n_warm h, shape (.., 6).
+
+    With the C integrator and an elementwise truth, forcing and integration go block by block
+    (FORCING_BLOCK half steps; the state x, x' carried from block to block, blocks a whole
+    number of samples long): bit-identical to one pass, with cache-sized temporaries instead of
+    gigabytes of forcing for the soak."""
+    t0 = -n_warm * h
+    lib = _rk4.load()
+    if lib is None or not _blockwise(traj, env):
+        t_half = t0 + 0.5 * h * np.arange(2 * n_steps + 1)
+        coefs = forcing(traj, p, t_half, env, errors)
+        return np.array([_integrate(cf, h, n_steps, every) for cf in coefs]).T
+    block = every * max(1, FORCING_BLOCK // (2 * every))  # sub-steps per block
+    outs: list[list[np.ndarray]] = [[] for _ in range(6)]
+    state: list[tuple[float | None, float]] = [(None, 0.0)] * 6
+    for s0 in range(0, max(n_steps, 1), block):
+        nb = min(block, n_steps - s0)
+        t_half = t0 + 0.5 * h * np.arange(2 * s0, 2 * (s0 + nb) + 1)
+        for n, cf in enumerate(_forcing(p, *body_inputs(traj, t_half, env), errors)):
+            out, x, v = _rk4.integrate_state(lib, cf, h, nb, every, *state[n])
+            outs[n].append(out if s0 == 0 else out[1:])
+            state[n] = (x, v)
+    return np.array([np.concatenate(o) for o in outs]).T
+
+
 def simulate(traj: Trajectory, p: Params, duration_s: float, rate_hz: float = 1000.0,
              substeps: int = 10, warmup_s: float = 1.0, quantum_rad: float | None = QUANTUM_RAD,
              env: Env | None = None, errors: SensorErrors | None = None) -> AngleLog:
@@ -200,9 +227,7 @@ def simulate(traj: Trajectory, p: Params, duration_s: float, rate_hz: float = 10
     n_steps = n_warm + (n_samples - 1) * substeps
 
     def integrate() -> dict[str, np.ndarray]:
-        t_half = -n_warm * h + 0.5 * h * np.arange(2 * n_steps + 1)
-        coefs = forcing(traj, p, t_half, env, errors)
-        xs = np.array([_integrate(cf, h, n_steps, substeps) for cf in coefs]).T
+        xs = _integrate_all(traj, p, env, errors, h, n_warm, n_steps, substeps)
         return {"xs": xs[n_warm // substeps:]}
 
     # Bias, scale, noise and quantum act on the sampled angle below: only the misalignment

@@ -74,7 +74,8 @@ def test_c_rk4_refuses_a_short_forcing() -> None:
 
 
 def test_simulate_matches_the_python_plant(monkeypatch: pytest.MonkeyPatch) -> None:
-    """The whole simulate() with errors and quantisation, C against Python, uncached."""
+    """The whole simulate() with friction, errors and quantisation, C against Python, uncached:
+    the C path goes in blocks of forcing (12000 sub-steps here: two blocks), Python in one."""
     monkeypatch.setenv("SINS_PLANT_CACHE", "0")
     p = Params()
     p.Qco = np.array([1e-4, 1e-4, 1e-4])
@@ -87,13 +88,13 @@ def test_simulate_matches_the_python_plant(monkeypatch: pytest.MonkeyPatch) -> N
 
 def _count_integrations(monkeypatch: pytest.MonkeyPatch) -> list[int]:
     calls = [0]
-    real = sensors._integrate
+    real = sensors._integrate_all
 
     def counting(*a: object, **k: object) -> np.ndarray:
         calls[0] += 1
         return real(*a, **k)
 
-    monkeypatch.setattr(sensors, "_integrate", counting)
+    monkeypatch.setattr(sensors, "_integrate_all", counting)
     return calls
 
 
@@ -102,9 +103,9 @@ def test_cache_hit_gives_the_same_angles_without_integrating(
     calls = _count_integrations(monkeypatch)
     errs = dict(noise_rad=1e-5, bias_rad=1e-5, misalign_rad=1e-4, seed=3)
     first = simulate(maneuver_default(), Params(), 0.2, errors=SensorErrors(**errs))
-    assert calls[0] == 6
+    assert calls[0] == 1
     again = simulate(maneuver_default(), Params(), 0.2, errors=SensorErrors(**errs))
-    assert calls[0] == 6  # a hit: nothing integrated
+    assert calls[0] == 1  # a hit: nothing integrated
     assert np.array_equal(first.beta, again.beta) and np.array_equal(first.phi, again.phi)
     # the noise is drawn after the cache: one errors object gives fresh noise on each call,
     # exactly as without the cache
@@ -153,7 +154,7 @@ def test_cache_refuses_a_trajectory_it_cannot_hash(monkeypatch: pytest.MonkeyPat
     calls = _count_integrations(monkeypatch)
     simulate(Outside([], [], [], ([], [], [])), Params(), 0.05)
     simulate(Outside([], [], [], ([], [], [])), Params(), 0.05)
-    assert calls[0] == 12
+    assert calls[0] == 2
 
 
 def _writer(args: tuple[str, str, int]) -> bool:
