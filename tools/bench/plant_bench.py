@@ -45,28 +45,33 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     os.environ["SINS_PLANT_CACHE"] = "0"
 
-    def run(dur: float, py: bool) -> tuple[float, float, float, float]:
-        """(wall, cpu) of the forcing (body_inputs) and of the six RK4 integrations."""
-        h = 1.0 / (sc.rate_hz * 10)
-        n = round(1.0 * sc.rate_hz) * 10 + round(dur * sc.rate_hz) * 10
-        t_half = -1.0 + 0.5 * h * np.arange(2 * n + 1)
-        fw, fc, coefs = _timed(lambda: sensors._forcing(Params(), *body_inputs(sc.make(), t_half,
-                                                                                sc.env), None))
-        integ = sensors.integrate_instrument_py if py else sensors._integrate
-        iw, ic, _ = _timed(lambda: [integ(cf, h, n, 10) for cf in coefs])  # type: ignore[arg-type]
+    h = 1.0 / (sc.rate_hz * 10)
+    n_warm = round(sc.rate_hz) * 10  # 1 s of warm-up, as simulate()
+
+    def n_of(dur: float) -> int:
+        return n_warm + round(dur * sc.rate_hz) * 10
+
+    def old_plant(dur: float) -> tuple[float, float, float, float]:
+        """The previous plant: the forcing in one pass, the Python RK4 (wall, CPU of each)."""
+        n = n_of(dur)
+        t_half = -n_warm * h + 0.5 * h * np.arange(2 * n + 1)
+        fw, fc, coefs = _timed(lambda: sensors._forcing(
+            Params(), *body_inputs(sc.make(), t_half, sc.env), None))
+        iw, ic, _ = _timed(lambda: [sensors.integrate_instrument_py(cf, h, n, 10)
+                                    for cf in coefs])  # type: ignore[union-attr]
         return fw, fc, iw, ic
 
     print(f"plant: scenario {a.scenario}, {sc.rate_hz:g} Hz x 10 sub-steps, six instruments, "
-          "uncached (wall / CPU s)")
-    pfw, pfc, piw, pic = run(a.py_seconds, True)
-    s = (a.seconds + 1.0) / (a.py_seconds + 1.0)  # 1 s of warm-up in each
-    print(f"  Python RK4  {a.py_seconds:6.0f} s simulated: forcing {pfw:6.2f} / {pfc:6.2f}, "
-          f"RK4 {piw:7.2f} / {pic:7.2f}; scaled to {a.seconds:g} s: RK4 {piw * s:7.1f} s")
-    cfw, cfc, ciw, cic = run(a.seconds, False)
-    print(f"  C RK4       {a.seconds:6.0f} s simulated: forcing {cfw:6.2f} / {cfc:6.2f}, "
-          f"RK4 {ciw:7.2f} / {cic:7.2f}; total {cfw + ciw:.1f} s")
-    print(f"  speedup of the RK4: {piw * s / ciw:.0f}x wall, {pic * s / cic:.0f}x CPU; "
-          f"whole simulation (forcing + RK4): {(pfw * s + piw * s) / (cfw + ciw):.1f}x")
+          "uncached, wall / CPU s (wall moves with the machine's load)")
+    pfw, pfc, piw, pic = old_plant(a.py_seconds)
+    s = n_of(a.seconds) / n_of(a.py_seconds)
+    print(f"  before (forcing in one pass, Python RK4), {a.py_seconds:g} s simulated: forcing "
+          f"{pfw:.2f} / {pfc:.2f}, RK4 {piw:.2f} / {pic:.2f};")
+    print(f"    scaled to {a.seconds:g} s: {(pfw + piw) * s:.1f} / {(pfc + pic) * s:.1f}")
+    cw, cc, _ = _timed(lambda: sensors._integrate_all(sc.make(), Params(), sc.env, None, h,
+                                                      n_warm, n_of(a.seconds), 10))
+    print(f"  after (forcing in blocks, C RK4), {a.seconds:g} s simulated: {cw:.1f} / {cc:.1f}")
+    print(f"  speedup: {(pfw + piw) * s / cw:.1f}x wall, {(pfc + pic) * s / cc:.1f}x CPU")
     os.environ["SINS_PLANT_CACHE"] = "1"
     w1, _, _ = _timed(lambda: sensors.simulate(sc.make(), Params(), a.py_seconds,
                                                rate_hz=sc.rate_hz, env=sc.env))

@@ -104,8 +104,8 @@ int main(int argc, char **argv)
         fprintf(stderr, "unknown model %s\n", argv[1]);
         return 1;
     }
-    int n = (argc > 2) ? atoi(argv[2]) : MAX_STEPS;
-    int reps = (argc > 3) ? atoi(argv[3]) : 7;
+    int n = (argc > 2) ? (int)strtol(argv[2], NULL, 10) : MAX_STEPS;
+    int reps = (argc > 3) ? (int)strtol(argv[3], NULL, 10) : 7;
     n = (n < 1) ? 1 : (n > MAX_STEPS ? MAX_STEPS : n);
     reps = (reps < 1) ? 1 : (reps > MAX_REPS ? MAX_REPS : reps);
     make_samples(n, (double)cfg.dt_s);
@@ -115,7 +115,7 @@ int main(int argc, char **argv)
     sins_q_config_default(&qcfg);
     qcfg.model = cfg.model;
 #endif
-    double ns[MAX_REPS];
+    double ns[MAX_REPS] = {0.0};
     double check = 0.0;
     unsigned long iters = 0;
     static bench_state_t st;
