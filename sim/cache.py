@@ -1,4 +1,4 @@
-"""Content-addressed cache of the plant's simulated instruments in build/cache/.
+"""Content-addressed cache of the plant's simulated instruments in build/cache/ (cache_dir()).
 
 The key is a SHA-256 over everything the integrated angles depend on: the trajectory (its class
 and fields), the parameters, rate, duration, sub-steps, warm-up, environment and the drawn
@@ -28,9 +28,16 @@ _PLANT_DIGEST: list[bytes] = []
 
 
 def cache_dir() -> Path:
-    """build/cache/ of the checkout, or a per-user temporary directory where that is not
-    writable (an installed package)."""
-    d = Path(os.environ.get("SINS_CACHE_DIR") or repo_root() / "build" / "cache")
+    """$SINS_CACHE_DIR, else build/cache/ of the checkout; for an installed package (no
+    checkout) $XDG_CACHE_HOME/sins-strapdown (~/.cache); a per-user temporary directory where
+    that is not writable."""
+    root = repo_root()
+    if os.environ.get("SINS_CACHE_DIR"):
+        d = Path(os.environ["SINS_CACHE_DIR"])
+    elif (root / "firmware" / "proto" / "sins.dbc").is_file():
+        d = root / "build" / "cache"
+    else:
+        d = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "sins-strapdown"
     try:
         d.mkdir(parents=True, exist_ok=True)
         if os.access(d, os.W_OK):
