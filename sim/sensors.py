@@ -12,6 +12,10 @@ the torque reduced by Qco once it exceeds it; outside the band the friction is -
 step whose Euler prediction takes the velocity through zero where static friction can hold ends
 stuck: the band alone lets RK4 stages straddle zero and the element creep (Qco/J h is far wider
 than any useful band).
+
+The RK4 runs in C (sim/_rk4.c via sim/_rk4.py, bit-identical to integrate_instrument_py, the
+Python reference kept here); the integrated angles are cached in build/cache/ keyed on all their
+inputs and the plant's source (sim/cache.py).
 """
 
 from __future__ import annotations
@@ -22,8 +26,13 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.spatial.transform import Rotation
 
+from . import _rk4, cache
 from .params import AX_CR, AX_GIMBAL, AX_IN, Params
 from .truth import Env, Trajectory, body_inputs
+
+# The forcing is evaluated in blocks of this many half steps: cache-sized numpy temporaries,
+# 2.5x less CPU than one pass over the soak's 12 million half steps (tools/bench/plant_bench.py).
+FORCING_BLOCK = 16384
 
 QUANTUM_RAD = 2.0**-18
 V_STICK_RADPS = 1e-6  # Karnopp's stick band
@@ -63,7 +72,7 @@ NOISE_ON = SensorErrors(noise_rad=1e-5)
 def _forcing(p: Params, w: np.ndarray, dw: np.ndarray, f: np.ndarray,
              errors: SensorErrors | None) -> list[tuple]:
     """Per instrument (gyros 1-3, accelerometers 1-3): (J, c, k, Qco, Qv, Hv, A, Bc, P, Qq, R),
-    F = -Qv (A s c - Bc c2) - Hv (P s + Qq c) - R, as Python lists over time."""
+    F = -Qv (A s c - Bc c2) - Hv (P s + Qq c) - R, as float64 arrays over time."""
     mis = errors.drawn()["misalign"] if errors and errors.misalign_rad else None
     out = []
     for n in range(6):
@@ -73,22 +82,58 @@ def _forcing(p: Params, w: np.ndarray, dw: np.ndarray, f: np.ndarray,
         dg = dwv[:, AX_GIMBAL[i]]
         if n < 3:
             wi, wc = wv[:, AX_IN[i]], wv[:, AX_CR[i]]
-            out.append((p.B[i], p.b[i], p.C[i], 0.0, p.Q[i], p.H[i], (wi * wi - wc * wc).tolist(),
-                        (wi * wc).tolist(), wc.tolist(), wi.tolist(), (p.B[i] * dg).tolist()))
+            out.append((p.B[i], p.b[i], p.C[i], 0.0, p.Q[i], p.H[i], wi * wi - wc * wc,
+                        wi * wc, wc, wi, p.B[i] * dg))
         else:
             fi, fc = fv[:, AX_IN[i]], fv[:, AX_CR[i]]
-            zeros = [0.0] * len(fi)
+            zeros = np.zeros(len(fi))
             out.append((p.I[i], p.kd[i], p.ky[i], p.Qco[i], 0.0, p.m[i] * p.L[i], zeros, zeros,
-                        fc.tolist(), fi.tolist(), (p.I[i] * dg).tolist()))
+                        fc, fi, p.I[i] * dg))
     return out
+
+
+def _blockwise(traj: Trajectory, env: Env) -> bool:
+    """True when body_inputs is elementwise in time, so that blocks give the very same values:
+    the base class's velocity and position integrate over the whole time grid (quadrature with
+    the requested times as knots), so a trajectory that needs them is taken in one pass."""
+    needs_r = env.gravity != "flat" or env.rotation
+    cls = type(traj)
+    return not ((needs_r and cls.position_launch is Trajectory.position_launch)
+                or (env.rotation and cls.velocity_launch is Trajectory.velocity_launch))
+
+
+def forcing(traj: Trajectory, p: Params, t_half: np.ndarray, env: Env,
+            errors: SensorErrors | None, block: int = FORCING_BLOCK) -> list[tuple]:
+    """_forcing of body_inputs over t_half, in blocks where that gives the same values."""
+    if not _blockwise(traj, env) or t_half.size <= block:
+        return _forcing(p, *body_inputs(traj, t_half, env), errors)
+    parts = [_forcing(p, *body_inputs(traj, t_half[a:a + block], env), errors)
+             for a in range(0, t_half.size, block)]
+    return [tuple(cf[:6]) + tuple(np.concatenate([pt[n][q] for pt in parts]) for q in range(6, 11))
+            for n, cf in enumerate(parts[0])]
 
 
 def integrate_instrument(coef: tuple, h: float, n_steps: int, every: int,
                          x0: float | None = None, v0: float = 0.0) -> list[float]:
     """RK4 of one instrument over n_steps sub-steps (forcing given at every half step); returns x
     at every `every`-th step, starting with the initial value: x0, v0 if given, else the static
-    balance at rest."""
-    J, c, k, qco, Qv, Hv, A, Bc, P, Qq, R = coef
+    balance at rest. In C when it can be built (bit-identical), else integrate_instrument_py."""
+    return _integrate(coef, h, n_steps, every, x0, v0).tolist()
+
+
+def _integrate(coef: tuple, h: float, n_steps: int, every: int, x0: float | None = None,
+               v0: float = 0.0) -> np.ndarray:
+    lib = _rk4.load()
+    if lib is None:
+        return np.array(integrate_instrument_py(coef, h, n_steps, every, x0, v0))
+    return _rk4.integrate(lib, coef, h, n_steps, every, x0, v0)
+
+
+def integrate_instrument_py(coef: tuple, h: float, n_steps: int, every: int,
+                            x0: float | None = None, v0: float = 0.0) -> list[float]:
+    """The Python reference of integrate_instrument (the C version must agree bit for bit)."""
+    J, c, k, qco, Qv, Hv, *forcing = coef
+    A, Bc, P, Qq, R = (f.tolist() if isinstance(f, np.ndarray) else f for f in forcing)
     sin, cos = math.sin, math.cos
 
     def torque(x: float, v: float, j: int) -> float:
@@ -139,6 +184,33 @@ def integrate_instrument(coef: tuple, h: float, n_steps: int, every: int,
     return out
 
 
+def _integrate_all(traj: Trajectory, p: Params, env: Env, errors: SensorErrors | None, h: float,
+                   n_warm: int, n_steps: int, every: int) -> np.ndarray:
+    """x of the six instruments at every `every`-th sub-step from -n_warm h, shape (.., 6).
+
+    With the C integrator and an elementwise truth, forcing and integration go block by block
+    (FORCING_BLOCK half steps; the state x, x' carried from block to block, blocks a whole
+    number of samples long): bit-identical to one pass, with cache-sized temporaries instead of
+    gigabytes of forcing for the soak."""
+    t0 = -n_warm * h
+    lib = _rk4.load()
+    if lib is None or not _blockwise(traj, env):
+        t_half = t0 + 0.5 * h * np.arange(2 * n_steps + 1)
+        coefs = forcing(traj, p, t_half, env, errors)
+        return np.array([_integrate(cf, h, n_steps, every) for cf in coefs]).T
+    block = every * max(1, FORCING_BLOCK // (2 * every))  # sub-steps per block
+    outs: list[list[np.ndarray]] = [[] for _ in range(6)]
+    state: list[tuple[float | None, float]] = [(None, 0.0)] * 6
+    for s0 in range(0, max(n_steps, 1), block):
+        nb = min(block, n_steps - s0)
+        t_half = t0 + 0.5 * h * np.arange(2 * s0, 2 * (s0 + nb) + 1)
+        for n, cf in enumerate(_forcing(p, *body_inputs(traj, t_half, env), errors)):
+            out, x, v = _rk4.integrate_state(lib, cf, h, nb, every, *state[n])
+            outs[n].append(out if s0 == 0 else out[1:])
+            state[n] = (x, v)
+    return np.array([np.concatenate(o) for o in outs]).T
+
+
 def simulate(traj: Trajectory, p: Params, duration_s: float, rate_hz: float = 1000.0,
              substeps: int = 10, warmup_s: float = 1.0, quantum_rad: float | None = QUANTUM_RAD,
              env: Env | None = None, errors: SensorErrors | None = None) -> AngleLog:
@@ -153,12 +225,23 @@ def simulate(traj: Trajectory, p: Params, duration_s: float, rate_hz: float = 10
     n_warm = round(warmup_s * rate_hz) * substeps
     n_samples = round(duration_s * rate_hz) + 1
     n_steps = n_warm + (n_samples - 1) * substeps
-    t_half = -n_warm * h + 0.5 * h * np.arange(2 * n_steps + 1)
-    w, dw, f = body_inputs(traj, t_half, env)
-    coefs = _forcing(p, w, dw, f, errors)
-    del w, dw, f
-    xs = np.array([integrate_instrument(cf, h, n_steps, substeps) for cf in coefs]).T
-    xs = xs[n_warm // substeps:]
+
+    def integrate() -> dict[str, np.ndarray]:
+        xs = _integrate_all(traj, p, env, errors, h, n_warm, n_steps, substeps)
+        return {"xs": xs[n_warm // substeps:]}
+
+    # Bias, scale, noise and quantum act on the sampled angle below: only the misalignment
+    # enters the dynamics, so only it is part of the key (and the noise generator's state, which
+    # each call advances, stays out of the cache).
+    mis = errors.drawn()["misalign"] if errors and errors.misalign_rad else None
+    try:
+        k = cache.key(traj=traj, params=p, duration_s=duration_s, rate_hz=rate_hz,
+                      substeps=substeps, warmup_s=warmup_s, env=env, misalign=mis,
+                      n_steps=n_steps)
+    except ValueError:
+        xs = integrate()["xs"]  # an input the cache cannot key on (a trajectory from outside)
+    else:
+        xs = cache.cached_arrays(k, integrate)["xs"]
     if errors is not None:
         d = errors.drawn()
         xs = (1.0 + d["scale"]) * xs + d["bias"]
