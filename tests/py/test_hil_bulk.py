@@ -246,8 +246,11 @@ def test_saturation_check_and_tail_payloads() -> None:
         at = np.flatnonzero(ids == fid)[k]
         data[at] = np.frombuffer(int(word).to_bytes(8, "little"), np.uint8)
     status = np.flatnonzero(ids == DB.get_message_by_name("NAV_STATUS").frame_id)
-    for k in (4, 5):
-        data[status[k], 4] |= hil_bus.NODE_FLAG_SATURATED << 4  # node_flags: bits 36-39
+    flags = DB.get_message_by_name("NAV_STATUS").get_signal_by_name("node_flags")
+    for k in (4, 5):  # the flag set where the DBC puts node_flags
+        word = int.from_bytes(data[status[k]].tobytes(), "little")
+        word |= hil_bus.NODE_FLAG_SATURATED << flags.start
+        data[status[k]] = np.frombuffer(word.to_bytes(8, "little"), np.uint8)
     col.feed_arrays(ids, data, np.arange(ids.size) * 1e-3)
     col.decode()
     assert hil_bus.saturation_check(DB.messages, col.table) == {

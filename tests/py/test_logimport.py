@@ -305,7 +305,9 @@ def test_recorded_hil_log(replay_bins: dict, tmp_path: Path) -> None:
     5th set, 5 s; the bus recorded by the plant, written by python-can's BLF writer; 58 kB):
     the plant dropped 22 samples as stale under the host's stalls, and the node named each in a
     NODE_EVENT. Converted back, the missing rows are exactly those samples, and sins_replay on
-    the angles equals every solution set on the bus to the last bit (0 LSB, the same flags)."""
+    the angles equals every solution set on the bus to the last bit (0 LSB, the same flags).
+    Recorded before NAV_STATUS moved sins_status to bits 38-47; its NAV_STATUS frames were
+    re-encoded to the new layout (decoded with the old DBC, every other frame untouched)."""
     log = ROOT / "tests" / "py" / "data" / "hil_realtime_200hz.blf"
     angles, sol_text, _ = _convert(log, tmp_path)
     rows = angles.splitlines()[1:]
