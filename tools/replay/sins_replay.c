@@ -589,12 +589,12 @@ static int next_row(input_t *in, char *line, double v[REPLAY_NCOL], int *missing
 
 static void report(const input_t *in, long line, const char *fmt, ...)
 {
+    fprintf(stderr, "%s: %s line %ld: ", prog, in->name, line);
     va_list ap;
     va_start(ap, fmt);
-    fprintf(stderr, "%s: %s line %ld: ", prog, in->name, line);
-    vfprintf(stderr, fmt, ap);
-    fputc('\n', stderr);
+    vfprintf(stderr, fmt, ap); /* NOLINT(clang-analyzer-valist.Uninitialized): tools/lint/README.md */
     va_end(ap);
+    fputc('\n', stderr);
 }
 
 /* ---- The run ---------------------------------------------------------------------------------- */
