@@ -74,6 +74,9 @@ $(HOST)/sins_node_f32: $(call NODE_OBJ,f32) $(HOST)/obj_f32/firmware/app/main_li
 # The node's unit tests link the fake HAL port.
 $(HOST)/test_node_%: $(HOST)/obj_%/tests/unit/node/test_node.o $(call NODE_OBJ,%) $(HOST)/obj_%/hal/fake/hal_fake.o $(HOST)/libsins_%.a
 	$(CC) $^ -lcmocka -lm -o $@
+# The node's payloads decoded from the DBC and judged against the core (the shorter stem wins).
+$(HOST)/test_node_payload_%: $(HOST)/obj_%/tests/unit/node/test_node_payload.o $(call NODE_OBJ,%) $(HOST)/obj_%/hal/fake/hal_fake.o $(HOST)/libsins_%.a
+	$(CC) $^ -lcmocka -lm -o $@
 
 $(HOST)/sins_bench_%: $(HOST)/obj_%/tools/bench/sins_bench.o $(HOST)/libsins_%.a
 	$(CC) $^ -lm -o $@
@@ -211,13 +214,16 @@ $(SAN)/test_%_$(1): tests/unit/test_%.c tools/replay/replay_csv.c $(NAV_SRC)
 $(SAN)/test_node_$(1): tests/unit/node/test_node.c firmware/app/sins_node.c $(CAN_GEN) hal/fake/hal_fake.c $(NAV_SRC)
 	@mkdir -p $(SAN)
 	$$(CC) $$(CSTD) $$(WARN) $$(SAN_FLAGS) $(2) -Ifirmware/nav -Ifirmware/proto/gen -Ifirmware/app -Ihal -Ihal/fake $$^ -lcmocka -lm -o $$@
+$(SAN)/test_node_payload_$(1): tests/unit/node/test_node_payload.c firmware/app/sins_node.c $(CAN_GEN) hal/fake/hal_fake.c $(NAV_SRC)
+	@mkdir -p $(SAN)
+	$$(CC) $$(CSTD) $$(WARN) $$(SAN_FLAGS) $(2) -Ifirmware/nav -Ifirmware/proto/gen -Ifirmware/app -Ihal -Ihal/fake $$^ -lcmocka -lm -o $$@
 $(SAN)/sins_replay_$(1): tools/replay/sins_replay.c tools/replay/replay_csv.c tools/replay/replay_core_real.c $(NAV_SRC)
 	@mkdir -p $(SAN)
 	$$(CC) $$(CSTD) $$(WARN) $$(SAN_FLAGS) $(2) -Ifirmware/nav -Itools/replay $$^ -lm -o $$@
 endef
 $(eval $(call san_variant,f64,-DSINS_REAL_FLOAT=0))
 $(eval $(call san_variant,f32,-DSINS_REAL_FLOAT=1))
-SAN_BINS = $(foreach n,$(UNIT_NAMES) test_node,$(SAN)/$(n)_f64 $(SAN)/$(n)_f32) $(SAN)/test_qmath
+SAN_BINS = $(foreach n,$(UNIT_NAMES) test_node test_node_payload,$(SAN)/$(n)_f64 $(SAN)/$(n)_f32) $(SAN)/test_qmath
 $(SAN)/test_qmath: tests/unit/fixed/test_qmath.c $(Q_SRC) $(NAV_SRC)
 	@mkdir -p $(SAN)
 	$(CC) $(CSTD) $(WARN) $(SAN_FLAGS) -DSINS_REAL_FLOAT=0 -Ifirmware/nav -Ifirmware/nav/fixed $^ -lcmocka -lm -o $@
@@ -271,10 +277,14 @@ $(COV)/test_node_$(1): tests/unit/node/test_node.c firmware/app/sins_node.c $(CA
 	@mkdir -p $(COV)/$(1)n
 	cd $(COV)/$(1)n && $$(CC) $$(CSTD) -O0 -g --coverage $(2) -I$(CURDIR)/firmware/nav -I$(CURDIR)/firmware/proto/gen \
 	  -I$(CURDIR)/firmware/app -I$(CURDIR)/hal -I$(CURDIR)/hal/fake $$(addprefix $(CURDIR)/,$$^) -lcmocka -lm -o $(CURDIR)/$$@
+$(COV)/test_node_payload_$(1): tests/unit/node/test_node_payload.c firmware/app/sins_node.c $(CAN_GEN) hal/fake/hal_fake.c $(NAV_SRC)
+	@mkdir -p $(COV)/$(1)p
+	cd $(COV)/$(1)p && $$(CC) $$(CSTD) -O0 -g --coverage $(2) -I$(CURDIR)/firmware/nav -I$(CURDIR)/firmware/proto/gen \
+	  -I$(CURDIR)/firmware/app -I$(CURDIR)/hal -I$(CURDIR)/hal/fake $$(addprefix $(CURDIR)/,$$^) -lcmocka -lm -o $(CURDIR)/$$@
 endef
 $(eval $(call cov_variant,f64,-DSINS_REAL_FLOAT=0))
 $(eval $(call cov_variant,f32,-DSINS_REAL_FLOAT=1))
-COV_BINS = $(foreach n,$(UNIT_NAMES) test_node,$(COV)/$(n)_f64 $(COV)/$(n)_f32) $(COV)/test_qmath
+COV_BINS = $(foreach n,$(UNIT_NAMES) test_node test_node_payload,$(COV)/$(n)_f64 $(COV)/$(n)_f32) $(COV)/test_qmath
 $(COV)/test_qmath: tests/unit/fixed/test_qmath.c $(Q_SRC) $(NAV_SRC)
 	@mkdir -p $(COV)/q
 	cd $(COV)/q && $(CC) $(CSTD) -O0 -g --coverage -DSINS_REAL_FLOAT=0 -I$(CURDIR)/firmware/nav \
@@ -310,7 +320,7 @@ $(VENV)/.stamp: requirements.txt
 
 venv: $(VENV)/.stamp  ## create .venv with the pinned Python packages
 
-UNIT_BINS = $(foreach n,$(UNIT_NAMES) test_node,$(HOST)/$(n)_f64 $(HOST)/$(n)_f32) $(HOST)/test_qmath
+UNIT_BINS = $(foreach n,$(UNIT_NAMES) test_node test_node_payload,$(HOST)/$(n)_f64 $(HOST)/$(n)_f32) $(HOST)/test_qmath
 # The fixed-point core against 128-bit integers, libm and the double core.
 $(HOST)/test_qmath: $(HOST)/obj_f64/tests/unit/fixed/test_qmath.o $(HOST)/libsins_q.a $(HOST)/libsins_f64.a
 	$(CC) $^ -lcmocka -lm -o $@
