@@ -302,7 +302,8 @@ coverage: harden-deps  ## line and branch coverage of firmware/ by the unit test
 .SECONDARY:
 
 .PHONY: all help deps venv test unit pytest hil-test gen gen-check lint hil bench bench-hil accuracy clean \
-        mcu mcu-deps mcu-test bench-mcu fuzz fuzz-smoke soak harden-deps sanitize static-analysis coverage
+        mcu mcu-deps mcu-test bench-mcu fuzz fuzz-smoke soak harden-deps sanitize static-analysis coverage \
+        mutate unit-bins print-unit-bins
 
 all: $(HOST)/sins_replay $(HOST)/sins_replay_f32 $(HOST)/sins_replay_q $(HOST)/sins_node $(HOST)/sins_node_f32 $(HOST)/canplay  ## replay tools (double, float, fixed point) and CAN nodes
 
@@ -324,9 +325,18 @@ UNIT_BINS = $(foreach n,$(UNIT_NAMES) test_node test_node_payload,$(HOST)/$(n)_f
 # The fixed-point core against 128-bit integers, libm and the double core.
 $(HOST)/test_qmath: $(HOST)/obj_f64/tests/unit/fixed/test_qmath.o $(HOST)/libsins_q.a $(HOST)/libsins_f64.a
 	$(CC) $^ -lcmocka -lm -o $@
+unit-bins: $(UNIT_BINS)
+print-unit-bins:
+	@echo $(UNIT_BINS)
 unit: deps $(UNIT_BINS)  ## CMocka unit tests (core, Earth, node on the fake HAL), both builds
 	@fail=0; for t in $(UNIT_BINS); do \
 	  echo "== $$t"; $$t || fail=1; done; exit $$fail
+
+# The curated mutants (tools/mutate/mutants.toml), each in a scratch copy against the unit tests
+# and the quick pytest files; not part of `make test` (about half an hour). docs/testing.md.
+MUTATE_JOBS ?= 2
+mutate: venv all  ## mutation check: the curated one-line mutants must all be killed (slow; not in make test)
+	$(PY) tools/mutate/mutate.py -j $(MUTATE_JOBS)
 
 pytest: venv all $(HOST)/libsins_f64.so  ## Python tests (plant, Earth model, replay tool, acceptance)
 	$(PY) -m pytest -q tests/py tests/sim
