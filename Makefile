@@ -195,13 +195,18 @@ harden-deps:
 
 fuzz: harden-deps  ## run every fuzz target FUZZ_SECONDS (default 60) from its committed seeds
 	@$(MAKE) --no-print-directory $(addprefix $(FUZZ)/,$(FUZZ_TARGETS))
-	@for t in $(FUZZ_TARGETS); do \
+	@# the fuzzer's own exit status (PIPESTATUS: not the filter's) and every failure artifact
+	@# (crash, leak, timeout, oom) fail the target; its whole output stays in $(FUZZ)/$$t.log
+	@set -o pipefail; for t in $(FUZZ_TARGETS); do \
 	  seeds=tests/fuzz/corpus/$${t%_f??}; work=$(FUZZ)/corpus/$$t; mkdir -p $$work; rm -f $(FUZZ)/$$t-*; \
 	  echo "== $$t ($(FUZZ_SECONDS) s, seeds $$seeds)"; \
 	  $(FUZZ)/$$t -max_total_time=$(FUZZ_SECONDS) -print_final_stats=1 -artifact_prefix=$(FUZZ)/$$t- \
-	    $$work $$seeds 2>&1 | grep -E 'stat::number_of_executed_units|stat::peak_rss|cov:|ERROR|SUMMARY' | tail -4 \
-	    || exit 1; \
-	  test -z "$$(ls $(FUZZ)/$$t-crash-* $(FUZZ)/$$t-leak-* $(FUZZ)/$$t-timeout-* 2>/dev/null)" || { echo "$$t: failure artifact in $(FUZZ)"; exit 1; }; \
+	    $$work $$seeds 2>&1 | tee $(FUZZ)/$$t.log \
+	    | { grep -E 'stat::number_of_executed_units|stat::peak_rss|cov:|ERROR|SUMMARY' || true; } | tail -4; \
+	  rc=$${PIPESTATUS[0]}; \
+	  test $$rc -eq 0 || { echo "$$t: the fuzzer exited $$rc (log: $(FUZZ)/$$t.log)"; exit 1; }; \
+	  art="$$(ls $(FUZZ)/$$t-crash-* $(FUZZ)/$$t-leak-* $(FUZZ)/$$t-timeout-* $(FUZZ)/$$t-oom-* 2>/dev/null)"; \
+	  test -z "$$art" || { echo "$$t: failure artifact: $$art"; exit 1; }; \
 	done
 
 # The unit tests and the replay tool under AddressSanitizer and UndefinedBehaviorSanitizer.

@@ -443,7 +443,8 @@ def plots(runs: list[HilRun], out: Path) -> list[Path]:
     return files
 
 
-def report(rows: list[dict], path: Path, figures: list[Path] | None = None) -> str:
+def report(rows: list[dict], path: Path, figures: list[Path] | None = None,
+           where: str = "") -> str:
     cols = [
         "run",
         "mode",
@@ -491,6 +492,8 @@ def report(rows: list[dict], path: Path, figures: list[Path] | None = None) -> s
         "replay then runs with the same samples missing, so `max_diff_vs_replay_lsb` = 0 holds in "
         "real time too. A rate is sustained when at most 5% are late. `probe_*` "
         "rows are the 10 s probes that choose the real-time rate.",
+        "",
+        f"Bus: {where or 'not recorded'}.",
         "",
         "| " + " | ".join(cols) + " |",
         "|" + "---|" * len(cols),
@@ -706,7 +709,8 @@ def main() -> int:
             print("hil: the real-time run failed", file=sys.stderr)
             return 1
     rows = [evaluate(r) for r in runs]
-    print(report(rows + probe_rows, OUT / "report.md", plots(runs, OUT)))
+    print(report(rows + probe_rows, OUT / "report.md", plots(runs, OUT),
+                 where="native vcan0" if native else "vcan0 inside the TCG VM (no CAN here)"))
     bad = failures(rows)
     if bad:
         print("hil: FAILED:\n  " + "\n  ".join(bad), file=sys.stderr)

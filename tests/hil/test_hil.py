@@ -43,7 +43,9 @@ def results() -> dict[str, dict]:
     out = {r.name: evaluate(r) for r in [*RUNS, SOAK]}
     best, rows = probe_table(PROBES, NATIVE)
     rate = long_run_rate(rows, RT_MIN)
-    out["rate"] = {"rate_hz": rate, "best_probe_hz": best}
+    floor = [r for r in rows if r["rate_hz"] == RT_MIN]
+    out["rate"] = {"rate_hz": rate, "best_probe_hz": best, "native": NATIVE,
+                   "floor_probe_ok": bool(floor) and all(run_ok(r) for r in floor)}
     rt = HilRun("t_realtime", "maneuver", "realtime", rate, 60.0, decimate=10)
     rt.prepare()
     assert execute([rt]) == 0
@@ -86,7 +88,11 @@ def test_realtime_run_loses_nothing(results: dict[str, dict]) -> None:
     rate = results["rate"]["rate_hz"]
     print(f"real-time rate for 60 s: {rate:g} Hz (floor {RT_MIN:g}); highest probe sustained: "
           f"{results['rate']['best_probe_hz']:g} Hz")
-    assert rate >= RT_MIN
+    # long_run_rate never returns less than RT_MIN, so `rate >= RT_MIN` could not fail: the node
+    # itself must have kept up at the floor in its probe (every solution out, every missing
+    # sample one the plant sent late and named by a NODE_EVENT, accuracy that of the replay)
+    print(f"bus: {'native vcan0' if results['rate']['native'] else 'vcan0 inside the TCG VM'}")
+    assert results["rate"]["floor_probe_ok"], f"the node did not keep up at {RT_MIN:g} Hz"
     r = results["t_realtime"]
     print(f"real time at {rate:g} Hz, 60 s: latency p50 {r['latency_p50_ms']:.2f} ms, "
           f"p99 {r['latency_p99_ms']:.2f} ms, max {r['latency_max_ms']:.2f} ms; sent late "
