@@ -37,7 +37,7 @@ def pytest_sessionfinish(session: pytest.Session, exitstatus: int) -> None:
         session.exitstatus = pytest.ExitCode.TESTS_FAILED
 
 
-X
+def pytest_terminal_summary(terminalreporter: pytest.TerminalReporter) -> None:
     if _SKIPPED and os.environ.get("SINS_ALLOW_SKIP") != "1":
         terminalreporter.write_line(
             f"FAILED: {len(_SKIPPED)} test(s) skipped (a skip fails the run; "
