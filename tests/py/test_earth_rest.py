@@ -1,7 +1,8 @@
 """Acceptance: a vehicle at rest on the rotating Earth. The angle files are made by the plant's
 own Earth model (sim/earth.py, sim/rest.py: exact static-balance angles of the default sensors
 for the Earth rate and the plumb line, 600 s at 100 Hz); `sins_replay --gravity earth
---earth-rotation on` must keep position within 1 m and attitude within 0.001 deg."""
+--earth-rotation on` must keep position and attitude within the bounds of each build (REST_BOUNDS:
+double 1e-6 m and 1e-12 deg, float 1 m and 1e-6 deg, fixed 10.4 m and 1e-3 deg)."""
 
 from __future__ import annotations
 
@@ -24,6 +25,23 @@ SITES = {  # lat, lon (deg), altitude (m), azimuth (deg)
 # constant rate is misread by up to 3.0e-8 rad/s a axis; the tilt this builds up misprojects
 # gravity: g dw t^3 / 6 = 10.4 m at 600 s. Its bound is that of its formats (docs/fixed-point.md).
 FIXED_REST_BOUND_M = 9.80665 * (0.5 * 2.0**-28 * 2.8 / 0.237 + 0.5 * 2.0**-26) * 600.0**3 / 6.0
+
+# Bounds per build: max |R| (m), attitude (deg), lat and lon (rad), h (m); measured on the
+# reference commit 7c53dfa over both sites and both models (worst case).
+REST_BOUNDS = {
+    # double: |R| measured 0 (below the output's %.6f), so the bound is that resolution, 1e-6 m;
+    # attitude 5.6e-14 deg, bound 1e-12 (18x: the atan2 of M's elements, a few ulp each);
+    # lat/lon 4.6e-12 rad (the %.12g column's rounding), 5x; h 0 (%.4f), bound the resolution
+    "double": (1e-6, 1e-12, 2.5e-11, 1e-4),
+    # float: |R| 0.557 m, 1 m (1.8x: the float accumulators' 2^-24 on R of the Earth per step);
+    # attitude 2.2e-7 deg, bound 1e-6 (4.6x); lat/lon 1.2e-7 rad, 5x; h 0.5 m (float's ulp at
+    # 6.4e6 m, 0.5 m: the radius minus the surface radius), bound 1 m (2 ulp)
+    "float": (1.0, 1e-6, 6e-7, 1.0),
+    # fixed: |R| 5.98 m against its formats' bound FIXED_REST_BOUND_M (10.4 m, derived above);
+    # attitude 6.4e-4 deg, bound 1e-3 (1.6x: the same misread rate, w t at 600 s); lat/lon
+    # 8.4e-7 rad, bound 4.2e-6 (5x); h 0.078 m, bound 0.4 m (5x)
+    "fixed": (FIXED_REST_BOUND_M, 1e-3, 4.2e-6, 0.4),
+}
 
 
 def _rest_run(binary: Path, site: tuple[float, float, float, float], model: str) -> dict:
@@ -72,10 +90,11 @@ def test_at_rest_stays_put(replay_bins: dict[str, Path], site: str, model: str, 
         f"attitude {r['att_max_deg']:.3g} deg"
     )
     assert r["rows"] == 60001
-    assert r["pos_max_m"] < (FIXED_REST_BOUND_M if build == "fixed" else 1.0)
-    assert r["att_max_deg"] < 0.001
+    pos_b, att_b, ll_b, h_b = REST_BOUNDS[build]
+    assert r["pos_max_m"] <= pos_b
+    assert r["att_max_deg"] <= att_b
     lat, lon, alt, _ = SITES[site]
-    # the lat, lon, h columns track the vehicle: here, the launch point (float: h to 0.5 m)
-    assert np.abs(r["lat"] - np.radians(lat)).max() < 1e-6
-    assert np.abs(r["lon"] - np.radians(lon)).max() < 1e-6
-    assert np.abs(r["h"] - alt).max() < 1.0
+    # the lat, lon, h columns track the vehicle: here, the launch point
+    assert np.abs(r["lat"] - np.radians(lat)).max() <= ll_b
+    assert np.abs(r["lon"] - np.radians(lon)).max() <= ll_b
+    assert np.abs(r["h"] - alt).max() <= h_b
