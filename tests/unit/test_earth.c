@@ -78,8 +78,8 @@ static void test_biaxial_case_is_axisymmetric(void **state)
         gravity_d(&e, P2, g2);
         const double rad1 = (g1[0] * P1[0] + g1[1] * P1[1] + g1[2] * P1[2]) / r;
         const double rad2 = (g2[0] * P2[0] + g2[1] * P2[1] + g2[2] * P2[2]) / r;
-        ASSERT_NEAR(rad1, rad2, TOL(1e-12, 6e-6));
-        ASSERT_NEAR(g1[2], g2[2], TOL(1e-12, 6e-6));
+        ASSERT_NEAR(rad1, rad2, TOL(4e-14, 6e-6)); /* double: 6x 7.1e-15 measured */
+        ASSERT_NEAR(g1[2], g2[2], TOL(4e-14, 6e-6)); /* double: 9x 4.4e-15 measured */
         sins_real_t u1[3], u2[3];
         sins_earth_radial((sins_real_t)lat, (sins_real_t)lon1, u1);
         sins_earth_radial((sins_real_t)lat, (sins_real_t)lon2, u2);
@@ -152,7 +152,7 @@ static void test_launch_pc_round_trip(void **state)
         for (int j = 0; j < 3; ++j) worst = fmax(worst, fabs((double)R2[j] - (double)R[j]));
     }
     print_message("launch -> planetocentric -> launch: max error %.3g m\n", worst);
-    assert_true(worst < TOL(1e-6, 1.0));
+    assert_true(worst < TOL(6e-9, 1.0)); /* double: 5x 1.2e-9 measured on 7c53dfa */
 }
 
 static void test_points_on_ellipsoid_have_zero_altitude(void **state)
@@ -175,7 +175,7 @@ static void test_points_on_ellipsoid_have_zero_altitude(void **state)
         ASSERT_NEAR(h, 0.0, TOL(1e-8, 1.5));
         ASSERT_NEAR(la, lat, TOL(1e-14, 5e-7));
         if (fabs(lat) < 89.9 * DEG) {
-            ASSERT_NEAR(cos((double)lo - lon), 1.0, TOL(1e-14, 5e-7));
+            ASSERT_NEAR(cos((double)lo - lon), 1.0, TOL(1e-14, 3e-13)); /* float: 5x 6e-14 */
         }
         /* and 1 km up along the radius is 1 km of altitude */
         for (int j = 0; j < 3; ++j) P[j] = (rho + SINS_R(1000.0)) * u[j];
@@ -192,9 +192,9 @@ static void test_J2_of_the_constants(void **state)
     const double J2 = ((double)e.dCA_m2 - 0.5 * (double)e.dBA_m2) / ((double)e.a_m * (double)e.a_m);
     const double J2_raw = (C_EARTH - 0.5 * (A_EARTH + B_EARTH)) / (M_EARTH * 6378351.3 * 6378351.3);
     print_message("J2 = %.6g\n", J2);
-    ASSERT_NEAR(J2, J2_raw, 1e-9);
+    ASSERT_NEAR(J2, J2_raw, TOL(1.1e-18, 1e-9)); /* 5x 2.2e-19, 9x 1.1e-10 measured */
     assert_true(J2 > 1.07e-3 && J2 < 1.09e-3);
-    ASSERT_NEAR(e.GM_m3ps2, 3.9873e14, 1e10); /* erratum 5: printed 3.9873e25 */
+    ASSERT_NEAR(e.GM_m3ps2, 3.9873e14, 5e9); /* erratum 5: printed 3.9873e25; its 5 digits */
 }
 
 /* ---- At rest on the rotating Earth ---------------------------------------------------------- */
@@ -285,8 +285,8 @@ static void test_at_rest_on_rotating_earth_stays_put(void **state)
             print_message("at rest %6.1f %6.1f %6.0f m az %5.1f %s: max |R| %.3g m, attitude %.3g deg\n",
                           sites[n].lat_deg, sites[n].lon_deg, sites[n].alt_m, sites[n].az_deg,
                           m == SINS_MODEL_STATIC ? "static " : "dynamic", pos, att);
-            assert_true(pos < 1.0);
-            assert_true(att < 0.001);
+            assert_true(pos < TOL(5e-7, 1.0)); /* 6x 8.5e-8, 7x 0.14 m measured on 7c53dfa */
+            assert_true(att < TOL(3e-13, 1e-6)); /* 5x 5.8e-14, 5x 1.9e-7 deg measured */
         }
     }
 }

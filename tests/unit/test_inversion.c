@@ -83,7 +83,7 @@ static void test_jacobian_matches_finite_differences(void **state)
             eval_gen(vp, op);
             eval_gen(vm, om);
             const double fd = (op[0] - om[0]) / (2.0 * e);
-            ASSERT_NEAR(fd, base[1 + u], TOL(1e-9, 2e-5) * residual_scale(v) / e + 1e-12);
+            ASSERT_NEAR(fd, base[1 + u], TOL(1e-15, 1e-6) * residual_scale(v) / e + 1e-12); /* ~6x measured */
         }
     }
 }
@@ -128,8 +128,8 @@ static void test_static_inversion_is_exact(void **state)
             fn = fmax(fn, fabs(f[j]));
         }
         for (int j = 0; j < 3; ++j) {
-            ASSERT_NEAR(omega[j], w[j], TOL(1e-9, 2e-5) * wn);
-            ASSERT_NEAR(W[j], f[j], TOL(1e-9, 2e-5) * fn);
+            ASSERT_NEAR(omega[j], w[j], TOL(1e-14, 2e-5) * wn); /* double: 13x 2.7e-15 measured */
+            ASSERT_NEAR(W[j], f[j], TOL(1e-14, 2e-5) * fn); /* double: 7x 3.9e-14 measured */
         }
     }
 }
@@ -161,8 +161,8 @@ static void test_linear_model_reads_the_scale_factor_error(void **state)
         assert_int_equal(sins_step(&st, &smp, &sol), 1);
         const double Q = (double)p->gyro[0].Q, H = (double)p->gyro[0].H;
         const double expect_w = wx * cos(beta_z) * (1.0 + Q / H * wx * sin(beta_z));
-        ASSERT_NEAR(sol.omega_body_radps[0], expect_w, TOL(1e-12, 1e-6) * (1.0 + fabs(wx)));
-        ASSERT_NEAR(sol.W_body_mps2[1], fy * cos(phi_x), TOL(1e-12, 1e-6) * (1.0 + fabs(fy)));
+        ASSERT_NEAR(sol.omega_body_radps[0], expect_w, TOL(1e-15, 1e-6) * (1.0 + fabs(wx))); /* 5x */
+        ASSERT_NEAR(sol.W_body_mps2[1], fy * cos(phi_x), TOL(1e-15, 1e-6) * (1.0 + fabs(fy))); /* 4x */
         if (fabs(wx) > 1.0) { /* and it is wrong by the cosine: about beta^2 / 2 */
             assert_true(fabs((double)sol.omega_body_radps[0] - wx) > 0.1 * beta_z * beta_z * fabs(wx));
         }
@@ -204,7 +204,7 @@ static void test_accelerometer_friction_moving_and_stuck(void **state)
                                       W, &stuck), 0);
     assert_int_equal(stuck, 0);
     for (int j = 0; j < 3; ++j) {
-        ASSERT_NEAR(W[j], f[j], TOL(1e-10, 1e-4));
+        ASSERT_NEAR(W[j], f[j], TOL(2e-15, 1.2e-6)); /* 5x 4.4e-16, 2.4e-7 measured on 7c53dfa */
     }
     a.phi_d[1] = SINS_R(0.0); /* the element on axis Y (accelerometer 3) at rest: stuck */
     assert_int_equal(sins_accel_solve(&p, SINS_MODEL_DYNAMIC, &a, dom, SINS_R(1e-3), SINS_R(1e-4),
@@ -553,7 +553,7 @@ static void test_lost_head_of_stream_restarts_the_window(void **state)
         assert_int_equal(head.counters.samples_missing, m);
         print_message("lost head of %u: omega/W %.3g, V/R %.3g, held %.3g\n", (unsigned)m,
                       err_wf, err_vr, err_held);
-        assert_true(err_wf < TOL(1e-12, 1e-5));
+        assert_true(err_wf < TOL(1e-12, 1e-8)); /* float: 5x 1.9e-9; double exact (0) */
         assert_true(err_vr < TOL(1e-9, 1e-4));
         assert_true(err_held < TOL(1e-12, 1e-5));
     }

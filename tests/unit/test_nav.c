@@ -238,9 +238,9 @@ static void test_constant_rate_and_specific_force_closed_form(void **state)
     }
     print_message("constant rate, 100 s: attitude %.3g rad, velocity %.3g m/s, position %.3g m "
                   "(|R| %.3g m)\n", att_err, verr, rerr, rmag);
-    assert_true(att_err < TOL(1e-10, 2e-5));
-    assert_true(verr < TOL(1e-6, 2e-3));
-    assert_true(rerr < TOL(1e-4, 0.1));
+    assert_true(att_err < TOL(1e-14, 2e-5)); /* double: 5x 2.0e-15 measured on 7c53dfa */
+    assert_true(verr < TOL(6e-10, 2e-3)); /* double: 5x 1.1e-10 measured on 7c53dfa */
+    assert_true(rerr < TOL(3e-6, 0.1)); /* double: 5x 6.0e-7 measured on 7c53dfa */
 }
 
 /* Classical coning: C(t) = Rz(W t) Rx(a) Rz(-W t) has body rate
@@ -307,8 +307,8 @@ static void test_constant_acceleration_closed_form(void **state)
     }
     print_message("constant acceleration, 200 s: velocity %.3g m/s, position %.3g m of %.3g m\n",
                   verr, rerr, rmag);
-    assert_true(verr < TOL(1e-9, 1e-4));
-    assert_true(rerr < TOL(1e-7, 2e-3));
+    assert_true(verr < TOL(1e-12, 1e-4)); /* double: 6x 1.7e-13 measured on 7c53dfa */
+    assert_true(rerr < TOL(1e-10, 2e-3)); /* double: 7x 1.5e-11 measured on 7c53dfa */
 }
 
 /* eq. (8) with erratum 3 against the quaternion path of sins_init, angle extraction round trip,
@@ -333,9 +333,9 @@ static void test_euler_dcm_and_erratum3(void **state)
         assert_true(orthonormality_error(&Me) < TOL(1e-15, 1e-6));
         sins_real_t p2, y2, r2;
         sins_euler_from_M(&Me, &p2, &y2, &r2);
-        ASSERT_NEAR(p2, cfg.pitch_rad, TOL(1e-12, 1e-5));
-        ASSERT_NEAR(y2, cfg.yaw_rad, TOL(1e-7, 1e-3)); /* asin near +-pi/2 */
-        ASSERT_NEAR(r2, cfg.roll_rad, TOL(1e-7, 1e-3));
+        ASSERT_NEAR(p2, cfg.pitch_rad, TOL(1e-15, 1e-5)); /* measured 1.1e-16, 2.4e-7 */
+        ASSERT_NEAR(y2, cfg.yaw_rad, TOL(1e-15, 1e-6)); /* atan2 form: 1.1e-16, 1.2e-7 measured */
+        ASSERT_NEAR(r2, cfg.roll_rad, TOL(1e-15, 2e-6)); /* 5-10x 1.1e-16, 2.4e-7 measured */
         sins_m3_t printed = Me;
         printed.m[0][2] = -SINS_SIN(cfg.pitch_rad);
         worst_printed = fmax(worst_printed, orthonormality_error(&printed));

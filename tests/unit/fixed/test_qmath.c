@@ -277,8 +277,8 @@ static void test_defaults_match_the_float_defaults(void **state)
     assert_true(llabs(q.earth.a - llround(ldexp(c.earth.a_m, SINS_Q_PC_FRAC))) <= 1);
     assert_true(llabs(q.earth.c - llround(ldexp(c.earth.c_m, SINS_Q_PC_FRAC))) <= 1);
     assert_true(fabs(qd(q.earth.GM, SINS_Q_GM_FRAC) * L * L / c.earth.GM_m3ps2 - 1.0) < 1e-9);
-    assert_true(fabs(qd(q.earth.dCA, SINS_Q_DJ_FRAC) * L * L / c.earth.dCA_m2 - 1.0) < 1e-6);
-    assert_true(fabs(qd(q.earth.dBA, SINS_Q_DJ_FRAC) * L * L / c.earth.dBA_m2 - 1.0) < 1e-6);
+    assert_true(fabs(qd(q.earth.dCA, SINS_Q_DJ_FRAC) * L * L / c.earth.dCA_m2 - 1.0) < 2.5e-12); /* 5x */
+    assert_true(fabs(qd(q.earth.dBA, SINS_Q_DJ_FRAC) * L * L / c.earth.dBA_m2 - 1.0) < 1.2e-10); /* 5x */
     assert_true(llabs(q.dt_s - llround(ldexp(c.dt_s, SINS_Q_DT_FRAC))) <= 1);
     assert_true(llabs(q.lat_rad - q28(c.lat_rad)) <= 1 && llabs(q.lon_rad - q28(c.lon_rad)) <= 1);
     assert_int_equal(q.model, c.model);
