@@ -30,8 +30,8 @@ def test_every_input_row_has_one_output_row(rows: dict[tuple[str, str], Row]) ->
 @pytest.mark.parametrize("build", ["double", "float", "fixed"])
 def test_dynamic_model_meets_budget(rows: dict[tuple[str, str], Row], build: str) -> None:
     e = rows[("dynamic", build)].err
-    assert e.pos_err_end_m <= 0.05
-    assert e.att_err_max_deg <= 0.002
+    assert e.pos_err_end_m <= 0.05  # the budget (requirement); 0.0052 m measured on 7c53dfa
+    assert e.att_err_max_deg <= 0.002  # the budget; 2.5e-4 deg measured on 7c53dfa
 
 
 @pytest.mark.parametrize("build", ["double", "float", "fixed"])
