@@ -228,7 +228,11 @@ $(SAN)/sins_replay_$(1): tools/replay/sins_replay.c tools/replay/replay_csv.c to
 endef
 $(eval $(call san_variant,f64,-DSINS_REAL_FLOAT=0))
 $(eval $(call san_variant,f32,-DSINS_REAL_FLOAT=1))
-SAN_BINS = $(foreach n,$(UNIT_NAMES) test_node test_node_payload,$(SAN)/$(n)_f64 $(SAN)/$(n)_f32) $(SAN)/test_qmath
+SAN_BINS = $(foreach n,$(UNIT_NAMES) test_node test_node_payload,$(SAN)/$(n)_f64 $(SAN)/$(n)_f32) $(SAN)/test_qmath \
+           $(SAN)/test_q_invariants
+$(SAN)/test_q_invariants: tests/unit/fixed/test_q_invariants.c $(Q_SRC)
+	@mkdir -p $(SAN)
+	$(CC) $(CSTD) $(WARN) $(SAN_FLAGS) -Ifirmware/nav -Ifirmware/nav/fixed $^ -lcmocka -lm -o $@
 $(SAN)/test_qmath: tests/unit/fixed/test_qmath.c $(Q_SRC) $(NAV_SRC)
 	@mkdir -p $(SAN)
 	$(CC) $(CSTD) $(WARN) $(SAN_FLAGS) -DSINS_REAL_FLOAT=0 -Ifirmware/nav -Ifirmware/nav/fixed $^ -lcmocka -lm -o $@
@@ -289,7 +293,12 @@ $(COV)/test_node_payload_$(1): tests/unit/node/test_node_payload.c firmware/app/
 endef
 $(eval $(call cov_variant,f64,-DSINS_REAL_FLOAT=0))
 $(eval $(call cov_variant,f32,-DSINS_REAL_FLOAT=1))
-COV_BINS = $(foreach n,$(UNIT_NAMES) test_node test_node_payload,$(COV)/$(n)_f64 $(COV)/$(n)_f32) $(COV)/test_qmath
+COV_BINS = $(foreach n,$(UNIT_NAMES) test_node test_node_payload,$(COV)/$(n)_f64 $(COV)/$(n)_f32) $(COV)/test_qmath \
+           $(COV)/test_q_invariants
+$(COV)/test_q_invariants: tests/unit/fixed/test_q_invariants.c $(Q_SRC)
+	@mkdir -p $(COV)/qi
+	cd $(COV)/qi && $(CC) $(CSTD) -O0 -g --coverage -I$(CURDIR)/firmware/nav \
+	  -I$(CURDIR)/firmware/nav/fixed $(addprefix $(CURDIR)/,$^) -lcmocka -lm -o $(CURDIR)/$@
 $(COV)/test_qmath: tests/unit/fixed/test_qmath.c $(Q_SRC) $(NAV_SRC)
 	@mkdir -p $(COV)/q
 	cd $(COV)/q && $(CC) $(CSTD) -O0 -g --coverage -DSINS_REAL_FLOAT=0 -I$(CURDIR)/firmware/nav \
@@ -326,9 +335,13 @@ $(VENV)/.stamp: requirements.txt
 
 venv: $(VENV)/.stamp  ## create .venv with the pinned Python packages
 
-UNIT_BINS = $(foreach n,$(UNIT_NAMES) test_node test_node_payload,$(HOST)/$(n)_f64 $(HOST)/$(n)_f32) $(HOST)/test_qmath
+UNIT_BINS = $(foreach n,$(UNIT_NAMES) test_node test_node_payload,$(HOST)/$(n)_f64 $(HOST)/$(n)_f32) $(HOST)/test_qmath \
+            $(HOST)/test_q_invariants
 # The fixed-point core against 128-bit integers, libm and the double core.
 $(HOST)/test_qmath: $(HOST)/obj_f64/tests/unit/fixed/test_qmath.o $(HOST)/libsins_q.a $(HOST)/libsins_f64.a
+	$(CC) $^ -lcmocka -lm -o $@
+# Properties of the fixed core its accuracy tests cannot see (bias, convergence order).
+$(HOST)/test_q_invariants: $(HOST)/obj_f64/tests/unit/fixed/test_q_invariants.o $(HOST)/libsins_q.a $(HOST)/libsins_f64.a
 	$(CC) $^ -lcmocka -lm -o $@
 unit-bins: $(UNIT_BINS)
 print-unit-bins:

@@ -45,6 +45,12 @@ MEASURED = {
     ("cruise", "fixed"): (1.76e-4, 2.64e-5, 1.5e-5),
 }
 MARGIN = 5.0  # the bound: 5x measured (another compiler or libm moves the last digits only)
+# The fixed build's position: 1.25x measured. Its core is integer only (no libm, bit for bit the
+# same on the host and the Cortex-M3, tests/mcu), and the plant's angles reach it rounded to
+# 2^-28 rad, far above their ulp variation between platforms, so its error is reproducible; its
+# format error (2.3e-4 m) is of the size of the h-for-h/2 frame rotation above (2.9e-4 m), which
+# 5x would hide (measured with it: 3.2e-4 m ascent, 2.2e-4 m cruise).
+FIXED_POS_MARGIN = 1.25
 
 
 def _cache_dir() -> Path:
@@ -95,6 +101,6 @@ def test_moving_vehicle_on_rotating_earth(replay_bins: dict[str, Path],
     # the vehicle moves: the Earth terms act on a velocity of tens to hundreds of m/s
     assert float(np.abs(traj.velocity_launch(e["t"])).max()) > 50.0
     mp, mv, ma = MEASURED[(name, build)]
-    assert pos <= MARGIN * mp
+    assert pos <= (FIXED_POS_MARGIN if build == "fixed" else MARGIN) * mp
     assert vel <= MARGIN * mv
     assert att <= MARGIN * ma
