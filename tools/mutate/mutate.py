@@ -32,6 +32,8 @@ LIST = ROOT / "tools" / "mutate" / "mutants.toml"
 WORK = ROOT / "build" / "mutate"
 QUICK_PYTEST = [
     "tests/py/test_replay_cli.py",
+    "tests/py/test_replay_timebase.py",
+    "tests/py/test_gap_ramp.py",
     "tests/sim/test_earth_models.py",
     "tests/py/test_moving_earth.py",
     "tests/py/test_earth_rest.py",
