@@ -77,6 +77,9 @@ $(HOST)/test_node_%: $(HOST)/obj_%/tests/unit/node/test_node.o $(call NODE_OBJ,%
 # The node's bus-load refusal (INIT_APPLY against node_set_bus).
 $(HOST)/test_node_busload_%: $(HOST)/obj_%/tests/unit/node/test_node_busload.o $(call NODE_OBJ,%) $(HOST)/obj_%/hal/fake/hal_fake.o $(HOST)/libsins_%.a
 	$(CC) $^ -lcmocka -lm -o $@
+# The node's payloads decoded from the DBC and judged against the core (the shorter stem wins).
+$(HOST)/test_node_payload_%: $(HOST)/obj_%/tests/unit/node/test_node_payload.o $(call NODE_OBJ,%) $(HOST)/obj_%/hal/fake/hal_fake.o $(HOST)/libsins_%.a
+	$(CC) $^ -lcmocka -lm -o $@
 
 $(HOST)/sins_bench_%: $(HOST)/obj_%/tools/bench/sins_bench.o $(HOST)/libsins_%.a
 	$(CC) $^ -lm -o $@
@@ -201,13 +204,18 @@ harden-deps:
 
 fuzz: harden-deps  ## run every fuzz target FUZZ_SECONDS (default 60) from its committed seeds
 	@$(MAKE) --no-print-directory $(addprefix $(FUZZ)/,$(FUZZ_TARGETS))
-	@for t in $(FUZZ_TARGETS); do \
+	@# the fuzzer's own exit status (PIPESTATUS: not the filter's) and every failure artifact
+	@# (crash, leak, timeout, oom) fail the target; its whole output stays in $(FUZZ)/$$t.log
+	@set -o pipefail; for t in $(FUZZ_TARGETS); do \
 	  seeds=tests/fuzz/corpus/$${t%_f??}; work=$(FUZZ)/corpus/$$t; mkdir -p $$work; rm -f $(FUZZ)/$$t-*; \
 	  echo "== $$t ($(FUZZ_SECONDS) s, seeds $$seeds)"; \
 	  $(FUZZ)/$$t -max_total_time=$(FUZZ_SECONDS) -print_final_stats=1 -artifact_prefix=$(FUZZ)/$$t- \
-	    $$work $$seeds 2>&1 | grep -E 'stat::number_of_executed_units|stat::peak_rss|cov:|ERROR|SUMMARY' | tail -4 \
-	    || exit 1; \
-	  test -z "$$(ls $(FUZZ)/$$t-crash-* $(FUZZ)/$$t-leak-* $(FUZZ)/$$t-timeout-* 2>/dev/null)" || { echo "$$t: failure artifact in $(FUZZ)"; exit 1; }; \
+	    $$work $$seeds 2>&1 | tee $(FUZZ)/$$t.log \
+	    | { grep -E 'stat::number_of_executed_units|stat::peak_rss|cov:|ERROR|SUMMARY' || true; } | tail -4; \
+	  rc=$${PIPESTATUS[0]}; \
+	  test $$rc -eq 0 || { echo "$$t: the fuzzer exited $$rc (log: $(FUZZ)/$$t.log)"; exit 1; }; \
+	  art="$$(ls $(FUZZ)/$$t-crash-* $(FUZZ)/$$t-leak-* $(FUZZ)/$$t-timeout-* $(FUZZ)/$$t-oom-* 2>/dev/null)"; \
+	  test -z "$$art" || { echo "$$t: failure artifact: $$art"; exit 1; }; \
 	done
 
 # The unit tests and the replay tool under AddressSanitizer and UndefinedBehaviorSanitizer.
@@ -220,13 +228,20 @@ $(SAN)/test_%_$(1): tests/unit/test_%.c tools/replay/replay_csv.c $(NAV_SRC)
 $(SAN)/test_node_$(1): tests/unit/node/test_node.c firmware/app/sins_node.c $(CAN_GEN) hal/fake/hal_fake.c $(NAV_SRC)
 	@mkdir -p $(SAN)
 	$$(CC) $$(CSTD) $$(WARN) $$(SAN_FLAGS) $(2) -Ifirmware/nav -Ifirmware/proto/gen -Ifirmware/app -Ihal -Ihal/fake $$^ -lcmocka -lm -o $$@
+$(SAN)/test_node_payload_$(1): tests/unit/node/test_node_payload.c firmware/app/sins_node.c $(CAN_GEN) hal/fake/hal_fake.c $(NAV_SRC)
+	@mkdir -p $(SAN)
+	$$(CC) $$(CSTD) $$(WARN) $$(SAN_FLAGS) $(2) -Ifirmware/nav -Ifirmware/proto/gen -Ifirmware/app -Ihal -Ihal/fake $$^ -lcmocka -lm -o $$@
 $(SAN)/sins_replay_$(1): tools/replay/sins_replay.c tools/replay/replay_csv.c tools/replay/replay_core_real.c $(NAV_SRC)
 	@mkdir -p $(SAN)
 	$$(CC) $$(CSTD) $$(WARN) $$(SAN_FLAGS) $(2) -Ifirmware/nav -Itools/replay $$^ -lm -o $$@
 endef
 $(eval $(call san_variant,f64,-DSINS_REAL_FLOAT=0))
 $(eval $(call san_variant,f32,-DSINS_REAL_FLOAT=1))
-SAN_BINS = $(foreach n,$(UNIT_NAMES) test_node,$(SAN)/$(n)_f64 $(SAN)/$(n)_f32) $(SAN)/test_qmath
+SAN_BINS = $(foreach n,$(UNIT_NAMES) test_node test_node_payload,$(SAN)/$(n)_f64 $(SAN)/$(n)_f32) $(SAN)/test_qmath \
+           $(SAN)/test_q_invariants
+$(SAN)/test_q_invariants: tests/unit/fixed/test_q_invariants.c $(Q_SRC)
+	@mkdir -p $(SAN)
+	$(CC) $(CSTD) $(WARN) $(SAN_FLAGS) -Ifirmware/nav -Ifirmware/nav/fixed $^ -lcmocka -lm -o $@
 $(SAN)/test_qmath: tests/unit/fixed/test_qmath.c $(Q_SRC) $(NAV_SRC)
 	@mkdir -p $(SAN)
 	$(CC) $(CSTD) $(WARN) $(SAN_FLAGS) -DSINS_REAL_FLOAT=0 -Ifirmware/nav -Ifirmware/nav/fixed $^ -lcmocka -lm -o $@
@@ -280,10 +295,19 @@ $(COV)/test_node_$(1): tests/unit/node/test_node.c firmware/app/sins_node.c $(CA
 	@mkdir -p $(COV)/$(1)n
 	cd $(COV)/$(1)n && $$(CC) $$(CSTD) -O0 -g --coverage $(2) -I$(CURDIR)/firmware/nav -I$(CURDIR)/firmware/proto/gen \
 	  -I$(CURDIR)/firmware/app -I$(CURDIR)/hal -I$(CURDIR)/hal/fake $$(addprefix $(CURDIR)/,$$^) -lcmocka -lm -o $(CURDIR)/$$@
+$(COV)/test_node_payload_$(1): tests/unit/node/test_node_payload.c firmware/app/sins_node.c $(CAN_GEN) hal/fake/hal_fake.c $(NAV_SRC)
+	@mkdir -p $(COV)/$(1)p
+	cd $(COV)/$(1)p && $$(CC) $$(CSTD) -O0 -g --coverage $(2) -I$(CURDIR)/firmware/nav -I$(CURDIR)/firmware/proto/gen \
+	  -I$(CURDIR)/firmware/app -I$(CURDIR)/hal -I$(CURDIR)/hal/fake $$(addprefix $(CURDIR)/,$$^) -lcmocka -lm -o $(CURDIR)/$$@
 endef
 $(eval $(call cov_variant,f64,-DSINS_REAL_FLOAT=0))
 $(eval $(call cov_variant,f32,-DSINS_REAL_FLOAT=1))
-COV_BINS = $(foreach n,$(UNIT_NAMES) test_node,$(COV)/$(n)_f64 $(COV)/$(n)_f32) $(COV)/test_qmath
+COV_BINS = $(foreach n,$(UNIT_NAMES) test_node test_node_payload,$(COV)/$(n)_f64 $(COV)/$(n)_f32) $(COV)/test_qmath \
+           $(COV)/test_q_invariants
+$(COV)/test_q_invariants: tests/unit/fixed/test_q_invariants.c $(Q_SRC)
+	@mkdir -p $(COV)/qi
+	cd $(COV)/qi && $(CC) $(CSTD) -O0 -g --coverage -I$(CURDIR)/firmware/nav \
+	  -I$(CURDIR)/firmware/nav/fixed $(addprefix $(CURDIR)/,$^) -lcmocka -lm -o $(CURDIR)/$@
 $(COV)/test_qmath: tests/unit/fixed/test_qmath.c $(Q_SRC) $(NAV_SRC)
 	@mkdir -p $(COV)/q
 	cd $(COV)/q && $(CC) $(CSTD) -O0 -g --coverage -DSINS_REAL_FLOAT=0 -I$(CURDIR)/firmware/nav \
@@ -301,7 +325,8 @@ coverage: harden-deps  ## line and branch coverage of firmware/ by the unit test
 .SECONDARY:
 
 .PHONY: all help deps venv test unit pytest hil-test gen gen-check lint hil bench bench-hil accuracy calibrate clean \
-        mcu mcu-deps mcu-test bench-mcu fuzz fuzz-smoke soak harden-deps sanitize static-analysis coverage
+        mcu mcu-deps mcu-test bench-mcu fuzz fuzz-smoke soak harden-deps sanitize static-analysis coverage \
+        mutate unit-bins print-unit-bins
 
 all: $(HOST)/sins_replay $(HOST)/sins_replay_f32 $(HOST)/sins_replay_q $(HOST)/sins_node $(HOST)/sins_node_f32 $(HOST)/canplay  ## replay tools (double, float, fixed point) and CAN nodes
 
@@ -319,13 +344,26 @@ $(VENV)/.stamp: requirements.txt
 
 venv: $(VENV)/.stamp  ## create .venv with the pinned Python packages
 
-UNIT_BINS = $(foreach n,$(UNIT_NAMES) test_node test_node_busload,$(HOST)/$(n)_f64 $(HOST)/$(n)_f32) $(HOST)/test_qmath
+UNIT_BINS = $(foreach n,$(UNIT_NAMES) test_node test_node_busload test_node_payload,$(HOST)/$(n)_f64 $(HOST)/$(n)_f32) \
+            $(HOST)/test_qmath $(HOST)/test_q_invariants
 # The fixed-point core against 128-bit integers, libm and the double core.
 $(HOST)/test_qmath: $(HOST)/obj_f64/tests/unit/fixed/test_qmath.o $(HOST)/libsins_q.a $(HOST)/libsins_f64.a
 	$(CC) $^ -lcmocka -lm -o $@
+# Properties of the fixed core its accuracy tests cannot see (bias, convergence order).
+$(HOST)/test_q_invariants: $(HOST)/obj_f64/tests/unit/fixed/test_q_invariants.o $(HOST)/libsins_q.a $(HOST)/libsins_f64.a
+	$(CC) $^ -lcmocka -lm -o $@
+unit-bins: $(UNIT_BINS)
+print-unit-bins:
+	@echo $(UNIT_BINS)
 unit: deps $(UNIT_BINS)  ## CMocka unit tests (core, Earth, node on the fake HAL), both builds
 	@fail=0; for t in $(UNIT_BINS); do \
 	  echo "== $$t"; $$t || fail=1; done; exit $$fail
+
+# The curated mutants (tools/mutate/mutants.toml), each in a scratch copy against the unit tests
+# and the quick pytest files; not part of `make test` (about half an hour). docs/testing.md.
+MUTATE_JOBS ?= 2
+mutate: venv all  ## mutation check: the curated one-line mutants must all be killed (slow; not in make test)
+	$(PY) tools/mutate/mutate.py -j $(MUTATE_JOBS)
 
 pytest: venv all $(HOST)/libsins_f64.so  ## Python tests (plant, Earth model, replay tool, acceptance)
 	$(PY) -m pytest -q tests/py tests/sim
