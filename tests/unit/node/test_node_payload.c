@@ -60,8 +60,8 @@ static const sig_t S_VZ = {517, 0, 32, 1, 1e-4};
 static const sig_t S_X = {518, 0, 32, 1, 1e-3}, S_Y = {518, 32, 32, 1, 1e-3};
 static const sig_t S_Z = {519, 0, 32, 1, 1e-3};
 static const sig_t S_LATO = {520, 0, 32, 1, 2e-9}, S_LONO = {520, 32, 32, 1, 2e-9};
-static const sig_t S_SIDX = {527, 0, 32, 0, 1.0}, S_SMODE = {527, 32, 4, 0, 1.0};
-static const sig_t S_SFLAGS = {527, 36, 4, 0, 1.0}, S_SSTAT = {527, 40, 8, 0, 1.0};
+static const sig_t S_SIDX = {527, 0, 32, 0, 1.0}, S_SMODE = {527, 32, 2, 0, 1.0};
+static const sig_t S_SFLAGS = {527, 34, 4, 0, 1.0}, S_SSTAT = {527, 38, 10, 0, 1.0};
 static const sig_t S_SMISS = {527, 48, 16, 0, 1.0};
 static const sig_t S_DUP = {528, 0, 16, 0, 1.0}, S_OOO = {528, 16, 16, 0, 1.0};
 static const sig_t S_DLC = {528, 32, 16, 0, 1.0}, S_UNK = {528, 48, 16, 0, 1.0};
@@ -146,6 +146,9 @@ static void deliver_at(uint32_t id, uint8_t dlc, const uint8_t d[8], uint64_t t_
     f.id = id;
     f.dlc = dlc;
     memcpy(f.data, d, 8);
+    if (t_us > hal_time_now_us()) { /* a frame reaches the node no earlier than its stamp */
+        hal_fake_set_time_us(t_us);
+    }
     node_on_frame(&node, &f, t_us);
 }
 
@@ -257,6 +260,7 @@ static void config_of(const init_t *c, sins_config_t *cfg)
  * (beyond angle_max_rad = 1.5 rad: rejected by the core). */
 #define SAT_FROM 120u
 #define SAT_TO 124u
+#define SAT_RAMP 60u
 #define REJ_FROM 200u
 #define REJ_TO 204u
 static void sample_lsb(uint32_t k, int32_t beta[3], int32_t phi[3])
@@ -268,9 +272,14 @@ static void sample_lsb(uint32_t k, int32_t beta[3], int32_t phi[3])
     phi[0] = (int32_t)lround(-57870.0 + 400.0 * sin(2.0 * 3.14159265 * 1.5 * t));
     phi[1] = (int32_t)lround(900.0 * sin(2.0 * 3.14159265 * 4.0 * t));
     phi[2] = (int32_t)lround(-600.0 * cos(2.0 * 3.14159265 * 2.5 * t));
-    if (k >= SAT_FROM && k <= SAT_TO) {
-        beta[0] = 262144; /* 1 rad */
-        phi[1] = -200000; /* 0.76 rad: W beyond NAV_FORCE's 104.9 m/s^2 */
+    /* 1 rad on gyro 1 (11.8 rad/s, beyond NAV_RATE's 10.49 rad/s, within the core's 26.6 rad/s
+     * plausibility limit), reached and left by a raised cosine over SAT_RAMP samples: a step or
+     * a kink of that size reads an angular acceleration, through the dynamic model's B/H term,
+     * that the core rejects as implausible (docs/equations.md "Implausible results"). */
+    if (k + SAT_RAMP >= SAT_FROM && k <= SAT_TO + SAT_RAMP) {
+        const uint32_t d = k < SAT_FROM ? SAT_FROM - k : (k > SAT_TO ? k - SAT_TO : 0u);
+        const double w = 0.5 * (1.0 + cos(3.14159265358979 * (double)d / (double)SAT_RAMP));
+        beta[0] = (int32_t)lround((1.0 - w) * (double)beta[0] + w * 262144.0);
     }
     if (k >= REJ_FROM && k <= REJ_TO) {
         beta[1] = 450000; /* 1.72 rad > 1.5 rad: rejected */
@@ -352,14 +361,23 @@ static void check_set(uint32_t i0, const sins_solution_t *s, uint32_t missing_co
     d = out[i0 + 9].data;
     assert_int_equal(get_raw(d, &S_SIDX), s->k);
     assert_int_equal(get_raw(d, &S_SMODE), NODE_NAVIGATING);
-    assert_int_equal(get_raw(d, &S_SSTAT), s->status & 0xFFu);
+    assert_int_equal(get_raw(d, &S_SSTAT), s->status & 0x3FFu); /* SINS_ST bits 0-9 */
     assert_int_equal(get_raw(d, &S_SMISS), missing_count);
     /* the status's sample-missing bit and the node's agree (lockstep: no late, no overrun) */
+    int clipped = 0; /* the only signals this motion can take beyond their range */
+    for (int a = 0; a < 3; ++a) {
+        clipped |= fabs((double)s->omega_body_radps[a]) > 10.48576;
+        clipped |= fabs((double)s->W_body_mps2[a]) > 104.8576;
+    }
     assert_int_equal(get_raw(d, &S_SFLAGS),
-                     (s->status & SINS_ST_SAMPLE_MISSING) ? NODE_FLAG_MISSING : 0u);
+                     ((s->status & SINS_ST_SAMPLE_MISSING) ? NODE_FLAG_MISSING : 0u)
+                         | (clipped ? NODE_FLAG_SATURATED : 0u));
     /* a value beyond its signal is clamped to the signal's end, never wrapped */
-    if (fabs((double)s->omega_body_radps[0]) > 10.48576) {
-        assert_true(llabs(get_raw(out[i0].data, &S_WX)) >= (1ll << 20) - 1);
+    const sig_t *const rate_sig[3] = {&S_WX, &S_WY, &S_WZ};
+    for (int a = 0; a < 3; ++a) {
+        if (fabs((double)s->omega_body_radps[a]) > 10.48576) {
+            assert_true(llabs(get_raw(out[i0].data, rate_sig[a])) >= (1ll << 20) - 1);
+        }
     }
 }
 
@@ -471,9 +489,9 @@ static void run_payload(unsigned dec)
     uint32_t sets = 0u, health = 0u, missing = 0u, solutions = 0u, saturated = 0u, flagged = 0u;
     for (uint32_t k = 0; k < N_SAMPLES; ++k) {
         n_out = 0u;
-        if (k != LOST_K) {
-            send_sensor(k, 1, 1, 0u);
-        }
+        /* LOST_K loses its accel frame: stepped missing (a whole sample lost is a stream break
+         * in lockstep, sins_node.h) */
+        send_sensor(k, 1, k != LOST_K, 0u);
         pop_all();
         /* the reference: what the node must have stepped for this delivery */
         sins_solution_t sol[2];
@@ -501,17 +519,22 @@ static void run_payload(unsigned dec)
             solutions++;
             if (sol[m].k % dec == 0u) {
                 check_set(i, &sol[m], missing);
-                saturated += (fabs((double)sol[m].omega_body_radps[0]) > 10.48576) ? 1u : 0u;
+                int over = 0;
+                for (int a = 0; a < 3; ++a) {
+                    over |= fabs((double)sol[m].omega_body_radps[a]) > 10.48576;
+                }
+                saturated += over ? 1u : 0u;
                 flagged += (sol[m].status & (SINS_ST_INPUT_REJECTED | SINS_ST_SAMPLE_MISSING)) ? 1u : 0u;
                 i += 10u;
                 sets++;
             }
-            if (solutions % 100u == 0u) { /* HEALTH_A, HEALTH_B after every 100th solution */
-                assert_true(i + 2u <= n_out);
+            if (solutions % 100u == 0u) { /* HEALTH_A, B, C after every 100th solution */
+                assert_true(i + 3u <= n_out);
                 assert_int_equal(out[i].id, SINS_CAN_HEALTH_A_FRAME_ID);
                 assert_int_equal(out[i + 1u].id, SINS_CAN_HEALTH_B_FRAME_ID);
+                assert_int_equal(out[i + 2u].id, SINS_CAN_HEALTH_C_FRAME_ID);
                 assert_int_equal(get_raw(out[i + 1u].data, &S_REJ), node.c.rejected);
-                i += 2u;
+                i += 3u;
                 health++;
             }
         }
@@ -540,8 +563,8 @@ static void test_payload_decimated(void **state)
 
 /* ---- HEALTH: one run with a known, different number of each fault ---------------------------- */
 
-#define N_DUP_LOCK 2u   /* lockstep: a frame of the sample just stepped, and one 8 samples back */
-#define N_OOO 2u
+#define N_DUP_LOCK 1u   /* lockstep: a frame of the sample just stepped */
+#define N_OOO 3u        /* lockstep: two frames 2 samples ahead, one of a sample 8 back (sins_node.h) */
 #define N_DLC 4u
 #define N_UNKNOWN 5u
 #define N_REJECTED 5u   /* REJ_FROM .. REJ_TO */
@@ -595,7 +618,8 @@ static void test_health_counts_each_fault(void **state)
         if (k == 30u) {
             send_sensor(30u, 1, 0, 0u); /* sample 30 was just stepped: a duplicate */
         }
-        if (k == 40u) { /* sample 49's sequence number: d = 8, sample 33 (stepped, complete) */
+        if (k == 40u) { /* sample 49's sequence number: d = 8, sample 33 (stepped, complete):
+                          * a single stray frame, neither the sample just stepped nor the next */
             send_sensor(33u, 0, 1, 0u);
         }
         if (k == 50u || k == 60u) {
