@@ -126,6 +126,9 @@ int main(int argc, char **argv)
         return pa < 0 ? 1 : 0;
     }
     const char *ifname = args.ifname;
+    hal_can_filter_t filt[HAL_CAN_FILTERS_MAX];
+    const uint32_t nf = node_rx_filters(filt, HAL_CAN_FILTERS_MAX);
+    (void)hal_can_set_filters(filt, nf); /* the node's IDs: 2 filters, always accepted */
     const int rc = hal_can_open(ifname);
     if (rc != 0) {
         fprintf(stderr, "sins_node: cannot open %s: %s (errno %d)\n", ifname, strerror(-rc), -rc);
@@ -151,36 +154,10 @@ int main(int argc, char **argv)
     node_set_bus(&node, args.bitrate_bps, args.load_max_pct);
     fprintf(stderr, "sins_node: listening on %s (%s build)\n", ifname, SINS_REAL_NAME);
     int rx_error = 0;
-    while (!stop_requested) {
-        hal_can_frame_t f;
-        int r = 0;
-        /* Read the clock first, then take in every frame already queued, then step what is due
-         * at that time: a frame that arrived before `now` is in the socket by then, so no stall
-         * of this process (anywhere in the loop) turns frames it has not read yet into missing
-         * samples. */
-        uint64_t now = hal_time_now_us();
-        while (!stop_requested && (r = hal_can_recv(&f, 0)) == 1) {
-            /* in arrival order: first the ticks that were due before this frame arrived */
-            const uint64_t t = f.t_us ? f.t_us : hal_time_now_us();
-            (void)node_on_tick(&node, t);
-            node_on_frame(&node, &f, t);
-            now = (t > now) ? t : now; /* never step back in time */
-        }
+    while (!stop_requested) { /* the loop is node_service's (sins_node.h); here only the wait */
+        const int64_t wait_us = node_service(&node, hal_time_now_us());
+        const int r = (wait_us < 0) ? (int)wait_us : hal_can_wait(wait_us);
         if (r < 0) {
-            rx_error = r;
-            break;
-        }
-        const uint64_t next = node_on_tick(&node, now);
-        int64_t timeout = 100000;
-        if (next != UINT64_MAX) {
-            timeout = (next > now) ? (int64_t)(next - now) : 0;
-        }
-        r = hal_can_recv(&f, timeout);
-        if (r == 1) {
-            const uint64_t t = f.t_us ? f.t_us : hal_time_now_us();
-            (void)node_on_tick(&node, t);
-            node_on_frame(&node, &f, t);
-        } else if (r < 0) {
             rx_error = r;
             break;
         }

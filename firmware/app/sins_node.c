@@ -6,21 +6,20 @@
 
 #include "hal_time.h"
 #include "sins_can.h"
+#include "sins_proto.h"
 
-#define ANGLE_LSB (1.0 / 262144.0) /* 2^-18 rad */
-#define DEG_PER_RAD (180.0 / 3.14159265358979323846)
-#define HEALTH_EVERY 100u
+#define HEALTH_EVERY NODE_HEALTH_EVERY
 
-/* v / scale rounded to the signal's integer range [lo, hi]. A value that rounds to a limit or
+/* (v - offset) / scale rounded to the signal's integer range [lo, hi]. A value that rounds to a limit or
  * beyond (clipped: the receiver cannot tell it from one at the limit) or is not finite (sent as
  * 0) sets *sat: the set's NAV_STATUS then carries NODE_FLAG_SATURATED. */
-static int64_t q_round(double v, double scale, int64_t lo, int64_t hi, int *sat)
+static int64_t q_round(double v, double scale, double offset, int64_t lo, int64_t hi, int *sat)
 {
     if (!(v == v)) { /* NaN: never on the wire as a number */
         *sat = 1;
         return 0;
     }
-    const double r = v / scale;
+    const double r = (v - offset) / scale;
     if (r >= (double)hi - 0.5) {
         *sat = 1;
         return hi;
@@ -32,8 +31,13 @@ static int64_t q_round(double v, double scale, int64_t lo, int64_t hi, int *sat)
     return (int64_t)llround(r);
 }
 
-#define Q32(v, s) ((int32_t)q_round((v), (s), INT32_MIN, INT32_MAX, &sat))
-#define Q21(v, s) ((int32_t)q_round((v), (s), -(1 << 20), (1 << 20) - 1, &sat))
+/* The raw value of signal SIG (SINS_CAN_<MSG>_<SIG>, sins_proto.h: the DBC's scale, offset and
+ * range) for the physical value v; sets sat when clipped. */
+#define QS(v, SIG)                                                                             \
+    ((int32_t)q_round((v), SINS_CAN_##SIG##_SCALE, SINS_CAN_##SIG##_OFFSET,                    \
+                      SINS_CAN_##SIG##_RAW_MIN, SINS_CAN_##SIG##_RAW_MAX, &sat))
+/* The physical value of the raw value r of signal SIG. */
+#define PHYS(r, SIG) ((double)(r) * SINS_CAN_##SIG##_SCALE + SINS_CAN_##SIG##_OFFSET)
 
 static void send(sins_node_t *n, uint32_t id, const uint8_t data[8])
 {
@@ -69,8 +73,11 @@ void node_init(sins_node_t *n)
 void node_send_health(sins_node_t *n)
 {
     uint8_t d[8] = {0};
+    hal_can_stats_t port;
+    hal_can_stats(&port); /* foreign IDs the port dropped count as unknown; its RX overflows */
     const struct sins_can_health_a_t a = {(uint16_t)n->c.dup, (uint16_t)n->c.ooo,
-                                          (uint16_t)n->c.wrong_dlc, (uint16_t)n->c.unknown};
+                                          (uint16_t)n->c.wrong_dlc,
+                                          (uint16_t)(n->c.unknown + port.rx_filtered)};
     (void)sins_can_health_a_pack(d, &a, sizeof d);
     send(n, SINS_CAN_HEALTH_A_FRAME_ID, d);
     const struct sins_can_health_b_t b = {(uint16_t)n->c.late, (uint16_t)n->c.rejected,
@@ -78,7 +85,7 @@ void node_send_health(sins_node_t *n)
     (void)sins_can_health_b_pack(d, &b, sizeof d);
     send(n, SINS_CAN_HEALTH_B_FRAME_ID, d);
     const struct sins_can_health_c_t c = {(uint16_t)n->c.saturated, (uint16_t)n->c.future,
-                                          (uint16_t)n->c.breaks};
+                                          (uint16_t)n->c.breaks, (uint16_t)port.rx_overflows};
     memset(d, 0, sizeof d);
     (void)sins_can_health_c_pack(d, &c, sizeof d);
     send(n, SINS_CAN_HEALTH_C_FRAME_ID, d);
@@ -104,42 +111,42 @@ static void send_solution(sins_node_t *n, const sins_solution_t *s, uint32_t nod
     int sat = 0;
     uint8_t d[8];
     memset(d, 0, sizeof d);
-    const struct sins_can_nav_rate_t r = {Q21((double)s->omega_body_radps[0], 1e-5),
-                                          Q21((double)s->omega_body_radps[1], 1e-5),
-                                          Q21((double)s->omega_body_radps[2], 1e-5)};
+    const struct sins_can_nav_rate_t r = {QS((double)s->omega_body_radps[0], NAV_RATE_WX),
+                                          QS((double)s->omega_body_radps[1], NAV_RATE_WY),
+                                          QS((double)s->omega_body_radps[2], NAV_RATE_WZ)};
     (void)sins_can_nav_rate_pack(d, &r, 8);
     send(n, SINS_CAN_NAV_RATE_FRAME_ID, d);
-    const struct sins_can_nav_force_t fo = {Q21((double)s->W_body_mps2[0], 1e-4),
-                                            Q21((double)s->W_body_mps2[1], 1e-4),
-                                            Q21((double)s->W_body_mps2[2], 1e-4)};
+    const struct sins_can_nav_force_t fo = {QS((double)s->W_body_mps2[0], NAV_FORCE_FX),
+                                            QS((double)s->W_body_mps2[1], NAV_FORCE_FY),
+                                            QS((double)s->W_body_mps2[2], NAV_FORCE_FZ)};
     (void)sins_can_nav_force_pack(d, &fo, 8);
     send(n, SINS_CAN_NAV_FORCE_FRAME_ID, d);
-    const struct sins_can_nav_att_t at = {Q32((double)s->pitch_rad, 2e-9),
-                                          Q32((double)s->roll_rad, 2e-9)};
+    const struct sins_can_nav_att_t at = {QS((double)s->pitch_rad, NAV_ATT_PITCH),
+                                          QS((double)s->roll_rad, NAV_ATT_ROLL)};
     (void)sins_can_nav_att_pack(d, &at, 8);
     send(n, SINS_CAN_NAV_ATT_FRAME_ID, d);
-    const struct sins_can_nav_yaw_h_t yh = {Q32((double)s->yaw_rad, 2e-9),
-                                            Q32((double)s->h_m, 1e-3)};
+    const struct sins_can_nav_yaw_h_t yh = {QS((double)s->yaw_rad, NAV_YAW_H_YAW),
+                                            QS((double)s->h_m, NAV_YAW_H_H)};
     (void)sins_can_nav_yaw_h_pack(d, &yh, 8);
     send(n, SINS_CAN_NAV_YAW_H_FRAME_ID, d);
-    const struct sins_can_nav_vxy_t vxy = {Q32(accv(&s->V_launch_mps[0]), 1e-4),
-                                           Q32(accv(&s->V_launch_mps[1]), 1e-4)};
+    const struct sins_can_nav_vxy_t vxy = {QS(accv(&s->V_launch_mps[0]), NAV_VXY_VX),
+                                           QS(accv(&s->V_launch_mps[1]), NAV_VXY_VY)};
     (void)sins_can_nav_vxy_pack(d, &vxy, 8);
     send(n, SINS_CAN_NAV_VXY_FRAME_ID, d);
-    const struct sins_can_nav_vz_t vz = {Q32(accv(&s->V_launch_mps[2]), 1e-4)};
+    const struct sins_can_nav_vz_t vz = {QS(accv(&s->V_launch_mps[2]), NAV_VZ_VZ)};
     memset(d, 0, sizeof d);
     (void)sins_can_nav_vz_pack(d, &vz, 8);
     send(n, SINS_CAN_NAV_VZ_FRAME_ID, d);
-    const struct sins_can_nav_xy_t xy = {Q32(accv(&s->R_launch_m[0]), 1e-3),
-                                         Q32(accv(&s->R_launch_m[1]), 1e-3)};
+    const struct sins_can_nav_xy_t xy = {QS(accv(&s->R_launch_m[0]), NAV_XY_X),
+                                         QS(accv(&s->R_launch_m[1]), NAV_XY_Y)};
     (void)sins_can_nav_xy_pack(d, &xy, 8);
     send(n, SINS_CAN_NAV_XY_FRAME_ID, d);
-    const struct sins_can_nav_z_t z = {Q32(accv(&s->R_launch_m[2]), 1e-3)};
+    const struct sins_can_nav_z_t z = {QS(accv(&s->R_launch_m[2]), NAV_Z_Z)};
     memset(d, 0, sizeof d);
     (void)sins_can_nav_z_pack(d, &z, 8);
     send(n, SINS_CAN_NAV_Z_FRAME_ID, d);
-    const struct sins_can_nav_latlon_t ll = {Q32((double)s->lat_rad, 2e-9),
-                                             Q32((double)s->lon_rad, 2e-9)};
+    const struct sins_can_nav_latlon_t ll = {QS((double)s->lat_rad, NAV_LATLON_LAT),
+                                             QS((double)s->lon_rad, NAV_LATLON_LON)};
     (void)sins_can_nav_latlon_pack(d, &ll, 8);
     send(n, SINS_CAN_NAV_LATLON_FRAME_ID, d);
     if (sat) {
@@ -319,21 +326,21 @@ static int off_stream(sins_node_t *n, uint8_t seq, uint8_t bit, uint32_t d)
 static void on_sensor(sins_node_t *n, const hal_can_frame_t *f, uint64_t t_us)
 {
     const int is_gyro = (f->id == SINS_CAN_SENSOR_GYRO_FRAME_ID);
-    int32_t raw[3];
+    double ang_rad[3]; /* the DBC's scale and offset of each angle */
     uint8_t seq;
     if (is_gyro) {
         struct sins_can_sensor_gyro_t g;
         (void)sins_can_sensor_gyro_unpack(&g, f->data, 8);
-        raw[0] = g.beta_x;
-        raw[1] = g.beta_y;
-        raw[2] = g.beta_z;
+        ang_rad[0] = PHYS(g.beta_x, SENSOR_GYRO_BETA_X);
+        ang_rad[1] = PHYS(g.beta_y, SENSOR_GYRO_BETA_Y);
+        ang_rad[2] = PHYS(g.beta_z, SENSOR_GYRO_BETA_Z);
         seq = g.gyro_seq;
     } else {
         struct sins_can_sensor_accel_t a;
         (void)sins_can_sensor_accel_unpack(&a, f->data, 8);
-        raw[0] = a.phi_x;
-        raw[1] = a.phi_y;
-        raw[2] = a.phi_z;
+        ang_rad[0] = PHYS(a.phi_x, SENSOR_ACCEL_PHI_X);
+        ang_rad[1] = PHYS(a.phi_y, SENSOR_ACCEL_PHI_Y);
+        ang_rad[2] = PHYS(a.phi_z, SENSOR_ACCEL_PHI_Z);
         seq = a.accel_seq;
     }
     const uint8_t bit = is_gyro ? 1u : 2u;
@@ -376,7 +383,7 @@ static void on_sensor(sins_node_t *n, const hal_can_frame_t *f, uint64_t t_us)
     }
     s->have |= bit;
     for (int j = 0; j < 3; ++j) {
-        const sins_real_t v = (sins_real_t)((double)raw[j] * ANGLE_LSB);
+        const sins_real_t v = (sins_real_t)ang_rad[j];
         if (is_gyro) {
             s->beta[j] = v;
         } else {
@@ -430,28 +437,28 @@ static void staged_frame(sins_node_t *n, const hal_can_frame_t *f)
     case SINS_CAN_INIT_LATLON_FRAME_ID: {
         struct sins_can_init_latlon_t m;
         (void)sins_can_init_latlon_unpack(&m, f->data, 8);
-        c->lat_rad = (sins_real_t)((double)m.init_lat * 2e-9);
-        c->lon_rad = (sins_real_t)((double)m.init_lon * 2e-9);
+        c->lat_rad = (sins_real_t)(PHYS(m.init_lat, INIT_LATLON_INIT_LAT));
+        c->lon_rad = (sins_real_t)(PHYS(m.init_lon, INIT_LATLON_INIT_LON));
         break;
     }
     case SINS_CAN_INIT_ALT_AZ_FRAME_ID: {
         struct sins_can_init_alt_az_t m;
         (void)sins_can_init_alt_az_unpack(&m, f->data, 8);
-        c->alt_m = (sins_real_t)((double)m.init_alt * 1e-3);
-        c->azimuth_rad = (sins_real_t)((double)m.init_azimuth * 2e-9);
+        c->alt_m = (sins_real_t)(PHYS(m.init_alt, INIT_ALT_AZ_INIT_ALT));
+        c->azimuth_rad = (sins_real_t)(PHYS(m.init_azimuth, INIT_ALT_AZ_INIT_AZIMUTH));
         break;
     }
     case SINS_CAN_INIT_ATT_FRAME_ID: {
         struct sins_can_init_att_t m;
         (void)sins_can_init_att_unpack(&m, f->data, 8);
-        c->pitch_rad = (sins_real_t)((double)m.init_pitch * 2e-9);
-        c->yaw_rad = (sins_real_t)((double)m.init_yaw * 2e-9);
+        c->pitch_rad = (sins_real_t)(PHYS(m.init_pitch, INIT_ATT_INIT_PITCH));
+        c->yaw_rad = (sins_real_t)(PHYS(m.init_yaw, INIT_ATT_INIT_YAW));
         break;
     }
     case SINS_CAN_INIT_OPT_FRAME_ID: {
         struct sins_can_init_opt_t m;
         (void)sins_can_init_opt_unpack(&m, f->data, 8);
-        c->roll_rad = (sins_real_t)((double)m.init_roll * 2e-9);
+        c->roll_rad = (sins_real_t)(PHYS(m.init_roll, INIT_OPT_INIT_ROLL));
         c->dt_s = (m.init_rate > 0u) ? (sins_real_t)(1.0 / (double)m.init_rate) : SINS_R(0.0);
         c->model = (sins_model_t)m.init_model;
         c->gravity = m.init_gravity ? SINS_GRAVITY_EARTH : SINS_GRAVITY_FLAT;
@@ -463,14 +470,14 @@ static void staged_frame(sins_node_t *n, const hal_can_frame_t *f)
     case SINS_CAN_INIT_VXY_FRAME_ID: {
         struct sins_can_init_vxy_t m;
         (void)sins_can_init_vxy_unpack(&m, f->data, 8);
-        c->vel_launch_mps[0] = (sins_real_t)((double)m.init_vx * 1e-4);
-        c->vel_launch_mps[1] = (sins_real_t)((double)m.init_vy * 1e-4);
+        c->vel_launch_mps[0] = (sins_real_t)(PHYS(m.init_vx, INIT_VXY_INIT_VX));
+        c->vel_launch_mps[1] = (sins_real_t)(PHYS(m.init_vy, INIT_VXY_INIT_VY));
         break;
     }
     default: { /* SINS_CAN_INIT_VZ_FRAME_ID */
         struct sins_can_init_vz_t m;
         (void)sins_can_init_vz_unpack(&m, f->data, 8);
-        c->vel_launch_mps[2] = (sins_real_t)((double)m.init_vz * 1e-4);
+        c->vel_launch_mps[2] = (sins_real_t)(PHYS(m.init_vz, INIT_VZ_INIT_VZ));
         break;
     }
     }
@@ -600,4 +607,47 @@ void node_on_frame(sins_node_t *n, const hal_can_frame_t *f, uint64_t t_us)
     } else {
         staged_frame(n, f);
     }
+}
+
+uint32_t node_rx_filters(hal_can_filter_t *out, uint32_t max)
+{
+    if (max < 2u) {
+        return 0u;
+    }
+    /* CMD and INIT_* are 0x80..0x86, the sensor frames 0x100..0x101 (test_node checks every
+     * ID the node takes passes, and none it sends) */
+    out[0].id = SINS_CAN_CMD_FRAME_ID;
+    out[0].mask = 0x7F8u;
+    out[1].id = SINS_CAN_SENSOR_GYRO_FRAME_ID;
+    out[1].mask = 0x7FEu;
+    return 2u;
+}
+
+/* node_service's time: the frame's stamp (now when it has none), never before the last */
+static uint64_t service_time(sins_node_t *n, uint64_t t_us)
+{
+    if (t_us > n->t_service_us) {
+        n->t_service_us = t_us;
+    }
+    return n->t_service_us;
+}
+
+int64_t node_service(sins_node_t *n, uint64_t now_us)
+{
+    hal_can_frame_t f;
+    int r = 0;
+    for (uint32_t guard = 0; guard < 4096u && (r = hal_can_recv(&f, 0)) == 1; ++guard) {
+        const uint64_t t = service_time(n, f.t_us ? f.t_us : now_us);
+        (void)node_on_tick(n, t); /* in arrival order: the ticks due before this frame first */
+        node_on_frame(n, &f, t);
+    }
+    if (r < 0) {
+        return r;
+    }
+    const uint64_t t = service_time(n, now_us);
+    const uint64_t next = node_on_tick(n, t);
+    if (next == UINT64_MAX) {
+        return 100000;
+    }
+    return (next > t) ? (int64_t)(next - t) : 0;
 }

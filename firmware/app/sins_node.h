@@ -11,34 +11,41 @@
 
 #include "hal_can.h"
 #include "sins.h"
+#include "sins_can.h"   /* the DBC's value tables: *_CHOICE */
+#include "sins_proto.h" /* the DBC's scales and node constants (tools/gen_proto.py) */
 
 typedef enum { NODE_STANDBY = 0, NODE_NAVIGATING = 1 } node_mode_t;
 
-/* Command codes of the CMD frame and results of CMD_ACK. */
-#define NODE_CMD_START 1u
-#define NODE_CMD_STOP 2u
-#define NODE_CMD_RESET 3u
-#define NODE_CMD_INIT_APPLY 4u
-#define NODE_CMD_INIT_FRAME 16u /* in CMD_ACK only: an INIT_* frame was refused */
-#define NODE_OK 0
-#define NODE_E_CONFIG (-1)  /* INIT_APPLY: a value out of range (lat, rate, model, ...) */
-#define NODE_E_REFUSED (-2) /* not allowed in this mode (re-init or reset while NAVIGATING) */
-#define NODE_E_NOT_READY (-3) /* START before a successful INIT_APPLY */
-#define NODE_E_UNKNOWN (-4) /* unknown command code */
+/* Command codes of the CMD frame and results of CMD_ACK: the DBC's value tables (VAL_ 128
+ * command, VAL_ 144 ack_command / ack_result), by the names the node's code uses. */
+#define NODE_CMD_START SINS_CAN_CMD_COMMAND_START_CHOICE
+#define NODE_CMD_STOP SINS_CAN_CMD_COMMAND_STOP_CHOICE
+#define NODE_CMD_RESET SINS_CAN_CMD_COMMAND_RESET_CHOICE
+#define NODE_CMD_INIT_APPLY SINS_CAN_CMD_COMMAND_INIT_APPLY_CHOICE
+/* in CMD_ACK only: an INIT_* frame was refused */
+#define NODE_CMD_INIT_FRAME SINS_CAN_CMD_ACK_ACK_COMMAND_INIT_FRAME_CHOICE
+#define NODE_OK SINS_CAN_CMD_ACK_ACK_RESULT_OK_CHOICE
+/* INIT_APPLY: a value out of range (lat, rate, model, ...) */
+#define NODE_E_CONFIG SINS_CAN_CMD_ACK_ACK_RESULT_E_CONFIG_CHOICE
+/* not allowed in this mode (re-init or reset while NAVIGATING) */
+#define NODE_E_REFUSED SINS_CAN_CMD_ACK_ACK_RESULT_E_REFUSED_CHOICE
+#define NODE_E_NOT_READY SINS_CAN_CMD_ACK_ACK_RESULT_E_NOT_READY_CHOICE /* START before INIT_APPLY */
+#define NODE_E_UNKNOWN SINS_CAN_CMD_ACK_ACK_RESULT_E_UNKNOWN_CHOICE     /* unknown command code */
 
-/* node_flags of NAV_STATUS */
-#define NODE_FLAG_MISSING 1u
-#define NODE_FLAG_LATE 2u
-#define NODE_FLAG_OVERRUN 4u
-#define NODE_FLAG_SATURATED 8u /* a value of this set clipped to its DBC range (or not finite) */
+/* node_flags of NAV_STATUS (VAL_ 527 node_flags) */
+#define NODE_FLAG_MISSING SINS_CAN_NAV_STATUS_NODE_FLAGS_MISSING_CHOICE
+#define NODE_FLAG_LATE SINS_CAN_NAV_STATUS_NODE_FLAGS_LATE_CHOICE
+#define NODE_FLAG_OVERRUN SINS_CAN_NAV_STATUS_NODE_FLAGS_OVERRUN_CHOICE
+/* a value of this set clipped to its DBC range (or not finite) */
+#define NODE_FLAG_SATURATED SINS_CAN_NAV_STATUS_NODE_FLAGS_SATURATED_CHOICE
 
-/* event_code of NODE_EVENT */
-#define NODE_EVENT_MISSING 1u /* a sample stepped without its frames (event_sample: its index) */
-#define NODE_EVENT_LATE 2u    /* a frame of a sample already stepped as missing */
-#define NODE_EVENT_OVERRUN 3u /* the node woke > NODE_RT_SLIP periods late */
-#define NODE_EVENT_BREAK 4u   /* lockstep: the stream jumped (event_sample: the first sample not
+/* event_code of NODE_EVENT (VAL_ 530 event_code) */
+#define NODE_EVENT_MISSING SINS_CAN_NODE_EVENT_EVENT_CODE_SAMPLE_MISSING_CHOICE /* a sample stepped without its frames (event_sample: its index) */
+#define NODE_EVENT_LATE SINS_CAN_NODE_EVENT_EVENT_CODE_FRAME_LATE_CHOICE /* a frame of a sample already stepped as missing */
+#define NODE_EVENT_OVERRUN SINS_CAN_NODE_EVENT_EVENT_CODE_OVERRUN_CHOICE /* the node woke > NODE_RT_SLIP periods late */
+#define NODE_EVENT_BREAK SINS_CAN_NODE_EVENT_EVENT_CODE_STREAM_BREAK_CHOICE /* lockstep: the stream jumped (event_sample: the first sample not
                                * received); the node stopped (STANDBY), see on_sensor */
-#define NODE_EVENT_FUTURE 5u  /* real time: a frame stamped after the HAL clock's now, ignored
+#define NODE_EVENT_FUTURE SINS_CAN_NODE_EVENT_EVENT_CODE_FRAME_FUTURE_CHOICE /* real time: a frame stamped after the HAL clock's now, ignored
                                * (event_sample: the next sample to step) */
 
 typedef struct {
@@ -69,15 +76,16 @@ typedef struct {
  * aliases (a sender must drop a sample it cannot send in time rather than send it stale). A node
  * woken more than NODE_RT_SLIP periods after the time it asked for counts an overrun (flag and
  * NODE_EVENT). */
-#define NODE_SLOTS 8u
-#define NODE_RT_DELAY 6u
-#define NODE_RT_SLIP 2u
-#define NODE_RT_EARLY 2u /* no sender is this many periods ahead of a sample's tick */
+/* The numbers are the DBC's database attributes (Node*), which the rig reads too. */
+#define NODE_SLOTS SINS_NODE_SLOTS
+#define NODE_RT_DELAY SINS_NODE_RT_DELAY
+#define NODE_RT_SLIP SINS_NODE_RT_SLIP
+#define NODE_RT_EARLY SINS_NODE_RT_EARLY /* no sender is this many periods ahead of a tick */
 /* A real-time frame stamped more than NODE_RT_FUTURE periods after the HAL clock's now
  * (hal_time_now_us, the clock the stamps are on) cannot have arrived yet: counted (future,
  * NODE_EVENT_FUTURE) and ignored, the schedule untouched. Taken for a sample, one frame stamped
  * 1 s ahead stepped 256 samples missing and made every later on-time frame late. */
-#define NODE_RT_FUTURE 2u
+#define NODE_RT_FUTURE SINS_NODE_RT_FUTURE
 /* Internal times are the caller's plus NODE_T_BIAS_US, so that sample 0's tick, up to 15
  * periods (300 ms at 50 Hz) before the first frame, exists when that frame comes right after
  * the clock's origin (an MCU just after boot): clamped to 0 it named the stream wrongly (30
@@ -133,7 +141,38 @@ typedef struct {
     node_counters_t c;
     uint32_t bus_bitrate_bps;  /* the bus the node is on (node_set_bus); 0: no limit */
     uint32_t bus_load_max_pct; /* real time: the highest worst-case bus load INIT_APPLY accepts */
+    uint64_t t_service_us;     /* node_service: the latest time taken (never steps back) */
 } sins_node_t;
+
+/* Call order. node_rx_filters -> hal_can_set_filters -> hal_can_open -> node_init ->
+ * node_set_bus, then node_service in a loop with hal_can_wait between the passes:
+ *
+ *     for (;;) {
+ *         const int64_t wait_us = node_service(&node, hal_time_now_us());
+ *         if (wait_us < 0 || hal_can_wait(wait_us) < 0) break;   (the bus is gone)
+ *     }
+ *     node_send_health(&node); hal_can_close();
+ *
+ * What is sent synchronously (hal_can_send from within the call, never queued for later):
+ * node_on_frame / node_service send CMD_ACK for a command (then HEALTH_A/B/C after STOP), the
+ * output set NAV_* + NAV_STATUS of each solution stepped (every decimate-th), HEALTH_A/B/C every
+ * NODE_HEALTH_EVERY solutions and at a stream break, and NODE_EVENT at each timing fault.
+ * node_on_tick sends the sets (and events) of the samples it steps. Nothing is sent otherwise:
+ * the node has no timer of its own; its time is the t_us of these calls. */
+
+/* Writes the acceptance filters of the frames the node receives (CMD, INIT_*, SENSOR_*: the
+ * DBC's PLANT frames) into out[0..max); returns how many (2; 0 if max < 2). */
+uint32_t node_rx_filters(hal_can_filter_t *out, uint32_t max);
+
+/* One pass of the loop at the HAL clock's now_us: takes in every frame the port has queued
+ * (hal_can_recv without waiting), each at its arrival stamp after the ticks due before it, then
+ * steps what is due at now_us. Time: a stamp of 0 (the port has none) is taken as now_us, and
+ * the node's time never steps back (a frame stamped before the last one, or a clock that stepped
+ * back, is taken at the latest time seen). Returns how long the caller may wait for a frame
+ * before the next pass (us, >= 0; 100 ms when nothing is due), or the negative hal_can_recv
+ * code when the port failed. Reads the queue first and the clock's time after, so that no stall
+ * of the caller turns a frame queued before now_us into a missing sample. */
+int64_t node_service(sins_node_t *n, uint64_t now_us);
 
 /* Power-up: STANDBY, defaults staged (sins_config_default), nothing configured. */
 void node_init(sins_node_t *n);
@@ -157,10 +196,11 @@ void node_send_health(sins_node_t *n);
  * refused (NODE_E_BUS_LOAD): a full set every sample at 1 kHz is 162 % of 1 Mbit/s. Lockstep is
  * never refused (the plant waits for each set, the bus sets the pace). sim/busload.py computes
  * the same figures from the DBC. */
-#define NODE_E_BUS_LOAD (-5)
-#define NODE_SET_FRAMES 10u
-#define NODE_HEALTH_FRAMES 3u /* HEALTH_A, HEALTH_B, HEALTH_C every HEALTH_EVERY sets */
-#define NODE_FRAME_BITS_MAX 135u
+#define NODE_E_BUS_LOAD SINS_CAN_CMD_ACK_ACK_RESULT_E_BUS_LOAD_CHOICE
+#define NODE_SET_FRAMES SINS_NODE_SET_FRAMES /* the DBC's NODE frames of cycle 1 */
+#define NODE_HEALTH_FRAMES SINS_NODE_HEALTH_FRAMES /* HEALTH_A/B/C every NODE_HEALTH_EVERY sets */
+#define NODE_HEALTH_EVERY SINS_NODE_HEALTH_EVERY
+#define NODE_FRAME_BITS_MAX SINS_NODE_FRAME_BITS_MAX
 
 /* Sets the bus INIT_APPLY checks against (node_init: bitrate 0, no limit). */
 void node_set_bus(sins_node_t *n, uint32_t bitrate_bps, uint32_t load_max_pct);

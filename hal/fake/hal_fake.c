@@ -10,6 +10,9 @@ typedef struct {
 
 static queue_t rxq, txq;
 static unsigned sent_total;
+static hal_can_filter_t filt[HAL_CAN_FILTERS_MAX];
+static uint32_t n_filt;
+static hal_can_stats_t stats;
 static uint64_t now_us;
 
 static int push(queue_t *q, const hal_can_frame_t *f)
@@ -38,6 +41,34 @@ void hal_fake_reset(void)
     memset(&txq, 0, sizeof txq);
     sent_total = 0;
     now_us = 0;
+    n_filt = 0u;
+    memset(&stats, 0, sizeof stats);
+}
+void hal_fake_add_rx_overflows(uint32_t n) { stats.rx_overflows += n; }
+int hal_can_set_filters(const hal_can_filter_t *filters, uint32_t n)
+{
+    if (n == 0u || n > HAL_CAN_FILTERS_MAX) {
+        return -22; /* EINVAL */
+    }
+    for (uint32_t i = 0; i < n; ++i) {
+        if (filters[i].id > 0x7FFu || filters[i].mask > 0x7FFu) {
+            return -22;
+        }
+        filt[i] = filters[i];
+    }
+    n_filt = n;
+    return 0;
+}
+void hal_can_stats(hal_can_stats_t *out) { *out = stats; }
+/* 1 when the filters (if any) pass id; the fake's recv drops (and counts) the others */
+static int passes(uint32_t id)
+{
+    for (uint32_t i = 0; i < n_filt; ++i) {
+        if ((id & filt[i].mask) == (filt[i].id & filt[i].mask)) {
+            return 1;
+        }
+    }
+    return n_filt == 0u;
 }
 
 int hal_fake_inject(const hal_can_frame_t *frame) { return push(&rxq, frame); }
@@ -54,15 +85,36 @@ int hal_can_open(const char *ifname)
 int hal_can_send(const hal_can_frame_t *frame)
 {
     sent_total++;
-    return push(&txq, frame);
+    const int rc = push(&txq, frame);
+    if (rc == 0) {
+        stats.tx_frames++;
+    } else {
+        stats.tx_errors++;
+    }
+    return rc;
 }
 
 int hal_can_recv(hal_can_frame_t *frame, int64_t timeout_us)
 {
     (void)timeout_us;
-    return pop(&rxq, frame);
+    for (int guard = 0; guard < HAL_FAKE_QUEUE; ++guard) {
+        if (pop(&rxq, frame) != 1) {
+            return 0;
+        }
+        if (passes(frame->id)) {
+            stats.rx_frames++;
+            return 1;
+        }
+        stats.rx_filtered++;
+    }
+    return 0;
 }
 
+int hal_can_wait(int64_t timeout_us)
+{
+    (void)timeout_us;
+    return rxq.head != rxq.tail;
+}
 void hal_can_close(void) {}
 
 uint64_t hal_time_now_us(void) { return now_us; }

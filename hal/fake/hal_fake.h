@@ -12,5 +12,6 @@ int hal_fake_inject(const hal_can_frame_t *frame);     /* next frame hal_can_rec
 int hal_fake_pop_sent(hal_can_frame_t *frame);         /* 1 if a sent frame was popped */
 unsigned hal_fake_sent_count(void);
 void hal_fake_set_time_us(uint64_t t_us);
+void hal_fake_add_rx_overflows(uint32_t n); /* as if the port had dropped n frames */
 
 #endif /* HAL_FAKE_H */

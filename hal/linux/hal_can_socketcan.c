@@ -10,7 +10,12 @@
  * the step, the one between the previous frame's stamp and now (frames queue in order and cannot
  * arrive after they are read) is taken (the later if both are), else the stamp is clamped into
  * that interval: never later than the read, never before the previous frame's
- * (hal_can_stamp.h, tested in tests/unit/node/test_node.c). */
+ * (hal_can_stamp.h, tested in tests/unit/node/test_node.c).
+ *
+ * Filters (hal_can_set_filters) are applied here, in software, to every frame read: a frame no
+ * filter passes is dropped and counted (rx_filtered), so that the node can report foreign IDs
+ * on the bus (the bxCAN port drops them in hardware, uncounted). RX overflows are the kernel's
+ * drop counter of the socket (SO_RXQ_OVFL). */
 #define _GNU_SOURCE
 #include <errno.h>
 #include <linux/can.h>
@@ -33,6 +38,36 @@ static int64_t rt_to_mono_us; /* CLOCK_MONOTONIC - CLOCK_REALTIME, the last good
 static int64_t rt_to_mono_before_us; /* the offset before its last step (OFFSET_STEP_US) */
 static int have_offset;
 static int64_t last_stamp_us; /* the previous frame's stamp on CLOCK_MONOTONIC */
+static hal_can_filter_t filt[HAL_CAN_FILTERS_MAX];
+static uint32_t n_filt; /* 0: every standard data frame passes */
+static hal_can_stats_t stats;
+
+int hal_can_set_filters(const hal_can_filter_t *filters, uint32_t n)
+{
+    if (can_fd >= 0 || n == 0u || n > HAL_CAN_FILTERS_MAX) {
+        return -EINVAL;
+    }
+    for (uint32_t i = 0; i < n; ++i) {
+        if (filters[i].id > CAN_SFF_MASK || filters[i].mask > CAN_SFF_MASK) {
+            return -EINVAL;
+        }
+        filt[i] = filters[i];
+    }
+    n_filt = n;
+    return 0;
+}
+
+void hal_can_stats(hal_can_stats_t *out) { *out = stats; }
+
+static int passes(uint32_t id)
+{
+    for (uint32_t i = 0; i < n_filt; ++i) {
+        if ((id & filt[i].mask) == (filt[i].id & filt[i].mask)) {
+            return 1;
+        }
+    }
+    return n_filt == 0u;
+}
 #define OFFSET_STEP_US 1000 /* an offset change beyond this is a step of the wall clock */
 
 static int64_t clock_us(clockid_t id)
@@ -74,9 +109,10 @@ int hal_can_open(const char *ifname)
 {
     struct ifreq ifr;
     struct sockaddr_can addr;
-    if (strlen(ifname) >= sizeof ifr.ifr_name) {
+    if (strlen(ifname) >= sizeof ifr.ifr_name || can_fd >= 0) {
         return -EINVAL;
     }
+    memset(&stats, 0, sizeof stats);
     can_fd = socket(PF_CAN, SOCK_RAW, CAN_RAW);
     if (can_fd < 0) {
         return -errno;
@@ -91,6 +127,8 @@ int hal_can_open(const char *ifname)
     }
     const int rcvbuf = 4 << 20; /* room for bursts: the node must not lose frames */
     (void)setsockopt(can_fd, SOL_SOCKET, SO_RCVBUF, &rcvbuf, sizeof rcvbuf);
+    const int ovfl = 1; /* the socket's drop counter with each frame read */
+    (void)setsockopt(can_fd, SOL_SOCKET, SO_RXQ_OVFL, &ovfl, sizeof ovfl);
     memset(&addr, 0, sizeof addr);
     addr.can_family = AF_CAN;
     addr.can_ifindex = ifr.ifr_ifindex;
@@ -115,15 +153,18 @@ int hal_can_send(const hal_can_frame_t *frame)
     memcpy(f.data, frame->data, frame->dlc);
     for (int attempt = 0; attempt < 1000; ++attempt) {
         if (write(can_fd, &f, sizeof f) == (ssize_t)sizeof f) {
+            stats.tx_frames++;
             return 0;
         }
         if (errno != ENOBUFS && errno != EAGAIN) {
+            stats.tx_errors++;
             return -errno;
         }
         struct pollfd p = {can_fd, POLLOUT, 0};
         (void)poll(&p, 1, 1); /* queue full: wait for room, bounded */
     }
-    return -ENOBUFS;
+    stats.tx_errors++;
+    return -EAGAIN; /* the queue stayed full: hal_can.h's code for it */
 }
 
 int hal_can_recv(hal_can_frame_t *frame, int64_t timeout_us)
@@ -139,16 +180,37 @@ int hal_can_recv(hal_can_frame_t *frame, int64_t timeout_us)
             return (errno == EINTR) ? 0 : -errno;
         }
         struct can_frame f;
-        const ssize_t n = read(can_fd, &f, sizeof f);
+        struct iovec iov = {&f, sizeof f};
+        union {
+            char buf[CMSG_SPACE(sizeof(uint32_t))];
+            struct cmsghdr align;
+        } ctl;
+        struct msghdr mh;
+        memset(&mh, 0, sizeof mh);
+        mh.msg_iov = &iov;
+        mh.msg_iovlen = 1;
+        mh.msg_control = ctl.buf;
+        mh.msg_controllen = sizeof ctl.buf;
+        const ssize_t n = recvmsg(can_fd, &mh, 0);
         if (n < 0) {
             return (errno == EINTR || errno == EAGAIN) ? 0 : -errno; /* e.g. ENETDOWN: link down */
         }
         if (n != (ssize_t)sizeof f) {
             return -EIO;
         }
+        for (struct cmsghdr *c = CMSG_FIRSTHDR(&mh); c != NULL; c = CMSG_NXTHDR(&mh, c)) {
+            if (c->cmsg_level == SOL_SOCKET && c->cmsg_type == SO_RXQ_OVFL) {
+                memcpy(&stats.rx_overflows, CMSG_DATA(c), sizeof stats.rx_overflows);
+            }
+        }
         if (f.can_id & (CAN_EFF_FLAG | CAN_RTR_FLAG | CAN_ERR_FLAG)) {
             continue;
         }
+        if (!passes(f.can_id & CAN_SFF_MASK)) {
+            stats.rx_filtered++;
+            continue;
+        }
+        stats.rx_frames++;
         frame->id = f.can_id & CAN_SFF_MASK;
         frame->dlc = f.can_dlc;
         memcpy(frame->data, f.data, 8);
@@ -164,6 +226,17 @@ int hal_can_recv(hal_can_frame_t *frame, int64_t timeout_us)
         }
         return 1;
     }
+}
+
+int hal_can_wait(int64_t timeout_us)
+{
+    struct pollfd p = {can_fd, POLLIN, 0};
+    struct timespec ts = {(time_t)(timeout_us / 1000000), (long)(timeout_us % 1000000) * 1000L};
+    const int r = ppoll(&p, 1, (timeout_us < 0) ? NULL : &ts, NULL);
+    if (r < 0) {
+        return (errno == EINTR) ? 0 : -errno;
+    }
+    return (r > 0) ? 1 : 0;
 }
 
 void hal_can_close(void)

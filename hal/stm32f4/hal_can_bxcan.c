@@ -1,6 +1,6 @@
 /*
  * hal_can_bxcan.c - hal_can.h on the STM32F4's bxCAN1 (RM0090 ch. 32): 1 Mbit/s, PB8 RX / PB9 TX
- * (AF9), acceptance filters for the IDs the node receives, RX FIFO 0 interrupt into a lock-free
+ * (AF9), the acceptance filters of hal_can_set_filters in hardware (16-bit mask mode), RX FIFO 0 interrupt into a lock-free
  * single-producer/single-consumer ring, TX through the three mailboxes fed from a ring by the
  * mailbox-empty interrupt. No heap; the rings are sized here.
  *
@@ -13,7 +13,6 @@
 #include "hal_can.h"
 #include "hal_time.h"
 #include "hal_time_stm32.h"
-#include "sins_can.h"
 #include "stm32f4_regs.h"
 
 #define RING 64u /* frames; a power of two. RX: 5.3 ms of a saturated 1 Mbit/s bus (8-byte frames) */
@@ -34,9 +33,34 @@ typedef struct {
 static ring_t rx; /* producer: RX0 interrupt; consumer: hal_can_recv */
 static ring_t tx; /* producer: hal_can_send; consumer: the TX interrupt (and hal_can_send) */
 static volatile uint32_t rx_overflows; /* frames dropped because the ring (or FIFO 0) was full */
+static uint32_t rx_frames, tx_frames, tx_errors;
+static hal_can_filter_t filt[HAL_CAN_FILTERS_MAX];
+static uint32_t n_filt; /* 0: pass every standard data frame */
+static int is_open;
 
-uint32_t hal_can_rx_overflows(void);
-uint32_t hal_can_rx_overflows(void) { return rx_overflows; }
+int hal_can_set_filters(const hal_can_filter_t *filters, uint32_t n)
+{
+    if (is_open || n == 0u || n > HAL_CAN_FILTERS_MAX) {
+        return -22; /* EINVAL */
+    }
+    for (uint32_t i = 0; i < n; ++i) {
+        if (filters[i].id > 0x7FFu || filters[i].mask > 0x7FFu) {
+            return -22;
+        }
+        filt[i] = filters[i];
+    }
+    n_filt = n;
+    return 0;
+}
+
+void hal_can_stats(hal_can_stats_t *stats)
+{
+    stats->rx_frames = rx_frames;
+    stats->rx_overflows = rx_overflows;
+    stats->rx_filtered = 0u; /* in hardware: never seen */
+    stats->tx_frames = tx_frames;
+    stats->tx_errors = tx_errors;
+}
 
 /* 16-bit filter word (RM0090 fig. 342): STID in bits 15:5, RTR bit 4, IDE bit 3. */
 #define F16(id) ((uint32_t)(id) << 5)
@@ -65,16 +89,25 @@ int hal_can_open(const char *ifname)
     CAN_BTR = ((CAN_SJW - 1u) << 24) | ((CAN_BS2 - 1u) << 20) | ((CAN_BS1 - 1u) << 16) |
               (CAN_BRP - 1u);
 
-    /* Filter bank 0, 16-bit mask mode, to FIFO 0: commands and INIT (0x80-0x87), sensor frames
-     * (0x100-0x101). Everything else never reaches the node (on Linux it counts them). */
+    /* The filter list (hal_can_set_filters), two 16-bit mask filters per bank from bank 0, to
+     * FIFO 0; an odd last one is repeated. No list: one filter passing every standard frame.
+     * Everything else never reaches the ring (the Linux port drops it in the kernel alike). */
     CAN_FMR |= CAN_FMR_FINIT;
-    CAN_FA1R &= ~1u;
-    CAN_FM1R &= ~1u;  /* mask mode */
-    CAN_FS1R &= ~1u;  /* two 16-bit filters */
-    CAN_FFA1R &= ~1u; /* FIFO 0 */
-    CAN_FR1(0) = (F16_MASK(0x7F8u) << 16) | F16(SINS_CAN_CMD_FRAME_ID);
-    CAN_FR2(0) = (F16_MASK(0x7FEu) << 16) | F16(SINS_CAN_SENSOR_GYRO_FRAME_ID);
-    CAN_FA1R |= 1u;
+    const uint32_t nf = (n_filt == 0u) ? 1u : n_filt;
+    const uint32_t banks = (nf + 1u) / 2u;
+    const uint32_t bits = (1u << banks) - 1u;
+    CAN_FA1R &= ~bits;
+    CAN_FM1R &= ~bits;  /* mask mode */
+    CAN_FS1R &= ~bits;  /* two 16-bit filters */
+    CAN_FFA1R &= ~bits; /* FIFO 0 */
+    for (uint32_t b = 0; b < banks; ++b) {
+        const hal_can_filter_t any = {0u, 0u};
+        const hal_can_filter_t *f0 = (n_filt == 0u) ? &any : &filt[2u * b];
+        const hal_can_filter_t *f1 = (2u * b + 1u < nf && n_filt != 0u) ? &filt[2u * b + 1u] : f0;
+        CAN_FR1(b) = (F16_MASK(f0->mask) << 16) | F16(f0->id & f0->mask);
+        CAN_FR2(b) = (F16_MASK(f1->mask) << 16) | F16(f1->id & f1->mask);
+    }
+    CAN_FA1R |= bits;
     CAN_FMR &= ~CAN_FMR_FINIT;
 
     CAN_IER = CAN_IER_FMPIE0 | CAN_IER_FOVIE0 | CAN_IER_TMEIE;
@@ -83,7 +116,13 @@ int hal_can_open(const char *ifname)
     CAN_MCR &= ~CAN_MCR_INRQ;
     for (i = 0; i < 100000u && (CAN_MSR & CAN_MSR_INAK); ++i) {
     }
-    return (i == 100000u) ? -E_IO : 0; /* no 11 recessive bits seen: no bus */
+    if (i == 100000u) {
+        return -E_IO; /* no 11 recessive bits seen: no bus */
+    }
+    is_open = 1;
+    rx_frames = tx_frames = tx_errors = 0u;
+    rx_overflows = 0u;
+    return 0;
 }
 
 /* Moves queued frames into free mailboxes. Called with the TX interrupt masked or from it. */
@@ -111,7 +150,9 @@ int hal_can_send(const hal_can_frame_t *frame)
     int rc = 0;
     if (tx.head - tx.tail >= RING) {
         rc = -E_AGAIN; /* the bus cannot take the frames as fast as they come */
+        tx_errors++;
     } else {
+        tx_frames++;
         tx.f[tx.head % RING] = *frame;
         tx.head = tx.head + 1u;
         tx_fill();
@@ -168,6 +209,7 @@ int hal_can_recv(hal_can_frame_t *frame, int64_t timeout_us)
             *frame = rx.f[rx.tail % RING];
             __asm volatile("dmb" ::: "memory");
             rx.tail = rx.tail + 1u;
+            rx_frames++;
             return 1;
         }
         if (hal_time_now_us() >= end) {
@@ -178,8 +220,24 @@ int hal_can_recv(hal_can_frame_t *frame, int64_t timeout_us)
     }
 }
 
+int hal_can_wait(int64_t timeout_us)
+{
+    const uint64_t end = (timeout_us < 0) ? UINT64_MAX : hal_time_now_us() + (uint64_t)timeout_us;
+    for (;;) { /* bounded by the timeout; each pass sleeps until an interrupt */
+        if (rx.tail != rx.head) {
+            return 1;
+        }
+        if (hal_time_now_us() >= end) {
+            return 0;
+        }
+        hal_time_wake_at_us(end);
+        wfi();
+    }
+}
+
 void hal_can_close(void)
 {
     CAN_IER = 0u;
     CAN_MCR |= CAN_MCR_INRQ;
+    is_open = 0;
 }

@@ -2281,6 +2281,8 @@ int sins_can_health_c_pack(
     dst_p[3] |= pack_right_shift_u16(src_p->future_count, 8u, 0xffu);
     dst_p[4] |= pack_left_shift_u16(src_p->break_count, 0u, 0xffu);
     dst_p[5] |= pack_right_shift_u16(src_p->break_count, 8u, 0xffu);
+    dst_p[6] |= pack_left_shift_u16(src_p->rx_overflow_count, 0u, 0xffu);
+    dst_p[7] |= pack_right_shift_u16(src_p->rx_overflow_count, 8u, 0xffu);
 
     return (8);
 }
@@ -2300,6 +2302,8 @@ int sins_can_health_c_unpack(
     dst_p->future_count |= unpack_left_shift_u16(src_p[3], 8u, 0xffu);
     dst_p->break_count = unpack_right_shift_u16(src_p[4], 0u, 0xffu);
     dst_p->break_count |= unpack_left_shift_u16(src_p[5], 8u, 0xffu);
+    dst_p->rx_overflow_count = unpack_right_shift_u16(src_p[6], 0u, 0xffu);
+    dst_p->rx_overflow_count |= unpack_left_shift_u16(src_p[7], 8u, 0xffu);
 
     return (0);
 }
@@ -2345,6 +2349,18 @@ bool sins_can_health_c_break_count_is_in_range(uint16_t value)
 }
 
 bool sins_can_health_c_break_count_is_in_phys_range(double value)
+{
+    return ((value >= 0.0) && (value <= 65535.0));
+}
+
+bool sins_can_health_c_rx_overflow_count_is_in_range(uint16_t value)
+{
+    (void)value;
+
+    return (true);
+}
+
+bool sins_can_health_c_rx_overflow_count_is_in_phys_range(double value)
 {
     return ((value >= 0.0) && (value <= 65535.0));
 }

@@ -177,6 +177,11 @@ extern "C" {
 #define SINS_CAN_NAV_STATUS_NAV_MODE_STANDBY_CHOICE (0u)
 #define SINS_CAN_NAV_STATUS_NAV_MODE_NAVIGATING_CHOICE (1u)
 
+#define SINS_CAN_NAV_STATUS_NODE_FLAGS_MISSING_CHOICE (1u)
+#define SINS_CAN_NAV_STATUS_NODE_FLAGS_LATE_CHOICE (2u)
+#define SINS_CAN_NAV_STATUS_NODE_FLAGS_OVERRUN_CHOICE (4u)
+#define SINS_CAN_NAV_STATUS_NODE_FLAGS_SATURATED_CHOICE (8u)
+
 #define SINS_CAN_NODE_EVENT_EVENT_CODE_SAMPLE_MISSING_CHOICE (1u)
 #define SINS_CAN_NODE_EVENT_EVENT_CODE_FRAME_LATE_CHOICE (2u)
 #define SINS_CAN_NODE_EVENT_EVENT_CODE_OVERRUN_CHOICE (3u)
@@ -277,6 +282,7 @@ extern "C" {
 #define SINS_CAN_HEALTH_C_SATURATED_COUNT_NAME "saturated_count"
 #define SINS_CAN_HEALTH_C_FUTURE_COUNT_NAME "future_count"
 #define SINS_CAN_HEALTH_C_BREAK_COUNT_NAME "break_count"
+#define SINS_CAN_HEALTH_C_RX_OVERFLOW_COUNT_NAME "rx_overflow_count"
 
 /**
  * Signals in message CMD.
@@ -908,7 +914,7 @@ struct sins_can_node_event_t {
 /**
  * Signals in message HEALTH_C.
  *
- * Counters of input the node refused or flagged (saturated sets, future-stamped frames, lockstep stream breaks), sent and wrapped as HEALTH_A, after HEALTH_B.
+ * Counters of input the node refused or flagged (saturated sets, future-stamped frames, lockstep stream breaks, frames the CAN port dropped for a full RX queue: hal_can_stats), sent and wrapped as HEALTH_A, after HEALTH_B.
  *
  * All signal values are as on the CAN bus.
  */
@@ -933,6 +939,13 @@ struct sins_can_health_c_t {
      * Offset: 0
      */
     uint16_t break_count;
+
+    /**
+     * Range: 0..65535 (0..65535 -)
+     * Scale: 1
+     * Offset: 0
+     */
+    uint16_t rx_overflow_count;
 };
 
 /**
@@ -3296,6 +3309,28 @@ bool sins_can_health_c_break_count_is_in_range(uint16_t value);
  * @return true if in range, false otherwise.
  */
 bool sins_can_health_c_break_count_is_in_phys_range(double value);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool sins_can_health_c_rx_overflow_count_is_in_range(uint16_t value);
+
+/**
+ * Check that given physical value is in allowed range before encoding.
+ *
+ * Use this BEFORE calling _encode() to avoid silent integer overflow:
+ *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
+ *   is_in_phys_range(-1.0) correctly returns false.
+ *
+ * @param[in] value Physical signal value to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool sins_can_health_c_rx_overflow_count_is_in_phys_range(double value);
 
 
 #ifdef __cplusplus
