@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-from . import __version__
+from . import __version__, protocol
 from .csvio import angles_csv, read_solution
 from .evaluate import errors
 from .hil_bus import (
@@ -34,27 +34,8 @@ ROOT = repo_root()  # the checkout (SINS_ROOT or the current directory when inst
 OUT = ROOT / "build" / "hil"
 CANVM = ROOT / "tools" / "canvm" / "canvm.sh"
 REPLAY = ROOT / "build" / "host" / "sins_replay"
-# DBC scale of each solution signal (firmware/proto/sins.dbc)
-SCALE = {
-    "wx": 1e-5,
-    "wy": 1e-5,
-    "wz": 1e-5,
-    "fx": 1e-4,
-    "fy": 1e-4,
-    "fz": 1e-4,
-    "pitch": 2e-9,
-    "yaw": 2e-9,
-    "roll": 2e-9,
-    "vx": 1e-4,
-    "vy": 1e-4,
-    "vz": 1e-4,
-    "x": 1e-3,
-    "y": 1e-3,
-    "z": 1e-3,
-    "lat": 2e-9,
-    "lon": 2e-9,
-    "h": 1e-3,
-}
+# DBC scale of each solution signal (firmware/proto/sins.dbc, read by sim/protocol.py)
+SCALE = protocol.solution_scales()
 
 
 def initial_values(sc: Scenario) -> dict:
@@ -65,16 +46,17 @@ def initial_values(sc: Scenario) -> dict:
     )
     v0 = [0.0, 0.0, 0.0] if traj is None else traj.velocity_launch(np.zeros(1))[0].tolist()
     e = sc.env
-    a, lin = lambda x: round(x / 2e-9) * 2e-9, lambda x, s: round(x / s) * s  # DBC grid
+    g = protocol.on_grid  # the DBC's grid of each INIT_* signal
     return {
-        "lat": a(float(np.radians(e.lat_deg))),
-        "lon": a(float(np.radians(e.lon_deg))),
-        "alt": lin(e.alt_m, 1e-3),
-        "azimuth": a(float(np.radians(e.az_deg))),
-        "pitch": a(th),
-        "yaw": a(ps),
-        "roll": a(ga),
-        "vel": [lin(v, 1e-4) for v in v0],
+        "lat": g(float(np.radians(e.lat_deg)), "INIT_LATLON", "init_lat"),
+        "lon": g(float(np.radians(e.lon_deg)), "INIT_LATLON", "init_lon"),
+        "alt": g(e.alt_m, "INIT_ALT_AZ", "init_alt"),
+        "azimuth": g(float(np.radians(e.az_deg)), "INIT_ALT_AZ", "init_azimuth"),
+        "pitch": g(th, "INIT_ATT", "init_pitch"),
+        "yaw": g(ps, "INIT_ATT", "init_yaw"),
+        "roll": g(ga, "INIT_OPT", "init_roll"),
+        "vel": [g(v, "INIT_VXY" if i < 2 else "INIT_VZ", f"init_v{'xyz'[i]}")
+                for i, v in enumerate(v0)],
         "gravity": e.gravity,
         "rotation": e.rotation,
     }

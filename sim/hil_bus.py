@@ -12,7 +12,6 @@ from __future__ import annotations
 import argparse
 import gc
 import json
-import re
 import socket
 import subprocess
 import sys
@@ -23,10 +22,11 @@ import can
 import cantools
 import numpy as np
 
+from . import protocol
 from .paths import repo_root
 
 ROOT = repo_root()  # the checkout (SINS_ROOT or the current directory when installed)
-DBC = ROOT / "firmware" / "proto" / "sins.dbc"
+DBC = protocol.DBC
 NODE = {
     "double": ROOT / "build" / "host" / "sins_node",
     "float": ROOT / "build" / "host" / "sins_node_f32",
@@ -51,14 +51,13 @@ SOLUTION_SIGNALS = (
     "lon",
     "h",
 )
-MODELS = {"linear": 0, "static": 1, "dynamic": 2}
-# the node's real-time deadline in periods (firmware/app/sins_node.h): the plant, like a sensor,
+MODELS = {k: protocol.choice("INIT_OPT", "init_model", k.upper()) for k in
+          ("linear", "static", "dynamic")}
+# the node's real-time deadline in periods (the DBC's NodeRtDelay): the plant, like a sensor,
 # drops a sample it could not send within NODE_RT_DELAY - 2 periods instead of sending it stale
 # (the 4-bit sequence number cannot tell a frame 16 samples old from a current one)
-NODE_RT_DELAY = int(re.search(r"#define NODE_RT_DELAY (\d+)u",
-                              (ROOT / "firmware" / "app" / "sins_node.h").read_text()).group(1))
-NODE_RT_EARLY = int(re.search(r"#define NODE_RT_EARLY (\d+)u",
-                              (ROOT / "firmware" / "app" / "sins_node.h").read_text()).group(1))
+NODE_RT_DELAY = protocol.NODE_RT_DELAY  # the DBC's NodeRtDelay, as sins_node.h's
+NODE_RT_EARLY = protocol.NODE_RT_EARLY
 ANGLE_HEADER = "t,beta_x,beta_y,beta_z,phi_x,phi_y,phi_z"
 
 
@@ -99,8 +98,10 @@ class Plant:
             self.log.append(msg)
         return msg
 
-    def command(self, code: int, timeout: float = 5.0) -> int:
-        """Sends CMD, returns the node's ack_result."""
+    def command(self, code: int | str, timeout: float = 5.0) -> int:
+        """Sends CMD (a code or its DBC name: "START"), returns the node's ack_result."""
+        if isinstance(code, str):
+            code = protocol.cmd(code)
         self.send("CMD", command=code, mode=0)
         end = time.monotonic() + timeout
         while time.monotonic() < end:
@@ -129,10 +130,10 @@ def _sensor_payloads(
     plant: Plant, beta: np.ndarray, phi: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray]:
     """The sensor frames' payloads as little-endian 64-bit words (quantised exactly as the log
-    already is, to 2^-18 rad; the 4-bit sequence number on top)."""
-    q = 2.0**-18
-    b = np.clip(np.round(beta / q), -(1 << 19), (1 << 19) - 1).astype(np.int64)
-    p = np.clip(np.round(phi / q), -(1 << 19), (1 << 19) - 1).astype(np.int64)
+    already is, to the DBC's scale, 2^-18 rad; the 4-bit sequence number on top)."""
+    qb, qp = protocol.scale("SENSOR_GYRO", "beta_x"), protocol.scale("SENSOR_ACCEL", "phi_x")
+    b = np.clip(np.round(beta / qb), -(1 << 19), (1 << 19) - 1).astype(np.int64)
+    p = np.clip(np.round(phi / qp), -(1 << 19), (1 << 19) - 1).astype(np.int64)
     seq = np.arange(beta.shape[0]) & 15
 
     def pack(a: np.ndarray) -> np.ndarray:
@@ -143,7 +144,7 @@ def _sensor_payloads(
     gyro, accel = pack(b), pack(p)
     # cross-check the hand packing against cantools on the first sample
     dec = plant.msg["SENSOR_GYRO"].decode(int(gyro[0]).to_bytes(8, "little"))
-    assert abs(dec["beta_x"] - beta[0, 0]) < 1e-12 and dec["gyro_seq"] == 0
+    assert abs(dec["beta_x"] - beta[0, 0]) <= qb / 2 + 1e-12 and dec["gyro_seq"] == 0
     return gyro, accel
 
 
@@ -322,9 +323,9 @@ def init_frames(plant: Plant, init: dict) -> None:
 
 OUT_OF_RANGE_RAD = 1.9  # beta_x beyond the core's angle_max_rad (1.5 rad)
 SATURATING_RAD = 1.0  # beta_x within the core's range whose rate passes NAV_RATE's 10.5 rad/s
-NODE_FLAG_SATURATED = 8  # firmware/app/sins_node.h
-NODE_EVENT_BREAK = 4
-OUT_OF_RANGE_RAW = round(OUT_OF_RANGE_RAD * 2**18)  # 2^-18 rad, positive: fits 20 bits signed
+NODE_FLAG_SATURATED = protocol.NODE_FLAG_SATURATED  # the DBC's value tables
+NODE_EVENT_BREAK = protocol.NODE_EVENT_BREAK
+OUT_OF_RANGE_RAW = round(OUT_OF_RANGE_RAD / protocol.scale("SENSOR_GYRO", "beta_x"))  # fits 20 bits
 
 
 def _with_seq(word: int, k: int, beta_x_rad: float | None = None) -> bytes:
@@ -332,7 +333,8 @@ def _with_seq(word: int, k: int, beta_x_rad: float | None = None) -> bytes:
     its first angle replaced when beta_x_rad is given."""
     w = (word & ~(15 << 60)) | ((k & 15) << 60)
     if beta_x_rad is not None:
-        w = (w & ~((1 << 20) - 1)) | (round(beta_x_rad * 2**18) & ((1 << 20) - 1))
+        raw = round(beta_x_rad / protocol.scale("SENSOR_GYRO", "beta_x"))
+        w = (w & ~((1 << 20) - 1)) | (raw & ((1 << 20) - 1))
     return w.to_bytes(8, "little")
 
 
@@ -477,7 +479,8 @@ def _soak_schedule(plant: Plant, plan: dict, gyro: np.ndarray, accel: np.ndarray
     used = np.arange(8)[None, :] < dlc[:, 3:4]
     words[:, 3] = np.bitwise_or.reduce(np.where(used, r[:, :8] << shift, np.uint64(0)), axis=1)
     # slot 4: an ill-timed or invalid command
-    cmds = {1: ("CMD", {"command": 4, "mode": 0}), 2: ("CMD", {"command": 3, "mode": 0}),
+    cmds = {1: ("CMD", {"command": protocol.cmd("INIT_APPLY"), "mode": 0}),
+            2: ("CMD", {"command": protocol.cmd("RESET"), "mode": 0}),
             3: ("INIT_ALT_AZ", {"init_alt": 100.0, "init_azimuth": 0.5}),
             4: ("CMD", {"command": 99, "mode": 0})}
     for c, (name, sig) in cmds.items():
@@ -583,8 +586,8 @@ def run(
         if node.poll() is not None:
             raise RuntimeError(f"sins_node exited: {node.stderr.read()}")
         init_frames(plant, init)
-        assert plant.command(4) == 0, "INIT_APPLY refused"
-        assert plant.command(1) == 0, "START refused"
+        assert plant.command("INIT_APPLY") == protocol.ack_result("OK"), "INIT_APPLY refused"
+        assert plant.command("START") == protocol.ack_result("OK"), "START refused"
         gyro, accel = _sensor_payloads(plant, beta, phi)
         gid, aid = plant.msg["SENSOR_GYRO"].frame_id, plant.msg["SENSOR_ACCEL"].frame_id
         col = _Collector(plant)
@@ -631,7 +634,7 @@ def run(
                     plant.send_raw(0x300 + (k % 0xFF), bytes((k * 37 + j) & 255 for j in range(8)))
                     injected["unknown_count"] += 1
                 if inject and k == n // 2:  # re-initialising while navigating: refused
-                    for code in (4, 3):
+                    for code in (protocol.cmd("INIT_APPLY"), protocol.cmd("RESET")):
                         plant.send("CMD", command=code, mode=0)
                         injected["refused_count"] += 1
                 if k >= 1 and (k - 1) % decimate == 0:
@@ -690,7 +693,7 @@ def run(
             injected["silences"] = _runs(plan["silent"])
         before_stop = len(plant.log)
         try:  # an overloaded node may take long to reach the command in its queue
-            stop_result = plant.command(2, timeout=15.0)
+            stop_result = plant.command("STOP", timeout=15.0)
         except TimeoutError:
             stop_result = None
         for msg in plant.log[before_stop:]:  # the backlog read while waiting for the ack:

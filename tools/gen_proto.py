@@ -38,7 +38,8 @@ def render(db: cantools.database.Database, dbc_name: str) -> str:
     per_health = [m for m in db.messages if "NODE" in m.senders and m.cycle_time == 100]
     out.append(f"/* frames of a solution set: {', '.join(m.name for m in per_set)} */")
     out.append(f"#define SINS_NODE_SET_FRAMES {len(per_set)}u")
-    out.append(f"/* health frames every NodeHealthEvery sets: {', '.join(m.name for m in per_health)} */")
+    names = ", ".join(m.name for m in per_health)
+    out.append(f"/* health frames every NodeHealthEvery sets: {names} */")
     out.append(f"#define SINS_NODE_HEALTH_FRAMES {len(per_health)}u")
     out += ["", "/* Per signal: physical = raw * SCALE + OFFSET, raw in [RAW_MIN, RAW_MAX]. */"]
     for m in db.messages:
