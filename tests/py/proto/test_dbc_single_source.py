@@ -76,7 +76,8 @@ def changed_dbc(tmp: Path) -> Path:
     text = DBC.read_text()
     for old, new in ((" SG_ wx : 0|21@1- (1E-005,0) [-10.48576|10.48575]",
                       " SG_ wx : 0|21@1- (2E-005,0) [-20.97152|20.9715]"),
-                     (" SG_ init_pitch : 0|32@1- (2E-009,0)", " SG_ init_pitch : 0|32@1- (1E-009,0)")):
+                     (" SG_ init_pitch : 0|32@1- (2E-009,0)",
+                      " SG_ init_pitch : 0|32@1- (1E-009,0)")):
         assert old in text, old
         text = text.replace(old, new)
     p = tmp / "sins.dbc"
