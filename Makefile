@@ -81,6 +81,11 @@ $(HOST)/test_node_busload_%: $(HOST)/obj_%/tests/unit/node/test_node_busload.o $
 $(HOST)/sins_bench_%: $(HOST)/obj_%/tools/bench/sins_bench.o $(HOST)/libsins_%.a
 	$(CC) $^ -lm -o $@
 
+# The template port (hal/template/): compiled with every build so that it keeps to hal_can.h.
+TEMPLATE_SRC := hal/template/hal_can_template.c hal/template/hal_time_template.c
+$(HOST)/libhal_template.a: $(patsubst %.c,$(HOST)/obj_f64/%.o,$(TEMPLATE_SRC))
+	$(AR) rcs $@ $^
+
 # Shared double build of the core, for the Python tests that put it beside outside libraries.
 $(HOST)/libsins_f64.so: $(NAV_SRC) $(NAV_HDR)
 	@mkdir -p $(HOST)
@@ -95,7 +100,7 @@ MCU_CFLAGS = $(CSTD) $(MCU_OPT) -g $(WARN) $(MCU_ARCH) -DSINS_REAL_FLOAT=1 -ffun
              -fdata-sections -fstack-usage -fcallgraph-info=su -Ifirmware/nav -Ifirmware/proto/gen \
              -Ifirmware/app -Ihal -Ihal/stm32f4
 MCU_NODE_SRC := $(NAV_SRC) firmware/app/sins_node.c firmware/app/main_mcu.c $(CAN_GEN) \
-                $(wildcard hal/stm32f4/*.c)
+                $(wildcard hal/stm32f4/*.c) $(wildcard hal/stm32f4/bsp/*.c)
 MCU_TEST_SRC := $(NAV_SRC) tests/mcu/mcu_replay.c tests/mcu/startup_mps2.c
 MCU_DEPS := gcc-arm-none-eabi libnewlib-arm-none-eabi qemu-system-arm
 
@@ -110,9 +115,9 @@ $(MCU)/vector.h: sim/mcu_vector.py $(VENV)/.stamp
 	@mkdir -p $(MCU)
 	$(PY) -m sim.mcu_vector $@ --scenario maneuver --seconds 5
 
-# The node image: no heap, no stdio (checked by tests/mcu/check_image.sh).
-$(MCU)/sins_node_stm32f4.elf: $(patsubst %.c,$(MCU)/node/%.o,$(MCU_NODE_SRC)) hal/stm32f4/stm32f405.ld
-	$(ARM_CC) $(MCU_ARCH) -nostartfiles --specs=nano.specs -T hal/stm32f4/stm32f405.ld \
+# The node image: no heap, no stdio (tests/mcu/test_mcu.py checks the image).
+$(MCU)/sins_node_stm32f4.elf: $(patsubst %.c,$(MCU)/node/%.o,$(MCU_NODE_SRC)) hal/stm32f4/bsp/stm32f405.ld
+	$(ARM_CC) $(MCU_ARCH) -nostartfiles --specs=nano.specs -T hal/stm32f4/bsp/stm32f405.ld \
 	  -Wl,--gc-sections -Wl,-Map=$(MCU)/sins_node_stm32f4.map $(filter %.o,$^) -lm -o $@
 	arm-none-eabi-objcopy -O binary $@ $(MCU)/sins_node_stm32f4.bin
 
@@ -242,6 +247,7 @@ sanitize: deps venv  ## unit tests and the replay tool under ASan + UBSan, both 
 # Static analysis: cppcheck and clang-tidy, configurations in tools/lint/ (waivers documented there).
 LINT_C := $(NAV_SRC) firmware/app/sins_node.c firmware/app/main_linux.c firmware/app/main_mcu.c \
           hal/linux/hal_can_socketcan.c hal/linux/hal_time_posix.c hal/fake/hal_fake.c \
+          $(TEMPLATE_SRC) \
           tools/replay/sins_replay.c tools/replay/replay_csv.c tools/replay/replay_core_real.c \
           tools/replay/replay_core_q.c $(Q_SRC)
 static-analysis: harden-deps mcu-deps  ## cppcheck and clang-tidy on the C sources (both must be clean)
@@ -257,9 +263,9 @@ static-analysis: harden-deps mcu-deps  ## cppcheck and clang-tidy on the C sourc
 	cppcheck --quiet --std=c11 --enable=warning,style,performance,portability --error-exitcode=1 \
 	  --suppressions-list=tools/lint/cppcheck-suppressions.txt --suppress=comparePointers \
 	  --suppress=knownConditionTrueFalse:hal/stm32f4/hal_time_tim2.c --suppress=badBitmaskCheck \
-	  -Ihal -Ihal/stm32f4 -Ifirmware/proto/gen hal/stm32f4/*.c
+	  -Ihal -Ihal/stm32f4 -Ifirmware/proto/gen hal/stm32f4/*.c hal/stm32f4/bsp/*.c
 	clang-tidy --quiet --config-file=tools/lint/clang-tidy.yaml --checks=-performance-no-int-to-ptr \
-	  hal/stm32f4/*.c tests/mcu/startup_mps2.c -- $(CSTD) --target=thumbv7em-none-eabihf \
+	  hal/stm32f4/*.c hal/stm32f4/bsp/*.c tests/mcu/startup_mps2.c -- $(CSTD) --target=thumbv7em-none-eabihf \
 	  -mfloat-abi=hard -mfpu=fpv4-sp-d16 -isystem /usr/lib/arm-none-eabi/include -Ifirmware/nav \
 	  -Ifirmware/proto/gen -Ifirmware/app -Ihal -Ihal/stm32f4 -DSINS_REAL_FLOAT=1
 
@@ -297,7 +303,7 @@ coverage: harden-deps  ## line and branch coverage of firmware/ by the unit test
 .PHONY: all help deps venv test unit pytest hil-test gen gen-check lint hil bench bench-hil accuracy clean \
         mcu mcu-deps mcu-test bench-mcu fuzz fuzz-smoke soak harden-deps sanitize static-analysis coverage
 
-all: $(HOST)/sins_replay $(HOST)/sins_replay_f32 $(HOST)/sins_replay_q $(HOST)/sins_node $(HOST)/sins_node_f32 $(HOST)/canplay  ## replay tools (double, float, fixed point) and CAN nodes
+all: $(HOST)/sins_replay $(HOST)/sins_replay_f32 $(HOST)/sins_replay_q $(HOST)/sins_node $(HOST)/sins_node_f32 $(HOST)/canplay $(HOST)/libhal_template.a  ## replay tools (double, float, fixed point) and CAN nodes
 
 help:  ## list the targets
 	@grep -E '^[a-z][a-z0-9-]*:.*## ' $(MAKEFILE_LIST) | sed -E 's/:.*## /\t/' | expand -t 12

@@ -12,7 +12,7 @@ static sins_node_t node;
 
 int main(void)
 {
-    hal_can_filter_t filt[HAL_CAN_FILTERS_MAX];
+    static hal_can_filter_t filt[HAL_CAN_FILTERS_MAX]; /* static: not on the budgeted stack */
     const uint32_t nf = node_rx_filters(filt, HAL_CAN_FILTERS_MAX);
     if (hal_can_set_filters(filt, nf) != 0 || hal_can_open("can1") != 0) {
         for (;;) { /* no bus: nothing to do; a watchdog would restart here */

@@ -10,6 +10,13 @@
 
 #define HEALTH_EVERY NODE_HEALTH_EVERY
 
+/* Out of line where inlining would stack frames up on the MCU's budgeted stack (2048 B). */
+#if defined(__GNUC__)
+#define NODE_NOINLINE __attribute__((noinline))
+#else
+#define NODE_NOINLINE
+#endif
+
 /* (v - offset) / scale rounded to the signal's integer range [lo, hi]. A value that rounds to a limit or
  * beyond (clipped: the receiver cannot tell it from one at the limit) or is not finite (sent as
  * 0) sets *sat: the set's NAV_STATUS then carries NODE_FLAG_SATURATED. */
@@ -73,11 +80,11 @@ void node_init(sins_node_t *n)
 void node_send_health(sins_node_t *n)
 {
     uint8_t d[8] = {0};
-    hal_can_stats_t port;
-    hal_can_stats(&port); /* foreign IDs the port dropped count as unknown; its RX overflows */
+    hal_can_stats_t *port = &n->port; /* in the node, off the stack */
+    hal_can_stats(port); /* foreign IDs the port dropped count as unknown; its RX overflows */
     const struct sins_can_health_a_t a = {(uint16_t)n->c.dup, (uint16_t)n->c.ooo,
                                           (uint16_t)n->c.wrong_dlc,
-                                          (uint16_t)(n->c.unknown + port.rx_filtered)};
+                                          (uint16_t)(n->c.unknown + port->rx_filtered)};
     (void)sins_can_health_a_pack(d, &a, sizeof d);
     send(n, SINS_CAN_HEALTH_A_FRAME_ID, d);
     const struct sins_can_health_b_t b = {(uint16_t)n->c.late, (uint16_t)n->c.rejected,
@@ -85,7 +92,7 @@ void node_send_health(sins_node_t *n)
     (void)sins_can_health_b_pack(d, &b, sizeof d);
     send(n, SINS_CAN_HEALTH_B_FRAME_ID, d);
     const struct sins_can_health_c_t c = {(uint16_t)n->c.saturated, (uint16_t)n->c.future,
-                                          (uint16_t)n->c.breaks, (uint16_t)port.rx_overflows};
+                                          (uint16_t)n->c.breaks, (uint16_t)port->rx_overflows};
     memset(d, 0, sizeof d);
     (void)sins_can_health_c_pack(d, &c, sizeof d);
     send(n, SINS_CAN_HEALTH_C_FRAME_ID, d);
@@ -167,18 +174,18 @@ static node_slot_t *slot_of(sins_node_t *n, uint32_t k) { return &n->slot[k % NO
 /* Steps the core with sample k_next (or a missing sample) and frees its slot. */
 static void step(sins_node_t *n, int missing)
 {
-    sins_sample_t smp;
-    memset(&smp, 0, sizeof smp);
+    sins_sample_t *smp = &n->step_in; /* in the node, off the (budgeted) stack */
+    memset(smp, 0, sizeof *smp);
     node_slot_t *s0 = slot_of(n, n->k_next);
     uint32_t flags = 0u;
     if (missing) {
-        smp.missing = 1;
+        smp->missing = 1;
         n->c.missing++;
         flags |= NODE_FLAG_MISSING;
         send_event(n, NODE_EVENT_MISSING, n->k_next, n->c.missing);
     } else {
-        memcpy(smp.beta_rad, s0->beta, sizeof smp.beta_rad);
-        memcpy(smp.phi_rad, s0->phi, sizeof smp.phi_rad);
+        memcpy(smp->beta_rad, s0->beta, sizeof smp->beta_rad);
+        memcpy(smp->phi_rad, s0->phi, sizeof smp->phi_rad);
     }
     if (n->late_this_step) {
         flags |= NODE_FLAG_LATE;
@@ -190,7 +197,7 @@ static void step(sins_node_t *n, int missing)
     }
     const uint32_t rejected_before = n->nav.counters.input_rejected;
     sins_solution_t sol;
-    const int rc = sins_step(&n->nav, &smp, &sol);
+    const int rc = sins_step(&n->nav, smp, &sol);
     n->c.rejected += n->nav.counters.input_rejected - rejected_before;
     n->past_have[n->k_next % NODE_PAST] = s0->have;
     memset(s0, 0, sizeof *s0);
@@ -326,21 +333,21 @@ static int off_stream(sins_node_t *n, uint8_t seq, uint8_t bit, uint32_t d)
 static void on_sensor(sins_node_t *n, const hal_can_frame_t *f, uint64_t t_us)
 {
     const int is_gyro = (f->id == SINS_CAN_SENSOR_GYRO_FRAME_ID);
-    double ang_rad[3]; /* the DBC's scale and offset of each angle */
+    int32_t raw[3]; /* raw angles: the DBC's scale and offset applied as they are stored */
     uint8_t seq;
     if (is_gyro) {
         struct sins_can_sensor_gyro_t g;
         (void)sins_can_sensor_gyro_unpack(&g, f->data, 8);
-        ang_rad[0] = PHYS(g.beta_x, SENSOR_GYRO_BETA_X);
-        ang_rad[1] = PHYS(g.beta_y, SENSOR_GYRO_BETA_Y);
-        ang_rad[2] = PHYS(g.beta_z, SENSOR_GYRO_BETA_Z);
+        raw[0] = g.beta_x;
+        raw[1] = g.beta_y;
+        raw[2] = g.beta_z;
         seq = g.gyro_seq;
     } else {
         struct sins_can_sensor_accel_t a;
         (void)sins_can_sensor_accel_unpack(&a, f->data, 8);
-        ang_rad[0] = PHYS(a.phi_x, SENSOR_ACCEL_PHI_X);
-        ang_rad[1] = PHYS(a.phi_y, SENSOR_ACCEL_PHI_Y);
-        ang_rad[2] = PHYS(a.phi_z, SENSOR_ACCEL_PHI_Z);
+        raw[0] = a.phi_x;
+        raw[1] = a.phi_y;
+        raw[2] = a.phi_z;
         seq = a.accel_seq;
     }
     const uint8_t bit = is_gyro ? 1u : 2u;
@@ -382,13 +389,14 @@ static void on_sensor(sins_node_t *n, const hal_can_frame_t *f, uint64_t t_us)
         return;
     }
     s->have |= bit;
-    for (int j = 0; j < 3; ++j) {
-        const sins_real_t v = (sins_real_t)ang_rad[j];
-        if (is_gyro) {
-            s->beta[j] = v;
-        } else {
-            s->phi[j] = v;
-        }
+    if (is_gyro) {
+        s->beta[0] = (sins_real_t)PHYS(raw[0], SENSOR_GYRO_BETA_X);
+        s->beta[1] = (sins_real_t)PHYS(raw[1], SENSOR_GYRO_BETA_Y);
+        s->beta[2] = (sins_real_t)PHYS(raw[2], SENSOR_GYRO_BETA_Z);
+    } else {
+        s->phi[0] = (sins_real_t)PHYS(raw[0], SENSOR_ACCEL_PHI_X);
+        s->phi[1] = (sins_real_t)PHYS(raw[1], SENSOR_ACCEL_PHI_Y);
+        s->phi[2] = (sins_real_t)PHYS(raw[2], SENSOR_ACCEL_PHI_Z);
     }
     if (n->realtime) {
         if (n->ticking) {
@@ -623,6 +631,18 @@ uint32_t node_rx_filters(hal_can_filter_t *out, uint32_t max)
     return 2u;
 }
 
+/* node_service calls node_on_tick and node_on_frame out of line: inlined, their frames (a
+ * solution each) would add up on the MCU's stack (2104 B worst case against the 2048 B budget,
+ * 1912 B out of line) */
+static NODE_NOINLINE uint64_t service_tick(sins_node_t *n, uint64_t t_us)
+{
+    return node_on_tick(n, t_us);
+}
+static NODE_NOINLINE void service_frame(sins_node_t *n, const hal_can_frame_t *f, uint64_t t_us)
+{
+    node_on_frame(n, f, t_us);
+}
+
 /* node_service's time: the frame's stamp (now when it has none), never before the last */
 static uint64_t service_time(sins_node_t *n, uint64_t t_us)
 {
@@ -634,18 +654,18 @@ static uint64_t service_time(sins_node_t *n, uint64_t t_us)
 
 int64_t node_service(sins_node_t *n, uint64_t now_us)
 {
-    hal_can_frame_t f;
+    hal_can_frame_t *f = &n->rx; /* in the node, off the (budgeted) stack */
     int r = 0;
-    for (uint32_t guard = 0; guard < 4096u && (r = hal_can_recv(&f, 0)) == 1; ++guard) {
-        const uint64_t t = service_time(n, f.t_us ? f.t_us : now_us);
-        (void)node_on_tick(n, t); /* in arrival order: the ticks due before this frame first */
-        node_on_frame(n, &f, t);
+    for (uint32_t guard = 0; guard < 4096u && (r = hal_can_recv(f, 0)) == 1; ++guard) {
+        const uint64_t t = service_time(n, f->t_us ? f->t_us : now_us);
+        (void)service_tick(n, t); /* in arrival order: the ticks due before this frame first */
+        service_frame(n, f, t);
     }
     if (r < 0) {
         return r;
     }
     const uint64_t t = service_time(n, now_us);
-    const uint64_t next = node_on_tick(n, t);
+    const uint64_t next = service_tick(n, t);
     if (next == UINT64_MAX) {
         return 100000;
     }

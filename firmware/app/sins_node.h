@@ -142,6 +142,9 @@ typedef struct {
     uint32_t bus_bitrate_bps;  /* the bus the node is on (node_set_bus); 0: no limit */
     uint32_t bus_load_max_pct; /* real time: the highest worst-case bus load INIT_APPLY accepts */
     uint64_t t_service_us;     /* node_service: the latest time taken (never steps back) */
+    hal_can_frame_t rx;        /* node_service: the frame being taken in (off the stack) */
+    hal_can_stats_t port;      /* the port's counters at the last HEALTH (hal_can_stats) */
+    sins_sample_t step_in;     /* the sample being stepped (off the stack) */
 } sins_node_t;
 
 /* Call order. node_rx_filters -> hal_can_set_filters -> hal_can_open -> node_init ->

@@ -795,6 +795,107 @@ static void test_sample_index_wraps_on_the_wire(void **state)
     assert_int_equal(node.c.missing + node.c.dup + node.c.ooo, 0u);
 }
 
+/* The node's filters pass every frame the node takes (the PLANT frames of the DBC) and none
+ * the node sends; with them set, the port drops a foreign ID and HEALTH_A counts it as unknown,
+ * and the port's RX overflows reach HEALTH_C. */
+static int filters_pass(const hal_can_filter_t *f, uint32_t n, uint32_t id)
+{
+    for (uint32_t i = 0; i < n; ++i) {
+        if ((id & f[i].mask) == (f[i].id & f[i].mask)) {
+            return 1;
+        }
+    }
+    return 0;
+}
+
+static void test_filters_and_port_counters_reach_health(void **state)
+{
+    (void)state;
+    hal_can_filter_t filt[HAL_CAN_FILTERS_MAX];
+    const uint32_t nf = node_rx_filters(filt, HAL_CAN_FILTERS_MAX);
+    assert_true(nf >= 1u && nf <= HAL_CAN_FILTERS_MAX);
+    assert_int_equal(node_rx_filters(filt, 1u), 0u); /* too little room: none */
+    (void)node_rx_filters(filt, HAL_CAN_FILTERS_MAX);
+    const uint32_t takes[] = {SINS_CAN_CMD_FRAME_ID, SINS_CAN_INIT_LATLON_FRAME_ID,
+                              SINS_CAN_INIT_ALT_AZ_FRAME_ID, SINS_CAN_INIT_ATT_FRAME_ID,
+                              SINS_CAN_INIT_OPT_FRAME_ID, SINS_CAN_INIT_VXY_FRAME_ID,
+                              SINS_CAN_INIT_VZ_FRAME_ID, SINS_CAN_SENSOR_GYRO_FRAME_ID,
+                              SINS_CAN_SENSOR_ACCEL_FRAME_ID};
+    const uint32_t sends[] = {SINS_CAN_CMD_ACK_FRAME_ID, SINS_CAN_NAV_RATE_FRAME_ID,
+                              SINS_CAN_NAV_FORCE_FRAME_ID, SINS_CAN_NAV_ATT_FRAME_ID,
+                              SINS_CAN_NAV_YAW_H_FRAME_ID, SINS_CAN_NAV_VXY_FRAME_ID,
+                              SINS_CAN_NAV_VZ_FRAME_ID, SINS_CAN_NAV_XY_FRAME_ID,
+                              SINS_CAN_NAV_Z_FRAME_ID, SINS_CAN_NAV_LATLON_FRAME_ID,
+                              SINS_CAN_NAV_STATUS_FRAME_ID, SINS_CAN_HEALTH_A_FRAME_ID,
+                              SINS_CAN_HEALTH_B_FRAME_ID, SINS_CAN_HEALTH_C_FRAME_ID,
+                              SINS_CAN_NODE_EVENT_FRAME_ID};
+    for (size_t i = 0; i < sizeof takes / sizeof takes[0]; ++i) {
+        assert_true(filters_pass(filt, nf, takes[i]));
+    }
+    for (size_t i = 0; i < sizeof sends / sizeof sends[0]; ++i) {
+        assert_false(filters_pass(filt, nf, sends[i]));
+    }
+    assert_int_equal(hal_can_set_filters(filt, nf), 0);
+    assert_int_equal(hal_can_set_filters(filt, 0u), -22);
+    const uint8_t z[8] = {0};
+    hal_can_frame_t f = frame8(0x300u, z); /* foreign: dropped by the port, counted */
+    assert_int_equal(hal_fake_inject(&f), 0);
+    f = frame8(SINS_CAN_NAV_RATE_FRAME_ID, z); /* another node's output: the same */
+    assert_int_equal(hal_fake_inject(&f), 0);
+    hal_fake_add_rx_overflows(7u);
+    (void)node_service(&node, 1000u);
+    assert_int_equal(node.c.frames_rx, 0u); /* never reached the node */
+    node_send_health(&node);
+    hal_can_frame_t out;
+    int seen = 0;
+    while (hal_fake_pop_sent(&out)) {
+        if (out.id == SINS_CAN_HEALTH_A_FRAME_ID) {
+            struct sins_can_health_a_t a;
+            (void)sins_can_health_a_unpack(&a, out.data, 8);
+            assert_int_equal(a.unknown_count, 2);
+            seen |= 1;
+        } else if (out.id == SINS_CAN_HEALTH_C_FRAME_ID) {
+            struct sins_can_health_c_t c;
+            (void)sins_can_health_c_unpack(&c, out.data, 8);
+            assert_int_equal(c.rx_overflow_count, 7);
+            seen |= 2;
+        }
+    }
+    assert_int_equal(seen, 3);
+}
+
+/* node_service: frames in the port's queue are taken in order at their stamps (0: at now), the
+ * node's time never steps back (a clock read earlier than the last frame's stamp), and the wait
+ * it returns is never negative. Lockstep: every complete sample is stepped. */
+static void test_node_service_takes_the_queue_and_keeps_time(void **state)
+{
+    (void)state;
+    init_frames(50.0, 1000, 0);
+    assert_int_equal(cmd(NODE_CMD_INIT_APPLY), NODE_OK);
+    assert_int_equal(cmd(NODE_CMD_START), NODE_OK);
+    uint8_t d[8] = {0};
+    for (uint32_t k = 0; k < 5u; ++k) {
+        const struct sins_can_sensor_gyro_t g = {100, -50, 20, (uint8_t)(k & 15u)};
+        (void)sins_can_sensor_gyro_pack(d, &g, 8);
+        hal_can_frame_t f = frame8(SINS_CAN_SENSOR_GYRO_FRAME_ID, d);
+        f.t_us = (k == 2u) ? 0u : 5000u + 1000u * k; /* sample 2: the port has no stamp */
+        assert_int_equal(hal_fake_inject(&f), 0);
+        const struct sins_can_sensor_accel_t a = {-57870, 0, 0, (uint8_t)(k & 15u)};
+        (void)sins_can_sensor_accel_pack(d, &a, 8);
+        f = frame8(SINS_CAN_SENSOR_ACCEL_FRAME_ID, d);
+        f.t_us = (k == 2u) ? 0u : 5000u + 1000u * k;
+        assert_int_equal(hal_fake_inject(&f), 0);
+    }
+    const int64_t w = node_service(&node, 3000u); /* a clock behind the stamps */
+    assert_true(w >= 0);
+    assert_true(node.t_service_us >= 9000u); /* the last stamp, not the earlier now */
+    uint32_t next = 0u;
+    assert_int_equal(drain_status(&next), 4); /* 5 samples, the first solution after two */
+    assert_true(node_service(&node, 0u) >= 0); /* a clock stepped back to 0 */
+    assert_true(node.t_service_us >= 9000u);
+    assert_int_equal(node.c.missing, 0u);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -815,6 +916,8 @@ int main(void)
         cmocka_unit_test_setup(test_realtime_clock_near_zero, setup),
         cmocka_unit_test_setup(test_linux_stamps_survive_a_wall_clock_step, setup),
         cmocka_unit_test_setup(test_sample_index_wraps_on_the_wire, setup),
+        cmocka_unit_test_setup(test_filters_and_port_counters_reach_health, setup),
+        cmocka_unit_test_setup(test_node_service_takes_the_queue_and_keeps_time, setup),
     };
     return cmocka_run_group_tests_name("node_" SINS_REAL_NAME, tests, NULL, NULL);
 }
