@@ -35,8 +35,15 @@ $(HOST)/libsins_$(1).a: $(patsubst %.c,$(HOST)/obj_$(1)/%.o,$(NAV_SRC))
 $(HOST)/obj_$(1):
 	@mkdir -p $$@
 
-$(HOST)/test_%_$(1): $(HOST)/obj_$(1)/tests/unit/test_%.o $(HOST)/obj_$(1)/tools/replay/replay_csv.o $(HOST)/libsins_$(1).a
+$(HOST)/test_%_$(1): $(HOST)/obj_$(1)/tests/unit/test_%.o $(HOST)/obj_$(1)/tools/replay/replay_csv.o $(HOST)/libsins_$(1)_chk.a
 	$$(CC) $$^ -lcmocka -lm -o $$@
+
+# The same core with its internal invariants checked (SINS_ASSERT), for the unit tests.
+$(HOST)/chk_$(1)/%.o: %.c
+	@mkdir -p $$(dir $$@)
+	$$(CC) $$(CFLAGS_CORE) $(2) -DSINS_ASSERT_ENABLE=1 $$(DEPFLAGS) -c $$< -o $$@
+$(HOST)/libsins_$(1)_chk.a: $(patsubst %.c,$(HOST)/chk_$(1)/%.o,$(NAV_SRC))
+	$$(AR) rcs $$@ $$^
 endef
 $(eval $(call build_variant,f64,-DSINS_REAL_FLOAT=0))
 $(eval $(call build_variant,f32,-DSINS_REAL_FLOAT=1))
@@ -54,8 +61,17 @@ $(HOST)/canplay: tools/hil/canplay.c tools/hil/canplay_fmt.h
 	@mkdir -p $(HOST)
 	$(CC) -std=c11 -O2 -Wall -Wextra -Werror -Wshadow $< -o $@
 
-# The fixed-point twin of the core (firmware/nav/fixed/): integer only, no SINS_REAL_FLOAT.
-$(HOST)/libsins_q.a: $(patsubst %.c,$(HOST)/obj_f64/%.o,$(Q_SRC))
+# The fixed-point twin of the core (firmware/nav/fixed/): integer only, its own objects (obj_q;
+# chk_q: SINS_ASSERT on, for the unit tests).
+$(HOST)/obj_q/%.o: %.c
+	@mkdir -p $(dir $@)
+	$(CC) $(CFLAGS_CORE) -DSINS_REAL_FLOAT=0 $(DEPFLAGS) -c $< -o $@
+$(HOST)/chk_q/%.o: %.c
+	@mkdir -p $(dir $@)
+	$(CC) $(CFLAGS_CORE) -DSINS_REAL_FLOAT=0 -DSINS_ASSERT_ENABLE=1 $(DEPFLAGS) -c $< -o $@
+$(HOST)/libsins_q.a: $(patsubst %.c,$(HOST)/obj_q/%.o,$(Q_SRC))
+	$(AR) rcs $@ $^
+$(HOST)/libsins_q_chk.a: $(patsubst %.c,$(HOST)/chk_q/%.o,$(Q_SRC))
 	$(AR) rcs $@ $^
 # Its replay tool: the same interface, the double tool's parser, the fixed core behind replay_core.h.
 $(HOST)/sins_replay_q: $(HOST)/obj_f64/tools/replay/sins_replay.o $(HOST)/obj_f64/tools/replay/replay_csv.o \
@@ -72,10 +88,10 @@ $(HOST)/sins_node_f32: $(call NODE_OBJ,f32) $(HOST)/obj_f32/firmware/app/main_li
 		$(HOST)/obj_f32/hal/linux/hal_can_socketcan.o $(HOST)/obj_f32/hal/linux/hal_time_posix.o $(HOST)/libsins_f32.a
 	$(CC) $^ -lm -o $@
 # The node's unit tests link the fake HAL port.
-$(HOST)/test_node_%: $(HOST)/obj_%/tests/unit/node/test_node.o $(call NODE_OBJ,%) $(HOST)/obj_%/hal/fake/hal_fake.o $(HOST)/libsins_%.a
+$(HOST)/test_node_%: $(HOST)/obj_%/tests/unit/node/test_node.o $(call NODE_OBJ,%) $(HOST)/obj_%/hal/fake/hal_fake.o $(HOST)/libsins_%_chk.a
 	$(CC) $^ -lcmocka -lm -o $@
 # The node's bus-load refusal (INIT_APPLY against node_set_bus).
-$(HOST)/test_node_busload_%: $(HOST)/obj_%/tests/unit/node/test_node_busload.o $(call NODE_OBJ,%) $(HOST)/obj_%/hal/fake/hal_fake.o $(HOST)/libsins_%.a
+$(HOST)/test_node_busload_%: $(HOST)/obj_%/tests/unit/node/test_node_busload.o $(call NODE_OBJ,%) $(HOST)/obj_%/hal/fake/hal_fake.o $(HOST)/libsins_%_chk.a
 	$(CC) $^ -lcmocka -lm -o $@
 
 $(HOST)/sins_bench_%: $(HOST)/obj_%/tools/bench/sins_bench.o $(HOST)/libsins_%.a
@@ -174,7 +190,7 @@ bench-mcu: mcu  ## instructions per step: Cortex-M4F float; Cortex-M3 fixed poin
 FUZZ    := $(BUILD)/fuzz
 CLANG   ?= clang
 FUZZ_SECONDS ?= 60
-FUZZ_CFLAGS = $(CSTD) -g -O1 $(WARN) -fsanitize=fuzzer,address,undefined -fno-sanitize-recover=all \
+FUZZ_CFLAGS = $(CSTD) -g -O1 $(WARN) -DSINS_ASSERT_ENABLE=1 -fsanitize=fuzzer,address,undefined -fno-sanitize-recover=all \
               -Ifirmware/nav -Ifirmware/proto/gen -Ifirmware/app -Ihal -Ihal/fake -Itools/replay
 FUZZ_TARGETS := fuzz_node fuzz_step_f64 fuzz_step_f32 fuzz_step_q fuzz_replay_csv
 HARDEN_DEPS := clang libclang-rt-14-dev cppcheck clang-tidy gcovr
@@ -211,7 +227,8 @@ fuzz: harden-deps  ## run every fuzz target FUZZ_SECONDS (default 60) from its c
 
 # The unit tests and the replay tool under AddressSanitizer and UndefinedBehaviorSanitizer.
 SAN     := $(BUILD)/san
-SAN_FLAGS := -fsanitize=address,undefined -fno-sanitize-recover=all -fno-omit-frame-pointer -O1 -g
+SAN_FLAGS := -fsanitize=address,undefined -fno-sanitize-recover=all -fno-omit-frame-pointer -O1 -g \
+             -DSINS_ASSERT_ENABLE=1
 define san_variant
 $(SAN)/test_%_$(1): tests/unit/test_%.c tools/replay/replay_csv.c $(NAV_SRC)
 	@mkdir -p $(SAN)
@@ -225,8 +242,9 @@ $(SAN)/sins_replay_$(1): tools/replay/sins_replay.c tools/replay/replay_csv.c to
 endef
 $(eval $(call san_variant,f64,-DSINS_REAL_FLOAT=0))
 $(eval $(call san_variant,f32,-DSINS_REAL_FLOAT=1))
-SAN_BINS = $(foreach n,$(UNIT_NAMES) test_node,$(SAN)/$(n)_f64 $(SAN)/$(n)_f32) $(SAN)/test_qmath
-$(SAN)/test_qmath: tests/unit/fixed/test_qmath.c $(Q_SRC) $(NAV_SRC)
+SAN_BINS = $(foreach n,$(UNIT_NAMES) test_node,$(SAN)/$(n)_f64 $(SAN)/$(n)_f32) $(SAN)/test_qmath \
+           $(SAN)/test_q_core
+$(SAN)/test_q%: tests/unit/fixed/test_q%.c $(Q_SRC) $(NAV_SRC)
 	@mkdir -p $(SAN)
 	$(CC) $(CSTD) $(WARN) $(SAN_FLAGS) -DSINS_REAL_FLOAT=0 -Ifirmware/nav -Ifirmware/nav/fixed $^ -lcmocka -lm -o $@
 $(SAN)/sins_replay_q: tools/replay/sins_replay.c tools/replay/replay_csv.c tools/replay/replay_core_q.c $(Q_SRC) $(NAV_SRC)
@@ -283,10 +301,11 @@ $(COV)/test_node_$(1): tests/unit/node/test_node.c firmware/app/sins_node.c $(CA
 endef
 $(eval $(call cov_variant,f64,-DSINS_REAL_FLOAT=0))
 $(eval $(call cov_variant,f32,-DSINS_REAL_FLOAT=1))
-COV_BINS = $(foreach n,$(UNIT_NAMES) test_node,$(COV)/$(n)_f64 $(COV)/$(n)_f32) $(COV)/test_qmath
-$(COV)/test_qmath: tests/unit/fixed/test_qmath.c $(Q_SRC) $(NAV_SRC)
-	@mkdir -p $(COV)/q
-	cd $(COV)/q && $(CC) $(CSTD) -O0 -g --coverage -DSINS_REAL_FLOAT=0 -I$(CURDIR)/firmware/nav \
+COV_BINS = $(foreach n,$(UNIT_NAMES) test_node,$(COV)/$(n)_f64 $(COV)/$(n)_f32) $(COV)/test_qmath \
+           $(COV)/test_q_core
+$(COV)/test_q%: tests/unit/fixed/test_q%.c $(Q_SRC) $(NAV_SRC)
+	@mkdir -p $(COV)/q$*
+	cd $(COV)/q$* && $(CC) $(CSTD) -O0 -g --coverage -DSINS_REAL_FLOAT=0 -I$(CURDIR)/firmware/nav \
 	  -I$(CURDIR)/firmware/nav/fixed $(addprefix $(CURDIR)/,$^) -lcmocka -lm -o $(CURDIR)/$@
 
 coverage: harden-deps  ## line and branch coverage of firmware/ by the unit tests: build/cov/index.html
@@ -319,9 +338,12 @@ $(VENV)/.stamp: requirements.txt
 
 venv: $(VENV)/.stamp  ## create .venv with the pinned Python packages
 
-UNIT_BINS = $(foreach n,$(UNIT_NAMES) test_node test_node_busload,$(HOST)/$(n)_f64 $(HOST)/$(n)_f32) $(HOST)/test_qmath
-# The fixed-point core against 128-bit integers, libm and the double core.
-$(HOST)/test_qmath: $(HOST)/obj_f64/tests/unit/fixed/test_qmath.o $(HOST)/libsins_q.a $(HOST)/libsins_f64.a
+UNIT_BINS = $(foreach n,$(UNIT_NAMES) test_node test_node_busload,$(HOST)/$(n)_f64 $(HOST)/$(n)_f32) \
+            $(HOST)/test_qmath $(HOST)/test_q_core
+# The fixed-point helpers against 128-bit integers and libm; the whole core against the double core.
+$(HOST)/test_qmath: $(HOST)/obj_f64/tests/unit/fixed/test_qmath.o $(HOST)/libsins_q_chk.a $(HOST)/libsins_f64_chk.a
+	$(CC) $^ -lcmocka -lm -o $@
+$(HOST)/test_q_core: $(HOST)/obj_f64/tests/unit/fixed/test_q_core.o $(HOST)/libsins_q_chk.a $(HOST)/libsins_f64_chk.a
 	$(CC) $^ -lcmocka -lm -o $@
 unit: deps $(UNIT_BINS)  ## CMocka unit tests (core, Earth, node on the fake HAL), both builds
 	@fail=0; for t in $(UNIT_BINS); do \

@@ -562,6 +562,9 @@ static int restarted(const sins_state_t *st, uint64_t k)
 /* Rate and specific force of the window's sample `at` (state untouched). */
 static void invert(const sins_state_t *st, int at, int have3, int first, inversion_t *r)
 {
+    SINS_ASSERT(st->n_in >= 2u);        /* two samples in the window at least */
+    SINS_ASSERT(at == 1 || at == 2);      /* slot 1 (central) or 2 (the end) */
+    SINS_ASSERT(have3 == (st->n_in >= 3u));
     const sins_config_t *cfg = &st->cfg;
     const sins_params_t *p = &cfg->params;
     sins_angles_t a;

@@ -8,6 +8,19 @@
 
 #include <stdint.h>
 
+/* SINS_ASSERT(x): an internal invariant (window slots, at least two samples before an
+ * inversion), checked like CANARD_ASSERT when SINS_ASSERT_ENABLE is 1 (the unit tests, the
+ * sanitizer and fuzz builds), compiled out otherwise (release: the replay tools, the node
+ * image, the benchmarks). A build may define SINS_ASSERT itself (e.g. to a trap on an MCU). */
+#ifndef SINS_ASSERT
+#if defined(SINS_ASSERT_ENABLE) && SINS_ASSERT_ENABLE
+#include <assert.h>
+#define SINS_ASSERT(x) assert(x)
+#else
+#define SINS_ASSERT(x) ((void)0)
+#endif
+#endif
+
 typedef enum {
     SINS_MODEL_LINEAR = 0,  /* scale-factor reading: omega_in = -C beta / H, W_in = -ky phi / (m L) */
     SINS_MODEL_STATIC = 1,  /* eq. (3)-(4): steady-state balance with cross-axis, Q and domega terms */

@@ -825,6 +825,9 @@ static int restarted(const sins_q_state_t *st, uint64_t k)
 
 static void invert(const sins_q_state_t *st, int at, int have3, int first, q_inversion_t *r)
 {
+    SINS_ASSERT(st->n_in >= 2u);        /* two samples in the window at least */
+    SINS_ASSERT(at == 1 || at == 2);      /* slot 1 (central) or 2 (the end) */
+    SINS_ASSERT(have3 == (st->n_in >= 3u));
     const sins_q_config_t *cfg = &st->cfg;
     int32_t *w = r->w, *f = r->f;
     r->sat = 0;
