@@ -8,35 +8,35 @@
 #include <stddef.h>
 #include <string.h>
 
+#include "sins_defaults.h"
+
 #define N_EXTRAPOLATE 2u /* consecutive bad samples extrapolated linearly; held after that */
 
 /* ---- Defaults ------------------------------------------------------------------------------ */
 
 void sins_config_default(sins_config_t *cfg)
 {
-    static const sins_real_t Q[3] = {SINS_R(4.3e-5), SINS_R(4.8e-5), SINS_R(5.85e-5)};
-    static const sins_real_t B[3] = {SINS_R(3.9e-5), SINS_R(4.4e-5), SINS_R(5.3e-5)};
-    static const sins_real_t b[3] = {SINS_R(1.25e-2), SINS_R(1.33e-2), SINS_R(1.46e-2)};
-    static const sins_real_t I[3] = {SINS_R(4.4e-6), SINS_R(4.6e-6), SINS_R(4.8e-6)};
-    static const sins_real_t kd[3] = {SINS_R(3.7e-4), SINS_R(3.8e-4), SINS_R(3.9e-4)};
     sins_config_t c = {0};
-    for (int i = 0; i < 3; ++i) {
-        c.params.gyro[i] = (sins_gyro_param_t){Q[i], SINS_R(0.237), SINS_R(2.8), B[i], b[i]};
-        c.params.accel[i] = (sins_accel_param_t){SINS_R(30e-3), SINS_R(12e-3), SINS_R(15.6e-3),
-                                                 I[i], kd[i], SINS_R(0.0)};
-    }
+#define GYRO_DEFAULT(i, Q, H, C, B, b) c.params.gyro[i] = (sins_gyro_param_t){SINS_R(Q), SINS_R(H), \
+                                                                          SINS_R(C), SINS_R(B), SINS_R(b)};
+#define ACCEL_DEFAULT(i, m, L, ky, I, kd, Qc) \
+    c.params.accel[i] = (sins_accel_param_t){SINS_R(m), SINS_R(L), SINS_R(ky), SINS_R(I), SINS_R(kd), SINS_R(Qc)};
+    SINS_T1_GYROS(GYRO_DEFAULT)
+    SINS_T1_ACCELS(ACCEL_DEFAULT)
+#undef GYRO_DEFAULT
+#undef ACCEL_DEFAULT
     c.model = SINS_MODEL_DYNAMIC;
     c.gravity = SINS_GRAVITY_EARTH;
     c.earth_rotation = 1;
     sins_earth_default(&c.earth);
-    c.dt_s = SINS_R(1e-3);
-    c.lat_rad = SINS_R(50.0 * 3.14159265358979323846 / 180.0);
-    c.lon_rad = SINS_R(36.25 * 3.14159265358979323846 / 180.0);
-    c.newton_max_iter = 8u;
+    c.dt_s = SINS_R(SINS_DEFAULT_DT_S);
+    c.lat_rad = SINS_R(SINS_DEFAULT_LAT_RAD);
+    c.lon_rad = SINS_R(SINS_DEFAULT_LON_RAD);
+    c.newton_max_iter = SINS_DEFAULT_NEWTON_MAX_ITER;
     c.newton_tol_radps = SINS_R(16.0) * SINS_REAL_EPS;
-    c.acc_det_min = SINS_R(1e-3);
-    c.angle_max_rad = SINS_R(1.5);
-    c.stick_rate_radps = SINS_R(1e-4);
+    c.acc_det_min = SINS_R(SINS_DEFAULT_ACC_DET_MIN);
+    c.angle_max_rad = SINS_R(SINS_DEFAULT_ANGLE_MAX_RAD);
+    c.stick_rate_radps = SINS_R(SINS_DEFAULT_STICK_RATE_RADPS);
     sins_config_limits_from_params(&c);
     *cfg = c;
 }
@@ -58,8 +58,8 @@ void sins_config_limits_from_params(sins_config_t *cfg)
         ky = (kyi > ky) ? kyi : ky;
         wn = (wni > wn) ? wni : wn;
     }
-    cfg->omega_max_radps = SINS_R(1.5) * kc * cfg->angle_max_rad;
-    cfg->force_max_mps2 = SINS_R(1.5) * ky * cfg->angle_max_rad;
+    cfg->omega_max_radps = SINS_R(SINS_LIMIT_HEADROOM) * kc * cfg->angle_max_rad;
+    cfg->force_max_mps2 = SINS_R(SINS_LIMIT_HEADROOM) * ky * cfg->angle_max_rad;
     cfg->wdot_max_radps2 = cfg->omega_max_radps * wn;
 }
 

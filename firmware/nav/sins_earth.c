@@ -1,17 +1,19 @@
 /* sins_earth.c - see sins_earth.h. */
 #include "sins_earth.h"
 
+#include "sins_defaults.h"
+
 void sins_earth_default(sins_earth_param_t *e)
 {
-    const double f = 6.6742e-11, M = 5.9742e24;
-    const double A = 8.0101e37, B = 8.0103e37, C = 8.0365e37;
-    e->a_m = SINS_R(6378351.3);
-    e->b_m = SINS_R(6378137.7);
-    e->c_m = SINS_R(6356863.0);
+    const double f = SINS_EARTH_F, M = SINS_EARTH_MASS_KG;
+    const double A = SINS_EARTH_MOMENT_A, B = SINS_EARTH_MOMENT_B, C = SINS_EARTH_MOMENT_C;
+    e->a_m = SINS_R(SINS_EARTH_A_M);
+    e->b_m = SINS_R(SINS_EARTH_B_M);
+    e->c_m = SINS_R(SINS_EARTH_C_M);
     e->GM_m3ps2 = (sins_real_t)(f * M);
     e->dBA_m2 = (sins_real_t)((B - A) / M);
     e->dCA_m2 = (sins_real_t)((C - A) / M);
-    e->omega_ie_radps = SINS_R(7.292115e-5);
+    e->omega_ie_radps = SINS_R(SINS_EARTH_RATE_RADPS);
 }
 
 /* With B = A + dB, C = A + dC and u = P0/r, U = fM/r + f(3A + dB + dC - 3(A + dB uy^2 + dC uz^2))

@@ -7,6 +7,7 @@
 #include <stddef.h>
 #include <string.h>
 
+#include "sins_defaults.h"
 #include "sins_qmath.h"
 
 #define N_EXTRAPOLATE 2u
@@ -30,33 +31,40 @@ _Static_assert(SINS_Q_KF_FRAC == SINS_Q_FORCE_FRAC, "the friction term is added 
 void sins_q_config_default(sins_q_config_t *cfg)
 {
     static const sins_q_config_t d = {
-        .gyro = {GYRO_Q(4.3e-5, 0.237, 2.8, 3.9e-5, 1.25e-2), GYRO_Q(4.8e-5, 0.237, 2.8, 4.4e-5, 1.33e-2),
-                 GYRO_Q(5.85e-5, 0.237, 2.8, 5.3e-5, 1.46e-2)},
-        .accel = {ACC_Q(30e-3, 12e-3, 15.6e-3, 4.4e-6, 3.7e-4, 0.0),
-                  ACC_Q(30e-3, 12e-3, 15.6e-3, 4.6e-6, 3.8e-4, 0.0),
-                  ACC_Q(30e-3, 12e-3, 15.6e-3, 4.8e-6, 3.9e-4, 0.0)},
+#define GYRO_ROW(i, Q, H, C, B, b) [i] = GYRO_Q(Q, H, C, B, b),
+#define ACCEL_ROW(i, m, L, ky, I, kd, Qc) [i] = ACC_Q(m, L, ky, I, kd, Qc),
+        .gyro = {SINS_T1_GYROS(GYRO_ROW)},
+        .accel = {SINS_T1_ACCELS(ACCEL_ROW)},
+#undef GYRO_ROW
+#undef ACCEL_ROW
         .model = SINS_MODEL_DYNAMIC,
         .gravity = SINS_GRAVITY_EARTH,
         .earth_rotation = 1,
-        .earth = {Q32C(6378351.3, SINS_Q_PC_FRAC), Q32C(6378137.7, SINS_Q_PC_FRAC),
-                  Q32C(6356863.0, SINS_Q_PC_FRAC),
-                  SINS_Q_CONST(6.6742e-11 * 5.9742e24 / EARTH_L2, SINS_Q_GM_FRAC),
-                  SINS_Q_CONST((8.0103e37 - 8.0101e37) / 5.9742e24 / EARTH_L2, SINS_Q_DJ_FRAC),
-                  SINS_Q_CONST((8.0365e37 - 8.0101e37) / 5.9742e24 / EARTH_L2, SINS_Q_DJ_FRAC),
-                  Q32C(7.292115e-5, SINS_Q_EARTH_RATE_FRAC)},
-        .dt_s = Q32C(1e-3, SINS_Q_DT_FRAC),
-        .lat_rad = Q32C(50.0 * 3.14159265358979323846 / 180.0, SINS_Q_ANGLE_FRAC),
-        .lon_rad = Q32C(36.25 * 3.14159265358979323846 / 180.0, SINS_Q_ANGLE_FRAC),
-        .newton_max_iter = 8u,
+        .earth = {Q32C(SINS_EARTH_A_M, SINS_Q_PC_FRAC), Q32C(SINS_EARTH_B_M, SINS_Q_PC_FRAC),
+                  Q32C(SINS_EARTH_C_M, SINS_Q_PC_FRAC),
+                  SINS_Q_CONST(SINS_EARTH_F * SINS_EARTH_MASS_KG / EARTH_L2, SINS_Q_GM_FRAC),
+                  SINS_Q_CONST((SINS_EARTH_MOMENT_B - SINS_EARTH_MOMENT_A) / SINS_EARTH_MASS_KG
+                               / EARTH_L2, SINS_Q_DJ_FRAC),
+                  SINS_Q_CONST((SINS_EARTH_MOMENT_C - SINS_EARTH_MOMENT_A) / SINS_EARTH_MASS_KG
+                               / EARTH_L2, SINS_Q_DJ_FRAC),
+                  Q32C(SINS_EARTH_RATE_RADPS, SINS_Q_EARTH_RATE_FRAC)},
+        .dt_s = Q32C(SINS_DEFAULT_DT_S, SINS_Q_DT_FRAC),
+        .lat_rad = Q32C(SINS_DEFAULT_LAT_RAD, SINS_Q_ANGLE_FRAC),
+        .lon_rad = Q32C(SINS_DEFAULT_LON_RAD, SINS_Q_ANGLE_FRAC),
+        .newton_max_iter = SINS_DEFAULT_NEWTON_MAX_ITER,
         .newton_tol_radps = 16, /* 9.5e-7 rad/s: the step after it is below one LSB */
-        .acc_det_min = Q32C(1e-3, SINS_Q_UNIT_FRAC),
-        .angle_max_rad = Q32C(1.5, SINS_Q_ANGLE_FRAC),
-        .stick_rate_radps = Q32C(1e-4, SINS_Q_ANGLE_D_FRAC),
+        .acc_det_min = Q32C(SINS_DEFAULT_ACC_DET_MIN, SINS_Q_UNIT_FRAC),
+        .angle_max_rad = Q32C(SINS_DEFAULT_ANGLE_MAX_RAD, SINS_Q_ANGLE_FRAC),
+        .stick_rate_radps = Q32C(SINS_DEFAULT_STICK_RATE_RADPS, SINS_Q_ANGLE_D_FRAC),
         /* sins_config_limits_from_params() of the defaults: 1.5 max(C/H) angle_max, 1.5
-         * max(ky/(m L)) angle_max, omega_max max sqrt(C/B) (sqrt(2.8 / 3.9e-5) = 267.9457) */
-        .omega_max_radps = Q32C(1.5 * 1.5 * 2.8 / 0.237, SINS_Q_RATE_FRAC),
-        .force_max_mps2 = Q32C(1.5 * 1.5 * 15.6e-3 / (30e-3 * 12e-3), SINS_Q_FORCE_FRAC),
-        .wdot_max_radps2 = Q32C(1.5 * 1.5 * 2.8 / 0.237 * 267.94565082283344, SINS_Q_WDOT_FRAC),
+         * max(ky/(m L)) angle_max, omega_max max sqrt(C/B) (sqrt(2.8 / 3.9e-5) = 267.9457,
+         * gyro 0's B; test_q_core checks these against the float defaults) */
+        .omega_max_radps = Q32C(SINS_LIMIT_HEADROOM * SINS_DEFAULT_ANGLE_MAX_RAD * SINS_T1_GYRO_C
+                                / SINS_T1_GYRO_H, SINS_Q_RATE_FRAC),
+        .force_max_mps2 = Q32C(SINS_LIMIT_HEADROOM * SINS_DEFAULT_ANGLE_MAX_RAD * SINS_T1_ACC_KY
+                               / (SINS_T1_ACC_M * SINS_T1_ACC_L), SINS_Q_FORCE_FRAC),
+        .wdot_max_radps2 = Q32C(SINS_LIMIT_HEADROOM * SINS_DEFAULT_ANGLE_MAX_RAD * SINS_T1_GYRO_C
+                                / SINS_T1_GYRO_H * 267.94565082283344, SINS_Q_WDOT_FRAC),
     };
     *cfg = d;
 }
