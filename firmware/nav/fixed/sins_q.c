@@ -8,6 +8,7 @@
 #include <string.h>
 
 #include "sins_defaults.h"
+#include "sins_q_gyro_jac_gen.h"
 #include "sins_qmath.h"
 
 #define N_EXTRAPOLATE 2u
@@ -492,7 +493,7 @@ static int64_t wdot_of(const sins_q_state_t *st, int first, int i, const int32_t
 }
 
 /* eq. (1) (or (3) for STATIC) divided by H, by Newton's method with the analytic Jacobian
- * (the SymPy derivation of sins_gyro_model_gen.h over H). Returns iterations, -1 at the bound,
+ * (the SymPy derivation of sins_gyro_model_gen.h over H: sins_q_gyro_jac_gen.h). Returns iterations, -1 at the bound,
  * -2 singular. */
 static int gyro_solve(const sins_q_state_t *st, int first, const q_angles_t *a, int32_t w[3],
                       int *sat)
@@ -524,11 +525,9 @@ static int gyro_solve(const sins_q_state_t *st, int first, const q_angles_t *a, 
                 res += q_mul(p->kD, a->beta_d[g], SINS_Q_KD_FRAC + SINS_Q_ANGLE_D_FRAC - SINS_Q_RATE_FRAC);
             }
             r[i] = q_sat32(-res, sat);
-            /* dr/dw_in = c + Q/H (2 c s w_in - c2 w_cr), dr/dw_cr = s + Q/H (-2 c s w_cr - c2 w_in) */
-            const int64_t din = 2 * q_mul(cs[i], wi, 30) - q_mul(c2[i], wc, 30); /* rate format */
-            const int64_t dcr = -2 * q_mul(cs[i], wc, 30) - q_mul(c2[i], wi, 30);
-            J[i][AX_IN(i)] = q_sat32(c[i] + q_mul64(din, p->kQ, SINS_Q_KQ_FRAC + SINS_Q_RATE_FRAC - 30), sat);
-            J[i][AX_CR(i)] = q_sat32(s[i] + q_mul64(dcr, p->kQ, SINS_Q_KQ_FRAC + SINS_Q_RATE_FRAC - 30), sat);
+            /* dr/dw_in, dr/dw_cr: generated from the SymPy derivation (sins_q_gyro_jac_gen.h) */
+            sins_q_gyro_jac(c[i], s[i], cs[i], c2[i], wi, wc, p->kQ, &J[i][AX_IN(i)],
+                            &J[i][AX_CR(i)], sat);
             J[i][g] = first ? 0 : st->jac_gimbal[i];
         }
         int32_t delta[3];
