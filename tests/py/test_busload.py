@@ -66,11 +66,13 @@ def test_cycle_times_and_the_node_agree() -> None:
     """The DBC's periodic messages are the node's: 2 sensor frames a sample, NODE_SET_FRAMES
     NAV_* frames a set (each sent by send_solution), HEALTH every HEALTH_EVERY sets."""
     msgs = busload.periodic_messages()
-    header = (ROOT / "firmware" / "app" / "sins_node.h").read_text()
+    # the node's constants are generated from the DBC (tools/gen_proto.py: sins_proto.h)
+    header = (ROOT / "firmware" / "proto" / "gen" / "sins_proto.h").read_text()
     source = (ROOT / "firmware" / "app" / "sins_node.c").read_text()
-    set_frames = int(re.search(r"#define NODE_SET_FRAMES (\d+)u", header).group(1))
-    bits_max = int(re.search(r"#define NODE_FRAME_BITS_MAX (\d+)u", header).group(1))
-    every = int(re.search(r"#define HEALTH_EVERY (\d+)u", source).group(1))
+    set_frames = int(re.search(r"#define SINS_NODE_SET_FRAMES (\d+)u", header).group(1))
+    bits_max = int(re.search(r"#define SINS_NODE_FRAME_BITS_MAX (\d+)u", header).group(1))
+    every = int(re.search(r"#define SINS_NODE_HEALTH_EVERY (\d+)u", header).group(1))
+    assert "#define HEALTH_EVERY NODE_HEALTH_EVERY" in source
     body = source[source.index("static void send_solution"):]
     body = body[: body.index("\n}\n")]
     assert len(re.findall(r"send\(n, SINS_CAN_NAV_\w+_FRAME_ID", body)) == set_frames

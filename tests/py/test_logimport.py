@@ -7,7 +7,6 @@ lost ones as missing rows, and angles whose sins_replay equals the node's soluti
 from __future__ import annotations
 
 import ctypes
-import re
 import subprocess
 from pathlib import Path
 
@@ -231,8 +230,9 @@ def test_decoder_equals_cantools() -> None:
 
 
 def test_constants_follow_the_node() -> None:
-    h = (ROOT / "firmware/app/sins_node.h").read_text()
-    assert logimport.NODE_RT_EARLY == int(re.search(r"#define NODE_RT_EARLY (\d+)u", h).group(1))
+    from sim import protocol  # the node's constants: the DBC's (sins_proto.h is generated)
+
+    assert logimport.NODE_RT_EARLY == protocol.NODE_RT_EARLY
     assert DB.get_message_by_name("CMD").signals[0].choices[logimport.CMD_START] == "START"
     ev = DB.get_message_by_name("NODE_EVENT").get_signal_by_name("event_code")
     assert ev.choices[logimport.EVENT_SAMPLE_MISSING] == "SAMPLE_MISSING"
