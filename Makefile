@@ -96,6 +96,12 @@ $(HOST)/test_node_busload_%: $(HOST)/obj_%/tests/unit/node/test_node_busload.o $
 
 $(HOST)/sins_bench_%: $(HOST)/obj_%/tools/bench/sins_bench.o $(HOST)/libsins_%.a
 	$(CC) $^ -lm -o $@
+# The fixed-point core on the same samples (sins_q_step): tools/bench/sins_bench.c -DSINS_BENCH_Q.
+$(HOST)/obj_f64/tools/bench/sins_bench_q.o: tools/bench/sins_bench.c | $(HOST)/obj_f64
+	@mkdir -p $(dir $@)
+	$(CC) $(CFLAGS_CORE) -DSINS_REAL_FLOAT=0 -DSINS_BENCH_Q $(DEPFLAGS) -c $< -o $@
+$(HOST)/sins_bench_q: $(HOST)/obj_f64/tools/bench/sins_bench_q.o $(HOST)/libsins_q.a $(HOST)/libsins_f64.a
+	$(CC) $^ -lm -o $@
 
 # The template port (hal/template/): compiled with every build so that it keeps to hal_can.h.
 TEMPLATE_SRC := hal/template/hal_can_template.c hal/template/hal_time_template.c
@@ -319,7 +325,7 @@ coverage: harden-deps  ## line and branch coverage of firmware/ by the unit test
 
 .SECONDARY:
 
-.PHONY: all help deps venv test unit pytest hil-test gen gen-check lint hil bench bench-hil accuracy clean \
+.PHONY: all help deps venv test unit pytest hil-test gen gen-check lint hil bench bench-hil accuracy calibrate clean \
         mcu mcu-deps mcu-test bench-mcu fuzz fuzz-smoke soak harden-deps sanitize static-analysis coverage
 
 all: $(HOST)/sins_replay $(HOST)/sins_replay_f32 $(HOST)/sins_replay_q $(HOST)/sins_node $(HOST)/sins_node_f32 $(HOST)/canplay $(HOST)/libhal_template.a  ## replay tools (double, float, fixed point) and CAN nodes
@@ -391,7 +397,12 @@ soak: venv all  ## fault-injection soak over SocketCAN at 1 kHz, SOAK_SECONDS (6
 accuracy: venv all  ## every scenario x model x build, rate/noise sweep: build/accuracy/{results.json,report.md,*.png}
 	$(PY) -m sim.accuracy
 
-bench: deps $(HOST)/sins_bench_f64 $(HOST)/sins_bench_f32  ## ns and instructions per step, each model and build
+# One instrument draw: table program (190 s of table time), calibration, the 30 s maneuver with
+# nominal, identified and true parameters. CALIB_FLAGS=--instrument-terms once the replay takes them.
+calibrate: venv $(HOST)/sins_replay  ## draw instruments, run the table program, calibrate, replay: build/calib/report.md
+	$(PY) -m sim.campaign --draws 1 --workers 1 --out $(BUILD)/calib --results draws.csv $(CALIB_FLAGS)
+
+bench: deps $(HOST)/sins_bench_f64 $(HOST)/sins_bench_f32 $(HOST)/sins_bench_q all  ## ns and instructions per step, steps/s, replay samples/s, each model and build
 	@tools/bench.sh $(HOST)
 
 clean:  ## remove build outputs (keeps .venv)
