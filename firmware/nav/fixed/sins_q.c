@@ -603,112 +603,119 @@ static int64_t step_integral(int64_t x2, int64_t x1, int64_t x0, int have2, int3
 #define Q_RECIP12_Q32 INT32_C(357913941) /* 2^32 / 12 */
 #define Q_RECIP24_Q32 INT32_C(178956971) /* 2^32 / 24 */
 
-#if defined(__GNUC__)
-__attribute__((noinline))
-#endif
-static void nav_update(sins_q_state_t *st, uint64_t k, const int32_t w1[3], const int32_t f1[3],
-                       int *sat)
-{
-    const int32_t h = st->cfg.dt_s;
-    const int32_t *w0 = st->omega_prev, *f0 = st->W_prev;
-    const int have2 = (k >= 2u);
+/* The step's increments: A = omega h (Q30 rad), F = W h (SINS_Q_DV_FRAC m/s), at k-1 and k. */
+typedef struct {
     int32_t A0[3], A1[3];
     int64_t F0[3], F1[3];
+} q_increments_t;
+
+static void nav_increments(const sins_q_state_t *st, const int32_t w1[3], const int32_t f1[3],
+                           q_increments_t *inc, int *sat)
+{
+    const int32_t h = st->cfg.dt_s;
     for (int j = 0; j < 3; ++j) {
-        A0[j] = q_sat32(q_mul(w0[j], h, SINS_Q_RATE_FRAC + SINS_Q_DT_FRAC - 30), sat);
-        A1[j] = q_sat32(q_mul(w1[j], h, SINS_Q_RATE_FRAC + SINS_Q_DT_FRAC - 30), sat);
-        F0[j] = q_mul(f0[j], h, SINS_Q_FORCE_FRAC + SINS_Q_DT_FRAC - SINS_Q_DV_FRAC);
-        F1[j] = q_mul(f1[j], h, SINS_Q_FORCE_FRAC + SINS_Q_DT_FRAC - SINS_Q_DV_FRAC);
+        inc->A0[j] = q_sat32(q_mul(st->omega_prev[j], h, SINS_Q_RATE_FRAC + SINS_Q_DT_FRAC - 30), sat);
+        inc->A1[j] = q_sat32(q_mul(w1[j], h, SINS_Q_RATE_FRAC + SINS_Q_DT_FRAC - 30), sat);
+        inc->F0[j] = q_mul(st->W_prev[j], h, SINS_Q_FORCE_FRAC + SINS_Q_DT_FRAC - SINS_Q_DV_FRAC);
+        inc->F1[j] = q_mul(f1[j], h, SINS_Q_FORCE_FRAC + SINS_Q_DT_FRAC - SINS_Q_DV_FRAC);
     }
-    /* Attitude, eq. (7): rotation vector (Q40) = int omega + (1/12) A0 x A1 */
-    int64_t rot[3];
+}
+
+/* Attitude, eq. (7): rotation vector (Q40) = int omega + (1/12) A0 x A1 */
+static void nav_rotation_vector(const sins_q_state_t *st, int have2, const int32_t w1[3],
+                                const q_increments_t *inc, int64_t rot[3])
+{
+    const int32_t *A0 = inc->A0, *A1 = inc->A1;
     for (int j = 0; j < 3; ++j) {
-        rot[j] = step_integral(st->omega_prev2[j], w0[j], w1[j], have2, st->h12,
+        rot[j] = step_integral(st->omega_prev2[j], st->omega_prev[j], w1[j], have2, st->h12,
                                SINS_Q_RATE_FRAC + SINS_Q_DT_FRAC - 40);
     }
-    {
-        const int64_t cx[3] = {(int64_t)A0[1] * A1[2] - (int64_t)A0[2] * A1[1],
-                               (int64_t)A0[2] * A1[0] - (int64_t)A0[0] * A1[2],
-                               (int64_t)A0[0] * A1[1] - (int64_t)A0[1] * A1[0]}; /* Q60 */
-        for (int j = 0; j < 3; ++j) {
-            rot[j] += q_mul64(q_rshr(cx[j], 20), Q_RECIP12_Q32, 32);
-        }
+    const int64_t cx[3] = {(int64_t)A0[1] * A1[2] - (int64_t)A0[2] * A1[1],
+                           (int64_t)A0[2] * A1[0] - (int64_t)A0[0] * A1[2],
+                           (int64_t)A0[0] * A1[1] - (int64_t)A0[1] * A1[0]}; /* Q60 */
+    for (int j = 0; j < 3; ++j) {
+        rot[j] += q_mul64(q_rshr(cx[j], 20), Q_RECIP12_Q32, 32);
     }
-    /* Velocity, eq. (14), Q40 per step: int W + rotation and sculling terms, as sins.c */
+}
+
+/* Velocity, eq. (14), Q40 per step in launch axes: int W + rotation and sculling terms, as
+ * sins.c, rotated by C_body2launch and, on a rotating Earth, by (I - h/2 [w_ie x]). */
+static void nav_velocity_increment(const sins_q_state_t *st, int have2, const int32_t f1[3],
+                                   const q_increments_t *inc, int64_t dvl[3])
+{
     int64_t dv[3], x00[3], x01[3], x10[3], x11[3], vbar[3], av[3], aav[3];
     int32_t abar[3];
     for (int j = 0; j < 3; ++j) {
-        dv[j] = step_integral(st->W_prev2[j], f0[j], f1[j], have2, st->h12,
+        dv[j] = step_integral(st->W_prev2[j], st->W_prev[j], f1[j], have2, st->h12,
                               SINS_Q_FORCE_FRAC + SINS_Q_DT_FRAC - SINS_Q_DV_FRAC);
-        abar[j] = (int32_t)q_rshr((int64_t)A0[j] + A1[j], 1);
-        vbar[j] = q_rshr(F0[j] + F1[j], 1);
+        abar[j] = (int32_t)q_rshr((int64_t)inc->A0[j] + inc->A1[j], 1);
+        vbar[j] = q_rshr(inc->F0[j] + inc->F1[j], 1);
     }
-    cross_q30_64(x00, A0, F0);
-    cross_q30_64(x01, A0, F1);
-    cross_q30_64(x10, A1, F0);
-    cross_q30_64(x11, A1, F1);
+    cross_q30_64(x00, inc->A0, inc->F0);
+    cross_q30_64(x01, inc->A0, inc->F1);
+    cross_q30_64(x10, inc->A1, inc->F0);
+    cross_q30_64(x11, inc->A1, inc->F1);
     cross_q30_64(av, abar, vbar);
     cross_q30_64(aav, abar, av);
     for (int j = 0; j < 3; ++j) { /* (x00 + x11)/8 + 5 x01/24 + x10/24 + aav/6 */
         dv[j] += q_mul64(3 * (x00[j] + x11[j]) + 5 * x01[j] + x10[j] + 4 * aav[j], Q_RECIP24_Q32, 32);
     }
-    int64_t dvl[3]; /* launch axes, Q40 */
     for (int i = 0; i < 3; ++i) {
         dvl[i] = 0;
         for (int j = 0; j < 3; ++j) {
             dvl[i] += q_mul64(dv[j], st->C_body2launch[i][j], 30);
         }
     }
-    const int32_t *w_ie = st->omega_ie_L;
-    const int rotating = st->cfg.earth_rotation;
-    if (rotating) { /* (I - h/2 [w_ie x]) */
+    if (st->cfg.earth_rotation) { /* (I - h/2 [w_ie x]) */
         int64_t t2[3];
-        cross_64(t2, w_ie, dvl, SINS_Q_EARTH_RATE_FRAC);
+        cross_64(t2, st->omega_ie_L, dvl, SINS_Q_EARTH_RATE_FRAC);
         for (int j = 0; j < 3; ++j) {
-            dvl[j] -= q_mul64(t2[j], h, SINS_Q_DT_FRAC + 1);
+            dvl[j] -= q_mul64(t2[j], st->cfg.dt_s, SINS_Q_DT_FRAC + 1);
         }
     }
-    int64_t R0[3], V0[3], Rmid[3];
-    for (int j = 0; j < 3; ++j) {
-        R0[j] = st->R_launch_m[j].v;
-        V0[j] = st->V_launch_mps[j].v;
-        Rmid[j] = R0[j] + q_mul64(V0[j], h, SINS_Q_DT_FRAC + 1); /* same formats */
-    }
+}
+
+/* Gravity at the step's midpoint Rmid (SINS_Q_GRAV_FRAC), on a rotating Earth less the
+ * centrifugal w x (w x R_geo) and Coriolis 2 w x V terms (V at the midpoint). */
+static void nav_gravity(const sins_q_state_t *st, const int64_t V0[3], const int64_t Rmid[3],
+                        const int64_t dvl[3], int64_t g[3], int *sat)
+{
+    const int32_t h = st->cfg.dt_s;
+    const int32_t *w_ie = st->omega_ie_L;
     int32_t g32[3];
     gravity_launch(st, Rmid, g32, sat);
-    int64_t g[3] = {g32[0], g32[1], g32[2]}; /* SINS_Q_GRAV_FRAC */
-    if (rotating) {
-        int32_t Rgeo[3];
-        for (int j = 0; j < 3; ++j) {
-            Rgeo[j] = q_sat32((int64_t)st->R_L_launch_m[j]
-                              + q_rshr(Rmid[j], SINS_Q_POS_FRAC - SINS_Q_PC_FRAC), sat);
-        }
-        /* centrifugal w x (w x R_geo): Q40 x Q7 -> Q24 m/s, then x Q40 -> Q24 m/s^2 */
-        const int64_t wr[3] = {
-            q_rshr((int64_t)w_ie[1] * Rgeo[2] - (int64_t)w_ie[2] * Rgeo[1], 23),
-            q_rshr((int64_t)w_ie[2] * Rgeo[0] - (int64_t)w_ie[0] * Rgeo[2], 23),
-            q_rshr((int64_t)w_ie[0] * Rgeo[1] - (int64_t)w_ie[1] * Rgeo[0], 23)};
-        int64_t cen[3], Vmid[3], cor[3];
-        cross_64(cen, w_ie, wr, SINS_Q_EARTH_RATE_FRAC);
-        for (int j = 0; j < 3; ++j) {
-            g[j] -= cen[j];
-            Vmid[j] = V0[j] + q_rshr(q_rshr(dvl[j], SINS_Q_DV_FRAC - SINS_Q_VEL_FRAC)
-                                     + q_mul64(g[j], h, SINS_Q_GRAV_FRAC + SINS_Q_DT_FRAC - SINS_Q_VEL_FRAC), 1);
-        }
-        cross_64(cor, w_ie, Vmid, SINS_Q_EARTH_RATE_FRAC + SINS_Q_VEL_FRAC - SINS_Q_GRAV_FRAC);
-        for (int j = 0; j < 3; ++j) {
-            g[j] -= 2 * cor[j];
-        }
+    for (int j = 0; j < 3; ++j) {
+        g[j] = g32[j];
     }
-    for (int j = 0; j < 3; ++j) { /* exact: the bits below 2^-32 m/s are carried */
-        q_acc_add(&st->V_launch_mps[j], dvl[j], 1, SINS_Q_DV_FRAC - SINS_Q_VEL_FRAC);
-        q_acc_add(&st->V_launch_mps[j], g[j], h, SINS_Q_GRAV_FRAC + SINS_Q_DT_FRAC - SINS_Q_VEL_FRAC);
+    if (!st->cfg.earth_rotation) {
+        return;
     }
-    for (int j = 0; j < 3; ++j) { /* R += (V_{k-1} + V_k) h / 2, carried */
-        q_acc_add(&st->R_launch_m[j], V0[j] + st->V_launch_mps[j].v, h,
-                  SINS_Q_VEL_FRAC + SINS_Q_DT_FRAC - SINS_Q_POS_FRAC + 1);
+    int32_t Rgeo[3];
+    for (int j = 0; j < 3; ++j) {
+        Rgeo[j] = q_sat32((int64_t)st->R_L_launch_m[j]
+                          + q_rshr(Rmid[j], SINS_Q_POS_FRAC - SINS_Q_PC_FRAC), sat);
     }
-    /* q += q (x) dq with dq = (cos(th/2) - 1, sin(th/2)/th rot), series to th^8 (|th| <= 1) */
+    /* centrifugal w x (w x R_geo): Q40 x Q7 -> Q24 m/s, then x Q40 -> Q24 m/s^2 */
+    const int64_t wr[3] = {
+        q_rshr((int64_t)w_ie[1] * Rgeo[2] - (int64_t)w_ie[2] * Rgeo[1], 23),
+        q_rshr((int64_t)w_ie[2] * Rgeo[0] - (int64_t)w_ie[0] * Rgeo[2], 23),
+        q_rshr((int64_t)w_ie[0] * Rgeo[1] - (int64_t)w_ie[1] * Rgeo[0], 23)};
+    int64_t cen[3], Vmid[3], cor[3];
+    cross_64(cen, w_ie, wr, SINS_Q_EARTH_RATE_FRAC);
+    for (int j = 0; j < 3; ++j) {
+        g[j] -= cen[j];
+        Vmid[j] = V0[j] + q_rshr(q_rshr(dvl[j], SINS_Q_DV_FRAC - SINS_Q_VEL_FRAC)
+                                 + q_mul64(g[j], h, SINS_Q_GRAV_FRAC + SINS_Q_DT_FRAC - SINS_Q_VEL_FRAC), 1);
+    }
+    cross_64(cor, w_ie, Vmid, SINS_Q_EARTH_RATE_FRAC + SINS_Q_VEL_FRAC - SINS_Q_GRAV_FRAC);
+    for (int j = 0; j < 3; ++j) {
+        g[j] -= 2 * cor[j];
+    }
+}
+
+/* q += q (x) dq with dq = (cos(th/2) - 1, sin(th/2)/th rot), series to th^8 (|th| <= 1) */
+static void nav_attitude(sins_q_state_t *st, const int64_t rot[3], int *sat)
+{
     int32_t r30[3];
     int64_t th2 = 0;
     for (int j = 0; j < 3; ++j) {
@@ -739,19 +746,33 @@ static void nav_update(sins_q_state_t *st, uint64_t k, const int32_t w1[3], cons
     for (int i = 0; i < 4; ++i) {
         q_acc_add(&st->q_body2launch[i], inc[i], 1, 30);
     }
-    if (rotating) { /* q = exp(-w_ie h / 2) (x) q */
-        quat_v(st, q);
-        int64_t e[4]; /* Q60; e[0] = -(W h)^2 / 8 is below 2^-60 at 50 Hz and above */
-        e[0] = 0;
-        for (int j = 0; j < 3; ++j) {
-            e[1 + j] = -q_mul(w_ie[j], h, SINS_Q_EARTH_RATE_FRAC + SINS_Q_DT_FRAC - 60 + 1);
-        }
-        quat_mul_q60_q30(inc, e, q);
-        for (int i = 0; i < 4; ++i) {
-            q_acc_add(&st->q_body2launch[i], inc[i], 1, 30);
-        }
+}
+
+/* On a rotating Earth: q = exp(-w_ie h / 2) (x) q (the launch axes turn with the Earth). */
+static void nav_earth_turn(sins_q_state_t *st)
+{
+    if (!st->cfg.earth_rotation) {
+        return;
     }
-    /* renormalise to first order: q (1 + (1 - |q|^2) / 2) */
+    int32_t q[4];
+    int64_t inc[4];
+    quat_v(st, q);
+    int64_t e[4]; /* Q60; e[0] = -(W h)^2 / 8 is below 2^-60 at 50 Hz and above */
+    e[0] = 0;
+    for (int j = 0; j < 3; ++j) {
+        e[1 + j] = -q_mul(st->omega_ie_L[j], st->cfg.dt_s,
+                          SINS_Q_EARTH_RATE_FRAC + SINS_Q_DT_FRAC - 60 + 1);
+    }
+    quat_mul_q60_q30(inc, e, q);
+    for (int i = 0; i < 4; ++i) {
+        q_acc_add(&st->q_body2launch[i], inc[i], 1, 30);
+    }
+}
+
+/* Renormalise to first order, q (1 + (1 - |q|^2) / 2), and the DCM from it. */
+static void nav_renormalise(sins_q_state_t *st, int *sat)
+{
+    int32_t q[4];
     quat_v(st, q);
     int64_t n2 = 0;
     for (int i = 0; i < 4; ++i) {
@@ -763,6 +784,42 @@ static void nav_update(sins_q_state_t *st, uint64_t k, const int32_t w1[3], cons
     }
     quat_v(st, q);
     quat_to_dcm(st->C_body2launch, q, sat);
+}
+
+/* One step of the strapdown equations, each step its function: the increments, the rotation
+ * vector (7), the velocity increment (14), gravity at the midpoint, V and R, the attitude, the
+ * Earth's turn, the renormalisation. */
+#if defined(__GNUC__)
+__attribute__((noinline))
+#endif
+static void nav_update(sins_q_state_t *st, uint64_t k, const int32_t w1[3], const int32_t f1[3],
+                       int *sat)
+{
+    const int32_t h = st->cfg.dt_s;
+    const int have2 = (k >= 2u);
+    q_increments_t inc;
+    nav_increments(st, w1, f1, &inc, sat);
+    int64_t rot[3], dvl[3];
+    nav_rotation_vector(st, have2, w1, &inc, rot);
+    nav_velocity_increment(st, have2, f1, &inc, dvl);
+    int64_t R0[3], V0[3], Rmid[3], g[3];
+    for (int j = 0; j < 3; ++j) {
+        R0[j] = st->R_launch_m[j].v;
+        V0[j] = st->V_launch_mps[j].v;
+        Rmid[j] = R0[j] + q_mul64(V0[j], h, SINS_Q_DT_FRAC + 1); /* same formats */
+    }
+    nav_gravity(st, V0, Rmid, dvl, g, sat);
+    for (int j = 0; j < 3; ++j) { /* exact: the bits below 2^-32 m/s are carried */
+        q_acc_add(&st->V_launch_mps[j], dvl[j], 1, SINS_Q_DV_FRAC - SINS_Q_VEL_FRAC);
+        q_acc_add(&st->V_launch_mps[j], g[j], h, SINS_Q_GRAV_FRAC + SINS_Q_DT_FRAC - SINS_Q_VEL_FRAC);
+    }
+    for (int j = 0; j < 3; ++j) { /* R += (V_{k-1} + V_k) h / 2, carried */
+        q_acc_add(&st->R_launch_m[j], V0[j] + st->V_launch_mps[j].v, h,
+                  SINS_Q_VEL_FRAC + SINS_Q_DT_FRAC - SINS_Q_POS_FRAC + 1);
+    }
+    nav_attitude(st, rot, sat);
+    nav_earth_turn(st);
+    nav_renormalise(st, sat);
 }
 
 /* ---- One solution ------------------------------------------------------------------------- */
