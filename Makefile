@@ -178,8 +178,10 @@ M3_IMAGES := $(MCU)/mcu_replay_q_m3.elf $(MCU)/mcu_replay_f32soft_m3.elf $(MCU)/
 
 mcu-deps:
 	@tools/deps.sh $(MCU_DEPS)
+mcu-check:
+	@tools/deps.sh --check $(MCU_DEPS)
 
-mcu: mcu-deps venv  ## Cortex-M4F node image: build/mcu/*.elf .bin .map, size and stack reports
+mcu: mcu-check venv  ## Cortex-M4F node image: build/mcu/*.elf .bin .map, size and stack reports
 	@$(MAKE) --no-print-directory $(MCU)/sins_node_stm32f4.elf
 	@$(PY) tools/mcu/report.py --elf $(MCU)/sins_node_stm32f4.elf --obj-dir $(MCU)/node \
 	  --roots main,CAN1_RX0_IRQHandler,CAN1_TX_IRQHandler,TIM2_IRQHandler | tee $(MCU)/report.txt
@@ -219,8 +221,10 @@ $(FUZZ)/fuzz_replay_csv: tests/fuzz/fuzz_replay_csv.c tools/replay/replay_csv.c
 
 harden-deps:
 	@tools/deps.sh $(HARDEN_DEPS)
+harden-check:
+	@tools/deps.sh --check $(HARDEN_DEPS)
 
-fuzz: harden-deps  ## run every fuzz target FUZZ_SECONDS (default 60) from its committed seeds
+fuzz: harden-check  ## run every fuzz target FUZZ_SECONDS (default 60) from its committed seeds
 	@$(MAKE) --no-print-directory $(addprefix $(FUZZ)/,$(FUZZ_TARGETS))
 	@for t in $(FUZZ_TARGETS); do \
 	  seeds=tests/fuzz/corpus/$${t%_f??}; work=$(FUZZ)/corpus/$$t; mkdir -p $$work; rm -f $(FUZZ)/$$t-*; \
@@ -257,7 +261,7 @@ $(SAN)/sins_replay_q: tools/replay/sins_replay.c tools/replay/replay_csv.c tools
 	@mkdir -p $(SAN)
 	$(CC) $(CSTD) $(WARN) $(SAN_FLAGS) -DSINS_REAL_FLOAT=0 -Ifirmware/nav -Ifirmware/nav/fixed -Itools/replay $^ -lm -o $@
 
-sanitize: deps venv  ## unit tests and the replay tool under ASan + UBSan, both builds
+sanitize: host-check venv  ## unit tests and the replay tool under ASan + UBSan, both builds
 	@$(MAKE) --no-print-directory $(SAN_BINS) $(SAN)/sins_replay_f64 $(SAN)/sins_replay_f32 $(SAN)/sins_replay_q
 	@$(PY) -m sim.gen maneuver --out $(SAN) --duration 3 >/dev/null
 	@fail=0; for t in $(SAN_BINS); do echo "== $$t"; $$t >/dev/null 2>$(SAN)/last.err || { cat $(SAN)/last.err; fail=1; }; done; \
@@ -274,7 +278,7 @@ LINT_C := $(NAV_SRC) firmware/app/sins_node.c firmware/app/main_linux.c firmware
           $(TEMPLATE_SRC) \
           tools/replay/sins_replay.c tools/replay/replay_csv.c tools/replay/replay_core_real.c \
           tools/replay/replay_core_q.c $(Q_SRC)
-static-analysis: harden-deps mcu-deps  ## cppcheck and clang-tidy on the C sources (both must be clean)
+static-analysis: harden-check mcu-check  ## cppcheck and clang-tidy on the C sources (both must be clean)
 	cppcheck --quiet --std=c11 --enable=warning,style,performance,portability --inline-suppr \
 	  --error-exitcode=1 --suppressions-list=tools/lint/cppcheck-suppressions.txt \
 	  -Ifirmware/nav -Ifirmware/nav/fixed -Ifirmware/proto/gen -Ifirmware/app -Ihal -Ihal/fake -Itools/replay \
@@ -314,7 +318,7 @@ $(COV)/test_q%: tests/unit/fixed/test_q%.c $(Q_SRC) $(NAV_SRC)
 	cd $(COV)/q$* && $(CC) $(CSTD) -O0 -g --coverage -DSINS_REAL_FLOAT=0 -I$(CURDIR)/firmware/nav \
 	  -I$(CURDIR)/firmware/nav/fixed $(addprefix $(CURDIR)/,$^) -lcmocka -lm -o $(CURDIR)/$@
 
-coverage: harden-deps  ## line and branch coverage of firmware/ by the unit tests: build/cov/index.html
+coverage: harden-check  ## line and branch coverage of firmware/ by the unit tests: build/cov/index.html
 	@rm -rf $(COV) && $(MAKE) --no-print-directory $(COV_BINS)
 	@for t in $(COV_BINS); do $$t >/dev/null 2>&1 || { echo "$$t failed"; exit 1; }; done
 	gcovr -r . --object-directory $(COV) --filter 'firmware/' --exclude 'firmware/proto/gen/' \
@@ -326,6 +330,7 @@ coverage: harden-deps  ## line and branch coverage of firmware/ by the unit test
 .SECONDARY:
 
 .PHONY: all help deps venv test unit pytest hil-test gen gen-check lint hil bench bench-hil accuracy calibrate clean \
+        host-check mcu-check harden-check \
         mcu mcu-deps mcu-test bench-mcu fuzz fuzz-smoke soak harden-deps sanitize static-analysis coverage
 
 all: $(HOST)/sins_replay $(HOST)/sins_replay_f32 $(HOST)/sins_replay_q $(HOST)/sins_node $(HOST)/sins_node_f32 $(HOST)/canplay $(HOST)/libhal_template.a  ## replay tools (double, float, fixed point) and CAN nodes
@@ -333,11 +338,16 @@ all: $(HOST)/sins_replay $(HOST)/sins_replay_f32 $(HOST)/sins_replay_q $(HOST)/s
 help:  ## list the targets
 	@grep -E '^[a-z][a-z0-9-]*:.*## ' $(MAKEFILE_LIST) | sed -E 's/:.*## /\t/' | expand -t 12
 
+HOST_DEPS := gcc make libc6-dev libcmocka-dev python3 python3-venv valgrind
+# Only `deps` (and `test`, for a fresh CI machine) installs: a build target checks its packages
+# and names the missing ones (install them with `make deps`).
 deps:  ## install the Debian packages the build and the tests need (apt-get, only if missing)
-	@tools/deps.sh gcc make libc6-dev libcmocka-dev python3 python3-venv valgrind
+	@tools/deps.sh $(HOST_DEPS) $(MCU_DEPS) $(HARDEN_DEPS)
+host-check:
+	@tools/deps.sh --check $(HOST_DEPS)
 
 $(VENV)/.stamp: requirements.txt
-	@$(MAKE) --no-print-directory deps
+	@tools/deps.sh --check python3 python3-venv
 	python3 -m venv $(VENV)
 	$(VENV)/bin/pip install -q --disable-pip-version-check -r requirements.txt
 	@touch $@
@@ -351,7 +361,7 @@ $(HOST)/test_qmath: $(HOST)/obj_f64/tests/unit/fixed/test_qmath.o $(HOST)/libsin
 	$(CC) $^ -lcmocka -lm -o $@
 $(HOST)/test_q_core: $(HOST)/obj_f64/tests/unit/fixed/test_q_core.o $(HOST)/libsins_q_chk.a $(HOST)/libsins_f64_chk.a
 	$(CC) $^ -lcmocka -lm -o $@
-unit: deps $(UNIT_BINS)  ## CMocka unit tests (core, Earth, node on the fake HAL), both builds
+unit: host-check $(UNIT_BINS)  ## CMocka unit tests (core, Earth, node on the fake HAL), both builds
 	@fail=0; for t in $(UNIT_BINS); do \
 	  echo "== $$t"; $$t || fail=1; done; exit $$fail
 
@@ -402,7 +412,7 @@ accuracy: venv all  ## every scenario x model x build, rate/noise sweep: build/a
 calibrate: venv $(HOST)/sins_replay  ## draw instruments, run the table program, calibrate, replay: build/calib/report.md
 	$(PY) -m sim.campaign --draws 1 --workers 1 --out $(BUILD)/calib --results draws.csv $(CALIB_FLAGS)
 
-bench: deps $(HOST)/sins_bench_f64 $(HOST)/sins_bench_f32 $(HOST)/sins_bench_q all  ## ns and instructions per step, steps/s, replay samples/s, each model and build
+bench: host-check $(HOST)/sins_bench_f64 $(HOST)/sins_bench_f32 $(HOST)/sins_bench_q all  ## ns and instructions per step, steps/s, replay samples/s, each model and build
 	@tools/bench.sh $(HOST)
 
 clean:  ## remove build outputs (keeps .venv)
