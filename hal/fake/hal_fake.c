@@ -1,5 +1,6 @@
 /* hal_fake.c - hal_can.h and hal_time.h as in-memory queues and a settable clock. */
 #include "hal_fake.h"
+#include "hal_can_filter.h"
 
 #include <string.h>
 
@@ -47,29 +48,16 @@ void hal_fake_reset(void)
 void hal_fake_add_rx_overflows(uint32_t n) { stats.rx_overflows += n; }
 int hal_can_set_filters(const hal_can_filter_t *filters, uint32_t n)
 {
-    if (n == 0u || n > HAL_CAN_FILTERS_MAX) {
-        return -22; /* EINVAL */
+    if (hal_can_filters_check(filters, n) != 0) {
+        return -22 /* EINVAL */;
     }
     for (uint32_t i = 0; i < n; ++i) {
-        if (filters[i].id > 0x7FFu || filters[i].mask > 0x7FFu) {
-            return -22;
-        }
         filt[i] = filters[i];
     }
     n_filt = n;
     return 0;
 }
 void hal_can_stats(hal_can_stats_t *out) { *out = stats; }
-/* 1 when the filters (if any) pass id; the fake's recv drops (and counts) the others */
-static int passes(uint32_t id)
-{
-    for (uint32_t i = 0; i < n_filt; ++i) {
-        if ((id & filt[i].mask) == (filt[i].id & filt[i].mask)) {
-            return 1;
-        }
-    }
-    return n_filt == 0u;
-}
 
 int hal_fake_inject(const hal_can_frame_t *frame) { return push(&rxq, frame); }
 int hal_fake_pop_sent(hal_can_frame_t *frame) { return pop(&txq, frame); }
@@ -101,7 +89,7 @@ int hal_can_recv(hal_can_frame_t *frame, int64_t timeout_us)
         if (pop(&rxq, frame) != 1) {
             return 0;
         }
-        if (passes(frame->id)) {
+        if (hal_can_filters_pass(filt, n_filt, frame->id)) {
             stats.rx_frames++;
             return 1;
         }

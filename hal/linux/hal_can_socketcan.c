@@ -31,6 +31,7 @@
 #include <unistd.h>
 
 #include "hal_can.h"
+#include "hal_can_filter.h"
 #include "hal_can_stamp.h"
 
 static int can_fd = -1;
@@ -44,13 +45,10 @@ static hal_can_stats_t stats;
 
 int hal_can_set_filters(const hal_can_filter_t *filters, uint32_t n)
 {
-    if (can_fd >= 0 || n == 0u || n > HAL_CAN_FILTERS_MAX) {
+    if (can_fd >= 0 || hal_can_filters_check(filters, n) != 0) {
         return -EINVAL;
     }
     for (uint32_t i = 0; i < n; ++i) {
-        if (filters[i].id > CAN_SFF_MASK || filters[i].mask > CAN_SFF_MASK) {
-            return -EINVAL;
-        }
         filt[i] = filters[i];
     }
     n_filt = n;
@@ -59,15 +57,6 @@ int hal_can_set_filters(const hal_can_filter_t *filters, uint32_t n)
 
 void hal_can_stats(hal_can_stats_t *out) { *out = stats; }
 
-static int passes(uint32_t id)
-{
-    for (uint32_t i = 0; i < n_filt; ++i) {
-        if ((id & filt[i].mask) == (filt[i].id & filt[i].mask)) {
-            return 1;
-        }
-    }
-    return n_filt == 0u;
-}
 #define OFFSET_STEP_US 1000 /* an offset change beyond this is a step of the wall clock */
 
 static int64_t clock_us(clockid_t id)
@@ -206,7 +195,7 @@ int hal_can_recv(hal_can_frame_t *frame, int64_t timeout_us)
         if (f.can_id & (CAN_EFF_FLAG | CAN_RTR_FLAG | CAN_ERR_FLAG)) {
             continue;
         }
-        if (!passes(f.can_id & CAN_SFF_MASK)) {
+        if (!hal_can_filters_pass(filt, n_filt, f.can_id & CAN_SFF_MASK)) {
             stats.rx_filtered++;
             continue;
         }

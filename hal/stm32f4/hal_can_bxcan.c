@@ -11,6 +11,7 @@
 #include <string.h>
 
 #include "hal_can.h"
+#include "hal_can_filter.h"
 #include "hal_time.h"
 #include "hal_time_stm32.h"
 #include "stm32f4_regs.h"
@@ -40,13 +41,10 @@ static int is_open;
 
 int hal_can_set_filters(const hal_can_filter_t *filters, uint32_t n)
 {
-    if (is_open || n == 0u || n > HAL_CAN_FILTERS_MAX) {
-        return -22; /* EINVAL */
+    if (is_open || hal_can_filters_check(filters, n) != 0) {
+        return -22 /* EINVAL */;
     }
     for (uint32_t i = 0; i < n; ++i) {
-        if (filters[i].id > 0x7FFu || filters[i].mask > 0x7FFu) {
-            return -22;
-        }
         filt[i] = filters[i];
     }
     n_filt = n;

@@ -13,6 +13,7 @@
 #include <stddef.h>
 
 #include "hal_can.h"
+#include "hal_can_filter.h"
 
 #define E_INVAL 22
 #define E_NODEV 19
@@ -24,17 +25,14 @@ static int is_open;
 
 int hal_can_set_filters(const hal_can_filter_t *filters, uint32_t n)
 {
-    if (is_open || filters == NULL || n == 0u || n > HAL_CAN_FILTERS_MAX) {
+    if (is_open || hal_can_filters_check(filters, n) != 0) {
         return -E_INVAL;
     }
     for (uint32_t i = 0; i < n; ++i) {
-        if (filters[i].id > 0x7FFu || filters[i].mask > 0x7FFu) {
-            return -E_INVAL;
-        }
         filt[i] = filters[i];
     }
     n_filt = n;
-    return 0; /* TODO: program the controller's acceptance filters at open from filt[0..n_filt) */
+    return 0;
 }
 
 int hal_can_open(const char *ifname)
