@@ -529,12 +529,12 @@ static void run_payload(unsigned dec)
                 sets++;
             }
             if (solutions % 100u == 0u) { /* HEALTH_A, B, C after every 100th solution */
-                assert_true(i + 3u <= n_out);
+                assert_true(i + NODE_HEALTH_FRAMES <= n_out);
                 assert_int_equal(out[i].id, SINS_CAN_HEALTH_A_FRAME_ID);
                 assert_int_equal(out[i + 1u].id, SINS_CAN_HEALTH_B_FRAME_ID);
                 assert_int_equal(out[i + 2u].id, SINS_CAN_HEALTH_C_FRAME_ID);
                 assert_int_equal(get_raw(out[i + 1u].data, &S_REJ), node.c.rejected);
-                i += 3u;
+                i += NODE_HEALTH_FRAMES;
                 health++;
             }
         }
