@@ -24,6 +24,7 @@ import numpy as np
 
 from . import protocol
 from .paths import repo_root
+from .protocol import decode_signals
 
 ROOT = repo_root()  # the checkout (SINS_ROOT or the current directory when installed)
 DBC = protocol.DBC
@@ -148,24 +149,6 @@ def _sensor_payloads(
     return gyro, accel
 
 
-def decode_signals(msg: cantools.database.Message, data: np.ndarray) -> dict[str, np.ndarray]:
-    """Every signal of `msg` from frames' payloads (N x 8 bytes), vectorised: the DBC's
-    little-endian integer signals as cantools decodes them (raw * scale + offset; integers where
-    scale is 1 and offset 0), checked against cantools on the first frame."""
-    w = np.ascontiguousarray(data, dtype=np.uint8).reshape(-1, 8).view("<u8").ravel()
-    out: dict[str, np.ndarray] = {}
-    for sig in msg.signals:
-        if sig.byte_order != "little_endian" or sig.is_float:
-            raise ValueError(f"{msg.name}.{sig.name}: only little-endian integers are decoded")
-        raw = ((w >> np.uint64(sig.start)) & np.uint64((1 << sig.length) - 1)).astype(np.int64)
-        if sig.is_signed:
-            raw -= (raw >> (sig.length - 1)) << sig.length
-        plain = sig.scale == 1 and sig.offset == 0
-        out[sig.name] = raw if plain else raw * sig.scale + sig.offset
-    if w.size:
-        ref = msg.decode(bytes(data[0]), decode_choices=False)
-        assert all(ref[k] == out[k][0] for k in ref), f"{msg.name}: decoder differs from cantools"
-    return out
 
 
 def unwrap_counts(wire: np.ndarray, bits: int = 16) -> np.ndarray:

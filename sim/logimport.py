@@ -28,6 +28,7 @@ import numpy as np
 
 from . import __version__
 from .paths import repo_root
+from .protocol import decode_signals
 
 ROOT = repo_root()  # the checkout (SINS_ROOT or the current directory when installed)
 DBC = ROOT / "firmware" / "proto" / "sins.dbc"
@@ -92,19 +93,12 @@ def read_log(path: Path) -> list[can.Message]:
 
 
 def decode(msg: cantools.database.Message, data: np.ndarray) -> dict[str, np.ndarray]:
-    """Every signal of `msg` from payloads (N x 8 bytes), vectorised; little-endian integer
-    signals as cantools decodes them without choices (raw * scale + offset)."""
-    w = np.ascontiguousarray(data, dtype=np.uint8).reshape(-1, 8).view("<u8").ravel()
-    out: dict[str, np.ndarray] = {}
-    for sig in msg.signals:
-        if sig.byte_order != "little_endian" or sig.is_float:
-            raise LogError(f"{msg.name}.{sig.name}: only little-endian integers are decoded")
-        raw = ((w >> np.uint64(sig.start)) & np.uint64((1 << sig.length) - 1)).astype(np.int64)
-        if sig.is_signed:
-            raw -= (raw >> (sig.length - 1)) << sig.length
-        plain = sig.scale == 1 and sig.offset == 0
-        out[sig.name] = raw if plain else raw * sig.scale + sig.offset
-    return out
+    """Every signal of `msg` from payloads (N x 8 bytes), vectorised (sim.protocol.decode_signals,
+    checked against cantools)."""
+    try:
+        return decode_signals(msg, data)
+    except ValueError as e:
+        raise LogError(str(e)) from e
 
 
 @dataclass

@@ -11,6 +11,7 @@ from functools import lru_cache
 from pathlib import Path
 
 import cantools
+import numpy as np
 
 from .paths import repo_root
 
@@ -84,3 +85,22 @@ NODE_RT_EARLY = node_constant("RtEarly")
 NODE_HEALTH_EVERY = node_constant("HealthEvery")
 NODE_FLAG_SATURATED = choice("NAV_STATUS", "node_flags", "SATURATED")
 NODE_EVENT_BREAK = choice("NODE_EVENT", "event_code", "STREAM_BREAK")
+
+def decode_signals(msg: cantools.database.Message, data: np.ndarray) -> dict[str, np.ndarray]:
+    """Every signal of `msg` from frames' payloads (N x 8 bytes), vectorised: the DBC's
+    little-endian integer signals as cantools decodes them (raw * scale + offset; integers where
+    scale is 1 and offset 0), checked against cantools on the first frame."""
+    w = np.ascontiguousarray(data, dtype=np.uint8).reshape(-1, 8).view("<u8").ravel()
+    out: dict[str, np.ndarray] = {}
+    for sig in msg.signals:
+        if sig.byte_order != "little_endian" or sig.is_float:
+            raise ValueError(f"{msg.name}.{sig.name}: only little-endian integers are decoded")
+        raw = ((w >> np.uint64(sig.start)) & np.uint64((1 << sig.length) - 1)).astype(np.int64)
+        if sig.is_signed:
+            raw -= (raw >> (sig.length - 1)) << sig.length
+        plain = sig.scale == 1 and sig.offset == 0
+        out[sig.name] = raw if plain else raw * sig.scale + sig.offset
+    if w.size:
+        ref = msg.decode(bytes(data[0]), decode_choices=False)
+        assert all(ref[k] == out[k][0] for k in ref), f"{msg.name}: decoder differs from cantools"
+    return out

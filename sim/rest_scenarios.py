@@ -19,7 +19,7 @@ import numpy as np
 
 from .params import Params
 from .rest import rest_angles, rest_body_inputs
-from .sensors import QUANTUM_RAD, AngleLog, SensorErrors, simulate
+from .sensors import QUANTUM_RAD, AngleLog, SensorErrors, apply_pickoff, simulate
 from .truth import Env, Harmonic, Trajectory, _harm
 
 CACHE_DIR = Path(__file__).resolve().parent.parent / "build" / "align" / "cache"
@@ -88,18 +88,6 @@ REST_CASES: dict[str, RestCase] = {c.name: c for c in [
 ]}
 
 
-def _apply_errors(xs: np.ndarray, errors: SensorErrors | None,
-                  quantum_rad: float | None) -> np.ndarray:
-    """The pickoff pipeline of sim.sensors.simulate on instrument-ordered columns (gyros 1-3,
-    accelerometers 1-3): (1 + scale) x + bias + noise, then quantisation."""
-    if errors is not None:
-        d = errors.drawn()
-        xs = (1.0 + d["scale"]) * xs + d["bias"]
-        if errors.noise_rad:
-            xs = xs + d["noise_rng"].normal(0.0, errors.noise_rad, xs.shape)
-    if quantum_rad:
-        xs = np.round(xs / quantum_rad) * quantum_rad
-    return xs
 
 
 def _to_instruments(log: AngleLog) -> np.ndarray:
@@ -139,4 +127,4 @@ def rest_case_log(case: RestCase, duration_s: float, rate_hz: float = 1000.0,
     """The angles of a rest case with white pickoff noise (1-sigma, 0 = off) and the quantum."""
     exact = exact_angles(case, duration_s, rate_hz)
     errors = SensorErrors(noise_rad=noise_rad, seed=seed) if noise_rad else None
-    return _from_instruments(exact.t, _apply_errors(_to_instruments(exact), errors, quantum_rad))
+    return _from_instruments(exact.t, apply_pickoff(_to_instruments(exact), errors, quantum_rad))

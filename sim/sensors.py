@@ -211,6 +211,20 @@ def _integrate_all(traj: Trajectory, p: Params, env: Env, errors: SensorErrors |
     return np.array([np.concatenate(o) for o in outs]).T
 
 
+def apply_pickoff(xs: np.ndarray, errors: SensorErrors | None,
+                  quantum_rad: float | None) -> np.ndarray:
+    """The pickoff on instrument-ordered columns (gyros 1-3, accelerometers 1-3):
+    (1 + scale) x + bias + noise, then quantisation to quantum_rad."""
+    if errors is not None:
+        d = errors.drawn()
+        xs = (1.0 + d["scale"]) * xs + d["bias"]
+        if errors.noise_rad:
+            xs = xs + d["noise_rng"].normal(0.0, errors.noise_rad, xs.shape)
+    if quantum_rad:
+        xs = np.round(xs / quantum_rad) * quantum_rad
+    return xs
+
+
 def simulate(traj: Trajectory, p: Params, duration_s: float, rate_hz: float = 1000.0,
              substeps: int = 10, warmup_s: float = 1.0, quantum_rad: float | None = QUANTUM_RAD,
              env: Env | None = None, errors: SensorErrors | None = None) -> AngleLog:
@@ -242,13 +256,7 @@ def simulate(traj: Trajectory, p: Params, duration_s: float, rate_hz: float = 10
         xs = integrate()["xs"]  # an input the cache cannot key on (a trajectory from outside)
     else:
         xs = cache.cached_arrays(k, integrate)["xs"]
-    if errors is not None:
-        d = errors.drawn()
-        xs = (1.0 + d["scale"]) * xs + d["bias"]
-        if errors.noise_rad:
-            xs = xs + d["noise_rng"].normal(0.0, errors.noise_rad, xs.shape)
-    if quantum_rad:
-        xs = np.round(xs / quantum_rad) * quantum_rad
+    xs = apply_pickoff(xs, errors, quantum_rad)
     t = np.arange(n_samples) / rate_hz
     # columns: gyros 1-3 measure beta_Z, beta_X, beta_Y; accelerometers phi_Z, phi_X, phi_Y
     return AngleLog(t=t, beta=xs[:, [1, 2, 0]], phi=xs[:, [4, 5, 3]])
