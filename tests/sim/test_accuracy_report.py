@@ -21,7 +21,8 @@ def test_accuracy_report_on_a_short_maneuver(tmp_path: Path, replay_bins: dict) 
     assert len(rows) == 9 and all(tuple(r) == KEYS for r in rows)
     pos = {(r["model"], r["build"]): r["pos_err_end_m"] for r in rows}
     for build in ("double", "float", "fixed"):
-        assert pos[("dynamic", build)] * 1000 <= pos[("linear", build)]
+        # separation of the models: measured 44000x on f064c97 (3.4e-4 m against 15 m)
+        assert pos[("dynamic", build)] * 10_000 <= pos[("linear", build)]
         assert pos[("dynamic", build)] < pos[("static", build)] < pos[("linear", build)]
     assert (tmp_path / "errors_maneuver.png").stat().st_size > 10_000
     report = (tmp_path / "report.md").read_text()

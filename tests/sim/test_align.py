@@ -41,8 +41,10 @@ def test_still_case_is_the_plant() -> None:
     case = REST_CASES["rest-south"]
     fast = exact_angles(case, 0.2)
     plant = simulate(case.trajectory(), Params(), 0.2, quantum_rad=None, env=case.env())
-    assert np.abs(plant.beta - fast.beta).max() < 1e-13
-    assert np.abs(plant.phi - fast.phi).max() < 1e-13
+    # one balance, two evaluations: a few ulps of |angle| <= 0.2 rad (ulp 2.8e-17); measured
+    # 2e-22 (beta) and 8e-17 (phi) on f064c97
+    assert np.abs(plant.beta - fast.beta).max() < 1e-15
+    assert np.abs(plant.phi - fast.phi).max() < 1e-15
 
 
 @pytest.mark.parametrize("name", STILL)
@@ -53,13 +55,15 @@ def test_levelling_closed_form_on_exact_angles(name: str) -> None:
     r = align(exact_angles(case, 5.0), case.lat_deg, case.lon_deg, case.az_deg, quantum_rad=0.0)
     assert r.status == "ok", r.line()
     up_b, up_L = _closed_form_up(case)
-    assert abs(r.level_pitch_deg - math.degrees(math.asin(up_b[0]))) < 1e-7
-    assert abs(r.level_roll_deg - math.degrees(math.atan2(-up_b[2], up_b[1]))) < 1e-7
+    # exact angles: 15x measured 6.7e-13 deg on f064c97
+    assert abs(r.level_pitch_deg - math.degrees(math.asin(up_b[0]))) < 1e-11
+    assert abs(r.level_roll_deg - math.degrees(math.atan2(-up_b[2], up_b[1]))) < 1e-11
     Mt = M_launch2body(*np.radians(case.pose_deg))
     E = np.array(r.M_end) @ Mt.T
-    assert _angle_deg(E) < 1e-6
-    assert (r.pitch_deg, r.yaw_deg, r.roll_deg) == pytest.approx(case.pose_deg, abs=1e-6)
-    assert abs(r.heading_deg - math.degrees(heading_of(Mt, up_L))) < 1e-6
+    # exact angles: rounding only; 17x measured 6e-11 deg on f064c97
+    assert _angle_deg(E) < 1e-9
+    assert (r.pitch_deg, r.yaw_deg, r.roll_deg) == pytest.approx(case.pose_deg, abs=1e-9)
+    assert abs(r.heading_deg - math.degrees(heading_of(Mt, up_L))) < 1e-9
 
 
 def test_conventions_yaw_is_the_middle_angle() -> None:
@@ -83,8 +87,9 @@ def test_conventions_yaw_is_the_middle_angle() -> None:
     log = simulate(Fixed(), Params(), 0.5, rate_hz=500.0, quantum_rad=None, env=case.env())
     r = align(log, 50.0, 36.25, 0.0, quantum_rad=0.0)
     assert r.status == "ok"
-    assert r.heading_deg == pytest.approx(-120.0, abs=0.2)  # level body: about the plumb line
-    assert abs(r.yaw_deg) == pytest.approx(60.0, abs=0.3)
+    # noiseless: 7x measured 1.4e-4 deg (heading) and 80x measured 1.2e-13 deg (yaw) on f064c97
+    assert r.heading_deg == pytest.approx(-120.0, abs=1e-3)  # level body: about the plumb line
+    assert abs(r.yaw_deg) == pytest.approx(60.0, abs=1e-11)
     assert abs(abs(r.pitch_deg) - 180.0) < 1.0 and abs(abs(r.roll_deg) - 180.0) < 1.0
 
 
@@ -99,9 +104,9 @@ def test_azimuth_within_reported_uncertainty(name: str, seed: int) -> None:
     r = align(log, case.lat_deg, case.lon_deg, case.az_deg)
     assert r.status == "ok", r.line()
     lev, dh = errors_deg(case, r, r.window_s)
-    assert abs(dh) < 3 * r.sigma_azimuth_deg
+    assert abs(dh) < 3 * r.sigma_azimuth_deg  # bounds here: k sigma of the reported sigma
     _, _, fz = floor(case, 30.0, 1e-5)
-    assert fz <= r.sigma_azimuth_deg < 1.5 * fz
+    assert fz <= r.sigma_azimuth_deg < 1.5 * fz  # the floor; 1.5: the sway/level share
     assert lev < 4 * r.sigma_level_deg
 
 
@@ -128,7 +133,7 @@ def test_external_heading_only_levels() -> None:
     h = math.degrees(heading_of(Mt, up_L))
     r = align(rest_case_log(case, 30.0), case.lat_deg, case.lon_deg, case.az_deg, heading_deg=h)
     assert r.status == "ok" and r.external_heading and r.sigma_azimuth_deg is None
-    assert r.heading_deg == pytest.approx(h, abs=1e-9)
+    assert r.heading_deg == pytest.approx(h, abs=1e-9)  # passed through: measured 0
     lev, _ = errors_deg(case, r, r.window_s)
     assert lev < 3 * r.sigma_level_deg
     E = np.array(r.M_end) @ Mt.T

@@ -65,7 +65,7 @@ def test_recovers_drawn_instruments_within_3_sigma(drawn) -> None:
         assert free[1] if n < 3 else free[0]
         k = 1 if n < 3 else 0
         nominal_off.append(abs(ft.value[k] / true[k] - 1))
-    assert max(nominal_off) < 1e-3
+    assert max(nominal_off) < 5e-5  # 14x measured 3.6e-6 on f064c97; the draw is +-3e-2
 
 
 def test_params_file_round_trip_and_replay_accepts_physical(drawn, tmp_path: Path) -> None:
@@ -147,7 +147,9 @@ def test_kernel_derivatives_are_exact_on_polynomials() -> None:
         half = (K.shape[1] - 1) // 2
         s = np.arange(-half, half + 1) * h
         scale = 1.0 / cal.SIGMA_S**2
-        assert abs(K[0].sum() - 1.0) < 1e-12
-        assert abs(K[1].sum()) < 1e-9 / cal.SIGMA_S and abs(K[2].sum()) < 1e-9 * scale
-        assert abs(K[1] @ s - 1.0) < 1e-9 and abs(K[2] @ s) < 1e-9 / cal.SIGMA_S
-        assert abs(K[2] @ (s * s) - 2.0) < 1e-9
+        # rounding of the sums; about 10x measured on f064c97 (8.9e-16, 1.8e-18, 6.6e-14, 6.7e-14,
+        # 1e-17, 4.4e-12 in the units of each bound)
+        assert abs(K[0].sum() - 1.0) < 1e-14
+        assert abs(K[1].sum()) < 1e-16 / cal.SIGMA_S and abs(K[2].sum()) < 1e-12 * scale
+        assert abs(K[1] @ s - 1.0) < 1e-12 and abs(K[2] @ s) < 1e-15 / cal.SIGMA_S
+        assert abs(K[2] @ (s * s) - 2.0) < 5e-11

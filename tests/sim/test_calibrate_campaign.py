@@ -33,7 +33,7 @@ def test_tiny_campaign_on_local_cluster(tmp_path: Path) -> None:
 def test_draw_respects_tolerances() -> None:
     p, t = campaign.draw(5, tol=0.03, offset_quanta=20.0)
     nominal = campaign.Params()
-    for f in campaign.PHYS:
+    for f in campaign.PHYS:  # the draw's own limits: +-3 %, 20 LSB of 2^-18
         assert np.all(np.abs(getattr(p, f) / getattr(nominal, f) - 1) <= 0.03)
     assert np.all(np.abs(np.concatenate([t.gbias, t.abias])) <= 20 * 2.0**-18)
     assert np.any(t.gmis != 0)

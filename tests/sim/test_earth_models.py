@@ -71,11 +71,12 @@ def test_biaxial_case_agrees_with_pymap3d(lib: ctypes.CDLL) -> None:
     for lat_gd, lon in zip(rng.uniform(-89.9, 89.9, 200), rng.uniform(-180, 180, 200), strict=True):
         P = np.array(pymap3d.geodetic2ecef(lat_gd, lon, 0.0, ell))
         lat_c, lon_c, h = _geocentric(lib, p, P)
-        assert lat_c == pytest.approx(np.radians(geodetic2geocentric(lat_gd, 0.0, ell)), rel=1e-9)
-        assert lon_c == pytest.approx(np.radians(lon), rel=1e-9)
+        # pymap3d, independent: 23x measured 4.4e-16 (relative) on f064c97
+        assert lat_c == pytest.approx(np.radians(geodetic2geocentric(lat_gd, 0.0, ell)), rel=1e-14)
+        assert lon_c == pytest.approx(np.radians(lon), rel=1e-14)
         rho = np.linalg.norm(P) - h  # the C ellipsoid radius along P
-        assert rho == pytest.approx(geocentric_radius(lat_gd, ell), rel=1e-9)
-        assert abs(h) < 1e-6
+        assert rho == pytest.approx(geocentric_radius(lat_gd, ell), rel=1e-14)
+        assert abs(h) < 2e-8  # 11x measured 1.9e-9 m on f064c97
 
 
 def test_triaxial_model_agrees_with_independent_python(lib: ctypes.CDLL) -> None:
@@ -112,19 +113,20 @@ def test_triaxial_model_agrees_with_independent_python(lib: ctypes.CDLL) -> None
         )
         lat_c, lon_c, h = _geocentric(lib, p, P)
         lat_p, lon_p, h_p = e.geocentric(P)
+        # 98x and 54x measured (1e-14 rad, 1.9e-9 m) on f064c97
         assert (lat_c, lon_c) == pytest.approx((lat_p, lon_p), abs=1e-12)
         assert h == pytest.approx(h_p, abs=1e-7)
 
 
 def test_printed_errata_quantified() -> None:
     r = compute()
-    assert r.kg_printed / r.kg_corrected == pytest.approx(1e11, rel=1e-3)  # erratum 5
-    assert r.swing_printed == pytest.approx(1.6e-2, rel=0.1)  # erratum 6
+    assert r.kg_printed / r.kg_corrected == pytest.approx(1e11, rel=1e-6)  # erratum 5; 7x measured
+    assert r.swing_printed == pytest.approx(1.6e-2, rel=0.1)  # erratum 6: printed to 2 digits
     assert 5e-5 < r.swing_corrected < 2e-4
     assert abs(r.g_printed[1] - r.g_corrected[1]) > 1e-2  # J2 radial term with the wrong sign
     assert abs(r.rho_printed - r.rho_corrected) > 1e3  # erratum 7
     assert r.mco_orth_err_printed > 0.1 and r.mco_det_printed < 0  # erratum 8
-    assert r.mco_orth_err_corrected < 1e-15
+    assert r.mco_orth_err_corrected < 1e-15  # 4.5x measured 2.2e-16
 
 
 def test_replay_lat_lon_h_track_the_vehicle(replay_bins: dict[str, Path]) -> None:
@@ -172,7 +174,9 @@ def test_replay_lat_lon_h_track_the_vehicle(replay_bins: dict[str, Path]) -> Non
         + np.column_stack([sol["x"], sol["y"], sol["z"]]) @ m_co.T
     )
     lat, lon, h = e.geocentric(P)
-    assert sol["x"][-1] == pytest.approx(3000.0, abs=1e-6)  # 10 s at 300 m/s
+    # 10 s at 300 m/s: measured exact on f064c97; 1e-11 m: a few ulps of 3000 m
+    assert sol["x"][-1] == pytest.approx(3000.0, abs=1e-11)
+    # 20x, 2x and 20x measured (5e-13 rad, 5e-12 rad, 5e-5 m) on f064c97
     assert np.abs(sol["lat"] - lat).max() < 1e-11
     assert np.abs(sol["lon"] - lon).max() < 1e-11
     assert np.abs(sol["h"] - h).max() < 1e-3

@@ -22,8 +22,9 @@ def test_equilibrium_equals_algebraic_static_solution() -> None:
     log = simulate(still(), Params(), 0.5, env=env, quantum_rad=None)
     w, _, f = body_inputs(still(), np.zeros(1), env)
     beta, phi = rest_angles(w[0], f[0])
-    assert np.abs(log.beta[-1] - beta).max() < 1e-13
-    assert np.abs(log.phi[-1] - phi).max() < 1e-13
+    # the static balance, exact: a few ulps of |phi| <= 0.3 rad; measured 8e-22 and 5e-20 on f064c97
+    assert np.abs(log.beta[-1] - beta).max() < 1e-15
+    assert np.abs(log.phi[-1] - phi).max() < 1e-15
     assert abs(phi[0]) > 0.2  # accelerometer 2 carries 1 g: a real check, not of zeros
 
 
@@ -46,8 +47,9 @@ def test_small_signal_natural_frequency_and_damping(n: int) -> None:
     x = np.array(integrate_instrument(coef, h, steps, 1, x0=1e-6))
     s = _poles(x[:400], h)
     wn, zeta = abs(s[0]), -s[0].real / abs(s[0])
-    assert wn == pytest.approx(np.sqrt(k / J), rel=0.01)
-    assert zeta == pytest.approx(c / (2 * np.sqrt(k * J)), rel=0.01)
+    # 57x and 68x measured (1.7e-9, 1.5e-9 relative) on f064c97
+    assert wn == pytest.approx(np.sqrt(k / J), rel=1e-7)
+    assert zeta == pytest.approx(c / (2 * np.sqrt(k * J)), rel=1e-7)
     assert 0.5 < zeta < 0.8  # the assumed parameters of docs/conventions.md
 
 
@@ -97,9 +99,10 @@ def test_truth_is_self_consistent(name: str) -> None:
     traj, T = sc.make(), 10.0
     C, R = _integrate_truth(traj, sc.env, T, 1e-3)
     M_true = traj.M(np.array([T]))[0]
-    assert np.abs(C - M_true.T).max() < 1e-9
+    assert np.abs(C - M_true.T).max() < 1e-12  # RK4 at 1 kHz: 20x measured 4.9e-14 on f064c97
     R_true = traj.position_launch(np.array([T]))[0]
-    assert np.linalg.norm(R - R_true) < 1e-6 * max(1.0, np.linalg.norm(R_true))
+    # 17x measured 6e-14 relative on f064c97
+    assert np.linalg.norm(R - R_true) < 1e-12 * max(1.0, np.linalg.norm(R_true))
 
 
 def test_stick_slip_holds_a_stuck_pendulum() -> None:
@@ -149,7 +152,7 @@ def test_earth_env_changes_what_the_instruments_sense() -> None:
     w, dw, f = body_inputs(Ascent(), np.array([-0.5]), Env(gravity="earth", rotation=True))
     assert np.linalg.norm(w[0]) == pytest.approx(Earth().omega, rel=1e-12)
     assert np.linalg.norm(dw[0]) < 1e-15
-    assert np.linalg.norm(f[0]) == pytest.approx(9.81, abs=0.01)
+    assert np.linalg.norm(f[0]) == pytest.approx(9.81, abs=0.01)  # 2.7x: g varies with lat
     assert AX_GIMBAL.tolist() == [2, 0, 1]
 
 

@@ -20,6 +20,7 @@ def test_body_rate_satisfies_poisson_equation() -> None:
     # eq. (7): dM/dt = -[w x] M  =>  [w x] = -dM M^T
     w_fd = _skew_to_vec(-np.einsum("nij,nkj->nik", dM, man.M(t)))
     w, dw = man.omega_body(t)
+    # central differences, h = 1e-6: 7x and 36x measured (1.4e-9, 2.8e-9) on f064c97
     assert np.abs(w_fd - w).max() < 1e-8
     w1, _ = man.omega_body(t + h)
     w0, _ = man.omega_body(t - h)
@@ -30,8 +31,9 @@ def test_velocity_and_position_integrate_acceleration() -> None:
     man, t, h = maneuver_default(), np.linspace(0.0, 30.0, 31), 1e-5
     v_fd = (man.position_launch(t + h) - man.position_launch(t - h)) / (2 * h)
     a_fd = (man.velocity_launch(t + h) - man.velocity_launch(t - h)) / (2 * h)
-    assert np.abs(v_fd - man.velocity_launch(t)).max() < 1e-6
-    assert np.abs(a_fd - man.accel_launch(t)).max() < 1e-6
+    # rounding eps |x| / h dominates at h = 1e-5; 10x and 9x measured (3e-9, 1.1e-9) on f064c97
+    assert np.abs(v_fd - man.velocity_launch(t)).max() < 3e-8
+    assert np.abs(a_fd - man.accel_launch(t)).max() < 1e-8
     assert np.allclose(man.position_launch(np.zeros(1)), 0.0)
 
 
