@@ -772,7 +772,7 @@ static void test_gap_on_moving_angles_follows_the_policy(void **state)
 /* No lock-out: an angle that steps and stays (0.8 rad on a gyro: -13.6 rad/s, a change beyond
  * the Newton-step limit) is rejected while it is a step (three samples: implausible, then held)
  * and read from the restart after that held gap on, its rates started afresh there; so is a
- * rate that changed during a gap of 10 missing samples. From then on every solution is
+ * rate that changed during a gap of 3 (the shortest held gap) or 10 missing samples. From then on every solution is
  * plausible and unflagged and reads what a stream of the new angles from the start reads
  * (-13.47 rad/s). Without the fresh start the stale rate before the gap made every later
  * solution an implausible step: held at the old rate for good. */
@@ -780,11 +780,16 @@ static void test_a_lasting_change_is_read_after_the_gap(void **state)
 {
     (void)state;
     static sins_state_t st, ref;
-    for (int gap = 0; gap < 2; ++gap) {
+    const int gaps[] = {0, 3, 10}; /* 3: the shortest held gap (N_EXTRAPOLATE + 1) */
+    for (unsigned gi = 0; gi < sizeof gaps / sizeof gaps[0]; ++gi) {
+        const int gap = gaps[gi];
         sins_config_t cfg;
         test_config_flat(&cfg);
         assert_int_equal(sins_init(&st, &cfg), SINS_OK);
         assert_int_equal(sins_init(&ref, &cfg), SINS_OK);
+        /* checked from the first solution whose window holds no gap sample (after a step with
+         * no gap: once the step's three rejected samples have left the window, k = 60) */
+        const uint64_t from = gap ? (uint64_t)(40 + gap + 1) : 60u;
         int bad_after = 0, n_ok = 0;
         double w_last = 0.0, err = 0.0;
         for (int k = 0; k < 100; ++k) {
@@ -795,11 +800,11 @@ static void test_a_lasting_change_is_read_after_the_gap(void **state)
             }
             sins_sample_t r = s;
             r.beta_rad[2] = SINS_R(0.8);
-            s.missing = gap && (k >= 40 && k < 50);
+            s.missing = (k >= 40 && k < 40 + gap);
             sins_solution_t o, p;
             const int got = sins_step(&st, &s, &o);
             (void)sins_step(&ref, &r, &p);
-            if (got != 1 || o.k < 60u) {
+            if (got != 1 || o.k < from) {
                 continue;
             }
             bad_after |= (o.status != 0u);
@@ -810,11 +815,10 @@ static void test_a_lasting_change_is_read_after_the_gap(void **state)
             }
             ++n_ok;
         }
-        print_message("a lasting step after %s: omega_x %.4f rad/s, %.3g from the run with the "
-                      "new angle throughout, flags after %d\n", gap ? "a 10-sample gap" : "no gap",
-                      w_last, err, bad_after);
+        print_message("a lasting step after a %d-sample gap: omega_x %.4f rad/s, %.3g from the run "
+                      "with the new angle throughout, flags after %d\n", gap, w_last, err, bad_after);
         assert_int_equal(bad_after, 0);
-        assert_int_equal(n_ok, 39);
+        assert_int_equal(n_ok, 99 - (int)from);
         assert_true(w_last < -13.0);
         assert_true(err < TOL(1e-9, 1e-4));
     }
