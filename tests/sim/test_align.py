@@ -121,6 +121,7 @@ def test_pure_quantisation_reports_uncertain(name: str, T: float) -> None:
     assert r.heading_deg is None and r.M_end is None
     assert "uncertain" in r.line()
     up_b, _ = _closed_form_up(case)  # level still comes out, within its uncertainty
+    # 3 sigma of the reported sigma (measured 0.24 of the bound)
     assert abs(r.level_pitch_deg - math.degrees(math.asin(up_b[0]))) < 3 * r.sigma_level_deg
 
 
@@ -135,7 +136,7 @@ def test_external_heading_only_levels() -> None:
     assert r.status == "ok" and r.external_heading and r.sigma_azimuth_deg is None
     assert r.heading_deg == pytest.approx(h, abs=1e-9)  # passed through: measured 0
     lev, _ = errors_deg(case, r, r.window_s)
-    assert lev < 3 * r.sigma_level_deg
+    assert lev < 3 * r.sigma_level_deg  # 3 sigma of the reported sigma (measured 0.49 of it)
     E = np.array(r.M_end) @ Mt.T
     assert _angle_deg(E) < 3 * r.sigma_level_deg
 

@@ -53,5 +53,6 @@ def test_correct_pickoff_inverts_the_plant_pickoff() -> None:
                    errors=instrument_errors(t, 0.0, 1))
     assert np.abs(raw.beta - clean.beta).max() > 1e-5  # the terms do act
     fixed = campaign.correct_pickoff(raw, t)
+    # an exact inverse: a few ulps of angles of 0.1-0.3 rad
     np.testing.assert_allclose(fixed.beta, clean.beta, rtol=0, atol=1e-15)
     np.testing.assert_allclose(fixed.phi, clean.phi, rtol=0, atol=1e-15)

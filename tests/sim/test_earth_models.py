@@ -94,11 +94,13 @@ def test_triaxial_model_agrees_with_independent_python(lib: ctypes.CDLL) -> None
         )
         g = Vec3()
         lib.sins_earth_gravity(ctypes.byref(p), Vec3(*P), g)
-        assert np.allclose(np.array(g), e.gravity(P), rtol=1e-12, atol=1e-12)
+        # two implementations of one formula: 16x measured (1.3e-14 m/s^2) on f064c97
+        assert np.allclose(np.array(g), e.gravity(P), rtol=2e-14, atol=1e-14)
         m = M3()
         lib.sins_earth_launch_axes(
             ctypes.c_double(lat), ctypes.c_double(lon), ctypes.c_double(az), ctypes.byref(m)
         )
+        # a unit matrix from sines and cosines: a few ulps; launch origin: measured exact
         assert np.allclose(np.array(m.m), launch_axes(lat, lon, az), atol=1e-14)
         origin = Vec3()
         lib.sins_earth_launch_origin(
@@ -122,7 +124,7 @@ def test_printed_errata_quantified() -> None:
     r = compute()
     assert r.kg_printed / r.kg_corrected == pytest.approx(1e11, rel=1e-6)  # erratum 5; 7x measured
     assert r.swing_printed == pytest.approx(1.6e-2, rel=0.1)  # erratum 6: printed to 2 digits
-    assert 5e-5 < r.swing_corrected < 2e-4
+    assert 5e-5 < r.swing_corrected < 2e-4  # measured 1.2e-4: the corrected order of size
     assert abs(r.g_printed[1] - r.g_corrected[1]) > 1e-2  # J2 radial term with the wrong sign
     assert abs(r.rho_printed - r.rho_corrected) > 1e3  # erratum 7
     assert r.mco_orth_err_printed > 0.1 and r.mco_det_printed < 0  # erratum 8

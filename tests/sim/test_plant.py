@@ -122,6 +122,7 @@ def test_stick_slip_holds_a_stuck_pendulum() -> None:
             assert np.all(x == 0.0)
         else:
             assert np.abs(x).max() > 1e-3
+            # the dead band itself (measured 0.98 Qco); 1e-9: rounding at the band's edge
             assert abs(ky * x[-1] + mL * W * np.cos(x[-1])) <= qco * (1 + 1e-9)
             assert np.all(x[-5:] == x[-1])  # stuck again
 
@@ -144,7 +145,7 @@ def test_misalignment_mixes_axes() -> None:
     clean = simulate(traj, p, 0.2, quantum_rad=None)
     mis = simulate(traj, p, 0.2, quantum_rad=None, errors=SensorErrors(misalign_rad=1e-3, seed=9))
     d = np.abs(mis.beta - clean.beta).max()
-    assert 1e-6 < d < 1e-3
+    assert 1e-6 < d < 1e-3  # 1e-3 rad x the other axes' angles: measured 4.9e-5
 
 
 def test_earth_env_changes_what_the_instruments_sense() -> None:
