@@ -90,7 +90,8 @@ def test_conventions_yaw_is_the_middle_angle() -> None:
     # noiseless: 7x measured 1.4e-4 deg (heading) and 80x measured 1.2e-13 deg (yaw) on f064c97
     assert r.heading_deg == pytest.approx(-120.0, abs=1e-3)  # level body: about the plumb line
     assert abs(r.yaw_deg) == pytest.approx(60.0, abs=1e-11)
-    assert abs(abs(r.pitch_deg) - 180.0) < 1.0 and abs(abs(r.roll_deg) - 180.0) < 1.0
+    # measured exactly 180 on f064c97; 1e-9 deg: rounding room
+    assert abs(abs(r.pitch_deg) - 180.0) < 1e-9 and abs(abs(r.roll_deg) - 180.0) < 1e-9
 
 
 @pytest.mark.parametrize("name,seed", [("rest-kharkiv", 3), ("rest-equator", 4),
