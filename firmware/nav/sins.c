@@ -160,6 +160,13 @@ static int config_valid(const sins_config_t *c)
         || (c->earth_rotation != 0 && c->earth_rotation != 1)) {
         return 0;
     }
+    for (int i = 0; i < 6; ++i) { /* instrument terms (docs/calibration.md): ranges */
+        sins_instr_cal_t cal;
+        const sins_instr_terms_t *t = (i < 3) ? &c->params.gyro_terms[i] : &c->params.accel_terms[i - 3];
+        if (!positive_finite(c->angle_max_rad) || !sins_instr_cal_from_terms(t, c->angle_max_rad, &cal)) {
+            return 0;
+        }
+    }
     const sins_real_t half_pi = SINS_R(1.5707963267948966);
     return (c->model == SINS_MODEL_LINEAR || c->model == SINS_MODEL_STATIC
             || c->model == SINS_MODEL_DYNAMIC)
@@ -199,6 +206,10 @@ int sins_init(sins_state_t *st, const sins_config_t *cfg)
     }
     st->cfg = *cfg;
     st->h_s = cfg->dt_s;
+    for (int i = 0; i < 3; ++i) { /* checked by config_valid */
+        (void)sins_instr_cal_from_terms(&cfg->params.gyro_terms[i], cfg->angle_max_rad, &st->cal_gyro[i]);
+        (void)sins_instr_cal_from_terms(&cfg->params.accel_terms[i], cfg->angle_max_rad, &st->cal_accel[i]);
+    }
     sins_real_t q[4];
     quat_from_euler(cfg->pitch_rad, cfg->yaw_rad, cfg->roll_rad, q);
     for (int i = 0; i < 4; ++i) {
@@ -269,8 +280,13 @@ static int window_push(sins_state_t *st, const sins_sample_t *in, uint32_t rejec
         ok = angle_ok(st, in->beta_rad[j]) && angle_ok(st, in->phi_rad[j]);
     }
     if (ok) {
-        sins_v3_copy(st->beta_win[2], in->beta_rad);
-        sins_v3_copy(st->phi_win[2], in->phi_rad);
+        /* the pickoff inverted: x = (y - bias) / (1 + scale); angle j is read by instrument
+         * (j + 1) mod 3 (sins.h). Exact identity for zero terms (y - 0) * 1 = y. */
+        for (int j = 0; j < 3; ++j) {
+            const sins_instr_cal_t *cg = &st->cal_gyro[(j + 1) % 3], *ca = &st->cal_accel[(j + 1) % 3];
+            st->beta_win[2][j] = (in->beta_rad[j] - cg->bias_rad) * cg->gain;
+            st->phi_win[2][j] = (in->phi_rad[j] - ca->bias_rad) * ca->gain;
+        }
         st->win_flags[2] = 0u;
         const int after_head = (st->bad_run > 0u && st->bad_run == st->n_in);
         if (after_head) {
@@ -285,8 +301,8 @@ static int window_push(sins_state_t *st, const sins_sample_t *in, uint32_t rejec
              * step, not a rate (a spike in beta'' and phi''); restart them from this sample.
              * The slots keep their flags, so the solutions around the gap stay flagged. */
             for (int s = 0; s < 2; ++s) {
-                sins_v3_copy(st->beta_win[s], in->beta_rad);
-                sins_v3_copy(st->phi_win[s], in->phi_rad);
+                sins_v3_copy(st->beta_win[s], st->beta_win[2]);
+                sins_v3_copy(st->phi_win[s], st->phi_win[2]);
             }
         }
         st->bad_run = 0u;
@@ -559,6 +575,32 @@ static int restarted(const sins_state_t *st, uint64_t k)
     return st->restart_at > 0u && k + 1u == st->restart_at;
 }
 
+/* Linear model with misaligned instruments: the readings u_i are the input-axis components
+ * R_i,in . v of the body vector v; v solves the 3x3 system (rows R_i,in). Aligned: untouched. */
+static void linear_solve_axes(const sins_instr_cal_t cal[3], sins_real_t v[3])
+{
+    if (!cal[0].misaligned && !cal[1].misaligned && !cal[2].misaligned) {
+        return;
+    }
+    sins_m3_t M;
+    for (int i = 0; i < 3; ++i) {
+        for (int j = 0; j < 3; ++j) {
+            M.m[i][j] = cal[i].R.m[i][j]; /* input axis of instrument i is axis i */
+        }
+    }
+    const sins_real_t u[3] = {v[0], v[1], v[2]};
+    sins_real_t x[3];
+    if (SINS_FABS(sins_solve3(&M, u, SINS_R(0.5), x)) > SINS_R(0.5)) { /* |det| ~ 1 (|mis| < 0.1) */
+        sins_v3_copy(v, x);
+    }
+}
+
+static void linear_misaligned(const sins_state_t *st, sins_real_t w[3], sins_real_t f[3])
+{
+    linear_solve_axes(st->cal_gyro, w);
+    linear_solve_axes(st->cal_accel, f);
+}
+
 /* Rate and specific force of the window's sample `at` (state untouched). */
 static void invert(const sins_state_t *st, int at, int have3, int first, inversion_t *r)
 {
@@ -575,6 +617,7 @@ static void invert(const sins_state_t *st, int at, int have3, int first, inversi
             w[i] = -p->gyro[i].C * a.beta[g] / p->gyro[i].H;
             f[i] = -p->accel[i].ky * a.phi[g] / (p->accel[i].m * p->accel[i].L);
         }
+        linear_misaligned(st, w, f);
     } else {
         /* domega by the implicit backward difference (omega_k - omega_{k-1}) / h, solved together
          * with omega_k (stable to 4 kHz, docs/equations.md). At k = 0 there is no omega_{k-1}:
@@ -587,8 +630,8 @@ static void invert(const sins_state_t *st, int at, int have3, int first, inversi
             wdot_const[i] = first ? -p->gyro[i].C * a.beta_d[g] / p->gyro[i].H
                                   : -coef * st->omega_prev[i];
         }
-        const int rc = sins_gyro_solve(p, cfg->model, &a, coef, wdot_const, cfg->newton_max_iter,
-                                       cfg->newton_tol_radps, w);
+        const int rc = sins_gyro_solve_cal(p, st->cal_gyro, cfg->model, &a, coef, wdot_const,
+                                           cfg->newton_max_iter, cfg->newton_tol_radps, w);
         if (rc == -1 && sins_v3_isfinite(w)) {
             r->status |= SINS_ST_NEWTON_NOCONV;
             r->iters = cfg->newton_max_iter;
@@ -605,8 +648,8 @@ static void invert(const sins_state_t *st, int at, int have3, int first, inversi
         }
         int stuck = 0;
         sins_v3_copy(f, st->W_good);
-        if (sins_accel_solve(p, cfg->model, &a, domega, cfg->acc_det_min, cfg->stick_rate_radps,
-                             f, &stuck) != 0 || !sins_v3_isfinite(f)) {
+        if (sins_accel_solve_cal(p, st->cal_accel, cfg->model, &a, domega, cfg->acc_det_min,
+                                 cfg->stick_rate_radps, f, &stuck) != 0 || !sins_v3_isfinite(f)) {
             r->status |= SINS_ST_ACC_SINGULAR;
             sins_v3_copy(f, st->W_good);
         }

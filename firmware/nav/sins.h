@@ -52,10 +52,36 @@ typedef struct {
     sins_real_t Qco; /* N m, dry-friction torque */
 } sins_accel_param_t;
 
+/* Pickoff and mounting terms of one instrument (docs/calibration.md "The contract"): the
+ * sampled angle is y = (1 + scale) x + bias, x the true deflection; the instrument sees
+ * R(mis) v_body (Rodrigues) and takes its input, cross and gimbal components as those of body
+ * axes i, i+1, i+2 (mod 3). All zero (the default): the ideal instrument, today's output bit
+ * for bit. Ranges (sins_init): |scale| < 0.5, |bias| < angle_max_rad, |mis_rad[j]| < 0.1. */
+typedef struct {
+    sins_real_t bias_rad;   /* rad, pickoff zero offset */
+    sins_real_t scale;      /* 1, relative pickoff scale error */
+    sins_real_t mis_rad[3]; /* rad, rotation vector of the instrument axes, body components */
+} sins_instr_terms_t;
+
 typedef struct {
     sins_gyro_param_t gyro[3];   /* index = instrument number - 1 */
     sins_accel_param_t accel[3]; /* index = instrument number - 1 */
+    sins_instr_terms_t gyro_terms[3];  /* instrument terms, index as gyro[] */
+    sins_instr_terms_t accel_terms[3]; /* instrument terms, index as accel[] */
 } sins_params_t;
+
+/* What sins_init derives from one instrument's terms for the inversion. */
+typedef struct {
+    sins_real_t gain;     /* 1 / (1 + scale): x = (y - bias) gain */
+    sins_real_t bias_rad;
+    int misaligned;       /* 0: R is the identity and the aligned inversion is used */
+    sins_m3_t R;          /* v_inst = R v_body, Rodrigues of mis_rad */
+} sins_instr_cal_t;
+
+/* Derives cal from terms (Rodrigues, 1/(1 + scale)). Returns 1, or 0 when a term is non-finite
+ * or out of its range (|scale| < 0.5, |bias| < angle_max, |mis| < 0.1 rad per component). */
+int sins_instr_cal_from_terms(const sins_instr_terms_t *terms, sins_real_t angle_max_rad,
+                              sins_instr_cal_t *cal);
 
 /* ---- Configuration ------------------------------------------------------------------------- */
 
@@ -143,6 +169,8 @@ typedef struct {
     sins_real_t R_L_launch_m[3];     /* Earth's centre to the launch point, launch axes */
     sins_real_t omega_ie_L_radps[3]; /* Earth rate in launch axes (zero with rotation off) */
     sins_counters_t counters;
+    sins_instr_cal_t cal_gyro[3];    /* from cfg.params.gyro_terms (sins_init) */
+    sins_instr_cal_t cal_accel[3];   /* from cfg.params.accel_terms */
     sins_window_saved_t win_last;    /* the window before the last push: the linear and static
                                       * models solve the sample pushed one call earlier */
     sins_window_saved_t win_now;     /* the window before this push (scratch of sins_step) */
@@ -224,12 +252,24 @@ int sins_gyro_solve(const sins_params_t *p, sins_model_t model, const sins_angle
                     sins_real_t wdot_coef, const sins_real_t wdot_const[3],
                     uint32_t max_iter, sins_real_t tol, sins_real_t omega[3]);
 
+/* As sins_gyro_solve, with the misaligned axes of cal[3] (NULL: aligned, sins_gyro_solve). */
+int sins_gyro_solve_cal(const sins_params_t *p, const sins_instr_cal_t *cal, sins_model_t model,
+                        const sins_angles_t *a, sins_real_t wdot_coef,
+                        const sins_real_t wdot_const[3], uint32_t max_iter, sins_real_t tol,
+                        sins_real_t omega[3]);
+
 /* Solves the accelerometer balance (eq. (2), or (4) for STATIC) for W (m/s^2), a 3x3 linear
  * system by Cramer's rule. domega is the body angular acceleration (rad/s^2). Returns 0, or -1
  * when |det| < det_min (W untouched). *stuck is set when an instrument with friction is stuck. */
 int sins_accel_solve(const sins_params_t *p, sins_model_t model, const sins_angles_t *a,
                      const sins_real_t domega[3], sins_real_t det_min, sins_real_t stick_rate,
                      sins_real_t W[3], int *stuck);
+
+/* As sins_accel_solve, with the misaligned axes of cal[3] (NULL: aligned). */
+int sins_accel_solve_cal(const sins_params_t *p, const sins_instr_cal_t *cal, sins_model_t model,
+                         const sins_angles_t *a, const sins_real_t domega[3],
+                         sins_real_t det_min, sins_real_t stick_rate, sins_real_t W[3],
+                         int *stuck);
 
 /* Euler angles of docs/conventions.md from M_launch2body, and M from them (eq. (8), erratum 3). */
 void sins_euler_from_M(const sins_m3_t *M, sins_real_t *pitch, sins_real_t *yaw,

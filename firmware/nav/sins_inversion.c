@@ -3,6 +3,8 @@
  * the gyro balance of eq. (1)/(3) by Newton's method, the accelerometer balance of eq. (2)/(4)
  * as a 3x3 linear system (errata 1 and 2 of docs/conventions.md: neither eq. (5) nor eq. (6) is used).
  */
+#include <stddef.h>
+
 #include "sins.h"
 #include "sins_gyro_model_gen.h"
 
@@ -10,9 +12,73 @@
 #define AX_CR(i) (((i) + 1) % 3)
 #define AX_GIMBAL(i) (((i) + 2) % 3)
 
+static sins_real_t dot3(const sins_real_t a[3], const sins_real_t b[3])
+{
+    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
+}
+
+int sins_instr_cal_from_terms(const sins_instr_terms_t *t, sins_real_t angle_max_rad,
+                              sins_instr_cal_t *cal)
+{
+    const sins_real_t *r = t->mis_rad;
+    int ok = SINS_ISFINITE(t->scale) && SINS_FABS(t->scale) < SINS_R(0.5)
+          && SINS_ISFINITE(t->bias_rad) && SINS_FABS(t->bias_rad) < angle_max_rad;
+    for (int j = 0; j < 3; ++j) {
+        ok = ok && SINS_ISFINITE(r[j]) && SINS_FABS(r[j]) < SINS_R(0.1);
+    }
+    if (!ok) {
+        return 0;
+    }
+    cal->gain = SINS_R(1.0) / (SINS_R(1.0) + t->scale);
+    cal->bias_rad = t->bias_rad;
+    /* Rodrigues: R = I + sin(th) K + (1 - cos th) K^2, K = [n x], n = r / th (the active
+     * rotation by r, scipy's Rotation.from_rotvec(r).as_matrix(), as the plant applies it) */
+    const sins_real_t th = SINS_SQRT(dot3(r, r));
+    cal->misaligned = th > SINS_R(0.0);
+    const sins_real_t sth = cal->misaligned ? SINS_SIN(th) / th : SINS_R(0.0);
+    const sins_real_t cth = cal->misaligned ? (SINS_R(1.0) - SINS_COS(th)) / (th * th) : SINS_R(0.0);
+    const sins_real_t K[3][3] = {{SINS_R(0.0), -r[2], r[1]},
+                                 {r[2], SINS_R(0.0), -r[0]},
+                                 {-r[1], r[0], SINS_R(0.0)}};
+    for (int i = 0; i < 3; ++i) {
+        for (int j = 0; j < 3; ++j) {
+            const sins_real_t k2 = K[i][0] * K[0][j] + K[i][1] * K[1][j] + K[i][2] * K[2][j];
+            cal->R.m[i][j] = ((i == j) ? SINS_R(1.0) : SINS_R(0.0)) + sth * K[i][j] + cth * k2;
+        }
+    }
+    return 1;
+}
+
 int sins_gyro_solve(const sins_params_t *p, sins_model_t model, const sins_angles_t *a,
                     sins_real_t wdot_coef, const sins_real_t wdot_const[3],
                     uint32_t max_iter, sins_real_t tol, sins_real_t omega[3])
+{
+    return sins_gyro_solve_cal(p, NULL, model, a, wdot_coef, wdot_const, max_iter, tol, omega);
+}
+
+/* Row i of the gyro Newton system for a misaligned gyro: eq. (1) on the instrument's own axes,
+ * w_in = R_in . omega, w_cr = R_cr . omega, domega_g = R_g . (wdot_coef omega + wdot_const), so
+ * dr/domega_j = d_in R_in,j + d_cr R_cr,j + d_wdot wdot_coef R_g,j (docs/equations.md). */
+static void gyro_row_misaligned(const sins_gyro_param_t *p, const sins_m3_t *R, int i,
+                                sins_real_t beta, sins_real_t s, sins_real_t c, sins_real_t c2,
+                                sins_real_t bd, sins_real_t bdd, sins_real_t wdot_coef,
+                                const sins_real_t wdot_const[3], const sins_real_t omega[3],
+                                sins_real_t *r, sins_real_t J[3])
+{
+    const sins_real_t *Ri = R->m[AX_IN(i)], *Rc = R->m[AX_CR(i)], *Rg = R->m[AX_GIMBAL(i)];
+    const sins_real_t wdot = wdot_coef * dot3(Rg, omega) + dot3(Rg, wdot_const);
+    sins_real_t d_in, d_cr, d_wdot;
+    sins_gyro_residual_jac(p, beta, s, c, c2, bd, bdd, dot3(Ri, omega), dot3(Rc, omega), wdot,
+                           r, &d_in, &d_cr, &d_wdot);
+    for (int j = 0; j < 3; ++j) {
+        J[j] = d_in * Ri[j] + d_cr * Rc[j] + d_wdot * wdot_coef * Rg[j];
+    }
+}
+
+int sins_gyro_solve_cal(const sins_params_t *p, const sins_instr_cal_t *cal, sins_model_t model,
+                        const sins_angles_t *a, sins_real_t wdot_coef,
+                        const sins_real_t wdot_const[3], uint32_t max_iter, sins_real_t tol,
+                        sins_real_t omega[3])
 {
     sins_real_t s[3], c[3], c2[3], bd[3], bdd[3], beta[3];
     for (int i = 0; i < 3; ++i) {
@@ -28,6 +94,12 @@ int sins_gyro_solve(const sins_params_t *p, sins_model_t model, const sins_angle
         sins_real_t r[3];
         for (int i = 0; i < 3; ++i) {
             const int g = AX_GIMBAL(i);
+            if (cal != NULL && cal[i].misaligned) {
+                gyro_row_misaligned(&p->gyro[i], &cal[i].R, i, beta[i], s[i], c[i], c2[i], bd[i],
+                                    bdd[i], wdot_coef, wdot_const, omega, &r[i], J.m[i]);
+                r[i] = -r[i];
+                continue;
+            }
             const sins_real_t wdot = wdot_coef * omega[g] + wdot_const[g];
             sins_real_t d_in, d_cr, d_wdot;
             sins_gyro_residual_jac(&p->gyro[i], beta[i], s[i], c[i], c2[i], bd[i], bdd[i],
@@ -60,6 +132,14 @@ int sins_accel_solve(const sins_params_t *p, sins_model_t model, const sins_angl
                      const sins_real_t domega[3], sins_real_t det_min, sins_real_t stick_rate,
                      sins_real_t W[3], int *stuck)
 {
+    return sins_accel_solve_cal(p, NULL, model, a, domega, det_min, stick_rate, W, stuck);
+}
+
+int sins_accel_solve_cal(const sins_params_t *p, const sins_instr_cal_t *cal, sins_model_t model,
+                         const sins_angles_t *a, const sins_real_t domega[3],
+                         sins_real_t det_min, sins_real_t stick_rate, sins_real_t W[3],
+                         int *stuck)
+{
     sins_m3_t A; /* every element set below */
     sins_real_t rhs[3];
     *stuck = 0;
@@ -75,7 +155,16 @@ int sins_accel_solve(const sins_params_t *p, sins_model_t model, const sins_angl
         A.m[i][AX_IN(i)] = mL * cphi;
         A.m[i][AX_CR(i)] = mL * sphi;
         A.m[i][g] = SINS_R(0.0); /* the gimbal axis does not move the pendulum */
-        sins_real_t torque = ap->ky * phi + ap->I * domega[g];
+        sins_real_t dw_g = domega[g];
+        if (cal != NULL && cal[i].misaligned) {
+            /* the instrument's own axes: W_in = R_in . W, W_cr = R_cr . W, domega_g = R_g . domega */
+            const sins_m3_t *R = &cal[i].R;
+            for (int j = 0; j < 3; ++j) {
+                A.m[i][j] = mL * (cphi * R->m[AX_IN(i)][j] + sphi * R->m[AX_CR(i)][j]);
+            }
+            dw_g = dot3(R->m[g], domega);
+        }
+        sins_real_t torque = ap->ky * phi + ap->I * dw_g;
         if (model == SINS_MODEL_DYNAMIC) {
             const sins_real_t phi_d = a->phi_d[g];
             torque += ap->I * a->phi_dd[g] + ap->kd * phi_d;
