@@ -48,6 +48,15 @@ int replay_core_init(const sins_config_t *c)
         q.accel[i].kK = q32(a->kd / mL, SINS_Q_KK_FRAC, &ok);
         q.accel[i].kF = q32(a->Qco / mL, SINS_Q_KF_FRAC, &ok);
         q.vel_launch_mps[i] = to_q(c->vel_launch_mps[i], SINS_Q_VEL_FRAC, -9e18, 9e18, &ok);
+        for (int n = 0; n < 2; ++n) { /* instrument terms: bias and mis in the angle format */
+            const sins_instr_terms_t *t = n ? &c->params.accel_terms[i] : &c->params.gyro_terms[i];
+            sins_q_terms_t *qt = n ? &q.accel_terms[i] : &q.gyro_terms[i];
+            qt->bias_rad = q32(t->bias_rad, SINS_Q_ANGLE_FRAC, &ok);
+            qt->scale = q32(t->scale, SINS_Q_UNIT_FRAC, &ok);
+            for (int j = 0; j < 3; ++j) {
+                qt->mis_rad[j] = q32(t->mis_rad[j], SINS_Q_ANGLE_FRAC, &ok);
+            }
+        }
     }
     const double L = ldexp(1.0, SINS_Q_EARTH_LEN_LOG2);
     q.model = c->model;

@@ -86,8 +86,15 @@ static void usage(FILE *f)
         "  --params FILE                   lines 'key = value' overriding the defaults; keys\n"
         "                                  Q1..3 H1..3 C1..3 B1..3 b1..3 (gyros), m1..3 L1..3\n"
         "                                  ky1..3 I1..3 kd1..3 Qco1..3 (accelerometers), SI units,\n"
-        "                                  each > 0 (Qco >= 0); '#' starts a comment; any other\n"
-        "                                  line is an error naming the file and line\n"
+        "                                  each > 0 (Qco >= 0); instrument terms (default 0,\n"
+        "                                  docs/calibration.md): gbias1..3 (rad), gscale1..3,\n"
+        "                                  gmis1..3_x/_y/_z (rad) per gyro, abias1..3,\n"
+        "                                  ascale1..3, amis1..3_x/_y/_z per accelerometer: the\n"
+        "                                  sampled angle is (1 + scale) x + bias, the instrument\n"
+        "                                  sees R(mis) v_body (rotation vector, body axes);\n"
+        "                                  |scale| < 0.5, |bias| < 1.5, |mis| < 0.1; '#' starts\n"
+        "                                  a comment; any other line is an error naming the file\n"
+        "                                  and line\n"
         "  --rate HZ                       the sample rate (50..4000), instead of estimating it\n"
         "  --time-scale s|ms|us|ns         unit of the t column (default: the header's, else s;\n"
         "                                  an option that contradicts the header is an error)\n"
@@ -155,9 +162,45 @@ static setting_t *add_setting(options_t *o, size_t off, int n, int angle, const 
     return s;
 }
 
+/* The instrument terms (docs/calibration.md "The contract"): gbias{i}, gscale{i},
+ * gmis{i}_x/_y/_z per gyro, abias{i}, ascale{i}, amis{i}_x/_y/_z per accelerometer. Returns a
+ * pointer into p or NULL. */
+static sins_real_t *term_slot(sins_params_t *p, const char *key)
+{
+    if (key[0] != 'g' && key[0] != 'a') {
+        return NULL;
+    }
+    sins_instr_terms_t *t = (key[0] == 'g') ? p->gyro_terms : p->accel_terms;
+    const char *rest = key + 1;
+    static const char *const names[] = {"bias", "scale", "mis"};
+    for (int n = 0; n < 3; ++n) {
+        const size_t len = strlen(names[n]);
+        if (strncmp(rest, names[n], len) != 0 || rest[len] < '1' || rest[len] > '3') {
+            continue;
+        }
+        sins_instr_terms_t *ti = &t[rest[len] - '1'];
+        const char *tail = rest + len + 1;
+        if (n == 0) {
+            return (*tail == '\0') ? &ti->bias_rad : NULL;
+        }
+        if (n == 1) {
+            return (*tail == '\0') ? &ti->scale : NULL;
+        }
+        if (tail[0] == '_' && tail[1] >= 'x' && tail[1] <= 'z' && tail[2] == '\0') {
+            return &ti->mis_rad[tail[1] - 'x'];
+        }
+        return NULL;
+    }
+    return NULL;
+}
+
 /* Looks a --params key up: returns a pointer to the parameter in p or NULL. */
 static sins_real_t *param_slot(sins_params_t *p, const char *key)
 {
+    sins_real_t *term = term_slot(p, key);
+    if (term != NULL) {
+        return term;
+    }
     static const struct {
         const char *name;
         int gyro;
@@ -188,6 +231,9 @@ static sins_real_t *param_slot(sins_params_t *p, const char *key)
 static const char *const PARAM_HINT =
     "gyro and accelerometer parameters > 0, Qco >= 0; the fixed-point build also needs the "
     "ratios representable";
+static const char *const TERM_HINT =
+    "instrument terms finite, |gscale|, |ascale| < 0.5, |gbias|, |abias| < the angle limit "
+    "(1.5 rad), |gmis|, |amis| < 0.1 rad per component";
 
 /* Reads the --params file into settings. Returns 1, or 0 after a message naming the line. */
 static int load_params(const char *path, options_t *o)
@@ -232,8 +278,9 @@ static int load_params(const char *path, options_t *o)
             ok = 0;
             break;
         }
+        const int is_term = term_slot(&o->cfg.params, key) != NULL;
         setting_t *s = add_setting(o, (size_t)((unsigned char *)slot - (unsigned char *)&o->cfg),
-                                   1, 0, PARAM_HINT);
+                                   1, 0, is_term ? TERM_HINT : PARAM_HINT);
         if (s == NULL) {
             ok = 0;
             break;

@@ -230,6 +230,43 @@ static void quat_from_euler(int32_t pitch, int32_t yaw, int32_t roll, int32_t q[
 
 /* ---- Configuration ------------------------------------------------------------------------ */
 
+int sins_q_cal_from_terms(const sins_q_terms_t *t, int32_t angle_max_rad, sins_q_cal_t *cal)
+{
+    const int32_t mis_max = Q32C(0.1, SINS_Q_ANGLE_FRAC);
+    int ok = t->scale > -(Q_ONE30 / 2) && t->scale < Q_ONE30 / 2
+          && t->bias_rad > -angle_max_rad && t->bias_rad < angle_max_rad;
+    for (int j = 0; j < 3; ++j) {
+        ok = ok && t->mis_rad[j] > -mis_max && t->mis_rad[j] < mis_max;
+    }
+    if (!ok) {
+        return 0;
+    }
+    int sat = 0;
+    cal->bias_rad = t->bias_rad;
+    cal->gain_m1 = (int32_t)(q_div(INT64_C(1) << 60, (int64_t)Q_ONE30 + t->scale) - Q_ONE30);
+    /* Rodrigues R = I + (sin th / th) K + ((1 - cos th) / th^2) K^2, K = [r x], the two
+     * coefficients by their series in th^2 to th^4 (th < 0.18: the next terms < 1e-9) */
+    const int32_t *r = t->mis_rad;
+    cal->misaligned = (r[0] != 0 || r[1] != 0 || r[2] != 0);
+    const unsigned sh = 2 * SINS_Q_ANGLE_FRAC - 30;
+    const int32_t th2 = (int32_t)(q_mul(r[0], r[0], sh) + q_mul(r[1], r[1], sh)
+                                  + q_mul(r[2], r[2], sh)); /* Q30, < 0.03 */
+    const int32_t th4 = (int32_t)q_mul(th2, th2, 30);
+    const int32_t sinc = (int32_t)(Q_ONE30 - q_div(th2, 6) + q_div(th4, 120));
+    const int32_t cosc = (int32_t)(Q_ONE30 / 2 - q_div(th2, 24) + q_div(th4, 720));
+    const int32_t k[3] = {r[0] * 4, r[1] * 4, r[2] * 4}; /* Q30, |.| < 0.1 */
+    const int32_t K[3][3] = {{0, -k[2], k[1]}, {k[2], 0, -k[0]}, {-k[1], k[0], 0}};
+    for (int i = 0; i < 3; ++i) {
+        for (int j = 0; j < 3; ++j) {
+            const int64_t k2 = q_mul(K[i][0], K[0][j], 30) + q_mul(K[i][1], K[1][j], 30)
+                             + q_mul(K[i][2], K[2][j], 30);
+            cal->R[i][j] = q_sat32(((i == j) ? (int64_t)Q_ONE30 : 0) + q_mul(sinc, K[i][j], 30)
+                                   + q_mul64(k2, cosc, 30), &sat);
+        }
+    }
+    return !sat;
+}
+
 static int config_valid(const sins_q_config_t *c)
 {
     for (int i = 0; i < 3; ++i) {
@@ -242,6 +279,13 @@ static int config_valid(const sins_q_config_t *c)
         const int64_t v = c->vel_launch_mps[i];
         if (v > (INT64_C(10000000) << SINS_Q_VEL_FRAC) || v < -(INT64_C(10000000) << SINS_Q_VEL_FRAC)) {
             return 0; /* beyond 1e7 m/s */
+        }
+    }
+    for (int i = 0; i < 6; ++i) { /* instrument terms: ranges */
+        sins_q_cal_t cal;
+        const sins_q_terms_t *t = (i < 3) ? &c->gyro_terms[i] : &c->accel_terms[i - 3];
+        if (c->angle_max_rad <= 0 || !sins_q_cal_from_terms(t, c->angle_max_rad, &cal)) {
+            return 0;
         }
     }
     const sins_q_earth_t *e = &c->earth;
@@ -286,6 +330,10 @@ int sins_q_init(sins_q_state_t *st, const sins_q_config_t *cfg)
         return SINS_E_CONFIG;
     }
     st->cfg = *cfg;
+    for (int i = 0; i < 3; ++i) { /* checked by config_valid */
+        (void)sins_q_cal_from_terms(&cfg->gyro_terms[i], cfg->angle_max_rad, &st->cal_gyro[i]);
+        (void)sins_q_cal_from_terms(&cfg->accel_terms[i], cfg->angle_max_rad, &st->cal_accel[i]);
+    }
     st->inv_h_hz = (int32_t)q_div(INT64_C(1) << (SINS_Q_DT_FRAC + 16), cfg->dt_s);   /* Q16 */
     st->inv_h2 = (int32_t)q_div((int64_t)st->inv_h_hz * st->inv_h_hz, INT64_C(1) << 26); /* Q6 */
     st->h12 = (int32_t)q_div((int64_t)cfg->dt_s * 16, 12); /* h/12 at 2^-(DT+4) s */
@@ -384,9 +432,18 @@ static int window_push(sins_q_state_t *st, const sins_q_sample_t *in, uint32_t r
         ok = angle_ok(st, in->beta_rad[j]) && angle_ok(st, in->phi_rad[j]);
     }
     if (ok) {
-        memcpy(st->beta_win[2], in->beta_rad, sizeof st->beta_win[2]);
-        memcpy(st->phi_win[2], in->phi_rad, sizeof st->phi_win[2]);
-        st->win_flags[2] = 0u;
+        /* the pickoff inverted (sins.c): x = d + d gain_m1, d = y - bias; angle j is read by
+         * instrument (j + 1) mod 3. Zero terms: x = y exactly. A result beyond the format is
+         * clamped and flagged. */
+        int sat = 0;
+        for (int j = 0; j < 3; ++j) {
+            const sins_q_cal_t *cg = &st->cal_gyro[(j + 1) % 3], *ca = &st->cal_accel[(j + 1) % 3];
+            const int64_t db = (int64_t)in->beta_rad[j] - cg->bias_rad;
+            const int64_t dp = (int64_t)in->phi_rad[j] - ca->bias_rad;
+            st->beta_win[2][j] = q_sat32(db + q_mul64(db, cg->gain_m1, 30), &sat);
+            st->phi_win[2][j] = q_sat32(dp + q_mul64(dp, ca->gain_m1, 30), &sat);
+        }
+        st->win_flags[2] = sat ? SINS_ST_SATURATED : 0u;
         /* back after a held gap, or the first good sample after a lost head of the stream:
          * restart the differences (as the float core) */
         const int after_head = (st->bad_run > 0u && st->bad_run == st->n_in);
@@ -398,8 +455,8 @@ static int window_push(sins_q_state_t *st, const sins_q_sample_t *in, uint32_t r
         }
         if (st->bad_run > N_EXTRAPOLATE || after_head) {
             for (int s = 0; s < 2; ++s) {
-                memcpy(st->beta_win[s], in->beta_rad, sizeof st->beta_win[s]);
-                memcpy(st->phi_win[s], in->phi_rad, sizeof st->phi_win[s]);
+                memcpy(st->beta_win[s], st->beta_win[2], sizeof st->beta_win[s]);
+                memcpy(st->phi_win[s], st->phi_win[2], sizeof st->phi_win[s]);
             }
         }
         st->bad_run = 0u;
@@ -483,6 +540,13 @@ static int64_t wdot_of(const sins_q_state_t *st, int first, int i, const int32_t
                    SINS_Q_RATE_FRAC + 16 - SINS_Q_WDOT_FRAC);
 }
 
+/* R_row . v in v's format (a row of a misalignment matrix, Q30). */
+static int32_t mis_dot(const int32_t R_row[3], const int32_t v[3], int *sat)
+{
+    return q_sat32(q_mul(R_row[0], v[0], 30) + q_mul(R_row[1], v[1], 30) + q_mul(R_row[2], v[2], 30),
+                   sat);
+}
+
 /* eq. (1) (or (3) for STATIC) divided by H, by Newton's method with the analytic Jacobian
  * (the SymPy derivation of sins_gyro_model_gen.h over H). Returns iterations, -1 at the bound,
  * -2 singular. */
@@ -502,8 +566,19 @@ static int gyro_solve(const sins_q_state_t *st, int first, const q_angles_t *a, 
         for (int i = 0; i < 3; ++i) {
             const sins_q_gyro_t *p = &cfg->gyro[i];
             const int g = AX_GIMBAL(i);
-            const int32_t wi = w[AX_IN(i)], wc = w[AX_CR(i)];
-            const int64_t wdot = wdot_of(st, first, i, w, a);              /* Q16 */
+            const sins_q_cal_t *cg = &st->cal_gyro[i];
+            int32_t wi = w[AX_IN(i)], wc = w[AX_CR(i)];
+            int64_t wdot;                                                  /* Q16 */
+            if (cg->misaligned) { /* the gyro's own axes (sins_inversion.c gyro_row_misaligned) */
+                wi = mis_dot(cg->R[AX_IN(i)], w, sat);
+                wc = mis_dot(cg->R[AX_CR(i)], w, sat);
+                wdot = 0;
+                for (int j = 0; j < 3; ++j) { /* domega_j is read by instrument (j + 1) mod 3 */
+                    wdot += q_mul64(wdot_of(st, first, (j + 1) % 3, w, a), cg->R[g][j], 30);
+                }
+            } else {
+                wdot = wdot_of(st, first, i, w, a);
+            }
             const int64_t acc = (dyn ? (int64_t)a->beta_dd[g] * 16 : 0) + wdot; /* Q16 */
             int64_t res = q_mul64(acc, p->kB, SINS_Q_KB_FRAC + 16 - SINS_Q_RATE_FRAC);
             res += q_mul(p->kC, a->beta[g], SINS_Q_KC_FRAC + SINS_Q_ANGLE_FRAC - SINS_Q_RATE_FRAC);
@@ -522,6 +597,13 @@ static int gyro_solve(const sins_q_state_t *st, int first, const q_angles_t *a, 
             J[i][AX_IN(i)] = q_sat32(c[i] + q_mul64(din, p->kQ, SINS_Q_KQ_FRAC + SINS_Q_RATE_FRAC - 30), sat);
             J[i][AX_CR(i)] = q_sat32(s[i] + q_mul64(dcr, p->kQ, SINS_Q_KQ_FRAC + SINS_Q_RATE_FRAC - 30), sat);
             J[i][g] = first ? 0 : st->jac_gimbal[i];
+            if (cg->misaligned) { /* dr/dw_j = J_in R_in,j + J_cr R_cr,j + J_g R_g,j */
+                const int32_t jin = J[i][AX_IN(i)], jcr = J[i][AX_CR(i)], jg = J[i][g];
+                for (int j = 0; j < 3; ++j) {
+                    J[i][j] = q_sat32(q_mul(jin, cg->R[AX_IN(i)][j], 30) + q_mul(jcr, cg->R[AX_CR(i)][j], 30)
+                                      + q_mul(jg, cg->R[g][j], 30), sat);
+                }
+            }
         }
         int32_t delta[3];
         const int32_t det = q_solve3((const int32_t (*)[3])J, r, 1 << 10, delta, sat);
@@ -542,8 +624,8 @@ static int gyro_solve(const sins_q_state_t *st, int first, const q_angles_t *a, 
 }
 
 /* eq. (2) (or (4)) divided by m L: A W = rhs with A = [cos phi, sin phi, 0] rows. */
-static int accel_solve(const sins_q_config_t *cfg, const q_angles_t *a, const int64_t domega[3],
-                       int32_t W[3], int *stuck, int *sat)
+static int accel_solve(const sins_q_config_t *cfg, const sins_q_cal_t cal[3], const q_angles_t *a,
+                       const int64_t domega[3], int32_t W[3], int *stuck, int *sat)
 {
     int32_t A[3][3], rhs[3];
     *stuck = 0;
@@ -557,6 +639,14 @@ static int accel_solve(const sins_q_config_t *cfg, const q_angles_t *a, const in
         A[i][AX_CR(i)] = sphi;
         A[i][g] = 0;
         int64_t acc = domega[g]; /* Q16 */
+        if (cal[i].misaligned) { /* the pendulum's own axes (sins_inversion.c) */
+            const int32_t (*R)[3] = cal[i].R;
+            acc = 0;
+            for (int j = 0; j < 3; ++j) {
+                A[i][j] = q_sat32(q_mul(cphi, R[AX_IN(i)][j], 30) + q_mul(sphi, R[AX_CR(i)][j], 30), sat);
+                acc += q_mul64(domega[j], R[g][j], 30);
+            }
+        }
         if (cfg->model == SINS_MODEL_DYNAMIC) {
             acc += (int64_t)a->phi_dd[g] * 16;
         }
@@ -823,6 +913,24 @@ static int restarted(const sins_q_state_t *st, uint64_t k)
     return st->restart_at > 0u && k + 1u == st->restart_at;
 }
 
+/* Linear model, misaligned instruments (sins.c linear_solve_axes): v from R_i,in . v = u_i. */
+static void linear_solve_axes(const sins_q_cal_t cal[3], int32_t v[3], int *sat)
+{
+    if (!cal[0].misaligned && !cal[1].misaligned && !cal[2].misaligned) {
+        return;
+    }
+    int32_t M[3][3], x[3];
+    for (int i = 0; i < 3; ++i) {
+        for (int j = 0; j < 3; ++j) {
+            M[i][j] = cal[i].R[i][j];
+        }
+    }
+    const int32_t u[3] = {v[0], v[1], v[2]};
+    if (q_solve3((const int32_t (*)[3])M, u, Q_ONE30 / 2, x, sat) >= Q_ONE30 / 2) {
+        memcpy(v, x, sizeof x);
+    }
+}
+
 static void invert(const sins_q_state_t *st, int at, int have3, int first, q_inversion_t *r)
 {
     const sins_q_config_t *cfg = &st->cfg;
@@ -840,6 +948,8 @@ static void invert(const sins_q_state_t *st, int at, int have3, int first, q_inv
             f[i] = q_sat32(-q_mul(cfg->accel[i].kY, a.phi[g],
                                   SINS_Q_KY_FRAC + SINS_Q_ANGLE_FRAC - SINS_Q_FORCE_FRAC), &r->sat);
         }
+        linear_solve_axes(st->cal_gyro, w, &r->sat);
+        linear_solve_axes(st->cal_accel, f, &r->sat);
         return;
     }
     for (int i = 0; i < 3; ++i) {
@@ -864,7 +974,7 @@ static void invert(const sins_q_state_t *st, int at, int have3, int first, q_inv
     }
     int stuck = 0;
     memcpy(f, st->W_good, sizeof r->f);
-    if (accel_solve(cfg, &a, domega, f, &stuck, &r->sat) != 0) {
+    if (accel_solve(cfg, st->cal_accel, &a, domega, f, &stuck, &r->sat) != 0) {
         r->status |= SINS_ST_ACC_SINGULAR;
         memcpy(f, st->W_good, sizeof r->f);
     }

@@ -70,6 +70,24 @@ typedef struct {
     int32_t kY, kI, kK, kF; /* SINS_Q_KY/KI/KK/KF_FRAC */
 } sins_q_accel_t;
 
+/* Instrument terms (sins.h sins_instr_terms_t) in this build's formats: the sampled angle is
+ * (1 + scale) x + bias, the instrument sees R(mis) v_body. All zero: the ideal instrument,
+ * today's output bit for bit. Ranges (sins_q_init): |scale| < 0.5, |bias| < angle_max_rad,
+ * |mis_rad[j]| < 0.1 rad. */
+typedef struct {
+    int32_t bias_rad;   /* SINS_Q_ANGLE_FRAC */
+    int32_t scale;      /* SINS_Q_UNIT_FRAC */
+    int32_t mis_rad[3]; /* SINS_Q_ANGLE_FRAC, rotation vector, body components */
+} sins_q_terms_t;
+
+/* What sins_q_init derives from the terms (sins.h sins_instr_cal_t). */
+typedef struct {
+    int32_t bias_rad;   /* SINS_Q_ANGLE_FRAC */
+    int32_t gain_m1;    /* 1/(1 + scale) - 1, SINS_Q_UNIT_FRAC: x = d + d gain_m1, d = y - bias */
+    int32_t misaligned; /* 0: R is the identity, the aligned inversion is used */
+    int32_t R[3][3];    /* SINS_Q_UNIT_FRAC, v_inst = R v_body (Rodrigues, series in |mis|^2) */
+} sins_q_cal_t;
+
 typedef struct {
     int32_t a, b, c;        /* ellipsoid semi-axes, m, SINS_Q_PC_FRAC */
     int64_t GM;             /* SINS_Q_GM_FRAC, scaled */
@@ -80,6 +98,8 @@ typedef struct {
 typedef struct {
     sins_q_gyro_t gyro[3];     /* index = instrument number - 1, as sins_params_t */
     sins_q_accel_t accel[3];
+    sins_q_terms_t gyro_terms[3];  /* instrument terms, index as gyro[] */
+    sins_q_terms_t accel_terms[3]; /* index as accel[] */
     sins_model_t model;
     sins_gravity_t gravity;
     int earth_rotation;        /* 0 or 1 */
@@ -153,6 +173,8 @@ typedef struct {
     int32_t omega_ie_L[3];       /* SINS_Q_EARTH_RATE_FRAC */
     sins_counters_t counters;
     uint32_t saturated;          /* solutions with SINS_ST_SATURATED */
+    sins_q_cal_t cal_gyro[3];    /* from cfg.gyro_terms (sins_q_init) */
+    sins_q_cal_t cal_accel[3];   /* from cfg.accel_terms */
     sins_q_window_saved_t win_last; /* the window before the last push (sins.h) */
     sins_q_window_saved_t win_now;  /* the window before this push (sins.h) */
 } sins_q_state_t;
@@ -165,6 +187,10 @@ void sins_q_config_default(sins_q_config_t *cfg);
 /* Checks cfg (SINS_E_CONFIG when a value is out of its range) and sets the initial state.
  * Cost: 12 polynomial sine/cosine, 2 square roots, a few 64-bit divisions. */
 int sins_q_init(sins_q_state_t *st, const sins_q_config_t *cfg);
+
+/* Derives cal from terms (sins.h sins_instr_cal_from_terms, integers only). Returns 1, or 0
+ * when a term is out of its range. */
+int sins_q_cal_from_terms(const sins_q_terms_t *terms, int32_t angle_max_rad, sins_q_cal_t *cal);
 
 /* As sins_step(). Cost on a Cortex-M3 at -O3 (`make bench-mcu`, flat gravity): 9.1k
  * instructions (linear), 17.8k (static), 18.0k (dynamic, 2-3 Newton iterations); the float
