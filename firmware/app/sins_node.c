@@ -476,6 +476,119 @@ static void staged_frame(sins_node_t *n, const hal_can_frame_t *f)
     }
 }
 
+/* ---- Calibration (sins_node.h "Calibration set") ------------------------------------------ */
+
+uint32_t node_cal_crc(const double terms[NODE_CAL_TERMS])
+{
+    uint32_t crc = 0xFFFFFFFFu;
+    for (uint32_t t = 0; t < NODE_CAL_TERMS; ++t) {
+        uint64_t bits;
+        memcpy(&bits, &terms[t], sizeof bits);
+        for (unsigned b = 0; b < 8u; ++b) { /* little-endian bytes, whatever the host */
+            crc ^= (uint32_t)((bits >> (8u * b)) & 0xFFu);
+            for (unsigned k = 0; k < 8u; ++k) {
+                crc = (crc >> 1) ^ (0xEDB88320u & (0u - (crc & 1u)));
+            }
+        }
+    }
+    return ~crc;
+}
+
+static void cal_ack(sins_node_t *n, uint32_t command, int result, uint32_t index)
+{
+    const struct sins_can_cal_ack_t a = {(uint8_t)command, (int8_t)result, (uint8_t)index,
+                                         (uint8_t)n->mode, node_cal_crc(n->cal.applied)};
+    uint8_t d[8] = {0};
+    (void)sins_can_cal_ack_pack(d, &a, sizeof d);
+    send(n, SINS_CAN_CAL_ACK_FRAME_ID, d);
+}
+
+/* The staged set as the core's terms; returns NODE_OK or the code and *bad of the first term
+ * that is not finite or out of its range (the core's sins_instr_cal_from_terms decides last). */
+static int cal_check(const sins_node_t *n, sins_instr_terms_t g[3], sins_instr_terms_t a[3],
+                     uint32_t *bad)
+{
+    const double *v = n->cal.staged;
+    const double amax = (double)n->staged.angle_max_rad;
+    for (uint32_t t = 0; t < NODE_CAL_TERMS; ++t) {
+        const uint32_t j = t % 5u;
+        const double lim = (j == 0u) ? amax : (j == 1u) ? 0.5 : 0.1;
+        *bad = t;
+        if (!(v[t] - v[t] == 0.0)) {
+            return NODE_E_NONFINITE;
+        }
+        if (!(fabs(v[t]) < lim)) {
+            return NODE_E_RANGE;
+        }
+    }
+    for (uint32_t i = 0; i < 6u; ++i) {
+        sins_instr_terms_t *ti = (i < 3u) ? &g[i] : &a[i - 3u];
+        const double *w = &v[5u * i];
+        ti->bias_rad = (sins_real_t)w[0];
+        ti->scale = (sins_real_t)w[1];
+        for (int k = 0; k < 3; ++k) {
+            ti->mis_rad[k] = (sins_real_t)w[2 + k];
+        }
+        sins_instr_cal_t c;
+        *bad = 5u * i;
+        if (!sins_instr_cal_from_terms(ti, n->staged.angle_max_rad, &c)) {
+            return NODE_E_RANGE;
+        }
+    }
+    *bad = NODE_CAL_NO_INDEX;
+    return NODE_OK;
+}
+
+static void on_cal(sins_node_t *n, const hal_can_frame_t *f)
+{
+    if (f->id != SINS_CAN_CAL_CMD_FRAME_ID) {
+        if (n->mode == NODE_NAVIGATING) {
+            n->c.refused++;
+            cal_ack(n, NODE_CAL_FRAME, NODE_E_REFUSED, NODE_CAL_NO_INDEX);
+        } else if (f->id == SINS_CAN_CAL_SEL_FRAME_ID) {
+            struct sins_can_cal_sel_t m;
+            (void)sins_can_cal_sel_unpack(&m, f->data, 8);
+            if (m.cal_sel_index >= NODE_CAL_TERMS) {
+                n->c.refused++;
+                cal_ack(n, NODE_CAL_FRAME, NODE_E_INDEX, m.cal_sel_index);
+            } else {
+                n->cal.sel = m.cal_sel_index;
+            }
+        } else { /* SINS_CAN_CAL_VALUE_FRAME_ID: the bits as they came, checked at APPLY */
+            struct sins_can_cal_value_t m;
+            (void)sins_can_cal_value_unpack(&m, f->data, 8);
+            memcpy(&n->cal.staged[n->cal.sel], &m.cal_value_bits, sizeof(double));
+        }
+        return;
+    }
+    struct sins_can_cal_cmd_t m;
+    (void)sins_can_cal_cmd_unpack(&m, f->data, 8);
+    int result = NODE_OK;
+    uint32_t bad = NODE_CAL_NO_INDEX;
+    if (n->mode == NODE_NAVIGATING) {
+        result = NODE_E_REFUSED;
+    } else if (m.cal_command == NODE_CAL_APPLY) {
+        sins_instr_terms_t g[3], a[3];
+        result = cal_check(n, g, a, &bad);
+        if (result == NODE_OK) {
+            memcpy(n->staged.params.gyro_terms, g, sizeof g);
+            memcpy(n->staged.params.accel_terms, a, sizeof a);
+            memcpy(n->applied.params.gyro_terms, g, sizeof g);
+            memcpy(n->applied.params.accel_terms, a, sizeof a);
+            memcpy(n->cal.applied, n->cal.staged, sizeof n->cal.applied);
+        }
+    } else if (m.cal_command == NODE_CAL_CLEAR) {
+        memset(n->cal.staged, 0, sizeof n->cal.staged);
+        n->cal.sel = 0u;
+    } else if (m.cal_command != NODE_CAL_QUERY) {
+        result = NODE_E_UNKNOWN;
+    }
+    if (result != NODE_OK) {
+        n->c.refused++;
+    }
+    cal_ack(n, m.cal_command, result, bad);
+}
+
 static void restart_nav(sins_node_t *n)
 {
     (void)sins_init(&n->nav, &n->applied);
@@ -579,6 +692,9 @@ void node_on_frame(sins_node_t *n, const hal_can_frame_t *f, uint64_t t_us)
     case SINS_CAN_INIT_OPT_FRAME_ID:
     case SINS_CAN_INIT_VXY_FRAME_ID:
     case SINS_CAN_INIT_VZ_FRAME_ID:
+    case SINS_CAN_CAL_SEL_FRAME_ID:
+    case SINS_CAN_CAL_VALUE_FRAME_ID:
+    case SINS_CAN_CAL_CMD_FRAME_ID:
         break;
     default:
         n->c.unknown++;
@@ -594,6 +710,9 @@ void node_on_frame(sins_node_t *n, const hal_can_frame_t *f, uint64_t t_us)
         if (n->mode == NODE_NAVIGATING) {
             on_sensor(n, f, t_us + NODE_T_BIAS_US); /* internal time, see NODE_T_BIAS_US */
         }
+    } else if (f->id == SINS_CAN_CAL_SEL_FRAME_ID || f->id == SINS_CAN_CAL_VALUE_FRAME_ID
+               || f->id == SINS_CAN_CAL_CMD_FRAME_ID) {
+        on_cal(n, f);
     } else if (n->mode == NODE_NAVIGATING) { /* INIT_* would re-initialise: refused */
         n->c.refused++;
         ack(n, NODE_CMD_INIT_FRAME, NODE_E_REFUSED);

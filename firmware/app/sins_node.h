@@ -108,6 +108,33 @@ typedef struct {
     uint32_t decimate;       /* send every N-th solution */
 } node_timing_t;
 
+/* Calibration set (CAL_SEL, CAL_VALUE, CAL_CMD -> CAL_ACK; docs/calibration.md): the 30
+ * instrument terms, index 15 k + 5 i + j for kind k (0 gyro, 1 accelerometer), instrument
+ * i = 0..2 and j = 0 bias, 1 scale, 2..4 mis_x, mis_y, mis_z, as binary64 (the rig's values bit
+ * for bit). CAL_VALUE stages a term, CAL_CMD APPLY checks the whole staged set and, if every
+ * term is finite and in range (|bias| < angle_max_rad, |scale| < 0.5, |mis| < 0.1 rad), puts it
+ * in force (the staged and applied configurations: the next START or RESET navigates with it);
+ * else the previous set stays in force. Every CAL frame is refused while NAVIGATING. CAL_ACK
+ * carries the CRC-32 (zlib's) of the 30 terms in force as little-endian binary64. */
+#define NODE_CAL_TERMS 30u
+#define NODE_CAL_APPLY 1u
+#define NODE_CAL_CLEAR 2u
+#define NODE_CAL_QUERY 3u
+#define NODE_CAL_FRAME 16u   /* in CAL_ACK only: a CAL_SEL or CAL_VALUE frame was refused */
+#define NODE_CAL_NO_INDEX 255u
+#define NODE_E_RANGE (-6)     /* CAL_CMD APPLY: a term out of its range (cal_index names it) */
+#define NODE_E_NONFINITE (-7) /* CAL_CMD APPLY: a term not finite */
+#define NODE_E_INDEX (-8)     /* CAL_SEL: an index beyond 29 */
+
+typedef struct {
+    uint8_t sel;                     /* the term the next CAL_VALUE sets */
+    double staged[NODE_CAL_TERMS];   /* from CAL_VALUE frames (zeros at power-up, CLEAR) */
+    double applied[NODE_CAL_TERMS];  /* the set in force */
+} node_cal_t;
+
+/* CRC-32 (IEEE 802.3, zlib.crc32) of terms as 30 little-endian binary64. Cost: 1920 bit steps. */
+uint32_t node_cal_crc(const double terms[NODE_CAL_TERMS]);
+
 typedef struct {
     node_mode_t mode;
     int configured;          /* a successful INIT_APPLY since power-up */
@@ -133,6 +160,7 @@ typedef struct {
     node_counters_t c;
     uint32_t bus_bitrate_bps;  /* the bus the node is on (node_set_bus); 0: no limit */
     uint32_t bus_load_max_pct; /* real time: the highest worst-case bus load INIT_APPLY accepts */
+    node_cal_t cal;            /* calibration set (CAL_* frames) */
 } sins_node_t;
 
 /* Power-up: STANDBY, defaults staged (sins_config_default), nothing configured. */

@@ -65,14 +65,14 @@ int hal_can_open(const char *ifname)
     CAN_BTR = ((CAN_SJW - 1u) << 24) | ((CAN_BS2 - 1u) << 20) | ((CAN_BS1 - 1u) << 16) |
               (CAN_BRP - 1u);
 
-    /* Filter bank 0, 16-bit mask mode, to FIFO 0: commands and INIT (0x80-0x87), sensor frames
+    /* Filter bank 0, 16-bit mask mode, to FIFO 0: commands, INIT and CAL (0x80-0x8F), sensor frames
      * (0x100-0x101). Everything else never reaches the node (on Linux it counts them). */
     CAN_FMR |= CAN_FMR_FINIT;
     CAN_FA1R &= ~1u;
     CAN_FM1R &= ~1u;  /* mask mode */
     CAN_FS1R &= ~1u;  /* two 16-bit filters */
     CAN_FFA1R &= ~1u; /* FIFO 0 */
-    CAN_FR1(0) = (F16_MASK(0x7F8u) << 16) | F16(SINS_CAN_CMD_FRAME_ID);
+    CAN_FR1(0) = (F16_MASK(0x7F0u) << 16) | F16(SINS_CAN_CMD_FRAME_ID); /* 128..143: CMD, INIT_*, CAL_* */
     CAN_FR2(0) = (F16_MASK(0x7FEu) << 16) | F16(SINS_CAN_SENSOR_GYRO_FRAME_ID);
     CAN_FA1R |= 1u;
     CAN_FMR &= ~CAN_FMR_FINIT;

@@ -57,6 +57,14 @@ static inline uint8_t pack_left_shift_u32(
     return (uint8_t)((uint8_t)(value << shift) & mask);
 }
 
+static inline uint8_t pack_left_shift_u64(
+    uint64_t value,
+    uint8_t shift,
+    uint8_t mask)
+{
+    return (uint8_t)((uint8_t)(value << shift) & mask);
+}
+
 static inline uint8_t pack_right_shift_u16(
     uint16_t value,
     uint8_t shift,
@@ -67,6 +75,14 @@ static inline uint8_t pack_right_shift_u16(
 
 static inline uint8_t pack_right_shift_u32(
     uint32_t value,
+    uint8_t shift,
+    uint8_t mask)
+{
+    return (uint8_t)((uint8_t)(value >> shift) & mask);
+}
+
+static inline uint8_t pack_right_shift_u64(
+    uint64_t value,
     uint8_t shift,
     uint8_t mask)
 {
@@ -87,6 +103,14 @@ static inline uint32_t unpack_left_shift_u32(
     uint8_t mask)
 {
     return (uint32_t)((uint32_t)(value & mask) << shift);
+}
+
+static inline uint64_t unpack_left_shift_u64(
+    uint8_t value,
+    uint8_t shift,
+    uint8_t mask)
+{
+    return (uint64_t)((uint64_t)(value & mask) << shift);
 }
 
 static inline uint8_t unpack_right_shift_u8(
@@ -111,6 +135,14 @@ static inline uint32_t unpack_right_shift_u32(
     uint8_t mask)
 {
     return (uint32_t)((uint32_t)(value & mask) >> shift);
+}
+
+static inline uint64_t unpack_right_shift_u64(
+    uint8_t value,
+    uint8_t shift,
+    uint8_t mask)
+{
+    return (uint64_t)((uint64_t)(value & mask) >> shift);
 }
 
 int sins_can_cmd_pack(
@@ -716,6 +748,290 @@ bool sins_can_init_vz_init_vz_is_in_range(int32_t value)
 bool sins_can_init_vz_init_vz_is_in_phys_range(double value)
 {
     return ((value >= -214748.3648) && (value <= 214748.3647));
+}
+
+int sins_can_cal_sel_pack(
+    uint8_t *dst_p,
+    const struct sins_can_cal_sel_t *src_p,
+    size_t size)
+{
+    if (size < 8u) {
+        return (-EINVAL);
+    }
+
+    memset(&dst_p[0], 0, 8);
+
+    dst_p[0] |= pack_left_shift_u8(src_p->cal_sel_index, 0u, 0xffu);
+
+    return (8);
+}
+
+int sins_can_cal_sel_unpack(
+    struct sins_can_cal_sel_t *dst_p,
+    const uint8_t *src_p,
+    size_t size)
+{
+    if (size < 8u) {
+        return (-EINVAL);
+    }
+
+    dst_p->cal_sel_index = unpack_right_shift_u8(src_p[0], 0u, 0xffu);
+
+    return (0);
+}
+
+int sins_can_cal_sel_init(struct sins_can_cal_sel_t *msg_p)
+{
+    if (msg_p == NULL) return -1;
+
+    memset(msg_p, 0, sizeof(struct sins_can_cal_sel_t));
+
+    return 0;
+}
+
+bool sins_can_cal_sel_cal_sel_index_is_in_range(uint8_t value)
+{
+    return (value <= 29u);
+}
+
+bool sins_can_cal_sel_cal_sel_index_is_in_phys_range(double value)
+{
+    return ((value >= 0.0) && (value <= 29.0));
+}
+
+int sins_can_cal_value_pack(
+    uint8_t *dst_p,
+    const struct sins_can_cal_value_t *src_p,
+    size_t size)
+{
+    if (size < 8u) {
+        return (-EINVAL);
+    }
+
+    memset(&dst_p[0], 0, 8);
+
+    dst_p[0] |= pack_left_shift_u64(src_p->cal_value_bits, 0u, 0xffu);
+    dst_p[1] |= pack_right_shift_u64(src_p->cal_value_bits, 8u, 0xffu);
+    dst_p[2] |= pack_right_shift_u64(src_p->cal_value_bits, 16u, 0xffu);
+    dst_p[3] |= pack_right_shift_u64(src_p->cal_value_bits, 24u, 0xffu);
+    dst_p[4] |= pack_right_shift_u64(src_p->cal_value_bits, 32u, 0xffu);
+    dst_p[5] |= pack_right_shift_u64(src_p->cal_value_bits, 40u, 0xffu);
+    dst_p[6] |= pack_right_shift_u64(src_p->cal_value_bits, 48u, 0xffu);
+    dst_p[7] |= pack_right_shift_u64(src_p->cal_value_bits, 56u, 0xffu);
+
+    return (8);
+}
+
+int sins_can_cal_value_unpack(
+    struct sins_can_cal_value_t *dst_p,
+    const uint8_t *src_p,
+    size_t size)
+{
+    if (size < 8u) {
+        return (-EINVAL);
+    }
+
+    dst_p->cal_value_bits = unpack_right_shift_u64(src_p[0], 0u, 0xffu);
+    dst_p->cal_value_bits |= unpack_left_shift_u64(src_p[1], 8u, 0xffu);
+    dst_p->cal_value_bits |= unpack_left_shift_u64(src_p[2], 16u, 0xffu);
+    dst_p->cal_value_bits |= unpack_left_shift_u64(src_p[3], 24u, 0xffu);
+    dst_p->cal_value_bits |= unpack_left_shift_u64(src_p[4], 32u, 0xffu);
+    dst_p->cal_value_bits |= unpack_left_shift_u64(src_p[5], 40u, 0xffu);
+    dst_p->cal_value_bits |= unpack_left_shift_u64(src_p[6], 48u, 0xffu);
+    dst_p->cal_value_bits |= unpack_left_shift_u64(src_p[7], 56u, 0xffu);
+
+    return (0);
+}
+
+int sins_can_cal_value_init(struct sins_can_cal_value_t *msg_p)
+{
+    if (msg_p == NULL) return -1;
+
+    memset(msg_p, 0, sizeof(struct sins_can_cal_value_t));
+
+    return 0;
+}
+
+bool sins_can_cal_value_cal_value_bits_is_in_range(uint64_t value)
+{
+    (void)value;
+
+    return (true);
+}
+
+bool sins_can_cal_value_cal_value_bits_is_in_phys_range(double value)
+{
+    (void)value;
+
+    return (true);
+}
+
+int sins_can_cal_cmd_pack(
+    uint8_t *dst_p,
+    const struct sins_can_cal_cmd_t *src_p,
+    size_t size)
+{
+    if (size < 8u) {
+        return (-EINVAL);
+    }
+
+    memset(&dst_p[0], 0, 8);
+
+    dst_p[0] |= pack_left_shift_u8(src_p->cal_command, 0u, 0xffu);
+
+    return (8);
+}
+
+int sins_can_cal_cmd_unpack(
+    struct sins_can_cal_cmd_t *dst_p,
+    const uint8_t *src_p,
+    size_t size)
+{
+    if (size < 8u) {
+        return (-EINVAL);
+    }
+
+    dst_p->cal_command = unpack_right_shift_u8(src_p[0], 0u, 0xffu);
+
+    return (0);
+}
+
+int sins_can_cal_cmd_init(struct sins_can_cal_cmd_t *msg_p)
+{
+    if (msg_p == NULL) return -1;
+
+    memset(msg_p, 0, sizeof(struct sins_can_cal_cmd_t));
+
+    return 0;
+}
+
+bool sins_can_cal_cmd_cal_command_is_in_range(uint8_t value)
+{
+    (void)value;
+
+    return (true);
+}
+
+bool sins_can_cal_cmd_cal_command_is_in_phys_range(double value)
+{
+    return ((value >= 0.0) && (value <= 255.0));
+}
+
+int sins_can_cal_ack_pack(
+    uint8_t *dst_p,
+    const struct sins_can_cal_ack_t *src_p,
+    size_t size)
+{
+    uint8_t cal_result;
+
+    if (size < 8u) {
+        return (-EINVAL);
+    }
+
+    memset(&dst_p[0], 0, 8);
+
+    dst_p[0] |= pack_left_shift_u8(src_p->cal_ack_command, 0u, 0xffu);
+    cal_result = (uint8_t)src_p->cal_result;
+    dst_p[1] |= pack_left_shift_u8(cal_result, 0u, 0xffu);
+    dst_p[2] |= pack_left_shift_u8(src_p->cal_index, 0u, 0xffu);
+    dst_p[3] |= pack_left_shift_u8(src_p->cal_mode, 0u, 0x0fu);
+    dst_p[4] |= pack_left_shift_u32(src_p->cal_crc, 0u, 0xffu);
+    dst_p[5] |= pack_right_shift_u32(src_p->cal_crc, 8u, 0xffu);
+    dst_p[6] |= pack_right_shift_u32(src_p->cal_crc, 16u, 0xffu);
+    dst_p[7] |= pack_right_shift_u32(src_p->cal_crc, 24u, 0xffu);
+
+    return (8);
+}
+
+int sins_can_cal_ack_unpack(
+    struct sins_can_cal_ack_t *dst_p,
+    const uint8_t *src_p,
+    size_t size)
+{
+    uint8_t cal_result;
+
+    if (size < 8u) {
+        return (-EINVAL);
+    }
+
+    dst_p->cal_ack_command = unpack_right_shift_u8(src_p[0], 0u, 0xffu);
+    cal_result = unpack_right_shift_u8(src_p[1], 0u, 0xffu);
+    dst_p->cal_result = (int8_t)cal_result;
+    dst_p->cal_index = unpack_right_shift_u8(src_p[2], 0u, 0xffu);
+    dst_p->cal_mode = unpack_right_shift_u8(src_p[3], 0u, 0x0fu);
+    dst_p->cal_crc = unpack_right_shift_u32(src_p[4], 0u, 0xffu);
+    dst_p->cal_crc |= unpack_left_shift_u32(src_p[5], 8u, 0xffu);
+    dst_p->cal_crc |= unpack_left_shift_u32(src_p[6], 16u, 0xffu);
+    dst_p->cal_crc |= unpack_left_shift_u32(src_p[7], 24u, 0xffu);
+
+    return (0);
+}
+
+int sins_can_cal_ack_init(struct sins_can_cal_ack_t *msg_p)
+{
+    if (msg_p == NULL) return -1;
+
+    memset(msg_p, 0, sizeof(struct sins_can_cal_ack_t));
+
+    return 0;
+}
+
+bool sins_can_cal_ack_cal_ack_command_is_in_range(uint8_t value)
+{
+    (void)value;
+
+    return (true);
+}
+
+bool sins_can_cal_ack_cal_ack_command_is_in_phys_range(double value)
+{
+    return ((value >= 0.0) && (value <= 255.0));
+}
+
+bool sins_can_cal_ack_cal_result_is_in_range(int8_t value)
+{
+    (void)value;
+
+    return (true);
+}
+
+bool sins_can_cal_ack_cal_result_is_in_phys_range(double value)
+{
+    return ((value >= -128.0) && (value <= 127.0));
+}
+
+bool sins_can_cal_ack_cal_index_is_in_range(uint8_t value)
+{
+    (void)value;
+
+    return (true);
+}
+
+bool sins_can_cal_ack_cal_index_is_in_phys_range(double value)
+{
+    return ((value >= 0.0) && (value <= 255.0));
+}
+
+bool sins_can_cal_ack_cal_mode_is_in_range(uint8_t value)
+{
+    return (value <= 1u);
+}
+
+bool sins_can_cal_ack_cal_mode_is_in_phys_range(double value)
+{
+    return ((value >= 0.0) && (value <= 1.0));
+}
+
+bool sins_can_cal_ack_cal_crc_is_in_range(uint32_t value)
+{
+    (void)value;
+
+    return (true);
+}
+
+bool sins_can_cal_ack_cal_crc_is_in_phys_range(double value)
+{
+    return ((value >= 0.0) && (value <= 4294967295.0));
 }
 
 int sins_can_cmd_ack_pack(

@@ -52,6 +52,10 @@ extern "C" {
 #define SINS_CAN_INIT_OPT_FRAME_ID (0x84u)
 #define SINS_CAN_INIT_VXY_FRAME_ID (0x85u)
 #define SINS_CAN_INIT_VZ_FRAME_ID (0x86u)
+#define SINS_CAN_CAL_SEL_FRAME_ID (0x88u)
+#define SINS_CAN_CAL_VALUE_FRAME_ID (0x89u)
+#define SINS_CAN_CAL_CMD_FRAME_ID (0x8au)
+#define SINS_CAN_CAL_ACK_FRAME_ID (0x91u)
 #define SINS_CAN_CMD_ACK_FRAME_ID (0x90u)
 #define SINS_CAN_SENSOR_GYRO_FRAME_ID (0x100u)
 #define SINS_CAN_SENSOR_ACCEL_FRAME_ID (0x101u)
@@ -78,6 +82,10 @@ extern "C" {
 #define SINS_CAN_INIT_OPT_LENGTH (8u)
 #define SINS_CAN_INIT_VXY_LENGTH (8u)
 #define SINS_CAN_INIT_VZ_LENGTH (8u)
+#define SINS_CAN_CAL_SEL_LENGTH (8u)
+#define SINS_CAN_CAL_VALUE_LENGTH (8u)
+#define SINS_CAN_CAL_CMD_LENGTH (8u)
+#define SINS_CAN_CAL_ACK_LENGTH (8u)
 #define SINS_CAN_CMD_ACK_LENGTH (8u)
 #define SINS_CAN_SENSOR_GYRO_LENGTH (8u)
 #define SINS_CAN_SENSOR_ACCEL_LENGTH (8u)
@@ -104,6 +112,10 @@ extern "C" {
 #define SINS_CAN_INIT_OPT_IS_EXTENDED (0)
 #define SINS_CAN_INIT_VXY_IS_EXTENDED (0)
 #define SINS_CAN_INIT_VZ_IS_EXTENDED (0)
+#define SINS_CAN_CAL_SEL_IS_EXTENDED (0)
+#define SINS_CAN_CAL_VALUE_IS_EXTENDED (0)
+#define SINS_CAN_CAL_CMD_IS_EXTENDED (0)
+#define SINS_CAN_CAL_ACK_IS_EXTENDED (0)
 #define SINS_CAN_CMD_ACK_IS_EXTENDED (0)
 #define SINS_CAN_SENSOR_GYRO_IS_EXTENDED (0)
 #define SINS_CAN_SENSOR_ACCEL_IS_EXTENDED (0)
@@ -158,6 +170,25 @@ extern "C" {
 #define SINS_CAN_INIT_OPT_INIT_REALTIME_LOCKSTEP_CHOICE (0u)
 #define SINS_CAN_INIT_OPT_INIT_REALTIME_REALTIME_CHOICE (1u)
 
+#define SINS_CAN_CAL_CMD_CAL_COMMAND_APPLY_CHOICE (1u)
+#define SINS_CAN_CAL_CMD_CAL_COMMAND_CLEAR_CHOICE (2u)
+#define SINS_CAN_CAL_CMD_CAL_COMMAND_QUERY_CHOICE (3u)
+
+#define SINS_CAN_CAL_ACK_CAL_ACK_COMMAND_APPLY_CHOICE (1u)
+#define SINS_CAN_CAL_ACK_CAL_ACK_COMMAND_CLEAR_CHOICE (2u)
+#define SINS_CAN_CAL_ACK_CAL_ACK_COMMAND_QUERY_CHOICE (3u)
+#define SINS_CAN_CAL_ACK_CAL_ACK_COMMAND_CAL_FRAME_CHOICE (16u)
+
+#define SINS_CAN_CAL_ACK_CAL_RESULT_E_INDEX_CHOICE (-8)
+#define SINS_CAN_CAL_ACK_CAL_RESULT_E_NONFINITE_CHOICE (-7)
+#define SINS_CAN_CAL_ACK_CAL_RESULT_E_RANGE_CHOICE (-6)
+#define SINS_CAN_CAL_ACK_CAL_RESULT_E_UNKNOWN_CHOICE (-4)
+#define SINS_CAN_CAL_ACK_CAL_RESULT_E_REFUSED_CHOICE (-2)
+#define SINS_CAN_CAL_ACK_CAL_RESULT_OK_CHOICE (0)
+
+#define SINS_CAN_CAL_ACK_CAL_MODE_STANDBY_CHOICE (0u)
+#define SINS_CAN_CAL_ACK_CAL_MODE_NAVIGATING_CHOICE (1u)
+
 #define SINS_CAN_CMD_ACK_ACK_COMMAND_START_CHOICE (1u)
 #define SINS_CAN_CMD_ACK_ACK_COMMAND_STOP_CHOICE (2u)
 #define SINS_CAN_CMD_ACK_ACK_COMMAND_RESET_CHOICE (3u)
@@ -191,6 +222,10 @@ extern "C" {
 #define SINS_CAN_INIT_OPT_NAME "INIT_OPT"
 #define SINS_CAN_INIT_VXY_NAME "INIT_VXY"
 #define SINS_CAN_INIT_VZ_NAME "INIT_VZ"
+#define SINS_CAN_CAL_SEL_NAME "CAL_SEL"
+#define SINS_CAN_CAL_VALUE_NAME "CAL_VALUE"
+#define SINS_CAN_CAL_CMD_NAME "CAL_CMD"
+#define SINS_CAN_CAL_ACK_NAME "CAL_ACK"
 #define SINS_CAN_CMD_ACK_NAME "CMD_ACK"
 #define SINS_CAN_SENSOR_GYRO_NAME "SENSOR_GYRO"
 #define SINS_CAN_SENSOR_ACCEL_NAME "SENSOR_ACCEL"
@@ -228,6 +263,14 @@ extern "C" {
 #define SINS_CAN_INIT_VXY_INIT_VX_NAME "init_vx"
 #define SINS_CAN_INIT_VXY_INIT_VY_NAME "init_vy"
 #define SINS_CAN_INIT_VZ_INIT_VZ_NAME "init_vz"
+#define SINS_CAN_CAL_SEL_CAL_SEL_INDEX_NAME "cal_sel_index"
+#define SINS_CAN_CAL_VALUE_CAL_VALUE_BITS_NAME "cal_value_bits"
+#define SINS_CAN_CAL_CMD_CAL_COMMAND_NAME "cal_command"
+#define SINS_CAN_CAL_ACK_CAL_ACK_COMMAND_NAME "cal_ack_command"
+#define SINS_CAN_CAL_ACK_CAL_RESULT_NAME "cal_result"
+#define SINS_CAN_CAL_ACK_CAL_INDEX_NAME "cal_index"
+#define SINS_CAN_CAL_ACK_CAL_MODE_NAME "cal_mode"
+#define SINS_CAN_CAL_ACK_CAL_CRC_NAME "cal_crc"
 #define SINS_CAN_CMD_ACK_ACK_COMMAND_NAME "ack_command"
 #define SINS_CAN_CMD_ACK_ACK_RESULT_NAME "ack_result"
 #define SINS_CAN_CMD_ACK_ACK_MODE_NAME "ack_mode"
@@ -453,6 +496,98 @@ struct sins_can_init_vz_t {
      * Offset: 0
      */
     int32_t init_vz;
+};
+
+/**
+ * Signals in message CAL_SEL.
+ *
+ * Calibration: selects the instrument term that the next CAL_VALUE sets, 0..29 in the order gyro 1..3 then accelerometer 1..3, each bias, scale, mis_x, mis_y, mis_z (docs/calibration.md).
+ *
+ * All signal values are as on the CAN bus.
+ */
+struct sins_can_cal_sel_t {
+    /**
+     * Range: 0..29 (0..29 -)
+     * Scale: 1
+     * Offset: 0
+     */
+    uint8_t cal_sel_index;
+};
+
+/**
+ * Signals in message CAL_VALUE.
+ *
+ * Calibration: the selected term, the 64 bits of its IEEE-754 binary64 value (SI units), staged until CAL_CMD APPLY.
+ *
+ * All signal values are as on the CAN bus.
+ */
+struct sins_can_cal_value_t {
+    /**
+     * Range: -
+     * Scale: 1
+     * Offset: 0
+     */
+    uint64_t cal_value_bits;
+};
+
+/**
+ * Signals in message CAL_CMD.
+ *
+ * Calibration command: 1 apply the staged set, 2 clear the staged set to zeros, 3 query (ack with the set in force). Refused while NAVIGATING.
+ *
+ * All signal values are as on the CAN bus.
+ */
+struct sins_can_cal_cmd_t {
+    /**
+     * Range: 0..255 (0..255 -)
+     * Scale: 1
+     * Offset: 0
+     */
+    uint8_t cal_command;
+};
+
+/**
+ * Signals in message CAL_ACK.
+ *
+ * Calibration ack: result, the first bad term's index (255: none), mode, and the CRC-32 (zlib) of the 30 terms in force as little-endian binary64, index order.
+ *
+ * All signal values are as on the CAN bus.
+ */
+struct sins_can_cal_ack_t {
+    /**
+     * Range: 0..255 (0..255 -)
+     * Scale: 1
+     * Offset: 0
+     */
+    uint8_t cal_ack_command;
+
+    /**
+     * Range: -128..127 (-128..127 -)
+     * Scale: 1
+     * Offset: 0
+     */
+    int8_t cal_result;
+
+    /**
+     * Range: 0..255 (0..255 -)
+     * Scale: 1
+     * Offset: 0
+     */
+    uint8_t cal_index;
+
+    /**
+     * Range: 0..1 (0..1 -)
+     * Scale: 1
+     * Offset: 0
+     */
+    uint8_t cal_mode;
+
+    /**
+     * Range: 0..4294967295 (0..4294967295 -)
+     * Scale: 1
+     * Offset: 0
+     */
+    uint32_t cal_crc;
 };
 
 /**
@@ -1589,6 +1724,330 @@ bool sins_can_init_vz_init_vz_is_in_range(int32_t value);
  * @return true if in range, false otherwise.
  */
 bool sins_can_init_vz_init_vz_is_in_phys_range(double value);
+
+/**
+ * Pack message CAL_SEL.
+ *
+ * @param[out] dst_p Buffer to pack the message into.
+ * @param[in] src_p Data to pack.
+ * @param[in] size Size of dst_p.
+ *
+ * @return Size of packed data, or negative error code.
+ */
+int sins_can_cal_sel_pack(
+    uint8_t *dst_p,
+    const struct sins_can_cal_sel_t *src_p,
+    size_t size);
+
+/**
+ * Unpack message CAL_SEL.
+ *
+ * @param[out] dst_p Object to unpack the message into.
+ * @param[in] src_p Message to unpack.
+ * @param[in] size Size of src_p.
+ *
+ * @return zero(0) or negative error code.
+ */
+int sins_can_cal_sel_unpack(
+    struct sins_can_cal_sel_t *dst_p,
+    const uint8_t *src_p,
+    size_t size);
+
+/**
+ * Init message fields to default values from CAL_SEL.
+ *
+ * @param[in] msg_p Message to init.
+ *
+ * @return zero(0) on success or (-1) in case of nullptr argument.
+ */
+int sins_can_cal_sel_init(struct sins_can_cal_sel_t *msg_p);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool sins_can_cal_sel_cal_sel_index_is_in_range(uint8_t value);
+
+/**
+ * Check that given physical value is in allowed range before encoding.
+ *
+ * Use this BEFORE calling _encode() to avoid silent integer overflow:
+ *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
+ *   is_in_phys_range(-1.0) correctly returns false.
+ *
+ * @param[in] value Physical signal value to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool sins_can_cal_sel_cal_sel_index_is_in_phys_range(double value);
+
+/**
+ * Pack message CAL_VALUE.
+ *
+ * @param[out] dst_p Buffer to pack the message into.
+ * @param[in] src_p Data to pack.
+ * @param[in] size Size of dst_p.
+ *
+ * @return Size of packed data, or negative error code.
+ */
+int sins_can_cal_value_pack(
+    uint8_t *dst_p,
+    const struct sins_can_cal_value_t *src_p,
+    size_t size);
+
+/**
+ * Unpack message CAL_VALUE.
+ *
+ * @param[out] dst_p Object to unpack the message into.
+ * @param[in] src_p Message to unpack.
+ * @param[in] size Size of src_p.
+ *
+ * @return zero(0) or negative error code.
+ */
+int sins_can_cal_value_unpack(
+    struct sins_can_cal_value_t *dst_p,
+    const uint8_t *src_p,
+    size_t size);
+
+/**
+ * Init message fields to default values from CAL_VALUE.
+ *
+ * @param[in] msg_p Message to init.
+ *
+ * @return zero(0) on success or (-1) in case of nullptr argument.
+ */
+int sins_can_cal_value_init(struct sins_can_cal_value_t *msg_p);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool sins_can_cal_value_cal_value_bits_is_in_range(uint64_t value);
+
+/**
+ * Check that given physical value is in allowed range before encoding.
+ *
+ * Use this BEFORE calling _encode() to avoid silent integer overflow:
+ *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
+ *   is_in_phys_range(-1.0) correctly returns false.
+ *
+ * @param[in] value Physical signal value to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool sins_can_cal_value_cal_value_bits_is_in_phys_range(double value);
+
+/**
+ * Pack message CAL_CMD.
+ *
+ * @param[out] dst_p Buffer to pack the message into.
+ * @param[in] src_p Data to pack.
+ * @param[in] size Size of dst_p.
+ *
+ * @return Size of packed data, or negative error code.
+ */
+int sins_can_cal_cmd_pack(
+    uint8_t *dst_p,
+    const struct sins_can_cal_cmd_t *src_p,
+    size_t size);
+
+/**
+ * Unpack message CAL_CMD.
+ *
+ * @param[out] dst_p Object to unpack the message into.
+ * @param[in] src_p Message to unpack.
+ * @param[in] size Size of src_p.
+ *
+ * @return zero(0) or negative error code.
+ */
+int sins_can_cal_cmd_unpack(
+    struct sins_can_cal_cmd_t *dst_p,
+    const uint8_t *src_p,
+    size_t size);
+
+/**
+ * Init message fields to default values from CAL_CMD.
+ *
+ * @param[in] msg_p Message to init.
+ *
+ * @return zero(0) on success or (-1) in case of nullptr argument.
+ */
+int sins_can_cal_cmd_init(struct sins_can_cal_cmd_t *msg_p);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool sins_can_cal_cmd_cal_command_is_in_range(uint8_t value);
+
+/**
+ * Check that given physical value is in allowed range before encoding.
+ *
+ * Use this BEFORE calling _encode() to avoid silent integer overflow:
+ *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
+ *   is_in_phys_range(-1.0) correctly returns false.
+ *
+ * @param[in] value Physical signal value to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool sins_can_cal_cmd_cal_command_is_in_phys_range(double value);
+
+/**
+ * Pack message CAL_ACK.
+ *
+ * @param[out] dst_p Buffer to pack the message into.
+ * @param[in] src_p Data to pack.
+ * @param[in] size Size of dst_p.
+ *
+ * @return Size of packed data, or negative error code.
+ */
+int sins_can_cal_ack_pack(
+    uint8_t *dst_p,
+    const struct sins_can_cal_ack_t *src_p,
+    size_t size);
+
+/**
+ * Unpack message CAL_ACK.
+ *
+ * @param[out] dst_p Object to unpack the message into.
+ * @param[in] src_p Message to unpack.
+ * @param[in] size Size of src_p.
+ *
+ * @return zero(0) or negative error code.
+ */
+int sins_can_cal_ack_unpack(
+    struct sins_can_cal_ack_t *dst_p,
+    const uint8_t *src_p,
+    size_t size);
+
+/**
+ * Init message fields to default values from CAL_ACK.
+ *
+ * @param[in] msg_p Message to init.
+ *
+ * @return zero(0) on success or (-1) in case of nullptr argument.
+ */
+int sins_can_cal_ack_init(struct sins_can_cal_ack_t *msg_p);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool sins_can_cal_ack_cal_ack_command_is_in_range(uint8_t value);
+
+/**
+ * Check that given physical value is in allowed range before encoding.
+ *
+ * Use this BEFORE calling _encode() to avoid silent integer overflow:
+ *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
+ *   is_in_phys_range(-1.0) correctly returns false.
+ *
+ * @param[in] value Physical signal value to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool sins_can_cal_ack_cal_ack_command_is_in_phys_range(double value);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool sins_can_cal_ack_cal_result_is_in_range(int8_t value);
+
+/**
+ * Check that given physical value is in allowed range before encoding.
+ *
+ * Use this BEFORE calling _encode() to avoid silent integer overflow:
+ *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
+ *   is_in_phys_range(-1.0) correctly returns false.
+ *
+ * @param[in] value Physical signal value to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool sins_can_cal_ack_cal_result_is_in_phys_range(double value);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool sins_can_cal_ack_cal_index_is_in_range(uint8_t value);
+
+/**
+ * Check that given physical value is in allowed range before encoding.
+ *
+ * Use this BEFORE calling _encode() to avoid silent integer overflow:
+ *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
+ *   is_in_phys_range(-1.0) correctly returns false.
+ *
+ * @param[in] value Physical signal value to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool sins_can_cal_ack_cal_index_is_in_phys_range(double value);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool sins_can_cal_ack_cal_mode_is_in_range(uint8_t value);
+
+/**
+ * Check that given physical value is in allowed range before encoding.
+ *
+ * Use this BEFORE calling _encode() to avoid silent integer overflow:
+ *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
+ *   is_in_phys_range(-1.0) correctly returns false.
+ *
+ * @param[in] value Physical signal value to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool sins_can_cal_ack_cal_mode_is_in_phys_range(double value);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool sins_can_cal_ack_cal_crc_is_in_range(uint32_t value);
+
+/**
+ * Check that given physical value is in allowed range before encoding.
+ *
+ * Use this BEFORE calling _encode() to avoid silent integer overflow:
+ *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
+ *   is_in_phys_range(-1.0) correctly returns false.
+ *
+ * @param[in] value Physical signal value to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool sins_can_cal_ack_cal_crc_is_in_phys_range(double value);
 
 /**
  * Pack message CMD_ACK.

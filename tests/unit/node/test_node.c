@@ -795,6 +795,217 @@ static void test_sample_index_wraps_on_the_wire(void **state)
     assert_int_equal(node.c.missing + node.c.dup + node.c.ooo, 0u);
 }
 
+/* ---- Calibration set (CAL_SEL, CAL_VALUE, CAL_CMD -> CAL_ACK) ----------------------------- */
+
+/* CRC-32 by the textbook table method (independent of the node's bitwise loop). */
+static uint32_t crc32_table_bytes(const uint8_t *p, size_t n)
+{
+    uint32_t table[256];
+    for (uint32_t i = 0; i < 256u; ++i) {
+        uint32_t c = i;
+        for (int k = 0; k < 8; ++k) {
+            c = (c & 1u) ? 0xEDB88320u ^ (c >> 1) : c >> 1;
+        }
+        table[i] = c;
+    }
+    uint32_t crc = 0xFFFFFFFFu;
+    for (size_t i = 0; i < n; ++i) {
+        crc = table[(crc ^ p[i]) & 0xFFu] ^ (crc >> 8);
+    }
+    return crc ^ 0xFFFFFFFFu;
+}
+
+static uint32_t crc_of_terms(const double v[30])
+{
+    uint8_t bytes[240];
+    for (int t = 0; t < 30; ++t) {
+        uint64_t bits;
+        memcpy(&bits, &v[t], 8);
+        for (int b = 0; b < 8; ++b) {
+            bytes[8 * t + b] = (uint8_t)(bits >> (8 * b));
+        }
+    }
+    return crc32_table_bytes(bytes, sizeof bytes);
+}
+
+static void cal_term(uint32_t index, double v)
+{
+    uint8_t d[8] = {0};
+    const struct sins_can_cal_sel_t s = {(uint8_t)index};
+    (void)sins_can_cal_sel_pack(d, &s, 8);
+    hal_can_frame_t f = frame8(SINS_CAN_CAL_SEL_FRAME_ID, d);
+    deliver(&f);
+    struct sins_can_cal_value_t m;
+    memcpy(&m.cal_value_bits, &v, 8);
+    (void)sins_can_cal_value_pack(d, &m, 8);
+    f = frame8(SINS_CAN_CAL_VALUE_FRAME_ID, d);
+    deliver(&f);
+}
+
+/* Sends CAL_CMD c; returns the last CAL_ACK (cal_result 99 if none came). */
+static struct sins_can_cal_ack_t cal_cmd(uint8_t c)
+{
+    uint8_t d[8] = {0};
+    const struct sins_can_cal_cmd_t m = {c};
+    (void)sins_can_cal_cmd_pack(d, &m, 8);
+    const hal_can_frame_t f = frame8(SINS_CAN_CAL_CMD_FRAME_ID, d);
+    deliver(&f);
+    struct sins_can_cal_ack_t a = {0, 99, 0, 0, 0};
+    hal_can_frame_t out;
+    while (hal_fake_pop_sent(&out)) {
+        if (out.id == SINS_CAN_CAL_ACK_FRAME_ID) {
+            (void)sins_can_cal_ack_unpack(&a, out.data, 8);
+        }
+    }
+    return a;
+}
+
+/* A set in range with every term distinct: bias ~1e-4 rad, scale ~1e-3, mis ~1e-3 rad. */
+static void cal_set(double v[30], double seed)
+{
+    for (int t = 0; t < 30; ++t) {
+        const double u = sin(seed + 1.7 * t);
+        v[t] = (t % 5 == 0) ? 1e-4 * u : (t % 5 == 1) ? 1e-3 * u : 2e-3 * u;
+    }
+}
+
+static void test_cal_round_trip(void **state)
+{
+    (void)state;
+    static const uint8_t check[9] = {'1', '2', '3', '4', '5', '6', '7', '8', '9'};
+    assert_int_equal(crc32_table_bytes(check, 9), 0xCBF43926u); /* the CRC-32 check value */
+    const double zeros[30] = {0};
+    struct sins_can_cal_ack_t a = cal_cmd(NODE_CAL_QUERY);
+    assert_int_equal(a.cal_result, NODE_OK);
+    assert_int_equal(a.cal_crc, crc_of_terms(zeros)); /* power-up: all zero */
+    double v[30];
+    cal_set(v, 0.3);
+    for (uint32_t t = 30; t-- > 0;) { /* any order */
+        cal_term(t, v[t]);
+    }
+    a = cal_cmd(NODE_CAL_APPLY);
+    assert_int_equal(a.cal_result, NODE_OK);
+    assert_int_equal(a.cal_index, NODE_CAL_NO_INDEX);
+    assert_int_equal(a.cal_crc, crc_of_terms(v));
+    assert_int_equal(a.cal_crc, node_cal_crc(v));
+    for (int i = 0; i < 3; ++i) { /* in the configuration INIT_APPLY and START use */
+        const sins_instr_terms_t *g = &node.applied.params.gyro_terms[i];
+        const sins_instr_terms_t *ac = &node.applied.params.accel_terms[i];
+        assert_true(g->bias_rad == (sins_real_t)v[5 * i] && g->scale == (sins_real_t)v[5 * i + 1]);
+        assert_true(ac->bias_rad == (sins_real_t)v[15 + 5 * i]);
+        for (int j = 0; j < 3; ++j) {
+            assert_true(g->mis_rad[j] == (sins_real_t)v[5 * i + 2 + j]);
+            assert_true(ac->mis_rad[j] == (sins_real_t)v[15 + 5 * i + 2 + j]);
+        }
+    }
+    init_frames(50.0, 1000, 0);
+    assert_int_equal(cmd(NODE_CMD_INIT_APPLY), NODE_OK); /* INIT_APPLY keeps the set */
+    assert_int_equal(cmd(NODE_CMD_START), NODE_OK);
+    assert_true(node.nav.cal_gyro[2].bias_rad == (sins_real_t)v[10]);
+    assert_true(node.nav.cal_accel[0].misaligned);
+    assert_int_equal(cmd(NODE_CMD_STOP), NODE_OK);
+    a = cal_cmd(NODE_CAL_QUERY);
+    assert_int_equal(a.cal_crc, crc_of_terms(v));
+    a = cal_cmd(NODE_CAL_CLEAR); /* clears the staged set only */
+    assert_int_equal(a.cal_crc, crc_of_terms(v));
+    a = cal_cmd(NODE_CAL_APPLY);
+    assert_int_equal(a.cal_crc, crc_of_terms(zeros));
+    assert_false(node.applied.params.accel_terms[0].mis_rad[0] != SINS_R(0.0));
+}
+
+static void test_cal_refused_while_navigating(void **state)
+{
+    (void)state;
+    double v[30], w[30];
+    cal_set(v, 1.0);
+    cal_set(w, 2.0);
+    for (uint32_t t = 0; t < 30; ++t) {
+        cal_term(t, v[t]);
+    }
+    assert_int_equal(cal_cmd(NODE_CAL_APPLY).cal_result, NODE_OK);
+    init_frames(50.0, 1000, 0);
+    assert_int_equal(cmd(NODE_CMD_INIT_APPLY), NODE_OK);
+    assert_int_equal(cmd(NODE_CMD_START), NODE_OK);
+    const uint32_t refused0 = node.c.refused;
+    for (uint32_t t = 0; t < 30; ++t) {
+        cal_term(t, w[t]); /* each frame refused with an ack */
+    }
+    hal_can_frame_t out;
+    uint32_t acks = 0;
+    while (hal_fake_pop_sent(&out)) {
+        if (out.id == SINS_CAN_CAL_ACK_FRAME_ID) {
+            struct sins_can_cal_ack_t a;
+            (void)sins_can_cal_ack_unpack(&a, out.data, 8);
+            assert_int_equal(a.cal_result, NODE_E_REFUSED);
+            assert_int_equal(a.cal_ack_command, NODE_CAL_FRAME);
+            assert_int_equal(a.cal_mode, NODE_NAVIGATING);
+            acks++;
+        }
+    }
+    assert_int_equal(acks, 60u);
+    for (uint8_t c = NODE_CAL_APPLY; c <= NODE_CAL_QUERY; ++c) {
+        const struct sins_can_cal_ack_t a = cal_cmd(c);
+        assert_int_equal(a.cal_result, NODE_E_REFUSED);
+        assert_int_equal(a.cal_crc, crc_of_terms(v)); /* the set in force is untouched */
+    }
+    assert_int_equal(node.c.refused, refused0 + 63u);
+    assert_true(node.nav.cal_gyro[0].bias_rad == (sins_real_t)v[0]);
+    assert_int_equal(cmd(NODE_CMD_STOP), NODE_OK);
+    assert_int_equal(cal_cmd(NODE_CAL_APPLY).cal_crc, crc_of_terms(v)); /* nothing was staged */
+}
+
+static void test_cal_bad_values_keep_the_set_in_force(void **state)
+{
+    (void)state;
+    double v[30];
+    cal_set(v, 0.7);
+    for (uint32_t t = 0; t < 30; ++t) {
+        cal_term(t, v[t]);
+    }
+    assert_int_equal(cal_cmd(NODE_CAL_APPLY).cal_result, NODE_OK);
+    const uint32_t crc = crc_of_terms(v);
+    static const struct {
+        uint32_t index;
+        double value;
+        int result;
+    } bad[] = {
+        {6, -1.0, NODE_E_RANGE},   /* gyro 2 scale -100 % */
+        {21, 0.5, NODE_E_RANGE},   /* accelerometer 2 scale +50 % */
+        {3, 0.1, NODE_E_RANGE},    /* gyro 1 mis_y 0.1 rad */
+        {29, -0.2, NODE_E_RANGE},  /* accelerometer 3 mis_z */
+        {15, 1.6, NODE_E_RANGE},   /* accelerometer 1 bias beyond the angle limit */
+        {10, NAN, NODE_E_NONFINITE},
+        {27, INFINITY, NODE_E_NONFINITE},
+    };
+    for (size_t b = 0; b < sizeof bad / sizeof bad[0]; ++b) {
+        cal_term(bad[b].index, bad[b].value);
+        const struct sins_can_cal_ack_t a = cal_cmd(NODE_CAL_APPLY);
+        assert_int_equal(a.cal_result, bad[b].result);
+        assert_int_equal(a.cal_index, bad[b].index);
+        assert_int_equal(a.cal_crc, crc); /* the previous set stays in force */
+        assert_true(node.applied.params.gyro_terms[0].bias_rad == (sins_real_t)v[0]);
+        cal_term(bad[b].index, v[bad[b].index]); /* repaired */
+    }
+    uint8_t d[8] = {0};
+    const struct sins_can_cal_sel_t s = {30u};
+    (void)sins_can_cal_sel_pack(d, &s, 8);
+    const hal_can_frame_t f = frame8(SINS_CAN_CAL_SEL_FRAME_ID, d);
+    deliver(&f);
+    hal_can_frame_t out;
+    int seen = 0;
+    while (hal_fake_pop_sent(&out)) {
+        if (out.id == SINS_CAN_CAL_ACK_FRAME_ID) {
+            struct sins_can_cal_ack_t a;
+            (void)sins_can_cal_ack_unpack(&a, out.data, 8);
+            assert_int_equal(a.cal_result, NODE_E_INDEX);
+            seen = 1;
+        }
+    }
+    assert_true(seen);
+    assert_int_equal(cal_cmd(77).cal_result, NODE_E_UNKNOWN);
+    assert_int_equal(cal_cmd(NODE_CAL_APPLY).cal_crc, crc); /* everything repaired: same set */
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -815,6 +1026,9 @@ int main(void)
         cmocka_unit_test_setup(test_realtime_clock_near_zero, setup),
         cmocka_unit_test_setup(test_linux_stamps_survive_a_wall_clock_step, setup),
         cmocka_unit_test_setup(test_sample_index_wraps_on_the_wire, setup),
+        cmocka_unit_test_setup(test_cal_round_trip, setup),
+        cmocka_unit_test_setup(test_cal_refused_while_navigating, setup),
+        cmocka_unit_test_setup(test_cal_bad_values_keep_the_set_in_force, setup),
     };
     return cmocka_run_group_tests_name("node_" SINS_REAL_NAME, tests, NULL, NULL);
 }
