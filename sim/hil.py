@@ -27,8 +27,10 @@ from .hil_bus import (
     SOLUTION_SIGNALS,
     check_soak_seconds,
 )
+from .params import InstrumentTerms, Params
 from .paths import repo_root
 from .scenarios import SCENARIOS, Scenario, scenario_log
+from .table import instrument_errors
 
 ROOT = repo_root()  # the checkout (SINS_ROOT or the current directory when installed)
 OUT = ROOT / "build" / "hil"
@@ -55,6 +57,17 @@ SCALE = {
     "lon": 2e-9,
     "h": 1e-3,
 }
+
+
+def calibration_draw() -> InstrumentTerms:
+    """The instrument terms of a calibrated HIL run: issue 13 item 3's draw (offsets +-20 quanta,
+    scale +-0.1 %), misalignment 3 mrad."""
+    from .campaign import draw
+
+    _, t = draw(1)
+    t.gmis *= 3.0
+    t.amis *= 3.0
+    return t
 
 
 def initial_values(sc: Scenario) -> dict:
@@ -94,6 +107,14 @@ class HilRun:
     # tools/hil/canplay.c (a rate Python cannot hold in the VM)
     soak: bool = False
     log_formats: tuple[str, ...] = ()  # besides the candump -L .log: "asc", "blf"
+    # instruments with pickoff offsets, scale errors and misalignment (issue 13): the plant
+    # simulates them, the rig sends their terms over CAL_* before INIT_APPLY, and the replay
+    # it is compared with reads the same --params file
+    calibration: bool = False
+
+    @property
+    def params(self) -> Path:
+        return OUT / "runs" / f"{self.name}.params"
 
     @property
     def angles(self) -> Path:
@@ -105,7 +126,13 @@ class HilRun:
 
     def prepare(self) -> None:
         sc = SCENARIOS[self.scenario]
-        log = scenario_log(sc, rate_hz=self.rate_hz, duration_s=self.duration_s)
+        errs = None
+        self.angles.parent.mkdir(parents=True, exist_ok=True)
+        if self.calibration:
+            terms = calibration_draw()
+            Params().write(self.params, terms)
+            errs = instrument_errors(terms, 0.0, 4)
+        log = scenario_log(sc, rate_hz=self.rate_hz, duration_s=self.duration_s, errors=errs)
         q = 2.0**-18  # what the sensor frames carry (the paper's laws are not quantised)
         log.beta, log.phi = np.round(log.beta / q) * q, np.round(log.phi / q) * q
         self.angles.parent.mkdir(parents=True, exist_ok=True)
@@ -119,6 +146,7 @@ class HilRun:
             "build": "double",
             "inject": self.inject,
             "soak": self.soak,
+            **({"params": str(self.params)} if self.calibration else {}),
         }
         (OUT / "runs" / f"{self.name}_init.json").write_text(json.dumps(init))
 
@@ -183,6 +211,8 @@ def replay_quantised(
             "--gravity", sc.env.gravity, "--earth-rotation", "on" if sc.env.rotation else "off"]
     for key in ("lat", "lon", "alt", "azimuth", "pitch", "yaw", "roll"):
         opts += [f"--{key}", repr(i[key])]
+    if "params" in i:
+        opts += ["--params", i["params"]]
     res = subprocess.run(
         [str(REPLAY), "--model", run.model, "--full-precision", *opts],
         input=_with_missing(run.angles.read_text(), missing, rejected),

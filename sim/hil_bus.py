@@ -14,9 +14,11 @@ import gc
 import json
 import re
 import socket
+import struct
 import subprocess
 import sys
 import time
+import zlib
 from pathlib import Path
 
 import can
@@ -320,6 +322,62 @@ def init_frames(plant: Plant, init: dict) -> None:
     plant.send("INIT_VZ", init_vz=init["vel"][2])
 
 
+CAL_APPLY, CAL_CLEAR = 1, 2  # CAL_CMD codes (firmware/app/sins_node.h NODE_CAL_*)
+
+
+def calibration_terms(path: Path) -> list[float]:
+    """The 30 instrument terms of a --params file in the node's CAL_SEL index order (gyro 1..3,
+    accelerometer 1..3; each bias, scale, mis_x, mis_y, mis_z). The node takes only these over
+    CAN: a file whose physical keys differ from the defaults is refused (the HIL run would not
+    be the replay of the same file)."""
+    from .params import Params, read_params
+
+    p, t = read_params(path)
+    d = Params()
+    for f in ("Q", "H", "C", "B", "b", "m", "L", "ky", "I", "kd", "Qco"):
+        if not np.array_equal(getattr(p, f), getattr(d, f)):
+            raise ValueError(f"{path}: physical parameter {f} differs from the default: the node "
+                             "takes only the instrument terms over CAN")
+    out: list[float] = []
+    for kind in ("g", "a"):
+        bias, scale, mis = (getattr(t, kind + n) for n in ("bias", "scale", "mis"))
+        for i in range(3):
+            out += [float(bias[i]), float(scale[i]), *(float(x) for x in mis[i])]
+    return out
+
+
+def calibration_crc(terms: list[float]) -> int:
+    """CRC-32 (zlib) of the terms as little-endian binary64: what CAL_ACK carries."""
+    return zlib.crc32(struct.pack("<30d", *terms)) & 0xFFFFFFFF
+
+
+def send_calibration(plant: Plant, terms: list[float], timeout: float = 5.0) -> int:
+    """CAL_CMD CLEAR, the 30 terms (CAL_SEL + CAL_VALUE, the binary64 bits), CAL_CMD APPLY; the
+    CAL_ACK of APPLY must be OK with the CRC of what was sent. Returns the CRC."""
+    plant.send("CAL_CMD", cal_command=CAL_CLEAR)
+    for i, v in enumerate(terms):
+        plant.send("CAL_SEL", cal_sel_index=i)
+        plant.send_raw(plant.msg["CAL_VALUE"].frame_id, struct.pack("<d", v))
+    plant.send("CAL_CMD", cal_command=CAL_APPLY)
+    want, ack_id = calibration_crc(terms), plant.msg["CAL_ACK"].frame_id
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        msg = plant.recv(0.1)
+        if msg is None or msg.arbitration_id != ack_id:
+            continue
+        ack = plant.msg["CAL_ACK"].decode(msg.data, decode_choices=False)
+        if int(ack["cal_ack_command"]) != CAL_APPLY:
+            continue
+        if int(ack["cal_result"]) != 0:
+            raise RuntimeError(f"calibration refused: result {int(ack['cal_result'])}, "
+                               f"term {int(ack['cal_index'])}")
+        if int(ack["cal_crc"]) != want:
+            raise RuntimeError(f"calibration CRC {int(ack['cal_crc']):#010x} from the node, "
+                               f"{want:#010x} sent")
+        return want
+    raise TimeoutError("no CAL_ACK for APPLY")
+
+
 OUT_OF_RANGE_RAD = 1.9  # beta_x beyond the core's angle_max_rad (1.5 rad)
 SATURATING_RAD = 1.0  # beta_x within the core's range whose rate passes NAV_RATE's 10.5 rad/s
 NODE_FLAG_SATURATED = 8  # firmware/app/sins_node.h
@@ -583,6 +641,8 @@ def run(
         if node.poll() is not None:
             raise RuntimeError(f"sins_node exited: {node.stderr.read()}")
         init_frames(plant, init)
+        cal_crc = (send_calibration(plant, calibration_terms(Path(init["params"])))
+                   if init.get("params") else None)
         assert plant.command(4) == 0, "INIT_APPLY refused"
         assert plant.command(1) == 0, "START refused"
         gyro, accel = _sensor_payloads(plant, beta, phi)
@@ -764,6 +824,7 @@ def run(
                 "break_events": int(np.count_nonzero(col.events[:, 0] == NODE_EVENT_BREAK))
                 if col.events.size else 0,
                 "acks": plant.acks + col.acks,
+                "cal_crc": cal_crc,
             }
         )
     )

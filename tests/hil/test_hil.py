@@ -4,10 +4,12 @@ the plant through python-can. One VM session runs every bus run; the checks run 
 from __future__ import annotations
 
 import errno
+import json
 import os
 import subprocess
 import sys
 
+import numpy as np
 import pytest
 
 from sim.hil import (
@@ -30,7 +32,8 @@ NATIVE = subprocess.run(["ip", "link", "show", "vcan0"], capture_output=True).re
 RT_MIN = 1000.0 if NATIVE else 200.0  # the issue's floor: 1 kHz on native vcan, 200 Hz in the VM
 RUNS = [HilRun("t_lockstep", "maneuver", "lockstep", 1000.0, 3.0, log_formats=("asc", "blf")),
         HilRun("t_faults", "maneuver", "lockstep", 1000.0, 3.0, inject=True),
-        HilRun("t_paper", "paper", "lockstep", 1000.0, 1.0)]
+        HilRun("t_paper", "paper", "lockstep", 1000.0, 1.0),
+        HilRun("t_calib", "maneuver", "lockstep", 1000.0, 3.0, calibration=True)]
 PROBES = probe_runs(tuple(r for r in PROBE_RATES if r >= RT_MIN), 10.0)
 # The fault-injection soak of the hardening issue, 60 s of the ascent (`make soak`: 600 s of the
 # cruise), at 1 kHz: its frames paced by tools/hil/canplay.c, which holds 1 kHz in the VM
@@ -63,11 +66,28 @@ def results() -> dict[str, dict]:
     return out
 
 
-@pytest.mark.parametrize("name", ["t_lockstep", "t_paper"])
+@pytest.mark.parametrize("name", ["t_lockstep", "t_paper", "t_calib"])
 def test_lockstep_equals_replay(results: dict[str, dict], name: str) -> None:
     r = results[name]
     assert r["lost"] == 0 and r["solutions"] == r["samples"] - 1
     assert r["max_diff_vs_replay_lsb"] == 0  # the same numbers to the last bit on the wire
+
+
+def test_calibrated_run_is_acknowledged_and_corrected(results: dict[str, dict]) -> None:
+    """Issue 13: the instrument terms sent over CAL_* before INIT_APPLY were acknowledged with
+    the CRC of what was sent (sim/hil_bus.py send_calibration raises otherwise), the node's
+    solutions equal `sins_replay --params` of the same file to the bit (above), and the terms
+    undo the plant's offsets and misalignment (the maneuver's error at the clean level)."""
+    from sim.hil import OUT
+    from sim.hil_bus import calibration_crc, calibration_terms
+
+    r = results["t_calib"]
+    print(f"calibrated lockstep: {r['pos_err_end_m']:.4f} m at 3 s, replay "
+          f"{r['replay_pos_err_end_m']:.4f} m")
+    z = np.load(OUT / "runs" / "t_calib.npz")
+    st = json.loads(str(z["stats"]))
+    assert st["cal_crc"] == calibration_crc(calibration_terms(OUT / "runs" / "t_calib.params"))
+    assert r["pos_err_end_m"] <= 3 * results["t_lockstep"]["pos_err_end_m"] + 2e-3
 
 
 def test_faults_are_counted_as_injected(results: dict[str, dict]) -> None:

@@ -46,8 +46,9 @@ def runs(replay_bins: dict[str, Path], tmp_path_factory: pytest.TempPathFactory)
         for model in ("static", "dynamic"):
             for name, lg, par in (("clean", clean, "nominal"), ("nominal", log, "nominal"),
                                   ("true", log, "true")):
-                sol = run_replay(exe, lg, traj, model, ["--gravity", "flat", "--earth-rotation",
-                                                        "off", "--params", str(wd / f"{par}.params")])
+                opts = ["--gravity", "flat", "--earth-rotation", "off",
+                        "--params", str(wd / f"{par}.params")]
+                sol = run_replay(exe, lg, traj, model, opts)
                 out[(build, model, name)] = (errors(sol, traj, ENV), sol)
     return out
 
