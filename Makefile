@@ -370,7 +370,9 @@ accuracy: venv all  ## every scenario x model x build, rate/noise sweep: build/a
 	$(PY) -m sim.accuracy
 
 # One instrument draw: table program (190 s of table time), calibration, the 30 s maneuver with
-# nominal, identified and true parameters. CALIB_FLAGS=--instrument-terms once the replay takes them.
+# nominal, identified and true parameters, with the instrument terms (offsets, scale, misalignment)
+# in the params files (CALIB_FLAGS= for the physical keys only, the scale folded in).
+CALIB_FLAGS ?= --instrument-terms
 calibrate: venv $(HOST)/sins_replay  ## draw instruments, run the table program, calibrate, replay: build/calib/report.md
 	$(PY) -m sim.campaign --draws 1 --workers 1 --out $(BUILD)/calib --results draws.csv $(CALIB_FLAGS)
 
