@@ -539,6 +539,11 @@ static int cal_check(const sins_node_t *n, sins_instr_terms_t g[3], sins_instr_t
     return NODE_OK;
 }
 
+/* Not inlined: its temporaries (two sets of terms) stay off node_on_frame's frame, which is on
+ * the navigation step's stack path (the M4F budget, tests/mcu). */
+#if defined(__GNUC__)
+__attribute__((noinline))
+#endif
 static void on_cal(sins_node_t *n, const hal_can_frame_t *f)
 {
     if (f->id != SINS_CAN_CAL_CMD_FRAME_ID) {
