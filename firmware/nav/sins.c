@@ -209,6 +209,10 @@ int sins_init(sins_state_t *st, const sins_config_t *cfg)
     for (int i = 0; i < 3; ++i) { /* checked by config_valid */
         (void)sins_instr_cal_from_terms(&cfg->params.gyro_terms[i], cfg->angle_max_rad, &st->cal_gyro[i]);
         (void)sins_instr_cal_from_terms(&cfg->params.accel_terms[i], cfg->angle_max_rad, &st->cal_accel[i]);
+        const sins_instr_terms_t *tg = &cfg->params.gyro_terms[i], *ta = &cfg->params.accel_terms[i];
+        st->cal_pickoff |= (tg->bias_rad != SINS_R(0.0)) || (tg->scale != SINS_R(0.0))
+                         || (ta->bias_rad != SINS_R(0.0)) || (ta->scale != SINS_R(0.0));
+        st->cal_misaligned |= st->cal_gyro[i].misaligned || st->cal_accel[i].misaligned;
     }
     sins_real_t q[4];
     quat_from_euler(cfg->pitch_rad, cfg->yaw_rad, cfg->roll_rad, q);
@@ -281,8 +285,10 @@ static int window_push(sins_state_t *st, const sins_sample_t *in, uint32_t rejec
     }
     if (ok) {
         /* the pickoff inverted: x = (y - bias) / (1 + scale); angle j is read by instrument
-         * (j + 1) mod 3 (sins.h). Exact identity for zero terms (y - 0) * 1 = y. */
-        for (int j = 0; j < 3; ++j) {
+         * (j + 1) mod 3 (sins.h); skipped when every bias and scale is 0. */
+        sins_v3_copy(st->beta_win[2], in->beta_rad);
+        sins_v3_copy(st->phi_win[2], in->phi_rad);
+        for (int j = 0; j < 3 && st->cal_pickoff; ++j) {
             const sins_instr_cal_t *cg = &st->cal_gyro[(j + 1) % 3], *ca = &st->cal_accel[(j + 1) % 3];
             st->beta_win[2][j] = (in->beta_rad[j] - cg->bias_rad) * cg->gain;
             st->phi_win[2][j] = (in->phi_rad[j] - ca->bias_rad) * ca->gain;
@@ -617,7 +623,9 @@ static void invert(const sins_state_t *st, int at, int have3, int first, inversi
             w[i] = -p->gyro[i].C * a.beta[g] / p->gyro[i].H;
             f[i] = -p->accel[i].ky * a.phi[g] / (p->accel[i].m * p->accel[i].L);
         }
-        linear_misaligned(st, w, f);
+        if (st->cal_misaligned) {
+            linear_misaligned(st, w, f);
+        }
     } else {
         /* domega by the implicit backward difference (omega_k - omega_{k-1}) / h, solved together
          * with omega_k (stable to 4 kHz, docs/equations.md). At k = 0 there is no omega_{k-1}:
@@ -630,7 +638,9 @@ static void invert(const sins_state_t *st, int at, int have3, int first, inversi
             wdot_const[i] = first ? -p->gyro[i].C * a.beta_d[g] / p->gyro[i].H
                                   : -coef * st->omega_prev[i];
         }
-        const int rc = sins_gyro_solve_cal(p, st->cal_gyro, cfg->model, &a, coef, wdot_const,
+        const sins_instr_cal_t *cg = st->cal_misaligned ? st->cal_gyro : NULL;
+        const sins_instr_cal_t *ca = st->cal_misaligned ? st->cal_accel : NULL;
+        const int rc = sins_gyro_solve_cal(p, cg, cfg->model, &a, coef, wdot_const,
                                            cfg->newton_max_iter, cfg->newton_tol_radps, w);
         if (rc == -1 && sins_v3_isfinite(w)) {
             r->status |= SINS_ST_NEWTON_NOCONV;
@@ -648,7 +658,7 @@ static void invert(const sins_state_t *st, int at, int have3, int first, inversi
         }
         int stuck = 0;
         sins_v3_copy(f, st->W_good);
-        if (sins_accel_solve_cal(p, st->cal_accel, cfg->model, &a, domega, cfg->acc_det_min,
+        if (sins_accel_solve_cal(p, ca, cfg->model, &a, domega, cfg->acc_det_min,
                                  cfg->stick_rate_radps, f, &stuck) != 0 || !sins_v3_isfinite(f)) {
             r->status |= SINS_ST_ACC_SINGULAR;
             sins_v3_copy(f, st->W_good);

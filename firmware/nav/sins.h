@@ -171,6 +171,8 @@ typedef struct {
     sins_counters_t counters;
     sins_instr_cal_t cal_gyro[3];    /* from cfg.params.gyro_terms (sins_init) */
     sins_instr_cal_t cal_accel[3];   /* from cfg.params.accel_terms */
+    int cal_pickoff;                 /* some bias or scale != 0: the window takes x, not y */
+    int cal_misaligned;              /* some instrument misaligned: the inversion uses cal_* */
     sins_window_saved_t win_last;    /* the window before the last push: the linear and static
                                       * models solve the sample pushed one call earlier */
     sins_window_saved_t win_now;     /* the window before this push (scratch of sins_step) */

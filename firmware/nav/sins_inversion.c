@@ -59,6 +59,9 @@ int sins_gyro_solve(const sins_params_t *p, sins_model_t model, const sins_angle
 /* Row i of the gyro Newton system for a misaligned gyro: eq. (1) on the instrument's own axes,
  * w_in = R_in . omega, w_cr = R_cr . omega, domega_g = R_g . (wdot_coef omega + wdot_const), so
  * dr/domega_j = d_in R_in,j + d_cr R_cr,j + d_wdot wdot_coef R_g,j (docs/equations.md). */
+#if defined(__GNUC__)
+__attribute__((noinline)) /* the aligned loop stays as compact (and as fast) as before */
+#endif
 static void gyro_row_misaligned(const sins_gyro_param_t *p, const sins_m3_t *R, int i,
                                 sins_real_t beta, sins_real_t s, sins_real_t c, sins_real_t c2,
                                 sins_real_t bd, sins_real_t bdd, sins_real_t wdot_coef,

@@ -333,6 +333,9 @@ int sins_q_init(sins_q_state_t *st, const sins_q_config_t *cfg)
     for (int i = 0; i < 3; ++i) { /* checked by config_valid */
         (void)sins_q_cal_from_terms(&cfg->gyro_terms[i], cfg->angle_max_rad, &st->cal_gyro[i]);
         (void)sins_q_cal_from_terms(&cfg->accel_terms[i], cfg->angle_max_rad, &st->cal_accel[i]);
+        st->cal_pickoff |= (cfg->gyro_terms[i].bias_rad != 0) || (cfg->gyro_terms[i].scale != 0)
+                         || (cfg->accel_terms[i].bias_rad != 0) || (cfg->accel_terms[i].scale != 0);
+        st->cal_misaligned |= st->cal_gyro[i].misaligned || st->cal_accel[i].misaligned;
     }
     st->inv_h_hz = (int32_t)q_div(INT64_C(1) << (SINS_Q_DT_FRAC + 16), cfg->dt_s);   /* Q16 */
     st->inv_h2 = (int32_t)q_div((int64_t)st->inv_h_hz * st->inv_h_hz, INT64_C(1) << 26); /* Q6 */
@@ -436,7 +439,9 @@ static int window_push(sins_q_state_t *st, const sins_q_sample_t *in, uint32_t r
          * instrument (j + 1) mod 3. Zero terms: x = y exactly. A result beyond the format is
          * clamped and flagged. */
         int sat = 0;
-        for (int j = 0; j < 3; ++j) {
+        memcpy(st->beta_win[2], in->beta_rad, sizeof st->beta_win[2]);
+        memcpy(st->phi_win[2], in->phi_rad, sizeof st->phi_win[2]);
+        for (int j = 0; j < 3 && st->cal_pickoff; ++j) {
             const sins_q_cal_t *cg = &st->cal_gyro[(j + 1) % 3], *ca = &st->cal_accel[(j + 1) % 3];
             const int64_t db = (int64_t)in->beta_rad[j] - cg->bias_rad;
             const int64_t dp = (int64_t)in->phi_rad[j] - ca->bias_rad;
@@ -567,9 +572,10 @@ static int gyro_solve(const sins_q_state_t *st, int first, const q_angles_t *a, 
             const sins_q_gyro_t *p = &cfg->gyro[i];
             const int g = AX_GIMBAL(i);
             const sins_q_cal_t *cg = &st->cal_gyro[i];
+            const int mis = st->cal_misaligned && cg->misaligned;
             int32_t wi = w[AX_IN(i)], wc = w[AX_CR(i)];
             int64_t wdot;                                                  /* Q16 */
-            if (cg->misaligned) { /* the gyro's own axes (sins_inversion.c gyro_row_misaligned) */
+            if (mis) { /* the gyro's own axes (sins_inversion.c gyro_row_misaligned) */
                 wi = mis_dot(cg->R[AX_IN(i)], w, sat);
                 wc = mis_dot(cg->R[AX_CR(i)], w, sat);
                 wdot = 0;
@@ -597,7 +603,7 @@ static int gyro_solve(const sins_q_state_t *st, int first, const q_angles_t *a, 
             J[i][AX_IN(i)] = q_sat32(c[i] + q_mul64(din, p->kQ, SINS_Q_KQ_FRAC + SINS_Q_RATE_FRAC - 30), sat);
             J[i][AX_CR(i)] = q_sat32(s[i] + q_mul64(dcr, p->kQ, SINS_Q_KQ_FRAC + SINS_Q_RATE_FRAC - 30), sat);
             J[i][g] = first ? 0 : st->jac_gimbal[i];
-            if (cg->misaligned) { /* dr/dw_j = J_in R_in,j + J_cr R_cr,j + J_g R_g,j */
+            if (mis) { /* dr/dw_j = J_in R_in,j + J_cr R_cr,j + J_g R_g,j */
                 const int32_t jin = J[i][AX_IN(i)], jcr = J[i][AX_CR(i)], jg = J[i][g];
                 for (int j = 0; j < 3; ++j) {
                     J[i][j] = q_sat32(q_mul(jin, cg->R[AX_IN(i)][j], 30) + q_mul(jcr, cg->R[AX_CR(i)][j], 30)
@@ -639,7 +645,7 @@ static int accel_solve(const sins_q_config_t *cfg, const sins_q_cal_t cal[3], co
         A[i][AX_CR(i)] = sphi;
         A[i][g] = 0;
         int64_t acc = domega[g]; /* Q16 */
-        if (cal[i].misaligned) { /* the pendulum's own axes (sins_inversion.c) */
+        if (cal != NULL && cal[i].misaligned) { /* the pendulum's own axes (sins_inversion.c) */
             const int32_t (*R)[3] = cal[i].R;
             acc = 0;
             for (int j = 0; j < 3; ++j) {
@@ -948,8 +954,10 @@ static void invert(const sins_q_state_t *st, int at, int have3, int first, q_inv
             f[i] = q_sat32(-q_mul(cfg->accel[i].kY, a.phi[g],
                                   SINS_Q_KY_FRAC + SINS_Q_ANGLE_FRAC - SINS_Q_FORCE_FRAC), &r->sat);
         }
-        linear_solve_axes(st->cal_gyro, w, &r->sat);
-        linear_solve_axes(st->cal_accel, f, &r->sat);
+        if (st->cal_misaligned) {
+            linear_solve_axes(st->cal_gyro, w, &r->sat);
+            linear_solve_axes(st->cal_accel, f, &r->sat);
+        }
         return;
     }
     for (int i = 0; i < 3; ++i) {
@@ -974,7 +982,7 @@ static void invert(const sins_q_state_t *st, int at, int have3, int first, q_inv
     }
     int stuck = 0;
     memcpy(f, st->W_good, sizeof r->f);
-    if (accel_solve(cfg, st->cal_accel, &a, domega, f, &stuck, &r->sat) != 0) {
+    if (accel_solve(cfg, st->cal_misaligned ? st->cal_accel : NULL, &a, domega, f, &stuck, &r->sat) != 0) {
         r->status |= SINS_ST_ACC_SINGULAR;
         memcpy(f, st->W_good, sizeof r->f);
     }

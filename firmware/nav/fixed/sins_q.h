@@ -175,6 +175,8 @@ typedef struct {
     uint32_t saturated;          /* solutions with SINS_ST_SATURATED */
     sins_q_cal_t cal_gyro[3];    /* from cfg.gyro_terms (sins_q_init) */
     sins_q_cal_t cal_accel[3];   /* from cfg.accel_terms */
+    int cal_pickoff;             /* some bias or scale != 0: the window takes x, not y */
+    int cal_misaligned;          /* some instrument misaligned */
     sins_q_window_saved_t win_last; /* the window before the last push (sins.h) */
     sins_q_window_saved_t win_now;  /* the window before this push (sins.h) */
 } sins_q_state_t;
