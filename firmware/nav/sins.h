@@ -56,7 +56,10 @@ typedef struct {
  * sampled angle is y = (1 + scale) x + bias, x the true deflection; the instrument sees
  * R(mis) v_body (Rodrigues) and takes its input, cross and gimbal components as those of body
  * axes i, i+1, i+2 (mod 3). All zero (the default): the ideal instrument, today's output bit
- * for bit. Ranges (sins_init): |scale| < 0.5, |bias| < angle_max_rad, |mis_rad[j]| < 0.1. */
+ * for bit. Ranges (sins_init): |scale| < 0.5, |bias| < angle_max_rad, |mis_rad[j]| < 0.1.
+ * Cost per step (`make bench`, callgrind, dynamic model): all zero +85 instructions (double)
+ * / +65 (float) against the core without them; every instrument misaligned with offsets and
+ * scale +930 (double) / +700 (float) / +3100 (fixed point, sins_q.h). */
 typedef struct {
     sins_real_t bias_rad;   /* rad, pickoff zero offset */
     sins_real_t scale;      /* 1, relative pickoff scale error */
