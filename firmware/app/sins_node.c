@@ -523,7 +523,7 @@ static int cal_check(const sins_node_t *n, sins_instr_terms_t g[3], sins_instr_t
     }
     for (uint32_t i = 0; i < 6u; ++i) {
         sins_instr_terms_t *ti = (i < 3u) ? &g[i] : &a[i - 3u];
-        const double *w = &v[5u * i];
+        const double *w = &v[(size_t)5u * i];
         ti->bias_rad = (sins_real_t)w[0];
         ti->scale = (sins_real_t)w[1];
         for (int k = 0; k < 3; ++k) {
