@@ -1,5 +1,6 @@
 /* hal_fake.c - hal_can.h and hal_time.h as in-memory queues and a settable clock. */
 #include "hal_fake.h"
+#include "hal_can_filter.h"
 
 #include <string.h>
 
@@ -10,6 +11,9 @@ typedef struct {
 
 static queue_t rxq, txq;
 static unsigned sent_total;
+static hal_can_filter_t filt[HAL_CAN_FILTERS_MAX];
+static uint32_t n_filt;
+static hal_can_stats_t stats;
 static uint64_t now_us;
 
 static int push(queue_t *q, const hal_can_frame_t *f)
@@ -38,7 +42,22 @@ void hal_fake_reset(void)
     memset(&txq, 0, sizeof txq);
     sent_total = 0;
     now_us = 0;
+    n_filt = 0u;
+    memset(&stats, 0, sizeof stats);
 }
+void hal_fake_add_rx_overflows(uint32_t n) { stats.rx_overflows += n; }
+int hal_can_set_filters(const hal_can_filter_t *filters, uint32_t n)
+{
+    if (hal_can_filters_check(filters, n) != 0) {
+        return -22 /* EINVAL */;
+    }
+    for (uint32_t i = 0; i < n; ++i) {
+        filt[i] = filters[i];
+    }
+    n_filt = n;
+    return 0;
+}
+void hal_can_stats(hal_can_stats_t *out) { *out = stats; }
 
 int hal_fake_inject(const hal_can_frame_t *frame) { return push(&rxq, frame); }
 int hal_fake_pop_sent(hal_can_frame_t *frame) { return pop(&txq, frame); }
@@ -54,15 +73,36 @@ int hal_can_open(const char *ifname)
 int hal_can_send(const hal_can_frame_t *frame)
 {
     sent_total++;
-    return push(&txq, frame);
+    const int rc = push(&txq, frame);
+    if (rc == 0) {
+        stats.tx_frames++;
+    } else {
+        stats.tx_errors++;
+    }
+    return rc;
 }
 
 int hal_can_recv(hal_can_frame_t *frame, int64_t timeout_us)
 {
     (void)timeout_us;
-    return pop(&rxq, frame);
+    for (int guard = 0; guard < HAL_FAKE_QUEUE; ++guard) {
+        if (pop(&rxq, frame) != 1) {
+            return 0;
+        }
+        if (hal_can_filters_pass(filt, n_filt, frame->id)) {
+            stats.rx_frames++;
+            return 1;
+        }
+        stats.rx_filtered++;
+    }
+    return 0;
 }
 
+int hal_can_wait(int64_t timeout_us)
+{
+    (void)timeout_us;
+    return rxq.head != rxq.tail;
+}
 void hal_can_close(void) {}
 
 uint64_t hal_time_now_us(void) { return now_us; }
