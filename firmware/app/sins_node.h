@@ -132,13 +132,11 @@ typedef struct {
 #define NODE_CAL_FRAME SINS_CAN_CAL_ACK_CAL_ACK_COMMAND_CAL_FRAME_CHOICE
 #define NODE_CAL_NO_INDEX 255u
 /* CAL_CMD APPLY: a term out of its range (cal_index names it), a term not finite; CAL_SEL: an
- * index beyond 29 (E_REFUSED and E_UNKNOWN as CMD_ACK's) */
+ * index beyond 29 (OK, E_REFUSED and E_UNKNOWN as CMD_ACK's: test_dbc checks the tables) */
 #define NODE_E_RANGE SINS_CAN_CAL_ACK_CAL_RESULT_E_RANGE_CHOICE
 #define NODE_E_NONFINITE SINS_CAN_CAL_ACK_CAL_RESULT_E_NONFINITE_CHOICE
 #define NODE_E_INDEX SINS_CAN_CAL_ACK_CAL_RESULT_E_INDEX_CHOICE
-_Static_assert(SINS_CAN_CAL_ACK_CAL_RESULT_E_REFUSED_CHOICE == NODE_E_REFUSED
-               && SINS_CAN_CAL_ACK_CAL_RESULT_E_UNKNOWN_CHOICE == NODE_E_UNKNOWN
-               && SINS_CAN_CAL_ACK_CAL_RESULT_OK_CHOICE == NODE_OK, "CAL_ACK codes as CMD_ACK's");
+
 
 typedef struct {
     uint8_t sel;                     /* the term the next CAL_VALUE sets */

@@ -34,3 +34,25 @@ def test_resolutions_and_ranges() -> None:
     data = m.encode({"beta_x": -1.5, "beta_y": 0.25, "beta_z": 1.9, "gyro_seq": 9})
     back = m.decode(data)
     assert abs(back["beta_x"] + 1.5) < 2.0**-18 and back["gyro_seq"] == 9
+
+
+def test_calibration_frames() -> None:
+    """Issue 13: CAL_SEL/CAL_VALUE/CAL_CMD from the plant inside the node's 128..143 filter,
+    CAL_ACK from the node outside it; a binary64 value round-trips through CAL_VALUE bit for
+    bit; CAL_ACK's codes shared with CMD_ACK have CMD_ACK's values."""
+    import struct
+
+    db = cantools.database.load_file(str(DBC))
+    m = {x.name: x for x in db.messages}
+    for name in ("CAL_SEL", "CAL_VALUE", "CAL_CMD"):
+        assert 128 <= m[name].frame_id <= 143 and m[name].senders == ["PLANT"]
+    assert not 128 <= m["CAL_ACK"].frame_id <= 143 and m["CAL_ACK"].senders == ["NODE"]
+    v = -2.0496799853416867e-3
+    raw = struct.pack("<d", v)
+    bits = m["CAL_VALUE"].decode(raw, scaling=False)["cal_value_bits"]
+    assert struct.unpack("<d", int(bits).to_bytes(8, "little"))[0] == v
+    cal = {str(k): int(c) for c, k in m["CAL_ACK"].get_signal_by_name("cal_result").choices.items()}
+    cmd = {str(k): int(c) for c, k in m["CMD_ACK"].get_signal_by_name("ack_result").choices.items()}
+    for code in ("OK", "E_REFUSED", "E_UNKNOWN"):
+        assert cal[code] == cmd[code]
+    assert len(set(cal.values())) == len(cal)
