@@ -20,11 +20,11 @@ from pathlib import Path
 import cantools
 import numpy as np
 
-from . import __version__
+from . import __version__, protocol
 from .paths import repo_root
 
 ROOT = repo_root()  # the checkout (SINS_ROOT or the current directory when installed)
-DBC = ROOT / "firmware" / "proto" / "sins.dbc"
+DBC = protocol.DBC  # the checkout's, or the copy an installed wheel carries
 DEFAULT_RATE_HZ = 1000.0  # the rate the DBC's GenMsgCycleTime describes (sins_config_default)
 RATES_HZ = (50, 100, 200, 250, 500, 1000, 2000, 4000)
 DECIMATIONS = (1, 2, 5, 10, 20, 50)

@@ -26,12 +26,12 @@ import can
 import cantools
 import numpy as np
 
-from . import __version__
+from . import __version__, protocol
 from .paths import repo_root
 from .protocol import decode_signals
 
 ROOT = repo_root()  # the checkout (SINS_ROOT or the current directory when installed)
-DBC = ROOT / "firmware" / "proto" / "sins.dbc"
+DBC = protocol.DBC  # the checkout's, or the copy an installed wheel carries
 ANGLE_HEADER = "t,beta_x,beta_y,beta_z,phi_x,phi_y,phi_z"
 SOLUTION_SIGNALS = ("wx", "wy", "wz", "fx", "fy", "fz", "pitch", "yaw", "roll", "vx", "vy", "vz",
                     "x", "y", "z", "lat", "lon", "h")

@@ -16,8 +16,11 @@ import numpy as np
 from .paths import repo_root
 
 ROOT = repo_root()
-# SINS_DBC: another DBC (tests/py/proto: a changed scale, regenerated node)
-DBC = Path(os.environ.get("SINS_DBC", ROOT / "firmware" / "proto" / "sins.dbc"))
+# The checkout's DBC; an installed wheel carries it as sim/sins.dbc (a symbolic link to the one
+# file in a checkout). SINS_DBC: another DBC (tests/py/proto: a changed scale, regenerated node)
+_CHECKOUT_DBC = ROOT / "firmware" / "proto" / "sins.dbc"
+DBC = Path(os.environ.get("SINS_DBC", _CHECKOUT_DBC if _CHECKOUT_DBC.is_file()
+                          else Path(__file__).resolve().parent / "sins.dbc"))
 
 
 @lru_cache(maxsize=4)
@@ -95,9 +98,13 @@ def decode_signals(msg: cantools.database.Message, data: np.ndarray) -> dict[str
     for sig in msg.signals:
         if sig.byte_order != "little_endian" or sig.is_float:
             raise ValueError(f"{msg.name}.{sig.name}: only little-endian integers are decoded")
-        raw = ((w >> np.uint64(sig.start)) & np.uint64((1 << sig.length) - 1)).astype(np.int64)
-        if sig.is_signed:
-            raw -= (raw >> (sig.length - 1)) << sig.length
+        bits = (w >> np.uint64(sig.start)) & np.uint64((1 << sig.length) - 1)
+        if sig.length == 64:  # a whole word (CAL_VALUE): unsigned as it is, signed as two's complement
+            raw = bits.view(np.int64) if sig.is_signed else bits
+        else:
+            raw = bits.astype(np.int64)
+            if sig.is_signed:
+                raw -= (raw >> (sig.length - 1)) << sig.length
         plain = sig.scale == 1 and sig.offset == 0
         out[sig.name] = raw if plain else raw * sig.scale + sig.offset
     if w.size:
