@@ -36,6 +36,10 @@ typedef enum {
                                           * SINS_ST_INPUT_REJECTED, extrapolated like any rejected
                                           * sample) and the sample solved again; still implausible,
                                           * the last good rate and force are held (SINS_ST_OMEGA_HELD) */
+#define SINS_ST_ALIGNING       (1u << 10) /* self-alignment at rest in progress (issue 14, docs/
+                                          * alignment.md): the attitude is not yet the aligned one.
+                                          * Bit 10, not 9 (SINS_ST_IMPLAUSIBLE); not in NAV_STATUS's
+                                          * 10-bit sins_status: the node's nav_mode ALIGNING */
 
 /* Counters over the whole run (never reset by the core except by sins_init); 32 bits, they wrap
  * modulo 2^32 (the sample index itself is 64 bits: sins_solution_t.k). */

@@ -4,11 +4,13 @@
  * A value that does not fit its format makes replay_core_init return SINS_E_CONFIG.
  */
 #include <math.h>
+#include <stddef.h>
 
 #include "replay_core.h"
 #include "sins_q.h"
 
 static sins_q_state_t st;
+static sins_q_solution_t last_qs; /* the last solution, for replay_core_align_apply */
 
 const char *replay_core_name(void) { return "fixed point (sins_q)"; }
 
@@ -117,6 +119,7 @@ int replay_core_step(const sins_sample_t *in, sins_solution_t *out)
     sins_q_solution_t qs;
     const int rc = sins_q_step(&st, &q, &qs);
     if (rc == 1) {
+        last_qs = qs;
         to_real(&qs, out);
     }
     return rc;
@@ -127,7 +130,26 @@ int replay_core_finish(sins_solution_t *out)
     sins_q_solution_t qs;
     const int rc = sins_q_finish(&st, &qs);
     if (rc == 1) {
+        last_qs = qs;
         to_real(&qs, out);
     }
     return rc;
+}
+
+int replay_core_align_apply(const sins_align_result_t *res, sins_solution_t *out)
+{
+    if (res == NULL || out == NULL || res->status != SINS_ALIGN_OK || last_qs.k != out->k) {
+        return SINS_E_ARG;
+    }
+    double qd[4];
+    int32_t q[4];
+    int ok = 1;
+    sins_align_quat_from_M(&res->M_end, qd);
+    for (int i = 0; i < 4; ++i) {
+        q[i] = q32(qd[i], SINS_Q_UNIT_FRAC, &ok);
+    }
+    last_qs.status = out->status;
+    const int rc = sins_q_align_apply(&st, q, &last_qs);
+    to_real(&last_qs, out);
+    return ok ? rc : SINS_E_CONFIG;
 }

@@ -16,6 +16,7 @@
 #include "replay_core.h"
 #include "replay_csv.h"
 #include "sins.h"
+#include "sins_align.h"
 
 #ifndef SINS_VERSION
 #define SINS_VERSION "unknown"
@@ -26,6 +27,7 @@
 #define DEG2RAD (3.14159265358979323846 / 180.0)
 #define EXIT_BAD_OPTION 1
 #define EXIT_BAD_INPUT 2
+#define EXIT_ALIGN_UNCERTAIN 3
 #define MAX_SETTINGS 128
 #define TIME_TOL_DEFAULT 0.01
 
@@ -66,6 +68,7 @@ static void usage(FILE *f)
         "    64 accelerometer stuck in friction      128 navigation update non-finite, held\n"
         "    256 clamped to its format (fixed point) 512 implausible rate, force or step: the\n"
         "                                                sample rejected (16) or the rate held (4)\n"
+        "    1024 aligning (--align; bit 10, as 512 is 'implausible')\n"
         "  The dynamic model's central differences need the next sample, so the core runs one\n"
         "  sample behind the input (the last row uses one-sided differences).\n"
         "\n",
@@ -96,14 +99,29 @@ static void usage(FILE *f)
         "  --decimate N                    write every N-th row (default 1)\n"
         "  --full-precision                every number with 17 significant digits\n"
         "  --angles-rad                    the angle options above are in radians\n"
+        "  --align SECONDS                 self-alignment at rest over the first SECONDS (0 < S <= %d,\n"
+        "                                  at least 200 samples; docs/alignment.md): levelling from\n"
+        "                                  the plumb line, gyrocompassing from the Earth rate at the\n"
+        "                                  launch point and azimuth (--lat --lon --alt --azimuth; needs\n"
+        "                                  --earth-rotation on); rows in the window carry status 1024,\n"
+        "                                  from the window's last row on the aligned attitude (at rest:\n"
+        "                                  velocity and position 0). The result goes to stderr as one\n"
+        "                                  line 'align: ok|uncertain|refused ...' with the level and\n"
+        "                                  heading (about the local vertical, deg) and their 1-sigma\n"
+        "                                  uncertainties; 'uncertain' when the azimuth is not resolved\n"
+        "                                  (1-sigma > 5 deg; no navigation unless --align-yaw)\n"
+        "  --align-yaw DEG                 with --align: the heading of body X about the local vertical\n"
+        "                                  is given (from XC's horizontal projection towards ZC's): only\n"
+        "                                  level\n"
         "  -h, --help                      this text\n"
         "  -V, --version                   the version and the arithmetic\n"
         "\n"
         "Exit status: 0 ok; 1 bad option, option value, --params file or file that cannot be\n"
         "opened (the option or file line named); 2 malformed input, no samples included (reported\n"
         "on stderr with its line, column and cause, after every row already computed has been\n"
-        "written).\n",
-        TIME_TOL_DEFAULT);
+        "written), or --align refused: not at rest (acceleration, rotation, rate), bad input or\n"
+        "geometry; 3 --align could not resolve the azimuth ('uncertain') without --align-yaw.\n",
+        TIME_TOL_DEFAULT, SINS_ALIGN_MAX_S);
 }
 
 /* ---- Settings: real-valued options and --params entries, checked by the core one by one ---- */
@@ -129,6 +147,9 @@ typedef struct {
     double rate_hz;     /* 0: estimate from t */
     double time_scale;  /* 0: the header's unit, else seconds per unit of t */
     double time_tol;
+    double align_s;     /* --align: window, s (0: no alignment) */
+    int have_align_yaw; /* --align-yaw given */
+    double align_yaw;   /* as given (deg unless --angles-rad) */
 } options_t;
 
 static void apply_setting(sins_config_t *c, const setting_t *s, int rad)
@@ -288,7 +309,7 @@ static int check_config(const options_t *o)
 enum {
     OPT_MODEL = 256, OPT_GRAVITY, OPT_EARTH_ROTATION, OPT_LAT, OPT_LON, OPT_ALT, OPT_AZIMUTH,
     OPT_PITCH, OPT_YAW, OPT_ROLL, OPT_VEL, OPT_PARAMS, OPT_DECIMATE, OPT_FULL, OPT_ANGLES_RAD,
-    OPT_RATE, OPT_TIME_SCALE, OPT_TIME_TOL
+    OPT_RATE, OPT_TIME_SCALE, OPT_TIME_TOL, OPT_ALIGN, OPT_ALIGN_YAW
 };
 
 static const struct option LONG_OPTS[] = {
@@ -310,6 +331,8 @@ static const struct option LONG_OPTS[] = {
     {"rate", required_argument, NULL, OPT_RATE},
     {"time-scale", required_argument, NULL, OPT_TIME_SCALE},
     {"time-tolerance", required_argument, NULL, OPT_TIME_TOL},
+    {"align", required_argument, NULL, OPT_ALIGN},
+    {"align-yaw", required_argument, NULL, OPT_ALIGN_YAW},
     {"help", no_argument, NULL, 'h'},
     {"version", no_argument, NULL, 'V'},
     {NULL, 0, NULL, 0},
@@ -468,6 +491,22 @@ static int parse_options(int argc, char **argv, options_t *o)
             }
             o->time_tol = v;
             break;
+        case OPT_ALIGN:
+            if (!replay_parse_double(optarg, &v) || !(v > 0.0) || v > (double)SINS_ALIGN_MAX_S) {
+                fprintf(stderr, "%s: --align '%s': needs a window in seconds, 0 < S <= %d\n", prog,
+                        optarg, SINS_ALIGN_MAX_S);
+                return 0;
+            }
+            o->align_s = v;
+            break;
+        case OPT_ALIGN_YAW:
+            if (!replay_parse_double(optarg, &v)) {
+                fprintf(stderr, "%s: --align-yaw '%s': needs a finite angle\n", prog, optarg);
+                return 0;
+            }
+            o->have_align_yaw = 1;
+            o->align_yaw = v;
+            break;
         default: /* getopt_long printed the cause */
             fprintf(stderr, "%s: see --help\n", prog);
             return 0;
@@ -482,6 +521,10 @@ static int parse_options(int argc, char **argv, options_t *o)
     if (optind < argc) {
         fprintf(stderr, "%s: unexpected argument '%s' (INPUT and OUTPUT given already)\n", prog,
                 argv[optind]);
+        return 0;
+    }
+    if (o->have_align_yaw && !(o->align_s > 0.0)) {
+        fprintf(stderr, "%s: --align-yaw needs --align SECONDS\n", prog);
         return 0;
     }
     if (o->params_path != NULL && !load_params(o->params_path, o)) {
@@ -599,12 +642,89 @@ static void report(const input_t *in, long line, const char *fmt, ...)
 
 /* ---- The run ---------------------------------------------------------------------------------- */
 
+/* --align: the alignment over the first rows (docs/alignment.md) */
+typedef struct {
+    int on;               /* aligning or aligned */
+    uint64_t k_end;       /* sample index of the window's last row */
+    int done;             /* the window is complete and the result known */
+    int stop;             /* refused, or uncertain without --align-yaw: no navigation */
+    sins_align_result_t res;
+} align_run_t;
+
+static sins_align_t align_state; /* tens of kB: static, not on the stack */
+
+#define RAD2DEG (180.0 / 3.14159265358979323846)
+
+/* The one-line report (sim/align.py AlignResult.line()). */
+static void align_report(const sins_align_result_t *r)
+{
+    if (r->status == SINS_ALIGN_REFUSED) {
+        const char *why = "";
+        switch (r->reason) {
+        case SINS_ALIGN_R_BAD_INPUT:
+            why = "bad input: a missing or non-finite sample in the window, or too few samples";
+            break;
+        case SINS_ALIGN_R_ACCELERATION:
+            why = "not at rest: the specific force moved or is not the plumb line's";
+            break;
+        case SINS_ALIGN_R_ROTATION:
+            why = "not at rest: the body turned against the Earth";
+            break;
+        case SINS_ALIGN_R_RATE:
+            why = "not at rest: the turn rate against the Earth is beyond the Earth rate's";
+            break;
+        case SINS_ALIGN_R_GEOMETRY:
+            why = "an external heading needs a finite heading and body X off the vertical";
+            break;
+        case SINS_ALIGN_R_NONE:
+            break;
+        }
+        fprintf(stderr, "align: refused (%s): %s (value %.4g, limit %.4g, SI units)\n",
+                sins_align_reason_name(r->reason), why, r->value, r->limit);
+        return;
+    }
+    char head[128];
+    if (r->external_heading) {
+        snprintf(head, sizeof head, "heading %.3f deg (external)", r->heading_rad * RAD2DEG);
+    } else if (r->status == SINS_ALIGN_OK) {
+        snprintf(head, sizeof head, "heading %.3f +- %.3f deg", r->heading_rad * RAD2DEG,
+                 r->sigma_azimuth_rad * RAD2DEG);
+    } else {
+        snprintf(head, sizeof head, "heading uncertain (1-sigma %.1f deg > 5.0)",
+                 r->sigma_azimuth_rad * RAD2DEG);
+    }
+    fprintf(stderr, "align: %s T=%g s; level pitch %.5f roll %.5f +- %.2e deg; %s",
+            r->status == SINS_ALIGN_OK ? "ok" : "uncertain", r->window_s,
+            r->level_pitch_rad * RAD2DEG, r->level_roll_rad * RAD2DEG,
+            r->sigma_level_rad * RAD2DEG, head);
+    if (r->status == SINS_ALIGN_OK) {
+        fprintf(stderr, "; pitch %.4f yaw %.4f roll %.4f deg", r->pitch_rad * RAD2DEG,
+                r->yaw_rad * RAD2DEG, r->roll_rad * RAD2DEG);
+    }
+    fputc('\n', stderr);
+}
+
 typedef struct {
     writer_t w;
     sins_solution_t sol;
     long k;            /* rows stepped */
     double t_pending;  /* t of the row the next solution describes */
+    align_run_t al;
 } run_t;
+
+/* The solution of sample sol.k under --align: ALIGNING in the window, the aligned attitude from
+ * its last row on. */
+static void align_mark(run_t *r)
+{
+    if (!r->al.on) {
+        return;
+    }
+    if (r->sol.k < r->al.k_end) {
+        r->sol.status |= SINS_ST_ALIGNING;
+    } else if (r->sol.k == r->al.k_end && r->al.done && r->al.res.status == SINS_ALIGN_OK) {
+        (void)replay_core_align_apply(&r->al.res, &r->sol);
+    }
+}
 
 static void feed(run_t *r, const double v[REPLAY_NCOL], int missing)
 {
@@ -615,8 +735,15 @@ static void feed(run_t *r, const double v[REPLAY_NCOL], int missing)
         smp.phi_rad[j] = (sins_real_t)v[4 + j];
     }
     smp.missing = missing;
+    if (r->al.on && !r->al.done && sins_align_push(&align_state, &smp) == 1) {
+        sins_align_finish(&align_state, &r->al.res);
+        r->al.done = 1;
+        align_report(&r->al.res);
+        r->al.stop = (r->al.res.status != SINS_ALIGN_OK);
+    }
     const int got = replay_core_step(&smp, &r->sol);
     if (r->k > 0 && got == 1) {
+        align_mark(r);
         write_row(&r->w, r->t_pending, &r->sol);
     }
     r->t_pending = v[0];
@@ -744,10 +871,25 @@ int main(int argc, char **argv)
         return EXIT_BAD_INPUT;
     }
 
+    if (o.align_s > 0.0) {
+        const double yaw = o.align_yaw * (o.rad ? 1.0 : DEG2RAD);
+        if (!o.cfg.earth_rotation) {
+            fprintf(stderr, "%s: --align needs --earth-rotation on (it finds the Earth rate)\n",
+                    prog);
+            return EXIT_BAD_OPTION;
+        }
+        if (sins_align_init(&align_state, &o.cfg, o.align_s, o.have_align_yaw, yaw) != SINS_OK) {
+            fprintf(stderr, "align: refused (bad_input): --align %g s at %.6g Hz is fewer than "
+                    "%u samples\n", o.align_s, 1.0 / dt, SINS_ALIGN_MIN_SAMPLES);
+            return EXIT_BAD_INPUT;
+        }
+        run.al.on = 1;
+        run.al.k_end = sins_align_window_samples(&align_state) - 1u;
+    }
     const double t0 = win_t[0];
     int bad_slot = 0;
     double bad_t = 0.0;
-    for (int i = 0; i < nwin && !bad_slot; ++i) {
+    for (int i = 0; i < nwin && !bad_slot && !run.al.stop; ++i) {
         if (!replay_time_on_slot(t0, dt, i, win_t[i], o.time_tol)) {
             bad_slot = 1;
             err = 1;
@@ -757,7 +899,7 @@ int main(int argc, char **argv)
         }
         feed(&run, win_v[i], win_missing[i]);
     }
-    while (!err && nwin == REPLAY_RATE_WINDOW) { /* the rest, streamed */
+    while (!err && !run.al.stop && nwin == REPLAY_RATE_WINDOW) { /* the rest, streamed */
         r = next_row(&in, line, v, &missing);
         if (r == ROW_EOF) {
             break;
@@ -776,7 +918,14 @@ int main(int argc, char **argv)
         }
         feed(&run, v, missing);
     }
-    if (run.k > 0 && replay_core_finish(&run.sol) == 1) {
+    if (run.al.on && !run.al.done && !err) { /* the input ended inside the window */
+        fprintf(stderr, "align: refused (bad_input): the input ended after %ld rows, the "
+                "--align window needs %u\n", run.k, sins_align_window_samples(&align_state));
+        run.al.stop = 1;
+        run.al.res.status = SINS_ALIGN_REFUSED;
+    }
+    if (run.k > 0 && !run.al.stop && replay_core_finish(&run.sol) == 1) {
+        align_mark(&run);
         write_row(&run.w, run.t_pending, &run.sol);
     }
     int rc = 0;
@@ -797,6 +946,9 @@ int main(int argc, char **argv)
             report(&in, err_line, "%s", in.msg);
         }
         rc = EXIT_BAD_INPUT;
+    }
+    if (rc == 0 && run.al.stop) {
+        rc = (run.al.res.status == SINS_ALIGN_UNCERTAIN) ? EXIT_ALIGN_UNCERTAIN : EXIT_BAD_INPUT;
     }
     if (run.w.out != stdout) {
         fclose(run.w.out);

@@ -1054,3 +1054,33 @@ int sins_q_test_set_sample_count(sins_q_state_t *st, uint64_t n_in)
     st->n_in = n_in;
     return SINS_OK;
 }
+
+/* ---- Alignment hook (issue 14, docs/alignment.md) ------------------------------------------- */
+
+int sins_q_align_apply(sins_q_state_t *st, const int32_t q_body2launch[4], sins_q_solution_t *out)
+{
+    if (st == NULL || q_body2launch == NULL || out == NULL) {
+        return SINS_E_ARG;
+    }
+    int sat = 0;
+    for (int i = 0; i < 4; ++i) {
+        st->q_body2launch[i].v = q_body2launch[i];
+        st->q_body2launch[i].rem = 0u;
+    }
+    quat_to_dcm(st->C_body2launch, q_body2launch, &sat);
+    for (int j = 0; j < 3; ++j) {
+        st->V_launch_mps[j].v = 0;
+        st->V_launch_mps[j].rem = 0u;
+        st->R_launch_m[j].v = 0;
+        st->R_launch_m[j].rem = 0u;
+        out->V_launch_mps[j] = 0;
+        out->R_launch_m[j] = 0;
+    }
+    euler_from_C((const int32_t (*)[3])st->C_body2launch, &out->pitch_rad, &out->yaw_rad,
+                 &out->roll_rad);
+    geocentric(st, &out->lat_rad, &out->lon_rad, &out->h_m, &sat);
+    if (sat) {
+        out->status |= SINS_ST_SATURATED;
+    }
+    return SINS_OK;
+}

@@ -175,6 +175,12 @@ int sins_q_step(sins_q_state_t *st, const sins_q_sample_t *in, sins_q_solution_t
 /* As sins_finish(). */
 int sins_q_finish(sins_q_state_t *st, sins_q_solution_t *out);
 
+/* Alignment (issue 14): starts navigation at the solution *out from the attitude q_body2launch
+ * (w, x, y, z, SINS_Q_UNIT_FRAC, unit), velocity and position zero; *out is rewritten to carry
+ * them. The alignment itself runs at the tool's or node's boundary (sins_align.h, in double).
+ * Returns SINS_OK or SINS_E_ARG. Cost: one DCM, the Euler angles and the geodetic position. */
+int sins_q_align_apply(sins_q_state_t *st, const int32_t q_body2launch[4], sins_q_solution_t *out);
+
 /* TEST HOOK, for tests only: as sins_test_set_sample_count() (sins.h). */
 int sins_q_test_set_sample_count(sins_q_state_t *st, uint64_t n_in);
 
