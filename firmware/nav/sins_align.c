@@ -170,7 +170,7 @@ int sins_align_init(sins_align_t *al, const sins_config_t *cfg, double window_s,
     }
     memset(al, 0, sizeof *al);
     const double dt = (double)cfg->dt_s;
-    const double nd = floor(window_s / dt + 1e-6) + 1.0;
+    const double nd = floor(window_s / dt + 1e-3) + 1.0;
     if (nd < (double)SINS_ALIGN_MIN_SAMPLES) {
         return SINS_E_CONFIG;
     }
