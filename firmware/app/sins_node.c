@@ -157,6 +157,57 @@ static void send_solution(sins_node_t *n, const sins_solution_t *s, uint32_t nod
 
 static node_slot_t *slot_of(sins_node_t *n, uint32_t k) { return &n->slot[k % NODE_SLOTS]; }
 
+/* ALIGNING: the window's solutions carry SINS_ST_ALIGNING; its last one starts navigation from
+ * the aligned attitude (as sins_replay --align, bit for bit). */
+static void align_mark(sins_node_t *n, sins_solution_t *sol)
+{
+    if (n->mode != NODE_ALIGNING) {
+        return;
+    }
+    if (sol->k < n->align_k_end) {
+        sol->status |= SINS_ST_ALIGNING;
+    } else if (n->align_done && n->align_res.status == SINS_ALIGN_OK) {
+        (void)sins_align_apply(&n->nav, &n->align_res, sol);
+        n->mode = NODE_NAVIGATING;
+    }
+}
+
+/* ALIGN_ATT, ALIGN_YAW_HEAD (ok only) and ALIGN_RESULT; a refusal, or `uncertain` without an
+ * external heading, ends the run (STANDBY). */
+static void send_align_result(sins_node_t *n)
+{
+    const sins_align_result_t *r = &n->align_res;
+    int sat = 0;
+    uint8_t d[8];
+    memset(d, 0, sizeof d);
+    const int ok = (r->status == SINS_ALIGN_OK), unc = (r->status == SINS_ALIGN_UNCERTAIN);
+    const struct sins_can_align_att_t at = {
+        Q32(ok ? r->pitch_rad : (unc ? r->level_pitch_rad : 0.0), 2e-9),
+        Q32(ok ? r->roll_rad : (unc ? r->level_roll_rad : 0.0), 2e-9)};
+    (void)sins_can_align_att_pack(d, &at, 8);
+    send(n, SINS_CAN_ALIGN_ATT_FRAME_ID, d);
+    if (ok) {
+        const struct sins_can_align_yaw_head_t yh = {Q32(r->yaw_rad, 2e-9),
+                                                     Q32(r->heading_rad, 2e-9)};
+        (void)sins_can_align_yaw_head_pack(d, &yh, 8);
+        send(n, SINS_CAN_ALIGN_YAW_HEAD_FRAME_ID, d);
+    }
+    const double sig_az = r->sigma_azimuth_rad < 0.0 ? 6.5535 : r->sigma_azimuth_rad;
+    const struct sins_can_align_result_t res = {
+        (uint8_t)r->status, (uint8_t)r->reason, (uint8_t)(r->external_heading ? 1 : 0),
+        (uint8_t)(r->still ? 1 : 0),
+        (uint16_t)q_round(r->status == SINS_ALIGN_REFUSED ? 0.0 : r->sigma_level_rad, 1e-8, 0,
+                          65535, &sat),
+        (uint16_t)q_round(r->status == SINS_ALIGN_REFUSED ? 0.0 : sig_az, 1e-4, 0, 65535, &sat),
+        (uint16_t)q_round(r->window_s, 1e-2, 0, 65535, &sat)};
+    memset(d, 0, sizeof d);
+    (void)sins_can_align_result_pack(d, &res, 8);
+    send(n, SINS_CAN_ALIGN_RESULT_FRAME_ID, d);
+    if (!ok) {
+        n->mode = NODE_STANDBY;
+    }
+}
+
 /* Steps the core with sample k_next (or a missing sample) and frees its slot. */
 static void step(sins_node_t *n, int missing)
 {
@@ -181,6 +232,13 @@ static void step(sins_node_t *n, int missing)
         flags |= NODE_FLAG_OVERRUN;
         n->overrun_this_step = 0u;
     }
+    int align_end = 0;
+    if (n->mode == NODE_ALIGNING && !n->align_done
+        && sins_align_push(&n->align, &smp) == 1) {
+        sins_align_finish(&n->align, &n->align_res);
+        n->align_done = 1;
+        align_end = 1;
+    }
     const uint32_t rejected_before = n->nav.counters.input_rejected;
     sins_solution_t sol;
     const int rc = sins_step(&n->nav, &smp, &sol);
@@ -193,12 +251,16 @@ static void step(sins_node_t *n, int missing)
         if (sol.status & SINS_ST_SAMPLE_MISSING) {
             flags |= NODE_FLAG_MISSING;
         }
+        align_mark(n, &sol);
         if (sol.k % n->decimate == 0u) {
             send_solution(n, &sol, flags);
         }
         if (n->c.solutions % HEALTH_EVERY == 0u) {
             node_send_health(n);
         }
+    }
+    if (align_end) {
+        send_align_result(n);
     }
 }
 
@@ -405,7 +467,7 @@ static void on_sensor(sins_node_t *n, const hal_can_frame_t *f, uint64_t t_us)
 
 uint64_t node_on_tick(sins_node_t *n, uint64_t t_caller_us)
 {
-    if (n->mode != NODE_NAVIGATING || !n->realtime || !n->ticking) {
+    if ((n->mode != NODE_NAVIGATING && n->mode != NODE_ALIGNING) || !n->realtime || !n->ticking) {
         return UINT64_MAX;
     }
     const uint64_t t_us = t_caller_us + NODE_T_BIAS_US; /* internal time */
@@ -467,6 +529,14 @@ static void staged_frame(sins_node_t *n, const hal_can_frame_t *f)
         c->vel_launch_mps[1] = (sins_real_t)((double)m.init_vy * 1e-4);
         break;
     }
+    case SINS_CAN_ALIGN_OPT_FRAME_ID: {
+        struct sins_can_align_opt_t m;
+        (void)sins_can_align_opt_unpack(&m, f->data, 8);
+        n->staged_align.seconds = (double)m.align_seconds * 0.01;
+        n->staged_align.heading_rad = (double)m.align_heading * 2e-9;
+        n->staged_align.heading_given = m.align_heading_given ? 1 : 0;
+        break;
+    }
     default: { /* SINS_CAN_INIT_VZ_FRAME_ID */
         struct sins_can_init_vz_t m;
         (void)sins_can_init_vz_unpack(&m, f->data, 8);
@@ -521,20 +591,39 @@ static void on_command(sins_node_t *n, const hal_can_frame_t *f)
         } else if (n->mode == NODE_STANDBY) {
             restart_nav(n);
             n->mode = NODE_NAVIGATING;
+        } else if (n->mode == NODE_ALIGNING) { /* no result: on from the INIT attitude */
+            n->mode = NODE_NAVIGATING;
+        }
+        break;
+    case NODE_CMD_ALIGN:
+        if (!n->configured) {
+            result = NODE_E_NOT_READY;
+        } else if (n->mode != NODE_STANDBY) {
+            result = NODE_E_REFUSED;
+        } else if (!n->applied.earth_rotation
+                   || sins_align_init(&n->align, &n->applied, n->applied_align.seconds,
+                                      n->applied_align.heading_given,
+                                      n->applied_align.heading_rad) != SINS_OK) {
+            result = NODE_E_CONFIG;
+        } else {
+            restart_nav(n);
+            n->align_k_end = sins_align_window_samples(&n->align) - 1u;
+            n->align_done = 0;
+            n->mode = NODE_ALIGNING;
         }
         break;
     case NODE_CMD_STOP:
         n->mode = NODE_STANDBY;
         break;
     case NODE_CMD_RESET:
-        if (n->mode == NODE_NAVIGATING) {
+        if (n->mode != NODE_STANDBY) {
             result = NODE_E_REFUSED;
         } else {
             restart_nav(n);
         }
         break;
     case NODE_CMD_INIT_APPLY:
-        if (n->mode == NODE_NAVIGATING) {
+        if (n->mode != NODE_STANDBY) {
             result = NODE_E_REFUSED;
         } else {
             const double rate = (n->staged.dt_s > SINS_R(0.0)) ? 1.0 / (double)n->staged.dt_s : 0.0;
@@ -544,6 +633,7 @@ static void on_command(sins_node_t *n, const hal_can_frame_t *f)
                 result = NODE_E_BUS_LOAD;
             } else {
                 n->applied = n->staged;
+                n->applied_align = n->staged_align;
                 n->realtime = n->staged_timing.realtime;
                 n->decimate = n->staged_timing.decimate;
                 n->rate_hz = (uint32_t)(rate + 0.5); /* 50 .. 4000: checked above */
@@ -579,6 +669,7 @@ void node_on_frame(sins_node_t *n, const hal_can_frame_t *f, uint64_t t_us)
     case SINS_CAN_INIT_OPT_FRAME_ID:
     case SINS_CAN_INIT_VXY_FRAME_ID:
     case SINS_CAN_INIT_VZ_FRAME_ID:
+    case SINS_CAN_ALIGN_OPT_FRAME_ID:
         break;
     default:
         n->c.unknown++;
@@ -591,10 +682,10 @@ void node_on_frame(sins_node_t *n, const hal_can_frame_t *f, uint64_t t_us)
     if (f->id == SINS_CAN_CMD_FRAME_ID) {
         on_command(n, f);
     } else if (f->id == SINS_CAN_SENSOR_GYRO_FRAME_ID || f->id == SINS_CAN_SENSOR_ACCEL_FRAME_ID) {
-        if (n->mode == NODE_NAVIGATING) {
+        if (n->mode == NODE_NAVIGATING || n->mode == NODE_ALIGNING) {
             on_sensor(n, f, t_us + NODE_T_BIAS_US); /* internal time, see NODE_T_BIAS_US */
         }
-    } else if (n->mode == NODE_NAVIGATING) { /* INIT_* would re-initialise: refused */
+    } else if (n->mode != NODE_STANDBY) { /* INIT_* would re-initialise: refused */
         n->c.refused++;
         ack(n, NODE_CMD_INIT_FRAME, NODE_E_REFUSED);
     } else {

@@ -11,14 +11,22 @@
 
 #include "hal_can.h"
 #include "sins.h"
+#include "sins_align.h"
 
-typedef enum { NODE_STANDBY = 0, NODE_NAVIGATING = 1 } node_mode_t;
+/* ALIGNING (issue 14, docs/alignment.md): CMD ALIGN from STANDBY; the node steps and sends its
+ * solutions as in NAVIGATING (nav_mode ALIGNING: the core's SINS_ST_ALIGNING bit 10 is not on
+ * the wire) and aligns over the ALIGN_OPT window; the window's last solution starts navigation
+ * from the aligned attitude (NAVIGATING). START while ALIGNING ends the alignment without a
+ * result: navigation goes on from the INIT attitude. A refusal, or `uncertain` without an
+ * external heading, returns to STANDBY after the ALIGN_* result frames. */
+typedef enum { NODE_STANDBY = 0, NODE_NAVIGATING = 1, NODE_ALIGNING = 2 } node_mode_t;
 
 /* Command codes of the CMD frame and results of CMD_ACK. */
 #define NODE_CMD_START 1u
 #define NODE_CMD_STOP 2u
 #define NODE_CMD_RESET 3u
 #define NODE_CMD_INIT_APPLY 4u
+#define NODE_CMD_ALIGN 5u      /* STANDBY -> ALIGNING (after INIT_APPLY with a window) */
 #define NODE_CMD_INIT_FRAME 16u /* in CMD_ACK only: an INIT_* frame was refused */
 #define NODE_OK 0
 #define NODE_E_CONFIG (-1)  /* INIT_APPLY: a value out of range (lat, rate, model, ...) */
@@ -102,6 +110,13 @@ typedef struct {
     sins_real_t phi[3];
 } node_slot_t;
 
+/* ALIGN_OPT: staged, applied with INIT_APPLY. */
+typedef struct {
+    double seconds;          /* 0: no alignment configured (ALIGN answers E_CONFIG) */
+    int heading_given;
+    double heading_rad;
+} node_align_opt_t;
+
 /* How the node runs a configuration (INIT_OPT): staged with the core's, applied with it. */
 typedef struct {
     int realtime;            /* 0 lockstep: step when a sample is complete; 1 on the tick */
@@ -118,6 +133,11 @@ typedef struct {
     sins_config_t staged;    /* built from INIT_* frames */
     sins_config_t applied;
     sins_state_t nav;
+    node_align_opt_t staged_align, applied_align;
+    sins_align_t align;      /* the alignment in progress (ALIGNING) */
+    sins_align_result_t align_res;
+    uint64_t align_k_end;    /* the sample index of the window's last sample */
+    int align_done;          /* the window is complete, align_res holds the result */
     uint32_t k_next;         /* index of the sample to step next */
     node_slot_t slot[NODE_SLOTS];  /* samples k_next .. k_next + NODE_SLOTS - 1, by index mod */
     uint8_t past_have[NODE_PAST];  /* frames received of the last stepped samples, by index mod */

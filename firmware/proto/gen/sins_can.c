@@ -718,6 +718,95 @@ bool sins_can_init_vz_init_vz_is_in_phys_range(double value)
     return ((value >= -214748.3648) && (value <= 214748.3647));
 }
 
+int sins_can_align_opt_pack(
+    uint8_t *dst_p,
+    const struct sins_can_align_opt_t *src_p,
+    size_t size)
+{
+    uint32_t align_heading;
+
+    if (size < 8u) {
+        return (-EINVAL);
+    }
+
+    memset(&dst_p[0], 0, 8);
+
+    dst_p[0] |= pack_left_shift_u16(src_p->align_seconds, 0u, 0xffu);
+    dst_p[1] |= pack_right_shift_u16(src_p->align_seconds, 8u, 0xffu);
+    align_heading = (uint32_t)src_p->align_heading;
+    dst_p[2] |= pack_left_shift_u32(align_heading, 0u, 0xffu);
+    dst_p[3] |= pack_right_shift_u32(align_heading, 8u, 0xffu);
+    dst_p[4] |= pack_right_shift_u32(align_heading, 16u, 0xffu);
+    dst_p[5] |= pack_right_shift_u32(align_heading, 24u, 0xffu);
+    dst_p[6] |= pack_left_shift_u8(src_p->align_heading_given, 0u, 0x01u);
+
+    return (8);
+}
+
+int sins_can_align_opt_unpack(
+    struct sins_can_align_opt_t *dst_p,
+    const uint8_t *src_p,
+    size_t size)
+{
+    uint32_t align_heading;
+
+    if (size < 8u) {
+        return (-EINVAL);
+    }
+
+    dst_p->align_seconds = unpack_right_shift_u16(src_p[0], 0u, 0xffu);
+    dst_p->align_seconds |= unpack_left_shift_u16(src_p[1], 8u, 0xffu);
+    align_heading = unpack_right_shift_u32(src_p[2], 0u, 0xffu);
+    align_heading |= unpack_left_shift_u32(src_p[3], 8u, 0xffu);
+    align_heading |= unpack_left_shift_u32(src_p[4], 16u, 0xffu);
+    align_heading |= unpack_left_shift_u32(src_p[5], 24u, 0xffu);
+    dst_p->align_heading = (int32_t)align_heading;
+    dst_p->align_heading_given = unpack_right_shift_u8(src_p[6], 0u, 0x01u);
+
+    return (0);
+}
+
+int sins_can_align_opt_init(struct sins_can_align_opt_t *msg_p)
+{
+    if (msg_p == NULL) return -1;
+
+    memset(msg_p, 0, sizeof(struct sins_can_align_opt_t));
+
+    return 0;
+}
+
+bool sins_can_align_opt_align_seconds_is_in_range(uint16_t value)
+{
+    return (value <= 30000u);
+}
+
+bool sins_can_align_opt_align_seconds_is_in_phys_range(double value)
+{
+    return ((value >= 0.0) && (value <= 300.0));
+}
+
+bool sins_can_align_opt_align_heading_is_in_range(int32_t value)
+{
+    (void)value;
+
+    return (true);
+}
+
+bool sins_can_align_opt_align_heading_is_in_phys_range(double value)
+{
+    return ((value >= -4.294967296) && (value <= 4.294967294));
+}
+
+bool sins_can_align_opt_align_heading_given_is_in_range(uint8_t value)
+{
+    return (value <= 1u);
+}
+
+bool sins_can_align_opt_align_heading_given_is_in_phys_range(double value)
+{
+    return ((value >= 0.0) && (value <= 1.0));
+}
+
 int sins_can_cmd_ack_pack(
     uint8_t *dst_p,
     const struct sins_can_cmd_ack_t *src_p,
@@ -801,12 +890,12 @@ bool sins_can_cmd_ack_ack_result_is_in_phys_range(double value)
 
 bool sins_can_cmd_ack_ack_mode_is_in_range(uint8_t value)
 {
-    return (value <= 1u);
+    return (value <= 2u);
 }
 
 bool sins_can_cmd_ack_ack_mode_is_in_phys_range(double value)
 {
-    return ((value >= 0.0) && (value <= 1.0));
+    return ((value >= 0.0) && (value <= 2.0));
 }
 
 bool sins_can_cmd_ack_ack_refused_is_in_range(uint32_t value)
@@ -1973,6 +2062,311 @@ bool sins_can_nav_status_missing_count_is_in_range(uint16_t value)
 bool sins_can_nav_status_missing_count_is_in_phys_range(double value)
 {
     return ((value >= 0.0) && (value <= 65535.0));
+}
+
+int sins_can_align_att_pack(
+    uint8_t *dst_p,
+    const struct sins_can_align_att_t *src_p,
+    size_t size)
+{
+    uint32_t align_pitch;
+    uint32_t align_roll;
+
+    if (size < 8u) {
+        return (-EINVAL);
+    }
+
+    memset(&dst_p[0], 0, 8);
+
+    align_pitch = (uint32_t)src_p->align_pitch;
+    dst_p[0] |= pack_left_shift_u32(align_pitch, 0u, 0xffu);
+    dst_p[1] |= pack_right_shift_u32(align_pitch, 8u, 0xffu);
+    dst_p[2] |= pack_right_shift_u32(align_pitch, 16u, 0xffu);
+    dst_p[3] |= pack_right_shift_u32(align_pitch, 24u, 0xffu);
+    align_roll = (uint32_t)src_p->align_roll;
+    dst_p[4] |= pack_left_shift_u32(align_roll, 0u, 0xffu);
+    dst_p[5] |= pack_right_shift_u32(align_roll, 8u, 0xffu);
+    dst_p[6] |= pack_right_shift_u32(align_roll, 16u, 0xffu);
+    dst_p[7] |= pack_right_shift_u32(align_roll, 24u, 0xffu);
+
+    return (8);
+}
+
+int sins_can_align_att_unpack(
+    struct sins_can_align_att_t *dst_p,
+    const uint8_t *src_p,
+    size_t size)
+{
+    uint32_t align_pitch;
+    uint32_t align_roll;
+
+    if (size < 8u) {
+        return (-EINVAL);
+    }
+
+    align_pitch = unpack_right_shift_u32(src_p[0], 0u, 0xffu);
+    align_pitch |= unpack_left_shift_u32(src_p[1], 8u, 0xffu);
+    align_pitch |= unpack_left_shift_u32(src_p[2], 16u, 0xffu);
+    align_pitch |= unpack_left_shift_u32(src_p[3], 24u, 0xffu);
+    dst_p->align_pitch = (int32_t)align_pitch;
+    align_roll = unpack_right_shift_u32(src_p[4], 0u, 0xffu);
+    align_roll |= unpack_left_shift_u32(src_p[5], 8u, 0xffu);
+    align_roll |= unpack_left_shift_u32(src_p[6], 16u, 0xffu);
+    align_roll |= unpack_left_shift_u32(src_p[7], 24u, 0xffu);
+    dst_p->align_roll = (int32_t)align_roll;
+
+    return (0);
+}
+
+int sins_can_align_att_init(struct sins_can_align_att_t *msg_p)
+{
+    if (msg_p == NULL) return -1;
+
+    memset(msg_p, 0, sizeof(struct sins_can_align_att_t));
+
+    return 0;
+}
+
+bool sins_can_align_att_align_pitch_is_in_range(int32_t value)
+{
+    (void)value;
+
+    return (true);
+}
+
+bool sins_can_align_att_align_pitch_is_in_phys_range(double value)
+{
+    return ((value >= -4.294967296) && (value <= 4.294967294));
+}
+
+bool sins_can_align_att_align_roll_is_in_range(int32_t value)
+{
+    (void)value;
+
+    return (true);
+}
+
+bool sins_can_align_att_align_roll_is_in_phys_range(double value)
+{
+    return ((value >= -4.294967296) && (value <= 4.294967294));
+}
+
+int sins_can_align_yaw_head_pack(
+    uint8_t *dst_p,
+    const struct sins_can_align_yaw_head_t *src_p,
+    size_t size)
+{
+    uint32_t align_heading_out;
+    uint32_t align_yaw;
+
+    if (size < 8u) {
+        return (-EINVAL);
+    }
+
+    memset(&dst_p[0], 0, 8);
+
+    align_yaw = (uint32_t)src_p->align_yaw;
+    dst_p[0] |= pack_left_shift_u32(align_yaw, 0u, 0xffu);
+    dst_p[1] |= pack_right_shift_u32(align_yaw, 8u, 0xffu);
+    dst_p[2] |= pack_right_shift_u32(align_yaw, 16u, 0xffu);
+    dst_p[3] |= pack_right_shift_u32(align_yaw, 24u, 0xffu);
+    align_heading_out = (uint32_t)src_p->align_heading_out;
+    dst_p[4] |= pack_left_shift_u32(align_heading_out, 0u, 0xffu);
+    dst_p[5] |= pack_right_shift_u32(align_heading_out, 8u, 0xffu);
+    dst_p[6] |= pack_right_shift_u32(align_heading_out, 16u, 0xffu);
+    dst_p[7] |= pack_right_shift_u32(align_heading_out, 24u, 0xffu);
+
+    return (8);
+}
+
+int sins_can_align_yaw_head_unpack(
+    struct sins_can_align_yaw_head_t *dst_p,
+    const uint8_t *src_p,
+    size_t size)
+{
+    uint32_t align_heading_out;
+    uint32_t align_yaw;
+
+    if (size < 8u) {
+        return (-EINVAL);
+    }
+
+    align_yaw = unpack_right_shift_u32(src_p[0], 0u, 0xffu);
+    align_yaw |= unpack_left_shift_u32(src_p[1], 8u, 0xffu);
+    align_yaw |= unpack_left_shift_u32(src_p[2], 16u, 0xffu);
+    align_yaw |= unpack_left_shift_u32(src_p[3], 24u, 0xffu);
+    dst_p->align_yaw = (int32_t)align_yaw;
+    align_heading_out = unpack_right_shift_u32(src_p[4], 0u, 0xffu);
+    align_heading_out |= unpack_left_shift_u32(src_p[5], 8u, 0xffu);
+    align_heading_out |= unpack_left_shift_u32(src_p[6], 16u, 0xffu);
+    align_heading_out |= unpack_left_shift_u32(src_p[7], 24u, 0xffu);
+    dst_p->align_heading_out = (int32_t)align_heading_out;
+
+    return (0);
+}
+
+int sins_can_align_yaw_head_init(struct sins_can_align_yaw_head_t *msg_p)
+{
+    if (msg_p == NULL) return -1;
+
+    memset(msg_p, 0, sizeof(struct sins_can_align_yaw_head_t));
+
+    return 0;
+}
+
+bool sins_can_align_yaw_head_align_yaw_is_in_range(int32_t value)
+{
+    return ((value >= -785398163) && (value <= 785398163));
+}
+
+bool sins_can_align_yaw_head_align_yaw_is_in_phys_range(double value)
+{
+    return ((value >= -1.5707963268) && (value <= 1.5707963268));
+}
+
+bool sins_can_align_yaw_head_align_heading_out_is_in_range(int32_t value)
+{
+    (void)value;
+
+    return (true);
+}
+
+bool sins_can_align_yaw_head_align_heading_out_is_in_phys_range(double value)
+{
+    return ((value >= -4.294967296) && (value <= 4.294967294));
+}
+
+int sins_can_align_result_pack(
+    uint8_t *dst_p,
+    const struct sins_can_align_result_t *src_p,
+    size_t size)
+{
+    if (size < 8u) {
+        return (-EINVAL);
+    }
+
+    memset(&dst_p[0], 0, 8);
+
+    dst_p[0] |= pack_left_shift_u8(src_p->align_status, 0u, 0x03u);
+    dst_p[0] |= pack_left_shift_u8(src_p->align_reason, 2u, 0x1cu);
+    dst_p[0] |= pack_left_shift_u8(src_p->align_external, 5u, 0x20u);
+    dst_p[0] |= pack_left_shift_u8(src_p->align_still, 6u, 0x40u);
+    dst_p[1] |= pack_left_shift_u16(src_p->align_sigma_level, 0u, 0xffu);
+    dst_p[2] |= pack_right_shift_u16(src_p->align_sigma_level, 8u, 0xffu);
+    dst_p[3] |= pack_left_shift_u16(src_p->align_sigma_azimuth, 0u, 0xffu);
+    dst_p[4] |= pack_right_shift_u16(src_p->align_sigma_azimuth, 8u, 0xffu);
+    dst_p[5] |= pack_left_shift_u16(src_p->align_window, 0u, 0xffu);
+    dst_p[6] |= pack_right_shift_u16(src_p->align_window, 8u, 0xffu);
+
+    return (8);
+}
+
+int sins_can_align_result_unpack(
+    struct sins_can_align_result_t *dst_p,
+    const uint8_t *src_p,
+    size_t size)
+{
+    if (size < 8u) {
+        return (-EINVAL);
+    }
+
+    dst_p->align_status = unpack_right_shift_u8(src_p[0], 0u, 0x03u);
+    dst_p->align_reason = unpack_right_shift_u8(src_p[0], 2u, 0x1cu);
+    dst_p->align_external = unpack_right_shift_u8(src_p[0], 5u, 0x20u);
+    dst_p->align_still = unpack_right_shift_u8(src_p[0], 6u, 0x40u);
+    dst_p->align_sigma_level = unpack_right_shift_u16(src_p[1], 0u, 0xffu);
+    dst_p->align_sigma_level |= unpack_left_shift_u16(src_p[2], 8u, 0xffu);
+    dst_p->align_sigma_azimuth = unpack_right_shift_u16(src_p[3], 0u, 0xffu);
+    dst_p->align_sigma_azimuth |= unpack_left_shift_u16(src_p[4], 8u, 0xffu);
+    dst_p->align_window = unpack_right_shift_u16(src_p[5], 0u, 0xffu);
+    dst_p->align_window |= unpack_left_shift_u16(src_p[6], 8u, 0xffu);
+
+    return (0);
+}
+
+int sins_can_align_result_init(struct sins_can_align_result_t *msg_p)
+{
+    if (msg_p == NULL) return -1;
+
+    memset(msg_p, 0, sizeof(struct sins_can_align_result_t));
+
+    return 0;
+}
+
+bool sins_can_align_result_align_status_is_in_range(uint8_t value)
+{
+    return (value <= 2u);
+}
+
+bool sins_can_align_result_align_status_is_in_phys_range(double value)
+{
+    return ((value >= 0.0) && (value <= 2.0));
+}
+
+bool sins_can_align_result_align_reason_is_in_range(uint8_t value)
+{
+    return (value <= 5u);
+}
+
+bool sins_can_align_result_align_reason_is_in_phys_range(double value)
+{
+    return ((value >= 0.0) && (value <= 5.0));
+}
+
+bool sins_can_align_result_align_external_is_in_range(uint8_t value)
+{
+    return (value <= 1u);
+}
+
+bool sins_can_align_result_align_external_is_in_phys_range(double value)
+{
+    return ((value >= 0.0) && (value <= 1.0));
+}
+
+bool sins_can_align_result_align_still_is_in_range(uint8_t value)
+{
+    return (value <= 1u);
+}
+
+bool sins_can_align_result_align_still_is_in_phys_range(double value)
+{
+    return ((value >= 0.0) && (value <= 1.0));
+}
+
+bool sins_can_align_result_align_sigma_level_is_in_range(uint16_t value)
+{
+    (void)value;
+
+    return (true);
+}
+
+bool sins_can_align_result_align_sigma_level_is_in_phys_range(double value)
+{
+    return ((value >= 0.0) && (value <= 0.00065535));
+}
+
+bool sins_can_align_result_align_sigma_azimuth_is_in_range(uint16_t value)
+{
+    (void)value;
+
+    return (true);
+}
+
+bool sins_can_align_result_align_sigma_azimuth_is_in_phys_range(double value)
+{
+    return ((value >= 0.0) && (value <= 6.5535));
+}
+
+bool sins_can_align_result_align_window_is_in_range(uint16_t value)
+{
+    (void)value;
+
+    return (true);
+}
+
+bool sins_can_align_result_align_window_is_in_phys_range(double value)
+{
+    return ((value >= 0.0) && (value <= 655.35));
 }
 
 int sins_can_health_a_pack(

@@ -52,6 +52,7 @@ extern "C" {
 #define SINS_CAN_INIT_OPT_FRAME_ID (0x84u)
 #define SINS_CAN_INIT_VXY_FRAME_ID (0x85u)
 #define SINS_CAN_INIT_VZ_FRAME_ID (0x86u)
+#define SINS_CAN_ALIGN_OPT_FRAME_ID (0x87u)
 #define SINS_CAN_CMD_ACK_FRAME_ID (0x90u)
 #define SINS_CAN_SENSOR_GYRO_FRAME_ID (0x100u)
 #define SINS_CAN_SENSOR_ACCEL_FRAME_ID (0x101u)
@@ -65,6 +66,9 @@ extern "C" {
 #define SINS_CAN_NAV_Z_FRAME_ID (0x207u)
 #define SINS_CAN_NAV_LATLON_FRAME_ID (0x208u)
 #define SINS_CAN_NAV_STATUS_FRAME_ID (0x20fu)
+#define SINS_CAN_ALIGN_ATT_FRAME_ID (0x214u)
+#define SINS_CAN_ALIGN_YAW_HEAD_FRAME_ID (0x215u)
+#define SINS_CAN_ALIGN_RESULT_FRAME_ID (0x216u)
 #define SINS_CAN_HEALTH_A_FRAME_ID (0x210u)
 #define SINS_CAN_HEALTH_B_FRAME_ID (0x211u)
 #define SINS_CAN_NODE_EVENT_FRAME_ID (0x212u)
@@ -78,6 +82,7 @@ extern "C" {
 #define SINS_CAN_INIT_OPT_LENGTH (8u)
 #define SINS_CAN_INIT_VXY_LENGTH (8u)
 #define SINS_CAN_INIT_VZ_LENGTH (8u)
+#define SINS_CAN_ALIGN_OPT_LENGTH (8u)
 #define SINS_CAN_CMD_ACK_LENGTH (8u)
 #define SINS_CAN_SENSOR_GYRO_LENGTH (8u)
 #define SINS_CAN_SENSOR_ACCEL_LENGTH (8u)
@@ -91,6 +96,9 @@ extern "C" {
 #define SINS_CAN_NAV_Z_LENGTH (8u)
 #define SINS_CAN_NAV_LATLON_LENGTH (8u)
 #define SINS_CAN_NAV_STATUS_LENGTH (8u)
+#define SINS_CAN_ALIGN_ATT_LENGTH (8u)
+#define SINS_CAN_ALIGN_YAW_HEAD_LENGTH (8u)
+#define SINS_CAN_ALIGN_RESULT_LENGTH (8u)
 #define SINS_CAN_HEALTH_A_LENGTH (8u)
 #define SINS_CAN_HEALTH_B_LENGTH (8u)
 #define SINS_CAN_NODE_EVENT_LENGTH (8u)
@@ -104,6 +112,7 @@ extern "C" {
 #define SINS_CAN_INIT_OPT_IS_EXTENDED (0)
 #define SINS_CAN_INIT_VXY_IS_EXTENDED (0)
 #define SINS_CAN_INIT_VZ_IS_EXTENDED (0)
+#define SINS_CAN_ALIGN_OPT_IS_EXTENDED (0)
 #define SINS_CAN_CMD_ACK_IS_EXTENDED (0)
 #define SINS_CAN_SENSOR_GYRO_IS_EXTENDED (0)
 #define SINS_CAN_SENSOR_ACCEL_IS_EXTENDED (0)
@@ -117,6 +126,9 @@ extern "C" {
 #define SINS_CAN_NAV_Z_IS_EXTENDED (0)
 #define SINS_CAN_NAV_LATLON_IS_EXTENDED (0)
 #define SINS_CAN_NAV_STATUS_IS_EXTENDED (0)
+#define SINS_CAN_ALIGN_ATT_IS_EXTENDED (0)
+#define SINS_CAN_ALIGN_YAW_HEAD_IS_EXTENDED (0)
+#define SINS_CAN_ALIGN_RESULT_IS_EXTENDED (0)
 #define SINS_CAN_HEALTH_A_IS_EXTENDED (0)
 #define SINS_CAN_HEALTH_B_IS_EXTENDED (0)
 #define SINS_CAN_NODE_EVENT_IS_EXTENDED (0)
@@ -144,6 +156,7 @@ extern "C" {
 #define SINS_CAN_CMD_COMMAND_STOP_CHOICE (2u)
 #define SINS_CAN_CMD_COMMAND_RESET_CHOICE (3u)
 #define SINS_CAN_CMD_COMMAND_INIT_APPLY_CHOICE (4u)
+#define SINS_CAN_CMD_COMMAND_ALIGN_CHOICE (5u)
 
 #define SINS_CAN_INIT_OPT_INIT_MODEL_LINEAR_CHOICE (0u)
 #define SINS_CAN_INIT_OPT_INIT_MODEL_STATIC_CHOICE (1u)
@@ -158,10 +171,14 @@ extern "C" {
 #define SINS_CAN_INIT_OPT_INIT_REALTIME_LOCKSTEP_CHOICE (0u)
 #define SINS_CAN_INIT_OPT_INIT_REALTIME_REALTIME_CHOICE (1u)
 
+#define SINS_CAN_ALIGN_OPT_ALIGN_HEADING_GIVEN_NO_CHOICE (0u)
+#define SINS_CAN_ALIGN_OPT_ALIGN_HEADING_GIVEN_YES_CHOICE (1u)
+
 #define SINS_CAN_CMD_ACK_ACK_COMMAND_START_CHOICE (1u)
 #define SINS_CAN_CMD_ACK_ACK_COMMAND_STOP_CHOICE (2u)
 #define SINS_CAN_CMD_ACK_ACK_COMMAND_RESET_CHOICE (3u)
 #define SINS_CAN_CMD_ACK_ACK_COMMAND_INIT_APPLY_CHOICE (4u)
+#define SINS_CAN_CMD_ACK_ACK_COMMAND_ALIGN_CHOICE (5u)
 #define SINS_CAN_CMD_ACK_ACK_COMMAND_INIT_FRAME_CHOICE (16u)
 
 #define SINS_CAN_CMD_ACK_ACK_RESULT_E_BUS_LOAD_CHOICE (-5)
@@ -173,9 +190,22 @@ extern "C" {
 
 #define SINS_CAN_CMD_ACK_ACK_MODE_STANDBY_CHOICE (0u)
 #define SINS_CAN_CMD_ACK_ACK_MODE_NAVIGATING_CHOICE (1u)
+#define SINS_CAN_CMD_ACK_ACK_MODE_ALIGNING_CHOICE (2u)
 
 #define SINS_CAN_NAV_STATUS_NAV_MODE_STANDBY_CHOICE (0u)
 #define SINS_CAN_NAV_STATUS_NAV_MODE_NAVIGATING_CHOICE (1u)
+#define SINS_CAN_NAV_STATUS_NAV_MODE_ALIGNING_CHOICE (2u)
+
+#define SINS_CAN_ALIGN_RESULT_ALIGN_STATUS_OK_CHOICE (0u)
+#define SINS_CAN_ALIGN_RESULT_ALIGN_STATUS_UNCERTAIN_CHOICE (1u)
+#define SINS_CAN_ALIGN_RESULT_ALIGN_STATUS_REFUSED_CHOICE (2u)
+
+#define SINS_CAN_ALIGN_RESULT_ALIGN_REASON_NONE_CHOICE (0u)
+#define SINS_CAN_ALIGN_RESULT_ALIGN_REASON_BAD_INPUT_CHOICE (1u)
+#define SINS_CAN_ALIGN_RESULT_ALIGN_REASON_ACCELERATION_CHOICE (2u)
+#define SINS_CAN_ALIGN_RESULT_ALIGN_REASON_ROTATION_CHOICE (3u)
+#define SINS_CAN_ALIGN_RESULT_ALIGN_REASON_RATE_CHOICE (4u)
+#define SINS_CAN_ALIGN_RESULT_ALIGN_REASON_GEOMETRY_CHOICE (5u)
 
 #define SINS_CAN_NODE_EVENT_EVENT_CODE_SAMPLE_MISSING_CHOICE (1u)
 #define SINS_CAN_NODE_EVENT_EVENT_CODE_FRAME_LATE_CHOICE (2u)
@@ -191,6 +221,7 @@ extern "C" {
 #define SINS_CAN_INIT_OPT_NAME "INIT_OPT"
 #define SINS_CAN_INIT_VXY_NAME "INIT_VXY"
 #define SINS_CAN_INIT_VZ_NAME "INIT_VZ"
+#define SINS_CAN_ALIGN_OPT_NAME "ALIGN_OPT"
 #define SINS_CAN_CMD_ACK_NAME "CMD_ACK"
 #define SINS_CAN_SENSOR_GYRO_NAME "SENSOR_GYRO"
 #define SINS_CAN_SENSOR_ACCEL_NAME "SENSOR_ACCEL"
@@ -204,6 +235,9 @@ extern "C" {
 #define SINS_CAN_NAV_Z_NAME "NAV_Z"
 #define SINS_CAN_NAV_LATLON_NAME "NAV_LATLON"
 #define SINS_CAN_NAV_STATUS_NAME "NAV_STATUS"
+#define SINS_CAN_ALIGN_ATT_NAME "ALIGN_ATT"
+#define SINS_CAN_ALIGN_YAW_HEAD_NAME "ALIGN_YAW_HEAD"
+#define SINS_CAN_ALIGN_RESULT_NAME "ALIGN_RESULT"
 #define SINS_CAN_HEALTH_A_NAME "HEALTH_A"
 #define SINS_CAN_HEALTH_B_NAME "HEALTH_B"
 #define SINS_CAN_NODE_EVENT_NAME "NODE_EVENT"
@@ -228,6 +262,9 @@ extern "C" {
 #define SINS_CAN_INIT_VXY_INIT_VX_NAME "init_vx"
 #define SINS_CAN_INIT_VXY_INIT_VY_NAME "init_vy"
 #define SINS_CAN_INIT_VZ_INIT_VZ_NAME "init_vz"
+#define SINS_CAN_ALIGN_OPT_ALIGN_SECONDS_NAME "align_seconds"
+#define SINS_CAN_ALIGN_OPT_ALIGN_HEADING_NAME "align_heading"
+#define SINS_CAN_ALIGN_OPT_ALIGN_HEADING_GIVEN_NAME "align_heading_given"
 #define SINS_CAN_CMD_ACK_ACK_COMMAND_NAME "ack_command"
 #define SINS_CAN_CMD_ACK_ACK_RESULT_NAME "ack_result"
 #define SINS_CAN_CMD_ACK_ACK_MODE_NAME "ack_mode"
@@ -263,6 +300,17 @@ extern "C" {
 #define SINS_CAN_NAV_STATUS_NODE_FLAGS_NAME "node_flags"
 #define SINS_CAN_NAV_STATUS_SINS_STATUS_NAME "sins_status"
 #define SINS_CAN_NAV_STATUS_MISSING_COUNT_NAME "missing_count"
+#define SINS_CAN_ALIGN_ATT_ALIGN_PITCH_NAME "align_pitch"
+#define SINS_CAN_ALIGN_ATT_ALIGN_ROLL_NAME "align_roll"
+#define SINS_CAN_ALIGN_YAW_HEAD_ALIGN_YAW_NAME "align_yaw"
+#define SINS_CAN_ALIGN_YAW_HEAD_ALIGN_HEADING_OUT_NAME "align_heading_out"
+#define SINS_CAN_ALIGN_RESULT_ALIGN_STATUS_NAME "align_status"
+#define SINS_CAN_ALIGN_RESULT_ALIGN_REASON_NAME "align_reason"
+#define SINS_CAN_ALIGN_RESULT_ALIGN_EXTERNAL_NAME "align_external"
+#define SINS_CAN_ALIGN_RESULT_ALIGN_STILL_NAME "align_still"
+#define SINS_CAN_ALIGN_RESULT_ALIGN_SIGMA_LEVEL_NAME "align_sigma_level"
+#define SINS_CAN_ALIGN_RESULT_ALIGN_SIGMA_AZIMUTH_NAME "align_sigma_azimuth"
+#define SINS_CAN_ALIGN_RESULT_ALIGN_WINDOW_NAME "align_window"
 #define SINS_CAN_HEALTH_A_DUP_COUNT_NAME "dup_count"
 #define SINS_CAN_HEALTH_A_OOO_COUNT_NAME "ooo_count"
 #define SINS_CAN_HEALTH_A_DLC_COUNT_NAME "dlc_count"
@@ -281,7 +329,7 @@ extern "C" {
 /**
  * Signals in message CMD.
  *
- * Command: 1 start, 2 stop, 3 reset, 4 apply the staged INIT_* frames.
+ * Command: 1 start, 2 stop, 3 reset, 4 apply the staged INIT_* and ALIGN_OPT frames, 5 align at rest (STANDBY -> ALIGNING -> NAVIGATING; docs/alignment.md).
  *
  * All signal values are as on the CAN bus.
  */
@@ -456,6 +504,36 @@ struct sins_can_init_vz_t {
 };
 
 /**
+ * Signals in message ALIGN_OPT.
+ *
+ * Self-alignment: window (0: none; 2 s .. 300 s), optional external heading of body X about the local vertical; staged like INIT_*, applied with INIT_APPLY.
+ *
+ * All signal values are as on the CAN bus.
+ */
+struct sins_can_align_opt_t {
+    /**
+     * Range: 0..30000 (0..300 s)
+     * Scale: 0.01
+     * Offset: 0
+     */
+    uint16_t align_seconds;
+
+    /**
+     * Range: -2147483648..2147483647 (-4.29497..4.29497 rad)
+     * Scale: 2e-09
+     * Offset: 0
+     */
+    int32_t align_heading;
+
+    /**
+     * Range: 0..1 (0..1 -)
+     * Scale: 1
+     * Offset: 0
+     */
+    uint8_t align_heading_given;
+};
+
+/**
  * Signals in message CMD_ACK.
  *
  * All signal values are as on the CAN bus.
@@ -476,7 +554,7 @@ struct sins_can_cmd_ack_t {
     int8_t ack_result;
 
     /**
-     * Range: 0..1 (0..1 -)
+     * Range: 0..2 (0..2 -)
      * Scale: 1
      * Offset: 0
      */
@@ -797,6 +875,110 @@ struct sins_can_nav_status_t {
      * Offset: 0
      */
     uint16_t missing_count;
+};
+
+/**
+ * Signals in message ALIGN_ATT.
+ *
+ * Alignment result, conventions angles of the aligned attitude; when align_status is UNCERTAIN the level angles (level pitch, level roll) instead; zero when REFUSED.
+ *
+ * All signal values are as on the CAN bus.
+ */
+struct sins_can_align_att_t {
+    /**
+     * Range: -2147483648..2147483647 (-4.29497..4.29497 rad)
+     * Scale: 2e-09
+     * Offset: 0
+     */
+    int32_t align_pitch;
+
+    /**
+     * Range: -2147483648..2147483647 (-4.29497..4.29497 rad)
+     * Scale: 2e-09
+     * Offset: 0
+     */
+    int32_t align_roll;
+};
+
+/**
+ * Signals in message ALIGN_YAW_HEAD.
+ *
+ * Alignment result: yaw of the aligned attitude and the heading of body X about the local vertical (OK only).
+ *
+ * All signal values are as on the CAN bus.
+ */
+struct sins_can_align_yaw_head_t {
+    /**
+     * Range: -785398163..785398163 (-1.5708..1.5708 rad)
+     * Scale: 2e-09
+     * Offset: 0
+     */
+    int32_t align_yaw;
+
+    /**
+     * Range: -2147483648..2147483647 (-4.29497..4.29497 rad)
+     * Scale: 2e-09
+     * Offset: 0
+     */
+    int32_t align_heading_out;
+};
+
+/**
+ * Signals in message ALIGN_RESULT.
+ *
+ * Alignment result, last frame of the three: status, refusal reason, 1-sigma level and azimuth (65535: none, external heading).
+ *
+ * All signal values are as on the CAN bus.
+ */
+struct sins_can_align_result_t {
+    /**
+     * Range: 0..2 (0..2 -)
+     * Scale: 1
+     * Offset: 0
+     */
+    uint8_t align_status;
+
+    /**
+     * Range: 0..5 (0..5 -)
+     * Scale: 1
+     * Offset: 0
+     */
+    uint8_t align_reason;
+
+    /**
+     * Range: 0..1 (0..1 -)
+     * Scale: 1
+     * Offset: 0
+     */
+    uint8_t align_external;
+
+    /**
+     * Range: 0..1 (0..1 -)
+     * Scale: 1
+     * Offset: 0
+     */
+    uint8_t align_still;
+
+    /**
+     * Range: 0..65535 (0..0.00066 rad)
+     * Scale: 1e-08
+     * Offset: 0
+     */
+    uint16_t align_sigma_level;
+
+    /**
+     * Range: 0..65535 (0..6.5535 rad)
+     * Scale: 0.0001
+     * Offset: 0
+     */
+    uint16_t align_sigma_azimuth;
+
+    /**
+     * Range: 0..65535 (0..655.35 s)
+     * Scale: 0.01
+     * Offset: 0
+     */
+    uint16_t align_window;
 };
 
 /**
@@ -1589,6 +1771,109 @@ bool sins_can_init_vz_init_vz_is_in_range(int32_t value);
  * @return true if in range, false otherwise.
  */
 bool sins_can_init_vz_init_vz_is_in_phys_range(double value);
+
+/**
+ * Pack message ALIGN_OPT.
+ *
+ * @param[out] dst_p Buffer to pack the message into.
+ * @param[in] src_p Data to pack.
+ * @param[in] size Size of dst_p.
+ *
+ * @return Size of packed data, or negative error code.
+ */
+int sins_can_align_opt_pack(
+    uint8_t *dst_p,
+    const struct sins_can_align_opt_t *src_p,
+    size_t size);
+
+/**
+ * Unpack message ALIGN_OPT.
+ *
+ * @param[out] dst_p Object to unpack the message into.
+ * @param[in] src_p Message to unpack.
+ * @param[in] size Size of src_p.
+ *
+ * @return zero(0) or negative error code.
+ */
+int sins_can_align_opt_unpack(
+    struct sins_can_align_opt_t *dst_p,
+    const uint8_t *src_p,
+    size_t size);
+
+/**
+ * Init message fields to default values from ALIGN_OPT.
+ *
+ * @param[in] msg_p Message to init.
+ *
+ * @return zero(0) on success or (-1) in case of nullptr argument.
+ */
+int sins_can_align_opt_init(struct sins_can_align_opt_t *msg_p);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool sins_can_align_opt_align_seconds_is_in_range(uint16_t value);
+
+/**
+ * Check that given physical value is in allowed range before encoding.
+ *
+ * Use this BEFORE calling _encode() to avoid silent integer overflow:
+ *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
+ *   is_in_phys_range(-1.0) correctly returns false.
+ *
+ * @param[in] value Physical signal value to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool sins_can_align_opt_align_seconds_is_in_phys_range(double value);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool sins_can_align_opt_align_heading_is_in_range(int32_t value);
+
+/**
+ * Check that given physical value is in allowed range before encoding.
+ *
+ * Use this BEFORE calling _encode() to avoid silent integer overflow:
+ *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
+ *   is_in_phys_range(-1.0) correctly returns false.
+ *
+ * @param[in] value Physical signal value to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool sins_can_align_opt_align_heading_is_in_phys_range(double value);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool sins_can_align_opt_align_heading_given_is_in_range(uint8_t value);
+
+/**
+ * Check that given physical value is in allowed range before encoding.
+ *
+ * Use this BEFORE calling _encode() to avoid silent integer overflow:
+ *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
+ *   is_in_phys_range(-1.0) correctly returns false.
+ *
+ * @param[in] value Physical signal value to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool sins_can_align_opt_align_heading_given_is_in_phys_range(double value);
 
 /**
  * Pack message CMD_ACK.
@@ -2840,6 +3125,359 @@ bool sins_can_nav_status_missing_count_is_in_range(uint16_t value);
  * @return true if in range, false otherwise.
  */
 bool sins_can_nav_status_missing_count_is_in_phys_range(double value);
+
+/**
+ * Pack message ALIGN_ATT.
+ *
+ * @param[out] dst_p Buffer to pack the message into.
+ * @param[in] src_p Data to pack.
+ * @param[in] size Size of dst_p.
+ *
+ * @return Size of packed data, or negative error code.
+ */
+int sins_can_align_att_pack(
+    uint8_t *dst_p,
+    const struct sins_can_align_att_t *src_p,
+    size_t size);
+
+/**
+ * Unpack message ALIGN_ATT.
+ *
+ * @param[out] dst_p Object to unpack the message into.
+ * @param[in] src_p Message to unpack.
+ * @param[in] size Size of src_p.
+ *
+ * @return zero(0) or negative error code.
+ */
+int sins_can_align_att_unpack(
+    struct sins_can_align_att_t *dst_p,
+    const uint8_t *src_p,
+    size_t size);
+
+/**
+ * Init message fields to default values from ALIGN_ATT.
+ *
+ * @param[in] msg_p Message to init.
+ *
+ * @return zero(0) on success or (-1) in case of nullptr argument.
+ */
+int sins_can_align_att_init(struct sins_can_align_att_t *msg_p);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool sins_can_align_att_align_pitch_is_in_range(int32_t value);
+
+/**
+ * Check that given physical value is in allowed range before encoding.
+ *
+ * Use this BEFORE calling _encode() to avoid silent integer overflow:
+ *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
+ *   is_in_phys_range(-1.0) correctly returns false.
+ *
+ * @param[in] value Physical signal value to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool sins_can_align_att_align_pitch_is_in_phys_range(double value);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool sins_can_align_att_align_roll_is_in_range(int32_t value);
+
+/**
+ * Check that given physical value is in allowed range before encoding.
+ *
+ * Use this BEFORE calling _encode() to avoid silent integer overflow:
+ *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
+ *   is_in_phys_range(-1.0) correctly returns false.
+ *
+ * @param[in] value Physical signal value to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool sins_can_align_att_align_roll_is_in_phys_range(double value);
+
+/**
+ * Pack message ALIGN_YAW_HEAD.
+ *
+ * @param[out] dst_p Buffer to pack the message into.
+ * @param[in] src_p Data to pack.
+ * @param[in] size Size of dst_p.
+ *
+ * @return Size of packed data, or negative error code.
+ */
+int sins_can_align_yaw_head_pack(
+    uint8_t *dst_p,
+    const struct sins_can_align_yaw_head_t *src_p,
+    size_t size);
+
+/**
+ * Unpack message ALIGN_YAW_HEAD.
+ *
+ * @param[out] dst_p Object to unpack the message into.
+ * @param[in] src_p Message to unpack.
+ * @param[in] size Size of src_p.
+ *
+ * @return zero(0) or negative error code.
+ */
+int sins_can_align_yaw_head_unpack(
+    struct sins_can_align_yaw_head_t *dst_p,
+    const uint8_t *src_p,
+    size_t size);
+
+/**
+ * Init message fields to default values from ALIGN_YAW_HEAD.
+ *
+ * @param[in] msg_p Message to init.
+ *
+ * @return zero(0) on success or (-1) in case of nullptr argument.
+ */
+int sins_can_align_yaw_head_init(struct sins_can_align_yaw_head_t *msg_p);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool sins_can_align_yaw_head_align_yaw_is_in_range(int32_t value);
+
+/**
+ * Check that given physical value is in allowed range before encoding.
+ *
+ * Use this BEFORE calling _encode() to avoid silent integer overflow:
+ *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
+ *   is_in_phys_range(-1.0) correctly returns false.
+ *
+ * @param[in] value Physical signal value to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool sins_can_align_yaw_head_align_yaw_is_in_phys_range(double value);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool sins_can_align_yaw_head_align_heading_out_is_in_range(int32_t value);
+
+/**
+ * Check that given physical value is in allowed range before encoding.
+ *
+ * Use this BEFORE calling _encode() to avoid silent integer overflow:
+ *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
+ *   is_in_phys_range(-1.0) correctly returns false.
+ *
+ * @param[in] value Physical signal value to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool sins_can_align_yaw_head_align_heading_out_is_in_phys_range(double value);
+
+/**
+ * Pack message ALIGN_RESULT.
+ *
+ * @param[out] dst_p Buffer to pack the message into.
+ * @param[in] src_p Data to pack.
+ * @param[in] size Size of dst_p.
+ *
+ * @return Size of packed data, or negative error code.
+ */
+int sins_can_align_result_pack(
+    uint8_t *dst_p,
+    const struct sins_can_align_result_t *src_p,
+    size_t size);
+
+/**
+ * Unpack message ALIGN_RESULT.
+ *
+ * @param[out] dst_p Object to unpack the message into.
+ * @param[in] src_p Message to unpack.
+ * @param[in] size Size of src_p.
+ *
+ * @return zero(0) or negative error code.
+ */
+int sins_can_align_result_unpack(
+    struct sins_can_align_result_t *dst_p,
+    const uint8_t *src_p,
+    size_t size);
+
+/**
+ * Init message fields to default values from ALIGN_RESULT.
+ *
+ * @param[in] msg_p Message to init.
+ *
+ * @return zero(0) on success or (-1) in case of nullptr argument.
+ */
+int sins_can_align_result_init(struct sins_can_align_result_t *msg_p);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool sins_can_align_result_align_status_is_in_range(uint8_t value);
+
+/**
+ * Check that given physical value is in allowed range before encoding.
+ *
+ * Use this BEFORE calling _encode() to avoid silent integer overflow:
+ *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
+ *   is_in_phys_range(-1.0) correctly returns false.
+ *
+ * @param[in] value Physical signal value to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool sins_can_align_result_align_status_is_in_phys_range(double value);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool sins_can_align_result_align_reason_is_in_range(uint8_t value);
+
+/**
+ * Check that given physical value is in allowed range before encoding.
+ *
+ * Use this BEFORE calling _encode() to avoid silent integer overflow:
+ *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
+ *   is_in_phys_range(-1.0) correctly returns false.
+ *
+ * @param[in] value Physical signal value to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool sins_can_align_result_align_reason_is_in_phys_range(double value);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool sins_can_align_result_align_external_is_in_range(uint8_t value);
+
+/**
+ * Check that given physical value is in allowed range before encoding.
+ *
+ * Use this BEFORE calling _encode() to avoid silent integer overflow:
+ *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
+ *   is_in_phys_range(-1.0) correctly returns false.
+ *
+ * @param[in] value Physical signal value to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool sins_can_align_result_align_external_is_in_phys_range(double value);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool sins_can_align_result_align_still_is_in_range(uint8_t value);
+
+/**
+ * Check that given physical value is in allowed range before encoding.
+ *
+ * Use this BEFORE calling _encode() to avoid silent integer overflow:
+ *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
+ *   is_in_phys_range(-1.0) correctly returns false.
+ *
+ * @param[in] value Physical signal value to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool sins_can_align_result_align_still_is_in_phys_range(double value);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool sins_can_align_result_align_sigma_level_is_in_range(uint16_t value);
+
+/**
+ * Check that given physical value is in allowed range before encoding.
+ *
+ * Use this BEFORE calling _encode() to avoid silent integer overflow:
+ *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
+ *   is_in_phys_range(-1.0) correctly returns false.
+ *
+ * @param[in] value Physical signal value to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool sins_can_align_result_align_sigma_level_is_in_phys_range(double value);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool sins_can_align_result_align_sigma_azimuth_is_in_range(uint16_t value);
+
+/**
+ * Check that given physical value is in allowed range before encoding.
+ *
+ * Use this BEFORE calling _encode() to avoid silent integer overflow:
+ *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
+ *   is_in_phys_range(-1.0) correctly returns false.
+ *
+ * @param[in] value Physical signal value to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool sins_can_align_result_align_sigma_azimuth_is_in_phys_range(double value);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool sins_can_align_result_align_window_is_in_range(uint16_t value);
+
+/**
+ * Check that given physical value is in allowed range before encoding.
+ *
+ * Use this BEFORE calling _encode() to avoid silent integer overflow:
+ *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
+ *   is_in_phys_range(-1.0) correctly returns false.
+ *
+ * @param[in] value Physical signal value to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool sins_can_align_result_align_window_is_in_phys_range(double value);
 
 /**
  * Pack message HEALTH_A.
