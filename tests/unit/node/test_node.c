@@ -795,6 +795,174 @@ static void test_sample_index_wraps_on_the_wire(void **state)
     assert_int_equal(node.c.missing + node.c.dup + node.c.ooo, 0u);
 }
 
+
+/* ---- Self-alignment (issue 14): mode transitions and refusals ------------------------------ */
+
+/* INIT_* for an alignment (Earth gravity and rotation on, dynamic model, 1 kHz, Kharkiv) and
+ * ALIGN_OPT: window seconds (0: none), optional external heading. */
+static void align_frames(double seconds, int heading_given, double heading_rad, int rotation)
+{
+    init_frames(50.0, 1000, 0);
+    uint8_t d[8] = {0};
+    const struct sins_can_init_opt_t o = {0, 1000u, 2u, 1u, (uint8_t)rotation, 0u, 1u};
+    (void)sins_can_init_opt_pack(d, &o, 8);
+    hal_can_frame_t f = frame8(SINS_CAN_INIT_OPT_FRAME_ID, d);
+    deliver(&f);
+    const struct sins_can_align_opt_t a = {(uint16_t)llround(seconds / 0.01),
+                                           (int32_t)llround(heading_rad / 2e-9),
+                                           (uint8_t)heading_given};
+    memset(d, 0, sizeof d);
+    (void)sins_can_align_opt_pack(d, &a, 8);
+    f = frame8(SINS_CAN_ALIGN_OPT_FRAME_ID, d);
+    deliver(&f);
+}
+
+/* The static balance of the pose (3, 0, -2) deg at 50 N (sim/rest_scenarios.py rest-kharkiv),
+ * quantised: inputs of a vehicle at rest. ramp: raw counts per sample added to phi_x (motion). */
+static void send_rest_sample(uint32_t k, int32_t ramp)
+{
+    uint8_t d[8] = {0};
+    const struct sins_can_sensor_gyro_t g = {-1, 0, -1, (uint8_t)(k & 15u)};
+    (void)sins_can_sensor_gyro_pack(d, &g, 8);
+    hal_can_frame_t f = frame8(SINS_CAN_SENSOR_GYRO_FRAME_ID, d);
+    deliver(&f);
+    const struct sins_can_sensor_accel_t a = {-57377 + ramp * (int32_t)k, -2043, -2694,
+                                              (uint8_t)(k & 15u)};
+    (void)sins_can_sensor_accel_pack(d, &a, 8);
+    f = frame8(SINS_CAN_SENSOR_ACCEL_FRAME_ID, d);
+    deliver(&f);
+}
+
+typedef struct {
+    int have_result, status, reason, external, have_yaw;
+    double heading_rad;
+    uint32_t modes[4];  /* NAV_STATUS frames per nav_mode */
+    int last_mode;
+} align_seen_t;
+
+static void drain_align(align_seen_t *a)
+{
+    hal_can_frame_t out;
+    while (hal_fake_pop_sent(&out)) {
+        if (out.id == SINS_CAN_NAV_STATUS_FRAME_ID) {
+            struct sins_can_nav_status_t s;
+            (void)sins_can_nav_status_unpack(&s, out.data, 8);
+            a->modes[s.nav_mode & 3u]++;
+            a->last_mode = s.nav_mode;
+        } else if (out.id == SINS_CAN_ALIGN_RESULT_FRAME_ID) {
+            struct sins_can_align_result_t r;
+            (void)sins_can_align_result_unpack(&r, out.data, 8);
+            a->have_result++;
+            a->status = r.align_status;
+            a->reason = r.align_reason;
+            a->external = r.align_external;
+        } else if (out.id == SINS_CAN_ALIGN_YAW_HEAD_FRAME_ID) {
+            struct sins_can_align_yaw_head_t y;
+            (void)sins_can_align_yaw_head_unpack(&y, out.data, 8);
+            a->have_yaw = 1;
+            a->heading_rad = (double)y.align_heading_out * 2e-9;
+        }
+    }
+}
+
+static void test_align_commands_and_refusals(void **state)
+{
+    (void)state;
+    assert_int_equal(cmd(NODE_CMD_ALIGN), NODE_E_NOT_READY);
+    align_frames(0.0, 0, 0.0, 1); /* no window */
+    assert_int_equal(cmd(NODE_CMD_INIT_APPLY), NODE_OK);
+    assert_int_equal(cmd(NODE_CMD_ALIGN), NODE_E_CONFIG);
+    align_frames(1.0, 0, 0.0, 0); /* Earth rotation off: no Earth rate to find */
+    assert_int_equal(cmd(NODE_CMD_INIT_APPLY), NODE_OK);
+    assert_int_equal(cmd(NODE_CMD_ALIGN), NODE_E_CONFIG);
+    align_frames(0.1, 0, 0.0, 1); /* 101 samples: fewer than 200 */
+    assert_int_equal(cmd(NODE_CMD_INIT_APPLY), NODE_OK);
+    assert_int_equal(cmd(NODE_CMD_ALIGN), NODE_E_CONFIG);
+    assert_int_equal(node.mode, NODE_STANDBY);
+    align_frames(1.0, 1, 0.3, 1);
+    assert_int_equal(cmd(NODE_CMD_INIT_APPLY), NODE_OK);
+    assert_int_equal(cmd(NODE_CMD_ALIGN), NODE_OK);
+    assert_int_equal(node.mode, NODE_ALIGNING);
+    assert_int_equal(cmd(NODE_CMD_ALIGN), NODE_E_REFUSED);
+    assert_int_equal(cmd(NODE_CMD_INIT_APPLY), NODE_E_REFUSED);
+    assert_int_equal(cmd(NODE_CMD_RESET), NODE_E_REFUSED);
+    const uint32_t refused = node.c.refused;
+    align_frames(2.0, 0, 0.0, 1); /* staging while aligning: refused */
+    assert_true(node.c.refused > refused);
+    assert_int_equal(cmd(NODE_CMD_STOP), NODE_OK);
+    assert_int_equal(node.mode, NODE_STANDBY);
+    /* START during ALIGNING: navigation on from the INIT attitude, no result */
+    assert_int_equal(cmd(NODE_CMD_ALIGN), NODE_OK);
+    align_seen_t a;
+    memset(&a, 0, sizeof a);
+    for (uint32_t k = 0; k < 20u; ++k) {
+        send_rest_sample(k, 0);
+    }
+    drain_align(&a);
+    assert_int_equal(a.last_mode, NODE_ALIGNING);
+    assert_int_equal(cmd(NODE_CMD_START), NODE_OK);
+    assert_int_equal(node.mode, NODE_NAVIGATING);
+    for (uint32_t k = 20u; k < 1200u; ++k) {
+        send_rest_sample(k, 0);
+    }
+    drain_align(&a);
+    assert_int_equal(a.have_result, 0);
+    assert_int_equal(a.last_mode, NODE_NAVIGATING);
+    assert_int_equal(cmd(NODE_CMD_ALIGN), NODE_E_REFUSED); /* while NAVIGATING */
+}
+
+/* ALIGNING over the window (nav_mode 2), NAVIGATING from its last sample with the result. */
+static void run_align(double heading, int given, int32_t ramp, align_seen_t *a)
+{
+    align_frames(1.0, given, heading, 1);
+    assert_int_equal(cmd(NODE_CMD_INIT_APPLY), NODE_OK);
+    assert_int_equal(cmd(NODE_CMD_ALIGN), NODE_OK);
+    memset(a, 0, sizeof *a);
+    for (uint32_t k = 0; k < 1100u; ++k) {
+        send_rest_sample(k, ramp);
+        drain_align(a);
+    }
+}
+
+static void test_align_external_heading_then_navigates(void **state)
+{
+    (void)state;
+    align_seen_t a;
+    run_align(0.3, 1, 0, &a);
+    assert_int_equal(a.have_result, 1);
+    assert_int_equal(a.status, 0);
+    assert_int_equal(a.external, 1);
+    assert_true(a.have_yaw);
+    assert_true(fabs(a.heading_rad - 0.3) < 1e-6);
+    assert_int_equal(a.modes[NODE_ALIGNING], 1000u); /* samples 0 .. 999; 1000 is the window end */
+    assert_int_equal(node.mode, NODE_NAVIGATING);
+    assert_int_equal(a.last_mode, NODE_NAVIGATING);
+    /* the node's attitude is the aligned one: heading of body X about the plumb line */
+    assert_int_equal(cmd(NODE_CMD_ALIGN), NODE_E_REFUSED);
+}
+
+static void test_align_quantised_is_uncertain(void **state)
+{
+    (void)state;
+    align_seen_t a;
+    run_align(0.0, 0, 0, &a); /* constant quantised angles: no dither, azimuth unresolved */
+    assert_int_equal(a.have_result, 1);
+    assert_int_equal(a.status, 1);
+    assert_false(a.have_yaw);
+    assert_int_equal(node.mode, NODE_STANDBY);
+}
+
+static void test_align_motion_is_refused(void **state)
+{
+    (void)state;
+    align_seen_t a;
+    run_align(0.3, 1, 20, &a); /* phi_x ramps by 0.076 rad over the window */
+    assert_int_equal(a.have_result, 1);
+    assert_int_equal(a.status, 2);
+    assert_int_equal(a.reason, 2); /* ACCELERATION */
+    assert_int_equal(node.mode, NODE_STANDBY);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -815,6 +983,10 @@ int main(void)
         cmocka_unit_test_setup(test_realtime_clock_near_zero, setup),
         cmocka_unit_test_setup(test_linux_stamps_survive_a_wall_clock_step, setup),
         cmocka_unit_test_setup(test_sample_index_wraps_on_the_wire, setup),
+        cmocka_unit_test_setup(test_align_commands_and_refusals, setup),
+        cmocka_unit_test_setup(test_align_external_heading_then_navigates, setup),
+        cmocka_unit_test_setup(test_align_quantised_is_uncertain, setup),
+        cmocka_unit_test_setup(test_align_motion_is_refused, setup),
     };
     return cmocka_run_group_tests_name("node_" SINS_REAL_NAME, tests, NULL, NULL);
 }
