@@ -174,6 +174,9 @@ static void align_mark(sins_node_t *n, sins_solution_t *sol)
 
 /* ALIGN_ATT, ALIGN_YAW_HEAD (ok only) and ALIGN_RESULT; a refusal, or `uncertain` without an
  * external heading, ends the run (STANDBY). */
+#if defined(__GNUC__)
+__attribute__((noinline)) /* its frame never stacks on the step's (the MCU's stack budget) */
+#endif
 static void send_align_result(sins_node_t *n)
 {
     const sins_align_result_t *r = &n->align_res;

@@ -41,6 +41,27 @@
 /* instrument i: input axis i, cross axis i+1, gimbal (output) axis i+2 (sins.h) */
 #define AL_GIMBAL(i) (((i) + 2) % 3)
 
+#define AL_BLK_W_LSB SINS_R(1e-5)   /* m/s^2 */
+#define AL_BLK_A_LSB SINS_R(2e-6)   /* rad */
+
+#if defined(__GNUC__)
+#define AL_NOINLINE __attribute__((noinline))
+#else
+#define AL_NOINLINE
+#endif
+
+static int16_t enc16(sins_real_t x, sins_real_t lsb)
+{
+    const sins_real_t v = x / lsb;
+    if (!(v < SINS_R(32767.0))) { /* NaN too: beyond every limit */
+        return INT16_MAX;
+    }
+    if (v < SINS_R(-32767.0)) {
+        return -INT16_MAX;
+    }
+    return (int16_t)(v + (v >= SINS_R(0.0) ? SINS_R(0.5) : SINS_R(-0.5)));
+}
+
 /* Python's round() of a non-negative value: half to even. */
 static uint32_t round_half_even(double x)
 {
@@ -170,7 +191,7 @@ int sins_align_init(sins_align_t *al, const sins_config_t *cfg, double window_s,
     }
     memset(al, 0, sizeof *al);
     const double dt = (double)cfg->dt_s;
-    const double nd = floor(window_s / dt + 1e-3) + 1.0;
+    const double nd = floor(window_s / dt + 0.05) + 1.0;
     if (nd < (double)SINS_ALIGN_MIN_SAMPLES) {
         return SINS_E_CONFIG;
     }
@@ -270,8 +291,9 @@ static void quat_rotvec(const sins_real_t q[4], sins_real_t rv[3])
     }
 }
 
-/* Processes sample i = al->i (the smoothed window sm[] is current). */
-static void process(sins_align_t *al)
+/* Processes sample i = al->i (the smoothed window sm[] is current). Out of line: its frame never
+ * stacks on sins_align_finish's (the MCU's stack budget). */
+AL_NOINLINE static void process(sins_align_t *al)
 {
     const uint32_t i = al->i;
     const uint32_t last = al->n - 1u;
@@ -404,11 +426,11 @@ static void process(sins_align_t *al)
             sins_real_t mb[3];
             const sins_real_t inv = SINS_R(1.0) / (sins_real_t)al->nb;
             for (int j = 0; j < 3; ++j) {
-                al->blk_W0[b][j] = al->cur_W0[j] * inv;
-                al->blk_a[b][j] = al->cur_a[j] * inv;
+                al->blk_W0[b][j] = enc16(al->cur_W0[j] * inv, AL_BLK_W_LSB);
+                al->blk_a[b][j] = enc16(al->cur_a[j] * inv, AL_BLK_A_LSB);
                 mb[j] = al->cur_Wb[j] * inv;
             }
-            al->blk_dev[b] = al->cur_dev;
+            al->blk_dev[b] = enc16(al->cur_dev, AL_BLK_A_LSB);
             if (b == 0u) {
                 sins_v3_copy(al->Wb_blk0, mb);
             }
@@ -472,7 +494,13 @@ int sins_align_push(sins_align_t *al, const sins_sample_t *in)
     if (al->j > delay) {
         process(al);
     }
-    return al->j == al->n ? 1 : 0;
+    if (al->j == al->n) { /* the look-ahead's tail, with the last sample repeated (nearest) */
+        for (uint32_t k = 0; k < SINS_ALIGN_RING && al->i < al->n; ++k) {
+            process(al);
+        }
+        return 1;
+    }
+    return 0;
 }
 
 /* sum over a range of exp(-[w T x] u) (W0_ref + d): Horner in the moments, orders 0..4,
@@ -525,15 +553,8 @@ void sins_align_finish(sins_align_t *al, sins_align_result_t *res)
     const sins_real_t dt = al->dt_s;
     const uint32_t n = al->n;
     res->window_s = (double)(n - 1u) * (double)dt;
-    if (al->j < n || al->j < SINS_ALIGN_MIN_SAMPLES || al->bad) {
+    if (al->j < n || al->i < n || al->j < SINS_ALIGN_MIN_SAMPLES || al->bad) {
         refuse(res, SINS_ALIGN_R_BAD_INPUT, (sins_real_t)al->j, (sins_real_t)n);
-        return;
-    }
-    for (uint32_t k = 0; k < SINS_ALIGN_RING && al->i < n; ++k) { /* the look-ahead's tail */
-        process(al);
-    }
-    if (al->bad) {
-        refuse(res, SINS_ALIGN_R_BAD_INPUT, SINS_R(0.0), SINS_R(0.0));
         return;
     }
     const sins_real_t T = (sins_real_t)(n - 1u) * dt;
@@ -660,7 +681,7 @@ void sins_align_finish(sins_align_t *al, sins_align_result_t *res)
                                     * (sins_real_t)(al->nb - 1u)) * dt;
             sins_real_t gb[3], x[3], q_d[4], rvd[3];
             for (int j = 0; j < 3; ++j) {
-                x[j] = al->blk_W0[b][j] + al->W0_ref[j];
+                x[j] = (sins_real_t)al->blk_W0[b][j] * AL_BLK_W_LSB + al->W0_ref[j];
                 rvd[j] = -w_e[j] * tb;
             }
             quat_exp(rvd, q_d);
@@ -697,9 +718,10 @@ void sins_align_finish(sins_align_t *al, sins_align_result_t *res)
                                     * (sins_real_t)(al->nb - 1u)) * dt;
             sins_real_t r[3];
             for (int j = 0; j < 3; ++j) {
-                r[j] = al->blk_a[b][j] - am[j] - (tb - tau_mean) * slope_a[j];
+                r[j] = (sins_real_t)al->blk_a[b][j] * AL_BLK_A_LSB - am[j]
+                     - (tb - tau_mean) * slope_a[j];
             }
-            const sins_real_t e = v3_norm(r) + al->blk_dev[b];
+            const sins_real_t e = v3_norm(r) + (sins_real_t)al->blk_dev[b] * AL_BLK_A_LSB;
             exc = e > exc ? e : exc;
         }
         if (exc > AL_ROTATION_TOL) {

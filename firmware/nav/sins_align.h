@@ -20,7 +20,7 @@
 #define SINS_ALIGN_MAX_S 300          /* longest window, s (blocks of 1 s are stored) */
 #define SINS_ALIGN_MIN_SAMPLES 200u
 #define SINS_ALIGN_MAX_BLOCKS (SINS_ALIGN_MAX_S + 1)
-#define SINS_ALIGN_RING 128           /* raw-angle history: >= 20 ms at 4 kHz + 3 */
+#define SINS_ALIGN_RING 96            /* raw-angle history: >= 20 ms at 4 kHz (80 samples) */
 #define SINS_ALIGN_MOM 6              /* moments t^0 .. t^5 */
 
 typedef enum {
@@ -82,9 +82,10 @@ typedef struct {
     /* 1 s blocks */
     uint32_t blk_n, nblk;
     sins_real_t cur_W0[3], cur_a[3], cur_Wb[3], cur_a0[3], cur_dev;
-    sins_real_t blk_W0[SINS_ALIGN_MAX_BLOCKS][3];   /* block means of W0 - W0_ref */
-    sins_real_t blk_a[SINS_ALIGN_MAX_BLOCKS][3];    /* block means of a */
-    sins_real_t blk_dev[SINS_ALIGN_MAX_BLOCKS];     /* max |a - a(block start)| in the block */
+    /* per block, 16 bits (the MCU's RAM budget; saturation only beyond the refusal limits) */
+    int16_t blk_W0[SINS_ALIGN_MAX_BLOCKS][3];   /* block means of W0 - W0_ref, 1e-5 m/s^2 */
+    int16_t blk_a[SINS_ALIGN_MAX_BLOCKS][3];    /* block means of a, 2e-6 rad */
+    int16_t blk_dev[SINS_ALIGN_MAX_BLOCKS];     /* max |a - a(block start)| in it, 2e-6 rad */
     sins_real_t Wb_blk0[3];
     sins_acc_t Wb_blk_sum[3], Wb_blk_sq;            /* sums of (block mean - first block mean) */
 } sins_align_t;
