@@ -340,9 +340,15 @@ AL_NOINLINE static void process(sins_align_t *al)
                                                               * the last iterate converged far */
         al->bad = 1;
     }
+    /* the I domega_g term of eq. (2) with the step's backward difference of the rate (its mean
+     * over any range telescopes to the end values: no noise gain in the sums) */
+    sins_real_t dw[3];
+    for (int j = 0; j < 3; ++j) {
+        dw[j] = (i > 0u) ? (w[j] - al->omega_prev[j]) / dt : SINS_R(0.0);
+    }
     int stuck = 0;
     sins_v3_copy(W, zero3);
-    if (sins_accel_solve(&al->p, SINS_MODEL_DYNAMIC, &a, zero3, SINS_R(1e-30), SINS_R(0.0), W,
+    if (sins_accel_solve(&al->p, SINS_MODEL_DYNAMIC, &a, dw, SINS_R(1e-30), SINS_R(0.0), W,
                          &stuck) != 0) {
         al->bad = 1;
     }
@@ -355,7 +361,12 @@ AL_NOINLINE static void process(sins_align_t *al)
     if (i > 0u) {
         sins_real_t rv[3], inc[4], qn[4];
         for (int j = 0; j < 3; ++j) {
-            rv[j] = SINS_R(0.5) * (al->omega_prev[j] + w[j]) * dt;
+            /* the gimbal term B_j domega_g of eq. (1), integrated over the step: the rate was
+             * solved with domega = 0; its integral is the change of omega_g (telescoping, so
+             * the raw difference carries no noise into the attitude beyond one step's) */
+            const int g = AL_GIMBAL(j);
+            rv[j] = SINS_R(0.5) * (al->omega_prev[j] + w[j]) * dt
+                  - al->p.gyro[j].B / al->p.gyro[j].H * (w[g] - al->omega_prev[g]);
         }
         quat_exp(rv, inc);
         sins_quat_mul(qn, al->q, inc);
