@@ -28,6 +28,7 @@ from .hil_bus import (
     check_soak_seconds,
 )
 from .paths import repo_root
+from .rest_scenarios import REST_MANEUVER_CASE, rest_then_maneuver
 from .scenarios import SCENARIOS, Scenario, scenario_log
 
 ROOT = repo_root()  # the checkout (SINS_ROOT or the current directory when installed)
@@ -55,6 +56,21 @@ SCALE = {
     "lon": 2e-9,
     "h": 1e-3,
 }
+
+
+ALIGN_MANEUVER_S = 20.0  # the maneuver after the rest segment of the align runs
+
+
+def scenario_of(name: str) -> Scenario:
+    """SCENARIOS, or `rest-maneuver-<S>`: the parked, swaying vehicle of rest-sway for S s (the
+    alignment window), then the maneuver (sim/rest_scenarios.py), Earth gravity and rotation."""
+    if name in SCENARIOS:
+        return SCENARIOS[name]
+    rest_s = float(name.removeprefix("rest-maneuver-"))
+    c = REST_MANEUVER_CASE
+    return Scenario(name, rest_s + ALIGN_MANEUVER_S, 1000.0, c.env(),
+                    lambda: rest_then_maneuver(rest_s),
+                    f"{rest_s:g} s at rest (rest-sway) then the maneuver, for --align")
 
 
 def initial_values(sc: Scenario) -> dict:
@@ -94,6 +110,7 @@ class HilRun:
     # tools/hil/canplay.c (a rate Python cannot hold in the VM)
     soak: bool = False
     log_formats: tuple[str, ...] = ()  # besides the candump -L .log: "asc", "blf"
+    align_s: float = 0.0  # > 0: CMD ALIGN over the first align_s (sins_replay --align)
 
     @property
     def angles(self) -> Path:
@@ -104,7 +121,7 @@ class HilRun:
         return OUT / "runs" / f"{self.name}.npz"
 
     def prepare(self) -> None:
-        sc = SCENARIOS[self.scenario]
+        sc = scenario_of(self.scenario)
         log = scenario_log(sc, rate_hz=self.rate_hz, duration_s=self.duration_s)
         q = 2.0**-18  # what the sensor frames carry (the paper's laws are not quantised)
         log.beta, log.phi = np.round(log.beta / q) * q, np.round(log.phi / q) * q
@@ -119,6 +136,7 @@ class HilRun:
             "build": "double",
             "inject": self.inject,
             "soak": self.soak,
+            "align_s": self.align_s,
         }
         (OUT / "runs" / f"{self.name}_init.json").write_text(json.dumps(init))
 
@@ -183,6 +201,8 @@ def replay_quantised(
             "--gravity", sc.env.gravity, "--earth-rotation", "on" if sc.env.rotation else "off"]
     for key in ("lat", "lon", "alt", "azimuth", "pitch", "yaw", "roll"):
         opts += [f"--{key}", repr(i[key])]
+    if i.get("align_s", 0.0) > 0.0:
+        opts += ["--align", repr(i["align_s"])]
     res = subprocess.run(
         [str(REPLAY), "--model", run.model, "--full-precision", *opts],
         input=_with_missing(run.angles.read_text(), missing, rejected),
@@ -190,6 +210,8 @@ def replay_quantised(
         text=True,
         check=True,
     )
+    if run.align_s > 0.0:
+        (OUT / "runs" / f"{run.name}_replay_align.txt").write_text(res.stderr)
     sol = read_solution(res.stdout)
     return {s: np.round(sol[s] / SCALE[s]) * SCALE[s] for s in SOLUTION_SIGNALS}
 
@@ -269,6 +291,9 @@ def run_ok(row: dict) -> bool:
     reported). How many samples the host sent late (`sustained`) is reported, not checked."""
     if row["lost"] or not row["stop_acked"] or row.get("incomplete_sets", 0):
         return False
+    if "align_status" in row and not (row["align_status"] == 0 and row["align_modes_ok"]
+                                      and row["align_heading_vs_replay_deg"] < 1e-3):
+        return False
     if row["mode"] != "realtime":
         return (row["node_flag_missing"] == 0 and row.get("late_count", 0) == 0
                 and row["max_diff_vs_replay_lsb"] == 0)
@@ -295,8 +320,27 @@ def _with_missing(csv: str, missing: np.ndarray | None, rejected: list[int] | No
     return "\n".join(lines) + "\n"
 
 
+def align_checks(run: HilRun, sol: dict[str, np.ndarray], st: dict) -> dict:
+    """The node's ALIGN_* result against sins_replay --align's line, and its modes: ALIGNING
+    (nav_mode 2) up to the window's last sample, NAVIGATING from it."""
+    line = (OUT / "runs" / f"{run.name}_replay_align.txt").read_text().strip()
+    a = st.get("align", {})
+    k_end = round(run.align_s * run.rate_hz)
+    k = sol["k"].astype(int)
+    mode = sol["nav_mode"].astype(int)
+    heading = float(line.split("heading ")[1].split()[0]) if "heading " in line else float("nan")
+    return {
+        "align_line": line,
+        "align_status": int(a.get("align_status", -1)),
+        "align_heading_deg": float(np.degrees(a.get("align_heading_out", float("nan")))),
+        "align_heading_vs_replay_deg": abs(float(np.degrees(a.get("align_heading_out", 0.0)))
+                                           - heading),
+        "align_modes_ok": bool(np.all(mode[k < k_end] == 2) and np.all(mode[k >= k_end] == 1)),
+    }
+
+
 def evaluate(run: HilRun) -> dict:
-    sc = SCENARIOS[run.scenario]
+    sc = scenario_of(run.scenario)
     sol, st = load(run)
     lat = st["latency_s"]
     row = {
@@ -333,6 +377,8 @@ def evaluate(run: HilRun) -> dict:
     rep = replay_quantised(run, sc, missing, inj.get("rejected_samples"))
     diff = max(float(np.abs(sol[s] - rep[s][k]).max() / SCALE[s]) for s in SOLUTION_SIGNALS)
     row["max_diff_vs_replay_lsb"] = diff
+    if run.align_s > 0.0:
+        row.update(align_checks(run, sol, st))
     if sc.make is not None:
         e = errors(sol, sc.make(), sc.env)
         rep_sol = {s: rep[s][k] for s in SOLUTION_SIGNALS}  # the same rows as the node's
@@ -443,7 +489,7 @@ def plots(runs: list[HilRun], out: Path) -> list[Path]:
     plt.close(fig)
     fig, ax = plt.subplots(figsize=(7, 4))
     for r in runs:
-        sc = SCENARIOS[r.scenario]
+        sc = scenario_of(r.scenario)
         if sc.make is None:
             continue
         sol, _ = load(r)
@@ -578,6 +624,9 @@ def failures(rows: list[dict]) -> list[str]:
                        f"missing ({r.get('unexplained_missing', '-')} not explained by a late "
                        f"send), {r.get('late_count', 0)} frames late, STOP acked "
                        f"{r['stop_acked']}, sent late {r.get('sender_late_samples', 0)}")
+        if "align_status" in r and not (r["align_status"] == 0 and r["align_modes_ok"]):
+            bad.append(f"{r['run']}: alignment status {r['align_status']} (0 ok), modes "
+                       f"ALIGNING then NAVIGATING {r['align_modes_ok']}; {r['align_line']}")
         if r["mode"] == "lockstep" and r["max_diff_vs_replay_lsb"] > 0:
             bad.append(f"{r['run']}: differs from sins_replay by {r['max_diff_vs_replay_lsb']} LSB")
         rep = r.get("replay_pos_err_end_m")
@@ -710,9 +759,12 @@ def main() -> int:
             return 2
         return soak(args.soak, rate, args.soak_scenario)
     dur = 5.0 if args.quick else 60.0
+    align_s = 10.0 if args.quick else 60.0  # issue 14: align 60 s at rest, then the maneuver
     fixed = [
         HilRun("maneuver_lockstep", "maneuver", "lockstep", 1000.0, 5.0 if args.quick else 20.0),
         HilRun("paper_lockstep", "paper", "lockstep", 1000.0, 2.0 if args.quick else 10.0),
+        HilRun("align_lockstep", f"rest-maneuver-{align_s:g}", "lockstep", 1000.0,
+               align_s + (5.0 if args.quick else ALIGN_MANEUVER_S), align_s=align_s),
     ]
     probes = [] if args.realtime_rate else probe_runs(
         PROBE_RATES if native else PROBE_RATES[1:], 5.0 if args.quick else 10.0)
@@ -734,7 +786,7 @@ def main() -> int:
         _, probe_rows = probe_table(probes, native)
         rt = long_run_rate(probe_rows, 1000.0 if native else 200.0)
     runs = [fixed[0], HilRun("maneuver_realtime", "maneuver", "realtime", rt, dur, decimate=10),
-            fixed[1]]
+            fixed[1], fixed[2]]
     runs[1].log_formats = tuple(args.bus_formats)
     print(f"hil: real time at {rt:g} Hz for {dur:g} s", flush=True)
     if not args.evaluate_only:

@@ -198,6 +198,7 @@ class _Collector:
         self.health: dict[str, int] = {}
         self.acks: list[tuple[int, int]] = []
         self.incomplete = 0
+        self.align: dict[str, float] = {}  # the ALIGN_* result frames (the last of each)
 
     def feed(self, msg: can.Message) -> int | None:
         """Stores a node's frame; returns the sample index when a NAV_STATUS closes a set."""
@@ -234,6 +235,11 @@ class _Collector:
         sel = ids == self.event_id
         e = decode_signals(m[self.event_id], data[sel])
         self.events = np.stack([e["event_code"], e["event_sample"], e["event_count"]], -1)
+        for name in ("ALIGN_ATT", "ALIGN_YAW_HEAD", "ALIGN_RESULT"):
+            at = np.flatnonzero(ids == self.plant.msg[name].frame_id)
+            if at.size:
+                a_sig = decode_signals(self.plant.msg[name], data[at[-1:]])
+                self.align.update({k: float(v[0]) for k, v in a_sig.items()})
         for name in ("HEALTH_A", "HEALTH_B", "HEALTH_C"):
             at = np.flatnonzero(ids == self.plant.msg[name].frame_id)
             if at.size:
@@ -582,9 +588,16 @@ def run(
         time.sleep(0.3)
         if node.poll() is not None:
             raise RuntimeError(f"sins_node exited: {node.stderr.read()}")
+        align_s = float(init.get("align_s", 0.0))  # self-alignment first (docs/alignment.md)
+        if align_s > 0.0:
+            plant.send("ALIGN_OPT", align_seconds=align_s, align_heading=0.0,
+                       align_heading_given=0)
         init_frames(plant, init)
         assert plant.command(4) == 0, "INIT_APPLY refused"
-        assert plant.command(1) == 0, "START refused"
+        if align_s > 0.0:
+            assert plant.command(5) == 0, "ALIGN refused"
+        else:
+            assert plant.command(1) == 0, "START refused"
         gyro, accel = _sensor_payloads(plant, beta, phi)
         gid, aid = plant.msg["SENSOR_GYRO"].frame_id, plant.msg["SENSOR_ACCEL"].frame_id
         col = _Collector(plant)
@@ -731,6 +744,7 @@ def run(
         "t": idx / rate,
         "status": tab.get("sins_status", np.zeros(0, dtype=int)),
         "node_flags": tab.get("node_flags", np.zeros(0, dtype=int)),
+        "nav_mode": tab.get("nav_mode", np.zeros(0, dtype=int)),
         "missing_count": tab.get("missing_count", np.zeros(0, dtype=int)),
         "events": col.events.astype(np.int64).reshape(-1, 3),
         "send_late_s": late + cost,  # when the sample's last frame had left, against schedule
@@ -764,6 +778,7 @@ def run(
                 "break_events": int(np.count_nonzero(col.events[:, 0] == NODE_EVENT_BREAK))
                 if col.events.size else 0,
                 "acks": plant.acks + col.acks,
+                "align": col.align,
             }
         )
     )

@@ -20,7 +20,7 @@ import numpy as np
 from .params import Params
 from .rest import rest_angles, rest_body_inputs
 from .sensors import QUANTUM_RAD, AngleLog, SensorErrors, simulate
-from .truth import Env, Harmonic, Trajectory, _harm
+from .truth import Env, Harmonic, Maneuver, Trajectory, _harm, _smoothstep, maneuver_default
 
 CACHE_DIR = Path(__file__).resolve().parent.parent / "build" / "align" / "cache"
 
@@ -140,3 +140,45 @@ def rest_case_log(case: RestCase, duration_s: float, rate_hz: float = 1000.0,
     exact = exact_angles(case, duration_s, rate_hz)
     errors = SensorErrors(noise_rad=noise_rad, seed=seed) if noise_rad else None
     return _from_instruments(exact.t, _apply_errors(_to_instruments(exact), errors, quantum_rad))
+
+
+# --------------------------------------------------------------------------------------------
+# a rest segment followed by the maneuver (the HIL's align run: sins_replay --align, the node's
+# ALIGN; sim/hil.py)
+# --------------------------------------------------------------------------------------------
+
+@dataclass
+class RestThenManeuver(Trajectory):
+    """`rest` (pose and sway) throughout; from `t0_s` the maneuver's harmonics (attitude and
+    launch-frame acceleration, started from rest: its vel0 dropped) faded in by a quintic
+    smoothstep over `ramp_s`, so that rate and acceleration stay continuous."""
+
+    rest: RestPose = field(default_factory=RestPose)
+    maneuver: Maneuver = field(default_factory=maneuver_default)
+    t0_s: float = 60.0
+    ramp_s: float = 2.0
+    vel0: tuple[float, float, float] = (0.0, 0.0, 0.0)
+
+    def _s(self, t: np.ndarray, order: int) -> np.ndarray:
+        return _smoothstep((t - self.t0_s) / self.ramp_s, order) / self.ramp_s**order
+
+    def euler(self, t: np.ndarray, order: int = 0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        t = np.asarray(t, dtype=float)
+        r = self.rest.euler(t, order)
+        h = [self.maneuver.euler(t - self.t0_s, k) for k in range(order + 1)]
+        s = [self._s(t, k) for k in range(order + 1)]
+        binom = {0: (1,), 1: (1, 1), 2: (1, 2, 1)}[order]  # Leibniz: (s h)^(n)
+        return tuple(r[a] + sum(c * s[order - k] * h[k][a]  # type: ignore[misc]
+                                for k, c in enumerate(binom)) for a in range(3))
+
+    def accel_launch(self, t: np.ndarray) -> np.ndarray:
+        t = np.asarray(t, dtype=float)
+        return self._s(t, 0)[:, None] * self.maneuver.accel_launch(t - self.t0_s)
+
+
+REST_MANEUVER_CASE = REST_CASES["rest-sway"]  # 45 N, azimuth 15 deg, swaying (dither)
+
+
+def rest_then_maneuver(rest_s: float) -> RestThenManeuver:
+    """The parked, swaying vehicle of rest-sway for rest_s, then the maneuver."""
+    return RestThenManeuver(rest=REST_MANEUVER_CASE.trajectory(), t0_s=rest_s)

@@ -30,7 +30,10 @@ NATIVE = subprocess.run(["ip", "link", "show", "vcan0"], capture_output=True).re
 RT_MIN = 1000.0 if NATIVE else 200.0  # the issue's floor: 1 kHz on native vcan, 200 Hz in the VM
 RUNS = [HilRun("t_lockstep", "maneuver", "lockstep", 1000.0, 3.0, log_formats=("asc", "blf")),
         HilRun("t_faults", "maneuver", "lockstep", 1000.0, 3.0, inject=True),
-        HilRun("t_paper", "paper", "lockstep", 1000.0, 1.0)]
+        HilRun("t_paper", "paper", "lockstep", 1000.0, 1.0),
+        # issue 14: CMD ALIGN over 10 s at rest (swaying), then 3 s of the maneuver in lockstep
+        # (`make hil`: 60 s and 20 s)
+        HilRun("t_align", "rest-maneuver-10", "lockstep", 1000.0, 13.0, align_s=10.0)]
 PROBES = probe_runs(tuple(r for r in PROBE_RATES if r >= RT_MIN), 10.0)
 # The fault-injection soak of the hardening issue, 60 s of the ascent (`make soak`: 600 s of the
 # cruise), at 1 kHz: its frames paced by tools/hil/canplay.c, which holds 1 kHz in the VM
@@ -68,6 +71,19 @@ def test_lockstep_equals_replay(results: dict[str, dict], name: str) -> None:
     r = results[name]
     assert r["lost"] == 0 and r["solutions"] == r["samples"] - 1
     assert r["max_diff_vs_replay_lsb"] == 0  # the same numbers to the last bit on the wire
+
+
+def test_align_then_navigate_equals_replay(results: dict[str, dict]) -> None:
+    """CMD ALIGN: nav_mode ALIGNING over the window, NAVIGATING from its last sample; every
+    solution on the wire equal to sins_replay --align's to the bit; the ALIGN_* result (ok,
+    heading) that of the replay's line."""
+    r = results["t_align"]
+    print(f"align run: {r['align_line']}; node heading {r['align_heading_deg']:.4f} deg")
+    assert r["lost"] == 0 and r["solutions"] == r["samples"] - 1
+    assert r["align_status"] == 0 and r["align_modes_ok"]
+    assert r["align_heading_vs_replay_deg"] < 1e-3  # the line prints 3 decimals
+    assert r["max_diff_vs_replay_lsb"] == 0
+    assert run_ok(r)
 
 
 def test_faults_are_counted_as_injected(results: dict[str, dict]) -> None:
