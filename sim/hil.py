@@ -559,6 +559,12 @@ def report(rows: list[dict], path: Path, figures: list[Path] | None = None) -> s
     ]
     for r in rows:
         lines.append("| " + " | ".join(fmt(r.get(c, "")) for c in cols) + " |")
+    for r in rows:
+        if "align_line" in r:  # issue 14: CMD ALIGN, then the maneuver
+            lines += ["", f"Self-alignment (`{r['run']}`): `sins_replay --align`: "
+                      f"`{r['align_line']}`; the node's ALIGN_RESULT status {r['align_status']} "
+                      f"(0 ok), heading {r['align_heading_deg']:.4f} deg; nav_mode ALIGNING to "
+                      f"the window's end, NAVIGATING from it: {r['align_modes_ok']}."]
     lines += ["", "Bus logs (`candump -L` format): " + ", ".join(f"`{r['run']}.log`" for r in rows)]
     lines += [""] + [f"![{f.stem}]({f.name})" for f in figures or []]
     text = "\n".join(lines) + "\n"
