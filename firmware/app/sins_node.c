@@ -715,8 +715,8 @@ uint32_t node_rx_filters(hal_can_filter_t *out, uint32_t max)
     if (max < 2u) {
         return 0u;
     }
-    /* CMD and INIT_* are 0x80..0x86, the sensor frames 0x100..0x101 (test_node checks every
-     * ID the node takes passes, and none it sends) */
+    /* CMD, INIT_* and ALIGN_OPT are 0x80..0x87, the sensor frames 0x100..0x101 (test_node
+     * checks every ID the node takes passes, and none it sends) */
     out[0].id = SINS_CAN_CMD_FRAME_ID;
     out[0].mask = 0x7F8u;
     out[1].id = SINS_CAN_SENSOR_GYRO_FRAME_ID;
