@@ -305,7 +305,7 @@ AL_NOINLINE static void process(sins_align_t *al)
     if (i < last) {
         smooth_at(al, (int64_t)i + 1, al->sm[2]);
     }
-    sins_angles_t a;
+    sins_angles_t *ap = &al->angles; /* in the state, off the (budgeted) stack */
     for (int c = 0; c < 3; ++c) {
         for (int g = 0; g < 2; ++g) {
             const int ch = c + 3 * g;
@@ -322,20 +322,20 @@ AL_NOINLINE static void process(sins_align_t *al)
             }
             const sins_real_t x = raw_at(al, (int64_t)i, ch);
             if (g == 0) {
-                a.beta[c] = x;
-                a.beta_d[c] = d1;
-                a.beta_dd[c] = d2;
+                ap->beta[c] = x;
+                ap->beta_d[c] = d1;
+                ap->beta_dd[c] = d2;
             } else {
-                a.phi[c] = x;
-                a.phi_d[c] = d1;
-                a.phi_dd[c] = d2;
+                ap->phi[c] = x;
+                ap->phi_d[c] = d1;
+                ap->phi_dd[c] = d2;
             }
         }
     }
     static const sins_real_t zero3[3] = {SINS_R(0.0), SINS_R(0.0), SINS_R(0.0)};
     sins_real_t w[3], W[3];
     sins_v3_copy(w, al->omega);
-    if (sins_gyro_solve(&al->p, SINS_MODEL_DYNAMIC, &a, SINS_R(0.0), zero3, 8u,
+    if (sins_gyro_solve(&al->p, SINS_MODEL_DYNAMIC, ap, SINS_R(0.0), zero3, 8u,
                         SINS_R(4.0) * SINS_REAL_EPS * SINS_R(10.0), w) == -2) { /* -1: bound hit,
                                                               * the last iterate converged far */
         al->bad = 1;
@@ -348,7 +348,7 @@ AL_NOINLINE static void process(sins_align_t *al)
     }
     int stuck = 0;
     sins_v3_copy(W, zero3);
-    if (sins_accel_solve(&al->p, SINS_MODEL_DYNAMIC, &a, dw, SINS_R(1e-30), SINS_R(0.0), W,
+    if (sins_accel_solve(&al->p, SINS_MODEL_DYNAMIC, ap, dw, SINS_R(1e-30), SINS_R(0.0), W,
                          &stuck) != 0) {
         al->bad = 1;
     }

@@ -68,6 +68,7 @@ typedef struct {
     int heading_bad;                     /* a non-finite external heading */
     sins_real_t ring[SINS_ALIGN_RING][6];/* raw beta X..Z, phi X..Z */
     sins_real_t sm[3][6];                /* smoothed angles at i-1, i, i+1 */
+    sins_angles_t angles;                /* scratch of the inversion (not on the stack) */
     sins_real_t prev1[6], prev2[6];      /* raw at j-1, j-2 (scatter) */
     sins_acc_t s_d1sq[6], s_d2[6], s_d2sq[6];
     sins_real_t omega[3], omega_prev[3]; /* Newton guess / trapezoid */
