@@ -747,7 +747,7 @@ void sins_align_finish(sins_align_t *al, sins_align_result_t *res)
         return;
     }
     if (!al->have_heading && SINS_FABS(v3_norm(w_perp) - w_h) > tol_r) {
-        refuse(res, SINS_ALIGN_R_RATE, v3_norm(w_perp), w_h);
+        refuse(res, SINS_ALIGN_R_RATE, SINS_FABS(v3_norm(w_perp) - w_h), tol_r);
         return;
     }
     /* --- attitude: M_end = C_bT_b0 exp([w_e x] T) M0 --- */

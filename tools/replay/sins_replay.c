@@ -671,7 +671,8 @@ static void align_report(const sins_align_result_t *r)
             why = "not at rest: the body turned against the Earth";
             break;
         case SINS_ALIGN_R_RATE:
-            why = "not at rest: the turn rate against the Earth is beyond the Earth rate's";
+            why = "not at rest (or not at the given launch point): the turn rate against the "
+                  "Earth, or the horizontal rate against the Earth's there, is off";
             break;
         case SINS_ALIGN_R_GEOMETRY:
             why = "an external heading needs a finite heading and body X off the vertical";
