@@ -29,6 +29,7 @@ from .hil_bus import (
 )
 from .params import InstrumentTerms, Params
 from .paths import repo_root
+from .rest_scenarios import REST_MANEUVER_CASE, rest_then_maneuver
 from .scenarios import SCENARIOS, Scenario, scenario_log
 from .table import instrument_errors
 
@@ -49,6 +50,21 @@ def calibration_draw() -> InstrumentTerms:
     t.gmis *= 3.0
     t.amis *= 3.0
     return t
+
+
+ALIGN_MANEUVER_S = 20.0  # the maneuver after the rest segment of the align runs
+
+
+def scenario_of(name: str) -> Scenario:
+    """SCENARIOS, or `rest-maneuver-<S>`: the parked, swaying vehicle of rest-sway for S s (the
+    alignment window), then the maneuver (sim/rest_scenarios.py), Earth gravity and rotation."""
+    if name in SCENARIOS:
+        return SCENARIOS[name]
+    rest_s = float(name.removeprefix("rest-maneuver-"))
+    c = REST_MANEUVER_CASE
+    return Scenario(name, rest_s + ALIGN_MANEUVER_S, 1000.0, c.env(),
+                    lambda: rest_then_maneuver(rest_s),
+                    f"{rest_s:g} s at rest (rest-sway) then the maneuver, for --align")
 
 
 def initial_values(sc: Scenario) -> dict:
@@ -89,6 +105,7 @@ class HilRun:
     # tools/hil/canplay.c (a rate Python cannot hold in the VM)
     soak: bool = False
     log_formats: tuple[str, ...] = ()  # besides the candump -L .log: "asc", "blf"
+    align_s: float = 0.0  # > 0: CMD ALIGN over the first align_s (sins_replay --align)
     # instruments with pickoff offsets, scale errors and misalignment (issue 13): the plant
     # simulates them, the rig sends their terms over CAL_* before INIT_APPLY, and the replay
     # it is compared with reads the same --params file
@@ -107,7 +124,7 @@ class HilRun:
         return OUT / "runs" / f"{self.name}.npz"
 
     def prepare(self) -> None:
-        sc = SCENARIOS[self.scenario]
+        sc = scenario_of(self.scenario)
         errs = None
         self.angles.parent.mkdir(parents=True, exist_ok=True)
         if self.calibration:
@@ -129,6 +146,7 @@ class HilRun:
             "inject": self.inject,
             "soak": self.soak,
             **({"params": str(self.params)} if self.calibration else {}),
+            "align_s": self.align_s,
         }
         (OUT / "runs" / f"{self.name}_init.json").write_text(json.dumps(init))
 
@@ -195,6 +213,8 @@ def replay_quantised(
         opts += [f"--{key}", repr(i[key])]
     if "params" in i:
         opts += ["--params", i["params"]]
+    if i.get("align_s", 0.0) > 0.0:
+        opts += ["--align", repr(i["align_s"])]
     res = subprocess.run(
         [str(REPLAY), "--model", run.model, "--full-precision", *opts],
         input=_with_missing(run.angles.read_text(), missing, rejected),
@@ -202,6 +222,8 @@ def replay_quantised(
         text=True,
         check=True,
     )
+    if run.align_s > 0.0:
+        (OUT / "runs" / f"{run.name}_replay_align.txt").write_text(res.stderr)
     sol = read_solution(res.stdout)
     return {s: np.round(sol[s] / SCALE[s]) * SCALE[s] for s in SOLUTION_SIGNALS}
 
@@ -281,6 +303,9 @@ def run_ok(row: dict) -> bool:
     reported). How many samples the host sent late (`sustained`) is reported, not checked."""
     if row["lost"] or not row["stop_acked"] or row.get("incomplete_sets", 0):
         return False
+    if "align_status" in row and not (row["align_status"] == 0 and row["align_modes_ok"]
+                                      and row["align_heading_vs_replay_deg"] < 1e-3):
+        return False
     if row["mode"] != "realtime":
         return (row["node_flag_missing"] == 0 and row.get("late_count", 0) == 0
                 and row["max_diff_vs_replay_lsb"] == 0)
@@ -307,8 +332,27 @@ def _with_missing(csv: str, missing: np.ndarray | None, rejected: list[int] | No
     return "\n".join(lines) + "\n"
 
 
+def align_checks(run: HilRun, sol: dict[str, np.ndarray], st: dict) -> dict:
+    """The node's ALIGN_* result against sins_replay --align's line, and its modes: ALIGNING
+    (nav_mode 2) up to the window's last sample, NAVIGATING from it."""
+    line = (OUT / "runs" / f"{run.name}_replay_align.txt").read_text().strip()
+    a = st.get("align", {})
+    k_end = round(run.align_s * run.rate_hz)
+    k = sol["k"].astype(int)
+    mode = sol["nav_mode"].astype(int)
+    heading = float(line.split("heading ")[1].split()[0]) if "heading " in line else float("nan")
+    return {
+        "align_line": line,
+        "align_status": int(a.get("align_status", -1)),
+        "align_heading_deg": float(np.degrees(a.get("align_heading_out", float("nan")))),
+        "align_heading_vs_replay_deg": abs(float(np.degrees(a.get("align_heading_out", 0.0)))
+                                           - heading),
+        "align_modes_ok": bool(np.all(mode[k < k_end] == 2) and np.all(mode[k >= k_end] == 1)),
+    }
+
+
 def evaluate(run: HilRun) -> dict:
-    sc = SCENARIOS[run.scenario]
+    sc = scenario_of(run.scenario)
     sol, st = load(run)
     lat = st["latency_s"]
     row = {
@@ -345,6 +389,8 @@ def evaluate(run: HilRun) -> dict:
     rep = replay_quantised(run, sc, missing, inj.get("rejected_samples"))
     diff = max(float(np.abs(sol[s] - rep[s][k]).max() / SCALE[s]) for s in SOLUTION_SIGNALS)
     row["max_diff_vs_replay_lsb"] = diff
+    if run.align_s > 0.0:
+        row.update(align_checks(run, sol, st))
     if sc.make is not None:
         e = errors(sol, sc.make(), sc.env)
         rep_sol = {s: rep[s][k] for s in SOLUTION_SIGNALS}  # the same rows as the node's
@@ -455,7 +501,7 @@ def plots(runs: list[HilRun], out: Path) -> list[Path]:
     plt.close(fig)
     fig, ax = plt.subplots(figsize=(7, 4))
     for r in runs:
-        sc = SCENARIOS[r.scenario]
+        sc = scenario_of(r.scenario)
         if sc.make is None:
             continue
         sol, _ = load(r)
@@ -528,6 +574,12 @@ def report(rows: list[dict], path: Path, figures: list[Path] | None = None,
     ]
     for r in rows:
         lines.append("| " + " | ".join(fmt(r.get(c, "")) for c in cols) + " |")
+    for r in rows:
+        if "align_line" in r:  # issue 14: CMD ALIGN, then the maneuver
+            lines += ["", f"Self-alignment (`{r['run']}`): `sins_replay --align`: "
+                      f"`{r['align_line']}`; the node's ALIGN_RESULT status {r['align_status']} "
+                      f"(0 ok), heading {r['align_heading_deg']:.4f} deg; nav_mode ALIGNING to "
+                      f"the window's end, NAVIGATING from it: {r['align_modes_ok']}."]
     lines += ["", "Bus logs (`candump -L` format): " + ", ".join(f"`{r['run']}.log`" for r in rows)]
     lines += [""] + [f"![{f.stem}]({f.name})" for f in figures or []]
     text = "\n".join(lines) + "\n"
@@ -593,6 +645,9 @@ def failures(rows: list[dict]) -> list[str]:
                        f"missing ({r.get('unexplained_missing', '-')} not explained by a late "
                        f"send), {r.get('late_count', 0)} frames late, STOP acked "
                        f"{r['stop_acked']}, sent late {r.get('sender_late_samples', 0)}")
+        if "align_status" in r and not (r["align_status"] == 0 and r["align_modes_ok"]):
+            bad.append(f"{r['run']}: alignment status {r['align_status']} (0 ok), modes "
+                       f"ALIGNING then NAVIGATING {r['align_modes_ok']}; {r['align_line']}")
         if r["mode"] == "lockstep" and r["max_diff_vs_replay_lsb"] > 0:
             bad.append(f"{r['run']}: differs from sins_replay by {r['max_diff_vs_replay_lsb']} LSB")
         rep = r.get("replay_pos_err_end_m")
@@ -725,9 +780,12 @@ def main() -> int:
             return 2
         return soak(args.soak, rate, args.soak_scenario)
     dur = 5.0 if args.quick else 60.0
+    align_s = 10.0 if args.quick else 60.0  # issue 14: align 60 s at rest, then the maneuver
     fixed = [
         HilRun("maneuver_lockstep", "maneuver", "lockstep", 1000.0, 5.0 if args.quick else 20.0),
         HilRun("paper_lockstep", "paper", "lockstep", 1000.0, 2.0 if args.quick else 10.0),
+        HilRun("align_lockstep", f"rest-maneuver-{align_s:g}", "lockstep", 1000.0,
+               align_s + (5.0 if args.quick else ALIGN_MANEUVER_S), align_s=align_s),
     ]
     probes = [] if args.realtime_rate else probe_runs(
         PROBE_RATES if native else PROBE_RATES[1:], 5.0 if args.quick else 10.0)
@@ -749,7 +807,7 @@ def main() -> int:
         _, probe_rows = probe_table(probes, native)
         rt = long_run_rate(probe_rows, 1000.0 if native else 200.0)
     runs = [fixed[0], HilRun("maneuver_realtime", "maneuver", "realtime", rt, dur, decimate=10),
-            fixed[1]]
+            fixed[1], fixed[2]]
     runs[1].log_formats = tuple(args.bus_formats)
     print(f"hil: real time at {rt:g} Hz for {dur:g} s", flush=True)
     if not args.evaluate_only:

@@ -99,7 +99,7 @@ def decode_signals(msg: cantools.database.Message, data: np.ndarray) -> dict[str
         if sig.byte_order != "little_endian" or sig.is_float:
             raise ValueError(f"{msg.name}.{sig.name}: only little-endian integers are decoded")
         bits = (w >> np.uint64(sig.start)) & np.uint64((1 << sig.length) - 1)
-        if sig.length == 64:  # a whole word (CAL_VALUE): unsigned as it is, signed as two's complement
+        if sig.length == 64:  # a whole word (CAL_VALUE): unsigned as is, signed two's complement
             raw = bits.view(np.int64) if sig.is_signed else bits
         else:
             raw = bits.astype(np.int64)

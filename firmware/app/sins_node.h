@@ -11,10 +11,17 @@
 
 #include "hal_can.h"
 #include "sins.h"
+#include "sins_align.h"
 #include "sins_can.h"   /* the DBC's value tables: *_CHOICE */
 #include "sins_proto.h" /* the DBC's scales and node constants (tools/gen_proto.py) */
 
-typedef enum { NODE_STANDBY = 0, NODE_NAVIGATING = 1 } node_mode_t;
+/* ALIGNING (issue 14, docs/alignment.md): CMD ALIGN from STANDBY; the node steps and sends its
+ * solutions as in NAVIGATING (nav_mode ALIGNING: the core's SINS_ST_ALIGNING bit 10 is not on
+ * the wire) and aligns over the ALIGN_OPT window; the window's last solution starts navigation
+ * from the aligned attitude (NAVIGATING). START while ALIGNING ends the alignment without a
+ * result: navigation goes on from the INIT attitude. A refusal, or `uncertain` without an
+ * external heading, returns to STANDBY after the ALIGN_* result frames. */
+typedef enum { NODE_STANDBY = 0, NODE_NAVIGATING = 1, NODE_ALIGNING = 2 } node_mode_t;
 
 /* Command codes of the CMD frame and results of CMD_ACK: the DBC's value tables (VAL_ 128
  * command, VAL_ 144 ack_command / ack_result), by the names the node's code uses. */
@@ -22,6 +29,7 @@ typedef enum { NODE_STANDBY = 0, NODE_NAVIGATING = 1 } node_mode_t;
 #define NODE_CMD_STOP SINS_CAN_CMD_COMMAND_STOP_CHOICE
 #define NODE_CMD_RESET SINS_CAN_CMD_COMMAND_RESET_CHOICE
 #define NODE_CMD_INIT_APPLY SINS_CAN_CMD_COMMAND_INIT_APPLY_CHOICE
+#define NODE_CMD_ALIGN SINS_CAN_CMD_COMMAND_ALIGN_CHOICE /* STANDBY -> ALIGNING (issue 14) */
 /* in CMD_ACK only: an INIT_* frame was refused */
 #define NODE_CMD_INIT_FRAME SINS_CAN_CMD_ACK_ACK_COMMAND_INIT_FRAME_CHOICE
 #define NODE_OK SINS_CAN_CMD_ACK_ACK_RESULT_OK_CHOICE
@@ -110,6 +118,13 @@ typedef struct {
     sins_real_t phi[3];
 } node_slot_t;
 
+/* ALIGN_OPT: staged, applied with INIT_APPLY. */
+typedef struct {
+    double seconds;          /* 0: no alignment configured (ALIGN answers E_CONFIG) */
+    int heading_given;
+    double heading_rad;
+} node_align_opt_t;
+
 /* How the node runs a configuration (INIT_OPT): staged with the core's, applied with it. */
 typedef struct {
     int realtime;            /* 0 lockstep: step when a sample is complete; 1 on the tick */
@@ -157,6 +172,11 @@ typedef struct {
     sins_config_t staged;    /* built from INIT_* frames */
     sins_config_t applied;
     sins_state_t nav;
+    node_align_opt_t staged_align, applied_align;
+    sins_align_t align;      /* the alignment in progress (ALIGNING) */
+    sins_align_result_t align_res;
+    uint64_t align_k_end;    /* the sample index of the window's last sample */
+    int align_done;          /* the window is complete, align_res holds the result */
     uint32_t k_next;         /* index of the sample to step next */
     node_slot_t slot[NODE_SLOTS];  /* samples k_next .. k_next + NODE_SLOTS - 1, by index mod */
     uint8_t past_have[NODE_PAST];  /* frames received of the last stepped samples, by index mod */
