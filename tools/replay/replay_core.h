@@ -18,4 +18,15 @@ int replay_core_finish(sins_solution_t *out);
  * rewritten to start from the aligned attitude. */
 int replay_core_align_apply(const sins_align_result_t *res, sins_solution_t *out);
 
+/* --align in this build: sins_align.h in the float builds, the integer sins_q_align.h in the
+ * fixed-point one (its result scaled to the double fields of sins_align_result_t only for the
+ * report; the navigation starts from the integer attitude). As sins_align_init / _push /
+ * _window_samples / _finish / _reason_name on one static state; call after replay_core_init. */
+int replay_core_align_init(const sins_config_t *cfg, double window_s, int have_heading,
+                           double heading_rad);
+int replay_core_align_push(const sins_sample_t *in);
+uint32_t replay_core_align_window_samples(void);
+void replay_core_align_finish(sins_align_result_t *res);
+const char *replay_core_align_reason_name(sins_align_reason_t r);
+
 #endif /* REPLAY_CORE_H */

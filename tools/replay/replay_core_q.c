@@ -5,12 +5,17 @@
  */
 #include <math.h>
 #include <stddef.h>
+#include <string.h>
 
 #include "replay_core.h"
 #include "sins_q.h"
+#include "sins_q_align.h"
 
 static sins_q_state_t st;
+static sins_q_config_t qcfg;       /* the configuration in the core's formats (the alignment's) */
 static sins_q_solution_t last_qs; /* the last solution, for replay_core_align_apply */
+static sins_q_align_t qal;        /* the integer alignment (tens of kB: static) */
+static sins_q_align_result_t qres;
 
 const char *replay_core_name(void) { return "fixed point (sins_q)"; }
 
@@ -88,6 +93,7 @@ int replay_core_init(const sins_config_t *c)
     q.force_max_mps2 = (int32_t)to_q(fmin(c->force_max_mps2, 127.9), SINS_Q_FORCE_FRAC, 1.0, 2147483647.0, &ok);
     q.wdot_max_radps2 = (int32_t)to_q(fmin(c->wdot_max_radps2, 32767.0), SINS_Q_WDOT_FRAC, 1.0, 2147483647.0, &ok);
     /* newton_tol_radps keeps the fixed build's default: the float one is relative to its eps */
+    qcfg = q;
     return ok ? sins_q_init(&st, &q) : SINS_E_CONFIG;
 }
 
@@ -112,19 +118,29 @@ static void to_real(const sins_q_solution_t *q, sins_solution_t *s)
     s->h_m = from_q(q->h_m, SINS_Q_PC_FRAC);
 }
 
-int replay_core_step(const sins_sample_t *in, sins_solution_t *out)
+/* the sample in the core's format (an angle beyond it: past angle_max, rejected and flagged) */
+static void to_q_sample(const sins_sample_t *in, sins_q_sample_t *q)
 {
-    sins_q_sample_t q;
     int ok = 1;
-    for (int j = 0; j < 3; ++j) { /* beyond the format: past angle_max, so rejected and flagged */
-        q.beta_rad[j] = q32(in->beta_rad[j], SINS_Q_ANGLE_FRAC, &ok);
-        q.phi_rad[j] = q32(in->phi_rad[j], SINS_Q_ANGLE_FRAC, &ok);
+    for (int j = 0; j < 3; ++j) {
+        q->beta_rad[j] = q32(in->beta_rad[j], SINS_Q_ANGLE_FRAC, &ok);
         if (!ok) {
-            q.beta_rad[j] = INT32_MAX;
+            q->beta_rad[j] = INT32_MAX;
+            ok = 1;
+        }
+        q->phi_rad[j] = q32(in->phi_rad[j], SINS_Q_ANGLE_FRAC, &ok);
+        if (!ok) {
+            q->phi_rad[j] = INT32_MAX;
             ok = 1;
         }
     }
-    q.missing = in->missing;
+    q->missing = in->missing;
+}
+
+int replay_core_step(const sins_sample_t *in, sins_solution_t *out)
+{
+    sins_q_sample_t q;
+    to_q_sample(in, &q);
     sins_q_solution_t qs;
     const int rc = sins_q_step(&st, &q, &qs);
     if (rc == 1) {
@@ -145,20 +161,72 @@ int replay_core_finish(sins_solution_t *out)
     return rc;
 }
 
+int replay_core_align_init(const sins_config_t *cfg, double window_s, int have_heading,
+                           double heading_rad)
+{
+    int ok = 1;
+    (void)cfg; /* replay_core_init converted it into qcfg */
+    const int32_t w = q32(window_s, SINS_QA_WIN_FRAC, &ok);
+    const int finite = heading_rad - heading_rad == 0.0;
+    int hok = 1;
+    const int32_t h = (have_heading && finite)
+                    ? q32(remainder(heading_rad, 6.283185307179586), SINS_Q_ANGLE_FRAC, &hok) : 0;
+    const int rc = sins_q_align_init(&qal, &qcfg, w, have_heading, h);
+    if (rc == SINS_OK && have_heading && !finite) {
+        qal.heading_bad = 1; /* geometry: a non-finite heading */
+    }
+    return ok ? rc : SINS_E_CONFIG;
+}
+
+int replay_core_align_push(const sins_sample_t *in)
+{
+    sins_q_sample_t q;
+    to_q_sample(in, &q);
+    return sins_q_align_push(&qal, &q);
+}
+
+uint32_t replay_core_align_window_samples(void) { return sins_q_align_window_samples(&qal); }
+
+/* the integer result in the double fields, for the report line */
+void replay_core_align_finish(sins_align_result_t *res)
+{
+    sins_q_align_finish(&qal, &qres);
+    memset(res, 0, sizeof *res);
+    res->status = (sins_align_status_t)qres.status;
+    res->reason = (sins_align_reason_t)qres.reason;
+    res->value = from_q(qres.value, SINS_QA_VALUE_FRAC);
+    res->limit = from_q(qres.limit, SINS_QA_VALUE_FRAC);
+    res->window_s = from_q(qres.window_s, SINS_Q_DT_FRAC);
+    for (int r = 0; r < 3; ++r) {
+        for (int c = 0; c < 3; ++c) {
+            res->M_end.m[r][c] = from_q(qres.M_end[r][c], SINS_QA_UNIT_FRAC);
+        }
+    }
+    res->pitch_rad = from_q(qres.pitch_rad, SINS_Q_ANGLE_FRAC);
+    res->yaw_rad = from_q(qres.yaw_rad, SINS_Q_ANGLE_FRAC);
+    res->roll_rad = from_q(qres.roll_rad, SINS_Q_ANGLE_FRAC);
+    res->heading_rad = from_q(qres.heading_rad, SINS_Q_ANGLE_FRAC);
+    res->level_pitch_rad = from_q(qres.level_pitch_rad, SINS_Q_ANGLE_FRAC);
+    res->level_roll_rad = from_q(qres.level_roll_rad, SINS_Q_ANGLE_FRAC);
+    res->sigma_level_rad = from_q(qres.sigma_level_rad, SINS_QA_SIGMA_LEVEL_FRAC);
+    res->sigma_azimuth_rad = qres.sigma_azimuth_rad < 0
+                           ? -1.0 : from_q(qres.sigma_azimuth_rad, SINS_QA_SIGMA_AZ_FRAC);
+    res->external_heading = qres.external_heading;
+    res->still = qres.still;
+}
+
+const char *replay_core_align_reason_name(sins_align_reason_t r)
+{
+    return sins_q_align_reason_name((sins_q_align_reason_t)r);
+}
+
 int replay_core_align_apply(const sins_align_result_t *res, sins_solution_t *out)
 {
-    if (res == NULL || out == NULL || res->status != SINS_ALIGN_OK || last_qs.k != out->k) {
+    if (res == NULL || out == NULL || qres.status != SINS_QA_OK || last_qs.k != out->k) {
         return SINS_E_ARG;
     }
-    double qd[4];
-    int32_t q[4];
-    int ok = 1;
-    sins_align_quat_from_M(&res->M_end, qd);
-    for (int i = 0; i < 4; ++i) {
-        q[i] = q32(qd[i], SINS_Q_UNIT_FRAC, &ok);
-    }
     last_qs.status = out->status;
-    const int rc = sins_q_align_apply(&st, q, &last_qs);
+    const int rc = sins_q_align_apply(&st, qres.q_body2launch, &last_qs);
     to_real(&last_qs, out);
-    return ok ? rc : SINS_E_CONFIG;
+    return rc;
 }

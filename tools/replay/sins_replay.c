@@ -700,8 +700,6 @@ typedef struct {
     sins_align_result_t res;
 } align_run_t;
 
-static sins_align_t align_state; /* tens of kB: static, not on the stack */
-
 #define RAD2DEG (180.0 / 3.14159265358979323846)
 
 /* The one-line report (sim/align.py AlignResult.line()). */
@@ -730,7 +728,7 @@ static void align_report(const sins_align_result_t *r)
             break;
         }
         fprintf(stderr, "align: refused (%s): %s (value %.4g, limit %.4g, SI units)\n",
-                sins_align_reason_name(r->reason), why, r->value, r->limit);
+                replay_core_align_reason_name(r->reason), why, r->value, r->limit);
         return;
     }
     char head[128];
@@ -785,8 +783,8 @@ static void feed(run_t *r, const double v[REPLAY_NCOL], int missing)
         smp.phi_rad[j] = (sins_real_t)v[4 + j];
     }
     smp.missing = missing;
-    if (r->al.on && !r->al.done && sins_align_push(&align_state, &smp) == 1) {
-        sins_align_finish(&align_state, &r->al.res);
+    if (r->al.on && !r->al.done && replay_core_align_push(&smp) == 1) {
+        replay_core_align_finish(&r->al.res);
         r->al.done = 1;
         align_report(&r->al.res);
         r->al.stop = (r->al.res.status != SINS_ALIGN_OK);
@@ -928,13 +926,13 @@ int main(int argc, char **argv)
                     prog);
             return EXIT_BAD_OPTION;
         }
-        if (sins_align_init(&align_state, &o.cfg, o.align_s, o.have_align_yaw, yaw) != SINS_OK) {
+        if (replay_core_align_init(&o.cfg, o.align_s, o.have_align_yaw, yaw) != SINS_OK) {
             fprintf(stderr, "align: refused (bad_input): --align %g s at %.6g Hz is fewer than "
                     "%u samples\n", o.align_s, 1.0 / dt, SINS_ALIGN_MIN_SAMPLES);
             return EXIT_BAD_INPUT;
         }
         run.al.on = 1;
-        run.al.k_end = sins_align_window_samples(&align_state) - 1u;
+        run.al.k_end = replay_core_align_window_samples() - 1u;
     }
     const double t0 = win_t[0];
     int bad_slot = 0;
@@ -970,7 +968,7 @@ int main(int argc, char **argv)
     }
     if (run.al.on && !run.al.done && !err) { /* the input ended inside the window */
         fprintf(stderr, "align: refused (bad_input): the input ended after %ld rows, the "
-                "--align window needs %u\n", run.k, sins_align_window_samples(&align_state));
+                "--align window needs %u\n", run.k, replay_core_align_window_samples());
         run.al.stop = 1;
         run.al.res.status = SINS_ALIGN_REFUSED;
     }

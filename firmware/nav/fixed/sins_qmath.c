@@ -260,3 +260,124 @@ int32_t q_solve3(const int32_t A[3][3], const int32_t r[3], int32_t det_min, int
     }
     return (int32_t)(det30 > INT32_MAX ? INT32_MAX : (det30 < -INT32_MAX ? -INT32_MAX : det30));
 }
+
+/* ---- Wide helpers for the alignment's end computations (sins_q_align.c, issue 14) --------- */
+
+/* |a| |b| as a 128-bit (hi, lo) from four 32x32 products. */
+static void q_mag_mul128(int64_t a, int64_t b, uint64_t *hi, uint64_t *lo)
+{
+    const uint64_t ua = q_abs64(a), ub = q_abs64(b);
+    const uint64_t a0 = ua & 0xffffffffu, a1 = ua >> 32, b0 = ub & 0xffffffffu, b1 = ub >> 32;
+    const uint64_t p00 = a0 * b0, p01 = a0 * b1, p10 = a1 * b0, p11 = a1 * b1;
+    const uint64_t mid = (p00 >> 32) + (p01 & 0xffffffffu) + (p10 & 0xffffffffu); /* < 3 2^32 */
+    *lo = (p00 & 0xffffffffu) | (mid << 32);
+    *hi = p11 + (p01 >> 32) + (p10 >> 32) + (mid >> 32);
+}
+
+static int64_t q_signed_sat(uint64_t m, int over, int neg, int *sat)
+{
+    if (over || m > (uint64_t)INT64_MAX) {
+        if (sat != NULL) {
+            *sat = 1;
+        }
+        return neg ? -INT64_MAX : INT64_MAX;
+    }
+    return neg ? -(int64_t)m : (int64_t)m;
+}
+
+int64_t q_muldiv(int64_t a, int64_t b, int64_t c, int *sat)
+{
+    if (c <= 0) {
+        if (sat != NULL) {
+            *sat = 1;
+        }
+        return 0;
+    }
+    uint64_t hi, lo;
+    q_mag_mul128(a, b, &hi, &lo);
+    const uint64_t d = (uint64_t)c; /* < 2^63: the remainder below fits after a shift */
+    uint64_t r = 0u, q = 0u;
+    int over = 0;
+    for (int i = 127; i >= 0; --i) {
+        const uint64_t bit = (i >= 64) ? ((hi >> (i - 64)) & 1u) : ((lo >> i) & 1u);
+        r = (r << 1) | bit;
+        over |= (q >> 63) != 0u;
+        q <<= 1;
+        if (r >= d) {
+            r -= d;
+            q |= 1u;
+        }
+    }
+    if (r >= d - r) { /* round half away from zero */
+        over |= (q == UINT64_MAX);
+        q++;
+    }
+    return q_signed_sat(q, over, (a < 0) != (b < 0), sat);
+}
+
+int64_t q_mul6464(int64_t a, int64_t b, unsigned sh, int *sat)
+{
+    uint64_t hi, lo;
+    q_mag_mul128(a, b, &hi, &lo);
+    if (sh > 0u) { /* add half, then shift the 128-bit value right by sh */
+        const unsigned h = sh - 1u;
+        const uint64_t add_lo = (h < 64u) ? (UINT64_C(1) << h) : 0u;
+        const uint64_t add_hi = (h >= 64u) ? (UINT64_C(1) << (h - 64u)) : 0u;
+        const uint64_t nlo = lo + add_lo;
+        hi += add_hi + (nlo < lo ? 1u : 0u);
+        lo = nlo;
+        if (sh >= 64u) {
+            lo = hi >> (sh - 64u);
+            hi = 0u;
+        } else {
+            lo = (lo >> sh) | (hi << (64u - sh));
+            hi >>= sh;
+        }
+    }
+    return q_signed_sat(lo, hi != 0u, (a < 0) != (b < 0), sat);
+}
+
+uint64_t q_norm3(const int64_t v[3])
+{
+    uint64_t m = 0u;
+    for (int j = 0; j < 3; ++j) {
+        const uint64_t a = q_abs64(v[j]);
+        m = a > m ? a : m;
+    }
+    const unsigned len = q_bitlen64(m);
+    const unsigned s = (len > 31u) ? len - 31u : 0u;
+    uint64_t S = 0u;
+    for (int j = 0; j < 3; ++j) {
+        const uint64_t a = (s > 0u) ? ((q_abs64(v[j]) + (UINT64_C(1) << (s - 1u))) >> s)
+                                    : q_abs64(v[j]);
+        S += a * a; /* a <= 2^31: 3 a^2 < 2^64 */
+    }
+    return (uint64_t)q_isqrt(S) << s;
+}
+
+uint64_t q_sqrt_shl(uint64_t x, unsigned sh)
+{
+    if (sh == 0u || q_bitlen64(x) + sh <= 64u) {
+        return (uint64_t)q_isqrt(x << sh);
+    }
+    return (uint64_t)q_isqrt(x) << (sh / 2u);
+}
+
+int32_t q_exp_neg(int64_t x)
+{
+    if (x <= 0) {
+        return Q_ONE30;
+    }
+    if (x >= (INT64_C(22) << 30)) {
+        return 0;
+    }
+    const int64_t y = x << 25; /* x / 32 in Q60: < 0.69 */
+    int64_t t = INT64_C(1) << 60;
+    for (int k = 12; k >= 1; --k) { /* exp(-y) = 1 - y/1 (1 - y/2 (1 - ... (1 - y/12))) */
+        t = (INT64_C(1) << 60) - q_mul6464(y, t, 60, NULL) / k;
+    }
+    for (int k = 0; k < 5; ++k) {
+        t = q_mul6464(t, t, 60, NULL);
+    }
+    return (int32_t)q_rshr(t, 30);
+}

@@ -95,3 +95,25 @@ int32_t q_solve3(const int32_t A[3][3], const int32_t r[3], int32_t det_min, int
                  int *sat);
 
 #endif /* SINS_QMATH_H */
+
+/* ---- Wide helpers for the alignment's end computations (sins_q_align.c, issue 14) --------- */
+
+/* round(a b / c) for c > 0 from the exact 128-bit product (four 32x32 products) and a bitwise
+ * 128/64 long division (128 iterations); saturated to +-INT64_MAX (*sat set, if not NULL),
+ * 0 for c <= 0 (*sat set). For the once-per-alignment arithmetic, not for a step. */
+int64_t q_muldiv(int64_t a, int64_t b, int64_t c, int *sat);
+
+/* round(a b / 2^sh), 0 <= sh <= 126, from the exact 128-bit product; saturated as q_muldiv. */
+int64_t q_mul6464(int64_t a, int64_t b, unsigned sh, int *sat);
+
+/* |v| of an int64 3-vector in its own units: the components scaled to below 2^31, the sum of
+ * squares in 64 bits, q_isqrt (relative error <= 2^-30; exact below 2^31 per component). */
+uint64_t q_norm3(const int64_t v[3]);
+
+/* floor(sqrt(x 2^sh)) for even sh <= 62 without overflow: isqrt(x << sh) when that fits,
+ * else isqrt(x) << sh/2 (then the low sh/2 bits are 0). */
+uint64_t q_sqrt_shl(uint64_t x, unsigned sh);
+
+/* exp(-x) in Q30 for x >= 0 in Q30 (0 beyond x = 22): Taylor to x^12 of exp(-x/32) in Q60,
+ * squared five times; relative error <= 1e-8 (test_q_align). */
+int32_t q_exp_neg(int64_t x);
