@@ -95,11 +95,14 @@ $(HOST)/libsins_f64.so: $(NAV_SRC) $(NAV_HDR)
 	$(CC) $(CFLAGS_CORE) -DSINS_REAL_FLOAT=0 -fPIC -shared $(NAV_SRC) -lm -o $@
 
 UNIT_BINS = $(foreach n,$(UNIT_NAMES) test_node test_node_busload test_node_payload,$(HOST)/$(n)_f64 $(HOST)/$(n)_f32) \
-            $(HOST)/test_qmath $(HOST)/test_q_core $(HOST)/test_q_invariants
+            $(HOST)/test_qmath $(HOST)/test_q_core $(HOST)/test_q_invariants $(HOST)/test_q_align
 # The fixed-point helpers against 128-bit integers and libm; the whole core against the double core.
 $(HOST)/test_qmath: $(HOST)/obj_f64/tests/unit/fixed/test_qmath.o $(HOST)/libsins_q_chk.a $(HOST)/libsins_f64_chk.a
 	$(CC) $^ -lcmocka -lm -o $@
 $(HOST)/test_q_core: $(HOST)/obj_f64/tests/unit/fixed/test_q_core.o $(HOST)/libsins_q_chk.a $(HOST)/libsins_f64_chk.a
+	$(CC) $^ -lcmocka -lm -o $@
+# The integer alignment against the double one (sins_q_align.h, issue 14).
+$(HOST)/test_q_align: $(HOST)/obj_f64/tests/unit/fixed/test_q_align.o $(HOST)/libsins_q_chk.a $(HOST)/libsins_f64_chk.a
 	$(CC) $^ -lcmocka -lm -o $@
 # Properties of the fixed core its accuracy tests cannot see (bias, convergence order).
 $(HOST)/test_q_invariants: $(HOST)/obj_f64/tests/unit/fixed/test_q_invariants.o $(HOST)/libsins_q_chk.a $(HOST)/libsins_f64_chk.a
