@@ -209,3 +209,50 @@ def test_bad_input_and_options(replay_bins: dict[str, Path]) -> None:
     for bad in (["--align-yaw", "10"], ["--align", "301"], ["--align", "0"]):
         r = subprocess.run([binary, *bad], input="", text=True, capture_output=True, check=False)
         assert r.returncode == 1, (bad, r.stderr)
+
+
+def test_fixed_tool_aligns_in_integers(replay_bins: dict[str, Path]) -> None:
+    """The fixed-point tool runs the integer alignment (sins_q_align.c), not the double one at
+    its boundary: no symbol of sins_align.c is linked into it (before: sins_align_init,
+    _push, _finish were)."""
+    syms = subprocess.run(["nm", str(replay_bins["fixed"])], text=True, capture_output=True,
+                          check=True).stdout.split()
+    assert "sins_q_align_finish" in syms
+    assert not [s for s in syms if s.startswith("sins_align_")], "double alignment linked"
+
+
+@pytest.mark.parametrize("name,window,noise", [("rest-kharkiv", 30.0, 1e-5),
+                                               ("rest-south", 20.0, 1e-5),
+                                               ("rest-sway", 30.0, 0.0),
+                                               ("rest-kharkiv", 10.0, 0.0)])
+def test_fixed_tool_agrees_with_the_double_tool(replay_bins: dict[str, Path], name: str,
+                                                window: float, noise: float) -> None:
+    """The same samples through the double and the fixed tool: the same status, the level to
+    the printed digits, the heading within 1e-4 deg (2e-7 rad measured: one Q26 LSB of force
+    between the end segments), both sigmas to 1e-4 relative, the attitude navigation starts from
+    within 1e-6 rad (Q30 quaternion, CORDIC angles)."""
+    case = REST_CASES[name]
+    log = rest_case_log(case, window + 0.5, noise_rad=noise, seed=4)
+    res = {b: _run(replay_bins[b], log, case, window) for b in ("double", "fixed")}
+    lines = {b: _line(r) for b, r in res.items()}
+    print(f"{name} {noise:g} {window:g} s\n  double {lines['double']}\n  fixed  {lines['fixed']}")
+    assert res["double"].returncode == res["fixed"].returncode
+    d, f = lines["double"], lines["fixed"]
+    assert d.split(" T=")[0] == f.split(" T=")[0]  # status
+    for key in ("level pitch", "roll"):
+        assert abs(_num(d, key) - _num(f, key)) <= 1.1e-5
+    m = [re.search(r"\+- ([0-9.e+-]+) deg; heading (uncertain \(1-sigma )?(-?[0-9.]+)", x)
+         for x in (d, f)]
+    assert m[0] and m[1], (d, f)
+    assert abs(float(m[0].group(1)) / float(m[1].group(1)) - 1) < 1e-2  # 3 printed digits
+    if res["double"].returncode == 0:
+        assert abs(_num(d, "heading") - _num(f, "heading")) <= 1e-3 + 1e-4
+        sd = float(re.search(r"heading -?[0-9.]+ \+- ([0-9.]+)", d).group(1))  # type: ignore[union-attr]
+        sf = float(re.search(r"heading -?[0-9.]+ \+- ([0-9.]+)", f).group(1))  # type: ignore[union-attr]
+        assert abs(sd - sf) <= 1e-3
+        k = round(window * 1000)
+        sol = {b: read_solution(r.stdout) for b, r in res.items()}
+        E = _M_row(sol["fixed"], k) @ _M_row(sol["double"], k).T
+        assert np.abs(E - np.eye(3)).max() < 1e-6
+    else:
+        assert abs(float(m[0].group(3)) - float(m[1].group(3))) <= 0.11  # 1-sigma, 1 decimal

@@ -47,7 +47,6 @@ typedef struct {
     sins_q_config_t q;
     double f_L[3], w_L[3]; /* plumb-line specific force and Earth rate, launch axes */
     double w_b[3], f_b[3]; /* body rate and specific force at the pose */
-    double beta[3], phi[3]; /* exact angles, by axis */
     sins_m3_t M;
 } rest_t;
 
