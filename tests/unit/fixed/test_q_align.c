@@ -50,10 +50,13 @@ typedef struct {
     sins_m3_t M;
 } rest_t;
 
+static double rate_hz = 1000.0; /* the sample rate of the next make_rest */
+
 static void make_rest(const pose_case_t *pc, rest_t *r)
 {
     memset(r, 0, sizeof *r);
     sins_config_default(&r->c);
+    r->c.dt_s = 1.0 / rate_hz;
     r->c.lat_rad = pc->lat_deg * DEG;
     r->c.lon_rad = pc->lon_deg * DEG;
     r->c.azimuth_rad = pc->az_deg * DEG;
@@ -63,6 +66,7 @@ static void make_rest(const pose_case_t *pc, rest_t *r)
     r->q.lon_rad = q28(r->c.lon_rad);
     r->q.azimuth_rad = q28(r->c.azimuth_rad);
     r->q.earth_rotation = 1;
+    r->q.dt_s = (int32_t)llround(ldexp(r->c.dt_s, SINS_Q_DT_FRAC));
     sins_m3_t M_CO;
     double P[3], g[3], w[3] = {0.0, 0.0, r->c.earth.omega_ie_radps};
     sins_earth_launch_axes(r->c.lat_rad, r->c.lon_rad, r->c.azimuth_rad, &M_CO);
@@ -139,7 +143,19 @@ static void sample_at(const rest_t *r, const gen_t *g, int k, double dt, sins_sa
         w[j] = r->w_b[j] + g->turn_radps * up[j] / nu;
         f[j] = r->f_b[j] + (j == 0 ? g->push_mps2 * sin(2.0 * PI * 0.25 * t) : 0.0);
     }
-    static_angles(r, w, f, beta, phi);
+    static const rest_t *cached = NULL;
+    static double c_beta[3], c_phi[3];
+    if (g->turn_radps == 0.0 && g->push_mps2 == 0.0) { /* at rest the exact angles are constant */
+        if (cached != r || k == 0) {
+            static_angles(r, w, f, c_beta, c_phi);
+            cached = r;
+        }
+        memcpy(beta, c_beta, sizeof beta);
+        memcpy(phi, c_phi, sizeof phi);
+    } else {
+        static_angles(r, w, f, beta, phi);
+        cached = NULL;
+    }
     memset(s, 0, sizeof *s);
     for (int j = 0; j < 3; ++j) {
         double b = beta[j] + g->noise * gauss(), p = phi[j] + g->noise * gauss();
@@ -246,6 +262,17 @@ static void test_agrees_with_the_double_alignment_noisy(void **state)
     cross_check(&KHARKIV, 1e-5, 30.0, 1u);
     cross_check(&EQUATOR, 1e-5, 20.0, 2u);
     cross_check(&SOUTH, 1e-5, 20.0, 3u);
+}
+
+/* The formats at the ends of their ranges: 300 s at 50 Hz and at 4 kHz (1.2e6 samples). */
+static void test_agrees_at_the_rate_and_window_extremes(void **state)
+{
+    (void)state;
+    rate_hz = 50.0;
+    cross_check(&KHARKIV, 1e-5, 300.0, 11u);
+    rate_hz = 4000.0;
+    cross_check(&SOUTH, 1e-5, 300.0, 12u);
+    rate_hz = 1000.0;
 }
 
 /* Pure quantisation: both `uncertain`, with the same level and sigmas; the level within its
@@ -492,6 +519,7 @@ int main(void)
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_wide_helpers),
         cmocka_unit_test(test_agrees_with_the_double_alignment_noisy),
+        cmocka_unit_test(test_agrees_at_the_rate_and_window_extremes),
         cmocka_unit_test(test_quantisation_only_is_uncertain),
         cmocka_unit_test(test_levelling_closed_form_at_a_tilted_pose),
         cmocka_unit_test(test_external_heading_only_levels),
