@@ -19,6 +19,8 @@
 
 #define Q60 (INT64_C(1) << 60)
 #define QC(x, f) SINS_Q_CONST((x), (f))
+/* x 2^n for a signed value (a left shift of a negative value is undefined) */
+#define SHL(x, n) ((int64_t)(x) * (INT64_C(1) << (n)))
 
 /* thresholds of the contract (sins_align.c), SI units in the named formats */
 #define QA_FORCE_MAG_TOL QC(0.05, 40)          /* m/s^2, Q40 */
@@ -190,8 +192,8 @@ static void rotvec_dcm(const int64_t rv[3], int64_t R[3][3], int *sat)
         const int64_t t = (int64_t)q_isqrt((uint64_t)t2) << 30; /* Q60 */
         int32_t s, c;
         q_sincos((int32_t)q_rshr(t, 32), &s, &c);
-        a = q_muldiv((int64_t)s << 30, Q60, t, sat);
-        b = q_muldiv(Q60 - ((int64_t)c << 30), Q60, t2, sat);
+        a = q_muldiv(SHL(s, 30), Q60, t, sat);
+        b = q_muldiv(Q60 - SHL(c, 30), Q60, t2, sat);
     }
     const int64_t K[3][3] = {{0, -rv[2], rv[1]}, {rv[2], 0, -rv[0]}, {-rv[1], rv[0], 0}};
     int64_t K2[3][3];
@@ -444,7 +446,7 @@ static void process(sins_q_align_t *al)
                   + q_mul64(d1[3 + g], al->accel[k].kK, 46)
                   + q_mul64(d2[3 + g] + dw, al->accel[k].kI, 52);
         if (al->accel[k].kF > 0) {
-            const int64_t stick = (int64_t)al->stick_rate << 24;
+            const int64_t stick = SHL(al->stick_rate, 24);
             t += (d1[3 + g] > stick) ? 4 * (int64_t)al->accel[k].kF
                : (d1[3 + g] < -stick) ? -4 * (int64_t)al->accel[k].kF : 0;
         }
@@ -755,7 +757,7 @@ void sins_q_align_finish(sins_q_align_t *al, sins_q_align_result_t *res)
     const uint32_t n = al->n, last = n - 1u, ne = al->n_e;
     res->window_s = (int64_t)last * al->dt_s;
     if (al->j < n || al->i < n || al->bad) {
-        refuse(res, SINS_QA_R_BAD_INPUT, (int64_t)al->j << 40, (int64_t)n << 40);
+        refuse(res, SINS_QA_R_BAD_INPUT, SHL(al->j, 40), SHL(n, 40));
         return;
     }
     if (al->sat & 1) { /* a force beyond +-32 m/s^2 or a block beyond its store: moving */
@@ -763,7 +765,7 @@ void sins_q_align_finish(sins_q_align_t *al, sins_q_align_result_t *res)
         return;
     }
     if (al->sat & 2) { /* a rate beyond 2 rad/s or a turn beyond 2 rad */
-        refuse(res, SINS_QA_R_ROTATION, INT64_MAX, QA_ROTATION_TOL << 10);
+        refuse(res, SINS_QA_R_ROTATION, INT64_MAX, SHL(QA_ROTATION_TOL, 10));
         return;
     }
     const int64_t g_plumb = (int64_t)q_norm3(al->f_L); /* Q40 */
@@ -902,8 +904,8 @@ void sins_q_align_finish(sins_q_align_t *al, sins_q_align_result_t *res)
             const int64_t tb2 = 2 * (int64_t)(b * al->nb) + (int64_t)al->nb - 1; /* 2 tb, samples */
             int64_t x[3], rvd[3], t1[3], t2[3], r[3];
             for (int j = 0; j < 3; ++j) {
-                x[j] = ((int64_t)al->blk_W0[b][j] << (40 - SINS_QA_BLK_W_FRAC))
-                     + ((int64_t)al->W0_ref[j] << 14);
+                x[j] = SHL(al->blk_W0[b][j], 40 - SINS_QA_BLK_W_FRAC)
+                     + SHL(al->W0_ref[j], 14);
                 rvd[j] = -q_mul6464(we_s[j], tb2, 11, &sat); /* rad Q60 */
             }
             vcross(rvd, x, 60, t1, &sat); /* exp([rvd x]) x to second order */
@@ -928,7 +930,7 @@ void sins_q_align_finish(sins_q_align_t *al, sins_q_align_result_t *res)
         int64_t slope_a[3], am[3];
         for (int j = 0; j < 3; ++j) {
             am[j] = q_muldiv(al->a_sum[j], 1, (int64_t)n, &sat); /* Q30 */
-            const int64_t x = 2 * al->a_usum[j] - (al->a_sum[j] << 10); /* Q40 */
+            const int64_t x = 2 * al->a_usum[j] - SHL(al->a_sum[j], 10); /* Q40 */
             slope_a[j] = q_muldiv(x, (6 * (int64_t)last) << 30, nn3, &sat); /* Q70 */
             slope_rv[j] = slope_a[j] - we_s[j];
         }
@@ -937,14 +939,14 @@ void sins_q_align_finish(sins_q_align_t *al, sins_q_align_result_t *res)
             const int64_t tb2 = 2 * (int64_t)(b * al->nb) + (int64_t)al->nb - 1;
             int64_t r[3];
             for (int j = 0; j < 3; ++j) {
-                r[j] = ((int64_t)al->blk_a[b][j] << (30 - SINS_QA_BLK_A_FRAC)) - am[j]
+                r[j] = SHL(al->blk_a[b][j], 30 - SINS_QA_BLK_A_FRAC) - am[j]
                      - q_mul6464(slope_a[j], tb2 - (int64_t)last, 41, &sat);
             }
-            const int64_t e = (int64_t)q_norm3(r) + ((int64_t)al->blk_dev[b] << (30 - SINS_QA_BLK_A_FRAC));
+            const int64_t e = (int64_t)q_norm3(r) + SHL(al->blk_dev[b], 30 - SINS_QA_BLK_A_FRAC);
             exc = e > exc ? e : exc;
         }
         if (exc > QA_ROTATION_TOL) {
-            refuse(res, SINS_QA_R_ROTATION, exc << 10, QA_ROTATION_TOL << 10);
+            refuse(res, SINS_QA_R_ROTATION, SHL(exc, 10), SHL(QA_ROTATION_TOL, 10));
             return;
         }
     }
@@ -1020,7 +1022,7 @@ void sins_q_align_finish(sins_q_align_t *al, sins_q_align_result_t *res)
             int64_t t[3];
             for (int j = 0; j < 3; ++j) {
                 t[j] = q_muldiv(al->Wb_sum[j], INT64_C(1) << 14, (int64_t)n, &sat)
-                     + ((int64_t)al->Wb_ref[j] << 14); /* Q40 */
+                     + SHL(al->Wb_ref[j], 14); /* Q40 */
             }
             vunit(t, up_b_end, &sat);
             var_lev = var_still;
@@ -1045,7 +1047,7 @@ void sins_q_align_finish(sins_q_align_t *al, sins_q_align_result_t *res)
         const int64_t ch = (int64_t)q_isqrt((uint64_t)(Q60 - q_mul6464(sx, sx, 60, &sat))) << 30;
         int32_t sn32, cs32;
         q_sincos(al->heading_rad, &sn32, &cs32);
-        const int64_t cs = (int64_t)cs32 << 30, sn = (int64_t)sn32 << 30;
+        const int64_t cs = SHL(cs32, 30), sn = SHL(sn32, 30);
         int64_t x_L[3];
         const int64_t ex[3] = {Q60, 0, 0};
         for (int j = 0; j < 3; ++j) {
@@ -1070,7 +1072,7 @@ void sins_q_align_finish(sins_q_align_t *al, sins_q_align_result_t *res)
                 k = Q60 + s2 / 6 + 3 * q_mul6464(s2, s2, 60, &sat) / 40;
             } else {
                 const int64_t ang = q_atan2(s_ax, cth, NULL); /* Q28 */
-                k = q_muldiv(ang << 32, Q60, s_ax, &sat);
+                k = q_muldiv(SHL(ang, 32), Q60, s_ax, &sat);
             }
             int64_t rv[3], R[3][3], Mn[3][3];
             for (int j = 0; j < 3; ++j) {
