@@ -242,9 +242,10 @@ static void cross_check(const pose_case_t *pc, double noise, double window_s, ui
         }
     }
     print_message("lat %.1f noise %.0e T %.0f s: status %d, level %.2e / %.2e rad, heading %.2e "
-                  "rad, |dM| %.2e; sigma level %.4e / %.4e rad, azimuth %.6f / %.6f deg\n",
+                  "rad, |dM| %.2e; sigma level %.4e rad (%.1e rel.), azimuth %.6f deg (%.1e rel.)\n",
                   pc->lat_deg, noise, window_s, b.q.status, dlp, dlr, dh, dM, sl,
-                  b.d.sigma_level_rad, sa / DEG, b.d.sigma_azimuth_rad / DEG);
+                  fabs(sl / b.d.sigma_level_rad - 1.0), sa / DEG,
+                  fabs(sa / b.d.sigma_azimuth_rad - 1.0));
     /* Level: the CORDIC angles (3e-8 rad) over the Q26 forces' per-sample rounding, averaged.
      * Heading: 1e-9 rad/s of Earth rate is 2e-5 rad; the Q30 rates and Q26 forces round per
      * sample (unbiased), the Q36 sums and Q70 rates of the end passes are far finer. */
