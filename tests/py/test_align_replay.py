@@ -228,9 +228,9 @@ def test_fixed_tool_aligns_in_integers(replay_bins: dict[str, Path]) -> None:
 def test_fixed_tool_agrees_with_the_double_tool(replay_bins: dict[str, Path], name: str,
                                                 window: float, noise: float) -> None:
     """The same samples through the double and the fixed tool: the same status, the level to
-    the printed digits, the heading within 1e-4 deg (2e-7 rad measured: one Q26 LSB of force
-    between the end segments), both sigmas to 1e-4 relative, the attitude navigation starts from
-    within 1e-6 rad (Q30 quaternion, CORDIC angles)."""
+    the printed digits, the heading and its sigma to the printed 1e-3 deg (2.4e-7 rad measured,
+    docs/alignment.md), the attitude navigation starts from within 1e-6 rad (Q30 quaternion,
+    CORDIC angles)."""
     case = REST_CASES[name]
     log = rest_case_log(case, window + 0.5, noise_rad=noise, seed=4)
     res = {b: _run(replay_bins[b], log, case, window) for b in ("double", "fixed")}
