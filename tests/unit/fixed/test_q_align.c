@@ -133,6 +133,9 @@ typedef struct {
     double push_mps2;    /* 0.25 Hz along body X (motion) */
 } gen_t;
 
+static const rest_t *cached = NULL; /* the rest whose constant angles c_beta, c_phi are */
+static double c_beta[3], c_phi[3];
+
 static void sample_at(const rest_t *r, const gen_t *g, int k, double dt, sins_sample_t *s)
 {
     double w[3], f[3], beta[3], phi[3];
@@ -143,8 +146,6 @@ static void sample_at(const rest_t *r, const gen_t *g, int k, double dt, sins_sa
         w[j] = r->w_b[j] + g->turn_radps * up[j] / nu;
         f[j] = r->f_b[j] + (j == 0 ? g->push_mps2 * sin(2.0 * PI * 0.25 * t) : 0.0);
     }
-    static const rest_t *cached = NULL;
-    static double c_beta[3], c_phi[3];
     if (g->turn_radps == 0.0 && g->push_mps2 == 0.0) { /* at rest the exact angles are constant */
         if (cached != r || k == 0) {
             static_angles(r, w, f, c_beta, c_phi);
