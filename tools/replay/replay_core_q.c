@@ -118,19 +118,15 @@ static void to_real(const sins_q_solution_t *q, sins_solution_t *s)
     s->h_m = from_q(q->h_m, SINS_Q_PC_FRAC);
 }
 
-/* the sample in the core's format (an angle beyond it: past angle_max, rejected and flagged) */
+/* the sample in the core's format (beyond it: past angle_max, so rejected and flagged) */
 static void to_q_sample(const sins_sample_t *in, sins_q_sample_t *q)
 {
     int ok = 1;
     for (int j = 0; j < 3; ++j) {
         q->beta_rad[j] = q32(in->beta_rad[j], SINS_Q_ANGLE_FRAC, &ok);
-        if (!ok) {
-            q->beta_rad[j] = INT32_MAX;
-            ok = 1;
-        }
         q->phi_rad[j] = q32(in->phi_rad[j], SINS_Q_ANGLE_FRAC, &ok);
         if (!ok) {
-            q->phi_rad[j] = INT32_MAX;
+            q->beta_rad[j] = INT32_MAX;
             ok = 1;
         }
     }
@@ -167,15 +163,10 @@ int replay_core_align_init(const sins_config_t *cfg, double window_s, int have_h
     int ok = 1;
     (void)cfg; /* replay_core_init converted it into qcfg */
     const int32_t w = q32(window_s, SINS_QA_WIN_FRAC, &ok);
-    const int finite = heading_rad - heading_rad == 0.0;
-    int hok = 1;
-    const int32_t h = (have_heading && finite)
-                    ? q32(remainder(heading_rad, 6.283185307179586), SINS_Q_ANGLE_FRAC, &hok) : 0;
-    const int rc = sins_q_align_init(&qal, &qcfg, w, have_heading, h);
-    if (rc == SINS_OK && have_heading && !finite) {
-        qal.heading_bad = 1; /* geometry: a non-finite heading */
-    }
-    return ok ? rc : SINS_E_CONFIG;
+    /* the option parser takes finite headings only; wrapped into the angle format's range */
+    const int32_t h = have_heading
+                    ? q32(remainder(heading_rad, 6.283185307179586), SINS_Q_ANGLE_FRAC, &ok) : 0;
+    return ok ? sins_q_align_init(&qal, &qcfg, w, have_heading, h) : SINS_E_CONFIG;
 }
 
 int replay_core_align_push(const sins_sample_t *in)
