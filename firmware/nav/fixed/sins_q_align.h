@@ -139,7 +139,7 @@ uint32_t sins_q_align_window_samples(const sins_q_align_t *al);
  * +-2 rad/s or a force beyond +-32 m/s^2 in the window refuses as rotation or acceleration;
  * an intermediate of the end computation beyond its format (a scatter far beyond any
  * instrument's, sigma_rate > 2.8e-3 rad/s or sigma_level > 8.6e-5 rad) as bad_input.
- * Cost: O(ks + blocks) plus about 300 64x64-bit products and 100 128/64 divisions. */
+ * Cost: O(ks + blocks) plus some hundreds of 64x64-bit products and 128/64 divisions. */
 void sins_q_align_finish(sins_q_align_t *al, sins_q_align_result_t *res);
 
 /* "ok", "bad_input", "acceleration", "rotation", "rate", "geometry". */
