@@ -133,7 +133,7 @@ static void send_solution(sins_node_t *n, const sins_solution_t *s, uint32_t nod
     (void)sins_can_nav_att_pack(d, &at, 8);
     send(n, SINS_CAN_NAV_ATT_FRAME_ID, d);
     const struct sins_can_nav_yaw_h_t yh = {QS((double)s->yaw_rad, NAV_YAW_H_YAW),
-                                            QS((double)s->h_m, NAV_YAW_H_H)};
+                                            QS((double)s->h_m + (double)s->h_lo_m, NAV_YAW_H_H)};
     (void)sins_can_nav_yaw_h_pack(d, &yh, 8);
     send(n, SINS_CAN_NAV_YAW_H_FRAME_ID, d);
     const struct sins_can_nav_vxy_t vxy = {QS(accv(&s->V_launch_mps[0]), NAV_VXY_VX),
@@ -152,8 +152,10 @@ static void send_solution(sins_node_t *n, const sins_solution_t *s, uint32_t nod
     memset(d, 0, sizeof d);
     (void)sins_can_nav_z_pack(d, &z, 8);
     send(n, SINS_CAN_NAV_Z_FRAME_ID, d);
-    const struct sins_can_nav_latlon_t ll = {QS((double)s->lat_rad, NAV_LATLON_LAT),
-                                             QS((double)s->lon_rad, NAV_LATLON_LON)};
+    const struct sins_can_nav_latlon_t ll = {QS((double)s->lat_rad + (double)s->lat_lo_rad,
+                                                NAV_LATLON_LAT),
+                                             QS((double)s->lon_rad + (double)s->lon_lo_rad,
+                                                NAV_LATLON_LON)};
     (void)sins_can_nav_latlon_pack(d, &ll, 8);
     send(n, SINS_CAN_NAV_LATLON_FRAME_ID, d);
     if (sat) {

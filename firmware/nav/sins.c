@@ -228,6 +228,10 @@ int sins_init(sins_state_t *st, const sins_config_t *cfg)
     sins_earth_launch_axes(cfg->lat_rad, cfg->lon_rad, cfg->azimuth_rad, &st->M_CO);
     sins_earth_launch_origin(&cfg->earth, cfg->lat_rad, cfg->lon_rad, cfg->alt_m, st->P_L_m);
     sins_m3t_mul_v3(st->R_L_launch_m, &st->M_CO, st->P_L_m);
+#if defined(SINS_REAL_FLOAT) && SINS_REAL_FLOAT
+    sins_earth_geo_init(&cfg->earth, cfg->lat_rad, cfg->lon_rad, cfg->alt_m, cfg->azimuth_rad,
+                        &st->geo);
+#endif
     const sins_real_t w_ie0[3] = {SINS_R(0.0), SINS_R(0.0),
                                   cfg->earth_rotation ? cfg->earth.omega_ie_radps : SINS_R(0.0)};
     sins_m3t_mul_v3(st->omega_ie_L_radps, &st->M_CO, w_ie0);
@@ -754,12 +758,27 @@ static void commit(sins_state_t *st, uint64_t k, int head, int first, uint32_t s
         out->V_launch_mps[j] = st->V_launch_mps[j];
         out->R_launch_m[j] = st->R_launch_m[j];
     }
+#if defined(SINS_REAL_FLOAT) && SINS_REAL_FLOAT
+    (void)cfg;
+    sins_acc_t lat, lon, h; /* P0 in float would be 0.5 m coarse: hi + lo (issue 18) */
+    sins_earth_geocentric2(&st->geo, st->R_launch_m, &lat, &lon, &h);
+    out->lat_rad = lat.hi;
+    out->lat_lo_rad = lat.lo;
+    out->lon_rad = lon.hi;
+    out->lon_lo_rad = lon.lo;
+    out->h_m = h.hi;
+    out->h_lo_m = h.lo;
+#else
     sins_real_t R[3], P0[3];
     for (int j = 0; j < 3; ++j) {
         R[j] = sins_acc_value(&st->R_launch_m[j]);
     }
     sins_earth_launch_to_pc(&st->M_CO, st->P_L_m, R, P0);
     sins_earth_geocentric(&cfg->earth, P0, &out->lat_rad, &out->lon_rad, &out->h_m);
+    out->lat_lo_rad = SINS_R(0.0);
+    out->lon_lo_rad = SINS_R(0.0);
+    out->h_lo_m = SINS_R(0.0);
+#endif
     st->counters.solutions_out++;
 }
 

@@ -134,6 +134,8 @@ typedef struct {
     sins_acc_t V_launch_mps[3];     /* velocity, launch axes (value = hi + lo) */
     sins_acc_t R_launch_m[3];       /* position, launch axes (value = hi + lo) */
     sins_real_t lat_rad, lon_rad, h_m; /* geocentric latitude, longitude, altitude along the radius */
+    sins_real_t lat_lo_rad, lon_lo_rad, h_lo_m; /* their low parts: value = lat_rad + lat_lo_rad
+                                     * (float build, sins_earth_geocentric2; 0 in the double build) */
 } sins_solution_t;
 
 /* ---- State (caller-owned; treat as opaque) ------------------------------------------------- */
@@ -169,6 +171,7 @@ typedef struct {
     sins_acc_t R_launch_m[3];
     sins_m3_t M_CO;                  /* launch axes in planetocentric axes (columns XC, YC, ZC) */
     sins_real_t P_L_m[3];            /* launch point, planetocentric */
+    sins_earth_geo_t geo;            /* P_L, M_CO in hi + lo for the float build's lat/lon/h */
     sins_real_t R_L_launch_m[3];     /* Earth's centre to the launch point, launch axes */
     sins_real_t omega_ie_L_radps[3]; /* Earth rate in launch axes (zero with rotation off) */
     sins_counters_t counters;

@@ -947,5 +947,8 @@ int sins_align_apply(sins_state_t *st, const sins_align_result_t *res, sins_solu
     sins_real_t P0[3];
     sins_earth_launch_to_pc(&st->M_CO, st->P_L_m, R0, P0);
     sins_earth_geocentric(&st->cfg.earth, P0, &out->lat_rad, &out->lon_rad, &out->h_m);
+    out->lat_lo_rad = SINS_R(0.0);
+    out->lon_lo_rad = SINS_R(0.0);
+    out->h_lo_m = SINS_R(0.0);
     return SINS_OK;
 }

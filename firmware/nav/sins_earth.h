@@ -55,4 +55,31 @@ void sins_earth_launch_to_pc(const sins_m3_t *M_CO, const sins_real_t P_L_m[3],
 void sins_earth_pc_to_launch(const sins_m3_t *M_CO, const sins_real_t P_L_m[3],
                              const sins_real_t P0_m[3], sins_real_t R_C_m[3]);
 
+/* ---- Geodesy in two-float (value = hi + lo, sins_acc_t) for the float build -----------------
+ * A float holds a planetocentric coordinate to ~0.5 m and an angle to ~1e-7 rad (0.6 m), so the
+ * float build cannot form P0 = P_L + M_CO R_C (eq. 16) and its latitude in float. sins_earth_geo
+ * holds P_L and M_CO as hi + lo pairs (built at init in float arithmetic alone: no soft double on
+ * the MCU) and sins_earth_geocentric2 evaluates eq. (16), (20)-(21) in hi + lo: error-free sums
+ * and products (Knuth, Dekker), atan2 from a table of atan(k/32) in hi + lo plus the series of the
+ * small remainder, the ellipsoid radius as c (1 + g(q)) with the small g in float. Worst case
+ * 1.5 cm in the float build over the DBC's NAV_XY/NAV_Z range (tests/unit/test_earth.c). */
+typedef struct {
+    sins_acc_t P_L_m[3];   /* launch point, planetocentric */
+    sins_acc_t M_CO[3][3]; /* launch axes in planetocentric axes, row-major as sins_m3_t */
+    sins_real_t c_m;       /* polar semi-axis */
+    sins_real_t ka, kb;    /* 1 - c^2/a^2, 1 - c^2/b^2: rho(u) = c / sqrt(1 - ka ux^2 - kb uy^2) */
+} sins_earth_geo_t;
+
+/* The launch point's constants of sins_earth_geocentric2 (init only; ~1 us of float work). */
+void sins_earth_geo_init(const sins_earth_param_t *e, sins_real_t lat_rad, sins_real_t lon_rad,
+                         sins_real_t h0_m, sins_real_t az_rad, sins_earth_geo_t *g);
+
+/* As sins_earth_geocentric of P0 = P_L + M_CO R_C (eq. 16) with R_C = hi + lo (launch axes, m);
+ * each result as hi + lo. lon in (-pi, pi]. At the centre returns 0, 0, -c. */
+void sins_earth_geocentric2(const sins_earth_geo_t *g, const sins_acc_t R_C_m[3],
+                            sins_acc_t *lat_rad, sins_acc_t *lon_rad, sins_acc_t *h_m);
+
+/* atan2(y, x) of hi + lo arguments, as hi + lo (error ~5e-10 rad in float). atan2(0, 0) = 0. */
+void sins_earth_atan2_2(const sins_acc_t *y, const sins_acc_t *x, sins_acc_t *a);
+
 #endif /* SINS_EARTH_H */

@@ -291,6 +291,190 @@ static void test_at_rest_on_rotating_earth_stays_put(void **state)
     }
 }
 
+/* ---- Geodetic output against the position (issue 18) ---------------------------------------- */
+
+typedef struct {
+    double lat_deg, lon_deg, alt_m, az_deg;
+} launch_t;
+
+/* The launch point (lat0, lon0, h0, az: the build's values, exact in double) and the build's
+ * ellipsoid, in double, written here from eq. (16), (17), (20)-(21): P0 = P_L + M_CO R. */
+typedef struct {
+    double a, b, c, P_L[3], M[3][3];
+} ref_frame_t;
+
+static double ref_rho(const ref_frame_t *f, const double u[3])
+{
+    return 1.0 / sqrt(u[0] * u[0] / (f->a * f->a) + u[1] * u[1] / (f->b * f->b)
+                      + u[2] * u[2] / (f->c * f->c));
+}
+
+static void ref_frame(const sins_earth_param_t *e, sins_real_t lat, sins_real_t lon,
+                      sins_real_t h0, sins_real_t az, ref_frame_t *f)
+{
+    f->a = (double)e->a_m;
+    f->b = (double)e->b_m;
+    f->c = (double)e->c_m;
+    const double p = (double)lat, l = (double)lon, z = (double)az;
+    const double up[3] = {cos(p) * cos(l), cos(p) * sin(l), sin(p)};
+    const double north[3] = {-sin(p) * cos(l), -sin(p) * sin(l), cos(p)};
+    const double east[3] = {-sin(l), cos(l), 0.0};
+    const double r = ref_rho(f, up) + (double)h0;
+    for (int i = 0; i < 3; ++i) {
+        f->M[i][0] = cos(z) * north[i] + sin(z) * east[i];
+        f->M[i][1] = up[i];
+        f->M[i][2] = cos(z) * east[i] - sin(z) * north[i];
+        f->P_L[i] = r * up[i];
+    }
+}
+
+/* Horizontal and vertical distance (m) of the build's (lat, lon, h) from those of P0 = P_L + M R. */
+static void geo_miss(const ref_frame_t *f, const double R[3], double lat, double lon, double h,
+                     double *horiz_m, double *vert_m)
+{
+    double P[3];
+    for (int i = 0; i < 3; ++i) {
+        P[i] = f->P_L[i] + f->M[i][0] * R[0] + f->M[i][1] * R[1] + f->M[i][2] * R[2];
+    }
+    const double rxy = hypot(P[0], P[1]), r = hypot(rxy, P[2]);
+    const double u[3] = {P[0] / r, P[1] / r, P[2] / r};
+    double dlon = lon - atan2(P[1], P[0]);
+    dlon -= 360.0 * DEG * floor(dlon / (360.0 * DEG) + 0.5);
+    *horiz_m = hypot((lat - atan2(P[2], rxy)) * r, dlon * rxy);
+    *vert_m = fabs(h - (r - ref_rho(f, u)));
+}
+
+static const launch_t LAUNCHES[] = {
+    {0.0, 0.0, 0.0, 0.0},          /* equator, prime meridian */
+    {50.0, 36.25, 200.0, 30.0},    /* mid latitude (the default point) */
+    {89.9, -120.0, 1000.0, 135.0}, /* 11 km from the pole */
+    {-89.5, 10.0, 0.0, 60.0},      /* near the south pole */
+    {-33.9, 151.2, 5000.0, 270.0}, /* southern, eastern, 5 km up */
+    {20.0, -179.95, -300.0, 90.0}, /* at the antimeridian, below the ellipsoid */
+    {-5.0, 300.0, 0.0, 350.0},     /* longitude given past 2 pi - 1 */
+};
+
+/* sins_earth_geocentric2 at several launch points, out to the DBC's NAV_XY/NAV_Z limit
+ * (+-2147483.647 m per axis): within 5 cm of the double reference in the float build. */
+static void test_geocentric2_matches_position(void **state)
+{
+    (void)state;
+    sins_earth_param_t e;
+    sins_earth_default(&e);
+    const double dist[] = {0.0, 1e3, 1e5, 2147483.0};
+    srand(18);
+    double worst_h = 0, worst_v = 0;
+    for (size_t n = 0; n < sizeof LAUNCHES / sizeof LAUNCHES[0]; ++n) {
+        const launch_t *L = &LAUNCHES[n];
+        const sins_real_t lat = (sins_real_t)(L->lat_deg * DEG), lon = (sins_real_t)(L->lon_deg * DEG);
+        const sins_real_t h0 = (sins_real_t)L->alt_m, az = (sins_real_t)(L->az_deg * DEG);
+        sins_earth_geo_t g;
+        sins_earth_geo_init(&e, lat, lon, h0, az, &g);
+        ref_frame_t f;
+        ref_frame(&e, lat, lon, h0, az, &f);
+        double wh = 0, wv = 0;
+        for (size_t d = 0; d < sizeof dist / sizeof dist[0]; ++d) {
+            for (int k = 0; k < 40; ++k) {
+                double R[3];
+                if (d == 3 && k < 8) { /* the corners of the DBC's cube */
+                    for (int j = 0; j < 3; ++j) R[j] = ((k >> j) & 1) ? dist[d] : -dist[d];
+                } else { /* a random direction; at the limit, the largest component at it */
+                    double v[3], m = 0, nrm = 0;
+                    for (int j = 0; j < 3; ++j) {
+                        v[j] = urand(-1, 1);
+                        m = fmax(m, fabs(v[j]));
+                        nrm += v[j] * v[j];
+                    }
+                    for (int j = 0; j < 3; ++j) R[j] = v[j] * dist[d] / (d == 3 ? m : sqrt(nrm));
+                    if (d == 3 && R[1] < -4e5) R[1] = -R[1]; /* not through the Earth's core */
+                }
+                sins_acc_t Rc[3], la, lo, h;
+                for (int j = 0; j < 3; ++j) { /* the accumulator's hi + lo of R */
+                    Rc[j].hi = (sins_real_t)R[j];
+                    Rc[j].lo = (sins_real_t)(R[j] - (double)Rc[j].hi);
+                    R[j] = (double)Rc[j].hi + (double)Rc[j].lo;
+                }
+                sins_earth_geocentric2(&g, Rc, &la, &lo, &h);
+                double mh, mv;
+                geo_miss(&f, R, (double)la.hi + (double)la.lo, (double)lo.hi + (double)lo.lo,
+                         (double)h.hi + (double)h.lo, &mh, &mv);
+                wh = fmax(wh, mh);
+                wv = fmax(wv, mv);
+            }
+        }
+        print_message("launch %6.2f %8.2f %6.0f m az %5.1f: lat/lon within %.3g m, h within %.3g m\n",
+                      L->lat_deg, L->lon_deg, L->alt_m, L->az_deg, wh, wv);
+        worst_h = fmax(worst_h, wh);
+        worst_v = fmax(worst_v, wv);
+    }
+    assert_true(worst_h <= TOL(1e-6, 0.05));
+    assert_true(worst_v <= TOL(1e-6, 0.05));
+}
+
+/* The atan2 in hi + lo against libm's atan2 in double, in all four quadrants and both octants. */
+static void test_atan2_2_against_double(void **state)
+{
+    (void)state;
+    srand(7);
+    double worst = 0;
+    for (int k = 0; k < 20000; ++k) {
+        const double y = urand(-1, 1) * pow(10.0, urand(-3, 7)), x = urand(-1, 1) * pow(10.0, urand(-3, 7));
+        sins_acc_t Y = {(sins_real_t)y, SINS_R(0.0)}, X = {(sins_real_t)x, SINS_R(0.0)}, A;
+        sins_earth_atan2_2(&Y, &X, &A);
+        const double ref = atan2((double)Y.hi, (double)X.hi);
+        worst = fmax(worst, fabs((double)A.hi + (double)A.lo - ref));
+    }
+    sins_acc_t Z = {SINS_R(0.0), SINS_R(0.0)}, A;
+    sins_earth_atan2_2(&Z, &Z, &A);
+    assert_true(A.hi == SINS_R(0.0) && A.lo == SINS_R(0.0));
+    print_message("max |atan2_2 - atan2| = %.3g rad\n", worst);
+    assert_true(worst < TOL(1e-14, 2e-9));
+}
+
+/* Through sins_step: a coast from 3 km/s to hundreds of km away; every solution's lat/lon/h
+ * (hi + lo) against the reference of its own R (NAV_XY/NAV_Z). Old code, the float build: 1.5 m. */
+static void test_step_geodesy_matches_its_position(void **state)
+{
+    (void)state;
+    double worst_h = 0, worst_v = 0, far = 0;
+    for (size_t n = 0; n < sizeof LAUNCHES / sizeof LAUNCHES[0]; ++n) {
+        const launch_t *L = &LAUNCHES[n];
+        sins_config_t cfg;
+        sins_config_default(&cfg);
+        cfg.dt_s = SINS_R(0.02);
+        cfg.lat_rad = (sins_real_t)(L->lat_deg * DEG);
+        cfg.lon_rad = (sins_real_t)(L->lon_deg * DEG);
+        cfg.alt_m = (sins_real_t)L->alt_m;
+        cfg.azimuth_rad = (sins_real_t)(L->az_deg * DEG);
+        cfg.vel_launch_mps[0] = SINS_R(3000.0);
+        cfg.vel_launch_mps[1] = SINS_R(1500.0);
+        cfg.vel_launch_mps[2] = SINS_R(-2000.0);
+        static sins_state_t st;
+        assert_int_equal(sins_init(&st, &cfg), SINS_OK);
+        ref_frame_t f;
+        ref_frame(&cfg.earth, cfg.lat_rad, cfg.lon_rad, cfg.alt_m, cfg.azimuth_rad, &f);
+        const sins_sample_t smp = {{0}, {0}, 0}; /* no rate, no specific force: a coast */
+        sins_solution_t sol;
+        for (long k = 0; k <= 10000; ++k) { /* 200 s */
+            if (sins_step(&st, &smp, &sol) != 1) continue;
+            double R[3];
+            for (int j = 0; j < 3; ++j) R[j] = (double)sol.R_launch_m[j].hi + (double)sol.R_launch_m[j].lo;
+            double mh, mv;
+            geo_miss(&f, R, (double)sol.lat_rad + (double)sol.lat_lo_rad,
+                     (double)sol.lon_rad + (double)sol.lon_lo_rad, (double)sol.h_m + (double)sol.h_lo_m,
+                     &mh, &mv);
+            worst_h = fmax(worst_h, mh);
+            worst_v = fmax(worst_v, mv);
+            far = fmax(far, sqrt(R[0] * R[0] + R[1] * R[1] + R[2] * R[2]));
+        }
+    }
+    print_message("sins_step: lat/lon within %.3g m, h within %.3g m, out to %.0f km\n", worst_h,
+                  worst_v, far / 1e3);
+    assert_true(far > 5e5);
+    assert_true(worst_h <= TOL(1e-6, 0.05));
+    assert_true(worst_v <= TOL(1e-6, 0.05));
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -301,6 +485,9 @@ int main(void)
         cmocka_unit_test(test_points_on_ellipsoid_have_zero_altitude),
         cmocka_unit_test(test_J2_of_the_constants),
         cmocka_unit_test(test_at_rest_on_rotating_earth_stays_put),
+        cmocka_unit_test(test_geocentric2_matches_position),
+        cmocka_unit_test(test_atan2_2_against_double),
+        cmocka_unit_test(test_step_geodesy_matches_its_position),
     };
     return cmocka_run_group_tests_name("earth_" SINS_REAL_NAME, tests, NULL, NULL);
 }

@@ -110,6 +110,9 @@ static void to_real(const sins_q_solution_t *q, sins_solution_t *s)
     s->lat_rad = from_q(q->lat_rad, SINS_Q_ANGLE_FRAC);
     s->lon_rad = from_q(q->lon_rad, SINS_Q_ANGLE_FRAC);
     s->h_m = from_q(q->h_m, SINS_Q_PC_FRAC);
+    s->lat_lo_rad = 0.0;
+    s->lon_lo_rad = 0.0;
+    s->h_lo_m = 0.0;
 }
 
 int replay_core_step(const sins_sample_t *in, sins_solution_t *out)

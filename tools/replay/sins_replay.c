@@ -612,7 +612,8 @@ static void write_row(writer_t *w, double t, const sins_solution_t *s)
         (double)s->R_launch_m[0].hi + (double)s->R_launch_m[0].lo,
         (double)s->R_launch_m[1].hi + (double)s->R_launch_m[1].lo,
         (double)s->R_launch_m[2].hi + (double)s->R_launch_m[2].lo,
-        (double)s->lat_rad, (double)s->lon_rad, (double)s->h_m};
+        (double)s->lat_rad + (double)s->lat_lo_rad, (double)s->lon_rad + (double)s->lon_lo_rad,
+        (double)s->h_m + (double)s->h_lo_m};
     if (w->full) {
         for (int i = 0; i < 19; ++i) {
             fprintf(w->out, "%.17g,", v[i]);
