@@ -116,10 +116,12 @@ void sins_earth_pc_to_launch(const sins_m3_t *M_CO, const sins_real_t P_L_m[3],
 
 #if defined(SINS_REAL_FLOAT) && SINS_REAL_FLOAT
 #define DF_SPLIT SINS_R(4097.0) /* 2^12 + 1: Dekker's split of a 24-bit significand */
+#define SINS_FMA fmaf
 /* A double constant as float hi + lo (folded at compile time). */
 #define DF_C(x) {(float)(x), (float)((x) - (double)(float)(x))}
 #else
 #define DF_SPLIT SINS_R(134217729.0) /* 2^27 + 1 */
+#define SINS_FMA fma
 #define DF_C(x) {(x), 0.0}
 #endif
 
@@ -180,14 +182,13 @@ static void split(sins_real_t a, sins_real_t *h, sins_real_t *l)
     *l = a - *h;
 }
 
-/* p + e = a b exactly (Dekker's TwoProduct, no FMA: the same bits on every target). */
+/* p + e = a b exactly: e = fma(a, b, -p) is exact, the error of a product being representable
+ * (one VFMA on the Cortex-M4F; libm's fmaf elsewhere, exact here even where it rounds twice,
+ * as a b - p needs no rounding in double either). */
 static df_t two_prod(sins_real_t a, sins_real_t b)
 {
-    sins_real_t ah, al, bh, bl;
-    split(a, &ah, &al);
-    split(b, &bh, &bl);
     const sins_real_t p = a * b;
-    const df_t r = {p, ((ah * bh - p) + ah * bl + al * bh) + al * bl};
+    const df_t r = {p, SINS_FMA(a, b, -p)};
     return r;
 }
 

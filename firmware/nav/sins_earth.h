@@ -60,9 +60,9 @@ void sins_earth_pc_to_launch(const sins_m3_t *M_CO, const sins_real_t P_L_m[3],
  * float build cannot form P0 = P_L + M_CO R_C (eq. 16) and its latitude in float. sins_earth_geo
  * holds P_L and M_CO as hi + lo pairs (built at init in float arithmetic alone: no soft double on
  * the MCU) and sins_earth_geocentric2 evaluates eq. (16), (20)-(21) in hi + lo: error-free sums
- * and products (Knuth, Dekker), atan2 from a table of atan(k/32) in hi + lo plus the series of the
+ * and products (Knuth, FMA), atan2 from a table of atan(k/64) in hi + lo plus the series of the
  * small remainder, the ellipsoid radius as c (1 + g(q)) with the small g in float. Worst case
- * 1.5 cm in the float build over the DBC's NAV_XY/NAV_Z range (tests/unit/test_earth.c). */
+ * 1 cm in the float build over the DBC's NAV_XY/NAV_Z range (tests/unit/test_earth.c). */
 typedef struct {
     sins_acc_t P_L_m[3];   /* launch point, planetocentric */
     sins_acc_t M_CO[3][3]; /* launch axes in planetocentric axes, row-major as sins_m3_t */
