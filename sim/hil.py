@@ -52,6 +52,16 @@ def calibration_draw() -> InstrumentTerms:
     return t
 
 
+def calibration_physical() -> Params:
+    """The physical parameters of a calibrated HIL run, identified-like (issue 13): every gyro's H
+    +1.3 % and every accelerometer's kd -0.7 % off the datasheet. The plant's instruments have
+    them, the params file carries them, the rig sends them over CAL_*."""
+    p = Params()
+    p.H = p.H * 1.013
+    p.kd = p.kd * 0.993
+    return p
+
+
 ALIGN_MANEUVER_S = 20.0  # the maneuver after the rest segment of the align runs
 
 
@@ -125,13 +135,14 @@ class HilRun:
 
     def prepare(self) -> None:
         sc = scenario_of(self.scenario)
-        errs = None
+        errs, phys = None, None
         self.angles.parent.mkdir(parents=True, exist_ok=True)
         if self.calibration:
-            terms = calibration_draw()
-            Params().write(self.params, terms)
+            terms, phys = calibration_draw(), calibration_physical()
+            phys.write(self.params, terms)
             errs = instrument_errors(terms, 0.0, 4)
-        log = scenario_log(sc, rate_hz=self.rate_hz, duration_s=self.duration_s, errors=errs)
+        log = scenario_log(sc, rate_hz=self.rate_hz, duration_s=self.duration_s, errors=errs,
+                           params=phys)
         q = 2.0**-18  # what the sensor frames carry (the paper's laws are not quantised)
         log.beta, log.phi = np.round(log.beta / q) * q, np.round(log.phi / q) * q
         self.angles.parent.mkdir(parents=True, exist_ok=True)

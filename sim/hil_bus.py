@@ -316,33 +316,33 @@ CAL_APPLY, CAL_CLEAR = (protocol.choice("CAL_CMD", "cal_command", n) for n in ("
 
 
 def calibration_terms(path: Path) -> list[float]:
-    """The 30 instrument terms of a --params file in the node's CAL_SEL index order (gyro 1..3,
-    accelerometer 1..3; each bias, scale, mis_x, mis_y, mis_z). The node takes only these over
-    CAN: a file whose physical keys differ from the defaults is refused (the HIL run would not
-    be the replay of the same file)."""
-    from .params import Params, read_params
+    """The whole calibration set of a --params file in the node's CAL_SEL index order (the DBC's
+    CalKeys: the 30 instrument terms, gyro 1..3 then accelerometer 1..3, each bias, scale, mis_x,
+    mis_y, mis_z; then per gyro Q, H, C, B, b and per accelerometer m, L, ky, I, kd, Qco), keys
+    the file leaves out at their defaults: every key the replay's --params takes."""
+    from dataclasses import fields
+
+    from .params import read_params
 
     p, t = read_params(path)
-    d = Params()
-    for f in ("Q", "H", "C", "B", "b", "m", "L", "ky", "I", "kd", "Qco"):
-        if not np.array_equal(getattr(p, f), getattr(d, f)):
-            raise ValueError(f"{path}: physical parameter {f} differs from the default: the node "
-                             "takes only the instrument terms over CAN")
-    out: list[float] = []
-    for kind in ("g", "a"):
-        bias, scale, mis = (getattr(t, kind + n) for n in ("bias", "scale", "mis"))
-        for i in range(3):
-            out += [float(bias[i]), float(scale[i]), *(float(x) for x in mis[i])]
-    return out
+    vals = {f"{f.name}{i + 1}": float(getattr(p, f.name)[i]) for f in fields(p) for i in range(3)}
+    for line in t.lines():  # "key = repr(value)": exact
+        key, _, v = line.partition(" = ")
+        vals[key] = float(v)
+    keys = protocol.cal_keys()
+    if set(vals) != set(keys):
+        raise ValueError(f"{path}: the params keys {sorted(set(vals) ^ set(keys))} are not the "
+                         "DBC's CalKeys")
+    return [vals[k] for k in keys]
 
 
 def calibration_crc(terms: list[float]) -> int:
-    """CRC-32 (zlib) of the terms as little-endian binary64: what CAL_ACK carries."""
-    return zlib.crc32(struct.pack("<30d", *terms)) & 0xFFFFFFFF
+    """CRC-32 (zlib) of the set as little-endian binary64: what CAL_ACK carries."""
+    return zlib.crc32(struct.pack(f"<{len(terms)}d", *terms)) & 0xFFFFFFFF
 
 
 def send_calibration(plant: Plant, terms: list[float], timeout: float = 5.0) -> int:
-    """CAL_CMD CLEAR, the 30 terms (CAL_SEL + CAL_VALUE, the binary64 bits), CAL_CMD APPLY; the
+    """CAL_CMD CLEAR, the whole set (CAL_SEL + CAL_VALUE, the binary64 bits), CAL_CMD APPLY; the
     CAL_ACK of APPLY must be OK with the CRC of what was sent. Returns the CRC."""
     plant.send("CAL_CMD", cal_command=CAL_CLEAR)
     for i, v in enumerate(terms):
@@ -359,8 +359,10 @@ def send_calibration(plant: Plant, terms: list[float], timeout: float = 5.0) -> 
         if int(ack["cal_ack_command"]) != CAL_APPLY:
             continue
         if int(ack["cal_result"]) != protocol.choice("CAL_ACK", "cal_result", "OK"):
+            i = int(ack["cal_index"])
+            key = protocol.cal_keys()[i] if i < len(terms) else "none"
             raise RuntimeError(f"calibration refused: result {int(ack['cal_result'])}, "
-                               f"term {int(ack['cal_index'])}")
+                               f"index {i} ({key})")
         if int(ack["cal_crc"]) != want:
             raise RuntimeError(f"calibration CRC {int(ack['cal_crc']):#010x} from the node, "
                                f"{want:#010x} sent")

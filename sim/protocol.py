@@ -57,6 +57,16 @@ def node_constant(name: str, db: cantools.database.Database | None = None) -> in
     return int(attrs[key].value)
 
 
+def cal_keys(db: cantools.database.Database | None = None) -> list[str]:
+    """The calibration set's --params keys in CAL_SEL index order (the DBC attribute CalKeys):
+    NodeCalTerms instrument terms, then the physical parameters, NodeCalSet in all."""
+    attrs = (db or database()).dbc.attributes
+    keys = str(attrs["CalKeys"].value).split(",")
+    if len(keys) != node_constant("CalSet", db) or len(set(keys)) != len(keys):
+        raise ValueError(f"the DBC's CalKeys does not list NodeCalSet distinct keys ({DBC})")
+    return keys
+
+
 def on_grid(value: float, message: str, name: str,
             db: cantools.database.Database | None = None) -> float:
     """value rounded to the signal's raw grid (what a receiver decodes)."""

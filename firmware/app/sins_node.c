@@ -6,6 +6,7 @@
 
 #include "hal_time.h"
 #include "sins_can.h"
+#include "sins_defaults.h"
 #include "sins_proto.h"
 
 #define HEALTH_EVERY NODE_HEALTH_EVERY
@@ -75,6 +76,8 @@ void node_init(sins_node_t *n)
     n->staged_timing.decimate = 1u;
     sins_config_default(&n->staged);
     n->applied = n->staged;
+    node_cal_defaults(n->cal.staged);
+    memcpy(n->cal.applied, n->cal.staged, sizeof n->cal.applied);
 }
 
 void node_send_health(sins_node_t *n)
@@ -567,12 +570,12 @@ static void staged_frame(sins_node_t *n, const hal_can_frame_t *f)
 
 /* ---- Calibration (sins_node.h "Calibration set") ------------------------------------------ */
 
-uint32_t node_cal_crc(const double terms[NODE_CAL_TERMS])
+uint32_t node_cal_crc(const double set[NODE_CAL_SET])
 {
     uint32_t crc = 0xFFFFFFFFu;
-    for (uint32_t t = 0; t < NODE_CAL_TERMS; ++t) {
+    for (uint32_t t = 0; t < NODE_CAL_SET; ++t) {
         uint64_t bits;
-        memcpy(&bits, &terms[t], sizeof bits);
+        memcpy(&bits, &set[t], sizeof bits);
         for (unsigned b = 0; b < 8u; ++b) { /* little-endian bytes, whatever the host */
             crc ^= (uint32_t)((bits >> (8u * b)) & 0xFFu);
             for (unsigned k = 0; k < 8u; ++k) {
@@ -581,6 +584,41 @@ uint32_t node_cal_crc(const double terms[NODE_CAL_TERMS])
         }
     }
     return ~crc;
+}
+
+_Static_assert(NODE_CAL_SET == NODE_CAL_TERMS + 3u * 5u + 3u * 6u,
+               "CalKeys: 30 terms, 5 parameters per gyro, 6 per accelerometer");
+
+void node_cal_defaults(double set[NODE_CAL_SET])
+{
+    static const double gyro[3][5] = {
+#define GYRO_ROW(i, Q, H, C, B, b) {Q, H, C, B, b},
+        SINS_T1_GYROS(GYRO_ROW)
+#undef GYRO_ROW
+    };
+    static const double accel[3][6] = {
+#define ACCEL_ROW(i, m, L, ky, I, kd, Qc) {m, L, ky, I, kd, Qc},
+        SINS_T1_ACCELS(ACCEL_ROW)
+#undef ACCEL_ROW
+    };
+    memset(set, 0, sizeof(double) * NODE_CAL_TERMS);
+    memcpy(&set[NODE_CAL_TERMS], gyro, sizeof gyro);
+    memcpy(&set[NODE_CAL_TERMS + 15u], accel, sizeof accel);
+}
+
+/* The physical parameter of set index t (NODE_CAL_TERMS .. NODE_CAL_SET - 1) in p. */
+static sins_real_t *cal_phys_slot(sins_params_t *p, uint32_t t)
+{
+    uint32_t q = t - NODE_CAL_TERMS;
+    if (q < 15u) {
+        sins_gyro_param_t *g = &p->gyro[q / 5u];
+        sins_real_t *const f[5] = {&g->Q, &g->H, &g->C, &g->B, &g->b};
+        return f[q % 5u];
+    }
+    q -= 15u;
+    sins_accel_param_t *a = &p->accel[q / 6u];
+    sins_real_t *const f[6] = {&a->m, &a->L, &a->ky, &a->I, &a->kd, &a->Qco};
+    return f[q % 6u];
 }
 
 static void cal_ack(sins_node_t *n, uint32_t command, int result, uint32_t index)
@@ -628,6 +666,34 @@ static int cal_check(const sins_node_t *n, sins_instr_terms_t g[3], sins_instr_t
     return NODE_OK;
 }
 
+/* The staged physical values (indices NODE_CAL_TERMS..) on the configuration in force, checked
+ * by sins_config_check as the replay checks --params (each alone, so that *bad names the first
+ * one refused, then all together); on NODE_OK they are in n->applied.params, else the caller
+ * restores n->applied.params from n->staged.params (the parameters in force). */
+static int cal_check_phys(sins_node_t *n, uint32_t *bad)
+{
+    const double *v = n->cal.staged;
+    for (uint32_t t = NODE_CAL_TERMS; t < NODE_CAL_SET; ++t) {
+        *bad = t;
+        if (!(v[t] - v[t] == 0.0)) {
+            return NODE_E_NONFINITE;
+        }
+        sins_real_t *slot = cal_phys_slot(&n->applied.params, t);
+        const sins_real_t old = *slot;
+        *slot = (sins_real_t)v[t]; /* as the replay: the binary64 value cast to the core's real */
+        const int ok = sins_config_check(&n->applied) == SINS_OK;
+        *slot = old;
+        if (!ok) {
+            return NODE_E_RANGE;
+        }
+    }
+    for (uint32_t t = NODE_CAL_TERMS; t < NODE_CAL_SET; ++t) {
+        *cal_phys_slot(&n->applied.params, t) = (sins_real_t)v[t];
+    }
+    *bad = NODE_CAL_NO_INDEX;
+    return sins_config_check(&n->applied) == SINS_OK ? NODE_OK : NODE_E_RANGE;
+}
+
 /* Not inlined: its temporaries (two sets of terms) stay off node_on_frame's frame, which is on
  * the navigation step's stack path (the M4F budget, tests/mcu). */
 static NODE_NOINLINE void on_cal(sins_node_t *n, const hal_can_frame_t *f)
@@ -639,7 +705,7 @@ static NODE_NOINLINE void on_cal(sins_node_t *n, const hal_can_frame_t *f)
         } else if (f->id == SINS_CAN_CAL_SEL_FRAME_ID) {
             struct sins_can_cal_sel_t m;
             (void)sins_can_cal_sel_unpack(&m, f->data, 8);
-            if (m.cal_sel_index >= NODE_CAL_TERMS) {
+            if (m.cal_sel_index >= NODE_CAL_SET) {
                 n->c.refused++;
                 cal_ack(n, NODE_CAL_FRAME, NODE_E_INDEX, m.cal_sel_index);
             } else {
@@ -661,15 +727,22 @@ static NODE_NOINLINE void on_cal(sins_node_t *n, const hal_can_frame_t *f)
     } else if (m.cal_command == NODE_CAL_APPLY) {
         sins_instr_terms_t g[3], a[3];
         result = cal_check(n, g, a, &bad);
-        if (result == NODE_OK) {
-            memcpy(n->staged.params.gyro_terms, g, sizeof g);
-            memcpy(n->staged.params.accel_terms, a, sizeof a);
+        if (result == NODE_OK) { /* n->staged.params: the set in force, should this one fail */
             memcpy(n->applied.params.gyro_terms, g, sizeof g);
             memcpy(n->applied.params.accel_terms, a, sizeof a);
+            result = cal_check_phys(n, &bad);
+            if (result != NODE_OK) {
+                n->applied.params = n->staged.params;
+            }
+        }
+        if (result == NODE_OK) { /* the limits follow the parameters, as the replay's */
+            sins_config_limits_from_params(&n->applied);
+            n->staged.params = n->applied.params;
+            sins_config_limits_from_params(&n->staged);
             memcpy(n->cal.applied, n->cal.staged, sizeof n->cal.applied);
         }
     } else if (m.cal_command == NODE_CAL_CLEAR) {
-        memset(n->cal.staged, 0, sizeof n->cal.staged);
+        node_cal_defaults(n->cal.staged);
         n->cal.sel = 0u;
     } else if (m.cal_command != NODE_CAL_QUERY) {
         result = NODE_E_UNKNOWN;

@@ -131,15 +131,21 @@ typedef struct {
     uint32_t decimate;       /* send every N-th solution */
 } node_timing_t;
 
-/* Calibration set (CAL_SEL, CAL_VALUE, CAL_CMD -> CAL_ACK; docs/calibration.md): the 30
- * instrument terms, index 15 k + 5 i + j for kind k (0 gyro, 1 accelerometer), instrument
- * i = 0..2 and j = 0 bias, 1 scale, 2..4 mis_x, mis_y, mis_z, as binary64 (the rig's values bit
- * for bit). CAL_VALUE stages a term, CAL_CMD APPLY checks the whole staged set and, if every
- * term is finite and in range (|bias| < angle_max_rad, |scale| < 0.5, |mis| < 0.1 rad), puts it
- * in force (the staged and applied configurations: the next START or RESET navigates with it);
- * else the previous set stays in force. Every CAL frame is refused while NAVIGATING. CAL_ACK
- * carries the CRC-32 (zlib's) of the 30 terms in force as little-endian binary64. */
-#define NODE_CAL_TERMS 30u
+/* Calibration set (CAL_SEL, CAL_VALUE, CAL_CMD -> CAL_ACK; docs/calibration.md, docs/can.md):
+ * NODE_CAL_SET binary64 values (the rig's values bit for bit) in the order of the DBC's CalKeys,
+ * the replay's --params keys. 0..29 the instrument terms, index 15 k + 5 i + j for kind k (0 gyro,
+ * 1 accelerometer), instrument i = 0..2 and j = 0 bias, 1 scale, 2..4 mis_x, mis_y, mis_z;
+ * 30 + 5 i + j the gyro's Q, H, C, B, b; 45 + 6 i + j the accelerometer's m, L, ky, I, kd, Qco.
+ * CAL_VALUE stages a value, CAL_CMD APPLY checks the whole staged set and, if every value is
+ * finite and in range (terms: |bias| < angle_max_rad, |scale| < 0.5, |mis| < 0.1 rad; physical
+ * values: what sins_config_check accepts, as the replay checks --params), puts it in force (the
+ * staged and applied configurations, the plausibility limits from the new parameters as the
+ * replay's: the next START or RESET navigates with it); else the previous set stays in force.
+ * Every CAL frame is refused outside STANDBY. CLEAR stages the defaults (terms zero, physical
+ * values sins_defaults.h's). CAL_ACK carries the CRC-32 (zlib's) of the NODE_CAL_SET values in
+ * force as little-endian binary64. */
+#define NODE_CAL_TERMS SINS_NODE_CAL_TERMS
+#define NODE_CAL_SET SINS_NODE_CAL_SET
 #define NODE_CAL_APPLY SINS_CAN_CAL_CMD_CAL_COMMAND_APPLY_CHOICE
 #define NODE_CAL_CLEAR SINS_CAN_CAL_CMD_CAL_COMMAND_CLEAR_CHOICE
 #define NODE_CAL_QUERY SINS_CAN_CAL_CMD_CAL_COMMAND_QUERY_CHOICE
@@ -147,7 +153,7 @@ typedef struct {
 #define NODE_CAL_FRAME SINS_CAN_CAL_ACK_CAL_ACK_COMMAND_CAL_FRAME_CHOICE
 #define NODE_CAL_NO_INDEX 255u
 /* CAL_CMD APPLY: a term out of its range (cal_index names it), a term not finite; CAL_SEL: an
- * index beyond 29 (OK, E_REFUSED and E_UNKNOWN as CMD_ACK's: test_dbc checks the tables) */
+ * index beyond NODE_CAL_SET - 1 (OK, E_REFUSED and E_UNKNOWN as CMD_ACK's: test_dbc checks the tables) */
 #define NODE_E_RANGE SINS_CAN_CAL_ACK_CAL_RESULT_E_RANGE_CHOICE
 #define NODE_E_NONFINITE SINS_CAN_CAL_ACK_CAL_RESULT_E_NONFINITE_CHOICE
 #define NODE_E_INDEX SINS_CAN_CAL_ACK_CAL_RESULT_E_INDEX_CHOICE
@@ -155,12 +161,16 @@ typedef struct {
 
 typedef struct {
     uint8_t sel;                     /* the term the next CAL_VALUE sets */
-    double staged[NODE_CAL_TERMS];   /* from CAL_VALUE frames (zeros at power-up, CLEAR) */
-    double applied[NODE_CAL_TERMS];  /* the set in force */
+    double staged[NODE_CAL_SET];     /* from CAL_VALUE frames (defaults at power-up, CLEAR) */
+    double applied[NODE_CAL_SET];    /* the set in force */
 } node_cal_t;
 
-/* CRC-32 (IEEE 802.3, zlib.crc32) of terms as 30 little-endian binary64. Cost: 1920 bit steps. */
-uint32_t node_cal_crc(const double terms[NODE_CAL_TERMS]);
+/* CRC-32 (IEEE 802.3, zlib.crc32) of the set as NODE_CAL_SET little-endian binary64. Cost: 4032
+ * bit steps. */
+uint32_t node_cal_crc(const double set[NODE_CAL_SET]);
+
+/* The default set (power-up, CLEAR): terms zero, physical values sins_defaults.h's. */
+void node_cal_defaults(double set[NODE_CAL_SET]);
 
 typedef struct {
     node_mode_t mode;

@@ -56,3 +56,31 @@ def test_calibration_frames() -> None:
     for code in ("OK", "E_REFUSED", "E_UNKNOWN"):
         assert cal[code] == cmd[code]
     assert len(set(cal.values())) == len(cal)
+
+
+def test_calibration_index_space_is_every_params_key(tmp_path) -> None:
+    """Issue 13 items 1/6: CAL_SEL reaches every key the replay's --params takes (the keys
+    sim.params writes), the instrument terms first (the node's range checks), and the rig's set
+    of a file is the file's values in that order."""
+    from sim import protocol
+    from sim.hil_bus import calibration_terms
+    from sim.params import InstrumentTerms, Params
+
+    keys = protocol.cal_keys()
+    n_terms = protocol.node_constant("CalTerms")
+    path = tmp_path / "x.params"
+    p, t = Params(), InstrumentTerms()
+    p.H = p.H * 1.013
+    p.kd = p.kd * 0.993
+    t.gmis[1, 2] = 1e-3
+    p.write(path, t)
+    written = [line.partition(" = ")[0] for line in path.read_text().splitlines()]
+    assert sorted(keys) == sorted(written) and len(keys) == protocol.node_constant("CalSet")
+    assert set(keys[:n_terms]) == {k for k in written if k[:2] in ("gb", "gs", "gm", "ab", "as",
+                                                                        "am")}
+    sel = protocol.signal("CAL_SEL", "cal_sel_index")
+    assert sel.maximum == len(keys) - 1 and 2**sel.length > len(keys)
+    vals = dict(line.split(" = ") for line in path.read_text().splitlines())
+    got = calibration_terms(path)
+    assert got == [float(vals[k]) for k in keys]
+    assert got[keys.index("H2")] == 0.237 * 1.013 and got[keys.index("gmis2_z")] == 1e-3

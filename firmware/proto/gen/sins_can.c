@@ -880,12 +880,12 @@ int sins_can_cal_sel_init(struct sins_can_cal_sel_t *msg_p)
 
 bool sins_can_cal_sel_cal_sel_index_is_in_range(uint8_t value)
 {
-    return (value <= 29u);
+    return (value <= 62u);
 }
 
 bool sins_can_cal_sel_cal_sel_index_is_in_phys_range(double value)
 {
-    return ((value >= 0.0) && (value <= 29.0));
+    return ((value >= 0.0) && (value <= 62.0));
 }
 
 int sins_can_cal_value_pack(

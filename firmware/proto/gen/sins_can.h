@@ -586,13 +586,13 @@ struct sins_can_align_opt_t {
 /**
  * Signals in message CAL_SEL.
  *
- * Calibration: selects the instrument term that the next CAL_VALUE sets, 0..29 in the order gyro 1..3 then accelerometer 1..3, each bias, scale, mis_x, mis_y, mis_z (docs/calibration.md).
+ * Calibration: selects the value that the next CAL_VALUE sets, 0..62 in the order of the attribute CalKeys (the replay's --params keys): 0..29 the instrument terms, gyro 1..3 then accelerometer 1..3, each bias, scale, mis_x, mis_y, mis_z; 30..44 per gyro Q, H, C, B, b; 45..62 per accelerometer m, L, ky, I, kd, Qco (docs/calibration.md, docs/can.md).
  *
  * All signal values are as on the CAN bus.
  */
 struct sins_can_cal_sel_t {
     /**
-     * Range: 0..29 (0..29 -)
+     * Range: 0..62 (0..62 -)
      * Scale: 1
      * Offset: 0
      */
@@ -618,7 +618,7 @@ struct sins_can_cal_value_t {
 /**
  * Signals in message CAL_CMD.
  *
- * Calibration command: 1 apply the staged set, 2 clear the staged set to zeros, 3 query (ack with the set in force). Refused while NAVIGATING.
+ * Calibration command: 1 apply the staged set (checked as the replay checks --params), 2 clear the staged set to the defaults (terms zero, physical values those of docs/conventions.md), 3 query (ack with the set in force). Refused outside STANDBY.
  *
  * All signal values are as on the CAN bus.
  */
@@ -634,7 +634,7 @@ struct sins_can_cal_cmd_t {
 /**
  * Signals in message CAL_ACK.
  *
- * Calibration ack: result, the first bad term's index (255: none), mode, and the CRC-32 (zlib) of the 30 terms in force as little-endian binary64, index order.
+ * Calibration ack: result, the first bad value's index (255: none), mode, and the CRC-32 (zlib) of the whole set in force (NodeCalSet values: terms and physical parameters) as little-endian binary64, index order.
  *
  * All signal values are as on the CAN bus.
  */

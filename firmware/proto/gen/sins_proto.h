@@ -3,6 +3,8 @@
 #define SINS_PROTO_H
 
 /* Node constants (DBC database attributes Node*). */
+#define SINS_NODE_CAL_SET 63u
+#define SINS_NODE_CAL_TERMS 30u
 #define SINS_NODE_FRAME_BITS_MAX 135u
 #define SINS_NODE_HEALTH_EVERY 100u
 #define SINS_NODE_RT_DELAY 6u

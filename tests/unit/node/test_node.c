@@ -815,18 +815,31 @@ static uint32_t crc32_table_bytes(const uint8_t *p, size_t n)
     return crc ^ 0xFFFFFFFFu;
 }
 
-static uint32_t crc_of_terms(const double v[30])
+/* The physical values of the default set in CalKeys order (per gyro Q, H, C, B, b; per
+ * accelerometer m, L, ky, I, kd, Qco): Table 1 of docs/conventions.md, typed here. */
+static const double PHYS_DEFAULT[33] = {
+    4.3e-5, 0.237, 2.8, 3.9e-5, 1.25e-2,  4.8e-5, 0.237, 2.8, 4.4e-5, 1.33e-2,
+    5.85e-5, 0.237, 2.8, 5.3e-5, 1.46e-2,
+    30e-3, 12e-3, 15.6e-3, 4.4e-6, 3.7e-4, 0.0,  30e-3, 12e-3, 15.6e-3, 4.6e-6, 3.8e-4, 0.0,
+    30e-3, 12e-3, 15.6e-3, 4.8e-6, 3.9e-4, 0.0,
+};
+
+/* CRC-32 of the whole set (30 terms, then 33 physical values) as little-endian binary64. */
+static uint32_t crc_of_set(const double terms[30], const double phys[33])
 {
-    uint8_t bytes[240];
-    for (int t = 0; t < 30; ++t) {
+    uint8_t bytes[8 * 63];
+    for (int t = 0; t < 63; ++t) {
         uint64_t bits;
-        memcpy(&bits, &v[t], 8);
+        memcpy(&bits, t < 30 ? &terms[t] : &phys[t - 30], 8);
         for (int b = 0; b < 8; ++b) {
             bytes[8 * t + b] = (uint8_t)(bits >> (8 * b));
         }
     }
     return crc32_table_bytes(bytes, sizeof bytes);
 }
+
+/* The set of these terms with the default physical values. */
+static uint32_t crc_of_terms(const double v[30]) { return crc_of_set(v, PHYS_DEFAULT); }
 
 static void cal_term(uint32_t index, double v)
 {
@@ -877,7 +890,7 @@ static void test_cal_round_trip(void **state)
     const double zeros[30] = {0};
     struct sins_can_cal_ack_t a = cal_cmd(NODE_CAL_QUERY);
     assert_int_equal(a.cal_result, NODE_OK);
-    assert_int_equal(a.cal_crc, crc_of_terms(zeros)); /* power-up: all zero */
+    assert_int_equal(a.cal_crc, crc_of_terms(zeros)); /* power-up: the defaults */
     double v[30];
     cal_set(v, 0.3);
     for (uint32_t t = 30; t-- > 0;) { /* any order */
@@ -887,7 +900,10 @@ static void test_cal_round_trip(void **state)
     assert_int_equal(a.cal_result, NODE_OK);
     assert_int_equal(a.cal_index, NODE_CAL_NO_INDEX);
     assert_int_equal(a.cal_crc, crc_of_terms(v));
-    assert_int_equal(a.cal_crc, node_cal_crc(v));
+    double set[NODE_CAL_SET];
+    memcpy(set, v, sizeof v);
+    memcpy(&set[30], PHYS_DEFAULT, sizeof PHYS_DEFAULT);
+    assert_int_equal(a.cal_crc, node_cal_crc(set));
     for (int i = 0; i < 3; ++i) { /* in the configuration INIT_APPLY and START use */
         const sins_instr_terms_t *g = &node.applied.params.gyro_terms[i];
         const sins_instr_terms_t *ac = &node.applied.params.accel_terms[i];
@@ -987,7 +1003,7 @@ static void test_cal_bad_values_keep_the_set_in_force(void **state)
         cal_term(bad[b].index, v[bad[b].index]); /* repaired */
     }
     uint8_t d[8] = {0};
-    const struct sins_can_cal_sel_t s = {30u};
+    const struct sins_can_cal_sel_t s = {63u}; /* one past CalKeys */
     (void)sins_can_cal_sel_pack(d, &s, 8);
     const hal_can_frame_t f = frame8(SINS_CAN_CAL_SEL_FRAME_ID, d);
     deliver(&f);
@@ -1004,6 +1020,146 @@ static void test_cal_bad_values_keep_the_set_in_force(void **state)
     assert_true(seen);
     assert_int_equal(cal_cmd(77).cal_result, NODE_E_UNKNOWN);
     assert_int_equal(cal_cmd(NODE_CAL_APPLY).cal_crc, crc); /* everything repaired: same set */
+}
+
+/* An identified-like physical set (issue 13): every H +1.3 %, every kd -0.7 %, Q2 +2 %, a dry
+ * friction on accelerometer 3. */
+static void phys_identified(double phys[33])
+{
+    memcpy(phys, PHYS_DEFAULT, sizeof PHYS_DEFAULT);
+    for (int i = 0; i < 3; ++i) {
+        phys[5 * i + 1] *= 1.013;      /* H */
+        phys[15 + 6 * i + 4] *= 0.993; /* kd */
+    }
+    phys[5] *= 1.02;  /* Q2 */
+    phys[32] = 1e-6;  /* Qco3 */
+}
+
+static void cal_send_set(const double terms[30], const double phys[33])
+{
+    for (uint32_t t = 63; t-- > 0;) { /* any order */
+        cal_term(t, t < 30 ? terms[t] : phys[t - 30]);
+    }
+}
+
+/* Every --params key reaches the core: the physical values in the configurations, the
+ * plausibility limits recomputed as the replay does after --params, the CRC over the whole set
+ * (an independent table CRC), CLEAR back to the defaults. */
+static void test_cal_physical_round_trip(void **state)
+{
+    (void)state;
+    double v[30], phys[33];
+    cal_set(v, 0.4);
+    phys_identified(phys);
+    cal_send_set(v, phys);
+    struct sins_can_cal_ack_t a = cal_cmd(NODE_CAL_APPLY);
+    assert_int_equal(a.cal_result, NODE_OK);
+    assert_int_equal(a.cal_index, NODE_CAL_NO_INDEX);
+    assert_int_equal(a.cal_crc, crc_of_set(v, phys));
+    assert_true(a.cal_crc != crc_of_terms(v)); /* the physical values are in the CRC */
+    sins_config_t want; /* what sins_replay --params builds: the defaults, the keys, the limits */
+    sins_config_default(&want);
+    for (int i = 0; i < 3; ++i) {
+        sins_gyro_param_t *g = &want.params.gyro[i];
+        sins_accel_param_t *ac = &want.params.accel[i];
+        const double *pg = &phys[5 * i], *pa = &phys[15 + 6 * i];
+        g->Q = (sins_real_t)pg[0]; g->H = (sins_real_t)pg[1]; g->C = (sins_real_t)pg[2];
+        g->B = (sins_real_t)pg[3]; g->b = (sins_real_t)pg[4];
+        ac->m = (sins_real_t)pa[0]; ac->L = (sins_real_t)pa[1]; ac->ky = (sins_real_t)pa[2];
+        ac->I = (sins_real_t)pa[3]; ac->kd = (sins_real_t)pa[4]; ac->Qco = (sins_real_t)pa[5];
+    }
+    sins_config_limits_from_params(&want);
+    for (int c = 0; c < 2; ++c) {
+        const sins_config_t *got = c ? &node.applied : &node.staged;
+        assert_memory_equal(got->params.gyro, want.params.gyro, sizeof want.params.gyro);
+        assert_memory_equal(got->params.accel, want.params.accel, sizeof want.params.accel);
+        assert_true(got->omega_max_radps == want.omega_max_radps);
+        assert_true(got->force_max_mps2 == want.force_max_mps2);
+        assert_true(got->wdot_max_radps2 == want.wdot_max_radps2);
+    }
+    sins_config_t def;
+    sins_config_default(&def);
+    assert_true(node.applied.omega_max_radps != def.omega_max_radps); /* C/H changed */
+    init_frames(50.0, 1000, 0);
+    assert_int_equal(cmd(NODE_CMD_INIT_APPLY), NODE_OK);
+    assert_int_equal(cmd(NODE_CMD_START), NODE_OK);
+    assert_true(node.nav.cfg.params.gyro[1].H == (sins_real_t)phys[6]);
+    assert_true(node.nav.cfg.params.accel[2].Qco == (sins_real_t)1e-6);
+    assert_int_equal(cmd(NODE_CMD_STOP), NODE_OK);
+    assert_int_equal(cal_cmd(NODE_CAL_QUERY).cal_crc, crc_of_set(v, phys));
+    assert_int_equal(cal_cmd(NODE_CAL_CLEAR).cal_result, NODE_OK);
+    const double zeros[30] = {0};
+    assert_int_equal(cal_cmd(NODE_CAL_APPLY).cal_crc, crc_of_set(zeros, PHYS_DEFAULT));
+    assert_memory_equal(node.applied.params.gyro, def.params.gyro, sizeof def.params.gyro);
+    assert_true(node.applied.omega_max_radps == def.omega_max_radps);
+}
+
+/* A physical value the replay's --params check (sins_config_check) refuses is refused at APPLY
+ * with its index; the previous set stays in force, in both configurations. */
+static void test_cal_bad_physical_value_keeps_the_set_in_force(void **state)
+{
+    (void)state;
+    double v[30], phys[33];
+    cal_set(v, 0.9);
+    phys_identified(phys);
+    cal_send_set(v, phys);
+    assert_int_equal(cal_cmd(NODE_CAL_APPLY).cal_result, NODE_OK);
+    const uint32_t crc = crc_of_set(v, phys);
+    const sins_config_t before = node.applied;
+    static const struct {
+        uint32_t index;
+        double value;
+        int result;
+    } bad[] = {
+        {31, 0.0, NODE_E_RANGE},         /* H1 = 0 */
+        {37, -2.8, NODE_E_RANGE},        /* C2 < 0 */
+        {34, -1.25e-2, NODE_E_RANGE},    /* b1 < 0 */
+        {47, NAN, NODE_E_NONFINITE},     /* ky1 */
+        {58, INFINITY, NODE_E_NONFINITE}, /* I3 */
+        {62, -1e-9, NODE_E_RANGE},       /* Qco3 < 0 */
+        {45, -30e-3, NODE_E_RANGE},      /* m1 < 0 */
+#if defined(SINS_REAL_FLOAT) && SINS_REAL_FLOAT
+        {40, 1e300, NODE_E_RANGE},       /* B3: infinite as the core's float */
+        {49, 1e-50, NODE_E_RANGE},       /* kd1: zero as the core's float */
+#endif
+    };
+    for (size_t b = 0; b < sizeof bad / sizeof bad[0]; ++b) {
+        cal_term(bad[b].index, bad[b].value);
+        const struct sins_can_cal_ack_t a = cal_cmd(NODE_CAL_APPLY);
+        assert_int_equal(a.cal_result, bad[b].result);
+        assert_int_equal(a.cal_index, bad[b].index);
+        assert_int_equal(a.cal_crc, crc); /* the previous set stays in force */
+        assert_memory_equal(&node.applied.params, &before.params, sizeof before.params);
+        assert_memory_equal(&node.staged.params, &before.params, sizeof before.params);
+        assert_true(node.applied.omega_max_radps == before.omega_max_radps);
+        cal_term(bad[b].index, phys[bad[b].index - 30]); /* repaired */
+    }
+    /* and a bad term with good physical values: nothing of the set moves */
+    cal_term(6, -1.0);
+    phys[1] = 0.3;
+    cal_term(31, phys[1]);
+    const struct sins_can_cal_ack_t a = cal_cmd(NODE_CAL_APPLY);
+    assert_int_equal(a.cal_result, NODE_E_RANGE);
+    assert_int_equal(a.cal_index, 6u);
+    assert_memory_equal(&node.applied.params, &before.params, sizeof before.params);
+    init_frames(50.0, 1000, 0); /* navigating: a physical index is refused like any CAL frame */
+    assert_int_equal(cmd(NODE_CMD_INIT_APPLY), NODE_OK);
+    assert_int_equal(cmd(NODE_CMD_START), NODE_OK);
+    cal_term(31, 0.25);
+    hal_can_frame_t out;
+    int refused = 0;
+    while (hal_fake_pop_sent(&out)) {
+        if (out.id == SINS_CAN_CAL_ACK_FRAME_ID) {
+            struct sins_can_cal_ack_t r;
+            (void)sins_can_cal_ack_unpack(&r, out.data, 8);
+            refused += r.cal_result == NODE_E_REFUSED;
+        }
+    }
+    assert_int_equal(refused, 2);
+    assert_int_equal(cal_cmd(NODE_CAL_APPLY).cal_result, NODE_E_REFUSED);
+    assert_true(node.nav.cfg.params.gyro[0].H == before.params.gyro[0].H);
+    assert_int_equal(cmd(NODE_CMD_STOP), NODE_OK);
+    assert_int_equal(cal_cmd(NODE_CAL_QUERY).cal_crc, crc);
 }
 
 /* ---- Self-alignment (issue 14): mode transitions and refusals ------------------------------ */
@@ -1298,6 +1454,8 @@ int main(void)
         cmocka_unit_test_setup(test_cal_round_trip, setup),
         cmocka_unit_test_setup(test_cal_refused_while_navigating, setup),
         cmocka_unit_test_setup(test_cal_bad_values_keep_the_set_in_force, setup),
+        cmocka_unit_test_setup(test_cal_physical_round_trip, setup),
+        cmocka_unit_test_setup(test_cal_bad_physical_value_keeps_the_set_in_force, setup),
         cmocka_unit_test_setup(test_align_commands_and_refusals, setup),
         cmocka_unit_test_setup(test_align_external_heading_then_navigates, setup),
         cmocka_unit_test_setup(test_align_quantised_is_uncertain, setup),
