@@ -342,7 +342,7 @@ static void check_set(uint32_t i0, const sins_solution_t *s, uint32_t missing_co
     ASSERT_RAW(d, S_ROLL, s->roll_rad);
     d = out[i0 + 3].data;
     ASSERT_RAW(d, S_YAW, s->yaw_rad);
-    ASSERT_RAW(d, S_H, s->h_m);
+    ASSERT_RAW(d, S_H, (double)s->h_m + (double)s->h_lo_m); /* hi + lo (issue 18) */
     d = out[i0 + 4].data;
     ASSERT_RAW(d, S_VX, accv(&s->V_launch_mps[0]));
     ASSERT_RAW(d, S_VY, accv(&s->V_launch_mps[1]));
@@ -352,11 +352,12 @@ static void check_set(uint32_t i0, const sins_solution_t *s, uint32_t missing_co
     ASSERT_RAW(d, S_Y, accv(&s->R_launch_m[1]));
     ASSERT_RAW(out[i0 + 7].data, S_Z, accv(&s->R_launch_m[2]));
     d = out[i0 + 8].data;
-    ASSERT_RAW(d, S_LATO, s->lat_rad);
-    ASSERT_RAW(d, S_LONO, s->lon_rad);
+    ASSERT_RAW(d, S_LATO, (double)s->lat_rad + (double)s->lat_lo_rad);
+    ASSERT_RAW(d, S_LONO, (double)s->lon_rad + (double)s->lon_lo_rad);
     /* the physical value read back: within half an LSB where the signal is not clamped */
     assert_true(fabs(get_phys(out[i0 + 2].data, &S_PITCH) - (double)s->pitch_rad) <= 1.0000001e-9);
-    assert_true(fabs(get_phys(out[i0 + 3].data, &S_H) - (double)s->h_m) <= 0.50000001e-3);
+    assert_true(fabs(get_phys(out[i0 + 3].data, &S_H) - ((double)s->h_m + (double)s->h_lo_m))
+                <= 0.50000001e-3);
     assert_true(fabs(get_phys(out[i0 + 4].data, &S_VY) - accv(&s->V_launch_mps[1])) <= 0.50000001e-4);
     d = out[i0 + 9].data;
     assert_int_equal(get_raw(d, &S_SIDX), s->k);
