@@ -2,6 +2,7 @@
 #include "sins_node.h"
 
 #include <math.h>
+#include <stddef.h>
 #include <string.h>
 
 #include "hal_time.h"
@@ -609,16 +610,18 @@ void node_cal_defaults(double set[NODE_CAL_SET])
 /* The physical parameter of set index t (NODE_CAL_TERMS .. NODE_CAL_SET - 1) in p. */
 static sins_real_t *cal_phys_slot(sins_params_t *p, uint32_t t)
 {
-    uint32_t q = t - NODE_CAL_TERMS;
-    if (q < 15u) {
-        sins_gyro_param_t *g = &p->gyro[q / 5u];
-        sins_real_t *const f[5] = {&g->Q, &g->H, &g->C, &g->B, &g->b};
-        return f[q % 5u];
-    }
-    q -= 15u;
-    sins_accel_param_t *a = &p->accel[q / 6u];
-    sins_real_t *const f[6] = {&a->m, &a->L, &a->ky, &a->I, &a->kd, &a->Qco};
-    return f[q % 6u];
+    static const size_t gyro_off[5] = {
+        offsetof(sins_gyro_param_t, Q), offsetof(sins_gyro_param_t, H),
+        offsetof(sins_gyro_param_t, C), offsetof(sins_gyro_param_t, B),
+        offsetof(sins_gyro_param_t, b)};
+    static const size_t accel_off[6] = {
+        offsetof(sins_accel_param_t, m), offsetof(sins_accel_param_t, L),
+        offsetof(sins_accel_param_t, ky), offsetof(sins_accel_param_t, I),
+        offsetof(sins_accel_param_t, kd), offsetof(sins_accel_param_t, Qco)};
+    const uint32_t q = t - NODE_CAL_TERMS;
+    unsigned char *base = (q < 15u) ? (unsigned char *)&p->gyro[q / 5u]
+                                    : (unsigned char *)&p->accel[(q - 15u) / 6u];
+    return (sins_real_t *)(void *)(base + ((q < 15u) ? gyro_off[q % 5u] : accel_off[(q - 15u) % 6u]));
 }
 
 static void cal_ack(sins_node_t *n, uint32_t command, int result, uint32_t index)
