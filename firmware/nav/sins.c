@@ -228,10 +228,8 @@ int sins_init(sins_state_t *st, const sins_config_t *cfg)
     sins_earth_launch_axes(cfg->lat_rad, cfg->lon_rad, cfg->azimuth_rad, &st->M_CO);
     sins_earth_launch_origin(&cfg->earth, cfg->lat_rad, cfg->lon_rad, cfg->alt_m, st->P_L_m);
     sins_m3t_mul_v3(st->R_L_launch_m, &st->M_CO, st->P_L_m);
-#if defined(SINS_REAL_FLOAT) && SINS_REAL_FLOAT
     sins_earth_geo_init(&cfg->earth, cfg->lat_rad, cfg->lon_rad, cfg->alt_m, cfg->azimuth_rad,
-                        &st->geo);
-#endif
+                        &st->geo); /* the float build's lat/lon/h (commit) */
     const sins_real_t w_ie0[3] = {SINS_R(0.0), SINS_R(0.0),
                                   cfg->earth_rotation ? cfg->earth.omega_ie_radps : SINS_R(0.0)};
     sins_m3t_mul_v3(st->omega_ie_L_radps, &st->M_CO, w_ie0);
