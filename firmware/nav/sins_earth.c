@@ -236,14 +236,14 @@ void sins_earth_atan2_2(const sins_acc_t *y, const sins_acc_t *x, sins_acc_t *a)
 {
     const df_t ax = x->hi < SINS_R(0.0) ? df_neg(*x) : *x;
     const df_t ay = y->hi < SINS_R(0.0) ? df_neg(*y) : *y;
-    if (!(ax.hi > SINS_R(0.0)) && !(ay.hi > SINS_R(0.0))) {
-        *a = df_of(SINS_R(0.0)); /* the origin, or NaN */
+    if (ax.hi == SINS_R(0.0) && ay.hi == SINS_R(0.0)) {
+        *a = df_of(SINS_R(0.0)); /* the origin; a NaN goes on to a NaN */
         return;
     }
     const int swap = ay.hi > ax.hi;
     const df_t num = swap ? ax : ay, den = swap ? ay : ax;
-    int k = (int)(num.hi / den.hi * SINS_R(64.0) + SINS_R(0.5));
-    k = k < 0 ? 0 : (k > 64 ? 64 : k);
+    const sins_real_t t = num.hi / den.hi; /* 0 .. 1, or NaN from a NaN or infinite argument */
+    const int k = (t >= SINS_R(0.0) && t <= SINS_R(1.0)) ? (int)(t * SINS_R(64.0) + SINS_R(0.5)) : 0;
     const sins_real_t t0 = (sins_real_t)k * SINS_R(0.015625);
     sins_real_t dh, dl;
     split(den.hi, &dh, &dl);

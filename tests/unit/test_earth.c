@@ -427,6 +427,14 @@ static void test_atan2_2_against_double(void **state)
     sins_acc_t Z = {SINS_R(0.0), SINS_R(0.0)}, A;
     sins_earth_atan2_2(&Z, &Z, &A);
     assert_true(A.hi == SINS_R(0.0) && A.lo == SINS_R(0.0));
+    const sins_acc_t one = {SINS_R(1.0), SINS_R(0.0)}, bad[2] = {{(sins_real_t)NAN, SINS_R(0.0)},
+                                                                 {(sins_real_t)INFINITY, SINS_R(0.0)}};
+    for (int b = 0; b < 2; ++b) { /* a non-finite argument: not finite out (no UB, no crash) */
+        sins_earth_atan2_2(&bad[b], &bad[b], &A);
+        assert_false(SINS_ISFINITE(A.hi + A.lo));
+        sins_earth_atan2_2(&one, &bad[0], &A);
+        assert_false(SINS_ISFINITE(A.hi + A.lo));
+    }
     print_message("max |atan2_2 - atan2| = %.3g rad\n", worst);
     assert_true(worst < TOL(1e-14, 2e-9));
 }
