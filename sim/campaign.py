@@ -27,7 +27,7 @@ from .calibrate import calibrate, plot_residuals, report_md
 from .evaluate import errors
 from .params import AX_GIMBAL, InstrumentTerms, Params
 from .sensors import AngleLog, simulate
-from .table import instrument_errors, write_runs
+from .table import WOBBLE_RAD, instrument_errors, write_runs
 from .truth import Env, maneuver_default
 
 QUANTUM_RAD = 2.0**-18
@@ -73,13 +73,14 @@ def correct_pickoff(log: AngleLog, t: InstrumentTerms) -> AngleLog:
 
 def one_draw(seed: int, workdir: str, table_scale: float = 1.0, maneuver_s: float = 30.0,
              models: tuple[str, ...] = ("dynamic",), instrument_terms: bool = False,
-             binary: str | None = None, warmup_s: float = 1.0) -> list[dict]:
+             binary: str | None = None, warmup_s: float = 1.0,
+             wobble_rad: float = WOBBLE_RAD) -> list[dict]:
     """Table program -> calibration -> maneuver for one draw; one row per model and set."""
     t0 = time.perf_counter()
     p, terms = draw(seed)
     wd = Path(workdir) / f"draw{seed:05d}"
     runs = write_runs(wd / "runs", p, terms, noise_rad=1e-6, seed=seed, scale=table_scale,
-                      warmup_s=warmup_s)
+                      warmup_s=warmup_s, wobble_rad=wobble_rad)
     t_table = time.perf_counter() - t0
     res = calibrate(runs)
     t_cal = time.perf_counter() - t0 - t_table
@@ -219,6 +220,12 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--table-scale", type=float, default=1.0,
                     help="shorten every table run by this factor (tests)")
     ap.add_argument("--maneuver-s", type=float, default=30.0)
+    ap.add_argument("--warmup-s", type=float, default=1.0,
+                    help="plant warm-up before each table run (default 1 s)")
+    ap.add_argument("--wobble-rad", type=float, default=WOBBLE_RAD,
+                    help=f"the table program's slow wobble per Euler angle (default "
+                    f"{WOBBLE_RAD:g} rad; 0: the constant spins and dwells without it)")
+    ap.add_argument("--seeds", help="comma list of draw seeds (instead of --seed/--draws)")
     ap.add_argument("--instrument-terms", action="store_true",
                     help="write gbias.. keys into the params files (needs a replay accepting "
                          "them)")
@@ -231,11 +238,22 @@ def main(argv: list[str] | None = None) -> int:
     if a.draws < 1:
         ap.error("--draws must be >= 1")
     models = tuple(m.strip() for m in a.models.split(","))
+    # absolute: the workers (other hosts, other cwd) write the per-draw files under the client's
+    # --out, which a cluster shares; a relative path would land in each worker's own cwd
+    a.out = a.out.resolve()
     a.out.mkdir(parents=True, exist_ok=True)
     binary = str(replay_binary())
     kw = dict(table_scale=a.table_scale, maneuver_s=a.maneuver_s, models=models,
-              instrument_terms=a.instrument_terms, binary=binary)
-    seeds = list(range(a.seed, a.seed + a.draws))
+              instrument_terms=a.instrument_terms, binary=binary, warmup_s=a.warmup_s,
+              wobble_rad=a.wobble_rad)
+    if a.seeds:
+        try:
+            seeds = [int(x) for x in a.seeds.split(",")]
+        except ValueError:
+            ap.error(f"--seeds must be a comma list of integers, not {a.seeds!r}")
+        a.draws, a.seed = len(seeds), seeds[0]
+    else:
+        seeds = list(range(a.seed, a.seed + a.draws))
     t0 = time.perf_counter()
     rows = run_draws(seeds, a.out / "work", a.scheduler, a.workers, **kw)
     wall = time.perf_counter() - t0

@@ -10,6 +10,7 @@ sim/calibrate.py: t, reference w, dw, f (body axes), then the raw angles.
 
 from __future__ import annotations
 
+import dataclasses
 import itertools
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -63,6 +64,25 @@ def _multisine(rate_amp: float, freqs_hz: list[float]) -> list[Harmonic]:
     return [(rate_amp / (2 * np.pi * f), 2 * np.pi * f, 0.7 * k) for k, f in enumerate(freqs_hz)]
 
 
+# The wobble on every run (issue 13, item 5's second trap): 1e-6 rad of noise only partly dithers
+# a 2^-18 rad quantiser, so an angle that sits still (a constant spin, a dwell, an instrument whose
+# inputs are zero) is read with a bias of up to ~0.08 quanta that the fit takes for an offset. A
+# slow wobble of 0.03 rad on each Euler angle (incommensurate 0.31/0.43/0.59 Hz, Euler rates of
+# 0.06-0.11 rad/s) moves every gyro angle by ~(H/C) 0.1 rad/s ~ 8e-3 rad (~2000 quanta) and every
+# accelerometer angle by ~(mL/ky) g 0.03 ~ 7e-3 rad (~50 quanta at least, where its input axis is
+# along gravity and the change is second order), so the quantiser error averages out over many
+# quanta. It is small against each run's own motion (2.5% of a 4 rad/s spin, 1.7 deg of tilt).
+WOBBLE_RAD = 0.03
+WOBBLE_HZ = (0.31, 0.43, 0.59)
+
+
+def with_wobble(run: TableRun, amp_rad: float = WOBBLE_RAD) -> TableRun:
+    """The run with the slow three-axis wobble added to its Euler angles."""
+    wob = [(amp_rad, 2 * np.pi * f, 1.1 * j) for j, f in enumerate(WOBBLE_HZ)]
+    harm = tuple([*h, w] for h, w in zip(run.harmonics, wob, strict=True))
+    return dataclasses.replace(run, harmonics=harm)
+
+
 def _tilts() -> tuple[TableRun, float]:
     """14 orientations (6 faces, 8 corners) held 2 s each, 1 s smooth moves between them."""
     q = np.pi / 2
@@ -77,8 +97,9 @@ def _tilts() -> tuple[TableRun, float]:
     return TableRun(steps=steps), t
 
 
-def program(scale: float = 1.0) -> list[Segment]:
-    """The table program (about 190 s of table time at scale 1; `scale` shortens every run)."""
+def program(scale: float = 1.0, wobble_rad: float = WOBBLE_RAD) -> list[Segment]:
+    """The table program (about 190 s of table time at scale 1; `scale` shortens every run).
+    Every run carries the slow wobble of `with_wobble` (0 turns it off)."""
     freqs = [0.5, 1.0, 2.0, 5.0, 10.0, 20.0]
     tilt, tilt_s = _tilts()
     seg = [
@@ -109,6 +130,10 @@ def program(scale: float = 1.0) -> list[Segment]:
                 "14 static tilts: every accelerometer's mL/ky, scale, offset and misalignment "
                 "against gravity; gyro offsets at zero rate"),
     ]
+    if wobble_rad:
+        seg = [Segment(s.name, with_wobble(s.run, wobble_rad), s.duration_s,
+                       s.excites + "; the wobble sweeps every angle over hundreds of quanta")
+               for s in seg]
     if scale != 1.0:
         seg = [Segment(s.name, s.run, max(1.0, s.duration_s * scale), s.excites) for s in seg]
     return seg
@@ -131,11 +156,12 @@ def calib_csv(path: Path, traj: Trajectory, log: AngleLog, env: Env = TABLE_ENV)
 
 def write_runs(out_dir: Path, p: Params, terms: InstrumentTerms, noise_rad: float = 1e-6,
                seed: int = 1, rate_hz: float = 1000.0, scale: float = 1.0,
-               quantum_rad: float | None = 2.0**-18, warmup_s: float = 1.0) -> list[Path]:
+               quantum_rad: float | None = 2.0**-18, warmup_s: float = 1.0,
+               wobble_rad: float = WOBBLE_RAD) -> list[Path]:
     """Simulate the table program on one instrument set; one CSV per segment."""
     out_dir.mkdir(parents=True, exist_ok=True)
     paths = []
-    for k, s in enumerate(program(scale)):
+    for k, s in enumerate(program(scale, wobble_rad)):
         err = instrument_errors(terms, noise_rad, seed + 7919 * k)
         log = simulate(s.run, p, s.duration_s, rate_hz=rate_hz, env=TABLE_ENV, errors=err,
                        quantum_rad=quantum_rad, warmup_s=warmup_s)

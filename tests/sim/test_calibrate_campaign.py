@@ -1,7 +1,14 @@
-"""sim.campaign on a LocalCluster with one tiny draw: the rows, the summary, Parquet and CSV."""
+"""sim.campaign on a LocalCluster and on an existing cluster (`dask scheduler` + `dask worker`
+subprocesses, --scheduler tcp://...) with one tiny draw: the rows, the summary, Parquet and CSV."""
 
 from __future__ import annotations
 
+import json
+import os
+import subprocess
+import sys
+import time
+from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
@@ -56,3 +63,79 @@ def test_correct_pickoff_inverts_the_plant_pickoff() -> None:
     # an exact inverse: a few ulps of angles of 0.1-0.3 rad
     np.testing.assert_allclose(fixed.beta, clean.beta, rtol=0, atol=1e-15)
     np.testing.assert_allclose(fixed.phi, clean.phi, rtol=0, atol=1e-15)
+
+
+def _wait_for(path: Path, procs: list[subprocess.Popen], what: str,
+              timeout_s: float = 60.0) -> None:
+    t_end = time.monotonic() + timeout_s
+    while not (path.exists() and path.stat().st_size > 0):
+        for pr in procs:
+            if pr.poll() is not None:
+                raise RuntimeError(f"{what}: a dask process exited with {pr.returncode}")
+        if time.monotonic() > t_end:
+            raise RuntimeError(f"{what}: not ready after {timeout_s:g} s")
+        time.sleep(0.2)
+
+
+@pytest.fixture()
+def dask_cluster(tmp_path: Path) -> Iterator[str]:
+    """A scheduler on 127.0.0.1 (random port) and one single-thread worker, each a subprocess
+    started from its own directory (not the client's), as on another host of a cluster."""
+    wdir = tmp_path / "worker_host"
+    wdir.mkdir()
+    sfile = tmp_path / "scheduler.json"
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    procs: list[subprocess.Popen] = []
+    try:
+        procs.append(subprocess.Popen(
+            [sys.executable, "-m", "distributed.cli.dask_scheduler", "--host", "127.0.0.1",
+             "--port", "0", "--no-dashboard", "--scheduler-file", str(sfile)],
+            cwd=wdir, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL))
+        _wait_for(sfile, procs, "dask scheduler")
+        address = json.loads(sfile.read_text())["address"]
+        procs.append(subprocess.Popen(
+            [sys.executable, "-m", "distributed.cli.dask_worker", address, "--nthreads", "1",
+             "--nworkers", "1", "--no-dashboard", "--local-directory", str(wdir)],
+            cwd=wdir, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL))
+        from dask.distributed import Client
+        with Client(address, timeout=30) as c:
+            c.wait_for_workers(1, timeout=60)
+        yield address
+    finally:
+        for pr in reversed(procs):  # only the processes this fixture started
+            pr.terminate()
+        for pr in reversed(procs):
+            try:
+                pr.wait(timeout=20)
+            except subprocess.TimeoutExpired:
+                pr.kill()
+                pr.wait()
+
+
+@pytest.mark.skipif(not BINARY.exists(), reason="build/host/sins_replay missing: run make")
+def test_campaign_on_existing_scheduler(dask_cluster: str, tmp_path: Path,
+                                        monkeypatch: pytest.MonkeyPatch) -> None:
+    """`--scheduler tcp://127.0.0.1:PORT`: the draw runs on the external worker (its own cwd),
+    the results file and the per-draw files land under the client's --out, given relative."""
+    assert dask_cluster.startswith("tcp://127.0.0.1:")
+    client_dir = tmp_path / "client"
+    client_dir.mkdir()
+    monkeypatch.chdir(client_dir)
+    seed = 3
+    rc = campaign.main(["--scheduler", dask_cluster, "--seeds", str(seed), "--models", "dynamic",
+                        "--table-scale", "0.02", "--maneuver-s", "0.5", "--warmup-s", "0.25",
+                        "--no-sensitivity", "--instrument-terms", "--out", "out",
+                        "--results", "r.csv"])
+    assert rc == 0
+    out = client_dir / "out"
+    lines = (out / "r.csv").read_text().splitlines()
+    head = lines[0].split(",")
+    rows = [dict(zip(head, ln.split(","), strict=True)) for ln in lines[1:]]
+    assert sorted(r["set"] for r in rows) == ["identified", "nominal", "true"]
+    assert all(r["seed"] == str(seed) and r["model"] == "dynamic" for r in rows)
+    assert all(np.isfinite(float(r["pos_err_m"])) and float(r["t_draw_s"]) > 0 for r in rows)
+    # the worker wrote where the client's report links, not under its own cwd
+    assert (out / "work" / f"draw{seed:05d}" / "calibration.md").exists()
+    assert not (tmp_path / "worker_host" / "out").exists()
+    report = (out / "report.md").read_text()
+    assert "1 draws" in report and f"work/draw{seed:05d}/calibration.md" in report
