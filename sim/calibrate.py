@@ -39,6 +39,8 @@ ACCEL_NAMES = ["mL/ky", "I/ky", "kd/ky", "bias", "scale", "mis_x", "mis_y", "mis
 # What a parameter may be before the data are said not to determine it (1 sigma).
 _BOUND = {"bias": 1e-3, "scale": 0.02, "mis_x": 5e-3, "mis_y": 5e-3, "mis_z": 5e-3}
 _REL_BOUND = 0.2        # ratios: relative 1-sigma
+STILL_WINDOW_S = 0.5    # a window in which the angle moves over fewer than STILL_QUANTA quanta
+STILL_QUANTA = 8.0      # is "still": the quantiser is then only partly dithered by the noise
 _ESSENTIAL = {"H/C": "rate about its input axis", "b/C": "oscillation (angular rate changing "
               "within ~0.1 s) about its input axis", "mL/ky": "specific force along its input "
               "axis (tilts)", "kd/ky": "a changing specific force or angular acceleration "
@@ -166,6 +168,30 @@ class InstrumentFit:
     correlated: list[tuple[str, str, float]]
     rms_rad: float
     residuals: list[np.ndarray] = field(default_factory=list)
+    quantum_rad: float | None = None       # the angle's quantiser step, None if not quantised
+    still: dict[str, float] = field(default_factory=dict)  # run -> fraction of time still
+
+
+def quantum_of(y: np.ndarray) -> float | None:
+    """The quantiser step of a sampled angle: the smallest step between its distinct values, if
+    (almost) every sample is a whole number of it from the first; None for unquantised data."""
+    u = np.unique(y)
+    if u.size < 2:
+        return None
+    q = float(np.min(np.diff(u)))
+    k = (y - y[0]) / q
+    if q <= 0 or not np.mean(np.abs(k - np.round(k)) < 1e-3) > 0.99:
+        return None
+    return q
+
+
+def still_fraction(y: np.ndarray, h_s: float, q: float) -> float:
+    """Fraction of the run in STILL_WINDOW_S windows over which y spans < STILL_QUANTA q."""
+    n = max(2, round(STILL_WINDOW_S / h_s))
+    if y.size < n:
+        return float(np.ptp(y) < STILL_QUANTA * q)
+    win = y[: y.size // n * n].reshape(-1, n)
+    return float(np.mean(np.ptp(win, axis=1) < STILL_QUANTA * q))
 
 
 def _label(n: int) -> str:
@@ -263,9 +289,14 @@ def fit_instrument(runs: list[Run], n: int, p: Params) -> InstrumentFit:
                  for a in range(len(names_free)) for b in range(a + 1, len(names_free))
                  if abs(corr[a, b]) > 0.9]
         offs = np.cumsum([0] + [d.residual(th).size for d in data])
+        qs = [qd for qd in (quantum_of(d.y) for d in data) if qd is not None]
+        q = min(qs) if qs else None
+        still = {} if q is None else {d.run.path.name: still_fraction(d.y, d.run.h_s, q)
+                                      for d in data}
         return InstrumentFit(_label(n), names, th, sigma, fixed, int(np.sum(sv > 1e-7 * sv[0])),
                              len(names), pairs, float(np.sqrt(np.mean(r * r))),
-                             [r[offs[j]:offs[j + 1]] for j in range(len(data))])
+                             [r[offs[j]:offs[j + 1]] for j in range(len(data))], q,
+                             {k: v for k, v in still.items() if v > 0})
     raise CalibrationError("unreachable: every parameter fixed")
 
 
@@ -333,10 +364,20 @@ def report_md(res: Result, plot: Path | None = None) -> str:
             "fixed at 0 and H/C carries (1 + scale) H/C. The physical-only params file (for a "
             "replay without the instrument keys) folds the identified scale into Q/C, H/C and "
             "mL/ky the same way, which is what an uncorrected pickoff needs to first order.", "",
-            "The 1-sigma values are statistical. On quantised data with long constant stretches "
-            "(constant-rate spins, dwells) the quantiser adds a systematic error to the offsets "
-            "and misalignment that they do not include (docs/calibration.md: a few % of a "
-            "quantum)."]
+            "The 1-sigma values are statistical. Where a quantised angle sits still (it moves over "
+            f"fewer than {STILL_QUANTA:g} quanta in {STILL_WINDOW_S:g} s: constant-rate spins, "
+            "dwells, an instrument whose inputs do not change) noise of a fraction of a quantum "
+            "does not dither the quantiser, and the offsets and misalignment carry a systematic "
+            "error of up to ~0.1 quantum that the 1-sigma does not include (docs/calibration.md). "
+            "A slow wobble on such runs (as in sim/table.py) removes it."]
+    still = [(ft, ", ".join(f"`{r}` {100 * v:.0f}%" for r, v in ft.still.items() if v >= 0.05))
+             for ft in res.fits]
+    if any(txt for _, txt in still):
+        out += ["", "**Warning: still stretches.** The offsets and misalignment of these "
+                "instruments may be off by more than their 1-sigma (the share of each run in "
+                "which the angle sits still):", ""]
+        out += [f"- {ft.label}, quantum {ft.quantum_rad:.3g} rad: {txt}" for ft, txt in still
+                if txt]
     if plot is not None:
         out += ["", f"![residuals]({plot.name})"]
     return "\n".join(out) + "\n"

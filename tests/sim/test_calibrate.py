@@ -153,3 +153,61 @@ def test_kernel_derivatives_are_exact_on_polynomials() -> None:
         assert abs(K[1].sum()) < 1e-16 / cal.SIGMA_S and abs(K[2].sum()) < 1e-12 * scale
         assert abs(K[1] @ s - 1.0) < 1e-12 and abs(K[2] @ s) < 1e-15 / cal.SIGMA_S
         assert abs(K[2] @ (s * s) - 2.0) < 5e-11
+
+
+def test_table_program_sweeps_every_angle_over_many_quanta() -> None:
+    """Issue 13 item 5's trap: 1e-6 rad of noise only partly dithers the 2^-18 rad quantiser, so
+    an angle that sits still biases the offsets (the program without the wobble: gyro offsets up
+    to 13 sigma off). Every instrument's quasi-static angle (first order of eq. (1)-(2): gyro
+    x = -(H/C) wi - (B/C) dw_g, accelerometer x = -(mL/ky) f_i - (I/ky) dw_g) must move over at
+    least 5 quanta in every half second of every run (without the wobble: 0 in 41 of 78
+    run x instrument pairs), and over 100 quanta in each run as a whole."""
+    from sim.params import AX_GIMBAL, AX_IN
+    from sim.table import program
+    from sim.truth import body_inputs
+    p, q = Params(), 2.0**-18
+    for s in program():
+        t = np.arange(0.0, s.duration_s, 1e-3)
+        w, dw, f = body_inputs(s.run, t, TABLE_ENV)
+        for n in range(6):
+            i = n % 3
+            if n < 3:
+                x = -p.H[i] / p.C[i] * w[:, AX_IN[i]] - p.B[i] / p.C[i] * dw[:, AX_GIMBAL[i]]
+            else:
+                x = (-p.m[i] * p.L[i] / p.ky[i] * f[:, AX_IN[i]]
+                     - p.I[i] / p.ky[i] * dw[:, AX_GIMBAL[i]])
+            win = x[: x.size // 500 * 500].reshape(-1, 500)
+            span_q = (win.max(axis=1) - win.min(axis=1)) / q
+            assert span_q.min() > 5.0, (s.name, cal._label(n), float(span_q.min()))
+            assert np.ptp(x) / q > 100.0, (s.name, cal._label(n), float(np.ptp(x) / q))
+    assert sum(s.duration_s for s in program()) <= 20 * 60  # issue 13: <= 20 min of table time
+
+
+def test_table_program_offsets_within_3_sigma(tmp_path: Path) -> None:
+    """The table program itself (at 0.4 of its length), quantised at 2^-18 rad with 1e-6 rad of
+    noise: every term, offsets and misalignment included, within the reported 3 sigma, and no
+    still-stretch warning. Without the wobble (the program before) gyro 1's offset came out
+    7.2 sigma off and gyro 2's misalignment 4.4 sigma (seed 5), and every gyro was flagged."""
+    from sim.table import write_runs
+    p, terms = draw(5)
+    res = cal.calibrate(write_runs(tmp_path, p, terms, seed=5, scale=0.4, warmup_s=0.5))
+    for n, ft in enumerate(res.fits):
+        free = ~np.isnan(ft.sigma)
+        z = ((ft.value - _truth(p, terms, n)) / ft.sigma)[free]
+        assert np.all(np.abs(z) < 3.0), (ft.label, dict(zip(np.array(ft.names)[free], z,
+                                                            strict=True)))
+        assert ft.quantum_rad == 2.0**-18 and not any(v >= 0.05 for v in ft.still.values())
+    assert "still stretches" not in cal.report_md(res)
+
+
+def test_quantiser_and_still_stretches_detected() -> None:
+    """quantum_of finds the grid of quantised samples (and none on unquantised ones);
+    still_fraction flags the half seconds in which a quantised angle moves < 8 quanta."""
+    q, h = 2.0**-18, 1e-3
+    rng = np.random.default_rng(3)
+    t = np.arange(0.0, 2.0, h)
+    x = 0.1 + 1e-6 * rng.standard_normal(t.size) + np.where(t < 1.0, 0.0, 1e-3 * (t - 1.0) / 0.1)
+    y = np.round(x / q) * q
+    assert cal.quantum_of(y) == q
+    assert cal.quantum_of(x) is None
+    assert cal.still_fraction(y, h, q) == 0.5  # the first second still, the ramp not
