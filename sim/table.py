@@ -1,7 +1,8 @@
 """The calibration table program: a rate table with a tilt fixture, as separate runs.
 
 Each run is a `TableRun`: Euler angles (docs/conventions.md) = start + constant Euler rates
-+ harmonics + smooth steps (the tilt moves), the table's centre at rest (flat gravity, inertial
++ harmonics + smooth steps (the tilt moves), with a slow three-axis wobble on every run (so no
+quantised angle sits still: `with_wobble`), the table's centre at rest (flat gravity, inertial
 frame: the reference rate, angular acceleration and specific force of a table at a fixed place).
 `write_runs` simulates the instruments on each run (sim.sensors.simulate, with the pickoff,
 mounting and noise errors of `instrument_errors`) and writes the calibration CSV of
