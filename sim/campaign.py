@@ -237,15 +237,12 @@ def main(argv: list[str] | None = None) -> int:
     a = ap.parse_args(argv)
     if a.draws < 1:
         ap.error("--draws must be >= 1")
-    models = tuple(m.strip() for m in a.models.split(","))
-    # absolute: the workers (other hosts, other cwd) write the per-draw files under the client's
-    # --out, which a cluster shares; a relative path would land in each worker's own cwd
-    a.out = a.out.resolve()
-    a.out.mkdir(parents=True, exist_ok=True)
-    binary = str(replay_binary())
-    kw = dict(table_scale=a.table_scale, maneuver_s=a.maneuver_s, models=models,
-              instrument_terms=a.instrument_terms, binary=binary, warmup_s=a.warmup_s,
-              wobble_rad=a.wobble_rad)
+    for name, v, lo, hi in (("--table-scale", a.table_scale, 1e-6, 10.0),
+                            ("--maneuver-s", a.maneuver_s, 1e-3, 3600.0),
+                            ("--warmup-s", a.warmup_s, 0.0, 60.0),
+                            ("--wobble-rad", a.wobble_rad, 0.0, 0.2)):
+        if not lo <= v <= hi:  # also refuses nan
+            ap.error(f"{name} must be in {lo:g}..{hi:g}, not {v!r}")
     if a.seeds:
         try:
             seeds = [int(x) for x in a.seeds.split(",")]
@@ -254,6 +251,20 @@ def main(argv: list[str] | None = None) -> int:
         a.draws, a.seed = len(seeds), seeds[0]
     else:
         seeds = list(range(a.seed, a.seed + a.draws))
+    if min(seeds) < 0:
+        ap.error("--seed/--seeds must be >= 0")
+    models = tuple(m.strip() for m in a.models.split(","))
+    bad = [m for m in models if m not in ("linear", "static", "dynamic")]
+    if bad:
+        ap.error(f"--models: unknown {','.join(bad)} (linear, static, dynamic)")
+    # absolute: the workers (other hosts, other cwd) write the per-draw files under the client's
+    # --out, which a cluster shares; a relative path would land in each worker's own cwd
+    a.out = a.out.resolve()
+    a.out.mkdir(parents=True, exist_ok=True)
+    binary = str(replay_binary())
+    kw = dict(table_scale=a.table_scale, maneuver_s=a.maneuver_s, models=models,
+              instrument_terms=a.instrument_terms, binary=binary, warmup_s=a.warmup_s,
+              wobble_rad=a.wobble_rad)
     t0 = time.perf_counter()
     rows = run_draws(seeds, a.out / "work", a.scheduler, a.workers, **kw)
     wall = time.perf_counter() - t0

@@ -139,3 +139,17 @@ def test_campaign_on_existing_scheduler(dask_cluster: str, tmp_path: Path,
     assert not (tmp_path / "worker_host" / "out").exists()
     report = (out / "report.md").read_text()
     assert "1 draws" in report and f"work/draw{seed:05d}/calibration.md" in report
+
+
+@pytest.mark.parametrize("args, what", [
+    (["--seeds", "1,x"], "comma list of integers"), (["--seeds", "-3"], ">= 0"),
+    (["--seed", "-1"], ">= 0"), (["--models", "dynamic,kalman"], "unknown kalman"),
+    (["--wobble-rad", "nan"], "--wobble-rad must be"), (["--table-scale", "0"], "--table-scale"),
+    (["--warmup-s", "-1"], "--warmup-s must be"), (["--draws", "0"], "--draws must be"),
+])
+def test_bad_options_refused(args: list[str], what: str, capsys: pytest.CaptureFixture[str],
+                             tmp_path: Path) -> None:
+    with pytest.raises(SystemExit) as e:
+        campaign.main([*args, "--out", str(tmp_path / "o")])
+    assert e.value.code == 2 and what in capsys.readouterr().err
+    assert not (tmp_path / "o").exists()  # refused before anything ran
