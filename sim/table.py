@@ -70,9 +70,10 @@ def _multisine(rate_amp: float, freqs_hz: list[float]) -> list[Harmonic]:
 # inputs are zero) is read with a bias of up to ~0.08 quanta that the fit takes for an offset. A
 # slow wobble of 0.03 rad on each Euler angle (incommensurate 0.31/0.43/0.59 Hz, Euler rates of
 # 0.06-0.11 rad/s) moves every gyro angle by ~(H/C) 0.1 rad/s ~ 8e-3 rad (~2000 quanta) and every
-# accelerometer angle by ~(mL/ky) g 0.03 ~ 7e-3 rad (~50 quanta at least, where its input axis is
-# along gravity and the change is second order), so the quantiser error averages out over many
-# quanta. It is small against each run's own motion (2.5% of a 4 rad/s spin, 1.7 deg of tilt).
+# accelerometer angle by ~(mL/ky) g 0.03 ~ 7e-3 rad (at least ~7 quanta per half second where its
+# input axis is along gravity and the change is second order), so the quantiser error averages
+# out over many quanta. It is small against each run's own motion (2.5% of a 4 rad/s spin,
+# 1.7 deg of tilt).
 WOBBLE_RAD = 0.03
 WOBBLE_HZ = (0.31, 0.43, 0.59)
 
