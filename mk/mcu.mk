@@ -13,9 +13,14 @@ MCU_NODE_SRC := $(NAV_SRC) firmware/app/sins_node.c firmware/app/main_mcu.c $(CA
 MCU_TEST_SRC := $(NAV_SRC) tests/mcu/mcu_replay.c tests/mcu/startup_mps2.c
 MCU_DEPS := gcc-arm-none-eabi libnewlib-arm-none-eabi qemu-system-arm
 
+# Flash: the code a navigation step runs (MCU_HOT) at MCU_OPT (-O3: speed), the rest of the
+# image (alignment, node, protocol, HAL, start-up: per command or per frame) at -Os.
+MCU_HOT := firmware/nav/sins.c firmware/nav/sins_inversion.c firmware/nav/sins_math.c \
+           firmware/nav/sins_earth.c
+MCU_COLD_OPT ?= -Os -fno-math-errno
 $(MCU)/node/%.o: %.c
 	@mkdir -p $(dir $@)
-	$(ARM_CC) $(MCU_CFLAGS) $(DEPFLAGS) -c $< -o $@
+	$(ARM_CC) $(MCU_CFLAGS) $(if $(filter $<,$(MCU_HOT)),,$(MCU_COLD_OPT)) $(DEPFLAGS) -c $< -o $@
 $(MCU)/test/%.o: %.c $(MCU)/vector.h
 	@mkdir -p $(dir $@)
 	$(ARM_CC) $(MCU_CFLAGS) -I$(MCU) $(DEPFLAGS) -c $< -o $@

@@ -17,8 +17,8 @@
 #include <string.h>
 
 #if defined(SINS_REAL_FLOAT) && SINS_REAL_FLOAT
-#define AL_EXP expf
-#define AL_ASIN asinf
+#define AL_EXP sins_expf                 /* sins_math.c: no libm in the float build */
+#define AL_ASIN(x) sins_atan2f((x), sqrtf((1.0f - (x)) * (1.0f + (x)))) /* |x| <= 1 */
 #else
 #define AL_EXP exp
 #define AL_ASIN asin
@@ -62,10 +62,16 @@ static int16_t enc16(sins_real_t x, sins_real_t lsb)
     return (int16_t)(v + (v >= SINS_R(0.0) ? SINS_R(0.5) : SINS_R(-0.5)));
 }
 
+/* floor of a non-negative x, saturated at 2^32 - 1 (no libm: the MCU image links none) */
+static double floor_pos(double x)
+{
+    return (x < 4294967295.0) ? (double)(uint32_t)x : 4294967295.0;
+}
+
 /* Python's round() of a non-negative value: half to even. */
 static uint32_t round_half_even(double x)
 {
-    const double f = floor(x);
+    const double f = floor_pos(x);
     const double d = x - f;
     uint32_t r = (uint32_t)f;
     if (d > 0.5 || (d == 0.5 && (r % 2u) == 1u)) {
@@ -191,7 +197,7 @@ int sins_align_init(sins_align_t *al, const sins_config_t *cfg, double window_s,
     }
     memset(al, 0, sizeof *al);
     const double dt = (double)cfg->dt_s;
-    const double nd = floor(window_s / dt + 0.05) + 1.0;
+    const double nd = floor_pos(window_s / dt + 0.05) + 1.0;
     if (nd < (double)SINS_ALIGN_MIN_SAMPLES) {
         return SINS_E_CONFIG;
     }
@@ -877,48 +883,48 @@ void sins_align_finish(sins_align_t *al, sins_align_result_t *res)
 void sins_align_quat_from_M(const sins_m3_t *M, double q[4])
 {
     /* C = M^T: C[i][j] = M[j][i] */
-    const double c00 = (double)M->m[0][0], c11 = (double)M->m[1][1], c22 = (double)M->m[2][2];
-    const double c01 = (double)M->m[1][0], c10 = (double)M->m[0][1];
-    const double c02 = (double)M->m[2][0], c20 = (double)M->m[0][2];
-    const double c12 = (double)M->m[2][1], c21 = (double)M->m[1][2];
-    const double tr = c00 + c11 + c22;
-    double w, x, y, z;
+    const sins_real_t c00 = M->m[0][0], c11 = M->m[1][1], c22 = M->m[2][2];
+    const sins_real_t c01 = M->m[1][0], c10 = M->m[0][1];
+    const sins_real_t c02 = M->m[2][0], c20 = M->m[0][2];
+    const sins_real_t c12 = M->m[2][1], c21 = M->m[1][2];
+    const sins_real_t tr = c00 + c11 + c22;
+    sins_real_t w, x, y, z; /* in the build's real: no double arithmetic in the float build */
     if (tr > c00 && tr > c11 && tr > c22) {
-        const double s = 2.0 * sqrt(1.0 + tr);
-        w = 0.25 * s;
+        const sins_real_t s = SINS_R(2.0) * SINS_SQRT(SINS_R(1.0) + tr);
+        w = SINS_R(0.25) * s;
         x = (c21 - c12) / s;
         y = (c02 - c20) / s;
         z = (c10 - c01) / s;
     } else if (c00 >= c11 && c00 >= c22) {
-        const double s = 2.0 * sqrt(1.0 + c00 - c11 - c22);
+        const sins_real_t s = SINS_R(2.0) * SINS_SQRT(SINS_R(1.0) + c00 - c11 - c22);
         w = (c21 - c12) / s;
-        x = 0.25 * s;
+        x = SINS_R(0.25) * s;
         y = (c01 + c10) / s;
         z = (c02 + c20) / s;
     } else if (c11 >= c22) {
-        const double s = 2.0 * sqrt(1.0 + c11 - c00 - c22);
+        const sins_real_t s = SINS_R(2.0) * SINS_SQRT(SINS_R(1.0) + c11 - c00 - c22);
         w = (c02 - c20) / s;
         x = (c01 + c10) / s;
-        y = 0.25 * s;
+        y = SINS_R(0.25) * s;
         z = (c12 + c21) / s;
     } else {
-        const double s = 2.0 * sqrt(1.0 + c22 - c00 - c11);
+        const sins_real_t s = SINS_R(2.0) * SINS_SQRT(SINS_R(1.0) + c22 - c00 - c11);
         w = (c10 - c01) / s;
         x = (c02 + c20) / s;
         y = (c12 + c21) / s;
-        z = 0.25 * s;
+        z = SINS_R(0.25) * s;
     }
-    if (w < 0.0) {
+    if (w < SINS_R(0.0)) {
         w = -w;
         x = -x;
         y = -y;
         z = -z;
     }
-    const double nn = sqrt(w * w + x * x + y * y + z * z);
-    q[0] = w / nn;
-    q[1] = x / nn;
-    q[2] = y / nn;
-    q[3] = z / nn;
+    const sins_real_t nn = SINS_SQRT(w * w + x * x + y * y + z * z);
+    q[0] = (double)(w / nn);
+    q[1] = (double)(x / nn);
+    q[2] = (double)(y / nn);
+    q[3] = (double)(z / nn);
 }
 
 int sins_align_apply(sins_state_t *st, const sins_align_result_t *res, sins_solution_t *out)

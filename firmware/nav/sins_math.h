@@ -131,20 +131,51 @@ static inline void sins_m3t_mul_v3(sins_real_t out[3], const sins_m3_t *C, const
  */
 float sins_atan2f(float y, float x);
 
+/* Cephes' degree-7 sine and degree-8 cosine polynomials on |z| <= pi/4 (sins_sincosf). */
+static inline void sins_sincosf_poly(float z, float *s, float *c)
+{
+    const float zz = z * z;
+    *s = z + z * zz * (-1.6666654611e-1f + zz * (8.3321608736e-3f + zz * -1.9515295891e-4f));
+    *c = 1.0f - 0.5f * zz + zz * zz * (4.166664568298827e-2f +
+         zz * (-1.388731625493765e-3f + zz * 2.443315711809948e-5f));
+}
+
 /*
- * sine and cosine together in float, for the float build's SINS_SINCOS: reduction by pi/4 in
- * three parts (Cody-Waite) and Cephes' degree-7/8 polynomials on [-pi/4, pi/4]. Error against the
- * exact values <= 1.2e-7 for |x| <= 8192 (measured 9.2e-8, tests/unit/test_nav.c);
- * beyond, and for non-finite x, libm's sinf and cosf. Cost: about 30 instructions for the pair
- * on a Cortex-M4F (newlib's sinf + cosf: about 60 plus two calls).
+ * sine and cosine together in float, for the float build's SINS_SINCOS, SINS_SIN and SINS_COS:
+ * reduction by pi/4 in three parts (Cody-Waite) for |x| <= 8192, beyond by the bits of 2/pi
+ * (Payne-Hanek, 64 bits of them, integer arithmetic), then Cephes' degree-7/8 polynomials on
+ * [-pi/4, pi/4]. Error against the exact values <= 1.2e-7 for every finite x (measured 9.2e-8,
+ * tests/unit/test_nav.c); NaN for NaN and +-Inf. No libm (the MCU image links none of its
+ * reduction: 3.5 kB and a 400-byte frame). Cost: about 30 instructions for the pair on a
+ * Cortex-M4F (newlib's sinf + cosf: about 60 plus two calls).
  */
 void sins_sincosf(float x, float *s, float *c);
+
+/* exp in float without libm (the alignment's quantization term): Cody-Waite by ln 2 and
+ * Cephes' polynomial; relative error <= 2e-7 on [-87, 88] (tests/unit/test_nav.c), 0 below
+ * (no subnormals), +Inf above, NaN for NaN. */
+float sins_expf(float x);
+
+/* SINS_SIN, SINS_COS of the float build: one of sins_sincosf's pair. */
+float sins_sinf(float x);
+float sins_cosf(float x);
+
+/* sins_sincosf with |x| < pi/4 (the instruments' angles) inline: the polynomials, bit for bit
+ * sins_sincosf's octant 0 (its reduction leaves such an x as it is). */
+static inline void sins_sincosf_inline(float x, float *s, float *c)
+{
+    if (fabsf(x) * 1.27323954473516f < 1.0f) { /* sins_sincosf's octant j = 0 (NaN: not) */
+        sins_sincosf_poly(x, s, c);
+    } else {
+        sins_sincosf(x, s, c);
+    }
+}
 
 /* SINS_SINCOS: the float build's own pair, the double build's libm. */
 static inline void sins_sincos(sins_real_t x, sins_real_t *s, sins_real_t *c)
 {
 #if defined(SINS_REAL_FLOAT) && SINS_REAL_FLOAT
-    sins_sincosf(x, s, c);
+    sins_sincosf_inline(x, s, c);
 #else
     *s = sin(x);
     *c = cos(x);

@@ -12,8 +12,8 @@
 #if defined(SINS_REAL_FLOAT) && SINS_REAL_FLOAT
 typedef float sins_real_t;
 #define SINS_R(x) ((float)(x))
-#define SINS_SIN sinf
-#define SINS_COS cosf
+#define SINS_SIN sins_sinf /* sins_math.c: sins_sincosf, <= 1.2e-7; no libm reduction */
+#define SINS_COS sins_cosf
 #define SINS_SQRT sqrtf
 #define SINS_FABS fabsf
 #define SINS_ATAN2 sins_atan2f /* sins_math.c: polynomial, <= 3e-7 rad; libm's costs 3x */

@@ -112,6 +112,12 @@ static void test_atan2f_error_bound(void **state)
     assert_true(fabs((double)sins_atan2f(1.0f, 1.0f) - 0.7853981633974483) < 1e-7);
     assert_true(sins_atan2f(NAN, 1.0f) != sins_atan2f(NAN, 1.0f)); /* NaN passes through */
     assert_true(fabs((double)sins_atan2f(INFINITY, INFINITY) - 0.7853981633974483) < 1e-7);
+    /* C's atan2 at infinities (F.10.1.4), without libm's atan2f */
+    assert_true(fabs((double)sins_atan2f(-INFINITY, -INFINITY) + 2.356194490192345) < 3e-7);
+    assert_true(fabs((double)sins_atan2f(INFINITY, 1.0f) - 1.5707963267948966) < 3e-7);
+    assert_true(sins_atan2f(1.0f, INFINITY) == 0.0f);
+    assert_true(fabs((double)sins_atan2f(-1.0f, -INFINITY) + 3.141592653589793) < 3e-7);
+    assert_true(sins_atan2f(INFINITY, NAN) != sins_atan2f(INFINITY, NAN));
 }
 
 /* The float build's own sine/cosine pair against the double library's: 10^6 points with
@@ -139,10 +145,46 @@ static void test_sincosf_error_bound(void **state)
     assert_true(sv == 1e-30f && cv == 1.0f);
     sins_sincosf(-0.0f, &sv, &cv);
     assert_true(signbit(sv) && cv == 1.0f);
-    sins_sincosf(1e6f, &sv, &cv); /* beyond the fast range: libm */
-    assert_true(fabs((double)sv - sin(1e6)) < 1e-6 && fabs((double)cv - cos(1e6)) < 1e-6);
+    sins_sincosf(1e6f, &sv, &cv); /* beyond the Cody-Waite range: the 2/pi bits */
+    assert_true(fabs((double)sv - sin(1e6)) < 1.2e-7 && fabs((double)cv - cos(1e6)) < 1.2e-7);
+    /* every finite float: 10^6 random bit patterns (all exponents), and the largest */
+    double worst_any = 0.0;
+    for (int i = 0; i <= 1000000; ++i) {
+        seed = seed * 1664525u + 1013904223u;
+        uint32_t b = (i == 1000000) ? 0x7F7FFFFFu : (seed & 0x7FFFFFFFu) | ((seed & 1u) << 31);
+        float x;
+        memcpy(&x, &b, sizeof x);
+        if (!isfinite(x)) {
+            continue;
+        }
+        sins_sincosf(x, &sv, &cv);
+        const double e = fmax(fabs((double)sv - sin((double)x)), fabs((double)cv - cos((double)x)));
+        worst_any = (e > worst_any) ? e : worst_any;
+    }
+    printf("sins_sincosf: worst error %.3g (any finite x)\n", worst_any);
+    assert_true(worst_any <= 1.2e-7);
     sins_sincosf(NAN, &sv, &cv);
     assert_true(sv != sv && cv != cv);
+    sins_sincosf(-INFINITY, &sv, &cv);
+    assert_true(sv != sv && cv != cv);
+}
+
+/* The float build's exp (no libm) against the double library's: relative error <= 2e-7 on
+ * [-87, 88], 0 below, +Inf above, NaN through. */
+static void test_expf_error_bound(void **state)
+{
+    (void)state;
+    double worst = 0.0;
+    for (int i = 0; i <= 1000000; ++i) {
+        const float x = (float)(-87.0 + 175.0 * (double)i / 1000000.0);
+        const double e = fabs((double)sins_expf(x) / exp((double)x) - 1.0);
+        worst = (e > worst) ? e : worst;
+    }
+    printf("sins_expf: worst relative error %.3g on [-87, 88]\n", worst);
+    assert_true(worst <= 2e-7);
+    assert_true(sins_expf(0.0f) == 1.0f);
+    assert_true(sins_expf(-100.0f) == 0.0f && sins_expf(-INFINITY) == 0.0f);
+    assert_true(isinf(sins_expf(100.0f)) && sins_expf(NAN) != sins_expf(NAN));
 }
 
 static void test_dcm_orthonormal_after_1e6_tumbling_steps(void **state)
@@ -448,6 +490,7 @@ int main(void)
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_atan2f_error_bound),
         cmocka_unit_test(test_sincosf_error_bound),
+        cmocka_unit_test(test_expf_error_bound),
         cmocka_unit_test(test_dcm_orthonormal_after_1e6_tumbling_steps),
         cmocka_unit_test(test_constant_rate_and_specific_force_closed_form),
         cmocka_unit_test(test_coning_against_analytic_attitude),

@@ -4,9 +4,10 @@
 # takes -plugin but ships no plugin binaries). Prints the path of libinsn.so.
 set -euo pipefail
 out=$(mkdir -p "$1" && cd "$1" && pwd)
-so="$out/libinsn.so"
-[ -f "$so" ] && { echo "$so"; exit 0; }
 here=$(cd "$(dirname "$0")" && pwd)
+# build_insn_plugin.sh OUT_DIR profile: the per-PC profile plugin (tools/mcu/insn_profile.c)
+if [ "${2:-}" = profile ]; then so="$out/libinsn_profile.so"; else so="$out/libinsn.so"; fi
+[ -f "$so" ] && [ "$so" -nt "$here/insn_profile.c" ] && { echo "$so"; exit 0; }
 "$here/../deps.sh" libglib2.0-dev pkg-config dpkg-dev xz-utils >&2
 ver=$(dpkg-query -W -f='${source:Version}' qemu-system-arm)
 src="$out/qemu-src"
@@ -27,6 +28,7 @@ if [ ! -f "$src/.ok" ]; then
 fi
 hdr=$(find "$src" -path '*/include/qemu/qemu-plugin.h' | head -1)
 plug=$(find "$src" -path '*/tests/plugin/insn.c' | head -1)
+[ "${2:-}" = profile ] && plug="$here/insn_profile.c"
 gcc -O2 -shared -fPIC -I"$(dirname "$hdr")" $(pkg-config --cflags glib-2.0) "$plug" \
     $(pkg-config --libs glib-2.0) -o "$so"
 echo "$so"

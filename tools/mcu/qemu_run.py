@@ -15,7 +15,7 @@ IMAGE = MCU / "mcu_replay.elf"
 
 def run(args: list[str], image: Path = IMAGE, machine: str = "mps2-an386",
         cpu: str = "cortex-m4", plugin: Path | None = None,
-        timeout: float = 600.0) -> tuple[int, str, int | None]:
+        plugin_args: list[str] | None = None, timeout: float = 600.0) -> tuple[int, str, int | None]:
     """(exit status, semihosted stdout, executed instructions or None)."""
     cmd = ["qemu-system-arm", "-M", machine, "-cpu", cpu, "-nographic", "-monitor", "none",
            "-serial", "none",
@@ -26,7 +26,8 @@ def run(args: list[str], image: Path = IMAGE, machine: str = "mps2-an386",
     with tempfile.TemporaryDirectory() as d:
         log = Path(d) / "plugin.log"
         if plugin is not None:
-            cmd += ["-plugin", str(plugin), "-d", "plugin", "-D", str(log)]
+            spec = ",".join([str(plugin), *(plugin_args or [])])
+            cmd += ["-plugin", spec, "-d", "plugin", "-D", str(log)]
         p = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout, check=False)
         if plugin is not None:
             m = re.search(r"insns:\s*(\d+)", log.read_text() if log.exists() else "")
