@@ -5,7 +5,7 @@
 MCU      := $(BUILD)/mcu
 ARM_CC   := arm-none-eabi-gcc
 MCU_ARCH := -mcpu=cortex-m4 -mthumb -mfloat-abi=hard -mfpu=fpv4-sp-d16
-MCU_OPT  ?= -O3 -fno-math-errno  # -O3: 3.2k instead of 4.2k instructions per dynamic step
+MCU_OPT  ?= -O3 -fno-math-errno -fconserve-stack  # -O3: 3.3k instead of 4.4k instructions (-O2) per dynamic step
 MCU_CFLAGS = $(CSTD) $(MCU_OPT) -g $(WARN) $(MCU_ARCH) -DSINS_REAL_FLOAT=1 -ffunction-sections \
              -fdata-sections -fstack-usage -fcallgraph-info=su $(INC) -Ihal/stm32f4
 MCU_NODE_SRC := $(NAV_SRC) firmware/app/sins_node.c firmware/app/main_mcu.c $(CAN_GEN) \
@@ -17,7 +17,7 @@ MCU_DEPS := gcc-arm-none-eabi libnewlib-arm-none-eabi qemu-system-arm
 # image (alignment, node, protocol, HAL, start-up: per command or per frame) at -Os.
 MCU_HOT := firmware/nav/sins.c firmware/nav/sins_inversion.c firmware/nav/sins_math.c \
            firmware/nav/sins_earth.c
-MCU_COLD_OPT ?= -Os -fno-math-errno
+MCU_COLD_OPT ?= -Os -fno-math-errno -fconserve-stack
 $(MCU)/node/%.o: %.c
 	@mkdir -p $(dir $@)
 	$(ARM_CC) $(MCU_CFLAGS) $(if $(filter $<,$(MCU_HOT)),,$(MCU_COLD_OPT)) $(DEPFLAGS) -c $< -o $@

@@ -65,7 +65,7 @@ float sins_atan2f(float y, float x)
 }
 
 /* 2/pi in binary: word i holds the fraction's bits 32 i + 1 .. 32 i + 32 (bit k weighs 2^-k). */
-static const uint32_t two_over_pi[6] = {0xA2F9836Eu, 0x4E441529u, 0xFC2757D1u,
+static const uint32_t pi_bits[6] = {0xA2F9836Eu, 0x4E441529u, 0xFC2757D1u,
                                         0xF534DDC0u, 0xDB629599u, 0x3C439041u};
 
 /* Payne-Hanek reduction of a finite ax >= 8192: ax = m 2^e (m the 24-bit significand), and
@@ -82,12 +82,12 @@ static uint32_t reduce_huge(float ax, float *z)
     const int s = e - 1;
     uint64_t F;
     if (s <= 0) { /* the bits before bit 1 are zero */
-        F = (((uint64_t)two_over_pi[0] << 32) | two_over_pi[1]) >> (uint32_t)(1 - s);
+        F = (((uint64_t)pi_bits[0] << 32) | pi_bits[1]) >> (uint32_t)(1 - s);
     } else {
         const uint32_t w = (uint32_t)(s - 1) / 32u, o = (uint32_t)(s - 1) % 32u;
-        F = ((uint64_t)two_over_pi[w] << 32) | two_over_pi[w + 1u];
+        F = ((uint64_t)pi_bits[w] << 32) | pi_bits[w + 1u];
         if (o != 0u) {
-            F = (F << o) | (two_over_pi[w + 2u] >> (32u - o));
+            F = (F << o) | (pi_bits[w + 2u] >> (32u - o));
         }
     }
     /* m F mod 2^64: quarter turns in units of 2^-62 */

@@ -16,7 +16,9 @@
 #include "hal_time_stm32.h"
 #include "stm32f4_regs.h"
 
-#define RING 64u /* frames; a power of two. RX: 5.3 ms of a saturated 1 Mbit/s bus (8-byte frames) */
+/* frames; a power of two. RX: 2.6 ms of a saturated 1 Mbit/s bus (8-byte frames), 16 ms of
+ * 1 kHz samples (2 frames each); TX: three output sets of 10 frames. 32: the RAM budget */
+#define RING 32u
 #define CAN_BRP 3u
 #define CAN_BS1 11u
 #define CAN_BS2 2u

@@ -23,10 +23,9 @@ MCU = ROOT / "build" / "mcu"
 NODE_ELF = MCU / "sins_node_stm32f4.elf"
 HOST = MCU / "mcu_replay_host"
 MODELS = ("linear", "static", "dynamic")
-# Budgets of the MCU issue. Flash was 64 KiB; self-alignment (issue 14, about 25 KB) and the
-# instrument terms (issue 13, about 3 KB) took the image to 67.2 KB, so it is 80 KiB until the
-# size work of issue 18 (the STM32F405 has 1 MiB; the budget guards growth, not the part).
-FLASH_MAX, RAM_MAX, STACK_MAX, INSN_DYNAMIC_MAX = 80 * 1024, 16 * 1024, 2048, 4000
+# Budgets (issue 18): one source, tools/mcu/report.py BUDGETS and INSN_BUDGETS, each with the
+# reason it is not the issue's target (flash 32 KiB, RAM 8 KiB, stack 1 KiB, 2500 instructions).
+from report import BUDGETS, INSN_BUDGETS, nested_total  # noqa: E402
 
 @pytest.mark.parametrize("model", MODELS)
 def test_target_equals_host_float_build(model: str) -> None:
@@ -64,18 +63,45 @@ def test_node_image_budgets() -> None:
                           "--json"], capture_output=True, text=True, check=True).stdout
     r = json.loads(out)
     print({k: r[k] for k in ("flash_bytes", "static_ram_bytes", "stack_worst_bytes")})
-    assert r["flash_bytes"] <= FLASH_MAX
-    assert r["static_ram_bytes"] <= RAM_MAX
-    assert r["stack_worst_bytes"] <= STACK_MAX
+    for key in ("flash_bytes", "static_ram_bytes", "stack_worst_bytes"):
+        assert r[key] <= BUDGETS[key], f"{key} {r[key]} > budget {BUDGETS[key]}"
     assert r["stack_worst_bytes"] <= r["stack_reserved_bytes"]  # what the linker script reserves
-    assert "sins_step" in r["stack_paths"]["main"]["path"]  # the walk reaches the core
+    path = r["stack_paths"]["main"]["path"]  # the walk reaches the core (step or alignment)
+    assert "sins_step" in path or "sins_align_finish" in path, path
 
 
-def test_dynamic_step_instruction_budget(plugin: Path) -> None:
+@pytest.mark.parametrize("model", ("dynamic", "static"))
+def test_step_instruction_budget(plugin: Path, model: str) -> None:
     n = 2000
-    rc0, _, base = qemu_run.run(["dynamic", "0", "0"], plugin=plugin)
-    rc1, _, total = qemu_run.run(["dynamic", str(n), "0"], plugin=plugin)
+    rc0, _, base = qemu_run.run([model, "0", "0"], plugin=plugin)
+    rc1, _, total = qemu_run.run([model, str(n), "0"], plugin=plugin)
     assert rc0 == 0 and rc1 == 0 and base and total and total > base
     per_step = (total - base) / n
-    print(f"dynamic model on the Cortex-M4F: {per_step:.0f} instructions per step")
-    assert per_step <= INSN_DYNAMIC_MAX
+    print(f"{model} model on the Cortex-M4F: {per_step:.0f} instructions per step")
+    assert per_step <= INSN_BUDGETS[model]
+
+
+def test_node_image_links_no_libm_reduction_or_double_math() -> None:
+    """The float build's trig and exp are its own (sins_math.c): no libm sinf/cosf with their
+    large-argument reduction (3.5 kB of flash, a 400-byte frame on the step's path), no
+    double-precision libm; the image before issue 18 linked them all."""
+    syms = set(subprocess.run(["arm-none-eabi-nm", str(NODE_ELF)], capture_output=True,
+                              text=True, check=True).stdout.split())
+    banned = {"sinf", "cosf", "atan2f", "atanf", "asinf", "expf", "__ieee754_rem_pio2f",
+              "__kernel_rem_pio2f", "two_over_pi", "sqrt", "floor", "__ieee754_sqrt"}
+    found = banned & syms
+    assert not found, f"the node image links {sorted(found)}"
+    assert "sins_sincosf" in syms  # the check reads real symbols
+
+
+def test_nested_exception_frames() -> None:
+    """The FPU context is stacked where the interrupted code has one: 104 B on main, 104 B on
+    a handler that uses the FPU, 32 B on one that does not; the handler on top pushes none."""
+    isr = {"a": 10, "b": 20, "c": 0}
+    none = nested_total(100, isr, {"a": False, "b": False, "c": False})
+    assert none == 100 + 30 + 104 + 32 + 32
+    one = nested_total(100, isr, {"a": True, "b": False, "c": False})
+    assert one == none + 104 - 32  # a is interrupted: its FPU context is stacked
+    every = nested_total(100, isr, {"a": True, "b": True, "c": True})
+    assert every == 100 + 30 + 3 * 104  # the figure before issue 18, for FPU-using handlers
+    assert nested_total(100, {}, {}) == 100

@@ -10,7 +10,9 @@ import subprocess
 import sys
 from pathlib import Path
 
+import profile as insn_profile
 import qemu_run
+from report import INSN_BUDGETS
 
 ROOT = Path(__file__).resolve().parents[2]
 MCU = ROOT / "build" / "mcu"
@@ -30,7 +32,15 @@ def main() -> int:
             print(f"{model:>8} the run failed")
             return 1
         per = (total - base) / STEPS
-        print(f"{model:>8} {per:10.0f} {100 * per / 168000:37.1f}%")
+        budget = f"  (budget {INSN_BUDGETS[model]})" if model in INSN_BUDGETS else ""
+        print(f"{model:>8} {per:10.0f} {100 * per / 168000:37.1f}%{budget}")
+    for model in ("dynamic", "static"):
+        prof = insn_profile.profile(model, STEPS)
+        tot = sum(prof.values())
+        print(f"\n{model} step by function (self instructions per step, inlined callees included; "
+              f"tools/mcu/profile.py):")
+        for name, n in sorted(prof.items(), key=lambda kv: -kv[1])[:14]:
+            print(f"  {name:28} {n:7.1f} {100 * n / tot:5.1f}%")
     print(f"\nCortex-M3 (QEMU mps2-an385, no FPU), {STEPS} steps: the fixed-point core against "
           "the float core compiled with -mfloat-abi=soft for the same M3")
     print(f"{'model':>8} {'fixed':>8} {'soft float':>11} {'ratio':>6}")
@@ -51,9 +61,13 @@ def main() -> int:
          str(MCU / "sins_node_stm32f4.elf"), "--obj-dir", str(MCU / "node"), "--roots",
          "main,CAN1_RX0_IRQHandler,CAN1_TX_IRQHandler,TIM2_IRQHandler", "--json"],
         capture_output=True, text=True, check=True).stdout)
-    print(f"node image (STM32F405): flash {r['flash_bytes']} B, static RAM "
-          f"{r['static_ram_bytes']} B, worst-case stack {r['stack_worst_bytes']} B "
-          f"(reserved {r['stack_reserved_bytes']} B)")
+    b = r["budgets"]
+    print(f"\nnode image (STM32F405): flash {r['flash_bytes']} B (budget {b['flash_bytes']}), "
+          f"static RAM {r['static_ram_bytes']} B (budget {b['static_ram_bytes']}), worst-case "
+          f"stack {r['stack_worst_bytes']} B (budget {b['stack_worst_bytes']}, reserved "
+          f"{r['stack_reserved_bytes']} B)")
+    print("flash by feature: " + ", ".join(f"{k} {v} B" for k, v in sorted(
+        r["flash_by_feature"].items(), key=lambda kv: -kv[1])))
     return 0
 
 
