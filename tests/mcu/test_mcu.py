@@ -46,6 +46,22 @@ def test_target_equals_host_float_build(model: str) -> None:
     assert np.abs(h["R"][-1]).max() > 1.0  # the vector moves: the comparison is not of zeros
 
 
+@pytest.mark.parametrize("model", MODELS)
+def test_target_bit_for_bit_host_float_build(model: str) -> None:
+    """No libm in the float core (its trig, atan2 and exp are sins_math.c's; sqrtf is IEEE's
+    correctly rounded square root): the Cortex-M4F prints the host's float bits exactly. Before
+    issue 18 newlib's and glibc's sinf/cosf made them differ by up to 6.4e-8 m."""
+    rc, out, _ = qemu_run.run([model, "5000", "50"])
+    assert rc == 0, out
+    host = subprocess.run([str(HOST), model, "5000", "50"], capture_output=True, text=True,
+                          check=True).stdout
+    t = [ln for ln in out.splitlines() if ln.startswith("S ")]
+    h = [ln for ln in host.splitlines() if ln.startswith("S ")]
+    assert len(t) == len(h) > 50
+    diff = [i for i, (a, b) in enumerate(zip(t, h, strict=True)) if a != b]
+    assert not diff, f"{model}: {len(diff)} of {len(t)} solutions differ, first {t[diff[0]]}"
+
+
 def test_node_image_has_no_heap_or_stdio() -> None:
     syms = subprocess.run(["arm-none-eabi-nm", str(NODE_ELF)], capture_output=True, text=True,
                           check=True).stdout.split()

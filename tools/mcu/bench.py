@@ -41,6 +41,9 @@ def main() -> int:
               f"tools/mcu/profile.py):")
         for name, n in sorted(prof.items(), key=lambda kv: -kv[1])[:14]:
             print(f"  {name:28} {n:7.1f} {100 * n / tot:5.1f}%")
+        files = insn_profile.by_file(prof, MCU / "mcu_replay.map")
+        print("  by file: " + ", ".join(f"{f} {n:.0f}" for f, n in sorted(
+            files.items(), key=lambda kv: -kv[1])))
     print(f"\nCortex-M3 (QEMU mps2-an385, no FPU), {STEPS} steps: the fixed-point core against "
           "the float core compiled with -mfloat-abi=soft for the same M3")
     print(f"{'model':>8} {'fixed':>8} {'soft float':>11} {'ratio':>6}")

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import bisect
+import re
 import subprocess
 import sys
 import tempfile
@@ -72,6 +73,19 @@ def profile(model: str, steps: int, image: Path = qemu_run.IMAGE) -> dict[str, f
             if total[k] - base.get(k, 0) > 0}
 
 
+def by_file(prof: dict[str, float], map_file: Path) -> dict[str, float]:
+    """The profile summed by object file (the linker map's .text.<function> input sections)."""
+    text = map_file.read_text()
+    where = {m.group(1): m.group(2).split("/")[-1] for m in re.finditer(
+        r"^ \.text\.([A-Za-z0-9_.$]+)\s*\n?\s+0x[0-9a-f]+\s+0x[0-9a-f]+\s+(\S+)", text, re.M)}
+    out: dict[str, float] = {}
+    for name, n in prof.items():
+        f = where.get(name, where.get(name.split(".")[0], "other"))
+        f = re.sub(r"^lib\w+\.a\(.*", "libc", f)
+        out[f] = out.get(f, 0.0) + n
+    return out
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--model", default="dynamic")
@@ -83,6 +97,8 @@ def main() -> int:
     print(f"{a.model}: {tot:.0f} instructions per step, by function (self)")
     for name, n in sorted(prof.items(), key=lambda kv: -kv[1])[:a.top]:
         print(f"  {name:32} {n:8.1f} {100 * n / tot:5.1f}%")
+    print("by file: " + ", ".join(f"{f} {n:.0f}" for f, n in sorted(
+        by_file(prof, MCU / "mcu_replay.map").items(), key=lambda kv: -kv[1])))
     return 0
 
 
