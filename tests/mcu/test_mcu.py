@@ -27,6 +27,7 @@ MODELS = ("linear", "static", "dynamic")
 # reason it is not the target (flash 32 KiB, RAM 8 KiB, stack 1 KiB, 2500 instructions).
 from report import BUDGETS, INSN_BUDGETS, nested_total  # noqa: E402
 
+
 @pytest.mark.parametrize("model", MODELS)
 def test_target_equals_host_float_build(model: str) -> None:
     rc, out, _ = qemu_run.run([model, "5000", "250"])

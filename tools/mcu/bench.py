@@ -6,11 +6,11 @@ worst-case stack."""
 from __future__ import annotations
 
 import json
+import profile as insn_profile
 import subprocess
 import sys
 from pathlib import Path
 
-import profile as insn_profile
 import qemu_run
 from report import INSN_BUDGETS
 

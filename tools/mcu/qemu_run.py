@@ -15,7 +15,8 @@ IMAGE = MCU / "mcu_replay.elf"
 
 def run(args: list[str], image: Path = IMAGE, machine: str = "mps2-an386",
         cpu: str = "cortex-m4", plugin: Path | None = None,
-        plugin_args: list[str] | None = None, timeout: float = 600.0) -> tuple[int, str, int | None]:
+        plugin_args: list[str] | None = None,
+        timeout: float = 600.0) -> tuple[int, str, int | None]:
     """(exit status, semihosted stdout, executed instructions or None)."""
     cmd = ["qemu-system-arm", "-M", machine, "-cpu", cpu, "-nographic", "-monitor", "none",
            "-serial", "none",

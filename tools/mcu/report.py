@@ -190,7 +190,8 @@ def feature_flash(map_file: Path) -> dict[str, int]:
     """Flash bytes by feature, from the linker map's input sections (text, rodata, data)."""
     text = map_file.read_text().split("Linker script and memory map", 1)[-1]
     out: dict[str, int] = {}
-    sec = r"^ (\.(?:text|rodata|data|isr_vector|ARM)\S*)\s*\n?\s+0x([0-9a-f]+)\s+0x([0-9a-f]+)\s+(\S+)"
+    sec = (r"^ (\.(?:text|rodata|data|isr_vector|ARM)\S*)\s*\n?\s+0x([0-9a-f]+)\s+0x([0-9a-f]+)"
+           r"\s+(\S+)")
     for m in re.finditer(sec, text, re.M):
         addr, size, obj = int(m.group(2), 16), int(m.group(3), 16), m.group(4)
         if size == 0 or (addr >= 0x20000000 and not m.group(1).startswith(".data")):
