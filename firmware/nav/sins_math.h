@@ -136,15 +136,16 @@ static inline void sins_sincosf_poly(float z, float *s, float *c)
 {
     const float zz = z * z;
     *s = z + z * zz * (-1.6666654611e-1f + zz * (8.3321608736e-3f + zz * -1.9515295891e-4f));
-    *c = 1.0f - 0.5f * zz + zz * zz * (4.166664568298827e-2f +
-         zz * (-1.388731625493765e-3f + zz * 2.443315711809948e-5f));
+    /* 1 - (zz/2 - zz^2 Q): one rounding at the order of 1 (the last step) */
+    *c = 1.0f - (0.5f * zz - zz * zz * (4.166664568298827e-2f +
+                 zz * (-1.388731625493765e-3f + zz * 2.443315711809948e-5f)));
 }
 
 /*
  * sine and cosine together in float, for the float build's SINS_SINCOS, SINS_SIN and SINS_COS:
  * reduction by pi/4 in three parts (Cody-Waite) for |x| <= 8192, beyond by the bits of 2/pi
  * (Payne-Hanek, 64 bits of them, integer arithmetic), then Cephes' degree-7/8 polynomials on
- * [-pi/4, pi/4]. Error against the exact values <= 1.2e-7 for every finite x (measured 9.2e-8,
+ * [-pi/4, pi/4]. Error against the exact values <= 1.2e-7 for every finite x (measured 7.7e-8,
  * tests/unit/test_nav.c); NaN for NaN and +-Inf. No libm (the MCU image links none of its
  * reduction: 3.5 kB and a 400-byte frame). Cost: about 30 instructions for the pair on a
  * Cortex-M4F (newlib's sinf + cosf: about 60 plus two calls).
