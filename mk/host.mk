@@ -40,7 +40,9 @@ $(HOST)/canplay: tools/hil/canplay.c tools/hil/canplay_fmt.h
 	$(CC) -std=c11 -O2 -Wall -Wextra -Werror -Wshadow $< -o $@
 
 # The fixed-point twin of the core (firmware/nav/fixed/): integer only, its own objects (obj_q;
-# chk_q: SINS_ASSERT on, for the unit tests).
+# chk_q: SINS_ASSERT on, for the unit tests). The type-independent policy both cores share
+# (firmware/nav/sins_policy.c) is in both libraries.
+Q_SRC += firmware/nav/sins_policy.c
 $(HOST)/obj_q/%.o: %.c
 	@mkdir -p $(dir $@)
 	$(CC) $(CFLAGS_CORE) -DSINS_REAL_FLOAT=0 $(DEPFLAGS) -c $< -o $@

@@ -10,7 +10,6 @@
 
 #include "sins_defaults.h"
 
-#define N_EXTRAPOLATE 2u /* consecutive bad samples extrapolated linearly; held after that */
 
 /* ---- Defaults ------------------------------------------------------------------------------ */
 
@@ -231,107 +230,83 @@ int sins_init(sins_state_t *st, const sins_config_t *cfg)
     const sins_real_t w_ie0[3] = {SINS_R(0.0), SINS_R(0.0),
                                   cfg->earth_rotation ? cfg->earth.omega_ie_radps : SINS_R(0.0)};
     sins_m3t_mul_v3(st->omega_ie_L_radps, &st->M_CO, w_ie0);
-    st->n_in = 0u;
     return SINS_OK;
 }
 
-/* ---- Sample window ------------------------------------------------------------------------- */
+/* ---- Sample window (the policy: sins_policy.c) ---------------------------------------------- */
 
 static int angle_ok(const sins_state_t *st, sins_real_t x)
 {
     return SINS_ISFINITE(x) && SINS_FABS(x) <= st->cfg.angle_max_rad;
 }
 
-/* What window_push changes, kept to push a sample again as rejected (an implausible one). */
-static void window_save(const sins_state_t *st, sins_window_saved_t *w)
+static uint32_t op_sample_check(const void *core, const void *in_v)
 {
-    memcpy(w->beta_win, st->beta_win, sizeof w->beta_win);
-    memcpy(w->phi_win, st->phi_win, sizeof w->phi_win);
-    memcpy(w->win_flags, st->win_flags, sizeof w->win_flags);
-    w->bad_run = st->bad_run;
-    w->head_lost = st->head_lost;
-    w->restart_at = st->restart_at;
-    w->samples_missing = st->counters.samples_missing;
-    w->input_rejected = st->counters.input_rejected;
-    w->implausible = st->counters.implausible;
-}
-
-static void window_restore(sins_state_t *st, const sins_window_saved_t *w)
-{
-    memcpy(st->beta_win, w->beta_win, sizeof w->beta_win);
-    memcpy(st->phi_win, w->phi_win, sizeof w->phi_win);
-    memcpy(st->win_flags, w->win_flags, sizeof w->win_flags);
-    st->bad_run = w->bad_run;
-    st->head_lost = w->head_lost;
-    st->restart_at = w->restart_at;
-    st->counters.samples_missing = w->samples_missing;
-    st->counters.input_rejected = w->input_rejected;
-    st->counters.implausible = w->implausible;
-}
-
-/* Shifts the window and stores sample n in slot 2; a bad sample is extrapolated from the last
- * two slots for N_EXTRAPOLATE ticks, then held. reject != 0 (SINS_ST_IMPLAUSIBLE) rejects an
- * in-range sample. Returns 1 when the sample was taken as it is. */
-static int window_push(sins_state_t *st, const sins_sample_t *in, uint32_t reject)
-{
-    for (int s = 0; s < 2; ++s) {
-        sins_v3_copy(st->beta_win[s], st->beta_win[s + 1]);
-        sins_v3_copy(st->phi_win[s], st->phi_win[s + 1]);
-        st->win_flags[s] = st->win_flags[s + 1];
+    const sins_state_t *st = core;
+    const sins_sample_t *in = in_v;
+    if (in->missing) {
+        return SINS_ST_SAMPLE_MISSING;
     }
-    int ok = !in->missing && reject == 0u;
+    int ok = 1;
     for (int j = 0; j < 3 && ok; ++j) {
         ok = angle_ok(st, in->beta_rad[j]) && angle_ok(st, in->phi_rad[j]);
     }
-    if (ok) {
-        /* the pickoff inverted: x = (y - bias) / (1 + scale); angle j is read by instrument
-         * (j + 1) mod 3 (sins.h); skipped when every bias and scale is 0. */
-        sins_v3_copy(st->beta_win[2], in->beta_rad);
-        sins_v3_copy(st->phi_win[2], in->phi_rad);
-        for (int j = 0; j < 3 && st->cal_pickoff; ++j) {
-            const sins_instr_cal_t *cg = &st->cal_gyro[(j + 1) % 3], *ca = &st->cal_accel[(j + 1) % 3];
-            st->beta_win[2][j] = (in->beta_rad[j] - cg->bias_rad) * cg->gain;
-            st->phi_win[2][j] = (in->phi_rad[j] - ca->bias_rad) * ca->gain;
-        }
-        st->win_flags[2] = 0u;
-        const int after_head = (st->bad_run > 0u && st->bad_run == st->n_in);
-        if (after_head) {
-            st->head_lost = st->bad_run; /* the solution for sample head_lost - 1 starts afresh */
-        }
-        if (st->bad_run > N_EXTRAPOLATE && !after_head) {
-            st->restart_at = st->n_in; /* the solution for sample restart_at - 1 starts afresh */
-        }
-        if (st->bad_run > N_EXTRAPOLATE || after_head) {
-            /* back after a gap whose angles were held, or the first good sample after a lost
-             * head of the stream (the window held zeros): differences across the gap would be a
-             * step, not a rate (a spike in beta'' and phi''); restart them from this sample.
-             * The slots keep their flags, so the solutions around the gap stay flagged. */
-            for (int s = 0; s < 2; ++s) {
-                sins_v3_copy(st->beta_win[s], st->beta_win[2]);
-                sins_v3_copy(st->phi_win[s], st->phi_win[2]);
-            }
-        }
-        st->bad_run = 0u;
-        return 1;
+    return ok ? 0u : SINS_ST_INPUT_REJECTED;
+}
+
+static void op_window_shift(void *core)
+{
+    sins_window_t *w = &((sins_state_t *)core)->win;
+    for (int s = 0; s < 2; ++s) {
+        sins_v3_copy(w->beta[s], w->beta[s + 1]);
+        sins_v3_copy(w->phi[s], w->phi[s + 1]);
     }
-    st->win_flags[2] = in->missing ? SINS_ST_SAMPLE_MISSING : (SINS_ST_INPUT_REJECTED | reject);
-    if (in->missing) {
-        st->counters.samples_missing++;
-    } else {
-        st->counters.input_rejected++;
-        st->counters.implausible += (reject != 0u) ? 1u : 0u;
+}
+
+/* The pickoff inverted: x = (y - bias) / (1 + scale); angle j is read by instrument (j + 1) mod 3
+ * (sins.h); skipped when every bias and scale is 0. */
+static uint32_t op_window_take(void *core, const void *in_v)
+{
+    sins_state_t *st = core;
+    const sins_sample_t *in = in_v;
+    sins_v3_copy(st->win.beta[2], in->beta_rad);
+    sins_v3_copy(st->win.phi[2], in->phi_rad);
+    for (int j = 0; j < 3 && st->cal_pickoff; ++j) {
+        const sins_instr_cal_t *cg = &st->cal_gyro[(j + 1) % 3], *ca = &st->cal_accel[(j + 1) % 3];
+        st->win.beta[2][j] = (in->beta_rad[j] - cg->bias_rad) * cg->gain;
+        st->win.phi[2][j] = (in->phi_rad[j] - ca->bias_rad) * ca->gain;
     }
-    st->bad_run++;
-    /* n_in == 0: nothing to extrapolate from, the window starts at zero angles (flagged). */
-    const sins_real_t slope = (st->n_in >= 2u && st->bad_run <= N_EXTRAPOLATE) ? SINS_R(1.0)
-                                                                                : SINS_R(0.0);
+    return 0u;
+}
+
+static void op_window_restart(void *core)
+{
+    sins_window_t *w = &((sins_state_t *)core)->win;
+    for (int s = 0; s < 2; ++s) {
+        sins_v3_copy(w->beta[s], w->beta[2]);
+        sins_v3_copy(w->phi[s], w->phi[2]);
+    }
+}
+
+/* x2 = x1 + slope (x1 - x0), x1 = 0 before the first sample. */
+static uint32_t op_window_extrapolate(void *core, int have1, int slope_on)
+{
+    sins_window_t *w = &((sins_state_t *)core)->win;
+    const sins_real_t slope = slope_on ? SINS_R(1.0) : SINS_R(0.0);
     for (int j = 0; j < 3; ++j) {
-        const sins_real_t b1 = (st->n_in >= 1u) ? st->beta_win[1][j] : SINS_R(0.0);
-        const sins_real_t p1 = (st->n_in >= 1u) ? st->phi_win[1][j] : SINS_R(0.0);
-        st->beta_win[2][j] = b1 + slope * (b1 - st->beta_win[0][j]);
-        st->phi_win[2][j] = p1 + slope * (p1 - st->phi_win[0][j]);
+        const sins_real_t b1 = have1 ? w->beta[1][j] : SINS_R(0.0);
+        const sins_real_t p1 = have1 ? w->phi[1][j] : SINS_R(0.0);
+        w->beta[2][j] = b1 + slope * (b1 - w->beta[0][j]);
+        w->phi[2][j] = p1 + slope * (p1 - w->phi[0][j]);
     }
-    return 0;
+    return 0u;
+}
+
+static void *op_angles(void *core, sins_win_copy_t which)
+{
+    sins_state_t *st = core;
+    return (which == SINS_WIN_NOW) ? &st->win_now : (which == SINS_WIN_LAST) ? &st->win_last
+                                                                              : &st->win;
 }
 
 /* Differentiator at window slot `at` (1: central, the steady state; 2: one-sided, at the end).
@@ -344,7 +319,7 @@ static void differentiate(const sins_state_t *st, int at, int have3, sins_angles
     const sins_real_t inv_2h = SINS_R(0.5) / h, inv_h2 = SINS_R(1.0) / (h * h);
     for (int j = 0; j < 3; ++j) {
         for (int m = 0; m < 2; ++m) {
-            const sins_real_t (*x)[3] = (m == 0) ? st->beta_win : st->phi_win;
+            const sins_real_t (*x)[3] = (m == 0) ? st->win.beta : st->win.phi;
             const sins_real_t x0 = x[0][j], x1 = x[1][j], x2 = x[2][j]; /* slots k-1, k, k+1 */
             sins_real_t v, d, dd;
             if (!have3) {
@@ -563,24 +538,6 @@ typedef struct {
     uint32_t iters;
 } inversion_t;
 
-/* A lost head of the stream (no good sample yet, or the first solution after it, whose window
- * restarted at the first good sample): treated as k = 0, the navigation state held at the
- * initial one (nothing measured to integrate; zero angles would read free fall). */
-static int head_of_stream(const sins_state_t *st, uint64_t k)
-{
-    return (st->bad_run == st->n_in) || (st->head_lost > 0u && k + 1u == st->head_lost);
-}
-
-/* The first solution after a held gap (its window restarted at the first good sample): its
- * rates start afresh as at k = 0 (the linear reading as the Newton start and the derivative of
- * the linear reading as domega, no step check), since the last rate before the gap is stale; the
- * navigation goes on. Without it a rate that changed over the gap read as an angular
- * acceleration (omega_k - omega_before) / h, which the plausibility check rejects for good. */
-static int restarted(const sins_state_t *st, uint64_t k)
-{
-    return st->restart_at > 0u && k + 1u == st->restart_at;
-}
-
 /* Linear model with misaligned instruments: the readings u_i are the input-axis components
  * R_i,in . v of the body vector v; v solves the 3x3 system (rows R_i,in). Aligned: untouched. */
 static void linear_solve_axes(const sins_instr_cal_t cal[3], sins_real_t v[3])
@@ -610,9 +567,9 @@ static void linear_misaligned(const sins_state_t *st, sins_real_t w[3], sins_rea
 /* Rate and specific force of the window's sample `at` (state untouched). */
 static void invert(const sins_state_t *st, int at, int have3, int first, inversion_t *r)
 {
-    SINS_ASSERT(st->n_in >= 2u);        /* two samples in the window at least */
+    SINS_ASSERT(st->pol.n_in >= 2u);        /* two samples in the window at least */
     SINS_ASSERT(at == 1 || at == 2);      /* slot 1 (central) or 2 (the end) */
-    SINS_ASSERT(have3 == (st->n_in >= 3u));
+    SINS_ASSERT(have3 == (st->pol.n_in >= 3u));
     const sins_config_t *cfg = &st->cfg;
     const sins_params_t *p = &cfg->params;
     sins_angles_t a;
@@ -696,25 +653,22 @@ static int plausible(const sins_state_t *st, const inversion_t *r, int first)
     return ok;
 }
 
-/* Still implausible after the newest sample was rejected: the last good rate and force held. */
+/* Still implausible after the newest sample was rejected: the last good rate and force held
+ * (the status: sins_policy.c). */
 static void hold_implausible(const sins_state_t *st, inversion_t *r)
 {
     sins_v3_copy(r->w, st->omega_good);
     sins_v3_copy(r->f, st->W_good);
-    r->status = (r->status & ~(SINS_ST_NEWTON_NOCONV | SINS_ST_ACC_SINGULAR | SINS_ST_STICTION))
-              | SINS_ST_IMPLAUSIBLE | SINS_ST_OMEGA_HELD;
 }
 
-/* Commits the inversion r of sample k: counters, navigation update, rate history, output. */
-static void commit(sins_state_t *st, uint64_t k, int head, int first, uint32_t status,
-                   const inversion_t *r, sins_solution_t *out)
+/* Commits the inversion r of sample k: navigation update, rate history, output (the counters:
+ * sins_policy.c). Returns SINS_ST_NONFINITE when the navigation state was held. */
+static uint32_t commit(sins_state_t *st, uint64_t k, int head, int first, uint32_t status,
+                       const inversion_t *r, sins_solution_t *out)
 {
     const sins_config_t *cfg = &st->cfg;
     const sins_real_t *w = r->w, *f = r->f;
-    st->counters.newton_noconv += (status & SINS_ST_NEWTON_NOCONV) ? 1u : 0u;
-    st->counters.omega_held += (status & SINS_ST_OMEGA_HELD) ? 1u : 0u;
-    st->counters.acc_singular += (status & SINS_ST_ACC_SINGULAR) ? 1u : 0u;
-    st->counters.stiction += (status & SINS_ST_STICTION) ? 1u : 0u;
+    uint32_t added = 0u;
     if (!first) {
         sins_acc_t q_saved[4], V_saved[3], R_saved[3];
         const sins_m3_t C_saved = st->C_body2launch;
@@ -727,8 +681,7 @@ static void commit(sins_state_t *st, uint64_t k, int head, int first, uint32_t s
             memcpy(st->V_launch_mps, V_saved, sizeof V_saved);
             memcpy(st->R_launch_m, R_saved, sizeof R_saved);
             st->C_body2launch = C_saved;
-            status |= SINS_ST_NONFINITE;
-            st->counters.nonfinite++;
+            added = SINS_ST_NONFINITE;
         }
     }
     if (head) { /* the integrals' history starts here, as at k = 0 */
@@ -743,7 +696,7 @@ static void commit(sins_state_t *st, uint64_t k, int head, int first, uint32_t s
     sins_v3_copy(st->W_good, f);
 
     out->k = k;
-    out->status = status;
+    out->status = status | added;
     out->newton_iter = r->iters;
     sins_v3_copy(out->omega_body_radps, w);
     sins_v3_copy(out->W_body_mps2, f);
@@ -760,90 +713,58 @@ static void commit(sins_state_t *st, uint64_t k, int head, int first, uint32_t s
     }
     sins_earth_launch_to_pc(&st->M_CO, st->P_L_m, R, P0);
     sins_earth_geocentric(&cfg->earth, P0, &out->lat_rad, &out->lon_rad, &out->h_m);
-    st->counters.solutions_out++;
+    return added;
 }
 
-static uint32_t window_flags(const sins_state_t *st, int have3)
+/* ---- The arithmetic as the policy calls it ------------------------------------------------- */
+
+static uint32_t op_invert(const void *core, int at, int have3, int fresh, void *r)
 {
-    return st->win_flags[1] | st->win_flags[2] | (have3 ? st->win_flags[0] : 0u);
+    inversion_t *inv = r;
+    invert(core, at, have3, fresh, inv);
+    return inv->status;
+}
+
+static int op_plausible(const void *core, const void *r, int fresh)
+{
+    return plausible(core, r, fresh);
+}
+
+static void op_hold(const void *core, void *r)
+{
+    hold_implausible(core, r);
+}
+
+static uint32_t op_commit(void *core, uint64_t k, int head, int first, uint32_t status,
+                          const void *r, void *out)
+{
+    return commit(core, k, head, first, status, r, out);
+}
+
+static const sins_core_ops_t k_ops = {
+    op_sample_check, op_window_shift, op_window_take, op_window_restart, op_window_extrapolate,
+    op_angles, sizeof(sins_window_t), op_invert, op_plausible, op_hold, op_commit,
+};
+
+static sins_core_t core_of(sins_state_t *st)
+{
+    const sins_core_t c = {&k_ops, st, &st->pol, &st->counters, st->cfg.model};
+    return c;
 }
 
 /* ---- API ----------------------------------------------------------------------------------- */
-
-/* Pushes the sample that the solution for k reads last again as rejected (SINS_ST_IMPLAUSIBLE),
- * with everything pushed after it; returns 0 when that sample was not taken as it came (a
- * missing, rejected or extrapolated one: nothing to reject). The dynamic model reads sample k+1
- * (slot 2) through its central differences: the sample just pushed. The linear and static
- * models read the angles at k alone (slot 1): the sample pushed one call earlier, which no
- * solution has read yet; the window goes back to before it (win_last). */
-static int reject_newest_read(sins_state_t *st, const sins_sample_t *in, int taken,
-                              sins_window_saved_t *saved)
-{
-    static const sins_sample_t implausible = {{0}, {0}, 0}; /* angles unused: extrapolated */
-    if (st->cfg.model == SINS_MODEL_DYNAMIC) {
-        if (!taken) {
-            return 0;
-        }
-        window_restore(st, saved);
-        st->n_in--;
-        (void)window_push(st, in, SINS_ST_IMPLAUSIBLE);
-        st->n_in++;
-        return 1;
-    }
-    if (st->win_flags[1] != 0u) {
-        return 0;
-    }
-    window_restore(st, &st->win_last);
-    st->n_in -= 2u;
-    (void)window_push(st, &implausible, SINS_ST_IMPLAUSIBLE);
-    st->n_in++;
-    window_save(st, saved); /* the window before this call's sample, for the next call */
-    (void)window_push(st, in, 0u);
-    st->n_in++;
-    return 1;
-}
 
 int sins_step(sins_state_t *st, const sins_sample_t *in, sins_solution_t *out)
 {
     if (st == NULL || in == NULL || out == NULL) {
         return SINS_E_ARG;
     }
-    if (st->h_s <= SINS_R(0.0) || st->finished) {
+    if (st->h_s <= SINS_R(0.0)) {
         return SINS_E_STATE;
     }
-    window_save(st, &st->win_now); /* in the state, not on the stack (the MCU's budget) */
-    const int taken = window_push(st, in, 0u);
-    st->n_in++;
-    st->counters.samples_in++;
-    if (st->n_in < 2u) {
-        st->win_last = st->win_now;
-        return 0;
-    }
-    const uint64_t k = st->n_in - 2u;
-    const int have3 = (st->n_in >= 3u);
-    int head = head_of_stream(st, k);
-    int first = (k == 0u) || head;
-    int fresh = first || restarted(st, k);
+    const sins_core_t c = core_of(st);
     inversion_t r = {{0}, {0}, 0u, 0u};
-    invert(st, 1, have3, fresh, &r);
-    if (!plausible(st, &r, fresh)) {
-        /* the solution was plausible before the sample it reads last came in: that sample is
-         * the culprit, rejected like an out-of-range one (extrapolated, flagged), and the
-         * solution computed again; when that is not possible or not enough, held */
-        if (reject_newest_read(st, in, taken, &st->win_now)) {
-            head = head_of_stream(st, k);
-            first = (k == 0u) || head;
-            fresh = first || restarted(st, k);
-            invert(st, 1, have3, fresh, &r);
-        }
-        if (!plausible(st, &r, fresh)) {
-            hold_implausible(st, &r);
-        }
-    }
-    st->win_last = st->win_now;
-    const uint32_t startup = (first || !have3) ? SINS_ST_STARTUP : 0u;
-    commit(st, k, head, first, window_flags(st, have3) | r.status | startup, &r, out);
-    return 1;
+    return sins_policy_step(&c, in, &r, out);
 }
 
 int sins_finish(sins_state_t *st, sins_solution_t *out)
@@ -851,25 +772,12 @@ int sins_finish(sins_state_t *st, sins_solution_t *out)
     if (st == NULL || out == NULL) {
         return SINS_E_ARG;
     }
-    if (st->h_s <= SINS_R(0.0) || st->finished) {
+    if (st->h_s <= SINS_R(0.0)) {
         return SINS_E_STATE;
     }
-    st->finished = 1;
-    if (st->n_in < 2u) {
-        return 0;
-    }
-    const int have3 = (st->n_in >= 3u);
-    const uint64_t k = st->n_in - 1u;
-    const int head = head_of_stream(st, k);
-    const int first = (k == 0u) || head;
-    const int fresh = first || restarted(st, k);
+    const sins_core_t c = core_of(st);
     inversion_t r = {{0}, {0}, 0u, 0u};
-    invert(st, 2, have3, fresh, &r);
-    if (!plausible(st, &r, fresh)) { /* no later sample to solve again with: held */
-        hold_implausible(st, &r);
-    }
-    commit(st, k, head, first, window_flags(st, have3) | r.status | SINS_ST_STARTUP, &r, out);
-    return 1;
+    return sins_policy_finish(&c, &r, out);
 }
 
 int sins_test_set_sample_count(sins_state_t *st, uint64_t n_in)
@@ -877,12 +785,8 @@ int sins_test_set_sample_count(sins_state_t *st, uint64_t n_in)
     if (st == NULL) {
         return SINS_E_ARG;
     }
-    if (st->h_s <= SINS_R(0.0) || st->finished || st->n_in < 3u || st->bad_run == st->n_in) {
+    if (st->h_s <= SINS_R(0.0)) {
         return SINS_E_STATE;
     }
-    if (n_in < st->n_in) {
-        return SINS_E_ARG;
-    }
-    st->n_in = n_in;
-    return SINS_OK;
+    return sins_policy_set_sample_count(&st->pol, n_in);
 }

@@ -26,6 +26,7 @@
 
 #include "sins_earth.h"
 #include "sins_math.h"
+#include "sins_policy.h"
 #include "sins_real.h"
 #include "sins_types.h"
 
@@ -138,25 +139,17 @@ typedef struct {
 
 /* ---- State (caller-owned; treat as opaque) ------------------------------------------------- */
 
-/* What pushing a sample changes in the window: kept to push a sample again as rejected. */
+/* The angle window [slot][axis], slots k-1, k, k+1 (the rest of the window: sins_policy_t). */
 typedef struct {
-    sins_real_t beta_win[3][3], phi_win[3][3];
-    uint32_t win_flags[3];
-    uint64_t bad_run, head_lost, restart_at;
-    uint32_t samples_missing, input_rejected, implausible;
-} sins_window_saved_t;
+    sins_real_t beta[3][3];
+    sins_real_t phi[3][3];
+} sins_window_t;
 
 typedef struct {
     sins_config_t cfg;
     sins_real_t h_s;                 /* dt_s */
-    uint64_t n_in;                   /* samples pushed so far */
-    uint64_t bad_run;                /* consecutive rejected or missing samples */
-    uint64_t head_lost;              /* bad samples before the first good one (0: none) */
-    uint64_t restart_at;             /* k + 1 of the first solution after a held gap (0: none) */
-    int finished;                    /* sins_finish() was called */
-    uint32_t win_flags[3];           /* ST_INPUT_REJECTED / ST_SAMPLE_MISSING per window slot */
-    sins_real_t beta_win[3][3];      /* angle window [slot][axis], slots k-1, k, k+1 */
-    sins_real_t phi_win[3][3];
+    sins_policy_t pol;               /* sample counts, window flags, fault policy (sins_policy.h) */
+    sins_window_t win;               /* angle window */
     sins_real_t omega_prev[3];       /* omega at k-1, rad/s */
     sins_real_t W_prev[3];           /* W at k-1, m/s^2 */
     sins_real_t omega_prev2[3];      /* omega at k-2, rad/s (valid from k = 2) */
@@ -176,9 +169,9 @@ typedef struct {
     sins_instr_cal_t cal_accel[3];   /* from cfg.params.accel_terms */
     int cal_pickoff;                 /* some bias or scale != 0: the window takes x, not y */
     int cal_misaligned;              /* some instrument misaligned: the inversion uses cal_* */
-    sins_window_saved_t win_last;    /* the window before the last push: the linear and static
+    sins_window_t win_last;          /* the window before the last push: the linear and static
                                       * models solve the sample pushed one call earlier */
-    sins_window_saved_t win_now;     /* the window before this push (scratch of sins_step) */
+    sins_window_t win_now;           /* the window before this push (scratch of sins_step) */
 } sins_state_t;
 
 /* ---- API ----------------------------------------------------------------------------------- */

@@ -11,8 +11,6 @@
 #include "sins_q_gyro_jac_gen.h"
 #include "sins_qmath.h"
 
-#define N_EXTRAPOLATE 2u
-
 _Static_assert(SINS_Q_KF_FRAC == SINS_Q_FORCE_FRAC, "the friction term is added as it is");
 #define AX_IN(i) (i)
 #define AX_CR(i) (((i) + 1) % 3)
@@ -404,97 +402,77 @@ static int angle_ok(const sins_q_state_t *st, int32_t x)
     return x <= st->cfg.angle_max_rad && x >= -st->cfg.angle_max_rad;
 }
 
-/* What window_push changes, kept to push a sample again as rejected (sins.c). */
-static void window_save(const sins_q_state_t *st, sins_q_window_saved_t *w)
+static uint32_t op_sample_check(const void *core, const void *in_v)
 {
-    memcpy(w->beta_win, st->beta_win, sizeof w->beta_win);
-    memcpy(w->phi_win, st->phi_win, sizeof w->phi_win);
-    memcpy(w->win_flags, st->win_flags, sizeof w->win_flags);
-    w->bad_run = st->bad_run;
-    w->head_lost = st->head_lost;
-    w->restart_at = st->restart_at;
-    w->samples_missing = st->counters.samples_missing;
-    w->input_rejected = st->counters.input_rejected;
-    w->implausible = st->counters.implausible;
-}
-
-static void window_restore(sins_q_state_t *st, const sins_q_window_saved_t *w)
-{
-    memcpy(st->beta_win, w->beta_win, sizeof w->beta_win);
-    memcpy(st->phi_win, w->phi_win, sizeof w->phi_win);
-    memcpy(st->win_flags, w->win_flags, sizeof w->win_flags);
-    st->bad_run = w->bad_run;
-    st->head_lost = w->head_lost;
-    st->restart_at = w->restart_at;
-    st->counters.samples_missing = w->samples_missing;
-    st->counters.input_rejected = w->input_rejected;
-    st->counters.implausible = w->implausible;
-}
-
-/* reject != 0 (SINS_ST_IMPLAUSIBLE) rejects an in-range sample; returns 1 if it was taken. */
-static int window_push(sins_q_state_t *st, const sins_q_sample_t *in, uint32_t reject)
-{
-    for (int s = 0; s < 2; ++s) {
-        memcpy(st->beta_win[s], st->beta_win[s + 1], sizeof st->beta_win[s]);
-        memcpy(st->phi_win[s], st->phi_win[s + 1], sizeof st->phi_win[s]);
-        st->win_flags[s] = st->win_flags[s + 1];
+    const sins_q_state_t *st = core;
+    const sins_q_sample_t *in = in_v;
+    if (in->missing) {
+        return SINS_ST_SAMPLE_MISSING;
     }
-    int ok = !in->missing && reject == 0u;
+    int ok = 1;
     for (int j = 0; j < 3 && ok; ++j) {
         ok = angle_ok(st, in->beta_rad[j]) && angle_ok(st, in->phi_rad[j]);
     }
-    if (ok) {
-        /* the pickoff inverted (sins.c): x = d + d gain_m1, d = y - bias; angle j is read by
-         * instrument (j + 1) mod 3. Zero terms: x = y exactly. A result beyond the format is
-         * clamped and flagged. */
-        int sat = 0;
-        memcpy(st->beta_win[2], in->beta_rad, sizeof st->beta_win[2]);
-        memcpy(st->phi_win[2], in->phi_rad, sizeof st->phi_win[2]);
-        for (int j = 0; j < 3 && st->cal_pickoff; ++j) {
-            const sins_q_cal_t *cg = &st->cal_gyro[(j + 1) % 3], *ca = &st->cal_accel[(j + 1) % 3];
-            const int64_t db = (int64_t)in->beta_rad[j] - cg->bias_rad;
-            const int64_t dp = (int64_t)in->phi_rad[j] - ca->bias_rad;
-            st->beta_win[2][j] = q_sat32(db + q_mul64(db, cg->gain_m1, 30), &sat);
-            st->phi_win[2][j] = q_sat32(dp + q_mul64(dp, ca->gain_m1, 30), &sat);
-        }
-        st->win_flags[2] = sat ? SINS_ST_SATURATED : 0u;
-        /* back after a held gap, or the first good sample after a lost head of the stream:
-         * restart the differences (as the float core) */
-        const int after_head = (st->bad_run > 0u && st->bad_run == st->n_in);
-        if (after_head) {
-            st->head_lost = st->bad_run;
-        }
-        if (st->bad_run > N_EXTRAPOLATE && !after_head) {
-            st->restart_at = st->n_in; /* (sins.c) */
-        }
-        if (st->bad_run > N_EXTRAPOLATE || after_head) {
-            for (int s = 0; s < 2; ++s) {
-                memcpy(st->beta_win[s], st->beta_win[2], sizeof st->beta_win[s]);
-                memcpy(st->phi_win[s], st->phi_win[2], sizeof st->phi_win[s]);
-            }
-        }
-        st->bad_run = 0u;
-        return 1;
+    return ok ? 0u : SINS_ST_INPUT_REJECTED;
+}
+
+static void op_window_shift(void *core)
+{
+    sins_q_window_t *w = &((sins_q_state_t *)core)->win;
+    memmove(w->beta[0], w->beta[1], 2 * sizeof w->beta[0]);
+    memmove(w->phi[0], w->phi[1], 2 * sizeof w->phi[0]);
+}
+
+/* The pickoff inverted (sins.c): x = d + d gain_m1, d = y - bias; angle j is read by instrument
+ * (j + 1) mod 3. Zero terms: x = y exactly. A result beyond the format is clamped and flagged. */
+static uint32_t op_window_take(void *core, const void *in_v)
+{
+    sins_q_state_t *st = core;
+    const sins_q_sample_t *in = in_v;
+    int sat = 0;
+    memcpy(st->win.beta[2], in->beta_rad, sizeof st->win.beta[2]);
+    memcpy(st->win.phi[2], in->phi_rad, sizeof st->win.phi[2]);
+    for (int j = 0; j < 3 && st->cal_pickoff; ++j) {
+        const sins_q_cal_t *cg = &st->cal_gyro[(j + 1) % 3], *ca = &st->cal_accel[(j + 1) % 3];
+        const int64_t db = (int64_t)in->beta_rad[j] - cg->bias_rad;
+        const int64_t dp = (int64_t)in->phi_rad[j] - ca->bias_rad;
+        st->win.beta[2][j] = q_sat32(db + q_mul64(db, cg->gain_m1, 30), &sat);
+        st->win.phi[2][j] = q_sat32(dp + q_mul64(dp, ca->gain_m1, 30), &sat);
     }
-    st->win_flags[2] = in->missing ? SINS_ST_SAMPLE_MISSING : (SINS_ST_INPUT_REJECTED | reject);
-    if (in->missing) {
-        st->counters.samples_missing++;
-    } else {
-        st->counters.input_rejected++;
-        st->counters.implausible += (reject != 0u) ? 1u : 0u;
-    }
-    st->bad_run++;
-    const int slope = (st->n_in >= 2u && st->bad_run <= N_EXTRAPOLATE);
+    return sat ? SINS_ST_SATURATED : 0u;
+}
+
+static void op_window_restart(void *core)
+{
+    sins_q_window_t *w = &((sins_q_state_t *)core)->win;
+    memcpy(w->beta[0], w->beta[2], sizeof w->beta[0]);
+    memcpy(w->beta[1], w->beta[2], sizeof w->beta[1]);
+    memcpy(w->phi[0], w->phi[2], sizeof w->phi[0]);
+    memcpy(w->phi[1], w->phi[2], sizeof w->phi[1]);
+}
+
+/* x2 = 2 x1 - x0 (slope) or x1; an extrapolation of an extrapolation can leave the format:
+ * clamped and flagged. */
+static uint32_t op_window_extrapolate(void *core, int have1, int slope)
+{
+    sins_q_window_t *w = &((sins_q_state_t *)core)->win;
+    uint32_t flags = 0u;
     for (int j = 0; j < 3; ++j) {
-        const int32_t b1 = (st->n_in >= 1u) ? st->beta_win[1][j] : 0;
-        const int32_t p1 = (st->n_in >= 1u) ? st->phi_win[1][j] : 0;
-        /* an extrapolation of an extrapolation can leave the format: clamped and flagged */
+        const int32_t b1 = have1 ? w->beta[1][j] : 0;
+        const int32_t p1 = have1 ? w->phi[1][j] : 0;
         int sat = 0;
-        st->beta_win[2][j] = slope ? q_sat32(2 * (int64_t)b1 - st->beta_win[0][j], &sat) : b1;
-        st->phi_win[2][j] = slope ? q_sat32(2 * (int64_t)p1 - st->phi_win[0][j], &sat) : p1;
-        st->win_flags[2] |= sat ? SINS_ST_SATURATED : 0u;
+        w->beta[2][j] = slope ? q_sat32(2 * (int64_t)b1 - w->beta[0][j], &sat) : b1;
+        w->phi[2][j] = slope ? q_sat32(2 * (int64_t)p1 - w->phi[0][j], &sat) : p1;
+        flags |= sat ? SINS_ST_SATURATED : 0u;
     }
-    return 0;
+    return flags;
+}
+
+static void *op_angles(void *core, sins_win_copy_t which)
+{
+    sins_q_state_t *st = core;
+    return (which == SINS_WIN_NOW) ? &st->win_now : (which == SINS_WIN_LAST) ? &st->win_last
+                                                                              : &st->win;
 }
 
 typedef struct {
@@ -509,7 +487,7 @@ static void differentiate(const sins_q_state_t *st, int at, int have3, q_angles_
     const unsigned sh_dd = SINS_Q_ANGLE_FRAC + 6 - SINS_Q_ANGLE_DD_FRAC; /* Q28 * Q6 -> Q12 */
     for (int j = 0; j < 3; ++j) {
         for (int m = 0; m < 2; ++m) {
-            const int32_t (*x)[3] = (m == 0) ? st->beta_win : st->phi_win;
+            const int32_t (*x)[3] = (m == 0) ? st->win.beta : st->win.phi;
             const int64_t x0 = x[0][j], x1 = x[1][j], x2 = x[2][j];
             int32_t v, d, dd;
             if (!have3) {
@@ -967,22 +945,6 @@ typedef struct {
     int sat;
 } q_inversion_t;
 
-/* a lost head of the stream: as k = 0, the state held (sins.c head_of_stream) */
-static int head_of_stream(const sins_q_state_t *st, uint64_t k)
-{
-    return (st->bad_run == st->n_in) || (st->head_lost > 0u && k + 1u == st->head_lost);
-}
-
-/* The first solution after a held gap (its window restarted at the first good sample): its
- * rates start afresh as at k = 0 (the linear reading as the Newton start and the derivative of
- * the linear reading as domega, no step check), since the last rate before the gap is stale; the
- * navigation goes on. Without it a rate that changed over the gap read as an angular
- * acceleration (omega_k - omega_before) / h, which the plausibility check rejects for good. */
-static int restarted(const sins_q_state_t *st, uint64_t k)
-{
-    return st->restart_at > 0u && k + 1u == st->restart_at;
-}
-
 /* Linear model, misaligned instruments (sins.c linear_solve_axes): v from R_i,in . v = u_i. */
 static void linear_solve_axes(const sins_q_cal_t cal[3], int32_t v[3], int *sat)
 {
@@ -1003,9 +965,9 @@ static void linear_solve_axes(const sins_q_cal_t cal[3], int32_t v[3], int *sat)
 
 static void invert(const sins_q_state_t *st, int at, int have3, int first, q_inversion_t *r)
 {
-    SINS_ASSERT(st->n_in >= 2u);        /* two samples in the window at least */
+    SINS_ASSERT(st->pol.n_in >= 2u);        /* two samples in the window at least */
     SINS_ASSERT(at == 1 || at == 2);      /* slot 1 (central) or 2 (the end) */
-    SINS_ASSERT(have3 == (st->n_in >= 3u));
+    SINS_ASSERT(have3 == (st->pol.n_in >= 3u));
     const sins_q_config_t *cfg = &st->cfg;
     int32_t *w = r->w, *f = r->f;
     r->sat = 0;
@@ -1076,20 +1038,15 @@ static void hold_implausible(const sins_q_state_t *st, q_inversion_t *r)
 {
     memcpy(r->w, st->omega_good, sizeof r->w);
     memcpy(r->f, st->W_good, sizeof r->f);
-    r->status = (r->status & ~(SINS_ST_NEWTON_NOCONV | SINS_ST_ACC_SINGULAR | SINS_ST_STICTION))
-              | SINS_ST_IMPLAUSIBLE | SINS_ST_OMEGA_HELD;
     r->sat = 0; /* what saturated was not used */
 }
 
-static void commit(sins_q_state_t *st, uint64_t k, int head, int first, uint32_t status,
-                   const q_inversion_t *r, sins_q_solution_t *out)
+/* sins.c commit(); returns SINS_ST_SATURATED when a quantity of it was clamped. */
+static uint32_t commit(sins_q_state_t *st, uint64_t k, int head, int first, uint32_t status,
+                       const q_inversion_t *r, sins_q_solution_t *out)
 {
     const int32_t *w = r->w, *f = r->f;
     int sat = r->sat;
-    st->counters.newton_noconv += (status & SINS_ST_NEWTON_NOCONV) ? 1u : 0u;
-    st->counters.omega_held += (status & SINS_ST_OMEGA_HELD) ? 1u : 0u;
-    st->counters.acc_singular += (status & SINS_ST_ACC_SINGULAR) ? 1u : 0u;
-    st->counters.stiction += (status & SINS_ST_STICTION) ? 1u : 0u;
     if (!first) {
         nav_update(st, k, w, f, &sat);
     }
@@ -1120,83 +1077,58 @@ static void commit(sins_q_state_t *st, uint64_t k, int head, int first, uint32_t
         st->saturated++;
     }
     out->status = status;
-    st->counters.solutions_out++;
+    return sat ? SINS_ST_SATURATED : 0u;
 }
 
-static uint32_t window_flags(const sins_q_state_t *st, int have3)
+/* ---- The arithmetic as the policy calls it (sins_policy.h) -------------------------------- */
+
+static uint32_t op_invert(const void *core, int at, int have3, int fresh, void *r)
 {
-    return st->win_flags[1] | st->win_flags[2] | (have3 ? st->win_flags[0] : 0u);
+    q_inversion_t *inv = r;
+    invert(core, at, have3, fresh, inv);
+    return inv->status;
+}
+
+static int op_plausible(const void *core, const void *r, int fresh)
+{
+    return plausible(core, r, fresh);
+}
+
+static void op_hold(const void *core, void *r)
+{
+    hold_implausible(core, r);
+}
+
+static uint32_t op_commit(void *core, uint64_t k, int head, int first, uint32_t status,
+                          const void *r, void *out)
+{
+    return commit(core, k, head, first, status, r, out);
+}
+
+static const sins_core_ops_t k_ops = {
+    op_sample_check, op_window_shift, op_window_take, op_window_restart, op_window_extrapolate,
+    op_angles, sizeof(sins_q_window_t), op_invert, op_plausible, op_hold, op_commit,
+};
+
+static sins_core_t core_of(sins_q_state_t *st)
+{
+    const sins_core_t c = {&k_ops, st, &st->pol, &st->counters, st->cfg.model};
+    return c;
 }
 
 /* ---- API ---------------------------------------------------------------------------------- */
-
-/* sins.c reject_newest_read(): the dynamic model reads the sample just pushed last, the
- * linear and static models the one pushed a call earlier. */
-static int reject_newest_read(sins_q_state_t *st, const sins_q_sample_t *in, int taken,
-                              sins_q_window_saved_t *saved)
-{
-    static const sins_q_sample_t implausible = {{0}, {0}, 0};
-    if (st->cfg.model == SINS_MODEL_DYNAMIC) {
-        if (!taken) {
-            return 0;
-        }
-        window_restore(st, saved);
-        st->n_in--;
-        (void)window_push(st, in, SINS_ST_IMPLAUSIBLE);
-        st->n_in++;
-        return 1;
-    }
-    if (st->win_flags[1] != 0u) {
-        return 0;
-    }
-    window_restore(st, &st->win_last);
-    st->n_in -= 2u;
-    (void)window_push(st, &implausible, SINS_ST_IMPLAUSIBLE);
-    st->n_in++;
-    window_save(st, saved);
-    (void)window_push(st, in, 0u);
-    st->n_in++;
-    return 1;
-}
 
 int sins_q_step(sins_q_state_t *st, const sins_q_sample_t *in, sins_q_solution_t *out)
 {
     if (st == NULL || in == NULL || out == NULL) {
         return SINS_E_ARG;
     }
-    if (st->cfg.dt_s <= 0 || st->finished) {
+    if (st->cfg.dt_s <= 0) {
         return SINS_E_STATE;
     }
-    window_save(st, &st->win_now); /* in the state, not on the stack (the MCU's budget) */
-    const int taken = window_push(st, in, 0u);
-    st->n_in++;
-    st->counters.samples_in++;
-    if (st->n_in < 2u) {
-        st->win_last = st->win_now;
-        return 0;
-    }
-    const uint64_t k = st->n_in - 2u;
-    const int have3 = (st->n_in >= 3u);
-    int head = head_of_stream(st, k);
-    int first = (k == 0u) || head;
-    int fresh = first || restarted(st, k);
+    const sins_core_t c = core_of(st);
     q_inversion_t r = {{0}, {0}, 0u, 0u, 0};
-    invert(st, 1, have3, fresh, &r);
-    if (!plausible(st, &r, fresh)) { /* the culprit rejected and solved again, or held */
-        if (reject_newest_read(st, in, taken, &st->win_now)) {
-            head = head_of_stream(st, k);
-            first = (k == 0u) || head;
-            fresh = first || restarted(st, k);
-            invert(st, 1, have3, fresh, &r);
-        }
-        if (!plausible(st, &r, fresh)) {
-            hold_implausible(st, &r);
-        }
-    }
-    st->win_last = st->win_now;
-    const uint32_t startup = (first || !have3) ? SINS_ST_STARTUP : 0u;
-    commit(st, k, head, first, window_flags(st, have3) | r.status | startup, &r, out);
-    return 1;
+    return sins_policy_step(&c, in, &r, out);
 }
 
 int sins_q_finish(sins_q_state_t *st, sins_q_solution_t *out)
@@ -1204,25 +1136,12 @@ int sins_q_finish(sins_q_state_t *st, sins_q_solution_t *out)
     if (st == NULL || out == NULL) {
         return SINS_E_ARG;
     }
-    if (st->cfg.dt_s <= 0 || st->finished) {
+    if (st->cfg.dt_s <= 0) {
         return SINS_E_STATE;
     }
-    st->finished = 1;
-    if (st->n_in < 2u) {
-        return 0;
-    }
-    const int have3 = (st->n_in >= 3u);
-    const uint64_t k = st->n_in - 1u;
-    const int head = head_of_stream(st, k);
-    const int first = (k == 0u) || head;
-    const int fresh = first || restarted(st, k);
+    const sins_core_t c = core_of(st);
     q_inversion_t r = {{0}, {0}, 0u, 0u, 0};
-    invert(st, 2, have3, fresh, &r);
-    if (!plausible(st, &r, fresh)) {
-        hold_implausible(st, &r);
-    }
-    commit(st, k, head, first, window_flags(st, have3) | r.status | SINS_ST_STARTUP, &r, out);
-    return 1;
+    return sins_policy_finish(&c, &r, out);
 }
 
 int sins_q_test_set_sample_count(sins_q_state_t *st, uint64_t n_in)
@@ -1230,14 +1149,10 @@ int sins_q_test_set_sample_count(sins_q_state_t *st, uint64_t n_in)
     if (st == NULL) {
         return SINS_E_ARG;
     }
-    if (st->cfg.dt_s <= 0 || st->finished || st->n_in < 3u || st->bad_run == st->n_in) {
+    if (st->cfg.dt_s <= 0) {
         return SINS_E_STATE;
     }
-    if (n_in < st->n_in) {
-        return SINS_E_ARG;
-    }
-    st->n_in = n_in;
-    return SINS_OK;
+    return sins_policy_set_sample_count(&st->pol, n_in);
 }
 
 /* ---- Alignment hook (issue 14, docs/alignment.md) ------------------------------------------- */

@@ -20,6 +20,7 @@
 
 #include <stdint.h>
 
+#include "sins_policy.h" /* the window and fault policy, shared with sins.h */
 #include "sins_types.h" /* models, status bits, counters and error codes, shared with sins.h */
 
 /* ---- Formats: value = integer * 2^-FRAC -------------------------------------------------- */
@@ -140,13 +141,10 @@ typedef struct {
 } sins_q_solution_t;
 
 /* ---- State (caller-owned; treat as opaque) ------------------------------------------------ */
-/* What pushing a sample changes in the window (sins.h sins_window_saved_t). */
+/* The angle window (sins.h sins_window_t), SINS_Q_ANGLE_FRAC, slots k-1, k, k+1. */
 typedef struct {
-    int32_t beta_win[3][3], phi_win[3][3];
-    uint32_t win_flags[3];
-    uint64_t bad_run, head_lost, restart_at;
-    uint32_t samples_missing, input_rejected, implausible;
-} sins_q_window_saved_t;
+    int32_t beta[3][3], phi[3][3];
+} sins_q_window_t;
 
 typedef struct {
     sins_q_config_t cfg;
@@ -156,11 +154,8 @@ typedef struct {
     int32_t jac_gimbal[3];   /* B/(H dt) per gyro: the Jacobian's gimbal column, Q30 */
     int32_t inv_axis[3];     /* 2^23 m / (a, b, c) in Q30 (7.8e-3 m / axis in SINS_Q_PC_FRAC) */
     int64_t step_max;        /* wdot_max_radps2 dt_s, SINS_Q_RATE_FRAC (int64: 142 rad/s at 50 Hz) */
-    uint64_t n_in, bad_run, head_lost;
-    uint64_t restart_at;     /* sins.h */
-    int finished;
-    uint32_t win_flags[3];
-    int32_t beta_win[3][3], phi_win[3][3]; /* SINS_Q_ANGLE_FRAC, slots k-1, k, k+1 */
+    sins_policy_t pol;       /* sample counts, window flags, fault policy (sins_policy.h) */
+    sins_q_window_t win;     /* angle window */
     int32_t omega_prev[3], omega_prev2[3], omega_good[3]; /* SINS_Q_RATE_FRAC */
     int32_t W_prev[3], W_prev2[3], W_good[3];             /* SINS_Q_FORCE_FRAC */
     sins_qacc_t q_body2launch[4]; /* SINS_Q_UNIT_FRAC, (w, x, y, z), increments carried */
@@ -177,8 +172,8 @@ typedef struct {
     sins_q_cal_t cal_accel[3];   /* from cfg.accel_terms */
     int cal_pickoff;             /* some bias or scale != 0: the window takes x, not y */
     int cal_misaligned;          /* some instrument misaligned */
-    sins_q_window_saved_t win_last; /* the window before the last push (sins.h) */
-    sins_q_window_saved_t win_now;  /* the window before this push (sins.h) */
+    sins_q_window_t win_last; /* the window before the last push (sins.h) */
+    sins_q_window_t win_now;  /* the window before this push (sins.h) */
 } sins_q_state_t;
 
 /* ---- API: as sins.h ----------------------------------------------------------------------- */
