@@ -205,6 +205,7 @@ int sins_init(sins_state_t *st, const sins_config_t *cfg)
     }
     st->cfg = *cfg;
     st->h_s = cfg->dt_s;
+    sins_policy_init(&st->pol, cfg->model);
     for (int i = 0; i < 3; ++i) { /* checked by config_valid */
         (void)sins_instr_cal_from_terms(&cfg->params.gyro_terms[i], cfg->angle_max_rad, &st->cal_gyro[i]);
         (void)sins_instr_cal_from_terms(&cfg->params.accel_terms[i], cfg->angle_max_rad, &st->cal_accel[i]);
@@ -240,18 +241,16 @@ static int angle_ok(const sins_state_t *st, sins_real_t x)
     return SINS_ISFINITE(x) && SINS_FABS(x) <= st->cfg.angle_max_rad;
 }
 
+/* Missing, or some angle out of range or non-finite (rejected), or 0. */
 static uint32_t op_sample_check(const void *core, const void *in_v)
 {
     const sins_state_t *st = core;
     const sins_sample_t *in = in_v;
-    if (in->missing) {
-        return SINS_ST_SAMPLE_MISSING;
-    }
-    int ok = 1;
+    int ok = !in->missing;
     for (int j = 0; j < 3 && ok; ++j) {
         ok = angle_ok(st, in->beta_rad[j]) && angle_ok(st, in->phi_rad[j]);
     }
-    return ok ? 0u : SINS_ST_INPUT_REJECTED;
+    return ok ? 0u : in->missing ? SINS_ST_SAMPLE_MISSING : SINS_ST_INPUT_REJECTED;
 }
 
 static void op_window_shift(void *core)
@@ -302,11 +301,15 @@ static uint32_t op_window_extrapolate(void *core, int have1, int slope_on)
     return 0u;
 }
 
-static void *op_angles(void *core, sins_win_copy_t which)
+static sins_window_t *window_of(sins_state_t *st, sins_win_copy_t which)
 {
-    sins_state_t *st = core;
-    return (which == SINS_WIN_NOW) ? &st->win_now : (which == SINS_WIN_LAST) ? &st->win_last
-                                                                              : &st->win;
+    sins_window_t *const w[3] = {&st->win, &st->win_now, &st->win_last}; /* sins_win_copy_t */
+    return w[which];
+}
+
+static void op_window_copy(void *core, sins_win_copy_t to, sins_win_copy_t from)
+{
+    *window_of(core, to) = *window_of(core, from);
 }
 
 /* Differentiator at window slot `at` (1: central, the steady state; 2: one-sided, at the end).
@@ -317,6 +320,8 @@ static void differentiate(const sins_state_t *st, int at, int have3, sins_angles
 {
     const sins_real_t h = st->h_s;
     const sins_real_t inv_2h = SINS_R(0.5) / h, inv_h2 = SINS_R(1.0) / (h * h);
+    sins_real_t *const val[2] = {a->beta, a->phi}, *const der[2] = {a->beta_d, a->phi_d};
+    sins_real_t *const der2[2] = {a->beta_dd, a->phi_dd};
     for (int j = 0; j < 3; ++j) {
         for (int m = 0; m < 2; ++m) {
             const sins_real_t (*x)[3] = (m == 0) ? st->win.beta : st->win.phi;
@@ -335,15 +340,9 @@ static void differentiate(const sins_state_t *st, int at, int have3, sins_angles
                 d = (SINS_R(3.0) * x2 - SINS_R(4.0) * x1 + x0) * inv_2h;
                 dd = (x2 - SINS_R(2.0) * x1 + x0) * inv_h2;
             }
-            if (m == 0) {
-                a->beta[j] = v;
-                a->beta_d[j] = d;
-                a->beta_dd[j] = dd;
-            } else {
-                a->phi[j] = v;
-                a->phi_d[j] = d;
-                a->phi_dd[j] = dd;
-            }
+            val[m][j] = v; /* m = 0: the gyros' angles, 1: the accelerometers' */
+            der[m][j] = d;
+            der2[m][j] = dd;
         }
     }
 }
@@ -531,12 +530,7 @@ static int nav_state_finite(const sins_state_t *st)
 
 /* ---- One solution -------------------------------------------------------------------------- */
 
-/* What the inversion read for one sample, before anything is committed to the state. */
-typedef struct {
-    sins_real_t w[3], f[3];
-    uint32_t status;
-    uint32_t iters;
-} inversion_t;
+typedef sins_inversion_t inversion_t; /* what the inversion read, before anything is committed */
 
 /* Linear model with misaligned instruments: the readings u_i are the input-axis components
  * R_i,in . v of the body vector v; v solves the 3x3 system (rows R_i,in). Aligned: untouched. */
@@ -640,8 +634,10 @@ static void invert(const sins_state_t *st, int at, int have3, int first, inversi
 /* The plausibility check (docs/equations.md "Implausible results"): every |omega_i| and |W_i|
  * within its limit, and the Newton step from the previous rate, |omega_k - omega_{k-1}| (the
  * angular acceleration of the implicit differencer times h), within wdot_max h. */
-static int plausible(const sins_state_t *st, const inversion_t *r, int first)
+static int plausible(const void *core, const void *r_v, int first)
 {
+    const sins_state_t *st = core;
+    const inversion_t *r = r_v;
     const sins_config_t *cfg = &st->cfg;
     const sins_real_t step_max = cfg->wdot_max_radps2 * st->h_s;
     int ok = 1;
@@ -655,17 +651,22 @@ static int plausible(const sins_state_t *st, const inversion_t *r, int first)
 
 /* Still implausible after the newest sample was rejected: the last good rate and force held
  * (the status: sins_policy.c). */
-static void hold_implausible(const sins_state_t *st, inversion_t *r)
+static void hold_implausible(const void *core, void *r_v)
 {
+    const sins_state_t *st = core;
+    inversion_t *r = r_v;
     sins_v3_copy(r->w, st->omega_good);
     sins_v3_copy(r->f, st->W_good);
 }
 
 /* Commits the inversion r of sample k: navigation update, rate history, output (the counters:
  * sins_policy.c). Returns SINS_ST_NONFINITE when the navigation state was held. */
-static uint32_t commit(sins_state_t *st, uint64_t k, int head, int first, uint32_t status,
-                       const inversion_t *r, sins_solution_t *out)
+static uint32_t commit(void *core, uint64_t k, int head, int first, uint32_t status,
+                       const void *r_v, void *out_v)
 {
+    sins_state_t *st = core;
+    const inversion_t *r = r_v;
+    sins_solution_t *out = out_v;
     const sins_config_t *cfg = &st->cfg;
     const sins_real_t *w = r->w, *f = r->f;
     uint32_t added = 0u;
@@ -716,77 +717,31 @@ static uint32_t commit(sins_state_t *st, uint64_t k, int head, int first, uint32
     return added;
 }
 
-/* ---- The arithmetic as the policy calls it ------------------------------------------------- */
-
 static uint32_t op_invert(const void *core, int at, int have3, int fresh, void *r)
 {
-    inversion_t *inv = r;
-    invert(core, at, have3, fresh, inv);
-    return inv->status;
-}
-
-static int op_plausible(const void *core, const void *r, int fresh)
-{
-    return plausible(core, r, fresh);
-}
-
-static void op_hold(const void *core, void *r)
-{
-    hold_implausible(core, r);
-}
-
-static uint32_t op_commit(void *core, uint64_t k, int head, int first, uint32_t status,
-                          const void *r, void *out)
-{
-    return commit(core, k, head, first, status, r, out);
+    invert(core, at, have3, fresh, r);
+    return ((const inversion_t *)r)->status;
 }
 
 static const sins_core_ops_t k_ops = {
     op_sample_check, op_window_shift, op_window_take, op_window_restart, op_window_extrapolate,
-    op_angles, sizeof(sins_window_t), op_invert, op_plausible, op_hold, op_commit,
+    op_window_copy, op_invert, plausible, hold_implausible, commit,
+    offsetof(sins_state_t, pol), offsetof(sins_state_t, counters), offsetof(sins_state_t, inv),
 };
 
-static sins_core_t core_of(sins_state_t *st)
-{
-    const sins_core_t c = {&k_ops, st, &st->pol, &st->counters, st->cfg.model};
-    return c;
-}
-
-/* ---- API ----------------------------------------------------------------------------------- */
+/* ---- API (the sequence: sins_policy.c) ------------------------------------------------------ */
 
 int sins_step(sins_state_t *st, const sins_sample_t *in, sins_solution_t *out)
 {
-    if (st == NULL || in == NULL || out == NULL) {
-        return SINS_E_ARG;
-    }
-    if (st->h_s <= SINS_R(0.0)) {
-        return SINS_E_STATE;
-    }
-    const sins_core_t c = core_of(st);
-    inversion_t r = {{0}, {0}, 0u, 0u};
-    return sins_policy_step(&c, in, &r, out);
+    return sins_policy_step(&k_ops, st, in, out);
 }
 
 int sins_finish(sins_state_t *st, sins_solution_t *out)
 {
-    if (st == NULL || out == NULL) {
-        return SINS_E_ARG;
-    }
-    if (st->h_s <= SINS_R(0.0)) {
-        return SINS_E_STATE;
-    }
-    const sins_core_t c = core_of(st);
-    inversion_t r = {{0}, {0}, 0u, 0u};
-    return sins_policy_finish(&c, &r, out);
+    return sins_policy_finish(&k_ops, st, out);
 }
 
 int sins_test_set_sample_count(sins_state_t *st, uint64_t n_in)
 {
-    if (st == NULL) {
-        return SINS_E_ARG;
-    }
-    if (st->h_s <= SINS_R(0.0)) {
-        return SINS_E_STATE;
-    }
-    return sins_policy_set_sample_count(&st->pol, n_in);
+    return sins_policy_set_sample_count(&k_ops, st, n_in);
 }

@@ -145,6 +145,14 @@ typedef struct {
     sins_real_t phi[3][3];
 } sins_window_t;
 
+/* What the inversion read for one sample, before anything is committed (scratch of sins_step,
+ * in the state for the MCU's stack budget). */
+typedef struct {
+    sins_real_t w[3], f[3];
+    uint32_t status;
+    uint32_t iters;
+} sins_inversion_t;
+
 typedef struct {
     sins_config_t cfg;
     sins_real_t h_s;                 /* dt_s */
@@ -172,6 +180,7 @@ typedef struct {
     sins_window_t win_last;          /* the window before the last push: the linear and static
                                       * models solve the sample pushed one call earlier */
     sins_window_t win_now;           /* the window before this push (scratch of sins_step) */
+    sins_inversion_t inv;            /* scratch of sins_step and sins_finish */
 } sins_state_t;
 
 /* ---- API ----------------------------------------------------------------------------------- */

@@ -6,6 +6,24 @@
 
 #include <string.h>
 
+/* One core as the policy sees it for a call. */
+typedef struct {
+    const sins_core_ops_t *ops;
+    void *core;
+    sins_policy_t *pol;
+    sins_counters_t *counters;
+    void *r; /* the core's inversion result */
+} sins_core_t;
+
+static void *member(void *core, size_t offset) { return (unsigned char *)core + offset; }
+
+static sins_core_t core_of(const sins_core_ops_t *ops, void *core)
+{
+    const sins_core_t c = {ops, core, member(core, ops->pol_offset),
+                           member(core, ops->counters_offset), member(core, ops->inv_offset)};
+    return c;
+}
+
 /* ---- Sample window ------------------------------------------------------------------------- */
 
 static sins_window_mark_t *mark_of(sins_policy_t *p, sins_win_copy_t which)
@@ -25,8 +43,7 @@ static void window_save(const sins_core_t *c, sins_win_copy_t which)
     w->samples_missing = c->counters->samples_missing;
     w->input_rejected = c->counters->input_rejected;
     w->implausible = c->counters->implausible;
-    memcpy(c->ops->angles(c->core, which), c->ops->angles(c->core, SINS_WIN_CUR),
-           c->ops->angles_size);
+    c->ops->window_copy(c->core, which, SINS_WIN_CUR);
 }
 
 static void window_restore(const sins_core_t *c, sins_win_copy_t which)
@@ -40,16 +57,14 @@ static void window_restore(const sins_core_t *c, sins_win_copy_t which)
     c->counters->samples_missing = w->samples_missing;
     c->counters->input_rejected = w->input_rejected;
     c->counters->implausible = w->implausible;
-    memcpy(c->ops->angles(c->core, SINS_WIN_CUR), c->ops->angles(c->core, which),
-           c->ops->angles_size);
+    c->ops->window_copy(c->core, SINS_WIN_CUR, which);
 }
 
 /* The window before this push becomes the one before the last push. */
 static void window_keep(const sins_core_t *c)
 {
     c->pol->mark_last = c->pol->mark_now;
-    memcpy(c->ops->angles(c->core, SINS_WIN_LAST), c->ops->angles(c->core, SINS_WIN_NOW),
-           c->ops->angles_size);
+    c->ops->window_copy(c->core, SINS_WIN_LAST, SINS_WIN_NOW);
 }
 
 /* Shifts the window and stores sample n (n_in) in slot 2; a bad sample is extrapolated from the
@@ -169,7 +184,7 @@ static void commit(const sins_core_t *c, uint64_t k, const sins_start_t *s, uint
 static int reject_newest_read(const sins_core_t *c, const void *in, int taken)
 {
     sins_policy_t *p = c->pol;
-    if (c->model == SINS_MODEL_DYNAMIC) {
+    if (p->model == SINS_MODEL_DYNAMIC) {
         if (!taken) {
             return 0;
         }
@@ -194,10 +209,22 @@ static int reject_newest_read(const sins_core_t *c, const void *in, int taken)
 
 /* ---- API ----------------------------------------------------------------------------------- */
 
-int sins_policy_step(const sins_core_t *c, const void *in, void *r, void *out)
+void sins_policy_init(sins_policy_t *pol, sins_model_t model)
 {
+    pol->model = model;
+    pol->ready = 1;
+}
+
+int sins_policy_step(const sins_core_ops_t *ops, void *core, const void *in, void *out)
+{
+    if (core == NULL || in == NULL || out == NULL) {
+        return SINS_E_ARG;
+    }
+    const sins_core_t cc = core_of(ops, core);
+    const sins_core_t *c = &cc;
     sins_policy_t *p = c->pol;
-    if (p->finished) {
+    void *r = c->r;
+    if (!p->ready || p->finished) {
         return SINS_E_STATE;
     }
     window_save(c, SINS_WIN_NOW); /* in the state, not on the stack (the MCU's budget) */
@@ -230,10 +257,14 @@ int sins_policy_step(const sins_core_t *c, const void *in, void *r, void *out)
     return 1;
 }
 
-int sins_policy_finish(const sins_core_t *c, void *r, void *out)
+int sins_policy_finish(const sins_core_ops_t *ops, void *core, void *out)
 {
-    sins_policy_t *p = c->pol;
-    if (p->finished) {
+    if (core == NULL || out == NULL) {
+        return SINS_E_ARG;
+    }
+    const sins_core_t c = core_of(ops, core);
+    sins_policy_t *p = c.pol;
+    if (!p->ready || p->finished) {
         return SINS_E_STATE;
     }
     p->finished = 1;
@@ -243,17 +274,21 @@ int sins_policy_finish(const sins_core_t *c, void *r, void *out)
     const int have3 = (p->n_in >= 3u);
     const uint64_t k = p->n_in - 1u;
     const sins_start_t s = start_of(p, k);
-    uint32_t status = c->ops->invert(c->core, 2, have3, s.fresh, r);
-    if (!c->ops->plausible(c->core, r, s.fresh)) { /* no later sample to solve again with: held */
-        status = hold_implausible(c, r, status);
+    uint32_t status = ops->invert(core, 2, have3, s.fresh, c.r);
+    if (!ops->plausible(core, c.r, s.fresh)) { /* no later sample to solve again with: held */
+        status = hold_implausible(&c, c.r, status);
     }
-    commit(c, k, &s, window_flags(p, have3) | status | SINS_ST_STARTUP, r, out);
+    commit(&c, k, &s, window_flags(p, have3) | status | SINS_ST_STARTUP, c.r, out);
     return 1;
 }
 
-int sins_policy_set_sample_count(sins_policy_t *pol, uint64_t n_in)
+int sins_policy_set_sample_count(const sins_core_ops_t *ops, void *core, uint64_t n_in)
 {
-    if (pol->finished || pol->n_in < 3u || pol->bad_run == pol->n_in) {
+    if (core == NULL) {
+        return SINS_E_ARG;
+    }
+    sins_policy_t *pol = member(core, ops->pol_offset);
+    if (!pol->ready || pol->finished || pol->n_in < 3u || pol->bad_run == pol->n_in) {
         return SINS_E_STATE;
     }
     if (n_in < pol->n_in) {

@@ -25,7 +25,7 @@
 /* Bad samples extrapolated before the window holds its last angles. */
 #define SINS_N_EXTRAPOLATE 2u
 
-/* The core's angle windows the policy copies (sins_core_ops_t.angles). */
+/* The core's angle windows (sins_core_ops_t.window_copy). */
 typedef enum {
     SINS_WIN_CUR = 0,  /* the window itself, slots k-1, k, k+1 */
     SINS_WIN_NOW = 1,  /* the window before this call's push */
@@ -46,7 +46,10 @@ typedef struct {
     uint64_t head_lost;          /* bad samples before the first good one (0: none) */
     uint64_t restart_at;         /* k + 1 of the first solution after a held gap (0: none) */
     uint32_t win_flags[3];       /* SINS_ST_INPUT_REJECTED / _SAMPLE_MISSING (/ _SATURATED) per slot */
+    int ready;                   /* sins_policy_init was called (the core's init passed) */
     int finished;                /* the finish call was made */
+    sins_model_t model;          /* the dynamic model reads slot 2 (the newest sample), the others
+                                  * slot 1 */
     sins_window_mark_t mark_now;  /* with SINS_WIN_NOW's angles */
     sins_window_mark_t mark_last; /* with SINS_WIN_LAST's angles: the linear and static models
                                    * solve the sample pushed one call earlier */
@@ -68,9 +71,8 @@ typedef struct {
     /* Slot 2 <- slot 1 + slope (slot 1 - slot 0); slot 1 read as zero without have1; returns
      * status bits of the slot (0, or SINS_ST_SATURATED). */
     uint32_t (*window_extrapolate)(void *core, int have1, int slope);
-    /* The angle window `which` and its size in bytes (copied with memcpy). */
-    void *(*angles)(void *core, sins_win_copy_t which);
-    size_t angles_size;
+    /* Angle window `to` <- angle window `from`. */
+    void (*window_copy)(void *core, sins_win_copy_t to, sins_win_copy_t from);
     /* Rate and force of the window's slot `at` (1: central, 2: the end) into r; fresh: as at
      * k = 0 (no previous rate); returns the inversion's status bits. State untouched. */
     uint32_t (*invert)(const void *core, int at, int have3, int fresh, void *r);
@@ -83,27 +85,26 @@ typedef struct {
      * (SINS_ST_NONFINITE, SINS_ST_SATURATED). */
     uint32_t (*commit)(void *core, uint64_t k, int head, int first, uint32_t status,
                        const void *r, void *out);
+    /* Where the core's state holds the policy's state, the counters and the scratch inversion
+     * result (offsetof). */
+    size_t pol_offset, counters_offset, inv_offset;
 } sins_core_ops_t;
 
-/* One core as the policy sees it, built by the core for a call. */
-typedef struct {
-    const sins_core_ops_t *ops;
-    void *core;
-    sins_policy_t *pol;
-    sins_counters_t *counters;
-    sins_model_t model; /* the dynamic model reads slot 2 (the newest sample), the others slot 1 */
-} sins_core_t;
+/* Called by the core's init once its configuration is accepted (the state zeroed before). */
+void sins_policy_init(sins_policy_t *pol, sins_model_t model);
 
-/* Pushes sample `in`; returns 1 and the solution of the sample before it in *out (through `r`,
- * the core's scratch inversion result), 0 while the window fills, SINS_E_STATE after finish. */
-int sins_policy_step(const sins_core_t *c, const void *in, void *r, void *out);
+/* The core's step (`core` its state, ops its arithmetic): pushes sample `in`; returns 1 and the
+ * solution of the sample before it in *out, 0 while the window fills, SINS_E_ARG for a NULL
+ * pointer, SINS_E_STATE before init or after finish. */
+int sins_policy_step(const sins_core_ops_t *ops, void *core, const void *in, void *out);
 
-/* The last sample's solution with one-sided differences: 1, 0 with fewer than two samples,
- * SINS_E_STATE when called again. */
-int sins_policy_finish(const sins_core_t *c, void *r, void *out);
+/* The core's finish: the last sample's solution with one-sided differences: 1, 0 with fewer
+ * than two samples, SINS_E_ARG, SINS_E_STATE before init or when called again. */
+int sins_policy_finish(const sins_core_ops_t *ops, void *core, void *out);
 
-/* TEST HOOK (sins_test_set_sample_count): SINS_E_STATE after finish, before three samples or
- * during a lost head; SINS_E_ARG when n_in is below the count; else SINS_OK. */
-int sins_policy_set_sample_count(sins_policy_t *pol, uint64_t n_in);
+/* TEST HOOK (sins_test_set_sample_count): SINS_E_ARG for NULL or a count below the samples
+ * pushed, SINS_E_STATE before init, after finish, before three samples or during a lost head;
+ * else SINS_OK. */
+int sins_policy_set_sample_count(const sins_core_ops_t *ops, void *core, uint64_t n_in);
 
 #endif /* SINS_POLICY_H */

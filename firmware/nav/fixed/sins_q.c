@@ -337,6 +337,7 @@ int sins_q_init(sins_q_state_t *st, const sins_q_config_t *cfg)
         return SINS_E_CONFIG;
     }
     st->cfg = *cfg;
+    sins_policy_init(&st->pol, cfg->model);
     for (int i = 0; i < 3; ++i) { /* checked by config_valid */
         (void)sins_q_cal_from_terms(&cfg->gyro_terms[i], cfg->angle_max_rad, &st->cal_gyro[i]);
         (void)sins_q_cal_from_terms(&cfg->accel_terms[i], cfg->angle_max_rad, &st->cal_accel[i]);
@@ -402,6 +403,7 @@ static int angle_ok(const sins_q_state_t *st, int32_t x)
     return x <= st->cfg.angle_max_rad && x >= -st->cfg.angle_max_rad;
 }
 
+/* Missing, or some angle beyond angle_max (rejected), or 0 (sins.c). */
 static uint32_t op_sample_check(const void *core, const void *in_v)
 {
     const sins_q_state_t *st = core;
@@ -409,11 +411,12 @@ static uint32_t op_sample_check(const void *core, const void *in_v)
     if (in->missing) {
         return SINS_ST_SAMPLE_MISSING;
     }
-    int ok = 1;
-    for (int j = 0; j < 3 && ok; ++j) {
-        ok = angle_ok(st, in->beta_rad[j]) && angle_ok(st, in->phi_rad[j]);
+    uint32_t flags = 0u;
+    for (int j = 0; j < 3; ++j) {
+        flags |= (angle_ok(st, in->beta_rad[j]) && angle_ok(st, in->phi_rad[j]))
+               ? 0u : SINS_ST_INPUT_REJECTED;
     }
-    return ok ? 0u : SINS_ST_INPUT_REJECTED;
+    return flags;
 }
 
 static void op_window_shift(void *core)
@@ -468,11 +471,11 @@ static uint32_t op_window_extrapolate(void *core, int have1, int slope)
     return flags;
 }
 
-static void *op_angles(void *core, sins_win_copy_t which)
+static void op_window_copy(void *core, sins_win_copy_t to, sins_win_copy_t from)
 {
     sins_q_state_t *st = core;
-    return (which == SINS_WIN_NOW) ? &st->win_now : (which == SINS_WIN_LAST) ? &st->win_last
-                                                                              : &st->win;
+    sins_q_window_t *const w[3] = {&st->win, &st->win_now, &st->win_last}; /* sins_win_copy_t */
+    *w[to] = *w[from];
 }
 
 typedef struct {
@@ -938,12 +941,7 @@ static void geocentric(const sins_q_state_t *st, int32_t *lat, int32_t *lon, int
     *h = q_sat32((int64_t)r - q_mul((int32_t)r, y, 30), sat);
 }
 
-/* What the inversion read for one sample, before anything is committed (sins.c inversion_t). */
-typedef struct {
-    int32_t w[3], f[3];
-    uint32_t status, iters;
-    int sat;
-} q_inversion_t;
+typedef sins_q_inversion_t q_inversion_t; /* sins.c inversion_t */
 
 /* Linear model, misaligned instruments (sins.c linear_solve_axes): v from R_i,in . v = u_i. */
 static void linear_solve_axes(const sins_q_cal_t cal[3], int32_t v[3], int *sat)
@@ -1021,8 +1019,10 @@ static void invert(const sins_q_state_t *st, int at, int have3, int first, q_inv
 }
 
 /* sins.c plausible(): |w_i| <= omega_max, |f_i| <= force_max, |w_i - w_prev_i| <= wdot_max h. */
-static int plausible(const sins_q_state_t *st, const q_inversion_t *r, int first)
+static int plausible(const void *core, const void *r_v, int first)
 {
+    const sins_q_state_t *st = core;
+    const q_inversion_t *r = r_v;
     const sins_q_config_t *cfg = &st->cfg;
     int ok = 1;
     for (int i = 0; i < 3; ++i) {
@@ -1034,17 +1034,22 @@ static int plausible(const sins_q_state_t *st, const q_inversion_t *r, int first
     return ok;
 }
 
-static void hold_implausible(const sins_q_state_t *st, q_inversion_t *r)
+static void hold_implausible(const void *core, void *r_v)
 {
+    const sins_q_state_t *st = core;
+    q_inversion_t *r = r_v;
     memcpy(r->w, st->omega_good, sizeof r->w);
     memcpy(r->f, st->W_good, sizeof r->f);
     r->sat = 0; /* what saturated was not used */
 }
 
 /* sins.c commit(); returns SINS_ST_SATURATED when a quantity of it was clamped. */
-static uint32_t commit(sins_q_state_t *st, uint64_t k, int head, int first, uint32_t status,
-                       const q_inversion_t *r, sins_q_solution_t *out)
+static uint32_t commit(void *core, uint64_t k, int head, int first, uint32_t status,
+                       const void *r_v, void *out_v)
 {
+    sins_q_state_t *st = core;
+    const q_inversion_t *r = r_v;
+    sins_q_solution_t *out = out_v;
     const int32_t *w = r->w, *f = r->f;
     int sat = r->sat;
     if (!first) {
@@ -1080,79 +1085,33 @@ static uint32_t commit(sins_q_state_t *st, uint64_t k, int head, int first, uint
     return sat ? SINS_ST_SATURATED : 0u;
 }
 
-/* ---- The arithmetic as the policy calls it (sins_policy.h) -------------------------------- */
-
 static uint32_t op_invert(const void *core, int at, int have3, int fresh, void *r)
 {
-    q_inversion_t *inv = r;
-    invert(core, at, have3, fresh, inv);
-    return inv->status;
+    invert(core, at, have3, fresh, r);
+    return ((const q_inversion_t *)r)->status;
 }
 
-static int op_plausible(const void *core, const void *r, int fresh)
-{
-    return plausible(core, r, fresh);
-}
-
-static void op_hold(const void *core, void *r)
-{
-    hold_implausible(core, r);
-}
-
-static uint32_t op_commit(void *core, uint64_t k, int head, int first, uint32_t status,
-                          const void *r, void *out)
-{
-    return commit(core, k, head, first, status, r, out);
-}
-
+/* The arithmetic of this core as the policy (sins_policy.c) calls it. */
 static const sins_core_ops_t k_ops = {
-    op_sample_check, op_window_shift, op_window_take, op_window_restart, op_window_extrapolate,
-    op_angles, sizeof(sins_q_window_t), op_invert, op_plausible, op_hold, op_commit,
+    .sample_check = op_sample_check, .window_shift = op_window_shift,
+    .window_take = op_window_take, .window_restart = op_window_restart,
+    .window_extrapolate = op_window_extrapolate, .window_copy = op_window_copy,
+    .invert = op_invert, .plausible = plausible, .hold = hold_implausible, .commit = commit,
+    .pol_offset = offsetof(sins_q_state_t, pol),
+    .counters_offset = offsetof(sins_q_state_t, counters),
+    .inv_offset = offsetof(sins_q_state_t, inv),
 };
 
-static sins_core_t core_of(sins_q_state_t *st)
-{
-    const sins_core_t c = {&k_ops, st, &st->pol, &st->counters, st->cfg.model};
-    return c;
-}
-
-/* ---- API ---------------------------------------------------------------------------------- */
+/* ---- API: the sequence of sins_policy.c ---------------------------------------------------- */
 
 int sins_q_step(sins_q_state_t *st, const sins_q_sample_t *in, sins_q_solution_t *out)
 {
-    if (st == NULL || in == NULL || out == NULL) {
-        return SINS_E_ARG;
-    }
-    if (st->cfg.dt_s <= 0) {
-        return SINS_E_STATE;
-    }
-    const sins_core_t c = core_of(st);
-    q_inversion_t r = {{0}, {0}, 0u, 0u, 0};
-    return sins_policy_step(&c, in, &r, out);
+    return sins_policy_step(&k_ops, st, in, out);
 }
 
 int sins_q_finish(sins_q_state_t *st, sins_q_solution_t *out)
 {
-    if (st == NULL || out == NULL) {
-        return SINS_E_ARG;
-    }
-    if (st->cfg.dt_s <= 0) {
-        return SINS_E_STATE;
-    }
-    const sins_core_t c = core_of(st);
-    q_inversion_t r = {{0}, {0}, 0u, 0u, 0};
-    return sins_policy_finish(&c, &r, out);
-}
-
-int sins_q_test_set_sample_count(sins_q_state_t *st, uint64_t n_in)
-{
-    if (st == NULL) {
-        return SINS_E_ARG;
-    }
-    if (st->cfg.dt_s <= 0) {
-        return SINS_E_STATE;
-    }
-    return sins_policy_set_sample_count(&st->pol, n_in);
+    return sins_policy_finish(&k_ops, st, out);
 }
 
 /* ---- Alignment hook (issue 14, docs/alignment.md) ------------------------------------------- */
@@ -1183,4 +1142,11 @@ int sins_q_align_apply(sins_q_state_t *st, const int32_t q_body2launch[4], sins_
         out->status |= SINS_ST_SATURATED;
     }
     return SINS_OK;
+}
+
+/* ---- Test hook ---------------------------------------------------------------------------- */
+
+int sins_q_test_set_sample_count(sins_q_state_t *st, uint64_t n_in)
+{
+    return sins_policy_set_sample_count(&k_ops, st, n_in);
 }

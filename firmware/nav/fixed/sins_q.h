@@ -146,6 +146,13 @@ typedef struct {
     int32_t beta[3][3], phi[3][3];
 } sins_q_window_t;
 
+/* What the inversion read for one sample (sins.h sins_inversion_t). */
+typedef struct {
+    int32_t w[3], f[3];
+    uint32_t status, iters;
+    int sat;
+} sins_q_inversion_t;
+
 typedef struct {
     sins_q_config_t cfg;
     int32_t inv_h_hz;        /* 1/dt, Q16 */
@@ -174,6 +181,7 @@ typedef struct {
     int cal_misaligned;          /* some instrument misaligned */
     sins_q_window_t win_last; /* the window before the last push (sins.h) */
     sins_q_window_t win_now;  /* the window before this push (sins.h) */
+    sins_q_inversion_t inv;   /* scratch of sins_q_step and sins_q_finish */
 } sins_q_state_t;
 
 /* ---- API: as sins.h ----------------------------------------------------------------------- */
