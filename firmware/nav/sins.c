@@ -394,7 +394,8 @@ static void gravity_launch(const sins_state_t *st, const sins_real_t R_launch_m[
     sins_m3t_mul_v3(g, &st->M_CO, g0);
 }
 
-/* q = exp(-omega_ie_L h / 2) (x) q: the launch frame turns with the Earth during the step. */
+/* q = exp(-omega_ie_L h / 2) (x) q: the launch frame turns with the Earth during the step; the
+ * DCM from the new q. */
 static void frame_rotation_update(sins_state_t *st)
 {
     const sins_real_t *w = st->omega_ie_L_radps;
@@ -408,6 +409,8 @@ static void frame_rotation_update(sins_state_t *st)
     for (int i = 0; i < 4; ++i) {
         sins_acc_add(&st->q_body2launch[i], inc[i]);
     }
+    quat_hi(st, q);
+    sins_quat_to_dcm(&st->C_body2launch, q);
 }
 
 /* Integral over [t_{k-1}, t_k] of a quantity sampled at t_{k-2}, t_{k-1}, t_k, exact for a
@@ -423,35 +426,46 @@ static void step_integral(const sins_real_t x2[3], const sins_real_t x1[3], cons
     }
 }
 
-/* Kept out of line: its frame then never stacks on the sensor solve's (an MCU stack budget). */
-#if defined(__GNUC__)
-__attribute__((noinline))
-#endif
-static void nav_update(sins_state_t *st, uint64_t k, const sins_real_t w1[3], const sins_real_t f1[3])
+/* The step's angle and velocity increments alpha = omega h, nu = W h at k-1 (0) and k (1). */
+typedef struct {
+    sins_real_t A0[3], A1[3], F0[3], F1[3];
+} nav_increments_t;
+
+static void nav_increments(const sins_state_t *st, const sins_real_t w1[3], const sins_real_t f1[3],
+                           nav_increments_t *inc)
 {
     const sins_real_t h = st->h_s;
-    const sins_real_t *w0 = st->omega_prev, *f0 = st->W_prev;
-    const int have2 = (k >= 2u);
-    sins_real_t A0[3], A1[3], F0[3], F1[3], t[3];
     for (int j = 0; j < 3; ++j) {
-        A0[j] = w0[j] * h;
-        A1[j] = w1[j] * h;
-        F0[j] = f0[j] * h;
-        F1[j] = f1[j] * h;
+        inc->A0[j] = st->omega_prev[j] * h;
+        inc->A1[j] = w1[j] * h;
+        inc->F0[j] = st->W_prev[j] * h;
+        inc->F1[j] = f1[j] * h;
     }
-    /* Attitude, eq. (7): rotation vector over the step = int omega (quadratic in time through
-     * the last three rate samples) + the two-sample coning term (1/12) A0 x A1. */
-    sins_real_t rot[3];
-    step_integral(st->omega_prev2, w0, w1, have2, h, rot);
-    sins_v3_cross(t, A0, A1);
+}
+
+/* Attitude, eq. (7): rotation vector over the step = int omega (quadratic in time through the
+ * last three rate samples) + the two-sample coning term (1/12) A0 x A1. */
+static void nav_rotation_vector(const sins_state_t *st, int have2, const sins_real_t w1[3],
+                                const nav_increments_t *inc, sins_real_t rot[3])
+{
+    sins_real_t t[3];
+    step_integral(st->omega_prev2, st->omega_prev, w1, have2, st->h_s, rot);
+    sins_v3_cross(t, inc->A0, inc->A1);
     for (int j = 0; j < 3; ++j) {
         rot[j] += t[j] * SINS_R(1.0 / 12.0);
     }
-    /* Velocity, eq. (14): dV = C_{k-1} (int W + int alpha x W + 1/2 int alpha x (alpha x W)) + g h;
-     * int W quadratic like int omega, the rotation and sculling terms for omega and W linear over
-     * the step (docs/equations.md). */
+}
+
+/* Velocity, eq. (14), without gravity: dV = C_{k-1} (int W + int alpha x W + 1/2 int alpha x
+ * (alpha x W)) in launch axes; int W quadratic like int omega, the rotation and sculling terms
+ * for omega and W linear over the step (docs/equations.md); with Earth rotation the launch frame
+ * turns by -omega_ie h over the step: (I - h/2 [w_ie x]). */
+static void nav_velocity_increment(const sins_state_t *st, int have2, const sins_real_t f1[3],
+                                   const nav_increments_t *inc, sins_real_t dv_launch[3])
+{
+    const sins_real_t *A0 = inc->A0, *A1 = inc->A1, *F0 = inc->F0, *F1 = inc->F1;
     sins_real_t dv[3], x00[3], x01[3], x10[3], x11[3], abar[3], vbar[3], av[3], aav[3];
-    step_integral(st->W_prev2, f0, f1, have2, h, dv);
+    step_integral(st->W_prev2, st->W_prev, f1, have2, st->h_s, dv);
     sins_v3_cross(x00, A0, F0);
     sins_v3_cross(x01, A0, F1);
     sins_v3_cross(x10, A1, F0);
@@ -466,52 +480,74 @@ static void nav_update(sins_state_t *st, uint64_t k, const sins_real_t w1[3], co
         dv[j] += (x00[j] + x11[j]) * SINS_R(1.0 / 8.0) + x01[j] * SINS_R(5.0 / 24.0)
                + x10[j] * SINS_R(1.0 / 24.0) + aav[j] * SINS_R(1.0 / 6.0);
     }
-    sins_real_t dv_launch[3], R0[3], V0[3], Rmid[3], g[3];
-    const sins_real_t *w_ie = st->omega_ie_L_radps;
-    const int rotating = st->cfg.earth_rotation;
     sins_m3_mul_v3(dv_launch, &st->C_body2launch, dv); /* C at k-1 */
-    if (rotating) { /* the launch frame turns by -omega_ie h over the step: (I - h/2 [w_ie x]) */
+    if (st->cfg.earth_rotation) {
         sins_real_t t2[3];
-        sins_v3_cross(t2, w_ie, dv_launch);
-        sins_v3_axpy(dv_launch, dv_launch, SINS_R(-0.5) * h, t2);
+        sins_v3_cross(t2, st->omega_ie_L_radps, dv_launch);
+        sins_v3_axpy(dv_launch, dv_launch, SINS_R(-0.5) * st->h_s, t2);
     }
+}
+
+/* Gravity over the step at the mid-step position Rmid: the attraction (eq. 15-19 corrected),
+ * with Earth rotation plus the centrifugal -w x (w x R_geo) (the plumb line) and the Coriolis
+ * -2 w x V at the mid-step velocity V0 + (dV + g h) / 2. */
+static void nav_gravity(const sins_state_t *st, const sins_real_t V0[3], const sins_real_t Rmid[3],
+                        const sins_real_t dv_launch[3], sins_real_t g[3])
+{
+    gravity_launch(st, Rmid, g);
+    if (!st->cfg.earth_rotation) {
+        return;
+    }
+    const sins_real_t *w_ie = st->omega_ie_L_radps;
+    const sins_real_t h = st->h_s;
+    sins_real_t Vmid[3], Rgeo[3], cor[3], wr[3], cen[3];
+    for (int j = 0; j < 3; ++j) {
+        Rgeo[j] = st->R_L_launch_m[j] + Rmid[j];
+    }
+    sins_v3_cross(wr, w_ie, Rgeo);
+    sins_v3_cross(cen, w_ie, wr);
+    for (int j = 0; j < 3; ++j) {
+        g[j] -= cen[j]; /* gravity = gravitation + centrifugal (the plumb line) */
+        Vmid[j] = V0[j] + SINS_R(0.5) * (dv_launch[j] + g[j] * h);
+    }
+    sins_v3_cross(cor, w_ie, Vmid);
+    for (int j = 0; j < 3; ++j) {
+        g[j] -= SINS_R(2.0) * cor[j];
+    }
+}
+
+/* One step of the strapdown equations, each step its function: the increments, the rotation
+ * vector (7), the velocity increment (14), gravity at the midpoint, V and R (trapezoid), the
+ * attitude, the Earth's turn of the launch frame. Kept out of line: its frame then never stacks
+ * on the sensor solve's (an MCU stack budget). */
+#if defined(__GNUC__)
+__attribute__((noinline))
+#endif
+static void nav_update(sins_state_t *st, uint64_t k, const sins_real_t w1[3], const sins_real_t f1[3])
+{
+    const sins_real_t h = st->h_s;
+    const int have2 = (k >= 2u);
+    nav_increments_t inc;
+    nav_increments(st, w1, f1, &inc);
+    sins_real_t rot[3], dv_launch[3], R0[3], V0[3], Rmid[3], g[3];
+    nav_rotation_vector(st, have2, w1, &inc, rot);
+    nav_velocity_increment(st, have2, f1, &inc, dv_launch);
     for (int j = 0; j < 3; ++j) {
         R0[j] = sins_acc_value(&st->R_launch_m[j]);
         V0[j] = sins_acc_value(&st->V_launch_mps[j]);
         Rmid[j] = R0[j] + SINS_R(0.5) * h * V0[j];
     }
-    gravity_launch(st, Rmid, g);
-    if (rotating) {
-        /* Coriolis -2 w x V at the mid-step velocity, centrifugal -w x (w x R_geo) */
-        sins_real_t Vmid[3], Rgeo[3], cor[3], wr[3], cen[3];
-        for (int j = 0; j < 3; ++j) {
-            Rgeo[j] = st->R_L_launch_m[j] + Rmid[j];
-        }
-        sins_v3_cross(wr, w_ie, Rgeo);
-        sins_v3_cross(cen, w_ie, wr);
-        for (int j = 0; j < 3; ++j) {
-            g[j] -= cen[j]; /* gravity = gravitation + centrifugal (the plumb line) */
-            Vmid[j] = V0[j] + SINS_R(0.5) * (dv_launch[j] + g[j] * h);
-        }
-        sins_v3_cross(cor, w_ie, Vmid);
-        for (int j = 0; j < 3; ++j) {
-            g[j] -= SINS_R(2.0) * cor[j];
-        }
-    }
+    nav_gravity(st, V0, Rmid, dv_launch, g);
     for (int j = 0; j < 3; ++j) {
         sins_acc_add(&st->V_launch_mps[j], dv_launch[j] + g[j] * h);
     }
-    /* Position: trapezoid, R += (V_{k-1} + V_k) h / 2. */
-    for (int j = 0; j < 3; ++j) {
+    for (int j = 0; j < 3; ++j) { /* R += (V_{k-1} + V_k) h / 2 */
         const sins_real_t Vnew = sins_acc_value(&st->V_launch_mps[j]);
         sins_acc_add(&st->R_launch_m[j], SINS_R(0.5) * (V0[j] + Vnew) * h);
     }
     attitude_update(st, rot);
-    if (rotating) {
+    if (st->cfg.earth_rotation) {
         frame_rotation_update(st);
-        sins_real_t q[4];
-        quat_hi(st, q);
-        sins_quat_to_dcm(&st->C_body2launch, q);
     }
 }
 
