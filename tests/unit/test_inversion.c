@@ -681,92 +681,14 @@ static void test_plausibility_limits_defaults_and_effect(void **state)
 
 /* ---- Gaps on moving angles (issue 19, item 4) ------------------------------------------------ */
 
-/* Channel ch (0-2 beta, 3-5 phi) of a ramp or a sinusoid at sample n, on the bus's 2^-18 rad
- * grid (so 2 x1 - x0 is exact in float too). */
-static double moving_angle(int sine, int n, int ch)
-{
-    const double x = sine ? 0.1 * sin(0.05 * n + ch) + (ch == 3 ? -0.2268 : 0.0)
-                          : -0.05 + 1e-4 * (ch + 1) * n + (ch == 3 ? -0.2268 : 0.0);
-    return ldexp(nearbyint(ldexp(x, 18)), -18);
-}
-
-static sins_sample_t sample_of(const double x[6])
-{
-    sins_sample_t s = {{0}, {0}, 0};
-    for (int j = 0; j < 3; ++j) {
-        s.beta_rad[j] = (sins_real_t)x[j];
-        s.phi_rad[j] = (sins_real_t)x[3 + j];
-    }
-    return s;
-}
-
-/* The documented policy (docs/equations.md "Bad samples"), written out here: the r-th sample
- * of a gap is extrapolated, x_n = 2 x_{n-1} - x_{n-2} from the samples (or extrapolations)
- * before it, for r <= 2, and held, x_n = x_{n-1}, after. A ramp and a sinusoid with gaps of
- * 1, 2, 3 and 6 samples, in every model: the run with the gap is, solution by solution and bit
- * for bit (rate, force, attitude, velocity, position), the run fed the policy's angles as good
- * samples, with SINS_ST_SAMPLE_MISSING added on exactly the solutions whose window holds a gap
- * sample; up to the first good sample after a held gap, which restarts the differences (and
- * then to the end for gaps of 1 and 2, which need no restart). On moving angles extrapolation
- * and hold differ: an extrapolation count one off (1 or 3) or a restart after 2 fails here. */
+/* The documented gap policy on a ramp and a sinusoid, every model (test_twin.h; the fixed core
+ * passes the same test in test_q_core.c). */
 static void test_gap_on_moving_angles_follows_the_policy(void **state)
 {
     (void)state;
     static sins_state_t sg, sf;
-    enum { N = 100, G = 40 };
-    const int gaps[] = {1, 2, 3, 6};
-    const sins_model_t models[] = {SINS_MODEL_LINEAR, SINS_MODEL_STATIC, SINS_MODEL_DYNAMIC};
-    int compared = 0;
-    for (int sine = 0; sine < 2; ++sine) {
-        for (unsigned gi = 0; gi < sizeof gaps / sizeof gaps[0]; ++gi) {
-            for (unsigned mi = 0; mi < sizeof models / sizeof models[0]; ++mi) {
-                const int L = gaps[gi];
-                sins_config_t cfg;
-                test_config_flat(&cfg);
-                cfg.model = models[mi];
-                assert_int_equal(sins_init(&sg, &cfg), SINS_OK);
-                assert_int_equal(sins_init(&sf, &cfg), SINS_OK);
-                double xf[N][6];
-                for (int n = 0; n < N; ++n) {
-                    for (int ch = 0; ch < 6; ++ch) {
-                        const int r = n - G + 1; /* position in the gap, 1-based */
-                        xf[n][ch] = (r < 1 || r > L) ? moving_angle(sine, n, ch)
-                                  : (r <= 2) ? 2.0 * xf[n - 1][ch] - xf[n - 2][ch]
-                                             : xf[n - 1][ch];
-                    }
-                }
-                /* solutions up to `last` are computed before the first good sample after the
-                 * gap comes in when it restarts the differences (a held gap) */
-                const uint64_t last = (L > 2) ? (uint64_t)(G + L - 2) : (uint64_t)N;
-                for (int n = 0; n < N; ++n) {
-                    sins_sample_t a = sample_of(xf[n]);
-                    const sins_sample_t b = a;
-                    a.missing = (n >= G && n < G + L);
-                    if (a.missing) { /* what was sent: the true angles, never read */
-                        a.beta_rad[0] = SINS_R(1e3);
-                    }
-                    sins_solution_t og, of;
-                    const int rg = sins_step(&sg, &a, &og), rf = sins_step(&sf, &b, &of);
-                    assert_int_equal(rg, rf);
-                    if (rg != 1 || og.k > last) {
-                        continue;
-                    }
-                    const int touched = (og.k + 1u >= G) && (og.k <= (uint64_t)(G + L));
-                    assert_int_equal(og.status, of.status | (touched ? SINS_ST_SAMPLE_MISSING : 0u));
-                    assert_true(memcmp(og.omega_body_radps, of.omega_body_radps,
-                                       sizeof og.omega_body_radps) == 0);
-                    assert_true(memcmp(og.W_body_mps2, of.W_body_mps2, sizeof og.W_body_mps2) == 0);
-                    assert_true(memcmp(og.V_launch_mps, of.V_launch_mps, sizeof og.V_launch_mps) == 0);
-                    assert_true(memcmp(og.R_launch_m, of.R_launch_m, sizeof og.R_launch_m) == 0);
-                    assert_true(og.pitch_rad == of.pitch_rad && og.yaw_rad == of.yaw_rad
-                                && og.roll_rad == of.roll_rad);
-                    ++compared;
-                }
-                assert_int_equal(sg.counters.samples_missing, (uint32_t)L);
-            }
-        }
-    }
-    print_message("gaps on a ramp and a sinusoid: %d solutions equal to the policy's\n", compared);
+    const twin_core_t core = twin_real(&sg, &sf);
+    assert_true(twin_gap_on_moving_angles(&core) > 0);
 }
 
 /* No lock-out: an angle that steps and stays (0.8 rad on a gyro: -13.6 rad/s, a change beyond

@@ -368,79 +368,14 @@ static void test_first_solution_is_initial_state(void **state)
     assert_int_equal(sol.status, 0u);
 }
 
-/* The sample count through 2^32 (49.7 days at 1 kHz; issue 15, defect 7), reached by the
- * documented test hook sins_test_set_sample_count(): the run goes on as if every sample had
- * been pushed. Every push returns its solution (none lost, no re-priming), the indices run on
- * contiguously through 2^32 - 1, 2^32, 2^32 + 1 in 64 bits, and every solution (rate, force,
- * attitude, velocity, position, status) is bit for bit that of the same samples without the
- * jump. Before, the 32-bit count wrapped: two pushes returned no solution (re-priming) and the
- * index restarted at 0. The hook refuses what it cannot mean. */
+/* The sample count through 2^32 by the test hook, and the hook's refusals (test_twin.h; the
+ * fixed core passes the same test in test_q_core.c). */
 static void test_sample_index_runs_through_2_pow_32(void **state)
 {
     (void)state;
-    sins_config_t cfg;
-    test_config_flat(&cfg);
     static sins_state_t a, b;
-    enum { N = 60, JUMP_AT = 20 };
-    const uint64_t jump_to = (UINT64_C(1) << 32) - 10u; /* the count after JUMP_AT pushes */
-    const uint64_t shift = jump_to - JUMP_AT;
-    assert_int_equal(sins_init(&a, &cfg), SINS_OK);
-    assert_int_equal(sins_init(&b, &cfg), SINS_OK);
-    uint64_t next = 0;
-    int solutions = 0, crossed = 0;
-    for (int k = 0; k < N; ++k) {
-        sins_sample_t s = {{0}, {0}, 0};
-        for (int j = 0; j < 3; ++j) {
-            s.beta_rad[j] = (sins_real_t)(0.02 * sin(5.0e-3 * k + j));
-            s.phi_rad[j] = (sins_real_t)(0.05 * cos(3.0e-3 * k + j) - (j == 0 ? 0.2268 : 0.0));
-        }
-        if (k == JUMP_AT) {
-            assert_int_equal(sins_test_set_sample_count(&b, jump_to), SINS_OK);
-            next = jump_to - 1u;
-        }
-        sins_solution_t oa, ob;
-        const int ra = sins_step(&a, &s, &oa), rb = sins_step(&b, &s, &ob);
-        assert_int_equal(ra, rb);
-        if (rb != 1) {
-            continue;
-        }
-        ++solutions;
-        assert_true(ob.k == next);
-        /* from the jump on, the last sample pushed before it is sample jump_to - 1 */
-        assert_true(ob.k == oa.k + (k >= JUMP_AT ? shift : 0u));
-        crossed += (ob.k == (UINT64_C(1) << 32));
-        ++next;
-        assert_int_equal(ob.status, oa.status);
-        assert_true(memcmp(ob.omega_body_radps, oa.omega_body_radps, sizeof ob.omega_body_radps) == 0);
-        assert_true(memcmp(ob.W_body_mps2, oa.W_body_mps2, sizeof ob.W_body_mps2) == 0);
-        assert_true(memcmp(ob.V_launch_mps, oa.V_launch_mps, sizeof ob.V_launch_mps) == 0);
-        assert_true(memcmp(ob.R_launch_m, oa.R_launch_m, sizeof ob.R_launch_m) == 0);
-        assert_true(ob.pitch_rad == oa.pitch_rad && ob.yaw_rad == oa.yaw_rad
-                    && ob.roll_rad == oa.roll_rad);
-    }
-    print_message("through 2^32: %d solutions of %d pushes, last index %llu\n", solutions, N,
-                  (unsigned long long)(next - 1u));
-    assert_int_equal(solutions, N - 1);
-    assert_int_equal(crossed, 1);
-    sins_solution_t o;
-    assert_int_equal(sins_finish(&b, &o), 1);
-    assert_true(o.k == next);
-    /* refusals: NULL, a count going back, before three samples, a lost head, after finish */
-    assert_int_equal(sins_test_set_sample_count(NULL, 5u), SINS_E_ARG);
-    assert_int_equal(sins_test_set_sample_count(&b, 1000u), SINS_E_STATE); /* finished */
-    assert_int_equal(sins_init(&b, &cfg), SINS_OK);
-    const sins_sample_t z = {{0}, {0}, 0}, m = {{0}, {0}, 1};
-    assert_int_equal(sins_step(&b, &z, &o), 0);
-    assert_int_equal(sins_step(&b, &z, &o), 1);
-    assert_int_equal(sins_test_set_sample_count(&b, 1000u), SINS_E_STATE); /* 2 pushed */
-    assert_int_equal(sins_step(&b, &z, &o), 1);
-    assert_int_equal(sins_test_set_sample_count(&b, 2u), SINS_E_ARG);
-    assert_int_equal(sins_test_set_sample_count(&b, 3u), SINS_OK);
-    assert_int_equal(sins_init(&b, &cfg), SINS_OK);
-    for (int k = 0; k < 4; ++k) {
-        (void)sins_step(&b, &m, &o);
-    }
-    assert_int_equal(sins_test_set_sample_count(&b, 1000u), SINS_E_STATE); /* head lost */
+    const twin_core_t core = twin_real(&a, &b);
+    twin_index_through_2_pow_32(&core);
 }
 
 int main(void)

@@ -14,6 +14,7 @@
 #include <cmocka.h>
 
 #include "sins.h"
+#include "test_twin.h"
 
 #if defined(SINS_REAL_FLOAT) && SINS_REAL_FLOAT
 #define TOL(dbl, flt) (flt)
@@ -97,6 +98,42 @@ static inline double accel_F(const void *c, double x)
 {
     const fwd_ctx_t *k = c;
     return fwd_accel_torque(k->ap, x, k->f, k->dw_g, k->i);
+}
+
+/* ---- The double/float core as a twin_core_t (test_twin.h): flat gravity, no Earth rotation -- */
+
+static inline int twin_real_init(void *st, sins_model_t model)
+{
+    sins_config_t cfg;
+    test_config_flat(&cfg);
+    cfg.model = model;
+    return sins_init(st, &cfg);
+}
+
+static inline int twin_real_step(void *st, const double x[6], int missing, void *out)
+{
+    sins_sample_t s = {{0}, {0}, missing};
+    for (int j = 0; j < 6; ++j) {
+        *(j < 3 ? &s.beta_rad[j] : &s.phi_rad[j - 3]) = (sins_real_t)x[j];
+    }
+    s.beta_rad[0] = missing ? SINS_R(1e3) : s.beta_rad[0]; /* what was sent: never read */
+    return sins_step(st, &s, out);
+}
+
+static inline int twin_real_finish(void *st, void *out) { return sins_finish(st, out); }
+static inline int twin_real_set_count(void *st, uint64_t n) { return sins_test_set_sample_count(st, n); }
+static inline uint32_t twin_real_missing(const void *st)
+{
+    return ((const sins_state_t *)st)->counters.samples_missing;
+}
+
+static inline twin_core_t twin_real(sins_state_t *a, sins_state_t *b)
+{
+    const twin_core_t c = {a, b, twin_real_init, twin_real_step, twin_real_finish,
+                           twin_real_set_count, twin_real_missing, sizeof(sins_solution_t),
+                           offsetof(sins_solution_t, k), offsetof(sins_solution_t, status),
+                           SINS_ST_SAMPLE_MISSING};
+    return c;
 }
 
 #endif /* TEST_UTIL_H */

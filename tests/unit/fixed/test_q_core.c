@@ -362,127 +362,23 @@ static void test_implausible_sample_like_the_float_core(void **state)
     }
 }
 
-/* The fixed twin of test_sample_index_runs_through_2_pow_32 (test_nav.c): through 2^32 by
- * sins_q_test_set_sample_count(), no solution lost, the 64-bit index contiguous, every
- * solution bit for bit that of the run without the jump. */
+/* The sample count through 2^32 and the hook's refusals, as test_nav.c (test_twin.h). */
 static void test_sample_index_runs_through_2_pow_32(void **state)
 {
     (void)state;
     static sins_q_state_t a, b;
-    sins_q_config_t c;
-    sins_q_config_default(&c);
-    enum { N = 60, JUMP_AT = 20 };
-    const uint64_t jump_to = (UINT64_C(1) << 32) - 10u, shift = jump_to - JUMP_AT;
-    assert_int_equal(sins_q_init(&a, &c), SINS_OK);
-    assert_int_equal(sins_q_init(&b, &c), SINS_OK);
-    uint64_t next = 0;
-    int solutions = 0, crossed = 0;
-    for (int k = 0; k < N; ++k) {
-        sins_q_sample_t s = {{0}, {0}, 0};
-        for (int j = 0; j < 3; ++j) {
-            s.beta_rad[j] = q28(0.02 * sin(5.0e-3 * k + j));
-            s.phi_rad[j] = q28(0.05 * cos(3.0e-3 * k + j) - (j == 0 ? 0.2268 : 0.0));
-        }
-        if (k == JUMP_AT) {
-            assert_int_equal(sins_q_test_set_sample_count(&b, jump_to), SINS_OK);
-            next = jump_to - 1u;
-        }
-        sins_q_solution_t oa, ob;
-        const int ra = sins_q_step(&a, &s, &oa), rb = sins_q_step(&b, &s, &ob);
-        assert_int_equal(ra, rb);
-        if (rb != 1) {
-            continue;
-        }
-        ++solutions;
-        assert_true(ob.k == next);
-        assert_true(ob.k == oa.k + (k >= JUMP_AT ? shift : 0u));
-        crossed += (ob.k == (UINT64_C(1) << 32));
-        ++next;
-        assert_true(ob.status == oa.status && ob.newton_iter == oa.newton_iter);
-        assert_true(memcmp(ob.omega_body_radps, oa.omega_body_radps, sizeof ob.omega_body_radps) == 0);
-        assert_true(memcmp(ob.W_body_mps2, oa.W_body_mps2, sizeof ob.W_body_mps2) == 0);
-        assert_true(memcmp(ob.V_launch_mps, oa.V_launch_mps, sizeof ob.V_launch_mps) == 0);
-        assert_true(memcmp(ob.R_launch_m, oa.R_launch_m, sizeof ob.R_launch_m) == 0);
-        assert_true(ob.pitch_rad == oa.pitch_rad && ob.yaw_rad == oa.yaw_rad
-                    && ob.roll_rad == oa.roll_rad && ob.lat_rad == oa.lat_rad
-                    && ob.lon_rad == oa.lon_rad && ob.h_m == oa.h_m);
-    }
-    assert_int_equal(solutions, N - 1);
-    assert_int_equal(crossed, 1);
-    assert_int_equal(sins_q_test_set_sample_count(&b, 5u), SINS_E_ARG);
-    assert_int_equal(sins_q_test_set_sample_count(NULL, 5u), SINS_E_ARG);
-    sins_q_solution_t o;
-    assert_int_equal(sins_q_finish(&b, &o), 1);
-    assert_true(o.k == next);
-    assert_int_equal(sins_q_test_set_sample_count(&b, UINT64_MAX), SINS_E_STATE);
+    const twin_core_t core = twin_q(&a, &b);
+    twin_index_through_2_pow_32(&core);
 }
 
-/* The fixed twin of test_gap_on_moving_angles_follows_the_policy (test_inversion.c): gaps of
- * 1, 2, 3 and 6 samples in a ramp and a sinusoid, every model; the run with the gap equals, bit
- * for bit, the run fed the policy's angles (extrapolated for 2 samples, x_n = 2 x_{n-1} -
- * x_{n-2}, then held), SINS_ST_SAMPLE_MISSING on exactly the solutions whose window holds a gap
- * sample; up to the restart after a held gap, to the end for the others. */
+/* The gap policy on moving angles, every model, as test_inversion.c (test_twin.h), here with
+ * Earth gravity and rotation (the default configuration). */
 static void test_gap_on_moving_angles_follows_the_policy(void **state)
 {
     (void)state;
     static sins_q_state_t sg, sf;
-    enum { N = 100, G = 40 };
-    const int gaps[] = {1, 2, 3, 6};
-    const sins_model_t models[] = {SINS_MODEL_LINEAR, SINS_MODEL_STATIC, SINS_MODEL_DYNAMIC};
-    int compared = 0;
-    for (int sine = 0; sine < 2; ++sine) {
-        for (unsigned gi = 0; gi < sizeof gaps / sizeof gaps[0]; ++gi) {
-            for (unsigned mi = 0; mi < sizeof models / sizeof models[0]; ++mi) {
-                const int L = gaps[gi];
-                sins_q_config_t c;
-                sins_q_config_default(&c);
-                c.model = models[mi];
-                assert_int_equal(sins_q_init(&sg, &c), SINS_OK);
-                assert_int_equal(sins_q_init(&sf, &c), SINS_OK);
-                int64_t xf[N][6];
-                for (int n = 0; n < N; ++n) {
-                    for (int ch = 0; ch < 6; ++ch) {
-                        const double x = sine ? 0.1 * sin(0.05 * n + ch) + (ch == 3 ? -0.2268 : 0.0)
-                                              : -0.05 + 1e-4 * (ch + 1) * n + (ch == 3 ? -0.2268 : 0.0);
-                        const int r = n - G + 1;
-                        xf[n][ch] = (r < 1 || r > L) ? q28(ldexp(nearbyint(ldexp(x, 18)), -18))
-                                  : (r <= 2) ? 2 * xf[n - 1][ch] - xf[n - 2][ch] : xf[n - 1][ch];
-                    }
-                }
-                const uint64_t last = (L > 2) ? (uint64_t)(G + L - 2) : (uint64_t)N;
-                for (int n = 0; n < N; ++n) {
-                    sins_q_sample_t a = {{0}, {0}, 0};
-                    for (int j = 0; j < 3; ++j) {
-                        a.beta_rad[j] = (int32_t)xf[n][j];
-                        a.phi_rad[j] = (int32_t)xf[n][3 + j];
-                    }
-                    const sins_q_sample_t b = a;
-                    a.missing = (n >= G && n < G + L);
-                    if (a.missing) {
-                        a.beta_rad[0] = INT32_MAX; /* never read */
-                    }
-                    sins_q_solution_t og, of;
-                    const int rg = sins_q_step(&sg, &a, &og), rf = sins_q_step(&sf, &b, &of);
-                    assert_int_equal(rg, rf);
-                    if (rg != 1 || og.k > last) {
-                        continue;
-                    }
-                    const int touched = (og.k + 1u >= G) && (og.k <= (uint64_t)(G + L));
-                    assert_int_equal(og.status, of.status | (touched ? SINS_ST_SAMPLE_MISSING : 0u));
-                    assert_true(memcmp(og.omega_body_radps, of.omega_body_radps,
-                                       sizeof og.omega_body_radps) == 0);
-                    assert_true(memcmp(og.W_body_mps2, of.W_body_mps2, sizeof og.W_body_mps2) == 0);
-                    assert_true(memcmp(og.V_launch_mps, of.V_launch_mps, sizeof og.V_launch_mps) == 0);
-                    assert_true(memcmp(og.R_launch_m, of.R_launch_m, sizeof og.R_launch_m) == 0);
-                    assert_true(og.pitch_rad == of.pitch_rad && og.yaw_rad == of.yaw_rad
-                                && og.roll_rad == of.roll_rad);
-                    ++compared;
-                }
-                assert_int_equal(sg.counters.samples_missing, (uint32_t)L);
-            }
-        }
-    }
-    print_message("gaps on a ramp and a sinusoid: %d solutions equal to the policy's\n", compared);
+    const twin_core_t fixed = twin_q(&sg, &sf);
+    assert_true(twin_gap_on_moving_angles(&fixed) > 0);
 }
 
 /* The fixed twin of test_a_lasting_change_is_read_after_the_gap (test_inversion.c): a gyro
