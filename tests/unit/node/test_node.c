@@ -12,39 +12,13 @@
 #include "linux/hal_can_stamp.h" /* the Linux port's stamp guard: pure, no socket */
 #include "sins_can.h"
 #include "sins_node.h"
+#include "test_node_util.h"
 
 static sins_node_t node;
 
-static hal_can_frame_t frame8(uint32_t id, const uint8_t d[8])
-{
-    hal_can_frame_t f;
-    memset(&f, 0, sizeof f);
-    f.id = id;
-    f.dlc = 8u;
-    memcpy(f.data, d, 8);
-    return f;
-}
-
 static void deliver(const hal_can_frame_t *f) { node_on_frame(&node, f, hal_time_now_us()); }
 
-static int cmd(uint8_t c)
-{
-    uint8_t d[8] = {0};
-    const struct sins_can_cmd_t m = {c, 0};
-    (void)sins_can_cmd_pack(d, &m, 8);
-    const hal_can_frame_t f = frame8(SINS_CAN_CMD_FRAME_ID, d);
-    deliver(&f);
-    hal_can_frame_t out;
-    int result = 99;
-    while (hal_fake_pop_sent(&out)) {
-        if (out.id == SINS_CAN_CMD_ACK_FRAME_ID) {
-            struct sins_can_cmd_ack_t a;
-            (void)sins_can_cmd_ack_unpack(&a, out.data, 8);
-            result = a.ack_result;
-        }
-    }
-    return result;
-}
+static int cmd(uint8_t c) { return node_cmd_ack(&node, c, hal_time_now_us()); }
 
 static void init_frames(double lat_deg, uint16_t rate, int realtime)
 {
