@@ -303,8 +303,8 @@ static uint32_t op_window_extrapolate(void *core, int have1, int slope_on)
 
 static sins_window_t *window_of(sins_state_t *st, sins_win_copy_t which)
 {
-    sins_window_t *const w[3] = {&st->win, &st->win_now, &st->win_last}; /* sins_win_copy_t */
-    return w[which];
+    return (which == SINS_WIN_NOW) ? &st->win_now : (which == SINS_WIN_LAST) ? &st->win_last
+                                                                              : &st->win;
 }
 
 static void op_window_copy(void *core, sins_win_copy_t to, sins_win_copy_t from)
@@ -320,11 +320,13 @@ static void differentiate(const sins_state_t *st, int at, int have3, sins_angles
 {
     const sins_real_t h = st->h_s;
     const sins_real_t inv_2h = SINS_R(0.5) / h, inv_h2 = SINS_R(1.0) / (h * h);
-    sins_real_t *const val[2] = {a->beta, a->phi}, *const der[2] = {a->beta_d, a->phi_d};
-    sins_real_t *const der2[2] = {a->beta_dd, a->phi_dd};
     for (int j = 0; j < 3; ++j) {
         for (int m = 0; m < 2; ++m) {
             const sins_real_t (*x)[3] = (m == 0) ? st->win.beta : st->win.phi;
+            /* m = 0: the gyros' angles, 1: the accelerometers' */
+            sins_real_t *const x_out = (m == 0) ? a->beta : a->phi;
+            sins_real_t *const d_out = (m == 0) ? a->beta_d : a->phi_d;
+            sins_real_t *const dd_out = (m == 0) ? a->beta_dd : a->phi_dd;
             const sins_real_t x0 = x[0][j], x1 = x[1][j], x2 = x[2][j]; /* slots k-1, k, k+1 */
             sins_real_t v, d, dd;
             if (!have3) {
@@ -340,9 +342,9 @@ static void differentiate(const sins_state_t *st, int at, int have3, sins_angles
                 d = (SINS_R(3.0) * x2 - SINS_R(4.0) * x1 + x0) * inv_2h;
                 dd = (x2 - SINS_R(2.0) * x1 + x0) * inv_h2;
             }
-            val[m][j] = v; /* m = 0: the gyros' angles, 1: the accelerometers' */
-            der[m][j] = d;
-            der2[m][j] = dd;
+            x_out[j] = v;
+            d_out[j] = d;
+            dd_out[j] = dd;
         }
     }
 }

@@ -702,7 +702,7 @@ static void test_a_lasting_change_is_read_after_the_gap(void **state)
 {
     (void)state;
     static sins_state_t st, ref;
-    const int gaps[] = {0, 3, 10}; /* 3: the shortest held gap (N_EXTRAPOLATE + 1) */
+    const int gaps[] = {0, 3, 10}; /* 3: the shortest held gap (SINS_N_EXTRAPOLATE + 1) */
     for (unsigned gi = 0; gi < sizeof gaps / sizeof gaps[0]; ++gi) {
         const int gap = gaps[gi];
         sins_config_t cfg;
@@ -770,7 +770,7 @@ static void test_lost_head_of_stream_restarts_the_window(void **state)
             ref[o.k] = o;
         }
     }
-    const uint32_t heads[] = {1u, 2u, 5u}; /* 5: beyond N_EXTRAPOLATE */
+    const uint32_t heads[] = {1u, 2u, 5u}; /* 5: beyond SINS_N_EXTRAPOLATE */
     for (unsigned i = 0; i < sizeof heads / sizeof heads[0]; ++i) {
         const uint32_t m = heads[i];
         assert_int_equal(sins_init(&head, &cfg), SINS_OK);

@@ -5,6 +5,9 @@ reserved stack section). Stack: every function's frame from GCC's -fstack-usage/
 files where the compiler wrote one, otherwise from its prologue in the disassembly (push, vpush,
 sub sp); calls from the .ci edges and from bl/b.w in the disassembly; the worst path from each
 root; interrupt handlers nest on top of main (each with its 104-byte FPU exception frame).
+An indirect call (blx rN: the cores' policy calls its core's arithmetic through a const table)
+may reach every function whose address the image holds in its read-only or initialised data
+(a word equal to the Thumb address of a function): those are its callees here.
 
     python tools/mcu/report.py --elf IMAGE.elf --obj-dir DIR --roots main,ISR1,ISR2 [--json]
 """
@@ -90,6 +93,27 @@ def disassembly(elf: Path) -> tuple[dict[str, int], dict[str, set[str]], set[str
     return frames, calls, indirect
 
 
+def address_taken(elf: Path) -> set[str]:
+    """Functions whose Thumb address (odd) is a word of .rodata or .data: the targets an
+    indirect call may have (tables of function pointers are const data)."""
+    nm = subprocess.run(["arm-none-eabi-nm", "--defined-only", str(elf)], capture_output=True,
+                        text=True, check=True).stdout
+    funcs: dict[int, str] = {}
+    for line in nm.splitlines():
+        p = line.split()
+        if len(p) == 3 and p[1] in "Tt":
+            funcs[int(p[0], 16) | 1] = p[2]
+    dump = subprocess.run(["arm-none-eabi-objdump", "-s", "-j", ".rodata", "-j", ".data", str(elf)],
+                          capture_output=True, text=True, check=True).stdout
+    words: set[int] = set()
+    for line in dump.splitlines():  # " addr w0 w1 w2 w3  ascii": 4-byte groups, in memory order
+        m = re.match(r"^ ([0-9a-f]+) ((?:[0-9a-f]{2,8} ?){1,4})", line)
+        if m and int(m.group(1), 16) % 4 == 0:
+            words |= {int.from_bytes(bytes.fromhex(g), "little") for g in m.group(2).split()
+                      if len(g) == 8}
+    return {funcs[w] for w in words if w in funcs}
+
+
 def _regs(spec: str) -> list[str]:
     regs = []
     for part in spec.split(","):
@@ -140,6 +164,9 @@ def main() -> int:
     df, dc, indirect = disassembly(a.elf)
     frames = {**df, **cf}  # the compiler's figure where it has one
     calls = {f: set(dc.get(f, set())) | set(ce.get(f, set())) for f in set(dc) | set(ce)}
+    targets = address_taken(a.elf)
+    for f in indirect:
+        calls.setdefault(f, set()).update(targets - {f})
     roots = a.roots.split(",")
     paths = {r: worst_stack(r, frames, calls) for r in roots}
     reach = set()
@@ -163,7 +190,8 @@ def main() -> int:
         print(f"  stack from {r}: {paths[r][0]} B  via {' > '.join(paths[r][1])}")
     print(f"worst-case stack (main + nested interrupts, {EXC_FRAME} B frame each): {total} B")
     if res["indirect_calls_in"]:
-        print("  indirect calls (not followed): " + ", ".join(res["indirect_calls_in"]))
+        print("  indirect calls (followed to every address-taken function): "
+              + ", ".join(res["indirect_calls_in"]))
     return 0
 
 

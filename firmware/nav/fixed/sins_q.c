@@ -396,7 +396,7 @@ int sins_q_init(sins_q_state_t *st, const sins_q_config_t *cfg)
     return sat ? SINS_E_CONFIG : SINS_OK;
 }
 
-/* ---- Sample window (sins.c window_push) ---------------------------------------------------- */
+/* ---- Sample window: the arithmetic of sins_policy.c window_push -------------------------- */
 
 static int angle_ok(const sins_q_state_t *st, int32_t x)
 {
