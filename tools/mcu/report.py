@@ -6,8 +6,8 @@ files where the compiler wrote one, otherwise from its prologue in the disassemb
 sub sp); calls from the .ci edges and from bl/b.w in the disassembly; the worst path from each
 root; interrupt handlers nest on top of main (each with its 104-byte FPU exception frame).
 An indirect call (blx rN: the cores' policy calls its core's arithmetic through a const table)
-may reach every function whose address the image holds in its read-only or initialised data
-(a word equal to the Thumb address of a function): those are its callees here.
+may reach every function whose address the image holds as a word (the Thumb address of a
+function, in its read-only or initialised data): those are its callees here.
 
     python tools/mcu/report.py --elf IMAGE.elf --obj-dir DIR --roots main,ISR1,ISR2 [--json]
 """
@@ -94,8 +94,10 @@ def disassembly(elf: Path) -> tuple[dict[str, int], dict[str, set[str]], set[str
 
 
 def address_taken(elf: Path) -> set[str]:
-    """Functions whose Thumb address (odd) is a word of .rodata or .data: the targets an
-    indirect call may have (tables of function pointers are const data)."""
+    """Functions whose Thumb address (odd) is a word of the image (.text, which holds the
+    read-only data here, and .data): the targets an indirect call may have (tables of function
+    pointers are const data; a branch is PC-relative, so code holds no such word but for a
+    function pointer in a literal pool)."""
     nm = subprocess.run(["arm-none-eabi-nm", "--defined-only", str(elf)], capture_output=True,
                         text=True, check=True).stdout
     funcs: dict[int, str] = {}
@@ -103,7 +105,7 @@ def address_taken(elf: Path) -> set[str]:
         p = line.split()
         if len(p) == 3 and p[1] in "Tt":
             funcs[int(p[0], 16) | 1] = p[2]
-    dump = subprocess.run(["arm-none-eabi-objdump", "-s", "-j", ".rodata", "-j", ".data", str(elf)],
+    dump = subprocess.run(["arm-none-eabi-objdump", "-s", "-j", ".text", "-j", ".data", str(elf)],
                           capture_output=True, text=True, check=True).stdout
     words: set[int] = set()
     for line in dump.splitlines():  # " addr w0 w1 w2 w3  ascii": 4-byte groups, in memory order
