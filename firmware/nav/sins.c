@@ -1,7 +1,8 @@
 /*
- * sins.c - configuration, the sample pipeline (differentiator, inversion dispatch, fault
- * handling) and the strapdown integration: Poisson attitude (7) as a quaternion, velocity (14)
- * and position in launch axes.
+ * sins.c - configuration, the arithmetic of the sample pipeline (the angle window, the
+ * differentiator, inversion dispatch; the window and fault policy and the step sequence are
+ * sins_policy.c's) and the strapdown integration: Poisson attitude (7) as a quaternion,
+ * velocity (14) and position in launch axes.
  */
 #include "sins.h"
 

@@ -8,11 +8,12 @@
  * functions (sins_core_ops_t) that take the core's state as `core`. No heap, no globals, no
  * recursion; each call of sins_policy_step makes at most two inversions.
  *
- * The policy (docs/reliability.md): a missing, out-of-range or non-finite sample is
- * extrapolated linearly from the last two slots for SINS_N_EXTRAPOLATE samples, then held, and
- * every solution whose window holds it is flagged; the first good sample after a held gap or a
- * lost head of the stream restarts the window; an implausible inversion rejects the newest sample
- * it read (SINS_ST_IMPLAUSIBLE) and solves again, or holds the last good rate and force.
+ * The policy (docs/equations.md "Bad samples", "Implausible results"): a missing, out-of-range
+ * or non-finite sample is extrapolated linearly from the last two slots for SINS_N_EXTRAPOLATE
+ * samples, then held, and every solution whose window holds it is flagged; the first good
+ * sample after a held gap or a lost head of the stream restarts the window; an implausible
+ * inversion rejects the newest sample it read (SINS_ST_IMPLAUSIBLE) and solves again, or holds
+ * the last good rate and force.
  */
 #ifndef SINS_POLICY_H
 #define SINS_POLICY_H
@@ -45,7 +46,7 @@ typedef struct {
     uint64_t bad_run;            /* consecutive rejected or missing samples */
     uint64_t head_lost;          /* bad samples before the first good one (0: none) */
     uint64_t restart_at;         /* k + 1 of the first solution after a held gap (0: none) */
-    uint32_t win_flags[3];       /* SINS_ST_INPUT_REJECTED / _SAMPLE_MISSING (/ _SATURATED) per slot */
+    uint32_t win_flags[3];       /* per slot: SINS_ST_INPUT_REJECTED, _SAMPLE_MISSING, _SATURATED */
     int ready;                   /* sins_policy_init was called (the core's init passed) */
     int finished;                /* the finish call was made */
     sins_model_t model;          /* the dynamic model reads slot 2 (the newest sample), the others

@@ -121,7 +121,10 @@ static inline int twin_real_step(void *st, const double x[6], int missing, void 
 }
 
 static inline int twin_real_finish(void *st, void *out) { return sins_finish(st, out); }
-static inline int twin_real_set_count(void *st, uint64_t n) { return sins_test_set_sample_count(st, n); }
+static inline int twin_real_set_count(void *st, uint64_t n)
+{
+    return sins_test_set_sample_count(st, n);
+}
 static inline uint32_t twin_real_missing(const void *st)
 {
     return ((const sins_state_t *)st)->counters.samples_missing;
