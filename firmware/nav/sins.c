@@ -698,8 +698,8 @@ static void hold_implausible(const void *core, void *r_v)
     sins_v3_copy(r->f, st->W_good);
 }
 
-/* Commits the inversion r of sample k: navigation update, rate history, output (the counters:
- * sins_policy.c). Returns SINS_ST_NONFINITE when the navigation state was held. */
+/* Commits the inversion r of sample k: navigation update, rate history, output (the status
+ * counters: sins_policy.c). Returns SINS_ST_NONFINITE when the navigation state was held. */
 static uint32_t commit(void *core, uint64_t k, int head, int first, uint32_t status,
                        const void *r_v, void *out_v)
 {
@@ -753,6 +753,7 @@ static uint32_t commit(void *core, uint64_t k, int head, int first, uint32_t sta
     }
     sins_earth_launch_to_pc(&st->M_CO, st->P_L_m, R, P0);
     sins_earth_geocentric(&cfg->earth, P0, &out->lat_rad, &out->lon_rad, &out->h_m);
+    st->counters.solutions_out++;
     return added;
 }
 

@@ -161,7 +161,8 @@ static uint32_t hold_implausible(const sins_core_t *c, void *r, uint32_t status)
          | SINS_ST_IMPLAUSIBLE | SINS_ST_OMEGA_HELD;
 }
 
-/* Counts the solution's status, commits it (the core) and counts what the commit added. */
+/* Counts the solution's status, commits it (the core: also solutions_out) and counts what the
+ * commit added. */
 static void commit(const sins_core_t *c, uint64_t k, const sins_start_t *s, uint32_t status,
                    const void *r, void *out)
 {
@@ -172,7 +173,6 @@ static void commit(const sins_core_t *c, uint64_t k, const sins_start_t *s, uint
     n->stiction += (status & SINS_ST_STICTION) ? 1u : 0u;
     const uint32_t added = c->ops->commit(c->core, k, s->head, s->first, status, r, out);
     n->nonfinite += (added & SINS_ST_NONFINITE) ? 1u : 0u;
-    n->solutions_out++;
 }
 
 /* Pushes the sample that the solution for k reads last again as rejected (SINS_ST_IMPLAUSIBLE),

@@ -82,8 +82,8 @@ typedef struct {
     /* r <- the last good rate and force. */
     void (*hold)(const void *core, void *r);
     /* Navigation update (unless first), rate history and the solution `out` of sample k with
-     * `status`; head: the history starts here. Returns the status bits it added
-     * (SINS_ST_NONFINITE, SINS_ST_SATURATED). */
+     * `status`, counted in solutions_out; head: the history starts here. Returns the status
+     * bits it added (SINS_ST_NONFINITE, SINS_ST_SATURATED). */
     uint32_t (*commit)(void *core, uint64_t k, int head, int first, uint32_t status,
                        const void *r, void *out);
     /* Where the core's state holds the policy's state, the counters and the scratch inversion

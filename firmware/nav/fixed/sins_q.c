@@ -1082,6 +1082,7 @@ static uint32_t commit(void *core, uint64_t k, int head, int first, uint32_t sta
         st->saturated++;
     }
     out->status = status;
+    st->counters.solutions_out++;
     return sat ? SINS_ST_SATURATED : 0u;
 }
 
