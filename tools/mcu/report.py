@@ -10,6 +10,9 @@ handler that interrupts another handler pushes 104 bytes if that handler execute
 instructions (CONTROL.FPCA set), else the 32-byte basic frame: the report reads which handlers
 reach an FPU instruction in the disassembly. Every handler is assumed to nest on every other.
 Each figure is printed against its budget (BUDGETS; tests/mcu/test_mcu.py asserts them).
+An indirect call (blx rN: the cores' policy calls its core's arithmetic through a const table)
+may reach every function whose address the image holds as a word (the Thumb address of a
+function, in its read-only or initialised data): those are its callees here.
 
     python tools/mcu/report.py --elf IMAGE.elf --obj-dir DIR --roots main,ISR1,ISR2 [--json]
 """
@@ -140,6 +143,29 @@ def _disassembly(elf: Path) -> tuple[dict[str, int], dict[str, set[str]], set[st
     return _DIS[elf]
 
 
+def address_taken(elf: Path) -> set[str]:
+    """Functions whose Thumb address (odd) is a word of the image (.text, which holds the
+    read-only data here, and .data): the targets an indirect call may have (tables of function
+    pointers are const data; a branch is PC-relative, so code holds no such word but for a
+    function pointer in a literal pool)."""
+    nm = subprocess.run(["arm-none-eabi-nm", "--defined-only", str(elf)], capture_output=True,
+                        text=True, check=True).stdout
+    funcs: dict[int, str] = {}
+    for line in nm.splitlines():
+        p = line.split()
+        if len(p) == 3 and p[1] in "Tt":
+            funcs[int(p[0], 16) | 1] = p[2]
+    dump = subprocess.run(["arm-none-eabi-objdump", "-s", "-j", ".text", "-j", ".data", str(elf)],
+                          capture_output=True, text=True, check=True).stdout
+    words: set[int] = set()
+    for line in dump.splitlines():  # " addr w0 w1 w2 w3  ascii": 4-byte groups, in memory order
+        m = re.match(r"^ ([0-9a-f]+) ((?:[0-9a-f]{2,8} ?){1,4})", line)
+        if m and int(m.group(1), 16) % 4 == 0:
+            words |= {int.from_bytes(bytes.fromhex(g), "little") for g in m.group(2).split()
+                      if len(g) == 8}
+    return {funcs[w] for w in words if w in funcs}
+
+
 def _regs(spec: str) -> list[str]:
     regs = []
     for part in spec.split(","):
@@ -234,6 +260,9 @@ def main() -> int:
     fpu = fpu_users(a.elf)
     frames = {**df, **cf}  # the compiler's figure where it has one
     calls = {f: set(dc.get(f, set())) | set(ce.get(f, set())) for f in set(dc) | set(ce)}
+    targets = address_taken(a.elf)
+    for f in indirect:
+        calls.setdefault(f, set()).update(targets - {f})
     roots = a.roots.split(",")
     paths = {r: worst_stack(r, frames, calls) for r in roots}
     reach_of: dict[str, set[str]] = {}
@@ -267,7 +296,8 @@ def main() -> int:
     print(f"worst-case stack (main + nested interrupts: {EXC_FRAME} B frame on main, "
           f"{EXC_FRAME_BASIC} B on a handler without FPU context): {total} B")
     if res["indirect_calls_in"]:
-        print("  indirect calls (not followed): " + ", ".join(res["indirect_calls_in"]))
+        print("  indirect calls (followed to every address-taken function): "
+              + ", ".join(res["indirect_calls_in"]))
     print("against the budgets (tools/mcu/report.py BUDGETS):")
     for key, name in (("flash_bytes", "flash"), ("static_ram_bytes", "static RAM"),
                       ("stack_worst_bytes", "worst-case stack")):
