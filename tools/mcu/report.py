@@ -33,24 +33,26 @@ EXC_FRAME_BASIC = 32  # bytes: R0-R3, R12, LR, PC, xPSR (the interrupted code ha
 # 32 KiB, static RAM 8 KiB, stack 1 KiB) date from an image of 33.8 kB with 4.6 kB of RAM,
 # before self-alignment (issue 14) and the instrument terms (issue 13) came in.
 BUDGETS = {
-    # 45.7 kB today: the navigation core at -O3 20.5 kB (the step's speed), alignment 9.1 kB,
-    # node + protocol 8.2 kB, soft double for the protocol's scaling 3.7 kB (tools/mcu/report.py
-    # --features prints the split). 32 KiB would need the alignment or -Os for the core.
-    "flash_bytes": 47 * 1024,
-    # 13.0 kB: the alignment state 8.0 kB (300 s of 1 s blocks, 96 raw samples) lives beside the
+    # 51.7 kB today: the navigation core 26.4 kB at -O3 (the step's speed; 4.9 kB of it the float
+    # build's two-float geodesy, 2.5 kB of that its init), alignment 9.1 kB, node + protocol
+    # 9.1 kB (the 63-value CAL set), soft double for the protocol's scaling 3.9 kB (printed as
+    # "flash by feature"). 32 KiB would need the alignment out of the image or -Os for the core.
+    "flash_bytes": 53 * 1024,
+    # 13.7 kB: the alignment state 8.0 kB (300 s of 1 s blocks, 96 raw samples) lives beside the
     # navigation state (the window's solutions are stepped too); 8 KiB would need a shorter
     # window or a slower alignment rate on the MCU.
-    "static_ram_bytes": 13 * 1024,
+    "static_ram_bytes": 14 * 1024,
     # 1356 B: main through the node's step and the alignment's finish (1120 B; its 672-byte
     # frame), plus the three handlers nested (236 B with their frames). The navigation path
-    # alone is 892 B, of which the core's step, commit and update (sins.c) 520 B and the
+    # alone is about 900 B, of which the core's step, commit and update (sins.c) 520 B and the
     # node's loop and step (sins_node.c) 344 B: 1 KiB needs smaller frames there.
     "stack_worst_bytes": 1408,
 }
-# Instructions per step on the Cortex-M4F (tools/mcu/bench.py; 3311 dynamic, 3275 static):
-# the issue's 2500 is out of reach without the core's step itself (sins.c: update, commit,
-# step, window, differences, 1.78k of the 3.3k; tools/mcu/profile.py prints the split).
-INSN_BUDGETS = {"dynamic": 3400, "static": 3400}
+# Instructions per step on the Cortex-M4F (tools/mcu/bench.py; 3780 dynamic, 3744 static, of
+# which the float build's two-float geodesy about 320 and the policy's calls through its table
+# about 40): the issue's 2500 is out of reach without the core's step itself (sins.c: update,
+# commit, step, window, differences; tools/mcu/profile.py prints the split).
+INSN_BUDGETS = {"dynamic": 3900, "static": 3900}
 
 
 def sections(elf: Path) -> dict[str, int]:

@@ -197,9 +197,9 @@ int sins_q_init(sins_q_state_t *st, const sins_q_config_t *cfg);
  * when a term is out of its range. */
 int sins_q_cal_from_terms(const sins_q_terms_t *terms, int32_t angle_max_rad, sins_q_cal_t *cal);
 
-/* As sins_step(). Cost on a Cortex-M3 at -O3 (`make bench-mcu`, flat gravity): 9.1k
- * instructions (linear), 17.8k (static), 18.0k (dynamic, 2-3 Newton iterations); the float
- * core in soft float on the same M3 takes 33.3k / 57.9k / 58.9k. No division in the step but
+/* As sins_step(). Cost on a Cortex-M3 at -O3 (`make bench-mcu`, flat gravity): 9.6k
+ * instructions (linear), 18.6k (static), 18.8k (dynamic, 2-3 Newton iterations); the float
+ * core in soft float on the same M3 takes 47.1k / 70.9k / 71.8k. No division in the step but
  * one 64/32 reciprocal per 3x3 solve (and three with Earth gravity). */
 int sins_q_step(sins_q_state_t *st, const sins_q_sample_t *in, sins_q_solution_t *out);
 
@@ -208,7 +208,7 @@ int sins_q_finish(sins_q_state_t *st, sins_q_solution_t *out);
 
 /* Alignment (issue 14): starts navigation at the solution *out from the attitude q_body2launch
  * (w, x, y, z, SINS_Q_UNIT_FRAC, unit), velocity and position zero; *out is rewritten to carry
- * them. The alignment itself runs at the tool's or node's boundary (sins_align.h, in double).
+ * them. The attitude comes from the integer alignment (sins_q_align.h) or any other source.
  * Returns SINS_OK or SINS_E_ARG. Cost: one DCM, the Euler angles and the geodetic position. */
 int sins_q_align_apply(sins_q_state_t *st, const int32_t q_body2launch[4], sins_q_solution_t *out);
 
