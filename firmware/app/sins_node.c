@@ -103,7 +103,7 @@ void node_send_health(sins_node_t *n)
 }
 
 /* NODE_EVENT: one timing fault as it happens (real-time mode), so that a log names each sample. */
-static void send_event(sins_node_t *n, uint8_t code, uint32_t sample, uint32_t count)
+static NODE_NOINLINE void send_event(sins_node_t *n, uint8_t code, uint32_t sample, uint32_t count)
 {
     uint8_t d[8] = {0};
     const struct sins_can_node_event_t e = {code, sample, (uint16_t)count};
@@ -117,7 +117,7 @@ static double accv(const sins_acc_t *a) { return (double)a->hi + (double)a->lo; 
  * A value beyond its signal's DBC range goes out clipped to the limit, and that set's
  * NAV_STATUS carries NODE_FLAG_SATURATED (counted: saturated, HEALTH_C). Once a 0.8 rad gyro
  * angle sent NAV_RATE -10.48576 rad/s for the core's -13.59 with no flag. */
-static void send_solution(sins_node_t *n, const sins_solution_t *s, uint32_t node_flags)
+static NODE_NOINLINE void send_solution(sins_node_t *n, const sins_solution_t *s, uint32_t node_flags)
 {
     int sat = 0;
     uint8_t d[8];
@@ -179,7 +179,7 @@ static node_slot_t *slot_of(sins_node_t *n, uint32_t k) { return &n->slot[k % NO
 
 /* ALIGNING: the window's solutions carry SINS_ST_ALIGNING; its last one starts navigation from
  * the aligned attitude (as sins_replay --align, bit for bit). */
-static void align_mark(sins_node_t *n, sins_solution_t *sol)
+static NODE_NOINLINE void align_mark(sins_node_t *n, sins_solution_t *sol)
 {
     if (n->mode != NODE_ALIGNING) {
         return;
@@ -262,20 +262,20 @@ static void step(sins_node_t *n, int missing)
         align_end = 1;
     }
     const uint32_t rejected_before = n->nav.counters.input_rejected;
-    sins_solution_t sol;
-    const int rc = sins_step(&n->nav, smp, &sol);
+    sins_solution_t *sol = &n->step_out; /* in the node, off the stack */
+    const int rc = sins_step(&n->nav, smp, sol);
     n->c.rejected += n->nav.counters.input_rejected - rejected_before;
     n->past_have[n->k_next % NODE_PAST] = s0->have;
     memset(s0, 0, sizeof *s0);
     n->k_next++;
     if (rc == 1) {
         n->c.solutions++;
-        if (sol.status & SINS_ST_SAMPLE_MISSING) {
+        if (sol->status & SINS_ST_SAMPLE_MISSING) {
             flags |= NODE_FLAG_MISSING;
         }
-        align_mark(n, &sol);
-        if (sol.k % n->decimate == 0u) {
-            send_solution(n, &sol, flags);
+        align_mark(n, sol);
+        if (sol->k % n->decimate == 0u) {
+            send_solution(n, sol, flags);
         }
         if (n->c.solutions % HEALTH_EVERY == 0u) {
             node_send_health(n);

@@ -206,6 +206,7 @@ typedef struct {
     hal_can_frame_t rx;        /* node_service: the frame being taken in (off the stack) */
     hal_can_stats_t port;      /* the port's counters at the last HEALTH (hal_can_stats) */
     sins_sample_t step_in;     /* the sample being stepped (off the stack) */
+    sins_solution_t step_out;  /* its solution (off the stack) */
     node_cal_t cal;            /* calibration set (CAL_* frames) */
 } sins_node_t;
 

@@ -712,17 +712,17 @@ static uint32_t commit(void *core, uint64_t k, int head, int first, uint32_t sta
     const sins_real_t *w = r->w, *f = r->f;
     uint32_t added = 0u;
     if (!first) {
-        sins_acc_t q_saved[4], V_saved[3], R_saved[3];
-        const sins_m3_t C_saved = st->C_body2launch;
-        memcpy(q_saved, st->q_body2launch, sizeof q_saved);
-        memcpy(V_saved, st->V_launch_mps, sizeof V_saved);
-        memcpy(R_saved, st->R_launch_m, sizeof R_saved);
+        memcpy(st->saved_q, st->q_body2launch, sizeof st->saved_q); /* in the state, not on */
+        memcpy(st->saved_V, st->V_launch_mps, sizeof st->saved_V);  /* the stack */
+        memcpy(st->saved_R, st->R_launch_m, sizeof st->saved_R);
         nav_update(st, k, w, f);
         if (!nav_state_finite(st)) { /* keep the last finite navigation state */
-            memcpy(st->q_body2launch, q_saved, sizeof q_saved);
-            memcpy(st->V_launch_mps, V_saved, sizeof V_saved);
-            memcpy(st->R_launch_m, R_saved, sizeof R_saved);
-            st->C_body2launch = C_saved;
+            memcpy(st->q_body2launch, st->saved_q, sizeof st->saved_q);
+            memcpy(st->V_launch_mps, st->saved_V, sizeof st->saved_V);
+            memcpy(st->R_launch_m, st->saved_R, sizeof st->saved_R);
+            sins_real_t q[4]; /* C is the DCM of q's hi parts everywhere: recomputed, not saved */
+            quat_hi(st, q);
+            sins_quat_to_dcm(&st->C_body2launch, q);
             added = SINS_ST_NONFINITE;
         }
     }

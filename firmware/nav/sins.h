@@ -167,7 +167,7 @@ typedef struct {
     sins_real_t omega_good[3];       /* last finite omega */
     sins_real_t W_good[3];           /* last good W */
     sins_acc_t q_body2launch[4];     /* attitude quaternion (w, x, y, z), C = M^T */
-    sins_m3_t C_body2launch;         /* DCM of q, cached (v_launch = C v_body) */
+    sins_m3_t C_body2launch;         /* DCM of q's hi parts, cached (v_launch = C v_body) */
     sins_acc_t V_launch_mps[3];
     sins_acc_t R_launch_m[3];
     sins_m3_t M_CO;                  /* launch axes in planetocentric axes (columns XC, YC, ZC) */
@@ -184,6 +184,9 @@ typedef struct {
                                       * models solve the sample pushed one call earlier */
     sins_window_t win_now;           /* the window before this push (scratch of sins_step) */
     sins_inversion_t inv;            /* scratch of sins_step and sins_finish */
+    sins_acc_t saved_q[4], saved_V[3], saved_R[3]; /* scratch of the commit: the navigation state
+                                      * it restores when the update is not finite (the MCU's
+                                      * stack budget) */
 } sins_state_t;
 
 /* ---- API ----------------------------------------------------------------------------------- */

@@ -136,14 +136,6 @@ static void m3_mul(sins_m3_t *out, const sins_m3_t *A, const sins_m3_t *B)
     }
 }
 
-static void m3_transpose(sins_m3_t *out, const sins_m3_t *A)
-{
-    for (int r = 0; r < 3; ++r) {
-        for (int c = 0; c < 3; ++c) {
-            out->m[r][c] = A->m[c][r];
-        }
-    }
-}
 
 /* TRIAD: M with M r1 = b1 (directions), M r2 in the plane of b1, b2 (sim/align.py triad). */
 static void triad(const sins_real_t b1[3], const sins_real_t b2[3], const sins_real_t r1[3],
@@ -556,40 +548,20 @@ static sins_real_t quantum_bias(sins_real_t dither)
     return SINS_R(0.5) * AL_QUANTUM_RAD * AL_EXP(SINS_R(-2.0) * AL_PI * AL_PI * r * r);
 }
 
-void sins_align_finish(sins_align_t *al, sins_align_result_t *res)
-{
-    if (res == NULL) {
-        return;
-    }
-    memset(res, 0, sizeof *res);
-    res->sigma_azimuth_rad = -1.0;
-    if (al == NULL || al->n == 0u) {
-        refuse(res, SINS_ALIGN_R_BAD_INPUT, SINS_R(0.0), SINS_R(0.0));
-        return;
-    }
-    const sins_real_t dt = al->dt_s;
-    const uint32_t n = al->n;
-    res->window_s = (double)(n - 1u) * (double)dt;
-    if (al->j < n || al->i < n || al->j < SINS_ALIGN_MIN_SAMPLES || al->bad) {
-        refuse(res, SINS_ALIGN_R_BAD_INPUT, (sins_real_t)al->j, (sins_real_t)n);
-        return;
-    }
-    const sins_real_t T = (sins_real_t)(n - 1u) * dt;
-    const sins_real_t nr = (sins_real_t)n, ner = (sins_real_t)al->n_e;
-    const sins_real_t tau_mean = SINS_R(0.5) * T;
-    const sins_real_t base = (sins_real_t)(n - al->n_e) * dt;
-    const sins_real_t g_plumb = v3_norm(al->f_L);
-    sins_real_t up_L[3];
-    for (int j = 0; j < 3; ++j) {
-        up_L[j] = al->f_L[j] / g_plumb;
-    }
-    const sins_real_t wl_up = sins_v3_dot(al->w_L, up_L);
-    sins_real_t w_hv[3];
-    for (int j = 0; j < 3; ++j) {
-        w_hv[j] = al->w_L[j] - wl_up * up_L[j];
-    }
-    const sins_real_t w_h = v3_norm(w_hv);
+typedef sins_align_fin_t al_fin_t; /* what the finish's phases share (sins_align.h) */
 
+#if defined(__GNUC__)
+#define AL_NOINLINE __attribute__((noinline))
+#else
+#define AL_NOINLINE
+#endif
+
+/* scatter and quantum per instrument: the rate's and the level's variances */
+static AL_NOINLINE void fin_scatter(const sins_align_t *al, al_fin_t *f)
+{
+    const uint32_t n = al->n;
+    const sins_real_t dt = f->dt, T = f->T, nr = f->nr, ner = f->ner, base = f->base;
+    const sins_real_t g_plumb = f->g_plumb;
     /* scatter and quantum per instrument i (angle channel of its gimbal axis) */
     sins_real_t var_rate = SINS_R(0.0), var_lev_still = SINS_R(0.0), var_lev_sway = SINS_R(0.0);
     sins_real_t max_kf_sa = SINS_R(0.0), sum_kf_sa2 = SINS_R(0.0);
@@ -622,12 +594,22 @@ void sins_align_finish(sins_align_t *al, sins_align_result_t *res)
         max_kf_sa = kf * sig[1] > max_kf_sa ? kf * sig[1] : max_kf_sa;
         sum_kf_sa2 += kf * sig[1] * kf * sig[1];
     }
-    const sins_real_t sigma_rate = SINS_SQRT(var_rate / SINS_R(3.0));
+    f->sigma_rate = SINS_SQRT(var_rate / SINS_R(3.0));
+    f->var_lev_still = var_lev_still;
+    f->var_lev_sway = var_lev_sway;
+    f->max_kf_sa = max_kf_sa;
+    f->sum_kf_sa2 = sum_kf_sa2;
+}
 
-    /* pass 1 (inertial b0), passes 2-4 de-rotated by the Earth rate */
-    sins_real_t wT[3] = {SINS_R(0.0), SINS_R(0.0), SINS_R(0.0)};
-    sins_real_t f0[3], w_perp[3], mean[3];
+/* pass 1 (inertial b0), passes 2-4 de-rotated by the Earth rate: f0, w_perp, mean, w_e */
+static AL_NOINLINE void fin_passes(sins_align_t *al, al_fin_t *f)
+{
+    const sins_real_t T = f->T, nr = f->nr, ner = f->ner, tau_mean = f->tau_mean, base = f->base;
+    sins_real_t *wT = f->wT, *f0 = f->f0, *w_perp = f->w_perp, *mean = f->mean;
     sins_m3_t M0;
+    for (int j = 0; j < 3; ++j) {
+        wT[j] = SINS_R(0.0);
+    }
     for (int pass = 0; pass < 4; ++pass) {
         sins_real_t sa[3], sf[3], sl[3], v[3], c[3];
         derot_sum(wT, al->W0_ref, al->P_all, al->D_all, 0, sa);
@@ -670,19 +652,19 @@ void sins_align_finish(sins_align_t *al, sins_align_result_t *res)
             }
         }
     }
-    sins_real_t up_b0[3];
-    sins_v3_copy(up_b0, f0);
-    v3_unit(up_b0);
-    sins_real_t w_e[3];
+    sins_v3_copy(f->up_b0, f0);
+    v3_unit(f->up_b0);
     for (int j = 0; j < 3; ++j) {
-        w_e[j] = wT[j] / T;
+        f->w_e[j] = wT[j] / T;
     }
-    /* --- stationarity --- */
-    const sins_real_t fmag = v3_norm(f0);
-    if (SINS_FABS(fmag - g_plumb) > AL_FORCE_MAG_TOL) {
-        refuse(res, SINS_ALIGN_R_ACCELERATION, fmag, g_plumb);
-        return;
-    }
+}
+
+/* the blocks of G about their line: 0, or refused (acceleration) */
+static AL_NOINLINE int fin_blocks(sins_align_t *al, const al_fin_t *f, sins_align_result_t *res)
+{
+    const sins_real_t dt = f->dt, T = f->T, nr = f->nr, tau_mean = f->tau_mean;
+    const sins_real_t max_kf_sa = f->max_kf_sa;
+    const sins_real_t *wT = f->wT, *mean = f->mean, *w_e = f->w_e;
     /* blocks of G about its least-squares line: slope = (tc . G)/(tc . tc) */
     {
         sins_real_t sa[3], su[3], slope[3];
@@ -714,9 +696,19 @@ void sins_align_finish(sins_align_t *al, sins_align_result_t *res)
                                                      / SINS_SQRT((sins_real_t)al->nb);
         if (dev > tol_b) {
             refuse(res, SINS_ALIGN_R_ACCELERATION, dev, tol_b);
-            return;
+            return 1;
         }
     }
+    return 0;
+}
+
+/* the rotation against the Earth-fixed b0 and the rates: 0, or refused */
+static AL_NOINLINE int fin_rotation(const sins_align_t *al, const al_fin_t *f,
+                                    sins_align_result_t *res)
+{
+    const sins_real_t dt = f->dt, T = f->T, nr = f->nr, tau_mean = f->tau_mean;
+    const sins_real_t sigma_rate = f->sigma_rate, w_h = f->w_h;
+    const sins_real_t *w_e = f->w_e, *up_b0 = f->up_b0, *w_perp = f->w_perp;
     /* rotation against the Earth-fixed b0: rv = a - w_e t (first order), its line */
     sins_real_t slope_rv[3];
     {
@@ -743,34 +735,75 @@ void sins_align_finish(sins_align_t *al, sins_align_result_t *res)
         }
         if (exc > AL_ROTATION_TOL) {
             refuse(res, SINS_ALIGN_R_ROTATION, exc, AL_ROTATION_TOL);
-            return;
+            return 1;
         }
     }
     const sins_real_t tol_r = AL_RATE_TOL + SINS_R(5.0) * sigma_rate;
     const sins_real_t w_v = sins_v3_dot(slope_rv, up_b0);
     if (SINS_FABS(w_v) > tol_r) {
         refuse(res, SINS_ALIGN_R_RATE, w_v, tol_r);
-        return;
+        return 1;
     }
     if (!al->have_heading && SINS_FABS(v3_norm(w_perp) - w_h) > tol_r) {
         refuse(res, SINS_ALIGN_R_RATE, SINS_FABS(v3_norm(w_perp) - w_h), tol_r);
-        return;
+        return 1;
     }
-    /* --- attitude: M_end = C_bT_b0 exp([w_e x] T) M0 --- */
-    const sins_real_t sigma_az = sigma_rate / w_h;
-    triad(f0, w_perp, al->f_L, al->w_L, &M0);
+    return 0;
+}
+
+/* M_end = C_bT_b0 exp([w_e x] T) M0, and R_b^T (the body's turn over the window) */
+static AL_NOINLINE void fin_M_end(const sins_align_t *al, const al_fin_t *f, sins_m3_t *M_end,
+                                  sins_m3_t *R_bT)
+{
+    sins_m3_t *M0 = M_end, R_e, tmp; /* M0 first in M_end's place */
+    triad(f->f0, f->w_perp, al->f_L, al->w_L, M0);
     sins_real_t we[3], q_e[4];
-    sins_m3_mul_v3(we, &M0, al->w_L);
+    sins_m3_mul_v3(we, M0, al->w_L);
     for (int j = 0; j < 3; ++j) {
-        we[j] *= T;
+        we[j] *= f->T;
     }
     quat_exp(we, q_e);
-    sins_m3_t R_e, R_b, R_bT, tmp, M_end;
     quat_mat(q_e, &R_e);
-    quat_mat(al->q, &R_b);
-    m3_transpose(&R_bT, &R_b);
-    m3_mul(&tmp, &R_e, &M0);
-    m3_mul(&M_end, &R_bT, &tmp);
+    const sins_real_t q_conj[4] = {al->q[0], -al->q[1], -al->q[2], -al->q[3]};
+    quat_mat(q_conj, R_bT); /* R_b^T exactly: the conjugate's products differ only in sign */
+    m3_mul(&tmp, &R_e, M0);
+    m3_mul(M_end, R_bT, &tmp);
+}
+
+/* re-level: the smallest turn taking M_end up_L to up_b_end */
+static AL_NOINLINE void fin_relevel(const sins_real_t up_L[3], const sins_real_t up_b_end[3],
+                                    sins_m3_t *M_end)
+{
+    sins_real_t a[3], ax[3];
+    sins_m3_mul_v3(a, M_end, up_L);
+    sins_v3_cross(ax, a, up_b_end);
+    const sins_real_t s_ax = v3_norm(ax);
+    if (s_ax > SINS_R(0.0)) {
+        const sins_real_t ang = SINS_ATAN2(s_ax, sins_v3_dot(a, up_b_end));
+        sins_real_t rv[3], qr[4];
+        sins_m3_t R, Mn;
+        for (int j = 0; j < 3; ++j) {
+            rv[j] = ax[j] / s_ax * ang;
+        }
+        quat_exp(rv, qr);
+        quat_mat(qr, &R);
+        m3_mul(&Mn, &R, M_end);
+        *M_end = Mn;
+    }
+}
+
+/* the attitude at the end of the window, its level and heading */
+static AL_NOINLINE void fin_attitude(const sins_align_t *al, const al_fin_t *f,
+                                     sins_align_result_t *res)
+{
+    const sins_real_t nr = f->nr, w_h = f->w_h, sigma_rate = f->sigma_rate;
+    const sins_real_t var_lev_still = f->var_lev_still, var_lev_sway = f->var_lev_sway;
+    const sins_real_t sum_kf_sa2 = f->sum_kf_sa2;
+    const sins_real_t *up_L = f->up_L, *w_e = f->w_e;
+    /* --- attitude: M_end = C_bT_b0 exp([w_e x] T) M0 --- */
+    const sins_real_t sigma_az = sigma_rate / w_h;
+    sins_m3_t R_bT, M_end;
+    fin_M_end(al, f, &M_end, &R_bT);
     /* level at the end: the last n_lev of W rotated into the end body against the Earth,
      * R_b^T exp([w_e x] s) W0, s = T - t, to second order in w_e s */
     sins_real_t up_b_end[3];
@@ -840,23 +873,7 @@ void sins_align_finish(sins_align_t *al, sins_align_result_t *res)
         res->external_heading = 1;
         res->status = SINS_ALIGN_OK;
     } else {
-        /* re-level: the smallest turn taking M_end up_L to up_b_end */
-        sins_real_t a[3], ax[3];
-        sins_m3_mul_v3(a, &M_end, up_L);
-        sins_v3_cross(ax, a, up_b_end);
-        const sins_real_t s_ax = v3_norm(ax);
-        if (s_ax > SINS_R(0.0)) {
-            const sins_real_t ang = SINS_ATAN2(s_ax, sins_v3_dot(a, up_b_end));
-            sins_real_t rv[3], qr[4];
-            sins_m3_t R, Mn;
-            for (int j = 0; j < 3; ++j) {
-                rv[j] = ax[j] / s_ax * ang;
-            }
-            quat_exp(rv, qr);
-            quat_mat(qr, &R);
-            m3_mul(&Mn, &R, &M_end);
-            M_end = Mn;
-        }
+        fin_relevel(up_L, up_b_end, &M_end);
         res->status = sigma_az > AL_AZ_UNCERTAIN_RAD ? SINS_ALIGN_UNCERTAIN : SINS_ALIGN_OK;
         res->sigma_azimuth_rad = (double)sigma_az;
     }
@@ -878,6 +895,58 @@ void sins_align_finish(sins_align_t *al, sins_align_result_t *res)
     res->roll_rad = (double)ga;
     const sins_real_t xL[3] = {M_end.m[0][0], M_end.m[0][1], M_end.m[0][2]};
     res->heading_rad = (double)SINS_ATAN2(sins_v3_dot(xL, e_h), sins_v3_dot(xL, n_h));
+}
+
+void sins_align_finish(sins_align_t *al, sins_align_result_t *res)
+{
+    if (res == NULL) {
+        return;
+    }
+    memset(res, 0, sizeof *res);
+    res->sigma_azimuth_rad = -1.0;
+    if (al == NULL || al->n == 0u) {
+        refuse(res, SINS_ALIGN_R_BAD_INPUT, SINS_R(0.0), SINS_R(0.0));
+        return;
+    }
+    al_fin_t *f = &al->fin; /* in the state: the finish runs inside the node's step */
+    const sins_real_t dt = al->dt_s;
+    f->dt = dt;
+    const uint32_t n = al->n;
+    res->window_s = (double)(n - 1u) * (double)dt;
+    if (al->j < n || al->i < n || al->j < SINS_ALIGN_MIN_SAMPLES || al->bad) {
+        refuse(res, SINS_ALIGN_R_BAD_INPUT, (sins_real_t)al->j, (sins_real_t)n);
+        return;
+    }
+    f->T = (sins_real_t)(n - 1u) * dt;
+    f->nr = (sins_real_t)n;
+    f->ner = (sins_real_t)al->n_e;
+    f->tau_mean = SINS_R(0.5) * f->T;
+    f->base = (sins_real_t)(n - al->n_e) * dt;
+    const sins_real_t g_plumb = v3_norm(al->f_L);
+    f->g_plumb = g_plumb;
+    sins_real_t *up_L = f->up_L;
+    for (int j = 0; j < 3; ++j) {
+        up_L[j] = al->f_L[j] / g_plumb;
+    }
+    const sins_real_t wl_up = sins_v3_dot(al->w_L, up_L);
+    sins_real_t w_hv[3];
+    for (int j = 0; j < 3; ++j) {
+        w_hv[j] = al->w_L[j] - wl_up * up_L[j];
+    }
+    f->w_h = v3_norm(w_hv);
+    fin_scatter(al, f);
+    fin_passes(al, f);
+
+    /* --- stationarity --- */
+    const sins_real_t fmag = v3_norm(f->f0);
+    if (SINS_FABS(fmag - g_plumb) > AL_FORCE_MAG_TOL) {
+        refuse(res, SINS_ALIGN_R_ACCELERATION, fmag, g_plumb);
+        return;
+    }
+    if (fin_blocks(al, f, res) != 0 || fin_rotation(al, f, res) != 0) {
+        return;
+    }
+    fin_attitude(al, f, res);
 }
 
 void sins_align_quat_from_M(const sins_m3_t *M, double q[4])

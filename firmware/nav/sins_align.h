@@ -54,6 +54,15 @@ typedef struct {
     int still;                   /* level from the whole window (1) or its last 2 s (0) */
 } sins_align_result_t;
 
+/* Scratch of sins_align_finish: what its phases share (each phase its own stack frame, this in
+ * the state: the finish runs inside the node's step, whose stack budget is 1 KiB). */
+typedef struct {
+    sins_real_t dt, T, nr, ner, tau_mean, base, g_plumb, w_h;
+    sins_real_t up_L[3];
+    sins_real_t var_lev_still, var_lev_sway, max_kf_sa, sum_kf_sa2, sigma_rate;
+    sins_real_t wT[3], f0[3], w_perp[3], mean[3], w_e[3], up_b0[3];
+} sins_align_fin_t;
+
 typedef struct {
     sins_params_t p;
     sins_real_t dt_s;
@@ -89,6 +98,7 @@ typedef struct {
     int16_t blk_dev[SINS_ALIGN_MAX_BLOCKS];     /* max |a - a(block start)| in it, 2e-6 rad */
     sins_real_t Wb_blk0[3];
     sins_acc_t Wb_blk_sum[3], Wb_blk_sq;            /* sums of (block mean - first block mean) */
+    sins_align_fin_t fin;                /* scratch of the finish */
 } sins_align_t;
 
 /* Starts an alignment over window_s seconds (samples with t <= t_0 + window_s) at cfg's launch

@@ -154,7 +154,7 @@ static sins_start_t start_of(const sins_policy_t *p, uint64_t k)
 }
 
 /* Still implausible after the newest sample was rejected: the last good rate and force held. */
-static uint32_t hold_implausible(const sins_core_t *c, void *r, uint32_t status)
+static uint32_t policy_hold(const sins_core_t *c, void *r, uint32_t status)
 {
     c->ops->hold(c->core, r);
     return (status & ~(SINS_ST_NEWTON_NOCONV | SINS_ST_ACC_SINGULAR | SINS_ST_STICTION))
@@ -163,8 +163,8 @@ static uint32_t hold_implausible(const sins_core_t *c, void *r, uint32_t status)
 
 /* Counts the solution's status, commits it (the core: also solutions_out) and counts what the
  * commit added. */
-static void commit(const sins_core_t *c, uint64_t k, const sins_start_t *s, uint32_t status,
-                   const void *r, void *out)
+static void policy_commit(const sins_core_t *c, uint64_t k, const sins_start_t *s,
+                          uint32_t status, const void *r, void *out)
 {
     sins_counters_t *n = c->counters;
     n->newton_noconv += (status & SINS_ST_NEWTON_NOCONV) ? 1u : 0u;
@@ -248,12 +248,12 @@ int sins_policy_step(const sins_core_ops_t *ops, void *core, const void *in, voi
             status = c->ops->invert(c->core, 1, have3, s.fresh, r);
         }
         if (!c->ops->plausible(c->core, r, s.fresh)) {
-            status = hold_implausible(c, r, status);
+            status = policy_hold(c, r, status);
         }
     }
     window_keep(c);
     const uint32_t startup = (s.first || !have3) ? SINS_ST_STARTUP : 0u;
-    commit(c, k, &s, window_flags(p, have3) | status | startup, r, out);
+    policy_commit(c, k, &s, window_flags(p, have3) | status | startup, r, out);
     return 1;
 }
 
@@ -276,9 +276,9 @@ int sins_policy_finish(const sins_core_ops_t *ops, void *core, void *out)
     const sins_start_t s = start_of(p, k);
     uint32_t status = ops->invert(core, 2, have3, s.fresh, c.r);
     if (!ops->plausible(core, c.r, s.fresh)) { /* no later sample to solve again with: held */
-        status = hold_implausible(&c, c.r, status);
+        status = policy_hold(&c, c.r, status);
     }
-    commit(&c, k, &s, window_flags(p, have3) | status | SINS_ST_STARTUP, c.r, out);
+    policy_commit(&c, k, &s, window_flags(p, have3) | status | SINS_ST_STARTUP, c.r, out);
     return 1;
 }
 

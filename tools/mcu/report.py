@@ -54,6 +54,21 @@ BUDGETS = {
 # commit, step, window, differences; tools/mcu/profile.py prints the split).
 INSN_BUDGETS = {"dynamic": 3900, "static": 3900}
 
+# Indirect calls: a function of the policy (firmware/nav/sins_policy.c) calls only the core's
+# table entries (sins_core_ops_t, sins.c's k_ops) its source names; every other indirect call is
+# followed to every address-taken function. A caller that inlines another gets the union (the
+# step and finish call them all). Keyed by the policy's function, valued by sins.c's functions.
+_WINDOW_OPS = {"op_window_shift", "op_sample_check", "op_window_take", "op_window_restart",
+               "op_window_extrapolate"}
+INDIRECT_TARGETS = {
+    "window_push": _WINDOW_OPS,
+    "window_save": {"op_window_copy"},
+    "window_restore": {"op_window_copy"},
+    "window_keep": {"op_window_copy"},
+    "policy_hold": {"hold_implausible"},
+    "policy_commit": {"commit"},
+}
+
 
 def sections(elf: Path) -> dict[str, int]:
     out = subprocess.run(["arm-none-eabi-size", "-A", str(elf)], capture_output=True, text=True,
@@ -143,6 +158,19 @@ def _disassembly(elf: Path) -> tuple[dict[str, int], dict[str, set[str]], set[st
             indirect.add(fn)
     _DIS[elf] = (frames, calls, indirect, fpu)
     return _DIS[elf]
+
+
+def duplicate_functions(elf: Path) -> set[str]:
+    """Function symbols defined more than once (static functions of one name in two files)."""
+    nm = subprocess.run(["arm-none-eabi-nm", "--defined-only", str(elf)], capture_output=True,
+                        text=True, check=True).stdout
+    seen: set[str] = set()
+    dup: set[str] = set()
+    for line in nm.splitlines():
+        p = line.split()
+        if len(p) == 3 and p[1] in "Tt":
+            (dup if p[2] in seen else seen).add(p[2])
+    return dup
 
 
 def address_taken(elf: Path) -> set[str]:
@@ -263,8 +291,14 @@ def main() -> int:
     frames = {**df, **cf}  # the compiler's figure where it has one
     calls = {f: set(dc.get(f, set())) | set(ce.get(f, set())) for f in set(dc) | set(ce)}
     targets = address_taken(a.elf)
+    dup = duplicate_functions(a.elf) & (set(frames) | targets)
+    if dup:  # the call graph is keyed by name: two static functions of one name would merge
+        raise SystemExit(f"functions defined twice (rename one): {', '.join(sorted(dup))}")
     for f in indirect:
-        calls.setdefault(f, set()).update(targets - {f})
+        named = INDIRECT_TARGETS.get(f, targets)
+        if named - targets:  # a renamed table entry: its callers would fall out of the graph
+            raise SystemExit(f"{f}: indirect targets not address-taken: {sorted(named - targets)}")
+        calls.setdefault(f, set()).update(named - {f})
     roots = a.roots.split(",")
     paths = {r: worst_stack(r, frames, calls) for r in roots}
     reach_of: dict[str, set[str]] = {}
@@ -298,8 +332,10 @@ def main() -> int:
     print(f"worst-case stack (main + nested interrupts: {EXC_FRAME} B frame on main, "
           f"{EXC_FRAME_BASIC} B on a handler without FPU context): {total} B")
     if res["indirect_calls_in"]:
-        print("  indirect calls (followed to every address-taken function): "
-              + ", ".join(res["indirect_calls_in"]))
+        print("  indirect calls (to the table entries each names, INDIRECT_TARGETS; "
+              "elsewhere to every address-taken function): "
+              + ", ".join(f + ("" if f in INDIRECT_TARGETS else " (all)")
+                          for f in res["indirect_calls_in"]))
     print("against the budgets (tools/mcu/report.py BUDGETS):")
     for key, name in (("flash_bytes", "flash"), ("static_ram_bytes", "static RAM"),
                       ("stack_worst_bytes", "worst-case stack")):
