@@ -291,6 +291,9 @@ static sins_real_t radius_excess(const sins_earth_geo_t *g, sins_real_t ux, sins
     return q / (s * (SINS_R(1.0) + s));
 }
 
+static void geocentric2_full(const sins_earth_geo_t *g, const sins_acc_t R_C_m[3],
+                             sins_acc_t *lat_rad, sins_acc_t *lon_rad, sins_acc_t *h_m);
+
 void sins_earth_geo_init(const sins_earth_param_t *e, sins_real_t lat_rad, sins_real_t lon_rad,
                          sins_real_t h0_m, sins_real_t az_rad, sins_earth_geo_t *g)
 {
@@ -315,10 +318,31 @@ void sins_earth_geo_init(const sins_earth_param_t *e, sins_real_t lat_rad, sins_
     for (int i = 0; i < 3; ++i) {
         g->P_L_m[i] = df_mul(r, up[i]);
     }
+    /* the increments' constants (geocentric2_near): the launch point's values from the general
+     * case at R_C = 0 */
+    static const sins_acc_t zero[3] = {{SINS_R(0.0), SINS_R(0.0)}, {SINS_R(0.0), SINS_R(0.0)},
+                                       {SINS_R(0.0), SINS_R(0.0)}};
+    geocentric2_full(g, zero, &g->lat0_rad, &g->lon0_rad, &g->h0_m);
+    g->r0_m = df_sqrt(df_add(df_add(df_mul(g->P_L_m[0], g->P_L_m[0]),
+                                    df_mul(g->P_L_m[1], g->P_L_m[1])),
+                             df_mul(g->P_L_m[2], g->P_L_m[2]))).hi;
+    for (int i = 0; i < 3; ++i) {
+        g->u0[i] = up[i].hi;
+    }
+    g->sin_lat0 = SINS_SIN(g->lat0_rad.hi);
+    g->cos_lat0 = SINS_COS(g->lat0_rad.hi);
+    g->sin_az = sa.hi;
+    g->cos_az = ca.hi;
+    /* e(q) = (1 - q)^(-1/2) - 1: e' = (1 - q)^(-3/2) / 2, e''/2 = 3 (1 - q)^(-5/2) / 8 */
+    const sins_real_t q0 = g->ka * up[0].hi * up[0].hi + g->kb * up[1].hi * up[1].hi;
+    const sins_real_t s0 = SINS_SQRT(SINS_R(1.0) - q0);
+    g->ex1 = SINS_R(0.5) / (s0 * s0 * s0);
+    g->ex2 = SINS_R(0.375) / (s0 * s0 * s0 * s0 * s0);
 }
 
-void sins_earth_geocentric2(const sins_earth_geo_t *g, const sins_acc_t R_C_m[3],
-                            sins_acc_t *lat_rad, sins_acc_t *lon_rad, sins_acc_t *h_m)
+/* The general case: eq. (16), (20)-(21) in hi + lo. */
+static void geocentric2_full(const sins_earth_geo_t *g, const sins_acc_t R_C_m[3],
+                             sins_acc_t *lat_rad, sins_acc_t *lon_rad, sins_acc_t *h_m)
 {
     df_t P[3];
     for (int i = 0; i < 3; ++i) { /* eq. (16): P0 = P_L + M_CO R_C, compensated dot product */
@@ -348,4 +372,82 @@ void sins_earth_geocentric2(const sins_earth_geo_t *g, const sins_acc_t R_C_m[3]
     /* eq. (20)-(21): h = |P0| - rho(u) = (r - c) - c excess(u) */
     const sins_real_t ex = radius_excess(g, P[0].hi / r.hi, P[1].hi / r.hi);
     *h_m = df_add(df_add(r, df_of(-g->c_m)), df_of(-g->c_m * ex));
+}
+
+/* atan t for |t| <= 1/32: t - t^3/3 + t^5/5 - t^7/7 (the next term: 4e-15 t) */
+static sins_real_t atan_small(sins_real_t t)
+{
+    const sins_real_t t2 = t * t;
+    return t * (SINS_R(1.0) + t2 * (SINS_R(-1.0 / 3.0) + t2 * (SINS_R(0.2) - t2 * SINS_R(1.0 / 7.0))));
+}
+
+/* hi + lo of x0 + d (x0 in hi + lo, d a float) */
+static df_t df_add_real(df_t x0, sins_real_t d)
+{
+    const df_t s = two_sum(x0.hi, d);
+    return fast_two_sum(s.hi, s.lo + x0.lo);
+}
+
+/* Near the launch point: the offset in local north, up, east (d_n, w, d_e; M_CO's columns are
+ * the azimuth's turn of north and east, and the radial), A = r0 + w along the launch radial.
+ * In lon0's meridian plane the distance from the polar axis is rho1 = A cos lat0 - d_n sin lat0,
+ * so dlon = atan2(d_e, rho1); with rxy = rho1 + delta, delta = d_e^2 / (sqrt(rho1^2 + d_e^2) +
+ * rho1), and z = A sin lat0 + d_n cos lat0, turning (rxy, z) by -lat0 gives
+ * dlat = atan2(d_n - delta sin lat0, A + delta cos lat0); |P0| - r0 = w + s^2 / (|P0| + A),
+ * s^2 = d_n^2 + d_e^2. The radius excess moves by e'(q0) dq + e''(q0)/2 dq^2 with
+ * du = (M_CO R - u0 (|P0| - r0)) / |P0|. Every increment is a float of its own size (relative
+ * error ~1e-7: < 2 mm at 8 km), added to the launch point's hi + lo. Returns 0 (nothing
+ * written) off its domain: an offset beyond SINS_EARTH_NEAR_M or not finite, |dlon| above
+ * ~1/32 (within ~250 km of the pole's axis). */
+static int geocentric2_near(const sins_earth_geo_t *g, const sins_acc_t R_C_m[3],
+                            sins_acc_t *lat_rad, sins_acc_t *lon_rad, sins_acc_t *h_m)
+{
+    sins_real_t r[3];
+    for (int j = 0; j < 3; ++j) {
+        if (!(SINS_FABS(R_C_m[j].hi) <= SINS_EARTH_NEAR_M)) {
+            return 0;
+        }
+        r[j] = R_C_m[j].hi + R_C_m[j].lo;
+    }
+    const sins_real_t dn = g->cos_az * r[0] - g->sin_az * r[2];
+    const sins_real_t de = g->sin_az * r[0] + g->cos_az * r[2];
+    const sins_real_t w = r[1];
+    const sins_real_t A = g->r0_m + w;
+    const sins_real_t rho1 = A * g->cos_lat0 - dn * g->sin_lat0;
+    if (!(rho1 >= SINS_R(32.0) * SINS_FABS(de))) {
+        return 0;
+    }
+    const sins_real_t dlon = atan_small(de / rho1);
+    const sins_real_t delta = de * de / (SINS_SQRT(rho1 * rho1 + de * de) + rho1);
+    const sins_real_t dlat = atan_small((dn - delta * g->sin_lat0) / (A + delta * g->cos_lat0));
+    const sins_real_t s2 = dn * dn + de * de;
+    const sins_real_t P = SINS_SQRT(A * A + s2);
+    const sins_real_t dr = w + s2 / (P + A);
+    sins_real_t du[2];
+    for (int i = 0; i < 2; ++i) { /* planetocentric X0, Y0: what the excess reads */
+        const sins_real_t dP = g->M_CO[i][0].hi * r[0] + g->M_CO[i][1].hi * r[1]
+                             + g->M_CO[i][2].hi * r[2];
+        du[i] = (dP - g->u0[i] * dr) / P;
+    }
+    const sins_real_t dq = g->ka * du[0] * (SINS_R(2.0) * g->u0[0] + du[0])
+                         + g->kb * du[1] * (SINS_R(2.0) * g->u0[1] + du[1]);
+    const sins_real_t dex = dq * (g->ex1 + g->ex2 * dq);
+    *lat_rad = df_add_real(g->lat0_rad, dlat);
+    df_t lon = df_add_real(g->lon0_rad, dlon);
+    if (lon.hi > DF_PI.hi) {
+        lon = df_add(lon, df_neg(DF_2PI));
+    } else if (lon.hi <= -DF_PI.hi) {
+        lon = df_add(lon, DF_2PI);
+    }
+    *lon_rad = lon;
+    *h_m = df_add_real(g->h0_m, dr - g->c_m * dex);
+    return 1;
+}
+
+void sins_earth_geocentric2(const sins_earth_geo_t *g, const sins_acc_t R_C_m[3],
+                            sins_acc_t *lat_rad, sins_acc_t *lon_rad, sins_acc_t *h_m)
+{
+    if (!geocentric2_near(g, R_C_m, lat_rad, lon_rad, h_m)) {
+        geocentric2_full(g, R_C_m, lat_rad, lon_rad, h_m);
+    }
 }

@@ -63,11 +63,19 @@ void sins_earth_pc_to_launch(const sins_m3_t *M_CO, const sins_real_t P_L_m[3],
  * and products (Knuth, FMA), atan2 from a table of atan(k/64) in hi + lo plus the series of the
  * small remainder, the ellipsoid radius as c (1 + g(q)) with the small g in float. Worst case
  * 1 cm in the float build over the DBC's NAV_XY/NAV_Z range (tests/unit/test_earth.c). */
+/* Offsets (launch axes, per axis, m) up to which sins_earth_geocentric2 takes increments. */
+#define SINS_EARTH_NEAR_M SINS_R(8192.0)
+
 typedef struct {
     sins_acc_t P_L_m[3];   /* launch point, planetocentric */
     sins_acc_t M_CO[3][3]; /* launch axes in planetocentric axes, row-major as sins_m3_t */
     sins_real_t c_m;       /* polar semi-axis */
     sins_real_t ka, kb;    /* 1 - c^2/a^2, 1 - c^2/b^2: rho(u) = c / sqrt(1 - ka ux^2 - kb uy^2) */
+    /* near the launch point (sins_earth_geocentric2's increments): the launch point's own
+     * geocentric lat, lon, h in hi + lo, and in float its radius, radial, the sine and cosine of
+     * its latitude and of the azimuth, the excess's first two derivatives in q there */
+    sins_acc_t lat0_rad, lon0_rad, h0_m;
+    sins_real_t r0_m, u0[3], sin_lat0, cos_lat0, sin_az, cos_az, ex1, ex2;
 } sins_earth_geo_t;
 
 /* The launch point's constants of sins_earth_geocentric2 (init only; ~1 us of float work). */
@@ -75,7 +83,11 @@ void sins_earth_geo_init(const sins_earth_param_t *e, sins_real_t lat_rad, sins_
                          sins_real_t h0_m, sins_real_t az_rad, sins_earth_geo_t *g);
 
 /* As sins_earth_geocentric of P0 = P_L + M_CO R_C (eq. 16) with R_C = hi + lo (launch axes, m);
- * each result as hi + lo. lon in (-pi, pi]. At the centre returns 0, 0, -c. */
+ * each result as hi + lo. lon in (-pi, pi]. At the centre returns 0, 0, -c.
+ * Within SINS_EARTH_NEAR_M of the launch point per axis (and off the pole's neighbourhood) the
+ * launch point's lat, lon, h plus increments in float from the offset in local north, up, east
+ * (exact spherical relations, atan of ratios below 1/32 by its series): 2.5 times fewer
+ * instructions, within 5 mm; beyond, the sums in hi + lo. */
 void sins_earth_geocentric2(const sins_earth_geo_t *g, const sins_acc_t R_C_m[3],
                             sins_acc_t *lat_rad, sins_acc_t *lon_rad, sins_acc_t *h_m);
 

@@ -411,6 +411,59 @@ static void test_geocentric2_matches_position(void **state)
     assert_true(worst_v <= TOL(1e-6, 0.05));
 }
 
+/* Near the launch point (per axis within SINS_EARTH_NEAR_M, where sins_earth_geocentric2 takes
+ * the launch point's values plus float increments) and just beyond it (the hi + lo sums), at
+ * every launch point, against the double reference: within 1 cm in the float build (the
+ * increments' relative error ~1e-7 of 8 km). Near the poles' axis the increments give way to the
+ * general case (|dlon| > 1/32), which this covers too. */
+static void test_geocentric2_near_launch(void **state)
+{
+    (void)state;
+    sins_earth_param_t e;
+    sins_earth_default(&e);
+    srand(1818);
+    const double lim = (double)SINS_EARTH_NEAR_M;
+    double worst_h = 0, worst_v = 0;
+    for (size_t n = 0; n < sizeof LAUNCHES / sizeof LAUNCHES[0]; ++n) {
+        const launch_t *L = &LAUNCHES[n];
+        const sins_real_t lat = (sins_real_t)(L->lat_deg * DEG), lon = (sins_real_t)(L->lon_deg * DEG);
+        const sins_real_t h0 = (sins_real_t)L->alt_m, az = (sins_real_t)(L->az_deg * DEG);
+        sins_earth_geo_t g;
+        sins_earth_geo_init(&e, lat, lon, h0, az, &g);
+        ref_frame_t f;
+        ref_frame(&e, lat, lon, h0, az, &f);
+        for (int k = 0; k < 400; ++k) {
+            double R[3];
+            for (int j = 0; j < 3; ++j) {
+                if (k < 16) { /* the corners of the near cube, and just outside them */
+                    R[j] = (((k >> j) & 1) ? lim : -lim) * (k < 8 ? 1.0 : 1.0001);
+                } else if (k < 32) { /* tiny offsets: the launch point's own values */
+                    R[j] = urand(-1e-3, 1e-3) * (double)(k - 15);
+                } else {
+                    R[j] = urand(-1.05, 1.05) * lim;
+                }
+            }
+            sins_acc_t Rc[3], la, lo, h;
+            for (int j = 0; j < 3; ++j) {
+                Rc[j].hi = (sins_real_t)R[j];
+                Rc[j].lo = (sins_real_t)(R[j] - (double)Rc[j].hi);
+                R[j] = (double)Rc[j].hi + (double)Rc[j].lo;
+            }
+            sins_earth_geocentric2(&g, Rc, &la, &lo, &h);
+            assert_true((double)lo.hi > -180.0 * DEG && (double)lo.hi <= 180.0 * DEG);
+            double mh, mv;
+            geo_miss(&f, R, (double)la.hi + (double)la.lo, (double)lo.hi + (double)lo.lo,
+                     (double)h.hi + (double)h.lo, &mh, &mv);
+            worst_h = fmax(worst_h, mh);
+            worst_v = fmax(worst_v, mv);
+        }
+    }
+    print_message("geocentric2 within %.0f m per axis: lat/lon within %.3g m, h within %.3g m\n",
+                  1.05 * lim, worst_h, worst_v);
+    assert_true(worst_h <= TOL(1e-6, 0.01));
+    assert_true(worst_v <= TOL(1e-6, 0.01));
+}
+
 /* The atan2 in hi + lo against libm's atan2 in double, in all four quadrants and both octants. */
 static void test_atan2_2_against_double(void **state)
 {
@@ -494,6 +547,7 @@ int main(void)
         cmocka_unit_test(test_J2_of_the_constants),
         cmocka_unit_test(test_at_rest_on_rotating_earth_stays_put),
         cmocka_unit_test(test_geocentric2_matches_position),
+        cmocka_unit_test(test_geocentric2_near_launch),
         cmocka_unit_test(test_atan2_2_against_double),
         cmocka_unit_test(test_step_geodesy_matches_its_position),
     };
