@@ -256,13 +256,32 @@ static uint32_t op_sample_check(const void *core, const void *in_v)
     return ok ? 0u : in->missing ? SINS_ST_SAMPLE_MISSING : SINS_ST_INPUT_REJECTED;
 }
 
+/* The current window (win_ix[SINS_WIN_CUR]). */
+static sins_window_t *win_cur(sins_state_t *st)
+{
+    return &st->win_buf[st->win_ix[SINS_WIN_CUR]];
+}
+
+/* Slots 0, 1 <- 1, 2, in place, or into a buffer no other window shares when the current one
+ * is shared (after a copy): copy on write, the shift's own copy; slot 2 is then the push's. */
 static void op_window_shift(void *core)
 {
-    sins_window_t *w = &((sins_state_t *)core)->win;
-    for (int s = 0; s < 2; ++s) {
-        sins_v3_copy(w->beta[s], w->beta[s + 1]);
-        sins_v3_copy(w->phi[s], w->phi[s + 1]);
+    sins_state_t *st = core;
+    const uint8_t *ix = st->win_ix;
+    uint8_t to = ix[SINS_WIN_CUR];
+    if (to == ix[SINS_WIN_NOW] || to == ix[SINS_WIN_LAST]) {
+        to = 0u;
+        while (to == ix[SINS_WIN_NOW] || to == ix[SINS_WIN_LAST]) { /* 3 buffers, 2 others */
+            ++to;
+        }
     }
+    const sins_window_t *src = win_cur(st);
+    sins_window_t *w = &st->win_buf[to];
+    for (int s = 0; s < 2; ++s) {
+        sins_v3_copy(w->beta[s], src->beta[s + 1]);
+        sins_v3_copy(w->phi[s], src->phi[s + 1]);
+    }
+    st->win_ix[SINS_WIN_CUR] = to;
 }
 
 /* The pickoff inverted: x = (y - bias) / (1 + scale); angle j is read by instrument (j + 1) mod 3
@@ -271,19 +290,20 @@ static uint32_t op_window_take(void *core, const void *in_v)
 {
     sins_state_t *st = core;
     const sins_sample_t *in = in_v;
-    sins_v3_copy(st->win.beta[2], in->beta_rad);
-    sins_v3_copy(st->win.phi[2], in->phi_rad);
+    sins_window_t *w = win_cur(st);
+    sins_v3_copy(w->beta[2], in->beta_rad);
+    sins_v3_copy(w->phi[2], in->phi_rad);
     for (int j = 0; j < 3 && st->cal_pickoff; ++j) {
         const sins_instr_cal_t *cg = &st->cal_gyro[(j + 1) % 3], *ca = &st->cal_accel[(j + 1) % 3];
-        st->win.beta[2][j] = (in->beta_rad[j] - cg->bias_rad) * cg->gain;
-        st->win.phi[2][j] = (in->phi_rad[j] - ca->bias_rad) * ca->gain;
+        w->beta[2][j] = (in->beta_rad[j] - cg->bias_rad) * cg->gain;
+        w->phi[2][j] = (in->phi_rad[j] - ca->bias_rad) * ca->gain;
     }
     return 0u;
 }
 
 static void op_window_restart(void *core)
 {
-    sins_window_t *w = &((sins_state_t *)core)->win;
+    sins_window_t *w = win_cur(core);
     for (int s = 0; s < 2; ++s) {
         sins_v3_copy(w->beta[s], w->beta[2]);
         sins_v3_copy(w->phi[s], w->phi[2]);
@@ -293,7 +313,7 @@ static void op_window_restart(void *core)
 /* x2 = x1 + slope (x1 - x0), x1 = 0 before the first sample. */
 static uint32_t op_window_extrapolate(void *core, int have1, int slope_on)
 {
-    sins_window_t *w = &((sins_state_t *)core)->win;
+    sins_window_t *w = win_cur(core);
     const sins_real_t slope = slope_on ? SINS_R(1.0) : SINS_R(0.0);
     for (int j = 0; j < 3; ++j) {
         const sins_real_t b1 = have1 ? w->beta[1][j] : SINS_R(0.0);
@@ -304,15 +324,11 @@ static uint32_t op_window_extrapolate(void *core, int have1, int slope_on)
     return 0u;
 }
 
-static sins_window_t *window_of(sins_state_t *st, sins_win_copy_t which)
-{
-    return (which == SINS_WIN_NOW) ? &st->win_now : (which == SINS_WIN_LAST) ? &st->win_last
-                                                                              : &st->win;
-}
-
+/* Window `to` <- window `from`: shares its buffer (op_window_shift copies on write). */
 static void op_window_copy(void *core, sins_win_copy_t to, sins_win_copy_t from)
 {
-    *window_of(core, to) = *window_of(core, from);
+    sins_state_t *st = core;
+    st->win_ix[to] = st->win_ix[from];
 }
 
 /* Differentiator at window slot `at` (1: central, the steady state; 2: one-sided, at the end).
@@ -325,7 +341,8 @@ static void differentiate(const sins_state_t *st, int at, int have3, sins_angles
     const sins_real_t inv_2h = SINS_R(0.5) / h, inv_h2 = SINS_R(1.0) / (h * h);
     for (int j = 0; j < 3; ++j) {
         for (int m = 0; m < 2; ++m) {
-            const sins_real_t (*x)[3] = (m == 0) ? st->win.beta : st->win.phi;
+            const sins_window_t *win = &st->win_buf[st->win_ix[SINS_WIN_CUR]];
+            const sins_real_t (*x)[3] = (m == 0) ? win->beta : win->phi;
             /* m = 0: the gyros' angles, 1: the accelerometers' */
             sins_real_t *const x_out = (m == 0) ? a->beta : a->phi;
             sins_real_t *const d_out = (m == 0) ? a->beta_d : a->phi_d;

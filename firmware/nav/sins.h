@@ -159,7 +159,12 @@ typedef struct {
     sins_config_t cfg;
     sins_real_t h_s;                 /* dt_s */
     sins_policy_t pol;               /* sample counts, window flags, fault policy (sins_policy.h) */
-    sins_window_t win;               /* angle window */
+    sins_window_t win_buf[3];        /* angle windows: the current one, the one before this
+                                      * push (NOW), the one before the last push (LAST: the linear
+                                      * and static models solve the sample pushed one call
+                                      * earlier); sins_win_copy_t picks the index */
+    uint8_t win_ix[3];               /* the buffer of each; a copy shares the buffer, the shift
+                                      * writes into an unshared one (no copy of a window) */
     sins_real_t omega_prev[3];       /* omega at k-1, rad/s */
     sins_real_t W_prev[3];           /* W at k-1, m/s^2 */
     sins_real_t omega_prev2[3];      /* omega at k-2, rad/s (valid from k = 2) */
@@ -180,9 +185,6 @@ typedef struct {
     sins_instr_cal_t cal_accel[3];   /* from cfg.params.accel_terms */
     int cal_pickoff;                 /* some bias or scale != 0: the window takes x, not y */
     int cal_misaligned;              /* some instrument misaligned: the inversion uses cal_* */
-    sins_window_t win_last;          /* the window before the last push: the linear and static
-                                      * models solve the sample pushed one call earlier */
-    sins_window_t win_now;           /* the window before this push (scratch of sins_step) */
     sins_inversion_t inv;            /* scratch of sins_step and sins_finish */
     sins_acc_t saved_q[4], saved_V[3], saved_R[3]; /* scratch of the commit: the navigation state
                                       * it restores when the update is not finite (the MCU's
