@@ -82,15 +82,22 @@ void sins_M_from_euler(sins_real_t pitch, sins_real_t yaw, sins_real_t roll, sin
     M->m[2][2] = cp * cg;
 }
 
-void sins_euler_from_M(const sins_m3_t *M, sins_real_t *pitch, sins_real_t *yaw,
-                       sins_real_t *roll)
+/* The Euler angles from the five elements of M they read (m11, m12, m13, m23, m33). */
+static void euler_of(sins_real_t m11, sins_real_t m12, sins_real_t m13, sins_real_t m23,
+                     sins_real_t m33, sins_real_t *pitch, sins_real_t *yaw, sins_real_t *roll)
 {
     /* yaw = asin(-m13), taken as atan2(-m13, cos yaw) with cos yaw = |row 1 in the m11, m12
      * plane|: exact for an orthonormal M and well conditioned near +-90 deg */
-    const sins_real_t cy = SINS_SQRT(M->m[0][0] * M->m[0][0] + M->m[0][1] * M->m[0][1]);
-    *yaw = SINS_ATAN2(-M->m[0][2], cy) + SINS_R(0.0); /* + 0: no -0 in the output */
-    *pitch = SINS_ATAN2(M->m[0][1], M->m[0][0]);
-    *roll = SINS_ATAN2(M->m[1][2], M->m[2][2]);
+    const sins_real_t cy = SINS_SQRT(m11 * m11 + m12 * m12);
+    *yaw = SINS_ATAN2(-m13, cy) + SINS_R(0.0); /* + 0: no -0 in the output */
+    *pitch = SINS_ATAN2(m12, m11);
+    *roll = SINS_ATAN2(m23, m33);
+}
+
+void sins_euler_from_M(const sins_m3_t *M, sins_real_t *pitch, sins_real_t *yaw,
+                       sins_real_t *roll)
+{
+    euler_of(M->m[0][0], M->m[0][1], M->m[0][2], M->m[1][2], M->m[2][2], pitch, yaw, roll);
 }
 
 void sins_get_M_launch2body(const sins_state_t *st, sins_m3_t *M)
@@ -573,17 +580,22 @@ static void nav_update(sins_state_t *st, uint64_t k, const sins_real_t w1[3], co
     }
 }
 
+/* Every part of q, V, R finite: x - x is 0 for a finite x and NaN for an infinite or NaN one,
+ * and a sum with a NaN term is NaN (one add per value instead of a test and branch each). */
 static int nav_state_finite(const sins_state_t *st)
 {
-    int ok = 1;
+    sins_real_t z = SINS_R(0.0);
     for (int i = 0; i < 4; ++i) {
-        ok = ok && SINS_ISFINITE(st->q_body2launch[i].hi) && SINS_ISFINITE(st->q_body2launch[i].lo);
+        z += (st->q_body2launch[i].hi - st->q_body2launch[i].hi)
+           + (st->q_body2launch[i].lo - st->q_body2launch[i].lo);
     }
     for (int j = 0; j < 3; ++j) {
-        ok = ok && SINS_ISFINITE(st->V_launch_mps[j].hi) && SINS_ISFINITE(st->V_launch_mps[j].lo)
-             && SINS_ISFINITE(st->R_launch_m[j].hi) && SINS_ISFINITE(st->R_launch_m[j].lo);
+        z += (st->V_launch_mps[j].hi - st->V_launch_mps[j].hi)
+           + (st->V_launch_mps[j].lo - st->V_launch_mps[j].lo)
+           + (st->R_launch_m[j].hi - st->R_launch_m[j].hi)
+           + (st->R_launch_m[j].lo - st->R_launch_m[j].lo);
     }
-    return ok;
+    return z == SINS_R(0.0);
 }
 
 /* ---- One solution -------------------------------------------------------------------------- */
@@ -759,9 +771,9 @@ static uint32_t commit(void *core, uint64_t k, int head, int first, uint32_t sta
     out->newton_iter = r->iters;
     sins_v3_copy(out->omega_body_radps, w);
     sins_v3_copy(out->W_body_mps2, f);
-    sins_m3_t M;
-    sins_get_M_launch2body(st, &M);
-    sins_euler_from_M(&M, &out->pitch_rad, &out->yaw_rad, &out->roll_rad);
+    const sins_m3_t *C = &st->C_body2launch; /* M = C^T, read in place */
+    euler_of(C->m[0][0], C->m[1][0], C->m[2][0], C->m[2][1], C->m[2][2], &out->pitch_rad,
+             &out->yaw_rad, &out->roll_rad);
     for (int j = 0; j < 3; ++j) {
         out->V_launch_mps[j] = st->V_launch_mps[j];
         out->R_launch_m[j] = st->R_launch_m[j];

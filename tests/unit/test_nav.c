@@ -5,6 +5,7 @@
  */
 #include "test_util.h"
 
+#include <float.h>
 #include <stdio.h>
 #include <string.h>
 
@@ -410,6 +411,47 @@ static void test_first_solution_is_initial_state(void **state)
     assert_int_equal(sol.status, 0u);
 }
 
+/* A navigation update that leaves the float range (a launch velocity near the type's largest
+ * value: V_{k-1} + V_k overflows in the position's trapezoid) is not committed: the last finite
+ * q, V, R and its DCM are kept, every such solution is flagged SINS_ST_NONFINITE and counted. */
+static void test_nonfinite_update_keeps_the_state(void **state)
+{
+    (void)state;
+    sins_config_t cfg = linear_config();
+#if SINS_REAL_FLOAT
+    const sins_real_t big = SINS_R(0.9) * FLT_MAX;
+#else
+    const sins_real_t big = SINS_R(0.9) * DBL_MAX;
+#endif
+    cfg.vel_launch_mps[0] = big;
+    cfg.pitch_rad = SINS_R(0.3);
+    static sins_state_t st;
+    assert_int_equal(sins_init(&st, &cfg), SINS_OK);
+    const sins_m3_t C0 = st.C_body2launch;
+    const double w[3] = {0.1, -0.2, 0.05}, f[3] = {0.5, 9.8, -0.3};
+    const sins_sample_t s = sample_from(&cfg.params, w, f);
+    sins_solution_t sol;
+    int n_sol = 0;
+    for (int k = 0; k < 6; ++k) {
+        if (sins_step(&st, &s, &sol) != 1) {
+            continue;
+        }
+        ++n_sol;
+        for (int j = 0; j < 3; ++j) {
+            assert_true(SINS_ISFINITE(sol.R_launch_m[j].hi) && SINS_ISFINITE(sol.V_launch_mps[j].hi));
+            ASSERT_NEAR(sins_acc_value(&sol.R_launch_m[j]), 0.0, 0.0);
+        }
+        ASSERT_NEAR(sins_acc_value(&sol.V_launch_mps[0]), (double)big, 0.0);
+        ASSERT_NEAR(sol.pitch_rad, 0.3, TOL(1e-15, 1e-6));
+        if (sol.k >= 1u) {
+            assert_true(sol.status & SINS_ST_NONFINITE);
+        }
+    }
+    assert_int_equal(n_sol, 5);
+    assert_int_equal(st.counters.nonfinite, 4u);
+    assert_memory_equal(&st.C_body2launch, &C0, sizeof C0); /* the DCM of the kept q */
+}
+
 /* The sample count through 2^32 by the test hook, and the hook's refusals (test_twin.h; the
  * fixed core passes the same test in test_q_core.c). */
 static void test_sample_index_runs_through_2_pow_32(void **state)
@@ -432,6 +474,7 @@ int main(void)
         cmocka_unit_test(test_constant_acceleration_closed_form),
         cmocka_unit_test(test_euler_dcm_and_erratum3),
         cmocka_unit_test(test_first_solution_is_initial_state),
+        cmocka_unit_test(test_nonfinite_update_keeps_the_state),
         cmocka_unit_test(test_sample_index_runs_through_2_pow_32),
     };
     return cmocka_run_group_tests_name("nav_" SINS_REAL_NAME, tests, NULL, NULL);
