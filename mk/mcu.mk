@@ -16,7 +16,7 @@ MCU_DEPS := gcc-arm-none-eabi libnewlib-arm-none-eabi qemu-system-arm
 # Flash: the code a navigation step runs (MCU_HOT) at MCU_OPT (-O3: speed), the rest of the
 # image (alignment, node, protocol, HAL, start-up: per command or per frame) at -Os.
 MCU_HOT := firmware/nav/sins.c firmware/nav/sins_inversion.c firmware/nav/sins_math.c \
-           firmware/nav/sins_earth.c
+           firmware/nav/sins_earth.c firmware/nav/sins_policy.c
 MCU_COLD_OPT ?= -Os -fno-math-errno -fconserve-stack
 $(MCU)/node/%.o: %.c
 	@mkdir -p $(dir $@)

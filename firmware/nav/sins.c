@@ -246,9 +246,10 @@ int sins_init(sins_state_t *st, const sins_config_t *cfg)
 
 /* ---- Sample window (the policy: sins_policy.c) ---------------------------------------------- */
 
+/* |x| <= angle_max (finite: config_valid) is false for a NaN and an infinity: no other test. */
 static int angle_ok(const sins_state_t *st, sins_real_t x)
 {
-    return SINS_ISFINITE(x) && SINS_FABS(x) <= st->cfg.angle_max_rad;
+    return SINS_FABS(x) <= st->cfg.angle_max_rad;
 }
 
 /* Missing, or some angle out of range or non-finite (rejected), or 0. */
