@@ -11,8 +11,9 @@ instructions (CONTROL.FPCA set), else the 32-byte basic frame: the report reads 
 reach an FPU instruction in the disassembly. Every handler is assumed to nest on every other.
 Each figure is printed against its budget (BUDGETS; tests/mcu/test_mcu.py asserts them).
 An indirect call (blx rN: the cores' policy calls its core's arithmetic through a const table)
-may reach every function whose address the image holds as a word (the Thumb address of a
-function, in its read-only or initialised data): those are its callees here.
+reaches the table entries its function names (INDIRECT_TARGETS), else every function whose
+address the image holds as a word (the Thumb address of a function, in its read-only or
+initialised data). Two functions of one name are an error (the graph is keyed by name).
 
     python tools/mcu/report.py --elf IMAGE.elf --obj-dir DIR --roots main,ISR1,ISR2 [--json]
 """
@@ -33,26 +34,29 @@ EXC_FRAME_BASIC = 32  # bytes: R0-R3, R12, LR, PC, xPSR (the interrupted code ha
 # 32 KiB, static RAM 8 KiB, stack 1 KiB) date from an image of 33.8 kB with 4.6 kB of RAM,
 # before self-alignment (issue 14) and the instrument terms (issue 13) came in.
 BUDGETS = {
-    # 51.7 kB today: the navigation core 26.4 kB at -O3 (the step's speed; 4.9 kB of it the float
-    # build's two-float geodesy, 2.5 kB of that its init), alignment 9.1 kB, node + protocol
-    # 9.1 kB (the 63-value CAL set), soft double for the protocol's scaling 3.9 kB (printed as
-    # "flash by feature"). 32 KiB would need the alignment out of the image or -Os for the core.
+    # 53.4 kB today: the navigation core 27.6 kB at -O3 (the step's speed; the float build's
+    # two-float geodesy 6.2 kB of it: init 2.9 kB with its sincos, the general case beyond 8 km
+    # of the launch point 2.4 kB with its atan2 and table, the increments 0.9 kB), alignment
+    # 9.7 kB, node + protocol 9.2 kB (the 63-value CAL set), soft double for the protocol's
+    # scaling 3.9 kB (printed as "flash by feature"). 32 KiB would need the alignment out of the
+    # image or -Os for the core.
     "flash_bytes": 53 * 1024,
-    # 13.7 kB: the alignment state 8.0 kB (300 s of 1 s blocks, 96 raw samples) lives beside the
-    # navigation state (the window's solutions are stepped too); 8 KiB would need a shorter
-    # window or a slower alignment rate on the MCU.
+    # 14.1 kB: the alignment state 8.2 kB (300 s of 1 s blocks, 96 raw samples, the finish's
+    # scratch) lives beside the navigation state (the window's solutions are stepped too; the
+    # navigation state also holds the commit's saved q, V, R, off the stack); 8 KiB would need a
+    # shorter window or a slower alignment rate on the MCU.
     "static_ram_bytes": 14 * 1024,
-    # 1356 B: main through the node's step and the alignment's finish (1120 B; its 672-byte
-    # frame), plus the three handlers nested (236 B with their frames). The navigation path
-    # alone is about 900 B, of which the core's step, commit and update (sins.c) 520 B and the
-    # node's loop and step (sins_node.c) 344 B: 1 KiB needs smaller frames there.
-    "stack_worst_bytes": 1408,
+    # 1004 B, the issue's 1 KiB: main through the node's step and the alignment's finish (768 B:
+    # its phases each their own frame, fin_attitude > fin_M_end > triad the deepest), plus the
+    # three handlers nested (236 B with their frames). The navigation path is 712 + 236 B.
+    "stack_worst_bytes": 1024,
 }
-# Instructions per step on the Cortex-M4F (tools/mcu/bench.py; 3780 dynamic, 3744 static, of
-# which the float build's two-float geodesy about 320 and the policy's calls through its table
-# about 40): the issue's 2500 is out of reach without the core's step itself (sins.c: update,
-# commit, step, window, differences; tools/mcu/profile.py prints the split).
-INSN_BUDGETS = {"dynamic": 3900, "static": 3900}
+# Instructions per step on the Cortex-M4F (tools/mcu/bench.py: 3203 dynamic, 3167 static, 1927
+# linear; the maneuver, within 8 km of the launch point, where the geodesy takes its increments,
+# 182 instructions; beyond, its two-float sums add about 360). The issue's 2500 is out of reach
+# without the inversion itself (sins_inversion.c and sins_solve3, 1.2k: 2 Newton iterations,
+# 3 sincos per solve; tools/mcu/profile.py prints the split).
+INSN_BUDGETS = {"dynamic": 3300, "static": 3300}
 
 # Indirect calls: a function of the policy (firmware/nav/sins_policy.c) calls only the core's
 # table entries (sins_core_ops_t, sins.c's k_ops) its source names; every other indirect call is
