@@ -25,7 +25,7 @@ HOST = MCU / "mcu_replay_host"
 MODELS = ("linear", "static", "dynamic")
 # Budgets (issue 18): one source, tools/mcu/report.py BUDGETS and INSN_BUDGETS, each with the
 # reason it is not the issue's target (flash 32 KiB, RAM 8 KiB, stack 1 KiB, 2500 instructions).
-from report import BUDGETS, INSN_BUDGETS, nested_total  # noqa: E402
+from report import BUDGETS, INSN_BUDGETS, nested_total, policy_indirect_targets  # noqa: E402
 
 
 @pytest.mark.parametrize("model", MODELS)
@@ -122,3 +122,28 @@ def test_nested_exception_frames() -> None:
     every = nested_total(100, isr, {"a": True, "b": True, "c": True})
     assert every == 100 + 30 + 3 * 104  # the figure before issue 18, for FPU-using handlers
     assert nested_total(100, {}, {}) == 100
+
+
+def test_policy_indirect_targets(tmp_path: Path) -> None:
+    """The stack report's callees of the policy's indirect calls, read from the sources: the
+    window's push reaches the window entries only (not the commit or the inversion, whose frames
+    stack on the step's), the step reaches them all; a call added to the source shows up."""
+    t = policy_indirect_targets()
+    window_ops = {"op_sample_check", "op_window_shift", "op_window_take", "op_window_restart",
+                  "op_window_extrapolate"}
+    assert t["window_push"] == window_ops
+    assert t["policy_commit"] == {"commit"}
+    assert {"op_invert", "plausible", "commit", "op_window_copy"} <= t["sins_policy_step"]
+    nav = tmp_path / "firmware" / "nav"
+    nav.mkdir(parents=True)
+    for f in ("sins_policy.h", "sins.c"):
+        (nav / f).write_text((ROOT / "firmware" / "nav" / f).read_text())
+    src = (ROOT / "firmware" / "nav" / "sins_policy.c").read_text()
+    anchor = "    c->ops->window_shift(c->core);\n"
+    assert anchor in src
+    (nav / "sins_policy.c").write_text(src.replace(
+        anchor, anchor + "    (void)c->ops->invert(c->core, 1, 1, 0, c->r);\n", 1))
+    t2 = policy_indirect_targets(tmp_path)
+    assert t2["window_push"] == window_ops | {"op_invert"}
+    assert "op_invert" in t2["reject_newest_read"]  # through its call of window_push
+

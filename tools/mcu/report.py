@@ -11,7 +11,8 @@ instructions (CONTROL.FPCA set), else the 32-byte basic frame: the report reads 
 reach an FPU instruction in the disassembly. Every handler is assumed to nest on every other.
 Each figure is printed against its budget (BUDGETS; tests/mcu/test_mcu.py asserts them).
 An indirect call (blx rN: the cores' policy calls its core's arithmetic through a const table)
-reaches the table entries its function names (INDIRECT_TARGETS), else every function whose
+reaches the table entries its policy function names (INDIRECT_TARGETS, read from
+firmware/nav/sins_policy.c and sins.c's table), else every function whose
 address the image holds as a word (the Thumb address of a function, in its read-only or
 initialised data). Two functions of one name are an error (the graph is keyed by name).
 
@@ -59,19 +60,54 @@ BUDGETS = {
 INSN_BUDGETS = {"dynamic": 3300, "static": 3300}
 
 # Indirect calls: a function of the policy (firmware/nav/sins_policy.c) calls only the core's
-# table entries (sins_core_ops_t, sins.c's k_ops) its source names; every other indirect call is
-# followed to every address-taken function. A caller that inlines another gets the union (the
-# step and finish call them all). Keyed by the policy's function, valued by sins.c's functions.
-_WINDOW_OPS = {"op_window_shift", "op_sample_check", "op_window_take", "op_window_restart",
-               "op_window_extrapolate"}
-INDIRECT_TARGETS = {
-    "window_push": _WINDOW_OPS,
-    "window_save": {"op_window_copy"},
-    "window_restore": {"op_window_copy"},
-    "window_keep": {"op_window_copy"},
-    "policy_hold": {"hold_implausible"},
-    "policy_commit": {"commit"},
-}
+# table entries (sins_core_ops_t) its source names, itself or through the policy's functions it
+# calls (which the compiler may inline into it); the float core's table is sins.c's k_ops. Read
+# from the sources (policy_indirect_targets); every other indirect call is followed to every
+# address-taken function.
+REPO = Path(__file__).resolve().parents[2]
+
+
+def _c_functions(src: str) -> dict[str, str]:
+    """Top-level function definitions of a C file: name -> body."""
+    out: dict[str, str] = {}
+    for m in re.finditer(r"^[A-Za-z_][\w \t\*]*?\b(\w+)\([^;{]*?\)\s*\n\{(.*?)^\}", src,
+                         re.M | re.S):
+        out[m.group(1)] = m.group(2)
+    return out
+
+
+def policy_indirect_targets(repo: Path = REPO) -> dict[str, set[str]]:
+    """Per function of sins_policy.c: the float core's functions its indirect calls can reach."""
+    hdr = (repo / "firmware/nav/sins_policy.h").read_text()
+    ops_t = re.search(r"typedef struct \{(.*?)\} sins_core_ops_t;", hdr, re.S)
+    fields = re.findall(r"\(\*(\w+)\)\(", ops_t.group(1)) if ops_t else []
+    core = (repo / "firmware/nav/sins.c").read_text()
+    init = re.search(r"sins_core_ops_t k_ops = \{(.*?)\};", core, re.S)
+    entries = re.findall(r"\b(\w+)\s*,", init.group(1).split("offsetof")[0]) if init else []
+    if not fields or len(fields) != len(entries):
+        raise SystemExit("sins_core_ops_t and sins.c's k_ops do not match (tools/mcu/report.py)")
+    impl = dict(zip(fields, entries, strict=True))
+    funcs = _c_functions((repo / "firmware/nav/sins_policy.c").read_text())
+    own = {f: set(re.findall(r"ops->(\w+)\(", body)) for f, body in funcs.items()}
+    calls = {f: {g for g in re.findall(r"\b(\w+)\(", body) if g in funcs and g != f}
+             for f, body in funcs.items()}
+    out: dict[str, set[str]] = {}
+    for f in funcs:  # the fields f reaches, itself and through its callees (bounded by the set)
+        seen, todo, named = {f}, [f], set()
+        while todo:
+            g = todo.pop()
+            named |= own[g]
+            for h in calls[g] - seen:
+                seen.add(h)
+                todo.append(h)
+        unknown = named - set(impl)
+        if unknown:
+            raise SystemExit(f"sins_policy.c {f}: unknown table entries {sorted(unknown)}")
+        out[f] = {impl[n] for n in named}
+    return out
+
+
+INDIRECT_TARGETS = {f: t for f, t in policy_indirect_targets().items() if t}
 
 
 def sections(elf: Path) -> dict[str, int]:
