@@ -277,10 +277,12 @@ static void op_window_shift(void *core)
     sins_state_t *st = core;
     const uint8_t *ix = st->win_ix;
     uint8_t to = ix[SINS_WIN_CUR];
-    if (to == ix[SINS_WIN_NOW] || to == ix[SINS_WIN_LAST]) {
-        to = 0u;
-        while (to == ix[SINS_WIN_NOW] || to == ix[SINS_WIN_LAST]) { /* 3 buffers, 2 others */
-            ++to;
+    if (to == ix[SINS_WIN_NOW] || to == ix[SINS_WIN_LAST]) { /* 3 buffers, 2 others: one free */
+        for (uint8_t b = 0u; b < 3u; ++b) {
+            if (b != ix[SINS_WIN_NOW] && b != ix[SINS_WIN_LAST]) {
+                to = b;
+                break;
+            }
         }
     }
     const sins_window_t *src = win_cur(st);

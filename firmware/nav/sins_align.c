@@ -136,7 +136,6 @@ static void m3_mul(sins_m3_t *out, const sins_m3_t *A, const sins_m3_t *B)
     }
 }
 
-
 /* TRIAD: M with M r1 = b1 (directions), M r2 in the plane of b1, b2 (sim/align.py triad). */
 static void triad(const sins_real_t b1[3], const sins_real_t b2[3], const sins_real_t r1[3],
                   const sins_real_t r2[3], sins_m3_t *M)

@@ -52,7 +52,7 @@ BUDGETS = {
     # three handlers nested (236 B with their frames). The navigation path is 712 + 236 B.
     "stack_worst_bytes": 1024,
 }
-# Instructions per step on the Cortex-M4F (tools/mcu/bench.py: 3203 dynamic, 3167 static, 1927
+# Instructions per step on the Cortex-M4F (tools/mcu/bench.py: 3196 dynamic, 3160 static, 1920
 # linear; the maneuver, within 8 km of the launch point, where the geodesy takes its increments,
 # 182 instructions; beyond, its two-float sums add about 360). The 2500 is out of reach
 # without the inversion itself (sins_inversion.c and sins_solve3, 1.2k: 2 Newton iterations,
