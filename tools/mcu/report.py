@@ -35,7 +35,7 @@ EXC_FRAME_BASIC = 32  # bytes: R0-R3, R12, LR, PC, xPSR (the interrupted code ha
 # 32 KiB, static RAM 8 KiB, stack 1 KiB) date from an image of 33.8 kB with 4.6 kB of RAM,
 # before self-alignment (issue 14) and the instrument terms (issue 13) came in.
 BUDGETS = {
-    # 53.4 kB today: the navigation core 27.6 kB at -O3 (the step's speed; the float build's
+    # 53.7 kB today: the navigation core 27.6 kB at -O3 (the step's speed; the float build's
     # two-float geodesy 6.2 kB of it: init 2.9 kB with its sincos, the general case beyond 8 km
     # of the launch point 2.4 kB with its atan2 and table, the increments 0.9 kB), alignment
     # 9.7 kB, node + protocol 9.2 kB (the 63-value CAL set), soft double for the protocol's
@@ -335,7 +335,7 @@ def main() -> int:
     if dup:  # the call graph is keyed by name: two static functions of one name would merge
         raise SystemExit(f"functions defined twice (rename one): {', '.join(sorted(dup))}")
     for f in indirect:
-        named = INDIRECT_TARGETS.get(f, targets)
+        named = INDIRECT_TARGETS.get(f.split(".")[0], targets)  # GCC's clones: name.isra.0
         if named - targets:  # a renamed table entry: its callers would fall out of the graph
             raise SystemExit(f"{f}: indirect targets not address-taken: {sorted(named - targets)}")
         calls.setdefault(f, set()).update(named - {f})
@@ -374,7 +374,7 @@ def main() -> int:
     if res["indirect_calls_in"]:
         print("  indirect calls (to the table entries each names, INDIRECT_TARGETS; "
               "elsewhere to every address-taken function): "
-              + ", ".join(f + ("" if f in INDIRECT_TARGETS else " (all)")
+              + ", ".join(f + ("" if f.split(".")[0] in INDIRECT_TARGETS else " (all)")
                           for f in res["indirect_calls_in"]))
     print("against the budgets (tools/mcu/report.py BUDGETS):")
     for key, name in (("flash_bytes", "flash"), ("static_ram_bytes", "static RAM"),
