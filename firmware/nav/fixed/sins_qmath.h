@@ -94,8 +94,6 @@ uint32_t q_isqrt(uint64_t x);
 int32_t q_solve3(const int32_t A[3][3], const int32_t r[3], int32_t det_min, int32_t x[3],
                  int *sat);
 
-#endif /* SINS_QMATH_H */
-
 /* ---- Wide helpers for the alignment's end computations (sins_q_align.c, issue 14) --------- */
 
 /* round(a b / c) for c > 0 from the exact 128-bit product (four 32x32 products) and a bitwise
@@ -117,3 +115,5 @@ uint64_t q_sqrt_shl(uint64_t x, unsigned sh);
 /* exp(-x) in Q30 for x >= 0 in Q30 (0 beyond x = 22): Taylor to x^12 of exp(-x/32) in Q60,
  * squared five times; relative error <= 1e-8 (test_q_align). */
 int32_t q_exp_neg(int64_t x);
+
+#endif /* SINS_QMATH_H */
