@@ -35,7 +35,7 @@ include mk/host.mk mk/mcu.mk mk/harden.mk mk/py.mk
 
 .SECONDARY:
 
-.PHONY: all help deps venv test unit pytest hil-test gen gen-check lint hil bench bench-hil accuracy calibrate clean \
+.PHONY: all help deps venv test test-serial unit pytest hil-test gen gen-check lint hil bench bench-hil accuracy calibrate clean \
         host-check mcu-check harden-check \
         mcu mcu-deps mcu-test bench-mcu fuzz fuzz-smoke soak harden-deps sanitize static-analysis coverage \
         mutate unit-bins print-unit-bins
@@ -53,8 +53,19 @@ deps:  ## install the Debian packages the build and the tests need (apt-get, onl
 host-check:
 	@tools/deps.sh --check $(HOST_DEPS)
 
-test: deps venv all unit gen-check lint pytest sanitize fuzz-smoke coverage mcu-test hil-test  ## every test
+# `make test`: deps, venv and all first, then two lanes side by side so that both cores work: the
+# HIL lane (the CAN VM, booted once for every bus run) and the host lane (the other stages, one
+# after another, at a lower priority than the VM's sample clock). Each stage's output goes to
+# build/test/STAGE.log; its result and time are printed at the end (.ci/lanes.sh).
+TEST_FIRST := deps venv all
+TEST_LANE_HIL := hil-test
+TEST_LANE_HOST := unit gen-check lint sanitize coverage mcu-test fuzz-smoke pytest
+test:  ## every test: the HIL VM lane beside the host lane; each stage's time at the end
+	@LANES_FIRST="$(TEST_FIRST)" MAKE="$(MAKE)" .ci/lanes.sh $(BUILD)/test "$(TEST_LANE_HIL)" "$(TEST_LANE_HOST)"
 	@echo "make test: all passed"
+
+test-serial: deps venv all unit gen-check lint pytest sanitize fuzz-smoke coverage mcu-test hil-test  ## every test, one stage after another
+	@echo "make test-serial: all passed"
 
 clean:  ## remove build outputs (keeps .venv)
 	rm -rf $(BUILD)

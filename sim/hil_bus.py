@@ -10,14 +10,15 @@ numpy, python-can and cantools, so that it starts quickly inside the CAN VM; the
 from __future__ import annotations
 
 import argparse
-import gc
 import json
+import shutil
 import socket
 import struct
 import subprocess
 import sys
 import time
 import zlib
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import can
@@ -25,8 +26,35 @@ import cantools
 import numpy as np
 
 from . import protocol
+from .hil_faults import (  # noqa: F401 (the rig's fault plans and schedule, re-exported)
+    CLEAN,
+    ENTRY,
+    KIND,
+    LOCKSTEP_FAULTS,
+    OUT_OF_RANGE_RAD,
+    OUT_OF_RANGE_RAW,
+    REC,
+    SENSOR,
+    SENSOR_TAGS,
+    SILENCE,
+    SOAK_FAULTS,
+    TAG_ACCEL,
+    TAG_CMD,
+    TAG_DLC,
+    TAG_DUP,
+    TAG_GYRO,
+    TAG_GYRO_OUT_OF_RANGE,
+    TAG_UNKNOWN,
+    Fault,
+    FaultPlan,
+    schedule,
+    soak_plan,
+    tick_us,
+)
 from .paths import repo_root
 from .protocol import decode_signals
+
+_ENTRY, _REC, _soak_schedule = ENTRY, REC, schedule  # their names before sim/hil_faults.py
 
 ROOT = repo_root()  # the checkout (SINS_ROOT or the current directory when installed)
 DBC = protocol.DBC
@@ -256,43 +284,6 @@ class _Collector:
         self.first_times = ts[at][keep][first]
 
 
-SOAK_UNKNOWN_IDS = np.array([i for i in range(0x300, 0x7F0)])  # no DBC frame lives there
-
-
-def soak_plan(n: int, rate: float, seed: int = 7) -> dict[str, np.ndarray]:
-    """Faults for the real-time soak, at known rates, at most one per sample: 1% of the sensor
-    frames dropped, 1% of the samples duplicated, 1% reordered by one frame, 0.1% with an angle
-    out of range; a 200 ms silence every 30 s; garbage on 10% of the frames (half unknown IDs with
-    random payloads and DLCs, half sensor IDs with a wrong DLC); every 10 s an ill-timed command
-    (INIT_APPLY or RESET while navigating, an INIT frame, an unknown code); the head of the
-    stream (sample 0) loses its accelerometer frame."""
-    rng = np.random.default_rng(seed)
-    kind = np.zeros(n, dtype=np.int8)  # 0 none, 1/2 drop gyro/accel, 3 dup, 4 reorder, 5 range
-    u = rng.random(n)
-    kind[u < 0.01] = 1  # one of the two frames: 1% of frames = 2% of samples over two kinds
-    kind[(u >= 0.01) & (u < 0.02)] = 2
-    kind[(u >= 0.02) & (u < 0.03)] = 3
-    kind[(u >= 0.03) & (u < 0.04)] = 4
-    kind[(u >= 0.04) & (u < 0.041)] = 5
-    silent = np.zeros(n, dtype=bool)
-    per, width = int(30 * rate), round(0.2 * rate)
-    for k0 in range(per // 2, n - width - 10, per):
-        silent[k0:k0 + width] = True
-    kind[silent] = 0
-    kind[: int(rate)] = 0  # the first second clean, but for:
-    kind[0] = 2  # the head of the stream: sample 0's accel frame lost (the node names samples by
-    # its first frame; anchored on the first complete sample it took sample 16 for 0: a CI failure)
-    kind[-10:] = 0
-    garbage = np.where(rng.random(n) < 0.2, rng.integers(1, 3, n), 0)  # 1 unknown, 2 wrong DLC
-    garbage[silent] = 0
-    command = np.zeros(n, dtype=np.int8)
-    at = np.arange(int(5 * rate), n, int(10 * rate))
-    command[at] = 1 + np.arange(at.size) % 4
-    command[silent] = 0
-    return {"kind": kind, "silent": silent, "garbage": garbage, "command": command,
-            "rand": rng.integers(0, 256, (n, 9)), "ids": rng.choice(SOAK_UNKNOWN_IDS, n)}
-
-
 def init_frames(plant: Plant, init: dict) -> None:
     """INIT_* frames: launch point, initial attitude and velocity, options (SI units, rad)."""
     plant.send("INIT_LATLON", init_lat=init["lat"], init_lon=init["lon"])
@@ -368,11 +359,9 @@ def send_calibration(plant: Plant, terms: list[float], timeout: float = 5.0) -> 
     raise TimeoutError("no CAL_ACK for APPLY")
 
 
-OUT_OF_RANGE_RAD = 1.9  # beta_x beyond the core's angle_max_rad (1.5 rad)
 SATURATING_RAD = 1.0  # beta_x within the core's range whose rate passes NAV_RATE's 10.5 rad/s
 NODE_FLAG_SATURATED = protocol.NODE_FLAG_SATURATED  # the DBC's value tables
 NODE_EVENT_BREAK = protocol.NODE_EVENT_BREAK
-OUT_OF_RANGE_RAW = round(OUT_OF_RANGE_RAD / protocol.scale("SENSOR_GYRO", "beta_x"))  # fits 20 bits
 
 
 def _with_seq(word: int, k: int, beta_x_rad: float | None = None) -> bytes:
@@ -440,19 +429,6 @@ def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
 
 
 PLAYER = ROOT / "build" / "host" / "canplay"
-# canplay's struct entry (tools/hil/canplay.c): 64-bit microseconds (32 bits wrapped at 71.6 min)
-_ENTRY = np.dtype([("t_us", "<u8"), ("id", "<u2"), ("dlc", "u1"), ("fresh", "u1"),
-                   ("data", "u1", 8)])
-_REC = np.dtype([("t_ns", "<i8"), ("id", "<u4"), ("dlc", "u1"), ("own", "u1"), ("pad", "u1", 2),
-                 ("data", "u1", 8)])
-
-
-def tick_us(sample: np.ndarray, rate: float) -> np.ndarray:
-    """Sample k's tick after sample 0's, k s / rate in whole microseconds (64 bits; exact while
-    k * 1e6 / rate < 2**53 us, 285 years)."""
-    return np.round(np.asarray(sample, dtype=np.float64) * 1e6 / rate).astype(np.uint64)
-
-
 # What the soak holds in memory per sample, measured (tracemalloc, 2e5 samples at 1 kHz): the
 # plan and the schedule in Python peak at 490 B; canplay holds the schedule, the lateness and
 # the bus log (24 B per frame, ~4.3 frames per sample at decimation 5, its buffer doubling);
@@ -484,108 +460,205 @@ def check_soak_seconds(seconds: float, rate: float, mem_mb: float) -> None:
             f"MB: set CANVM_MEM (MB) higher, or shorten the soak")
 
 
-# the schedule's entry kinds, in the order a sample's entries go out
-TAG_GYRO, TAG_ACCEL, TAG_GYRO_OUT_OF_RANGE, TAG_DUP, TAG_UNKNOWN, TAG_DLC, TAG_CMD = range(7)
-_SENSOR_TAGS = (TAG_GYRO, TAG_ACCEL, TAG_GYRO_OUT_OF_RANGE, TAG_DUP)
+def kernel_backlog_drops() -> int:
+    """Frames the kernel dropped from its per-CPU receive backlogs so far (the second column of
+    /proc/net/softnet_stat, summed): frames lost between a send and the sockets. 0 if unreadable."""
+    try:
+        lines = Path("/proc/net/softnet_stat").read_text().split("\n")
+    except OSError:
+        return 0
+    return sum(int(x.split()[1], 16) for x in lines if x.strip())
 
 
-def _soak_schedule(plant: Plant, plan: dict, gyro: np.ndarray, accel: np.ndarray,
-                   rate: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """The soak's frames as canplay's schedule (vectorised): per sample at its tick, in order,
-    its sensor frames with the planned fault (dropped gyro or accel frame, duplicated gyro frame,
-    the two swapped, beta_x out of range; none in a silence), a garbage frame, a command.
-    gyro, accel: the samples' payloads as little-endian words. Returns the entries and, per
-    entry, its sample and tag (TAG_*). Sensor frames are `fresh` (dropped when stale)."""
-    n = gyro.size
-    gid, aid = plant.msg["SENSOR_GYRO"].frame_id, plant.msg["SENSOR_ACCEL"].frame_id
-    kind, live = plan["kind"], ~plan["silent"]
-    g5 = (gyro & ~np.uint64((1 << 20) - 1)) | np.uint64(OUT_OF_RANGE_RAW)
-    ids, tags = np.zeros((n, 5), np.int64), np.full((n, 5), -1, np.int64)
-    words = np.zeros((n, 5), np.uint64)
-    dlc = np.full((n, 5), 8, np.int64)
-    # slot 0 and 1: the two sensor frames (one when dropped; swapped when reordered)
-    first_accel = (kind == 1) | (kind == 4)
-    tags[:, 0] = np.where(first_accel, TAG_ACCEL, np.where(kind == 5, TAG_GYRO_OUT_OF_RANGE,
-                                                           TAG_GYRO))
-    tags[:, 1] = np.where((kind == 1) | (kind == 2), -1,
-                          np.where(kind == 4, TAG_GYRO, TAG_ACCEL))
-    tags[:, 2] = np.where(kind == 3, TAG_DUP, -1)
-    for c in range(3):
-        t = tags[:, c]
-        ids[:, c] = np.where((t == TAG_ACCEL), aid, gid)
-        words[:, c] = np.where(t == TAG_ACCEL, accel,
-                               np.where(t == TAG_GYRO_OUT_OF_RANGE, g5, gyro))
-        tags[~live, c] = -1
-    # slot 3: garbage, an unknown ID with 0-8 random bytes or a sensor ID with 0-7
-    r = plan["rand"].astype(np.uint64)
-    garbage = plan["garbage"]
-    tags[:, 3] = np.where(garbage == 1, TAG_UNKNOWN, np.where(garbage == 2, TAG_DLC, -1))
-    dlc[:, 3] = np.where(garbage == 1, r[:, 8] % 9, r[:, 8] % 8).astype(np.int64)
-    ids[:, 3] = np.where(garbage == 1, plan["ids"], gid + (np.arange(n) & 1))
-    shift = np.arange(8, dtype=np.uint64) * np.uint64(8)
-    used = np.arange(8)[None, :] < dlc[:, 3:4]
-    words[:, 3] = np.bitwise_or.reduce(np.where(used, r[:, :8] << shift, np.uint64(0)), axis=1)
-    # slot 4: an ill-timed or invalid command
-    cmds = {1: ("CMD", {"command": protocol.cmd("INIT_APPLY"), "mode": 0}),
-            2: ("CMD", {"command": protocol.cmd("RESET"), "mode": 0}),
-            3: ("INIT_ALT_AZ", {"init_alt": 100.0, "init_azimuth": 0.5}),
-            4: ("CMD", {"command": 99, "mode": 0})}
-    for c, (name, sig) in cmds.items():
-        at = plan["command"] == c
-        msg = plant.msg[name]
-        tags[at, 4], ids[at, 4] = TAG_CMD, msg.frame_id
-        words[at, 4] = int.from_bytes(msg.encode(sig), "little")
-    keep = tags.ravel() >= 0
-    sample = np.repeat(np.arange(n), 5)[keep]
-    sch = np.zeros(int(keep.sum()), dtype=_ENTRY)
-    sch["t_us"] = tick_us(sample, rate)
-    sch["id"] = ids.ravel()[keep]
-    sch["dlc"] = dlc.ravel()[keep]
-    tag = tags.ravel()[keep]
-    sch["fresh"] = np.isin(tag, _SENSOR_TAGS)
-    sch["data"] = words.ravel()[keep].astype("<u8").view(np.uint8).reshape(-1, 8)
-    return sch, sample, tag
+@dataclass
+class _Stream:
+    """What the plant did with the sample stream, per sample: when its last frame left against
+    its tick (late, s), whether it was dropped as stale (skipped), when it was sent (sent_t,
+    CLOCK_REALTIME s, 0 if not); the injected faults; each 8-byte sensor frame's sample and its
+    kernel timestamp against that sample's tick (frame_k, frame_late); frames on the bus."""
+
+    late: np.ndarray
+    skipped: np.ndarray
+    sent_t: np.ndarray
+    injected: dict
+    frame_k: np.ndarray
+    frame_late: np.ndarray
+    logged_vs_sent: tuple[int, int]
+    frames_sent: int
 
 
-def _play(plant: Plant, plan: dict, gyro: np.ndarray, accel: np.ndarray, rate: float,
-          col: _Collector, work: Path, candump: Path | None) -> dict:
-    """The soak's sample stream through canplay: Python's socket is closed meanwhile (the C
-    player records the bus), then the results are read back in the shapes run() returns."""
-    n = gyro.size
-    gid, aid = plant.msg["SENSOR_GYRO"].frame_id, plant.msg["SENSOR_ACCEL"].frame_id
-    sch, sample, tag = _soak_schedule(plant, plan, gyro, accel, rate)
+@dataclass
+class _Rig:
+    """One run's node process, plant, payloads and collector, from setup to teardown."""
+
+    init: dict
+    node: subprocess.Popen
+    plant: Plant
+    gyro: np.ndarray = field(default_factory=lambda: np.zeros(0, np.uint64))
+    accel: np.ndarray = field(default_factory=lambda: np.zeros(0, np.uint64))
+    col: _Collector | None = None
+    drops0: int = 0
+    cal_crc: int | None = None
+    played: Path | None = None  # canplay's candump of the real-time stream
+    played_at: int = 0  # where it goes in the plant's log (the frames before it: setup)
+    played_recs: np.ndarray | None = None  # the same frames as records (.asc, .blf)
+
+    @property
+    def rate(self) -> float:
+        return float(self.init["rate"])
+
+    @property
+    def ids(self) -> tuple[int, int]:
+        return self.plant.msg["SENSOR_GYRO"].frame_id, self.plant.msg["SENSOR_ACCEL"].frame_id
+
+
+def _setup(init: dict, channel: str) -> _Rig:
+    """Starts the node and opens the plant's socket (_start then configures the node)."""
+    node = subprocess.Popen(
+        [str(NODE[init.get("build", "double")]), "--if", channel], stderr=subprocess.PIPE, text=True
+    )
+    try:
+        rig = _Rig(init, node, Plant(channel), drops0=kernel_backlog_drops())
+    except BaseException:
+        node.kill()
+        node.wait(5)
+        raise
+    return rig
+
+
+def _start(rig: _Rig, beta: np.ndarray, phi: np.ndarray) -> None:
+    """The alignment options, the INIT_* frames and the calibration, then INIT_APPLY and START
+    (or ALIGN); the samples' payloads and the collector."""
+    plant, init = rig.plant, rig.init
+    time.sleep(0.3)
+    if rig.node.poll() is not None:
+        raise RuntimeError(f"sins_node exited: {rig.node.stderr.read()}")  # type: ignore[union-attr]
+    align_s = float(init.get("align_s", 0.0))  # self-alignment first (docs/alignment.md)
+    if align_s > 0.0:
+        plant.send("ALIGN_OPT", align_seconds=align_s, align_heading=0.0, align_heading_given=0)
+    init_frames(plant, init)
+    rig.cal_crc = (send_calibration(plant, calibration_terms(Path(init["params"])))
+                   if init.get("params") else None)
+    assert plant.command("INIT_APPLY") == protocol.ack_result("OK"), "INIT_APPLY refused"
+    if align_s > 0.0:
+        assert plant.command("ALIGN") == protocol.ack_result("OK"), "ALIGN refused"
+    else:
+        assert plant.command("START") == protocol.ack_result("OK"), "START refused"
+    rig.gyro, rig.accel = _sensor_payloads(plant, beta, phi)
+    rig.col = _Collector(plant)
+
+
+def _lockstep_fault(rig: _Rig, f: Fault, k: int) -> None:
+    """Sends lockstep fault f (hil_faults.LOCKSTEP_FAULTS) after sample k's frames."""
+    plant, (gid, _) = rig.plant, rig.ids
+    if f.name == "dup_gyro":  # the gyro frame again: a duplicate
+        plant.send_raw(gid, int(rig.gyro[k]).to_bytes(8, "little"))
+    elif f.name == "short_dlc":  # a sensor ID with a short payload
+        plant.send_raw(gid, bytes(5))
+    elif f.name == "unknown_id":  # an ID the node does not receive, random data
+        plant.send_raw(0x300 + (k % 0xFF), bytes((k * 37 + j) & 255 for j in range(8)))
+    elif f.name.startswith("cmd_"):  # re-initialising while navigating: refused
+        plant.send("CMD", command=protocol.cmd(f.name.removeprefix("cmd_").upper()), mode=0)
+    else:
+        raise ValueError(f"lockstep fault {f.name!r}: not a fault the rig can send")
+
+
+def _lockstep(rig: _Rig, plan: FaultPlan) -> _Stream:
+    """Each sample's two frames, the plan's faults beside them, then the wait for the solution
+    it completes (decimation permitting); the tail's faults after the last sample."""
+    plant, col, n = rig.plant, rig.col, rig.gyro.size
+    assert col is not None
+    gid, aid = rig.ids
+    decimate = int(rig.init["decimate"])
+
+    def frames(fid: int, words: np.ndarray) -> list[can.Message]:
+        return [can.Message(arbitration_id=fid, data=int(w).to_bytes(8, "little"),
+                            is_extended_id=False) for w in words]
+
+    mg, ma = frames(gid, rig.gyro), frames(aid, rig.accel)
+    injected = {key: 0 for key in ("dup_count", "dlc_count", "unknown_count", "refused_count",
+                                   "rejected_count", "dropped_frames", "reordered",
+                                   "silent_samples")}
+    injected["rejected_samples"] = []
+    sent_t = np.zeros(n)
+    bus = plant.bus
+    for k in range(n):
+        bus.send(mg[k])
+        sent_t[k] = time.time()
+        bus.send(ma[k])
+        for f in plan.lockstep_at(k, n):
+            _lockstep_fault(rig, f, k)
+            injected[f.produces] += 1
+        if k >= 1 and (k - 1) % decimate == 0:
+            while True:
+                msg = plant.recv(2.0)
+                if msg is None:
+                    raise TimeoutError(f"lockstep: no solution for sample {k - 1}")
+                if col.feed(msg) == (k - 1) % (1 << 32):  # the index modulo 2^32
+                    break
+    if plan.tail:
+        _lockstep_tail(plant, col, rig.gyro, rig.accel, injected)
+    z = np.zeros(0, dtype=int)
+    return _Stream(np.zeros(n), np.zeros(n, bool), sent_t, injected, z, np.zeros(0), (0, 0),
+                   2 * n)
+
+
+def _realtime(rig: _Rig, plan: FaultPlan, log_paths: list[Path]) -> _Stream:
+    """The sample stream in real time, paced by canplay (tools/hil/canplay.c: Python cannot hold
+    1 kHz in the VM): Python builds the schedule from the plan (CLEAN: the sensor frames alone)
+    and closes its socket meanwhile (the C player records the bus), then reads the results."""
+    plant, col, rate, n = rig.plant, rig.col, rig.rate, rig.gyro.size
+    assert col is not None
+    gid, aid = rig.ids
+    drawn = plan.draw(n, rate)
+    sch, sample, tag = schedule(plant, drawn, rig.gyro, rig.accel, rate)
+    dump = next((Path(x) for x in log_paths if str(x).endswith(".log")), None)
+    work = dump.parent if dump else ROOT / "build" / "hil"
     work.mkdir(parents=True, exist_ok=True)
-    files = [work / f"canplay.{x}" for x in ("sch", "sent", "log")]
+    stem = dump.stem if dump else "canplay"
+    files = [work / f".{stem}.canplay.{x}" for x in ("sch", "sent", "log", "candump")]
     sch.tofile(files[0])
     plant.bus.shutdown()
+    rig.played_at = len(plant.log)
     stale_us = round((NODE_RT_DELAY - 2) * 1e6 / rate)
-    subprocess.run([str(PLAYER), plant.channel, *map(str, files), str(stale_us),
-                    *([str(candump)] if candump else [])], check=True)
+    subprocess.run([str(PLAYER), plant.channel, *map(str, files[:3]), str(stale_us),
+                    *([str(files[3])] if dump else [])], check=True)
+    rig.played = files[3] if dump else None
     sent = np.fromfile(files[1], dtype="<i8")  # per entry: ns after its tick, -1 if dropped
-    recs = np.fromfile(files[2], dtype=_REC)
+    recs = np.fromfile(files[2], dtype=REC)
+    for f in files[:3]:
+        f.unlink(missing_ok=True)
     t0_real = recs[0]["t_ns"] / 1e9
     ok = sent >= 0
-    sensor = np.isin(tag, _SENSOR_TAGS)
+    sensor = np.isin(tag, SENSOR_TAGS)
     skipped = np.zeros(n, dtype=bool)
     skipped[sample[sensor & ~ok]] = True  # found stale: not sent
     out_k, out_ns = sample[sensor & ok], sent[sensor & ok]
     late = np.zeros(n)
-    first_k, first_at = np.unique(out_k, return_index=True)  # entries are in sample order
-    late[first_k] = out_ns[first_at] / 1e9
+    np.maximum.at(late, out_k, out_ns / 1e9)  # when the sample's last frame had left
     # an out-of-range sample counts when both its frames went out
     both = np.bincount(sample[ok & np.isin(tag, (TAG_GYRO_OUT_OF_RANGE, TAG_ACCEL))
-                              & (plan["kind"][sample] == 5)], minlength=n) == 2
+                              & (drawn["kind"][sample] == KIND["out_of_range"])],
+                       minlength=n) == 2
     rejected = np.flatnonzero(both).tolist()
-    kinds = plan["kind"]
+    kinds = drawn["kind"]
     injected = {"dup_count": int(np.count_nonzero(ok & (tag == TAG_DUP))),
                 "dlc_count": int(np.count_nonzero(ok & (tag == TAG_DLC))),
                 "unknown_count": int(np.count_nonzero(ok & (tag == TAG_UNKNOWN))),
                 "refused_count": int(np.count_nonzero(ok & (tag == TAG_CMD))),
                 "rejected_count": len(rejected), "rejected_samples": rejected,
-                "dropped_frames": int(np.count_nonzero((kinds == 1) | (kinds == 2))),
-                "reordered": int(np.count_nonzero(kinds == 4)),
-                "silent_samples": int(plan["silent"].sum())}
+                "dropped_frames": int(np.count_nonzero((kinds == KIND["drop_gyro"])
+                                                       | (kinds == KIND["drop_accel"]))),
+                "reordered": int(np.count_nonzero(kinds == KIND["reorder"])),
+                "silent_samples": int(drawn["silent"].sum())}
+    if plan.of(SENSOR) or plan.of(SILENCE):  # the samples the plan took away
+        injected["missing_samples"] = sorted(np.flatnonzero(
+            drawn["silent"] | (kinds == KIND["drop_gyro"]) | (kinds == KIND["drop_accel"])
+        ).tolist())
+        injected["silences"] = _runs(drawn["silent"])
     body = recs[1:]
+    if any(not str(x).endswith(".log") for x in log_paths):
+        rig.played_recs = body
     own = body["own"] != 0
     own_sensor = own & np.isin(body["id"], [gid, aid]) & (body["dlc"] == 8)
     own_ts = body["t_ns"][own_sensor] / 1e9
@@ -598,20 +671,137 @@ def _play(plant: Plant, plan: dict, gyro: np.ndarray, accel: np.ndarray, rate: f
     keep = [plant.msg[m].frame_id for m in ("CMD_ACK", "HEALTH_A", "HEALTH_B", "HEALTH_C")]
     plant.bus = can.Bus(interface="socketcan", channel=plant.channel, receive_own_messages=True,
                         can_filters=[{"can_id": i, "can_mask": 0x7FF} for i in keep])
-    return {"late": late, "skipped": skipped, "injected": injected, "t0_real": t0_real,
-            "sent_t": t0_real + np.arange(n) / rate + late, "frame_k": fk,
-            "frame_late": own_ts[: fk.size] - (t0_real + fk / rate),
-            "logged_vs_sent": (int(own_ts.size), int(out_k.size))}
+    sent_t = np.where(skipped, 0.0, t0_real + np.arange(n) / rate + late)
+    return _Stream(late, skipped, sent_t, injected, fk, own_ts[: fk.size] - (t0_real + fk / rate),
+                   (int(own_ts.size), int(out_k.size)), int(np.count_nonzero(ok)))
 
 
-def kernel_backlog_drops() -> int:
-    """Frames the kernel dropped from its per-CPU receive backlogs so far (the second column of
-    /proc/net/softnet_stat, summed): frames lost between a send and the sockets. 0 if unreadable."""
+def _soak(rig: _Rig, log_paths: list[Path]) -> _Stream:
+    """The fault-injection soak: real time with SOAK_FAULTS."""
+    return _realtime(rig, FaultPlan(**{**SOAK_FAULTS.__dict__,
+                                       "seed": int(rig.init.get("seed", SOAK_FAULTS.seed))}),
+                     log_paths)
+
+
+def _stop(rig: _Rig) -> int | None:
+    """STOP (its ack's result, None if none came), reading the backlog meanwhile."""
+    plant, col = rig.plant, rig.col
+    assert col is not None
+    before_stop = len(plant.log)
+    try:  # an overloaded node may take long to reach the command in its queue
+        stop_result = plant.command("STOP", timeout=15.0)
+    except TimeoutError:
+        stop_result = None
+    for msg in plant.log[before_stop:]:  # the backlog read while waiting for the ack:
+        col.feed(msg)  # solution sets on the bus, not lost (a loaded VM: 74 of 200 sets)
+    end = time.monotonic() + 1.0
+    while time.monotonic() < end:
+        msg = plant.recv(0.1)
+        if msg is not None:
+            col.feed(msg)
+            if msg.arbitration_id == plant.msg["HEALTH_C"].frame_id:  # the set's last
+                break
+    return stop_result
+
+
+def _teardown(rig: _Rig, log_paths: list[Path]) -> None:
+    """The bus logs (setup frames, canplay's stream, STOP), the socket, the node."""
     try:
-        lines = Path("/proc/net/softnet_stat").read_text().split("\n")
-    except OSError:
-        return 0
-    return sum(int(x.split()[1], 16) for x in lines if x.strip())
+        _write_logs(rig, log_paths)
+    finally:
+        rig.plant.close()
+        rig.node.terminate()
+        try:
+            rig.node.wait(5)
+        except subprocess.TimeoutExpired:  # an overloaded node: it must not outlive its run
+            rig.node.kill()
+            rig.node.wait(5)
+
+
+def _write_logs(rig: _Rig, paths: list[Path]) -> None:
+    """The plant's recorded frames through python-can's writers, with a real-time stream where
+    canplay played it: its candump text spliced into the .log, its records into .asc and .blf."""
+    plant = rig.plant
+    if rig.played_at == 0 and rig.played is None and rig.played_recs is None:
+        plant.write_logs(paths)
+        return
+    pre, post = plant.log[:rig.played_at], plant.log[rig.played_at:]
+    recs = rig.played_recs
+    stream = [] if recs is None else [
+        can.Message(timestamp=float(r["t_ns"]) / 1e9, arbitration_id=int(r["id"]) & 0x7FF,
+                    is_extended_id=False, dlc=int(r["dlc"]), data=bytes(r["data"][: r["dlc"]]),
+                    is_rx=not r["own"])
+        for r in recs if not int(r["id"]) & 0xC0000000]  # the rig sends standard frames only
+    for path in paths:
+        if str(path).endswith(".log"):
+            parts = [path.with_suffix(".pre.log"), path.with_suffix(".post.log")]
+            plant.log = pre
+            plant.write_logs(parts[:1])
+            plant.log = post
+            plant.write_logs(parts[1:])
+            with open(path, "wb") as out:
+                for part in (parts[0], rig.played, parts[1]):
+                    if part is not None and part.exists():
+                        with open(part, "rb") as src:
+                            shutil.copyfileobj(src, out)
+            for part in parts:
+                part.unlink(missing_ok=True)
+        else:
+            plant.log = [*pre, *stream, *post]
+            plant.write_logs([path])
+    plant.log = [*pre, *post]
+    if rig.played is not None:
+        rig.played.unlink(missing_ok=True)
+
+
+def _results(rig: _Rig, s: _Stream, stop_result: int | None) -> dict:
+    """The solutions, the per-sample send figures and the run's statistics (np.savez-able)."""
+    col, plant, n = rig.col, rig.plant, rig.gyro.size
+    assert col is not None
+    col.decode()
+    tab = col.table
+    idx = tab["sample_index"].astype(int) if tab else np.zeros(0, dtype=int)
+    out = {
+        "k": idx,
+        "t": idx / rig.rate,
+        "status": tab.get("sins_status", np.zeros(0, dtype=int)),
+        "node_flags": tab.get("node_flags", np.zeros(0, dtype=int)),
+        "nav_mode": tab.get("nav_mode", np.zeros(0, dtype=int)),
+        "missing_count": tab.get("missing_count", np.zeros(0, dtype=int)),
+        "events": col.events.astype(np.int64).reshape(-1, 3),
+        "send_late_s": s.late,  # when the sample's last frame had left, against schedule
+        "skipped": s.skipped,
+        "frame_k": s.frame_k,
+        "frame_bus_late_s": s.frame_late,
+        "frames_logged_vs_sent": np.array(s.logged_vs_sent),
+    }
+    for sig in SOLUTION_SIGNALS:
+        out[sig] = tab[sig].astype(float) if tab else np.zeros(0)
+    # latency: the solution for k leaves once sample k+1 is in
+    nxt = np.minimum(idx + 1, n - 1)
+    seen = (idx + 1 < n) & (s.sent_t[nxt] > 0) & ~s.skipped[nxt]
+    out["latency_s"] = col.first_times[seen] - s.sent_t[nxt][seen]
+    late_ms = [float(np.percentile(s.late, q) * 1e3) for q in (50, 99, 100)] if n else [0.0] * 3
+    stats = {
+        "samples": n,
+        "frames_sent": s.frames_sent + plant.sent,
+        "send_lateness_ms": late_ms,
+        "solutions_expected": len(range(0, n - 1, int(rig.init["decimate"]))),
+        "solutions": int(idx.size),
+        "incomplete_sets": col.incomplete,
+        "kernel_backlog_drops": kernel_backlog_drops() - rig.drops0,
+        "injected": s.injected,
+        "stop_result": stop_result,
+        "health": col.health,
+        "saturation": saturation_check(plant.db.messages, tab),
+        "break_events": int(np.count_nonzero(col.events[:, 0] == NODE_EVENT_BREAK))
+        if col.events.size else 0,
+        "acks": plant.acks + col.acks,
+        "cal_crc": rig.cal_crc,
+        "align": col.align,
+    }
+    out["stats"] = np.array(json.dumps(stats))
+    return out
 
 
 def run(
@@ -621,215 +811,22 @@ def run(
     channel: str = "vcan0",
     log_paths: list[Path] | None = None,
 ) -> dict:
-    """One run; init holds the INIT_* values plus mode, rate, model, decimate and build."""
-    mode, rate, decimate = init["mode"], float(init["rate"]), int(init["decimate"])
-    node = subprocess.Popen(
-        [str(NODE[init.get("build", "double")]), "--if", channel], stderr=subprocess.PIPE, text=True
-    )
-    plant = Plant(channel)
-    drops0 = kernel_backlog_drops()
+    """One run; init holds the INIT_* values plus mode, rate, model, decimate and build, and
+    inject (lockstep: LOCKSTEP_FAULTS) or soak (real time: SOAK_FAULTS)."""
+    logs = list(log_paths or [])
+    rig = _setup(init, channel)
     try:
-        time.sleep(0.3)
-        if node.poll() is not None:
-            raise RuntimeError(f"sins_node exited: {node.stderr.read()}")
-        align_s = float(init.get("align_s", 0.0))  # self-alignment first (docs/alignment.md)
-        if align_s > 0.0:
-            plant.send("ALIGN_OPT", align_seconds=align_s, align_heading=0.0,
-                       align_heading_given=0)
-        init_frames(plant, init)
-        cal_crc = (send_calibration(plant, calibration_terms(Path(init["params"])))
-                   if init.get("params") else None)
-        assert plant.command("INIT_APPLY") == protocol.ack_result("OK"), "INIT_APPLY refused"
-        if align_s > 0.0:
-            assert plant.command("ALIGN") == protocol.ack_result("OK"), "ALIGN refused"
+        _start(rig, beta, phi)
+        if init.get("soak"):
+            stream = _soak(rig, logs)
+        elif init["mode"] == "lockstep":
+            stream = _lockstep(rig, LOCKSTEP_FAULTS if init.get("inject") else FaultPlan())
         else:
-            assert plant.command("START") == protocol.ack_result("OK"), "START refused"
-        gyro, accel = _sensor_payloads(plant, beta, phi)
-        gid, aid = plant.msg["SENSOR_GYRO"].frame_id, plant.msg["SENSOR_ACCEL"].frame_id
-        col = _Collector(plant)
-        n = beta.shape[0]
-        sent_t = np.zeros(n)
-        late, cost = np.zeros(n), np.zeros(n)
-        skipped = np.zeros(n, dtype=bool)
-        missed = 0
-        frame_k: list[int] = []  # the sample of each 8-byte sensor frame sent, in sending order
-        t0_wall = 0.0
-        plan = soak_plan(n, rate) if init.get("soak") else None
-        def frames(fid: int, words: np.ndarray) -> list[can.Message]:
-            return [can.Message(arbitration_id=fid, data=int(w).to_bytes(8, "little"),
-                                is_extended_id=False) for w in words]
-
-        # the frames Python sends itself (the soak's go to canplay as words)
-        mg = frames(gid, gyro) if plan is None else []
-        ma = frames(aid, accel) if plan is None else []
-        bus = plant.bus
-        inject = init.get("inject", False)
-        injected = {"dup_count": 0, "dlc_count": 0, "unknown_count": 0, "refused_count": 0,
-                    "rejected_count": 0, "dropped_frames": 0, "reordered": 0, "silent_samples": 0,
-                    "rejected_samples": []}
-        played = None
-        if plan is not None:  # the soak: paced by canplay (Python cannot hold 1 kHz in the VM)
-            dump = next((Path(x) for x in log_paths or [] if str(x).endswith(".log")), None)
-            played = _play(plant, plan, gyro, accel, rate, col,
-                           dump.parent if dump else ROOT / "build" / "hil", dump)
-            log_paths = [x for x in log_paths or [] if not str(x).endswith(".log")]
-            late, skipped, injected = played["late"], played["skipped"], played["injected"]
-            sent_t, t0_wall = played["sent_t"], played["t0_real"]
-        elif mode == "lockstep":
-            for k in range(n):
-                bus.send(mg[k])
-                sent_t[k] = time.time()
-                bus.send(ma[k])
-                if inject and k % 97 == 13:  # the gyro frame again: a duplicate
-                    bus.send(mg[k])
-                    injected["dup_count"] += 1
-                if inject and k % 89 == 7:  # a sensor ID with a short payload
-                    plant.send_raw(gid, bytes(5))
-                    injected["dlc_count"] += 1
-                if inject and k % 83 == 5:  # an ID the node does not receive, random data
-                    plant.send_raw(0x300 + (k % 0xFF), bytes((k * 37 + j) & 255 for j in range(8)))
-                    injected["unknown_count"] += 1
-                if inject and k == n // 2:  # re-initialising while navigating: refused
-                    for code in (protocol.cmd("INIT_APPLY"), protocol.cmd("RESET")):
-                        plant.send("CMD", command=code, mode=0)
-                        injected["refused_count"] += 1
-                if k >= 1 and (k - 1) % decimate == 0:
-                    while True:
-                        msg = plant.recv(2.0)
-                        if msg is None:
-                            raise TimeoutError(f"lockstep: no solution for sample {k - 1}")
-                        if col.feed(msg) == (k - 1) % (1 << 32):  # the index modulo 2^32
-                            break
-            if inject:
-                _lockstep_tail(plant, col, gyro, accel, injected)
-        else:
-            # one thread: send on the sample clock, receive in between (no GIL contention);
-            # no garbage-collector pauses while the clock runs
-            gc.disable()
-            period = 1.0 / rate
-            stale_s = (NODE_RT_DELAY - 2) * period
-            t0 = time.perf_counter() + 0.05
-            for k in range(n):
-                target = t0 + k * period
-                while True:  # busy-wait: a guest's timed waits overshoot by milliseconds
-                    now = time.perf_counter()
-                    if now >= target:
-                        break
-                    msg = plant.recv(0.0)
-                    if msg is not None:
-                        col.feed(msg)
-                if now - target > 0.2 * period:
-                    missed += 1
-                late[k] = now - target
-                if k == 0:  # the schedule starts when sample 0 really leaves (the node's too)
-                    t0, target, late[0] = now, now, 0.0
-                    t0_wall = time.time() - (time.perf_counter() - now)
-                if late[k] > stale_s:  # a sensor does not send stale samples: this one is lost
-                    skipped[k] = True
-                    continue
-                bus.send(mg[k])
-                sent_t[k] = time.time()
-                frame_k.append(k)
-                if time.perf_counter() - target > stale_s:  # stalled between the frames
-                    skipped[k] = True
-                else:
-                    bus.send(ma[k])
-                    frame_k.append(k)
-                cost[k] = time.perf_counter() - now
-            end = time.perf_counter() + 0.3 + 5 * period
-            while time.perf_counter() < end:
-                msg = plant.recv(0.02)
-                if msg is not None:
-                    col.feed(msg)
-        plant.sent += 2 * n
-        gc.enable()
-        if plan is not None:
-            injected["missing_samples"] = sorted(
-                np.flatnonzero(plan["silent"] | (plan["kind"] == 1) | (plan["kind"] == 2)).tolist())
-            injected["silences"] = _runs(plan["silent"])
-        before_stop = len(plant.log)
-        try:  # an overloaded node may take long to reach the command in its queue
-            stop_result = plant.command("STOP", timeout=15.0)
-        except TimeoutError:
-            stop_result = None
-        for msg in plant.log[before_stop:]:  # the backlog read while waiting for the ack:
-            col.feed(msg)  # solution sets on the bus, not lost (a loaded VM: 74 of 200 sets)
-        end = time.monotonic() + 1.0
-        while time.monotonic() < end:
-            msg = plant.recv(0.1)
-            if msg is not None:
-                col.feed(msg)
-                if msg.arbitration_id == plant.msg["HEALTH_C"].frame_id:  # the set's last
-                    break
+            stream = _realtime(rig, CLEAN, logs)
+        stop_result = _stop(rig)
     finally:
-        plant.write_logs(log_paths or [])
-        plant.close()
-        node.terminate()
-        try:
-            node.wait(5)
-        except subprocess.TimeoutExpired:  # an overloaded node: it must not outlive its run
-            node.kill()
-            node.wait(5)
-    col.decode()
-    tab = col.table
-    idx = tab["sample_index"].astype(int) if tab else np.zeros(0, dtype=int)
-    # When each sensor frame really crossed the bus (the kernel's timestamp of the plant's own
-    # copy) against its sample's tick: a stall after the freshness check shows here.
-    if played is not None:
-        fk, frame_late = played["frame_k"], played["frame_late"]
-        logged_vs_sent = played["logged_vs_sent"]
-    else:
-        own = [m.timestamp for m in plant.log
-               if m.arbitration_id in (gid, aid) and m.dlc == 8] if mode == "realtime" else []
-        fk = np.array(frame_k[: len(own)], dtype=int)
-        frame_late = ((np.array(own[: fk.size]) - (t0_wall + fk / rate)) if fk.size
-                      else np.zeros(0))
-        logged_vs_sent = (len(own), len(frame_k))
-    out = {
-        "k": idx,
-        "t": idx / rate,
-        "status": tab.get("sins_status", np.zeros(0, dtype=int)),
-        "node_flags": tab.get("node_flags", np.zeros(0, dtype=int)),
-        "nav_mode": tab.get("nav_mode", np.zeros(0, dtype=int)),
-        "missing_count": tab.get("missing_count", np.zeros(0, dtype=int)),
-        "events": col.events.astype(np.int64).reshape(-1, 3),
-        "send_late_s": late + cost,  # when the sample's last frame had left, against schedule
-        "skipped": skipped,
-        "frame_k": fk,
-        "frame_bus_late_s": frame_late,
-        "frames_logged_vs_sent": np.array(logged_vs_sent),
-    }
-    for sig in SOLUTION_SIGNALS:
-        out[sig] = tab[sig].astype(float) if tab else np.zeros(0)
-    # latency: the solution for k leaves once sample k+1 is in
-    nxt = np.minimum(idx + 1, n - 1)
-    seen = (idx + 1 < n) & (sent_t[nxt] > 0) & ~skipped[nxt]
-    out["latency_s"] = col.first_times[seen] - sent_t[nxt][seen]
-    out["stats"] = np.array(
-        json.dumps(
-            {
-                "samples": n,
-                "frames_sent": plant.sent,
-                "missed_deadlines": missed,
-                "send_lateness_ms": [float(np.percentile(late, q) * 1e3) for q in (50, 99, 100)],
-                "send_cost_ms": [float(np.percentile(cost, q) * 1e3) for q in (50, 99, 100)],
-                "solutions_expected": len(range(0, n - 1, decimate)),
-                "solutions": int(idx.size),
-                "incomplete_sets": col.incomplete,
-                "kernel_backlog_drops": kernel_backlog_drops() - drops0,
-                "injected": injected,
-                "stop_result": stop_result,
-                "health": col.health,
-                "saturation": saturation_check(plant.db.messages, tab),
-                "break_events": int(np.count_nonzero(col.events[:, 0] == NODE_EVENT_BREAK))
-                if col.events.size else 0,
-                "acks": plant.acks + col.acks,
-                "cal_crc": cal_crc,
-                "align": col.align,
-            }
-        )
-    )
-    return out
+        _teardown(rig, logs)
+    return _results(rig, stream, stop_result)
 
 
 def read_angles(path: Path) -> tuple[np.ndarray, np.ndarray]:
@@ -862,7 +859,7 @@ def main() -> int:
     st = json.loads(str(res["stats"]))
     print(
         f"hil_bus: {args.out.name}: {st['solutions']}/{st['solutions_expected']} solutions, "
-        f"{st['missed_deadlines']} missed deadlines, {time.monotonic() - t0:.1f} s",
+        f"send lateness p99 {st['send_lateness_ms'][1]:.2f} ms, {time.monotonic() - t0:.1f} s",
         flush=True,
     )
     return 0

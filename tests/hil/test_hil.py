@@ -15,11 +15,11 @@ import pytest
 from sim.hil import (
     OUT,
     PROBE_RATES,
+    REALTIME_HZ,
     SENDER_LATE_MAX,
     HilRun,
     evaluate,
     execute,
-    long_run_rate,
     probe_runs,
     probe_table,
     run_ok,
@@ -29,7 +29,8 @@ from sim.hil import (
 from sim.hil_bus import NODE
 
 NATIVE = subprocess.run(["ip", "link", "show", "vcan0"], capture_output=True).returncode == 0
-RT_MIN = 1000.0 if NATIVE else 200.0  # the issue's floor: 1 kHz on native vcan, 200 Hz in the VM
+# the real-time runs are paced by tools/hil/canplay.c: 1 kHz (the issue's goal) in the VM too
+RT_MIN = REALTIME_HZ
 RUNS = [HilRun("t_lockstep", "maneuver", "lockstep", 1000.0, 3.0, log_formats=("asc", "blf")),
         HilRun("t_faults", "maneuver", "lockstep", 1000.0, 3.0, inject=True),
         HilRun("t_paper", "paper", "lockstep", 1000.0, 1.0),
@@ -37,10 +38,11 @@ RUNS = [HilRun("t_lockstep", "maneuver", "lockstep", 1000.0, 3.0, log_formats=("
         # issue 14: CMD ALIGN over 10 s at rest (swaying), then 3 s of the maneuver in lockstep
         # (`make hil`: 60 s and 20 s)
         HilRun("t_align", "rest-maneuver-10", "lockstep", 1000.0, 13.0, align_s=10.0)]
-PROBES = probe_runs(tuple(r for r in PROBE_RATES if r >= RT_MIN), 10.0)
+PROBES = probe_runs(PROBE_RATES, 10.0)  # 4000, 2000, 1000 Hz: the highest sustained, reported
 # The fault-injection soak of the hardening issue, 60 s of the ascent (`make soak`: 600 s of the
 # cruise), at 1 kHz: its frames paced by tools/hil/canplay.c, which holds 1 kHz in the VM
 SOAK = HilRun("t_soak", "ascent", "realtime", 1000.0, 60.0, decimate=5, soak=True)
+REALTIME = HilRun("t_realtime", "maneuver", "realtime", RT_MIN, 60.0, decimate=10)
 # After the runs of session 1: the node with vcan0 taken down under it (a CAN read error) must
 # exit non-zero naming the cause; it once exited 0. Killed after 5 s if it does not exit.
 READ_ERROR = (f"{NODE['double']} --if vcan0 2> {OUT}/read_error.err & pid=$!; sleep 1; "
@@ -50,22 +52,18 @@ READ_ERROR = (f"{NODE['double']} --if vcan0 2> {OUT}/read_error.err & pid=$!; sl
 
 @pytest.fixture(scope="module")
 def results() -> dict[str, dict]:
-    """Session 1: lockstep runs and 10 s real-time probes; session 2: 60 s at the highest rate
-    that passed its probe."""
-    for r in [*RUNS, *PROBES, SOAK]:
+    """One session (one VM boot): the lockstep runs, the 10 s real-time probes, the soak, 60 s
+    in real time at RT_MIN, then the read-error check."""
+    runs = [*RUNS, *PROBES, SOAK, REALTIME]
+    for r in runs:
         r.prepare()
     (OUT / "read_error.rc").unlink(missing_ok=True)
-    execute([*RUNS, *PROBES, SOAK], keep_going=True, extra=READ_ERROR)
-    out = {r.name: evaluate(r) for r in [*RUNS, SOAK]}
+    execute(runs, keep_going=True, extra=READ_ERROR)
+    out = {r.name: evaluate(r) for r in [*RUNS, SOAK, REALTIME]}
     best, rows = probe_table(PROBES, NATIVE)
-    rate = long_run_rate(rows, RT_MIN)
     floor = [r for r in rows if r["rate_hz"] == RT_MIN]
-    out["rate"] = {"rate_hz": rate, "best_probe_hz": best, "native": NATIVE,
+    out["rate"] = {"rate_hz": RT_MIN, "best_probe_hz": best, "native": NATIVE,
                    "floor_probe_ok": bool(floor) and all(run_ok(r) for r in floor)}
-    rt = HilRun("t_realtime", "maneuver", "realtime", rate, 60.0, decimate=10)
-    rt.prepare()
-    assert execute([rt]) == 0
-    out[rt.name] = evaluate(rt)
     for name, row in out.items():
         print(name, {k: v for k, v in row.items() if k not in ("acks",)})
     return out
@@ -134,18 +132,17 @@ def test_refused_commands_are_refused(results: dict[str, dict]) -> None:
 
 
 def test_realtime_run_loses_nothing(results: dict[str, dict]) -> None:
-    """60 s in real time at the rate the probes found (never below RT_MIN): every solution
-    arrives; every sample the node stepped as missing is named by a NODE_EVENT and is one the
+    """60 s in real time at RT_MIN (1 kHz), paced by canplay: every solution arrives; every
+    sample the node stepped as missing is named by a NODE_EVENT and is one the
     plant put on the bus after the node's deadline (a host stall on the plant's side); the
     accuracy is that of sins_replay given the same missing samples (the difference in LSB is
     reported: 0 unless a frame delayed past 8 samples aliased under its 4-bit sequence). How
     many samples the host's stalls made late is a timing figure: printed, never a failure."""
     rate = results["rate"]["rate_hz"]
-    print(f"real-time rate for 60 s: {rate:g} Hz (floor {RT_MIN:g}); highest probe sustained: "
+    print(f"real-time rate for 60 s: {rate:g} Hz; highest probe sustained: "
           f"{results['rate']['best_probe_hz']:g} Hz")
-    # long_run_rate never returns less than RT_MIN, so `rate >= RT_MIN` could not fail: the node
-    # itself must have kept up at the floor in its probe (every solution out, every missing
-    # sample one the plant sent late and named by a NODE_EVENT, accuracy that of the replay)
+    # the node must also have kept up at RT_MIN in its 10 s probe (every solution out, every
+    # missing sample one the plant sent late and named by a NODE_EVENT, accuracy the replay's)
     print(f"bus: {'native vcan0' if results['rate']['native'] else 'vcan0 inside the TCG VM'}")
     assert results["rate"]["floor_probe_ok"], f"the node did not keep up at {RT_MIN:g} Hz"
     r = results["t_realtime"]

@@ -123,6 +123,21 @@ int main(int argc, char **argv)
         return 1;
     }
     const int64_t stale_ns = (int64_t)stale_us * 1000;
+    /* How long before a frame's time the player stops sleeping and spins: a TCG guest's timed
+     * sleeps overshoot by milliseconds when its host is loaded (SINS_CANPLAY_SPIN_US, which the
+     * CAN VM forwards; default 2000: at 1 kHz and above the player never sleeps) */
+    int64_t spin_ns = 2000000;
+    const char *spin_env = getenv("SINS_CANPLAY_SPIN_US");
+    if (spin_env != NULL && *spin_env != '\0') {
+        char *spin_end = NULL;
+        errno = 0;
+        const long long spin_us = strtoll(spin_env, &spin_end, 10);
+        if (*spin_end != '\0' || errno != 0 || spin_us < 0 || spin_us > 1000000LL) {
+            fprintf(stderr, "canplay: SINS_CANPLAY_SPIN_US '%s': needs 0..1000000 us\n", spin_env);
+            return 1;
+        }
+        spin_ns = (int64_t)spin_us * 1000;
+    }
 
     const int fd = socket(PF_CAN, SOCK_RAW, CAN_RAW);
     struct ifreq ifr;
@@ -160,8 +175,8 @@ int main(int argc, char **argv)
     for (size_t i = 0; i < n; ++i) {
         const int64_t target = t0 + (int64_t)sch[i].t_us * 1000;
         int64_t t = now_ns(CLOCK_MONOTONIC);
-        if (target - t > 300000) { /* sleep to 0.3 ms before, then spin, draining the bus */
-            const int64_t wake = target - 300000;
+        if (target - t > spin_ns) { /* sleep to spin_ns before, then spin, draining the bus */
+            const int64_t wake = target - spin_ns;
             struct timespec ts = {(time_t)(wake / 1000000000), (long)(wake % 1000000000)};
             while (clock_nanosleep(CLOCK_MONOTONIC, TIMER_ABSTIME, &ts, NULL) == EINTR) {
             }
