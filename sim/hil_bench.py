@@ -33,6 +33,7 @@ def probe_table(runs: list[HilRun], native: bool) -> tuple[float, list[dict]]:
     print(f"highest sustained real-time rate: {best:g} Hz")
     return best, rows
 
+
 def bench(native: bool, rates: tuple[float, ...] = PROBE_RATES) -> int:
     """Real-time runs of 10 s at each rate; the highest that passes is the sustained rate."""
     runs = probe_runs(rates)
@@ -41,6 +42,7 @@ def bench(native: bool, rates: tuple[float, ...] = PROBE_RATES) -> int:
     execute(runs, keep_going=True)
     probe_table(runs, native)
     return 0
+
 
 def soak(seconds: float, rate: float, scenario: str = "cruise") -> int:
     """The fault-injection soak. Its vehicle must stay inside the DBC's position range (+-2000
@@ -60,6 +62,7 @@ def soak(seconds: float, rate: float, scenario: str = "cruise") -> int:
     print(text)
     (OUT / "soak.md").write_text("# Soak\n\n```\n" + text + "\n```\n")
     return 1 if bad else 0
+
 
 def host_mem_mb() -> float:
     """This host's available memory in MB (MemAvailable), for a soak on its own vcan0."""

@@ -514,9 +514,9 @@ class _Rig:
 
 def _setup(init: dict, channel: str) -> _Rig:
     """Starts the node and opens the plant's socket (_start then configures the node)."""
-    node = subprocess.Popen(
-        [str(NODE[init.get("build", "double")]), "--if", channel], stderr=subprocess.PIPE, text=True
-    )
+    bitrate = [] if init.get("bitrate") is None else ["--bitrate", str(int(init["bitrate"]))]
+    node = subprocess.Popen([str(NODE[init.get("build", "double")]), "--if", channel, *bitrate],
+                            stderr=subprocess.PIPE, text=True)
     try:
         rig = _Rig(init, node, Plant(channel), drops0=kernel_backlog_drops())
     except BaseException:

@@ -19,6 +19,7 @@ from .scenarios import Scenario
 # DBC scale of each solution signal (firmware/proto/sins.dbc, read by sim/protocol.py)
 SCALE = protocol.solution_scales()
 
+
 def replay_quantised(
     run: HilRun, sc: Scenario, missing: np.ndarray | None = None,
     rejected: list[int] | None = None,
@@ -46,6 +47,7 @@ def replay_quantised(
     sol = read_solution(res.stdout)
     return {s: np.round(sol[s] / SCALE[s]) * SCALE[s] for s in SOLUTION_SIGNALS}
 
+
 # The rig sustains a rate when the plant puts at most this share of the samples on the bus after
 # the node's deadline. On this project's machines the host itself stalls for up to 150 ms (a
 # tight C loop sees it), which a 200 Hz stream cannot hide. This is a timing figure: reported,
@@ -53,11 +55,13 @@ def replay_quantised(
 # event, and the solution equal to sins_replay's given the same missing samples).
 SENDER_LATE_MAX = 0.05
 
+
 def sender_late(st: dict, rate_hz: float) -> np.ndarray:
     """Samples the plant put on the bus too late to count, or dropped as stale (a host stall on
     its side): its send lateness against its own schedule beyond NODE_RT_DELAY - 1 periods."""
     late = st["send_late_s"] > (NODE_RT_DELAY - 1) / rate_hz
     return np.flatnonzero(late | st["skipped"])
+
 
 def host_explained(st: dict, rate_hz: float) -> set[int]:
     """The samples a host stall can take: sent late or dropped as stale by the plant, with a
@@ -74,6 +78,7 @@ def host_explained(st: dict, rate_hz: float) -> set[int]:
         out |= set(ev[ev[:, 0] == 2][:, 1].tolist())
     return out
 
+
 def aliased_by_late_frames(st: dict, rate_hz: float) -> set[int]:
     """Samples a sensor frame the host put on the bus after the node's deadline can be taken
     for: the node names a frame's sample from its stamp (the latest tick before it plus
@@ -85,6 +90,7 @@ def aliased_by_late_frames(st: dict, rate_hz: float) -> set[int]:
     for j, lat in zip(fk[late].tolist(), bus_late[late].tolist(), strict=True):
         out.update(range(j + 16, j + int(lat * rate_hz) + NODE_RT_EARLY + 1, 16))
     return out
+
 
 def realtime_checks(run: HilRun, sol: dict[str, np.ndarray], st: dict) -> dict:
     """What the node flagged missing against what the plant sent too late to count: every flag
@@ -103,17 +109,23 @@ def realtime_checks(run: HilRun, sol: dict[str, np.ndarray], st: dict) -> dict:
         "host_late_frames": int(np.count_nonzero(bus_late > (NODE_RT_DELAY - 1) / run.rate_hz)),
         "bus_late_max_ms": float(bus_late.max() * 1e3) if bus_late.size else 0.0,
         "sender_late_samples": int(late_k.size),
+        # every sample a host stall can take (sent late, dropped as stale, a frame late on the
+        # bus, or delivered to the node after its deadline): the node's missing samples are at
+        # most these, however loaded the host (a parallel lane, other jobs)
+        "host_explained_samples": int(host.size),
         "sender_late_max_ms": float(lat.max() * 1e3) if lat.size else 0.0,
         "unexplained_missing": len(set(flagged) - allowed),
         "missing_total": missing_total,
         "sustained": bool(late_k.size <= SENDER_LATE_MAX * lat.size),
     }
 
+
 def run_ok(row: dict) -> bool:
     """Nothing lost. Lockstep: the same numbers as sins_replay. Real time: every missing sample
-    named by a NODE_EVENT and explained by a late send, and the accuracy of sins_replay given
-    the same missing samples (bit for bit unless a frame delayed past 8 samples aliased;
-    reported). How many samples the host sent late (`sustained`) is reported, not checked."""
+    named by a NODE_EVENT and explained by the host (a late send, a late delivery), and the
+    accuracy of sins_replay given the same missing samples (bit for bit unless a frame delayed
+    past 8 samples aliased; reported). How many samples the host sent late (`sustained`) is
+    reported, not checked."""
     if row["lost"] or not row["stop_acked"] or row.get("incomplete_sets", 0):
         return False
     if "align_status" in row and not (row["align_status"] == 0 and row["align_modes_ok"]
@@ -126,7 +138,8 @@ def run_ok(row: dict) -> bool:
     accurate = rep is None or row["pos_err_end_m"] <= max(2 * rep, rep + 0.05)
     return (row["unexplained_missing"] == 0 and accurate
             and row["missing_events"] == row["missing_total"]
-            and row["missing_total"] <= row["sender_late_samples"])
+            and row["missing_total"] <= row["host_explained_samples"])
+
 
 def _with_missing(csv: str, missing: np.ndarray | None, rejected: list[int] | None = None) -> str:
     """The angle log as the node had it: missing samples as 't,,,,,,' rows, and the soak's
@@ -142,6 +155,7 @@ def _with_missing(csv: str, missing: np.ndarray | None, rejected: list[int] | No
         if 0 <= k + 1 < len(lines):
             lines[k + 1] = lines[k + 1].split(",", 1)[0] + ",,,,,,"
     return "\n".join(lines) + "\n"
+
 
 def align_checks(run: HilRun, sol: dict[str, np.ndarray], st: dict) -> dict:
     """The node's ALIGN_* result against sins_replay --align's line, and its modes: ALIGNING
@@ -160,6 +174,7 @@ def align_checks(run: HilRun, sol: dict[str, np.ndarray], st: dict) -> dict:
                                            - heading),
         "align_modes_ok": bool(np.all(mode[k < k_end] == 2) and np.all(mode[k >= k_end] == 1)),
     }
+
 
 def evaluate(run: HilRun) -> dict:
     sc = scenario_of(run.scenario)
@@ -229,6 +244,7 @@ def evaluate(run: HilRun) -> dict:
         row.update(soak_checks(run, sol, st, row))
     return row
 
+
 def soak_checks(run: HilRun, sol: dict[str, np.ndarray], st: dict, row: dict) -> dict:
     """Injected against counted, side by side; flags up during each silence and down after."""
     inj = st["injected"]
@@ -283,6 +299,7 @@ def soak_checks(run: HilRun, sol: dict[str, np.ndarray], st: dict, row: dict) ->
         "soak_nonfinite": int(np.count_nonzero(sol["status"].astype(int) & 128)),
     }
 
+
 def failures(rows: list[dict]) -> list[str]:
     bad = []
     for r in rows:
@@ -301,6 +318,7 @@ def failures(rows: list[dict]) -> list[str]:
             bad.append(f"{r['run']}: position error {r['pos_err_end_m']:.3g} m against the "
                        f"replay's {rep:.3g} m")
     return bad
+
 
 def soak_ok(r: dict) -> list[str]:
     """What fails a soak run."""

@@ -50,6 +50,7 @@ def plots(runs: list[HilRun], out: Path) -> list[Path]:
     plt.close(fig)
     return files
 
+
 def report(rows: list[dict], path: Path, figures: list[Path] | None = None,
            where: str = "") -> str:
     cols = [
@@ -88,17 +89,24 @@ def report(rows: list[dict], path: Path, figures: list[Path] | None = None,
     lines = [
         "# HIL report",
         "",
-        "The node (`build/host/sins_node`, double) on real SocketCAN (vcan0), fed by the plant "
-        "through python-can. Latency: from the plant's send of the last frame of sample k+1 "
-        "(the central differences need it) to the first frame of the solution for k. "
-        "`max_diff_vs_replay_lsb`: largest difference from `sins_replay` on the same samples, "
-        "in units of the DBC resolution. Real time: `sender_late_samples` are samples the plant "
-        "put on the bus after the node's deadline (NODE_RT_DELAY periods; a host stall on the "
-        "plant's side); every sample the node flags missing must be one of them "
-        "(`unexplained_missing` = 0) and named by a NODE_EVENT frame (`missing_events`); the "
-        "replay then runs with the same samples missing, so `max_diff_vs_replay_lsb` = 0 holds in "
-        "real time too. A rate is sustained when at most 5% are late. `probe_*` "
-        "rows are the 10 s probes that choose the real-time rate.",
+        "The node (`build/host/sins_node`, double) on real SocketCAN (vcan0). Lockstep: the "
+        "plant sends each sample through python-can and waits for its solution. Real time: the "
+        "plant builds the schedule (every frame and its send time) and `tools/hil/canplay.c` "
+        "plays it, dropping a sample that went stale as a sensor would, and records the bus. "
+        "Latency: from the send of the last frame of sample k+1 (the central differences need "
+        "it) to the first frame of the solution for k. `send_late_p99_ms`: the 99th percentile "
+        "of how late the plant put a sample's last frame on the bus after the sample's tick "
+        "(0 in lockstep). `max_diff_vs_replay_lsb`: largest difference from `sins_replay` on the "
+        "same samples, in units of the DBC resolution. Real time: `sender_late_samples` are "
+        "samples the plant put on the bus more than NODE_RT_DELAY - 1 periods after their tick "
+        "or dropped as stale (a host stall on the plant's side); every sample the node flags "
+        "missing must be one of them, or one whose frame the kernel delivered after the "
+        "deadline (`unexplained_missing` = 0), and named by a NODE_EVENT frame "
+        "(`missing_events`); the replay then runs with the same samples missing, so "
+        "`max_diff_vs_replay_lsb` = 0 holds in real time too. A rate is sustained when at most "
+        "5% of its samples are late. `probe_*` rows are the 10 s probes (4, 2 and 1 kHz, 200 "
+        "solution sets per second; above 1 kHz without the node's 1 Mbit/s bus-load check, "
+        "since vcan has no bit rate): the highest rate the rig sustains.",
         "",
         f"Bus: {where or 'not recorded'}.",
         "",
@@ -118,6 +126,7 @@ def report(rows: list[dict], path: Path, figures: list[Path] | None = None,
     text = "\n".join(lines) + "\n"
     path.write_text(text)
     return text
+
 
 def soak_table(r: dict) -> str:
     inj, cnt = r["soak_injected"], r["soak_counted"]

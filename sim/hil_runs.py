@@ -22,11 +22,15 @@ from .table import instrument_errors
 
 ROOT = repo_root()  # the checkout (SINS_ROOT or the current directory when installed)
 
+
 OUT = ROOT / "build" / "hil"
+
 
 CANVM = ROOT / "tools" / "canvm" / "canvm.sh"
 
+
 REPLAY = ROOT / "build" / "host" / "sins_replay"
+
 
 def calibration_draw() -> InstrumentTerms:
     """The instrument terms of a calibrated HIL run: issue 13 item 3's draw (offsets +-20 quanta,
@@ -38,7 +42,9 @@ def calibration_draw() -> InstrumentTerms:
     t.amis *= 3.0
     return t
 
+
 ALIGN_MANEUVER_S = 20.0  # the maneuver after the rest segment of the align runs
+
 
 def scenario_of(name: str) -> Scenario:
     """SCENARIOS, or `rest-maneuver-<S>`: the parked, swaying vehicle of rest-sway for S s (the
@@ -50,6 +56,7 @@ def scenario_of(name: str) -> Scenario:
     return Scenario(name, rest_s + ALIGN_MANEUVER_S, 1000.0, c.env(),
                     lambda: rest_then_maneuver(rest_s),
                     f"{rest_s:g} s at rest (rest-sway) then the maneuver, for --align")
+
 
 def initial_values(sc: Scenario) -> dict:
     """Launch point, initial attitude and velocity of a scenario, on the DBC's grid (SI, rad)."""
@@ -74,6 +81,7 @@ def initial_values(sc: Scenario) -> dict:
         "rotation": e.rotation,
     }
 
+
 @dataclass
 class HilRun:
     name: str
@@ -93,6 +101,10 @@ class HilRun:
     # simulates them, the rig sends their terms over CAL_* before INIT_APPLY, and the replay
     # it is compared with reads the same --params file
     calibration: bool = False
+    # the node's --bitrate (None: its default, 1 Mbit/s, against which INIT_APPLY checks the
+    # run's worst-case bus load); 0 for no limit: vcan has no bit rate, and a probe above what a
+    # 1 Mbit/s bus carries measures the node and the rig, not the bus
+    bitrate_bps: int | None = None
 
     @property
     def params(self) -> Path:
@@ -130,6 +142,7 @@ class HilRun:
             "soak": self.soak,
             **({"params": str(self.params)} if self.calibration else {}),
             "align_s": self.align_s,
+            **({} if self.bitrate_bps is None else {"bitrate": self.bitrate_bps}),
         }
         (OUT / "runs" / f"{self.name}_init.json").write_text(json.dumps(init))
 
@@ -140,6 +153,7 @@ class HilRun:
             f"{d}/{self.name}_init.json {self.result} --log {OUT}/{self.name}.log"
             + "".join(f" {OUT}/{self.name}.{ext}" for ext in self.log_formats)
         )
+
 
 def execute(runs: list[HilRun], extra: str = "", keep_going: bool = False,
             vm_timeout_s: float = 0.0) -> int:
@@ -159,6 +173,7 @@ def execute(runs: list[HilRun], extra: str = "", keep_going: bool = False,
     return subprocess.run(
         [str(CANVM), "--share", str(ROOT), "--", "sh", str(script)], cwd=ROOT, check=False,
         env=env).returncode
+
 
 def load(run: HilRun) -> tuple[dict[str, np.ndarray], dict]:
     """The run's solutions for the samples sent (in real time the node goes on propagating
@@ -180,12 +195,22 @@ def load(run: HilRun) -> tuple[dict[str, np.ndarray], dict]:
     st["after_end"] = int((~keep).sum())
     return sol, st
 
+
 # The real-time probes (10 s each; sim/hil_bench.py) and the rate of the long real-time run (the
 # issue's goal): the sample streams are paced by tools/hil/canplay.c, so the rate is the node's
 # and the VM's limit, not Python's
 PROBE_RATES = (4000.0, 2000.0, 1000.0)
 REALTIME_HZ = 1000.0
 
+
+# A 1 Mbit/s bus carries the frames of 1 kHz with every 5th solution set within the node's 80%
+# budget, not 2 or 4 kHz (4 kHz: the sensor frames alone need about 1.1 Mbit/s, stuffed)
+BUS_RATE_MAX_HZ = 1000.0
+
+
 def probe_runs(rates: tuple[float, ...] = PROBE_RATES, seconds: float = 10.0) -> list[HilRun]:
-    return [HilRun(f"probe_{int(r)}", "maneuver", "realtime", r, seconds, decimate=5)
-            for r in rates]
+    """10 s of the maneuver in real time at each rate, 200 solution sets per second (decimation
+    5 at 1 kHz, the rate / 200 above); above BUS_RATE_MAX_HZ the node's bus-load check is off."""
+    return [HilRun(f"probe_{int(r)}", "maneuver", "realtime", r, seconds,
+                   decimate=max(5, round(r / 200)),
+                   bitrate_bps=None if r <= BUS_RATE_MAX_HZ else 0) for r in rates]

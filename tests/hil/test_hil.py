@@ -153,7 +153,9 @@ def test_realtime_run_loses_nothing(results: dict[str, dict]) -> None:
           f"same missing samples")
     assert r["lost"] == 0 and r["incomplete_sets"] == 0
     assert r["unexplained_missing"] == 0
-    assert r["missing_events"] == r["missing_total"] <= r["sender_late_samples"]
+    # at most the samples a host stall can take (sent late or stale, a frame late on the bus or
+    # delivered late: measured), so a loaded host (a parallel make test lane) cannot fail it
+    assert r["missing_events"] == r["missing_total"] <= r["host_explained_samples"]
     print(f"sent late by the plant: {r['sender_late_samples']} of {r['samples']} "
           f"(sustained, <= {SENDER_LATE_MAX:.0%}: {r['sustained']})")
     rep = r["replay_pos_err_end_m"]

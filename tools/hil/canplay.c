@@ -123,10 +123,11 @@ int main(int argc, char **argv)
         return 1;
     }
     const int64_t stale_ns = (int64_t)stale_us * 1000;
-    /* How long before a frame's time the player stops sleeping and spins: a TCG guest's timed
-     * sleeps overshoot by milliseconds when its host is loaded (SINS_CANPLAY_SPIN_US, which the
-     * CAN VM forwards; default 2000: at 1 kHz and above the player never sleeps) */
-    int64_t spin_ns = 2000000;
+    /* How long before a frame's time the player stops sleeping and spins (SINS_CANPLAY_SPIN_US,
+     * which the CAN VM forwards; default 300). Spinning longer does not help in a TCG guest on a
+     * loaded host: at 1 kHz with 2000 (never sleeping) 6435 of 10000 samples went stale against
+     * 633 with 300 in the same VM session, the spinning vCPU taking the node's host time. */
+    int64_t spin_ns = 300000;
     const char *spin_env = getenv("SINS_CANPLAY_SPIN_US");
     if (spin_env != NULL && *spin_env != '\0') {
         char *spin_end = NULL;

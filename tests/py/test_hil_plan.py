@@ -1,0 +1,117 @@
+"""The HIL rig's fault plans (sim/hil_faults.py) against what they declare: the drawn faults at
+their shares and periods, the lockstep faults at their samples, the clean real-time schedule
+(what canplay plays for `make hil`'s real-time runs) holding each sample's two frames at its
+tick; and the split sim.hil package still answering as one command."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+
+import cantools
+import numpy as np
+import pytest
+
+from sim import hil_faults as hf
+from sim.hil_bus import DBC
+
+DB = cantools.database.load_file(str(DBC))
+
+
+class _Plant:
+    def __init__(self) -> None:
+        self.msg = {m.name: m for m in DB.messages}
+
+
+def test_drawn_faults_follow_their_shares() -> None:
+    """600 s at 1 kHz: each sensor fault near its share (binomial, 5 sigma), the silences every
+    period_s for width_s, a command every period_s cycling through COMMANDS, the head fault on
+    sample 0, nothing drawn in the clean head and tail."""
+    n, rate = 600_000, 1000.0
+    p = hf.SOAK_FAULTS.draw(n, rate)
+    kind, silent = p["kind"], p["silent"]
+    body = ~silent
+    body[: int(hf.SOAK_FAULTS.clean_head_s * rate)] = False
+    body[-hf.SOAK_FAULTS.clean_tail:] = False
+    m = int(body.sum())
+    for f in hf.SOAK_FAULTS.of(hf.SENSOR):
+        got = int(np.count_nonzero(kind[body] == hf.KIND[f.name]))
+        sd = np.sqrt(m * f.share * (1 - f.share))
+        assert abs(got - m * f.share) < 5 * sd, f.name
+    sil = hf.SOAK_FAULTS.of(hf.SILENCE)[0]
+    starts = np.flatnonzero(np.diff(silent.astype(int)) == 1) + 1
+    assert np.array_equal(np.diff(starts), np.full(starts.size - 1, int(sil.period_s * rate)))
+    assert starts[0] == int(sil.start_s * rate)
+    assert silent.sum() == starts.size * round(sil.width_s * rate)
+    assert np.all(kind[silent] == 0) and np.all(p["garbage"][silent] == 0)
+    cmd = hf.SOAK_FAULTS.of(hf.COMMAND)[0]
+    at = np.flatnonzero(p["command"])
+    assert np.all(np.diff(at) % int(cmd.period_s * rate) == 0)
+    assert set(p["command"][at].tolist()) == set(range(1, len(hf.COMMANDS) + 1))
+    assert kind[0] == hf.KIND[hf.SOAK_FAULTS.head_fault]
+    assert np.all(kind[1:int(rate)] == 0) and np.all(kind[-hf.SOAK_FAULTS.clean_tail:] == 0)
+    share = sum(f.share for f in hf.SOAK_FAULTS.of(hf.EXTRA))
+    hit = int(np.count_nonzero(p["garbage"][~silent]))
+    assert abs(hit - (~silent).sum() * share) < 5 * np.sqrt((~silent).sum() * share)
+    assert set(np.unique(p["garbage"]).tolist()) == {0, *hf.EXTRA_CODE.values()}
+
+
+def test_every_fault_names_what_it_must_produce() -> None:
+    """The counters a plan's faults must raise are HEALTH signals of the DBC (or missing /
+    absorbed); the soak's are the five the evaluation compares."""
+    health = {s.name for m in DB.messages if m.name.startswith("HEALTH_") for s in m.signals}
+    for plan in (hf.SOAK_FAULTS, hf.LOCKSTEP_FAULTS):
+        for f in plan.faults:
+            assert f.produces in health | {hf.MISSING, hf.ABSORBED}, f
+    assert set(hf.SOAK_FAULTS.counters()) == {"dup_count", "rejected_count", "unknown_count",
+                                              "dlc_count", "refused_count"}
+
+
+def test_lockstep_faults_at_their_samples() -> None:
+    n = 3000
+    at = {k: [f.name for f in hf.LOCKSTEP_FAULTS.lockstep_at(k, n)] for k in range(n)}
+    for f in hf.LOCKSTEP_FAULTS.of(hf.LOCKSTEP):
+        ks = [k for k, names in at.items() if f.name in names]
+        want = ([k for k in range(n) if k % f.every == f.offset] if f.every
+                else [int(n * f.at_fraction)])
+        assert ks == want, f.name
+    assert hf.FaultPlan().lockstep_at(13, n) == []
+
+
+def test_clean_schedule_is_two_frames_per_sample_at_its_tick() -> None:
+    """CLEAN (the real-time runs of make hil, bench-hil, tests/hil): gyro then accel frame of
+    every sample at k / rate, both fresh, nothing else."""
+    n, rate = 5000, 2000.0
+    rng = np.random.default_rng(1)
+    gyro = rng.integers(0, 2**63, n, dtype=np.uint64)
+    accel = rng.integers(0, 2**63, n, dtype=np.uint64)
+    sch, sample, tag = hf.schedule(_Plant(), hf.CLEAN.draw(n, rate), gyro, accel, rate)
+    assert sch.size == 2 * n
+    assert np.array_equal(sample, np.repeat(np.arange(n), 2))
+    assert np.array_equal(tag, np.tile([hf.TAG_GYRO, hf.TAG_ACCEL], n))
+    assert np.array_equal(sch["t_us"], np.round(sample * 1e6 / rate).astype(np.uint64))
+    assert np.all(sch["fresh"] == 1) and np.all(sch["dlc"] == 8)
+    words = sch["data"].copy().view("<u8").ravel()
+    assert np.array_equal(words[0::2], gyro) and np.array_equal(words[1::2], accel)
+    ids = {m.name: m.frame_id for m in DB.messages}
+    assert np.all(sch["id"][0::2] == ids["SENSOR_GYRO"])
+    assert np.all(sch["id"][1::2] == ids["SENSOR_ACCEL"])
+
+
+def test_unequal_extra_shares_are_refused() -> None:
+    plan = hf.FaultPlan(faults=(hf.Fault("unknown_id", hf.EXTRA, "unknown_count", share=0.1),
+                                hf.Fault("short_dlc", hf.EXTRA, "dlc_count", share=0.2)))
+    with pytest.raises(ValueError, match="shares must be equal"):
+        plan.draw(100, 1000.0)
+
+
+def test_sim_hil_still_one_command() -> None:
+    """sim.hil after the split: the module runs, and its old names are there."""
+    import sim.hil as hil
+
+    for name in ("HilRun", "evaluate", "execute", "report", "probe_table", "soak", "run_ok",
+                 "SENDER_LATE_MAX", "PROBE_RATES", "REALTIME_HZ", "main"):
+        assert hasattr(hil, name), name
+    out = subprocess.run([sys.executable, "-m", "sim.hil", "--help"], capture_output=True,
+                         text=True, check=True).stdout
+    assert "--bench" in out and "--soak" in out
