@@ -1,5 +1,6 @@
-"""HIL bus side: streams an angle log's sensor frames over SocketCAN (python-can) to the
-navigation node (build/host/sins_node), in lockstep or paced in real time, receives the solution
+"""HIL bus side: streams an angle log's sensor frames over SocketCAN to the navigation node
+(build/host/sins_node): in lockstep through python-can, in real time as a schedule played by
+tools/hil/canplay.c (the faults of sim/hil_faults.py's plans in it); receives the solution
 frames, records the whole bus as a `candump -L` log and measures latency and loss. Imports only
 numpy, python-can and cantools, so that it starts quickly inside the CAN VM; the host side
 (sim/hil.py) simulates, evaluates and reports.
@@ -27,9 +28,11 @@ import numpy as np
 
 from . import protocol
 from .hil_faults import (  # noqa: F401 (the rig's fault plans and schedule, re-exported)
+    CANPLAY_WAIT,
     CLEAN,
     ENTRY,
     KIND,
+    LOCKSTEP,
     LOCKSTEP_FAULTS,
     OUT_OF_RANGE_RAD,
     OUT_OF_RANGE_RAW,
@@ -97,19 +100,26 @@ class Plant:
 
     def __init__(self, channel: str) -> None:
         self.db = cantools.database.load_file(str(DBC))
-        # one socket, one thread: it also receives its own frames, so the whole bus is recorded
-        # here (a second reader thread would fight the sender for the GIL: 4 ms per frame in TCG)
-        self.bus = can.Bus(interface="socketcan", channel=channel, receive_own_messages=True)
-        try:  # a deep receive queue: while the plant stalls the node keeps sending (root: FORCE)
-            self.bus.socket.setsockopt(socket.SOL_SOCKET, 33, 8 << 20)  # SO_RCVBUFFORCE
-        except (AttributeError, OSError):
-            self.bus.socket.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 8 << 20)
         self.channel = channel
+        self.bus = self.open()
         self.msg = {m.name: m for m in self.db.messages}
         self.by_id = {m.frame_id: m for m in self.db.messages}
         self.sent = 0
         self.acks: list[tuple[int, int]] = []
         self.log: list[can.Message] = []
+
+    def open(self, only: list[int] | None = None) -> can.BusABC:
+        """The plant's socket (only: the frame IDs the kernel passes, None for all). One socket,
+        one thread: it also receives its own frames, so the whole bus is recorded here (a second
+        reader thread would fight the sender for the GIL: 4 ms per frame in TCG)."""
+        filters = None if only is None else [{"can_id": i, "can_mask": 0x7FF} for i in only]
+        bus = can.Bus(interface="socketcan", channel=self.channel, receive_own_messages=True,
+                      can_filters=filters)
+        try:  # a deep receive queue: while the plant stalls the node keeps sending (root: FORCE)
+            bus.socket.setsockopt(socket.SOL_SOCKET, 33, 8 << 20)  # SO_RCVBUFFORCE
+        except (AttributeError, OSError):
+            bus.socket.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 8 << 20)
+        return bus
 
     def send(self, name: str, **signals: float) -> None:
         m = self.msg[name]
@@ -548,59 +558,114 @@ def _start(rig: _Rig, beta: np.ndarray, phi: np.ndarray) -> None:
     rig.col = _Collector(plant)
 
 
-def _lockstep_fault(rig: _Rig, f: Fault, k: int) -> None:
-    """Sends lockstep fault f (hil_faults.LOCKSTEP_FAULTS) after sample k's frames."""
-    plant, (gid, _) = rig.plant, rig.ids
-    if f.name == "dup_gyro":  # the gyro frame again: a duplicate
-        plant.send_raw(gid, int(rig.gyro[k]).to_bytes(8, "little"))
-    elif f.name == "short_dlc":  # a sensor ID with a short payload
-        plant.send_raw(gid, bytes(5))
-    elif f.name == "unknown_id":  # an ID the node does not receive, random data
-        plant.send_raw(0x300 + (k % 0xFF), bytes((k * 37 + j) & 255 for j in range(8)))
-    elif f.name.startswith("cmd_"):  # re-initialising while navigating: refused
-        plant.send("CMD", command=protocol.cmd(f.name.removeprefix("cmd_").upper()), mode=0)
-    else:
-        raise ValueError(f"lockstep fault {f.name!r}: not a fault the rig can send")
-
-
-def _lockstep(rig: _Rig, plan: FaultPlan) -> _Stream:
-    """Each sample's two frames, the plan's faults beside them, then the wait for the solution
-    it completes (decimation permitting); the tail's faults after the last sample."""
-    plant, col, n = rig.plant, rig.col, rig.gyro.size
-    assert col is not None
+def _lockstep_schedule(rig: _Rig, plan: FaultPlan) -> tuple[np.ndarray, np.ndarray, dict]:
+    """The lockstep stream as canplay's schedule: per sample k its gyro and accel frames, then
+    the plan's faults at k (hil_faults.LOCKSTEP_FAULTS, in plan order); t_us holds k, and the
+    last entry of sample k waits for the solution of k - 1 (decimation permitting). Returns the
+    entries, each entry's sample and the injected counts."""
+    plant, n, decimate = rig.plant, rig.gyro.size, int(rig.init["decimate"])
     gid, aid = rig.ids
-    decimate = int(rig.init["decimate"])
-
-    def frames(fid: int, words: np.ndarray) -> list[can.Message]:
-        return [can.Message(arbitration_id=fid, data=int(w).to_bytes(8, "little"),
-                            is_extended_id=False) for w in words]
-
-    mg, ma = frames(gid, rig.gyro), frames(aid, rig.accel)
+    k_all = np.arange(n)
+    ks, order, ids, dlc, words = [k_all, k_all], [0, 1], [gid, aid], [8, 8], [rig.gyro, rig.accel]
     injected = {key: 0 for key in ("dup_count", "dlc_count", "unknown_count", "refused_count",
                                    "rejected_count", "dropped_frames", "reordered",
                                    "silent_samples")}
     injected["rejected_samples"] = []
+    for i, f in enumerate(plan.of(LOCKSTEP)):
+        at = (k_all[k_all % f.every == f.offset] if f.every
+              else np.array([int(n * f.at_fraction)]) if f.at_fraction >= 0 else k_all[:0])
+        at = at[at < n]
+        if f.name == "dup_gyro":  # the gyro frame again: a duplicate
+            fid, length, w = gid, 8, rig.gyro[at]
+        elif f.name == "short_dlc":  # a sensor ID with a short payload
+            fid, length, w = gid, 5, np.zeros(at.size, np.uint64)
+        elif f.name == "unknown_id":  # an ID the node does not receive, data from k
+            fid, length = 0x300 + at % 0xFF, 8
+            b = (at[:, None] * 37 + np.arange(8)) & 255
+            w = (b.astype(np.uint64) << (np.arange(8, dtype=np.uint64) * np.uint64(8))).sum(
+                axis=1, dtype=np.uint64)
+        elif f.name.startswith("cmd_"):  # re-initialising while navigating: refused
+            code = protocol.cmd(f.name.removeprefix("cmd_").upper())
+            fid, length = plant.msg["CMD"].frame_id, 8
+            w = np.full(at.size, int.from_bytes(plant.msg["CMD"].encode(
+                {"command": code, "mode": 0}), "little"), np.uint64)
+        else:
+            raise ValueError(f"lockstep fault {f.name!r}: not a fault the rig can send")
+        ks.append(at)
+        order.append(2 + i)
+        ids.append(fid)
+        dlc.append(length)
+        words.append(w)
+        injected[f.produces] += int(at.size)
+    sample = np.concatenate(ks)
+    slot = np.concatenate([np.full(a.size, o) for a, o in zip(ks, order, strict=True)])
+    sort = np.lexsort((slot, sample))
+    sch = np.zeros(sample.size, dtype=ENTRY)
+    sch["t_us"] = sample[sort].astype(np.uint64)
+    sch["id"] = np.concatenate([np.broadcast_to(i, a.shape) for i, a in zip(ids, ks,
+                                                                           strict=True)])[sort]
+    sch["dlc"] = np.concatenate([np.full(a.size, d) for d, a in zip(dlc, ks, strict=True)])[sort]
+    sch["data"] = (np.concatenate(words).astype("<u8")[sort].view(np.uint8).reshape(-1, 8))
+    sample = sample[sort]
+    # the last entry of each sample k >= 1 with (k - 1) % decimate == 0 waits for solution k - 1
+    wait_k = np.arange(1, n)[(np.arange(1, n) - 1) % decimate == 0]
+    last = np.searchsorted(sample, wait_k, side="right") - 1
+    sch["fresh"][last] = CANPLAY_WAIT
+    return sch, sample, injected
+
+
+def _lockstep(rig: _Rig, plan: FaultPlan, log_paths: list[Path]) -> _Stream:
+    """Each sample's two frames, the plan's faults beside them, then the wait for the solution
+    it completes (decimation permitting), played by canplay --lockstep (as fast as the node
+    answers; Python took 14 ms a sample in the VM); the tail's faults after the last sample."""
+    plant, col, n = rig.plant, rig.col, rig.gyro.size
+    assert col is not None
+    sch, sample, injected = _lockstep_schedule(rig, plan)
+    sent, recs = _play(rig, sch, 0, log_paths, lockstep=True)
+    first_two = np.r_[True, sample[1:] != sample[:-1]]  # gyro, then accel: the sample's own
+    own = first_two | np.r_[False, first_two[:-1]]
     sent_t = np.zeros(n)
-    bus = plant.bus
-    for k in range(n):
-        bus.send(mg[k])
-        sent_t[k] = time.time()
-        bus.send(ma[k])
-        for f in plan.lockstep_at(k, n):
-            _lockstep_fault(rig, f, k)
-            injected[f.produces] += 1
-        if k >= 1 and (k - 1) % decimate == 0:
-            while True:
-                msg = plant.recv(2.0)
-                if msg is None:
-                    raise TimeoutError(f"lockstep: no solution for sample {k - 1}")
-                if col.feed(msg) == (k - 1) % (1 << 32):  # the index modulo 2^32
-                    break
+    np.maximum.at(sent_t, sample[own & (sent >= 0)], sent[own & (sent >= 0)] / 1e9)
+    body = recs[1:]
+    node = body[(body["own"] == 0) & (body["dlc"] == 8)]
+    col.feed_arrays(node["id"], node["data"], node["t_ns"] / 1e9)
+    plant.bus = plant.open()  # the tail and STOP: the node waits for samples, no flood
     if plan.tail:
         _lockstep_tail(plant, col, rig.gyro, rig.accel, injected)
     z = np.zeros(0, dtype=int)
     return _Stream(np.zeros(n), np.zeros(n, bool), sent_t, injected, z, np.zeros(0), (0, 0),
-                   2 * n)
+                   int(np.count_nonzero(sent >= 0)))
+
+
+def _play(rig: _Rig, sch: np.ndarray, stale_us: int, log_paths: list[Path],
+          lockstep: bool = False) -> tuple[np.ndarray, np.ndarray]:
+    """Plays a schedule with canplay: Python's socket is closed meanwhile (the C player records
+    the bus; its candump text goes into the .log at teardown). Returns per entry its lateness
+    in ns (-1: dropped as stale; lockstep: its CLOCK_REALTIME send time) and the bus records."""
+    plant = rig.plant
+    dump = next((Path(x) for x in log_paths if str(x).endswith(".log")), None)
+    work = dump.parent if dump else ROOT / "build" / "hil"
+    work.mkdir(parents=True, exist_ok=True)
+    stem = dump.stem if dump else "canplay"
+    files = [work / f".{stem}.canplay.{x}" for x in ("sch", "sent", "log", "candump")]
+    sch.tofile(files[0])
+    plant.bus.shutdown()
+    rig.played_at = len(plant.log)
+    mode = ["--lockstep", str(plant.msg["NAV_STATUS"].frame_id)] if lockstep else []
+    res = subprocess.run([str(PLAYER), *mode, plant.channel, *map(str, files[:3]),
+                          str(stale_us), *([str(files[3])] if dump else [])], check=False)
+    rig.played = files[3] if dump else None
+    if res.returncode != 0 and not files[2].exists():
+        raise RuntimeError(f"canplay failed (exit {res.returncode})")
+    sent = np.fromfile(files[1], dtype="<i8")
+    recs = np.fromfile(files[2], dtype=REC)
+    for f in files[:3]:
+        f.unlink(missing_ok=True)
+    if any(not str(x).endswith(".log") for x in log_paths):
+        rig.played_recs = recs[1:]
+    if res.returncode != 0:  # its message says why (lockstep: no solution for a sample)
+        raise TimeoutError(f"canplay exit {res.returncode}")
+    return sent, recs
 
 
 def _realtime(rig: _Rig, plan: FaultPlan, log_paths: list[Path]) -> _Stream:
@@ -612,22 +677,7 @@ def _realtime(rig: _Rig, plan: FaultPlan, log_paths: list[Path]) -> _Stream:
     gid, aid = rig.ids
     drawn = plan.draw(n, rate)
     sch, sample, tag = schedule(plant, drawn, rig.gyro, rig.accel, rate)
-    dump = next((Path(x) for x in log_paths if str(x).endswith(".log")), None)
-    work = dump.parent if dump else ROOT / "build" / "hil"
-    work.mkdir(parents=True, exist_ok=True)
-    stem = dump.stem if dump else "canplay"
-    files = [work / f".{stem}.canplay.{x}" for x in ("sch", "sent", "log", "candump")]
-    sch.tofile(files[0])
-    plant.bus.shutdown()
-    rig.played_at = len(plant.log)
-    stale_us = round((NODE_RT_DELAY - 2) * 1e6 / rate)
-    subprocess.run([str(PLAYER), plant.channel, *map(str, files[:3]), str(stale_us),
-                    *([str(files[3])] if dump else [])], check=True)
-    rig.played = files[3] if dump else None
-    sent = np.fromfile(files[1], dtype="<i8")  # per entry: ns after its tick, -1 if dropped
-    recs = np.fromfile(files[2], dtype=REC)
-    for f in files[:3]:
-        f.unlink(missing_ok=True)
+    sent, recs = _play(rig, sch, round((NODE_RT_DELAY - 2) * 1e6 / rate), log_paths)
     t0_real = recs[0]["t_ns"] / 1e9
     ok = sent >= 0
     sensor = np.isin(tag, SENSOR_TAGS)
@@ -657,8 +707,6 @@ def _realtime(rig: _Rig, plan: FaultPlan, log_paths: list[Path]) -> _Stream:
         ).tolist())
         injected["silences"] = _runs(drawn["silent"])
     body = recs[1:]
-    if any(not str(x).endswith(".log") for x in log_paths):
-        rig.played_recs = body
     own = body["own"] != 0
     own_sensor = own & np.isin(body["id"], [gid, aid]) & (body["dlc"] == 8)
     own_ts = body["t_ns"][own_sensor] / 1e9
@@ -668,9 +716,8 @@ def _realtime(rig: _Rig, plan: FaultPlan, log_paths: list[Path]) -> _Stream:
     # back on the bus for STOP with the kernel passing only the ack and the health frames: the
     # node, its stream gone, floods the bus with propagated solutions and missing-sample events
     # faster than Python reads here, and a full socket would drop the ack
-    keep = [plant.msg[m].frame_id for m in ("CMD_ACK", "HEALTH_A", "HEALTH_B", "HEALTH_C")]
-    plant.bus = can.Bus(interface="socketcan", channel=plant.channel, receive_own_messages=True,
-                        can_filters=[{"can_id": i, "can_mask": 0x7FF} for i in keep])
+    plant.bus = plant.open([plant.msg[m].frame_id
+                            for m in ("CMD_ACK", "HEALTH_A", "HEALTH_B", "HEALTH_C")])
     sent_t = np.where(skipped, 0.0, t0_real + np.arange(n) / rate + late)
     return _Stream(late, skipped, sent_t, injected, fk, own_ts[: fk.size] - (t0_real + fk / rate),
                    (int(own_ts.size), int(out_k.size)), int(np.count_nonzero(ok)))
@@ -820,7 +867,7 @@ def run(
         if init.get("soak"):
             stream = _soak(rig, logs)
         elif init["mode"] == "lockstep":
-            stream = _lockstep(rig, LOCKSTEP_FAULTS if init.get("inject") else FaultPlan())
+            stream = _lockstep(rig, LOCKSTEP_FAULTS if init.get("inject") else FaultPlan(), logs)
         else:
             stream = _realtime(rig, CLEAN, logs)
         stop_result = _stop(rig)

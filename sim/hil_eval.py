@@ -13,6 +13,7 @@ from . import protocol
 from .csvio import read_solution
 from .evaluate import errors
 from .hil_bus import NODE_RT_DELAY, NODE_RT_EARLY, OUT_OF_RANGE_RAW, SOLUTION_SIGNALS
+from .hil_faults import SOAK_FAULTS
 from .hil_runs import OUT, REPLAY, HilRun, load, scenario_of
 from .scenarios import Scenario
 
@@ -248,8 +249,8 @@ def evaluate(run: HilRun) -> dict:
 def soak_checks(run: HilRun, sol: dict[str, np.ndarray], st: dict, row: dict) -> dict:
     """Injected against counted, side by side; flags up during each silence and down after."""
     inj = st["injected"]
-    counted = {key: row.get(key, 0) for key in
-               ("dup_count", "dlc_count", "unknown_count", "refused_count", "rejected_count")}
+    # the HEALTH counters SOAK_FAULTS' faults must raise (sim/hil_faults.py), each as injected
+    counted = {key: row.get(key, 0) for key in SOAK_FAULTS.counters()}
     host = row.get("host_late_frames", 0)
     # exact, but for what the host's own late frames (measured on the bus) can add to the dup
     # count (a frame delayed 16 samples aliases onto a later one); none when there were none

@@ -180,6 +180,7 @@ def tick_us(sample: np.ndarray, rate: float) -> np.ndarray:
     return np.round(np.asarray(sample, dtype=np.float64) * 1e6 / rate).astype(np.uint64)
 
 
+CANPLAY_FRESH, CANPLAY_WAIT = 1, 2  # canplay_entry.fresh's flags (tools/hil/canplay_fmt.h)
 # the schedule's entry kinds, in the order a sample's entries go out
 TAG_GYRO, TAG_ACCEL, TAG_GYRO_OUT_OF_RANGE, TAG_DUP, TAG_UNKNOWN, TAG_DLC, TAG_CMD = range(7)
 SENSOR_TAGS = (TAG_GYRO, TAG_ACCEL, TAG_GYRO_OUT_OF_RANGE, TAG_DUP)

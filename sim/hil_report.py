@@ -89,10 +89,10 @@ def report(rows: list[dict], path: Path, figures: list[Path] | None = None,
     lines = [
         "# HIL report",
         "",
-        "The node (`build/host/sins_node`, double) on real SocketCAN (vcan0). Lockstep: the "
-        "plant sends each sample through python-can and waits for its solution. Real time: the "
-        "plant builds the schedule (every frame and its send time) and `tools/hil/canplay.c` "
-        "plays it, dropping a sample that went stale as a sensor would, and records the bus. "
+        "The node (`build/host/sins_node`, double) on real SocketCAN (vcan0). The plant builds "
+        "the schedule (every frame, its send time) and `tools/hil/canplay.c` plays it and "
+        "records the bus: in lockstep each sample after the solution of the one before, in "
+        "real time at its tick, dropping a sample that went stale as a sensor would. "
         "Latency: from the send of the last frame of sample k+1 (the central differences need "
         "it) to the first frame of the solution for k. `send_late_p99_ms`: the 99th percentile "
         "of how late the plant put a sample's last frame on the bus after the sample's tick "

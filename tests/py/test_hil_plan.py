@@ -115,3 +115,89 @@ def test_sim_hil_still_one_command() -> None:
     out = subprocess.run([sys.executable, "-m", "sim.hil", "--help"], capture_output=True,
                          text=True, check=True).stdout
     assert "--bench" in out and "--soak" in out
+
+
+def test_bus_log_splices_the_played_stream(tmp_path) -> None:
+    """A real-time run's logs: the setup frames Python recorded, canplay's stream (its candump
+    text in the .log, its records in the .asc), then STOP's frames, in that order and all of
+    them, reading back through python-can."""
+    import can
+
+    from sim import hil_bus
+
+    class _LogPlant:
+        write_logs = hil_bus.Plant.write_logs
+
+        def __init__(self) -> None:
+            self.channel = "vcan0"
+            self.log = [can.Message(timestamp=1.0 + i, arbitration_id=0x80 + i,
+                                    is_extended_id=False, data=bytes([i] * 8))
+                        for i in range(5)]
+
+    plant = _LogPlant()
+    recs = np.zeros(7, dtype=hf.REC)
+    recs["t_ns"] = (10 + np.arange(7)) * 10**9
+    recs["id"], recs["dlc"], recs["own"] = 0x100 + np.arange(7) % 2, 8, 1
+    recs["data"] = np.arange(7)[:, None]
+    played = tmp_path / "played.candump"
+    played.write_text("".join(f"({10 + i}.000000) vcan0 {0x100 + i % 2:03X}#{f'{i:02X}' * 8}\n"
+                              for i in range(7)))
+    rig = hil_bus._Rig({"rate": 1000.0}, None, plant, played=played, played_at=3,  # type: ignore[arg-type]
+                       played_recs=recs)
+    paths = [tmp_path / "run.log", tmp_path / "run.asc"]
+    hil_bus._write_logs(rig, paths)
+    for path in paths:
+        msgs = list(can.LogReader(str(path)))
+        ids = [m.arbitration_id for m in msgs]
+        assert ids == [0x80, 0x81, 0x82, *(0x100 + np.arange(7) % 2).tolist(), 0x83, 0x84], path
+        assert [m.data[0] for m in msgs[3:10]] == list(range(7))
+    assert not played.exists() and len(plant.log) == 5
+
+
+@pytest.mark.parametrize("decimate", [1, 5])
+def test_lockstep_schedule_sends_what_the_plan_says(decimate: int) -> None:
+    """canplay --lockstep's schedule (sim/hil_bus.py) against FaultPlan.lockstep_at, sample by
+    sample: the gyro and accel frames, then each fault of the plan at k in plan order (the frame
+    it is), the wait for solution k - 1 on the sample's last entry where the decimation sends
+    one, and the injected counts those of the frames scheduled."""
+    from sim import hil_bus
+
+    n = 1000
+    rng = np.random.default_rng(5)
+    gyro = rng.integers(0, 2**63, n, dtype=np.uint64)
+    accel = rng.integers(0, 2**63, n, dtype=np.uint64)
+    rig = hil_bus._Rig({"rate": 1000.0, "decimate": decimate}, None, _Plant(),  # type: ignore[arg-type]
+                       gyro=gyro, accel=accel)
+    sch, sample, injected = hil_bus._lockstep_schedule(rig, hf.LOCKSTEP_FAULTS)
+    ids = {m.name: m.frame_id for m in DB.messages}
+    words = sch["data"].copy().view("<u8").ravel()
+    cmd = DB.get_message_by_name("CMD")
+    i = 0
+    for k in range(n):
+        want = [(ids["SENSOR_GYRO"], 8, int(gyro[k])), (ids["SENSOR_ACCEL"], 8, int(accel[k]))]
+        for f in hf.LOCKSTEP_FAULTS.lockstep_at(k, n):
+            if f.name == "dup_gyro":
+                want.append((ids["SENSOR_GYRO"], 8, int(gyro[k])))
+            elif f.name == "short_dlc":
+                want.append((ids["SENSOR_GYRO"], 5, 0))
+            elif f.name == "unknown_id":
+                want.append((0x300 + k % 0xFF, 8, int.from_bytes(
+                    bytes((k * 37 + j) & 255 for j in range(8)), "little")))
+            else:
+                code = {"cmd_init_apply": "INIT_APPLY", "cmd_reset": "RESET"}[f.name]
+                want.append((cmd.frame_id, 8, int.from_bytes(cmd.encode(
+                    {"command": code, "mode": 0}), "little")))
+        got = [(int(sch["id"][j]), int(sch["dlc"][j]), int(words[j]) if sch["dlc"][j] == 8
+                else 0) for j in range(i, i + len(want))]
+        assert got == want, k
+        assert np.all(sample[i:i + len(want)] == k) and np.all(sch["t_us"][i:i + len(want)] == k)
+        waits = sch["fresh"][i:i + len(want)]
+        assert waits[-1] == (hf.CANPLAY_WAIT if k >= 1 and (k - 1) % decimate == 0 else 0), k
+        assert np.all(waits[:-1] == 0)
+        i += len(want)
+    assert i == sch.size
+    per = {f.produces: 0 for f in hf.LOCKSTEP_FAULTS.faults}
+    for k in range(n):
+        for f in hf.LOCKSTEP_FAULTS.lockstep_at(k, n):
+            per[f.produces] += 1
+    assert {key: injected[key] for key in per} == per

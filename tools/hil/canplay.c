@@ -3,7 +3,12 @@
  * whole bus, for the soak at rates a Python sender cannot hold inside a TCG VM (sim/hil_bus.py
  * builds the schedule and reads the results; the plant model stays in Python).
  *
- *   canplay IFACE SCHEDULE SENT LOG STALE_US [CANDUMP]
+ *   canplay [--lockstep STATUS_ID] IFACE SCHEDULE SENT LOG STALE_US [CANDUMP]
+ *
+ * --lockstep (the lockstep runs, as fast as the node answers): no clock; t_us holds each entry's
+ * sample k, and after an entry flagged CANPLAY_WAIT the player waits (2 s at most, else exit 1)
+ * for the node's frame STATUS_ID (NAV_STATUS, from the DBC) naming sample k - 1 in its first 4
+ * bytes (sample_index, modulo 2^32); SENT then holds each entry's CLOCK_REALTIME send time in ns.
  *
  * SCHEDULE: records of struct canplay_entry below (little-endian, packed), in time order. Each frame is
  * sent at t0 + t_us (t0: when the first frame really left, as the node anchors its ticks there;
@@ -24,6 +29,7 @@
 #include <linux/can.h>
 #include <linux/can/raw.h>
 #include <net/if.h>
+#include <poll.h>
 #include <stdint.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -44,6 +50,10 @@ static int64_t now_ns(clockid_t c)
 
 static struct canplay_rec *log_buf;
 static size_t log_n, log_cap;
+/* lockstep: the status frame's ID (-1: none), the sample index awaited, whether it came */
+static long status_id = -1;
+static uint32_t status_want;
+static int status_hit;
 
 /* Reads every frame waiting on the socket into the log. */
 static void drain(int fd)
@@ -84,13 +94,51 @@ static void drain(int fd)
         e->dlc = f.can_dlc;
         e->own = (m.msg_flags & MSG_CONFIRM) != 0;
         memcpy(e->data, f.data, 8);
+        if (!e->own && (long)e->id == status_id && f.can_dlc == 8) {
+            const uint32_t k = (uint32_t)f.data[0] | (uint32_t)f.data[1] << 8
+                               | (uint32_t)f.data[2] << 16 | (uint32_t)f.data[3] << 24;
+            status_hit |= (k == status_want);
+        }
+    }
+}
+
+/* Lockstep: waits until drain() has seen the awaited status frame; 0 after timeout_ns. */
+static int wait_status(int fd, int64_t timeout_ns)
+{
+    const int64_t end = now_ns(CLOCK_MONOTONIC) + timeout_ns;
+    for (;;) {
+        drain(fd);
+        if (status_hit) {
+            return 1;
+        }
+        const int64_t left = end - now_ns(CLOCK_MONOTONIC);
+        if (left <= 0) {
+            return 0;
+        }
+        struct pollfd p = {fd, POLLIN, 0};
+        (void)poll(&p, 1, left > 100000000 ? 100 : (int)(left / 1000000) + 1);
     }
 }
 
 int main(int argc, char **argv)
 {
+    int lockstep = 0;
+    if (argc >= 3 && strcmp(argv[1], "--lockstep") == 0) {
+        char *id_end = NULL;
+        errno = 0;
+        status_id = strtol(argv[2], &id_end, 0);
+        if (id_end == argv[2] || *id_end != '\0' || errno != 0 || status_id < 0
+            || status_id > (long)CAN_SFF_MASK) {
+            fprintf(stderr, "canplay: --lockstep '%s': needs a standard CAN ID\n", argv[2]);
+            return 1;
+        }
+        lockstep = 1;
+        argc -= 2;
+        argv += 2;
+    }
     if (argc != 6 && argc != 7) {
-        fprintf(stderr, "usage: canplay IFACE SCHEDULE SENT LOG STALE_US [CANDUMP]\n");
+        fprintf(stderr, "usage: canplay [--lockstep STATUS_ID] IFACE SCHEDULE SENT LOG STALE_US "
+                "[CANDUMP]\n");
         return 1;
     }
     FILE *sf = fopen(argv[2], "rb");
@@ -173,7 +221,8 @@ int main(int argc, char **argv)
     log_buf[0].t_ns = t0_real;
     log_buf[0].id = 0xFFFFFFFFu;
     log_n = 1;
-    for (size_t i = 0; i < n; ++i) {
+    int status = 0;
+    for (size_t i = 0; i < n && !lockstep; ++i) {
         const int64_t target = t0 + (int64_t)sch[i].t_us * 1000;
         int64_t t = now_ns(CLOCK_MONOTONIC);
         if (target - t > spin_ns) { /* sleep to spin_ns before, then spin, draining the bus */
@@ -186,7 +235,7 @@ int main(int argc, char **argv)
         while ((t = now_ns(CLOCK_MONOTONIC)) < target) {
             drain(fd);
         }
-        if (sch[i].fresh && t - target > stale_ns) {
+        if ((sch[i].fresh & CANPLAY_FRESH) && t - target > stale_ns) {
             sent[i] = -1;
             continue;
         }
@@ -208,6 +257,33 @@ int main(int argc, char **argv)
             t0_real += sent[0];
             log_buf[0].t_ns = t0_real;
             sent[0] = 0;
+        }
+    }
+    for (size_t i = 0; i < n && lockstep && status == 0; ++i) {
+        struct can_frame f;
+        memset(&f, 0, sizeof f);
+        f.can_id = sch[i].id;
+        f.can_dlc = sch[i].dlc;
+        memcpy(f.data, sch[i].data, 8);
+        if (sch[i].fresh & CANPLAY_WAIT) { /* armed before the send: the answer may be quick */
+            status_want = (uint32_t)(sch[i].t_us - 1u);
+            status_hit = 0;
+        }
+        drain(fd);
+        for (int tries = 0; write(fd, &f, sizeof f) != (ssize_t)sizeof f; ++tries) {
+            if (tries > 1000 || (errno != ENOBUFS && errno != EAGAIN)) {
+                fprintf(stderr, "canplay: write: %s\n", strerror(errno));
+                return 1;
+            }
+            drain(fd);
+        }
+        sent[i] = now_ns(CLOCK_REALTIME);
+        if ((sch[i].fresh & CANPLAY_WAIT) && !wait_status(fd, 2000000000)) {
+            fprintf(stderr, "canplay: lockstep: no solution for sample %u\n", status_want);
+            for (size_t j = i + 1; j < n; ++j) {
+                sent[j] = -1;
+            }
+            status = 1;
         }
     }
     const int64_t end = now_ns(CLOCK_MONOTONIC) + 300000000;
@@ -239,5 +315,5 @@ int main(int argc, char **argv)
         fclose(c);
     }
     close(fd);
-    return 0;
+    return status;
 }

@@ -10,8 +10,12 @@
 #include <stdint.h>
 #include <stdio.h>
 
-/* One schedule entry (little-endian, packed, 20 bytes): sent at t0 + t_us; `fresh` frames are
- * dropped instead when stale. t_us is 64 bits (32 wrapped at 71.6 min; sim/hil_bus.py _ENTRY). */
+/* One schedule entry (little-endian, packed, 20 bytes): sent at t0 + t_us (in lockstep: t_us is
+ * the entry's sample); `fresh` holds flags: CANPLAY_FRESH, dropped instead when stale; in
+ * lockstep CANPLAY_WAIT, the player waits after it for the solution of sample t_us - 1. t_us is
+ * 64 bits (32 wrapped at 71.6 min; sim/hil_faults.py ENTRY). */
+#define CANPLAY_FRESH 1u
+#define CANPLAY_WAIT 2u
 struct __attribute__((packed)) canplay_entry {
     uint64_t t_us;
     uint16_t id;
