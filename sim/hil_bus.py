@@ -18,6 +18,7 @@ import struct
 import subprocess
 import sys
 import time
+import traceback
 import zlib
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -884,32 +885,59 @@ def read_angles(path: Path) -> tuple[np.ndarray, np.ndarray]:
     return d[:, 1:4], d[:, 4:7]
 
 
-def main() -> int:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("angles", type=Path)
-    ap.add_argument(
-        "init",
-        type=Path,
-        help="JSON: lat lon alt azimuth pitch yaw roll vel rate "
-        "model gravity rotation mode decimate build",
-    )
-    ap.add_argument("out", type=Path)
-    ap.add_argument("--log", type=Path, nargs="*", default=[],
-                    help="bus logs; the writer by extension: .log (candump -L), .asc, .blf")
-    ap.add_argument("--channel", default="vcan0")
-    args = ap.parse_args()
-    beta, phi = read_angles(args.angles)
+def run_files(angles: Path, init: Path, out: Path, logs: list[Path], channel: str) -> None:
+    """One run from its files: the angle log, the init JSON, the result .npz, the bus logs."""
+    beta, phi = read_angles(angles)
     t0 = time.monotonic()
-    res = run(beta, phi, json.loads(args.init.read_text()), args.channel, args.log)
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    np.savez(args.out, **res)
+    res = run(beta, phi, json.loads(init.read_text()), channel, logs)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    np.savez(out, **res)
     st = json.loads(str(res["stats"]))
     print(
-        f"hil_bus: {args.out.name}: {st['solutions']}/{st['solutions_expected']} solutions, "
+        f"hil_bus: {out.name}: {st['solutions']}/{st['solutions_expected']} solutions, "
         f"send lateness p99 {st['send_lateness_ms'][1]:.2f} ms, {time.monotonic() - t0:.1f} s",
         flush=True,
     )
-    return 0
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("angles", type=Path, nargs="?")
+    ap.add_argument(
+        "init",
+        type=Path,
+        nargs="?",
+        help="JSON: lat lon alt azimuth pitch yaw roll vel rate "
+        "model gravity rotation mode decimate build",
+    )
+    ap.add_argument("out", type=Path, nargs="?")
+    ap.add_argument("--log", type=Path, nargs="*", default=[],
+                    help="bus logs; the writer by extension: .log (candump -L), .asc, .blf")
+    ap.add_argument("--channel", default="vcan0")
+    ap.add_argument("--batch", type=Path,
+                    help="JSON list of runs ({angles, init, out, log: [...]}), one after another "
+                    "in this process (a Python start costs tens of seconds in the TCG VM)")
+    ap.add_argument("--keep-going", action="store_true",
+                    help="--batch: run the rest after a failed run (its result is then missing)")
+    args = ap.parse_args()
+    if args.batch is None:
+        if args.out is None:
+            ap.error("ANGLES INIT OUT, or --batch FILE")
+        run_files(args.angles, args.init, args.out, args.log, args.channel)
+        return 0
+    failed = 0
+    for r in json.loads(args.batch.read_text()):
+        try:
+            run_files(Path(r["angles"]), Path(r["init"]), Path(r["out"]),
+                      [Path(x) for x in r.get("log", [])], args.channel)
+        except Exception as e:  # reported with its traceback; the other runs go on
+            failed += 1
+            traceback.print_exc()
+            print(f"hil_bus: {Path(r['out']).name}: FAILED: {type(e).__name__}: {e}",
+                  file=sys.stderr, flush=True)
+            if not args.keep_going:
+                return 1
+    return 1 if failed else 0
 
 
 if __name__ == "__main__":

@@ -146,13 +146,17 @@ class HilRun:
         }
         (OUT / "runs" / f"{self.name}_init.json").write_text(json.dumps(init))
 
-    def command(self) -> str:
+    def files(self) -> dict:
+        """The run's files for sim.hil_bus: angle log, init JSON, result, bus logs."""
         d = OUT / "runs"
-        return (
-            f".venv/bin/python -m sim.hil_bus {d}/{self.name}_angles.csv "
-            f"{d}/{self.name}_init.json {self.result} --log {OUT}/{self.name}.log"
-            + "".join(f" {OUT}/{self.name}.{ext}" for ext in self.log_formats)
-        )
+        return {"angles": str(d / f"{self.name}_angles.csv"),
+                "init": str(d / f"{self.name}_init.json"), "out": str(self.result),
+                "log": [str(OUT / f"{self.name}.{ext}") for ext in ("log", *self.log_formats)]}
+
+    def command(self) -> str:
+        f = self.files()
+        return (f".venv/bin/python -m sim.hil_bus {f['angles']} {f['init']} {f['out']} "
+                f"--log {' '.join(f['log'])}")
 
 
 def execute(runs: list[HilRun], extra: str = "", keep_going: bool = False,
@@ -160,10 +164,15 @@ def execute(runs: list[HilRun], extra: str = "", keep_going: bool = False,
     """All runs in one go on a CAN-capable kernel (the VM when this one has none); keep_going
     runs the rest after a failed run (its result file is then missing); vm_timeout_s raises the
     VM's CANVM_TIMEOUT (default 3600 s) to at least that."""
-    script = OUT / "runs" / "run_all.sh"
+    script, batch = OUT / "runs" / "run_all.sh", OUT / "runs" / "batch.json"
     for r in runs:
         r.result.unlink(missing_ok=True)
-    lines = [*([] if keep_going else ["set -e"]), *[r.command() for r in runs]]
+    # one Python process for every run: each start (numpy, cantools, python-can) costs tens of
+    # seconds inside the TCG VM
+    batch.write_text(json.dumps([r.files() for r in runs]))
+    lines = [*([] if keep_going else ["set -e"]),
+             f".venv/bin/python -m sim.hil_bus --batch {batch}"
+             + (" --keep-going" if keep_going else "")]
     if extra:
         lines.append(extra)
     script.write_text("\n".join(lines) + "\n")
