@@ -151,7 +151,21 @@ class HilRun:
         d = OUT / "runs"
         return {"angles": str(d / f"{self.name}_angles.csv"),
                 "init": str(d / f"{self.name}_init.json"), "out": str(self.result),
-                "log": [str(OUT / f"{self.name}.{ext}") for ext in ("log", *self.log_formats)]}
+                "log": [str(OUT / f"{self.name}.log")]}
+
+    def convert_logs(self) -> None:
+        """The candump -L log in log_formats too (python-can's writers, on the host: in the TCG
+        VM they took 45 s for a 3 s lockstep run)."""
+        import can
+
+        src = OUT / f"{self.name}.log"
+        if not self.log_formats or not src.exists():
+            return
+        msgs = list(can.LogReader(str(src)))
+        for ext in self.log_formats:
+            with can.Logger(str(OUT / f"{self.name}.{ext}")) as writer:
+                for m in msgs:
+                    writer.on_message_received(m)
 
     def command(self) -> str:
         f = self.files()
@@ -179,9 +193,12 @@ def execute(runs: list[HilRun], extra: str = "", keep_going: bool = False,
     env = dict(os.environ)
     if vm_timeout_s > float(env.get("CANVM_TIMEOUT", 3600)):
         env["CANVM_TIMEOUT"] = str(int(np.ceil(vm_timeout_s)))
-    return subprocess.run(
+    rc = subprocess.run(
         [str(CANVM), "--share", str(ROOT), "--", "sh", str(script)], cwd=ROOT, check=False,
         env=env).returncode
+    for r in runs:
+        r.convert_logs()
+    return rc
 
 
 def load(run: HilRun) -> tuple[dict[str, np.ndarray], dict]:
