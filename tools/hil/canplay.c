@@ -102,6 +102,30 @@ static void drain(int fd)
     }
 }
 
+/* The schedule's start: the kernel's timestamp of the first frame (its own copy, as the node
+ * stamps what it receives), not when write() returned: a vCPU stalled inside the write once put
+ * the player 11 ms behind the node's ticks for a whole run (every frame late to the node). Falls
+ * back to the write's return (t0 + late_ns) when the copy does not come within 100 ms. */
+static void anchor(int fd, const struct canplay_entry *first, int64_t *t0, int64_t *t0_real,
+                   int64_t late_ns)
+{
+    const int64_t end = now_ns(CLOCK_MONOTONIC) + 100000000;
+    while (now_ns(CLOCK_MONOTONIC) < end) {
+        drain(fd);
+        for (size_t j = 1; j < log_n; ++j) {
+            const struct canplay_rec *e = &log_buf[j];
+            if (e->own && e->id == first->id && memcmp(e->data, first->data, 8) == 0) {
+                const int64_t mono_to_real = now_ns(CLOCK_REALTIME) - now_ns(CLOCK_MONOTONIC);
+                *t0_real = e->t_ns;
+                *t0 = e->t_ns - mono_to_real;
+                return;
+            }
+        }
+    }
+    *t0 += late_ns;
+    *t0_real += late_ns;
+}
+
 /* Lockstep: waits until drain() has seen the awaited status frame; 0 after timeout_ns. */
 static int wait_status(int fd, int64_t timeout_ns)
 {
@@ -253,8 +277,7 @@ int main(int argc, char **argv)
         }
         sent[i] = now_ns(CLOCK_MONOTONIC) - target;
         if (i == 0) { /* the schedule starts when the first frame really left (the node's too) */
-            t0 += sent[0];
-            t0_real += sent[0];
+            anchor(fd, &sch[0], &t0, &t0_real, sent[0]);
             log_buf[0].t_ns = t0_real;
             sent[0] = 0;
         }
