@@ -54,12 +54,12 @@ host-check:
 	@tools/deps.sh --check $(HOST_DEPS)
 
 # `make test`: deps, venv and all first, then two lanes side by side so that both cores work: the
-# HIL lane (the CAN VM, booted once for every bus run) and the host lane (the other stages, one
-# after another, at a lower priority than the VM's sample clock). Each stage's output goes to
+# HIL lane (the CAN VM, booted once for every bus run, then pytest) and the host lane (the other
+# stages, one after another, at a lower priority than the VM's sample clock). Each stage's output goes to
 # build/test/STAGE.log; its result and time are printed at the end (.ci/lanes.sh).
 TEST_FIRST := deps venv all
-TEST_LANE_HIL := hil-test
-TEST_LANE_HOST := unit gen-check lint sanitize coverage mcu-test fuzz-smoke pytest
+TEST_LANE_HIL := hil-test pytest
+TEST_LANE_HOST := unit gen-check lint sanitize coverage mcu-test fuzz-smoke
 test:  ## every test: the HIL VM lane beside the host lane; each stage's time at the end
 	@LANES_FIRST="$(TEST_FIRST)" MAKE="$(MAKE)" .ci/lanes.sh $(BUILD)/test "$(TEST_LANE_HIL)" "$(TEST_LANE_HOST)"
 	@echo "make test: all passed"
