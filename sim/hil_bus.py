@@ -223,6 +223,7 @@ class _Collector:
         self.health: dict[str, int] = {}
         self.acks: list[tuple[int, int]] = []
         self.incomplete = 0
+        self.incomplete_k = np.zeros(0, dtype=np.int64)
         self.align: dict[str, float] = {}  # the ALIGN_* result frames (the last of each)
 
     def feed(self, msg: can.Message) -> int | None:
@@ -282,6 +283,8 @@ class _Collector:
                              minlength=n_sets * nav_ids.size).reshape(n_sets, nav_ids.size)
         whole = (counts == 1).all(axis=1)  # each frame of the set once: else a frame was lost
         self.incomplete = int(n_sets - whole.sum())
+        status_k = ndata[closes][:, :4].copy().view("<u4").ravel().astype(np.int64)
+        self.incomplete_k = status_k[~whole]  # the sample index each incomplete set names
         keep = inside.copy()
         keep[inside] = whole[set_no[inside]]
         for msg in self.nav:
@@ -836,7 +839,11 @@ def _results(rig: _Rig, s: _Stream, stop_result: int | None) -> dict:
         "send_lateness_ms": late_ms,
         "solutions_expected": len(range(0, n - 1, int(rig.init["decimate"]))),
         "solutions": int(idx.size),
-        "incomplete_sets": col.incomplete,
+        # the sets of the samples sent; after the stream's end the node goes on propagating
+        # until STOP, flooding the bus, and a set there may lose a frame (load() drops those
+        # rows): counted apart
+        "incomplete_sets": int(np.count_nonzero(col.incomplete_k < n - 1)),
+        "incomplete_sets_after_end": int(np.count_nonzero(col.incomplete_k >= n - 1)),
         "kernel_backlog_drops": kernel_backlog_drops() - rig.drops0,
         "injected": s.injected,
         "stop_result": stop_result,

@@ -259,7 +259,10 @@ int main(int argc, char **argv)
         while ((t = now_ns(CLOCK_MONOTONIC)) < target) {
             drain(fd);
         }
-        if ((sch[i].fresh & CANPLAY_FRESH) && t - target > stale_ns) {
+        /* the first frame always goes: it starts the schedule (anchor), as it starts the
+         * node's clock; dropped as stale, it left the player on its nominal start, up to the
+         * staleness limit off the node's ticks (every later frame early or late to the node) */
+        if (i > 0 && (sch[i].fresh & CANPLAY_FRESH) && t - target > stale_ns) {
             sent[i] = -1;
             continue;
         }
