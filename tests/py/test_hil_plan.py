@@ -201,3 +201,36 @@ def test_lockstep_schedule_sends_what_the_plan_says(decimate: int) -> None:
         for f in hf.LOCKSTEP_FAULTS.lockstep_at(k, n):
             per[f.produces] += 1
     assert {key: injected[key] for key in per} == per
+
+
+def test_collector_names_the_sample_of_each_incomplete_set() -> None:
+    """An incomplete solution set is named by the sample index of the status that closes it, so
+    that the sets after the stream's end (the node propagating until STOP) count apart: a set
+    with NAV_XY lost closes at its own status, two sets merged by a lost status at the later."""
+    from sim import hil_bus
+
+    nav = [m for m in DB.messages if m.name.startswith("NAV_") and m.name != "NAV_STATUS"]
+    st = DB.get_message_by_name("NAV_STATUS")
+    frames: list[tuple[int, bytes]] = []
+    for k in range(12):
+        f = [(m.frame_id, m.encode({s.name: 0 for s in m.signals})) for m in nav]
+        f.append((st.frame_id, st.encode({"sample_index": k, "nav_mode": 1, "node_flags": 0,
+                                          "sins_status": 0, "missing_count": 0})))
+        if k == 3:
+            f = [x for x in f if x[0] != DB.get_message_by_name("NAV_XY").frame_id]
+        if k == 7:
+            f = f[:-1]
+        frames += f
+
+    class _P:
+        def __init__(self) -> None:
+            self.db = DB
+            self.msg = {m.name: m for m in DB.messages}
+            self.by_id = {m.frame_id: m for m in DB.messages}
+
+    col = hil_bus._Collector(_P())  # type: ignore[arg-type]
+    ids = np.array([f[0] for f in frames])
+    data = np.frombuffer(b"".join(f[1] for f in frames), np.uint8).reshape(-1, 8)
+    col.feed_arrays(ids, data, np.arange(ids.size) * 1e-3)
+    col.decode()
+    assert col.incomplete == 2 and col.incomplete_k.tolist() == [3, 8]
