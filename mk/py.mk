@@ -10,7 +10,7 @@ $(VENV)/.stamp: requirements.txt
 venv: $(VENV)/.stamp  ## create .venv with the pinned Python packages
 
 pytest: venv all $(HOST)/libsins_f64.so  ## Python tests (plant, Earth model, replay tool, acceptance)
-	$(PY) -m pytest -q tests/py tests/sim
+	$(PY) -m pytest -q
 
 gen: venv  ## regenerate the generated code: SymPy gyro model, CAN pack/unpack from the DBC
 	$(PY) tools/gen_gyro_model.py

@@ -17,7 +17,7 @@ from .paths import repo_root
 
 ROOT = repo_root()
 # The checkout's DBC; an installed wheel carries it as sim/sins.dbc (a symbolic link to the one
-# file in a checkout). SINS_DBC: another DBC (tests/py/proto: a changed scale, regenerated node)
+# file in a checkout). SINS_DBC: another DBC (tests/can/proto: a changed scale, regenerated node)
 _CHECKOUT_DBC = ROOT / "firmware" / "proto" / "sins.dbc"
 DBC = Path(os.environ.get("SINS_DBC", _CHECKOUT_DBC if _CHECKOUT_DBC.is_file()
                           else Path(__file__).resolve().parent / "sins.dbc"))

@@ -4,7 +4,7 @@ vehicle (small oscillations at 0.5-2 Hz), on the rotating triaxial Earth.
 
 The angles come from the existing plant: `sim.sensors.simulate` for a swaying vehicle; for a
 still one the instruments sit in static balance, so the exact balance of `sim.rest.rest_angles`
-is the plant's output (tests/sim/test_align.py checks this against `simulate`), with the same
+is the plant's output (tests/alignment/test_align.py checks this against `simulate`), with the same
 pickoff-error pipeline as `simulate`: (1 + scale) x + bias + noise, then the 2^-18 rad quantum.
 Long integrations are cached under build/align/cache.
 """

@@ -1,7 +1,7 @@
 """Errata 5-9 of the printed paper, evaluated at the default launch point (50 N, 36.25 E, on the
 ellipsoid): printed form against corrected form, with the independent Earth model of sim/earth.py.
 `python -m tools.earth_errata` prints the table quoted in docs/equations.md; the pytest
-tests/py/test_earth_errata.py asserts its figures."""
+tests/plant/test_earth_models.py asserts its figures."""
 
 from __future__ import annotations
 

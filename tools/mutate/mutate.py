@@ -31,13 +31,13 @@ ROOT = Path(__file__).resolve().parents[2]
 LIST = ROOT / "tools" / "mutate" / "mutants.toml"
 WORK = ROOT / "build" / "mutate"
 QUICK_PYTEST = [
-    "tests/py/test_replay_cli.py",
-    "tests/py/test_replay_timebase.py",
-    "tests/py/test_gap_ramp.py",
-    "tests/sim/test_earth_models.py",
-    "tests/py/test_moving_earth.py",
-    "tests/py/test_earth_rest.py",
-    "tests/py/test_accuracy_maneuver.py",
+    "tests/replay/test_replay_cli.py",
+    "tests/replay/test_replay_timebase.py",
+    "tests/replay/test_gap_ramp.py",
+    "tests/plant/test_earth_models.py",
+    "tests/accuracy/test_moving_earth.py",
+    "tests/accuracy/test_earth_rest.py",
+    "tests/accuracy/test_accuracy_maneuver.py",
 ]
 BUILD_TARGETS = ["all", "unit-bins", "build/host/libsins_f64.so"]
 TIMEOUT_S = 900  # a mutant that hangs a test is killed by the timeout (counted as killed)

@@ -49,7 +49,7 @@ def test_c_rk4_is_bit_identical_to_the_python_reference(qco: tuple) -> None:
 
 
 def test_c_rk4_agrees_on_the_stick_slip_pendulum_and_a_free_response() -> None:
-    """The hand-built cases of tests/sim/test_plant.py (x0, v0 given, sampling every 100)."""
+    """The hand-built cases of tests/plant/test_plant.py (x0, v0 given, sampling every 100)."""
     p = Params()
     steps, h = 20000, 1e-4
     zeros = [0.0] * (2 * steps + 1)

@@ -308,7 +308,7 @@ def test_recorded_hil_log(replay_bins: dict, tmp_path: Path) -> None:
     the angles equals every solution set on the bus to the last bit (0 LSB, the same flags).
     Recorded before NAV_STATUS moved sins_status to bits 38-47; its NAV_STATUS frames were
     re-encoded to the new layout (decoded with the old DBC, every other frame untouched)."""
-    log = ROOT / "tests" / "py" / "data" / "hil_realtime_200hz.blf"
+    log = ROOT / "tests" / "can" / "data" / "hil_realtime_200hz.blf"
     angles, sol_text, _ = _convert(log, tmp_path)
     rows = angles.splitlines()[1:]
     missing = [i for i, r in enumerate(rows) if r.endswith(",,,,,,")]

@@ -1,4 +1,4 @@
-/* node_probe.c - the node on the fake HAL, driven over stdin/stdout for tests/py/proto: each
+/* node_probe.c - the node on the fake HAL, driven over stdin/stdout for tests/can/proto: each
  * input line "ID HEX16" is one received frame (then node_service at 1 ms steps); every frame
  * the node sends is printed as "ID HEX16". Built by the test against a regenerated DBC. */
 #include <inttypes.h>

@@ -27,7 +27,7 @@ def build_node(dbc: Path, out: Path) -> Path:
     gen = out / "gen"
     subprocess.run(["bash", str(ROOT / "tools" / "gen_can.sh"), sys.executable, str(gen), str(dbc)],
                    check=True, capture_output=True)
-    srcs = [ROOT / "tests/py/proto/node_probe.c", ROOT / "firmware/app/sins_node.c",
+    srcs = [ROOT / "tests/can/proto/node_probe.c", ROOT / "firmware/app/sins_node.c",
             gen / "sins_can.c", ROOT / "hal/fake/hal_fake.c",
             *sorted((ROOT / "firmware/nav").glob("*.c"))]
     exe = out / "node_probe"
