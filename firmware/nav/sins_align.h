@@ -16,6 +16,7 @@
 #include <stdint.h>
 
 #include "sins.h"
+#include "sins_align_codes.h" /* status and refusal codes, shared with sins_q_align.h */
 
 #define SINS_ALIGN_MAX_S 300          /* longest window, s (blocks of 1 s are stored) */
 #define SINS_ALIGN_MIN_SAMPLES 200u
@@ -23,21 +24,6 @@
 #define SINS_ALIGN_RING 96            /* raw-angle history: >= 20 ms at 4 kHz (80 samples) */
 #define SINS_ALIGN_MOM 6              /* moments t^0 .. t^5 */
 
-typedef enum {
-    SINS_ALIGN_OK = 0,
-    SINS_ALIGN_UNCERTAIN = 1,   /* azimuth not resolved (1-sigma > 5 deg): level only, no M */
-    SINS_ALIGN_REFUSED = 2
-} sins_align_status_t;
-
-/* Refusal reasons in the contract's order (0: none). Also the node's ALIGN_RESULT code. */
-typedef enum {
-    SINS_ALIGN_R_NONE = 0,
-    SINS_ALIGN_R_BAD_INPUT = 1,
-    SINS_ALIGN_R_ACCELERATION = 2,
-    SINS_ALIGN_R_ROTATION = 3,
-    SINS_ALIGN_R_RATE = 4,
-    SINS_ALIGN_R_GEOMETRY = 5
-} sins_align_reason_t;
 
 typedef struct {
     sins_align_status_t status;

@@ -211,12 +211,12 @@ void replay_core_align_finish(sins_align_result_t *res)
 
 const char *replay_core_align_reason_name(sins_align_reason_t r)
 {
-    return sins_q_align_reason_name((sins_q_align_reason_t)r);
+    return sins_q_align_reason_name((sins_align_reason_t)r);
 }
 
 int replay_core_align_apply(const sins_align_result_t *res, sins_solution_t *out)
 {
-    if (res == NULL || out == NULL || qres.status != SINS_QA_OK || last_qs.k != out->k) {
+    if (res == NULL || out == NULL || qres.status != SINS_ALIGN_OK || last_qs.k != out->k) {
         return SINS_E_ARG;
     }
     last_qs.status = out->status;

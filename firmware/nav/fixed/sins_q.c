@@ -327,6 +327,29 @@ static int config_valid(const sins_q_config_t *c)
         && c->omega_max_radps > 0 && c->force_max_mps2 > 0 && c->wdot_max_radps2 > 0;
 }
 
+void sins_q_launch_frame(const sins_q_config_t *cfg, int32_t M_CO[3][3], int32_t P_L_m[3],
+                         int *sat)
+{
+    /* launch axes (erratum 8): columns north/up/east turned by the azimuth, Q30 */
+    int32_t sp, cp, sl, cl, sa, ca;
+    q_sincos(cfg->lat_rad, &sp, &cp);
+    q_sincos(cfg->lon_rad, &sl, &cl);
+    q_sincos(cfg->azimuth_rad, &sa, &ca);
+    const int32_t up[3] = {(int32_t)q_mul(cp, cl, 30), (int32_t)q_mul(cp, sl, 30), sp};
+    const int32_t north[3] = {(int32_t)-q_mul(sp, cl, 30), (int32_t)-q_mul(sp, sl, 30), cp};
+    const int32_t east[3] = {-sl, cl, 0};
+    for (int i = 0; i < 3; ++i) {
+        M_CO[i][0] = (int32_t)(q_mul(ca, north[i], 30) + q_mul(sa, east[i], 30));
+        M_CO[i][1] = up[i];
+        M_CO[i][2] = (int32_t)(q_mul(ca, east[i], 30) - q_mul(sa, north[i], 30));
+    }
+    /* origin on the ellipsoid's surface along the radial, plus the altitude (eq. 16) */
+    const int64_t r = (int64_t)earth_surface_radius(&cfg->earth, up) + cfg->alt_m;
+    for (int i = 0; i < 3; ++i) {
+        P_L_m[i] = q_sat32(q_mul64(r, up[i], 30), sat);
+    }
+}
+
 int sins_q_init(sins_q_state_t *st, const sins_q_config_t *cfg)
 {
     if (st == NULL || cfg == NULL) {
@@ -367,23 +390,8 @@ int sins_q_init(sins_q_state_t *st, const sins_q_config_t *cfg)
     for (int i = 0; i < 3; ++i) {
         st->V_launch_mps[i].v = cfg->vel_launch_mps[i];
     }
-    /* launch axes (erratum 8), origin, Earth rate in launch axes: sins_earth.c */
-    int32_t sp, cp, sl, cl, sa, ca;
-    q_sincos(cfg->lat_rad, &sp, &cp);
-    q_sincos(cfg->lon_rad, &sl, &cl);
-    q_sincos(cfg->azimuth_rad, &sa, &ca);
-    const int32_t up[3] = {(int32_t)q_mul(cp, cl, 30), (int32_t)q_mul(cp, sl, 30), sp};
-    const int32_t north[3] = {(int32_t)-q_mul(sp, cl, 30), (int32_t)-q_mul(sp, sl, 30), cp};
-    const int32_t east[3] = {-sl, cl, 0};
-    for (int i = 0; i < 3; ++i) {
-        st->M_CO[i][0] = (int32_t)(q_mul(ca, north[i], 30) + q_mul(sa, east[i], 30));
-        st->M_CO[i][1] = up[i];
-        st->M_CO[i][2] = (int32_t)(q_mul(ca, east[i], 30) - q_mul(sa, north[i], 30));
-    }
-    const int64_t r = (int64_t)earth_surface_radius(&cfg->earth, up) + cfg->alt_m;
-    for (int i = 0; i < 3; ++i) {
-        st->P_L_m[i] = q_sat32(q_mul64(r, up[i], 30), &sat);
-    }
+    /* launch axes, origin, Earth rate in launch axes: sins_earth.c */
+    sins_q_launch_frame(cfg, st->M_CO, st->P_L_m, &sat);
     for (int j = 0; j < 3; ++j) {
         int64_t acc = 0;
         for (int i = 0; i < 3; ++i) {

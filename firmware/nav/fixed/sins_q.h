@@ -197,6 +197,12 @@ int sins_q_init(sins_q_state_t *st, const sins_q_config_t *cfg);
  * when a term is out of its range. */
 int sins_q_cal_from_terms(const sins_q_terms_t *terms, int32_t angle_max_rad, sins_q_cal_t *cal);
 
+/* The launch frame of cfg's launch point: M_CO (launch axes in planetocentric ones, Q30,
+ * erratum 8) and P_L_m (the origin, planetocentric, m); *sat set if P_L_m saturates. Used by
+ * sins_q_init and the integer alignment (sins_q_align.c). Cost: 3 sincos, 1 isqrt. */
+void sins_q_launch_frame(const sins_q_config_t *cfg, int32_t M_CO[3][3], int32_t P_L_m[3],
+                         int *sat);
+
 /* As sins_step(). Cost on a Cortex-M3 at -O3 (`make bench-mcu`, flat gravity): 9.6k
  * instructions (linear), 18.6k (static), 18.8k (dynamic, 2-3 Newton iterations); the float
  * core in soft float on the same M3 takes 47.1k / 70.9k / 71.8k. No division in the step but

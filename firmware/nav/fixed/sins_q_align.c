@@ -51,19 +51,7 @@ static void sat_add_u64(uint64_t *acc, uint64_t x)
     *acc = (*acc > UINT64_MAX - x) ? UINT64_MAX : *acc + x;
 }
 
-/* ---- Earth (sins_q.c's integer model, repeated here: sins_q.h exports none of it) --------- */
-
-static int32_t earth_surface_radius(const sins_q_earth_t *e, const int32_t u[3])
-{
-    const int32_t ax[3] = {e->a, e->b, e->c};
-    uint64_t S = 0u; /* Q60 */
-    for (int i = 0; i < 3; ++i) {
-        const int64_t s = q_div((int64_t)u[i] * Q_ONE30, ax[i]);
-        S += (uint64_t)(s * s);
-    }
-    const uint32_t rs = q_isqrt(S);
-    return (rs == 0u) ? 0 : (int32_t)q_div(INT64_C(1) << 60, (int64_t)rs);
-}
+/* ---- Earth: gravity at the launch point in int64 (the launch frame: sins_q_launch_frame) --- */
 
 /* gravitational acceleration at P0 (SINS_Q_PC_FRAC), planetocentric, SINS_Q_GRAV_FRAC */
 static void earth_gravity(const sins_q_earth_t *e, const int32_t P0[3], int64_t g0[3], int *sat)
@@ -224,7 +212,7 @@ static void quat62_dcm(const int64_t q[4], int64_t R[3][3], int *sat)
 
 /* ---- API ---------------------------------------------------------------------------------- */
 
-const char *sins_q_align_reason_name(sins_q_align_reason_t r)
+const char *sins_q_align_reason_name(sins_align_reason_t r)
 {
     static const char *const names[] = {"ok", "bad_input", "acceleration", "rotation", "rate",
                                         "geometry"};
@@ -279,22 +267,8 @@ int sins_q_align_init(sins_q_align_t *al, const sins_q_config_t *cfg, int32_t wi
     al->ks = ks < 1u ? 1u : (ks > SINS_QA_RING - 8u ? SINS_QA_RING - 8u : ks);
     /* launch axes, origin, plumb-line specific force -(g - w x (w x P)) and the Earth rate */
     int sat = 0;
-    int32_t sp, cp, sl, cl, sa, ca, M_CO[3][3], P_L[3];
-    q_sincos(cfg->lat_rad, &sp, &cp);
-    q_sincos(cfg->lon_rad, &sl, &cl);
-    q_sincos(cfg->azimuth_rad, &sa, &ca);
-    const int32_t up[3] = {(int32_t)q_mul(cp, cl, 30), (int32_t)q_mul(cp, sl, 30), sp};
-    const int32_t north[3] = {(int32_t)-q_mul(sp, cl, 30), (int32_t)-q_mul(sp, sl, 30), cp};
-    const int32_t east[3] = {-sl, cl, 0};
-    for (int i = 0; i < 3; ++i) {
-        M_CO[i][0] = (int32_t)(q_mul(ca, north[i], 30) + q_mul(sa, east[i], 30));
-        M_CO[i][1] = up[i];
-        M_CO[i][2] = (int32_t)(q_mul(ca, east[i], 30) - q_mul(sa, north[i], 30));
-    }
-    const int64_t r = (int64_t)earth_surface_radius(&cfg->earth, up) + cfg->alt_m;
-    for (int i = 0; i < 3; ++i) {
-        P_L[i] = q_sat32(q_mul64(r, up[i], 30), &sat);
-    }
+    int32_t M_CO[3][3], P_L[3];
+    sins_q_launch_frame(cfg, M_CO, P_L, &sat);
     int64_t g0[3], f_pc[3];
     earth_gravity(&cfg->earth, P_L, g0, &sat);
     const int64_t om2 = (int64_t)cfg->earth.omega_ie * cfg->earth.omega_ie; /* Q80 */
@@ -682,10 +656,10 @@ static void derot_sum(const int64_t wT[3], const int32_t ref[3], const int64_t *
     memcpy(out, x, sizeof x);
 }
 
-static void refuse(sins_q_align_result_t *res, sins_q_align_reason_t r, int64_t value,
+static void refuse(sins_q_align_result_t *res, sins_align_reason_t r, int64_t value,
                    int64_t limit)
 {
-    res->status = SINS_QA_REFUSED;
+    res->status = SINS_ALIGN_REFUSED;
     res->reason = r;
     res->value = value;
     res->limit = limit;
@@ -750,22 +724,22 @@ void sins_q_align_finish(sins_q_align_t *al, sins_q_align_result_t *res)
     memset(res, 0, sizeof *res);
     res->sigma_azimuth_rad = -1;
     if (al == NULL || al->n == 0u) {
-        refuse(res, SINS_QA_R_BAD_INPUT, 0, 0);
+        refuse(res, SINS_ALIGN_R_BAD_INPUT, 0, 0);
         return;
     }
     int sat = 0;
     const uint32_t n = al->n, last = n - 1u, ne = al->n_e;
     res->window_s = (int64_t)last * al->dt_s;
     if (al->j < n || al->i < n || al->bad) {
-        refuse(res, SINS_QA_R_BAD_INPUT, SHL(al->j, 40), SHL(n, 40));
+        refuse(res, SINS_ALIGN_R_BAD_INPUT, SHL(al->j, 40), SHL(n, 40));
         return;
     }
     if (al->sat & 1) { /* a force beyond +-32 m/s^2 or a block beyond its store: moving */
-        refuse(res, SINS_QA_R_ACCELERATION, INT64_MAX, QA_FORCE_MAG_TOL);
+        refuse(res, SINS_ALIGN_R_ACCELERATION, INT64_MAX, QA_FORCE_MAG_TOL);
         return;
     }
     if (al->sat & 2) { /* a rate beyond 2 rad/s or a turn beyond 2 rad */
-        refuse(res, SINS_QA_R_ROTATION, INT64_MAX, SHL(QA_ROTATION_TOL, 10));
+        refuse(res, SINS_ALIGN_R_ROTATION, INT64_MAX, SHL(QA_ROTATION_TOL, 10));
         return;
     }
     const int64_t g_plumb = (int64_t)q_norm3(al->f_L); /* Q40 */
@@ -888,7 +862,7 @@ void sins_q_align_finish(sins_q_align_t *al, sins_q_align_result_t *res)
     /* --- stationarity --- */
     const int64_t fmag = (int64_t)q_norm3(f0);
     if (abs64(fmag - g_plumb) > QA_FORCE_MAG_TOL) {
-        refuse(res, SINS_QA_R_ACCELERATION, fmag, g_plumb);
+        refuse(res, SINS_ALIGN_R_ACCELERATION, fmag, g_plumb);
         return;
     }
     const int64_t nn3 = (int64_t)n * ((int64_t)n * n - 1); /* n (n^2 - 1) */
@@ -921,7 +895,7 @@ void sins_q_align_finish(sins_q_align_t *al, sins_q_align_result_t *res)
                             + q_muldiv(6 * max_kf_sa, INT64_C(1) << 16,
                                        (int64_t)q_sqrt_shl(al->nb, 32), &sat);
         if (dev > tol_b) {
-            refuse(res, SINS_QA_R_ACCELERATION, dev, tol_b);
+            refuse(res, SINS_ALIGN_R_ACCELERATION, dev, tol_b);
             return;
         }
     }
@@ -946,20 +920,20 @@ void sins_q_align_finish(sins_q_align_t *al, sins_q_align_result_t *res)
             exc = e > exc ? e : exc;
         }
         if (exc > QA_ROTATION_TOL) {
-            refuse(res, SINS_QA_R_ROTATION, SHL(exc, 10), SHL(QA_ROTATION_TOL, 10));
+            refuse(res, SINS_ALIGN_R_ROTATION, SHL(exc, 10), SHL(QA_ROTATION_TOL, 10));
             return;
         }
     }
     const int64_t tol_r = QA_RATE_TOL + 5 * sigma_rate; /* rad/s, Q40 */
     const int64_t w_v = per_s(al, vdot(slope_rv, up_b0, 60, &sat), &sat);
     if (abs64(w_v) > tol_r) {
-        refuse(res, SINS_QA_R_RATE, w_v, tol_r);
+        refuse(res, SINS_ALIGN_R_RATE, w_v, tol_r);
         return;
     }
     if (!al->have_heading) {
         const int64_t dwh = abs64(per_s(al, (int64_t)q_norm3(w_perp), &sat) - q_rshr(w_h, 16));
         if (dwh > tol_r) {
-            refuse(res, SINS_QA_R_RATE, dwh, tol_r);
+            refuse(res, SINS_ALIGN_R_RATE, dwh, tol_r);
             return;
         }
     }
@@ -1040,7 +1014,7 @@ void sins_q_align_finish(sins_q_align_t *al, sins_q_align_result_t *res)
     }
     if (al->have_heading) {
         if (al->heading_bad || abs64(up_b_end[0]) > QA_VERTICAL_X_SIN) {
-            refuse(res, SINS_QA_R_GEOMETRY, q_rshr(abs64(up_b_end[0]), 20), QA_VERTICAL_X_SIN >> 20);
+            refuse(res, SINS_ALIGN_R_GEOMETRY, q_rshr(abs64(up_b_end[0]), 20), QA_VERTICAL_X_SIN >> 20);
             return;
         }
         const int64_t sx = up_b_end[0];
@@ -1057,7 +1031,7 @@ void sins_q_align_finish(sins_q_align_t *al, sins_q_align_result_t *res)
         }
         triad(up_b_end, ex, up_L, x_L, M_end, &sat);
         res->external_heading = 1;
-        res->status = SINS_QA_OK;
+        res->status = SINS_ALIGN_OK;
     } else {
         /* re-level: the smallest turn taking M_end up_L to up_b_end */
         int64_t a[3], ax[3];
@@ -1082,7 +1056,7 @@ void sins_q_align_finish(sins_q_align_t *al, sins_q_align_result_t *res)
             mmul((const int64_t (*)[3])R, (const int64_t (*)[3])M_end, Mn, &sat);
             memcpy(M_end, Mn, sizeof Mn);
         }
-        res->status = sigma_az > QA_AZ_UNCERTAIN ? SINS_QA_UNCERTAIN : SINS_QA_OK;
+        res->status = sigma_az > QA_AZ_UNCERTAIN ? SINS_ALIGN_UNCERTAIN : SINS_ALIGN_OK;
         res->sigma_azimuth_rad = sigma_az;
     }
     int64_t upb[3];
@@ -1094,10 +1068,10 @@ void sins_q_align_finish(sins_q_align_t *al, sins_q_align_result_t *res)
     }
     res->sigma_level_rad = sigma_level;
     if (sat) { /* an intermediate beyond its format: no attitude can be trusted */
-        refuse(res, SINS_QA_R_BAD_INPUT, 0, 0);
+        refuse(res, SINS_ALIGN_R_BAD_INPUT, 0, 0);
         return;
     }
-    if (res->status == SINS_QA_UNCERTAIN) {
+    if (res->status == SINS_ALIGN_UNCERTAIN) {
         return;
     }
     for (int r = 0; r < 3; ++r) {

@@ -17,6 +17,7 @@
 
 #include <stdint.h>
 
+#include "sins_align_codes.h" /* status and refusal codes, shared with sins_align.h */
 #include "sins_q.h"
 
 /* Limits as sins_align.h's. */
@@ -48,25 +49,9 @@
 #define SINS_QA_SIGMA_AZ_FRAC 40 /* rad, int64: 9.1e-13 */
 #define SINS_QA_VALUE_FRAC 40    /* refusal value and limit, SI units, int64 */
 
-typedef enum {
-    SINS_QA_OK = 0,
-    SINS_QA_UNCERTAIN = 1, /* azimuth not resolved (1-sigma > 5 deg): level only, no M */
-    SINS_QA_REFUSED = 2
-} sins_q_align_status_t;
-
-/* The same codes as sins_align_reason_t (the node's ALIGN_RESULT code). */
-typedef enum {
-    SINS_QA_R_NONE = 0,
-    SINS_QA_R_BAD_INPUT = 1,
-    SINS_QA_R_ACCELERATION = 2,
-    SINS_QA_R_ROTATION = 3,
-    SINS_QA_R_RATE = 4,
-    SINS_QA_R_GEOMETRY = 5
-} sins_q_align_reason_t;
-
 typedef struct {
-    sins_q_align_status_t status;
-    sins_q_align_reason_t reason;
+    sins_align_status_t status;
+    sins_align_reason_t reason;
     int64_t value, limit;          /* failed test's value and limit, SINS_QA_VALUE_FRAC (SI) */
     int64_t window_s;              /* SINS_Q_DT_FRAC */
     int32_t M_end[3][3];           /* launch -> body at the window end, Q30 (ok only) */
@@ -143,6 +128,6 @@ uint32_t sins_q_align_window_samples(const sins_q_align_t *al);
 void sins_q_align_finish(sins_q_align_t *al, sins_q_align_result_t *res);
 
 /* "ok", "bad_input", "acceleration", "rotation", "rate", "geometry". */
-const char *sins_q_align_reason_name(sins_q_align_reason_t r);
+const char *sins_q_align_reason_name(sins_align_reason_t r);
 
 #endif /* SINS_Q_ALIGN_H */

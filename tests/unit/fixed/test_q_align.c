@@ -287,7 +287,7 @@ static void test_quantisation_only_is_uncertain(void **state)
     both_t b;
     rest_t r;
     run_both(&KHARKIV, &g, 10.0, 0, 0.0, 1u, &b, &r);
-    assert_int_equal(b.q.status, SINS_QA_UNCERTAIN);
+    assert_int_equal(b.q.status, SINS_ALIGN_UNCERTAIN);
     const double up_n = sqrt(r.f_b[0] * r.f_b[0] + r.f_b[1] * r.f_b[1] + r.f_b[2] * r.f_b[2]);
     const double lp = asin(r.f_b[0] / up_n), lr = atan2(-r.f_b[2], r.f_b[1]);
     const double sl = qd(b.q.sigma_level_rad, SINS_QA_SIGMA_LEVEL_FRAC);
@@ -334,7 +334,7 @@ static void test_levelling_closed_form_at_a_tilted_pose(void **state)
         const gen_t g = {0.0, 0, 0.0, 0.0};
         both_t b;
         run_both(cases[c], &g, 5.0, 1, head, 1u, &b, &r);
-        assert_int_equal(b.q.status, SINS_QA_OK);
+        assert_int_equal(b.q.status, SINS_ALIGN_OK);
         assert_true(b.q.external_heading);
         assert_true(b.q.sigma_azimuth_rad < 0);
         const double fn = sqrt(r.f_b[0] * r.f_b[0] + r.f_b[1] * r.f_b[1] + r.f_b[2] * r.f_b[2]);
@@ -371,7 +371,7 @@ static void test_external_heading_only_levels(void **state)
     const double head = -120.0 * DEG;
     run_both(&KHARKIV, &g, 10.0, 1, head, 5u, &b, &r);
     assert_int_equal(b.d.status, SINS_ALIGN_OK);
-    assert_int_equal(b.q.status, SINS_QA_OK);
+    assert_int_equal(b.q.status, SINS_ALIGN_OK);
     assert_true(b.q.external_heading && b.q.sigma_azimuth_rad < 0);
     ASSERT_LE(fabs(wrap(qd(b.q.heading_rad, SINS_Q_ANGLE_FRAC) - head)), 1e-7);
     ASSERT_LE(fabs(qd(b.q.level_pitch_rad, SINS_Q_ANGLE_FRAC) - b.d.level_pitch_rad), 1e-7);
@@ -396,8 +396,8 @@ static void test_external_heading_only_levels(void **state)
         (void)sins_q_align_push(&al_q, &s);
     }
     sins_q_align_finish(&al_q, &b.q);
-    assert_int_equal(b.q.status, SINS_QA_REFUSED);
-    assert_int_equal(b.q.reason, SINS_QA_R_GEOMETRY);
+    assert_int_equal(b.q.status, SINS_ALIGN_REFUSED);
+    assert_int_equal(b.q.reason, SINS_ALIGN_R_GEOMETRY);
 }
 
 /* Not at rest: refused, with the double alignment's reason. */
@@ -407,7 +407,7 @@ static void test_motion_is_refused(void **state)
     const gen_t turn = {1e-5, 1, 0.5 * DEG, 0.0};
     const gen_t push = {1e-5, 1, 0.0, 0.2};
     const gen_t *gs[2] = {&turn, &push};
-    const sins_q_align_reason_t want[2] = {SINS_QA_R_ROTATION, SINS_QA_R_ACCELERATION};
+    const sins_align_reason_t want[2] = {SINS_ALIGN_R_ROTATION, SINS_ALIGN_R_ACCELERATION};
     for (int k = 0; k < 2; ++k) {
         both_t b;
         rest_t r;
@@ -415,7 +415,7 @@ static void test_motion_is_refused(void **state)
         print_message("motion %d: reason %s (double %s), value %.4g limit %.4g\n", k,
                       sins_q_align_reason_name(b.q.reason), sins_align_reason_name(b.d.reason),
                       qd(b.q.value, SINS_QA_VALUE_FRAC), qd(b.q.limit, SINS_QA_VALUE_FRAC));
-        assert_int_equal(b.q.status, SINS_QA_REFUSED);
+        assert_int_equal(b.q.status, SINS_ALIGN_REFUSED);
         assert_int_equal(b.q.reason, want[k]);
         assert_int_equal((int)b.q.reason, (int)b.d.reason);
         ASSERT_LE(fabs(qd(b.q.value, SINS_QA_VALUE_FRAC) / b.d.value - 1.0), 1e-3);
@@ -453,12 +453,12 @@ static void test_bad_input_and_config(void **state)
     assert_int_equal(sins_q_align_push(&al_q, &s0), SINS_E_STATE);
     sins_q_align_result_t res;
     sins_q_align_finish(&al_q, &res);
-    assert_int_equal(res.status, SINS_QA_REFUSED);
-    assert_int_equal(res.reason, SINS_QA_R_BAD_INPUT);
+    assert_int_equal(res.status, SINS_ALIGN_REFUSED);
+    assert_int_equal(res.reason, SINS_ALIGN_R_BAD_INPUT);
     /* finished early: bad_input too */
     assert_int_equal(sins_q_align_init(&al_q, &r.q, 1 << SINS_QA_WIN_FRAC, 0, 0), SINS_OK);
     sins_q_align_finish(&al_q, &res);
-    assert_int_equal(res.reason, SINS_QA_R_BAD_INPUT);
+    assert_int_equal(res.reason, SINS_ALIGN_R_BAD_INPUT);
 }
 
 /* ---- the wide helpers --------------------------------------------------------------------- */
