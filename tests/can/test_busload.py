@@ -73,7 +73,7 @@ def test_cycle_times_and_the_node_agree() -> None:
     bits_max = int(re.search(r"#define SINS_NODE_FRAME_BITS_MAX (\d+)u", header).group(1))
     every = int(re.search(r"#define SINS_NODE_HEALTH_EVERY (\d+)u", header).group(1))
     assert "#define HEALTH_EVERY NODE_HEALTH_EVERY" in source
-    body = source[source.index("static void send_solution"):]
+    body = source[re.search(r"static (?:\w+ )*void send_solution\(", source).start():]
     body = body[: body.index("\n}\n")]
     assert len(re.findall(r"send\(n, SINS_CAN_NAV_\w+_FRAME_ID", body)) == set_frames
     sensors = [m for m in msgs if m.on_sample_clock]
