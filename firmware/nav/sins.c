@@ -66,6 +66,30 @@ void sins_config_limits_from_params(sins_config_t *cfg)
 /* ---- Attitude helpers ---------------------------------------------------------------------- */
 
 /* eq. (8) with erratum 3 (M13 = -sin psi): M = Rx(roll) Ry(yaw) Rz(pitch). */
+void sins_solution_geodetic(const sins_state_t *st, sins_solution_t *out)
+{
+#if defined(SINS_REAL_FLOAT) && SINS_REAL_FLOAT
+    sins_acc_t lat, lon, h; /* P0 in float would be 0.5 m coarse: hi + lo (issue 18) */
+    sins_earth_geocentric2(&st->geo, st->R_launch_m, &lat, &lon, &h);
+    out->lat_rad = lat.hi;
+    out->lat_lo_rad = lat.lo;
+    out->lon_rad = lon.hi;
+    out->lon_lo_rad = lon.lo;
+    out->h_m = h.hi;
+    out->h_lo_m = h.lo;
+#else
+    sins_real_t R[3], P0[3];
+    for (int j = 0; j < 3; ++j) {
+        R[j] = sins_acc_value(&st->R_launch_m[j]);
+    }
+    sins_earth_launch_to_pc(&st->M_CO, st->P_L_m, R, P0);
+    sins_earth_geocentric(&st->cfg.earth, P0, &out->lat_rad, &out->lon_rad, &out->h_m);
+    out->lat_lo_rad = SINS_R(0.0);
+    out->lon_lo_rad = SINS_R(0.0);
+    out->h_lo_m = SINS_R(0.0);
+#endif
+}
+
 void sins_M_from_euler(sins_real_t pitch, sins_real_t yaw, sins_real_t roll, sins_m3_t *M)
 {
     const sins_real_t st = SINS_SIN(pitch), ct = SINS_COS(pitch);
@@ -182,7 +206,7 @@ static int config_valid(const sins_config_t *c)
         && c->dt_s <= SINS_R(1.0 / 50.0) * SINS_R(1.000001)
         && SINS_ISFINITE(c->lat_rad) && SINS_FABS(c->lat_rad) <= half_pi
         && SINS_ISFINITE(c->lon_rad) && SINS_FABS(c->lon_rad) <= SINS_R(6.283185307179586)
-        && SINS_ISFINITE(c->alt_m) && SINS_FABS(c->alt_m) <= SINS_R(1e7)
+        && SINS_ISFINITE(c->alt_m) && c->alt_m >= SINS_R(-5e6) && c->alt_m <= SINS_R(1e7)
         && SINS_ISFINITE(c->azimuth_rad) && SINS_ISFINITE(c->pitch_rad)
         && SINS_ISFINITE(c->yaw_rad) && SINS_FABS(c->yaw_rad) <= half_pi
         && SINS_ISFINITE(c->roll_rad)
@@ -740,7 +764,6 @@ static uint32_t commit(void *core, uint64_t k, int head, int first, uint32_t sta
     sins_state_t *st = core;
     const inversion_t *r = r_v;
     sins_solution_t *out = out_v;
-    const sins_config_t *cfg = &st->cfg;
     const sins_real_t *w = r->w, *f = r->f;
     uint32_t added = 0u;
     if (!first) {
@@ -781,27 +804,7 @@ static uint32_t commit(void *core, uint64_t k, int head, int first, uint32_t sta
         out->V_launch_mps[j] = st->V_launch_mps[j];
         out->R_launch_m[j] = st->R_launch_m[j];
     }
-#if defined(SINS_REAL_FLOAT) && SINS_REAL_FLOAT
-    (void)cfg;
-    sins_acc_t lat, lon, h; /* P0 in float would be 0.5 m coarse: hi + lo (issue 18) */
-    sins_earth_geocentric2(&st->geo, st->R_launch_m, &lat, &lon, &h);
-    out->lat_rad = lat.hi;
-    out->lat_lo_rad = lat.lo;
-    out->lon_rad = lon.hi;
-    out->lon_lo_rad = lon.lo;
-    out->h_m = h.hi;
-    out->h_lo_m = h.lo;
-#else
-    sins_real_t R[3], P0[3];
-    for (int j = 0; j < 3; ++j) {
-        R[j] = sins_acc_value(&st->R_launch_m[j]);
-    }
-    sins_earth_launch_to_pc(&st->M_CO, st->P_L_m, R, P0);
-    sins_earth_geocentric(&cfg->earth, P0, &out->lat_rad, &out->lon_rad, &out->h_m);
-    out->lat_lo_rad = SINS_R(0.0);
-    out->lon_lo_rad = SINS_R(0.0);
-    out->h_lo_m = SINS_R(0.0);
-#endif
+    sins_solution_geodetic(st, out);
     st->counters.solutions_out++;
     return added;
 }

@@ -291,6 +291,11 @@ void sins_euler_from_M(const sins_m3_t *M, sins_real_t *pitch, sins_real_t *yaw,
                        sins_real_t *roll);
 void sins_M_from_euler(sins_real_t pitch, sins_real_t yaw, sins_real_t roll, sins_m3_t *M);
 
+/* lat/lon/h of the solution (eq. 16, 20-21) at the state's launch-frame position: in the float
+ * build as hi + lo from the launch point (sins_earth_geocentric2), else from P0 directly. Used
+ * by the step's commit and by sins_align_apply. */
+void sins_solution_geodetic(const sins_state_t *st, sins_solution_t *out);
+
 /* Value of a compensated accumulator as the widest real of this build. */
 static inline sins_real_t sins_acc_value(const sins_acc_t *a) { return a->hi + a->lo; }
 

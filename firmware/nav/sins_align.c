@@ -1017,12 +1017,6 @@ int sins_align_apply(sins_state_t *st, const sins_align_result_t *res, sins_solu
     sins_m3_t M;
     sins_get_M_launch2body(st, &M);
     sins_euler_from_M(&M, &out->pitch_rad, &out->yaw_rad, &out->roll_rad);
-    const sins_real_t R0[3] = {SINS_R(0.0), SINS_R(0.0), SINS_R(0.0)};
-    sins_real_t P0[3];
-    sins_earth_launch_to_pc(&st->M_CO, st->P_L_m, R0, P0);
-    sins_earth_geocentric(&st->cfg.earth, P0, &out->lat_rad, &out->lon_rad, &out->h_m);
-    out->lat_lo_rad = SINS_R(0.0);
-    out->lon_lo_rad = SINS_R(0.0);
-    out->h_lo_m = SINS_R(0.0);
+    sins_solution_geodetic(st, out); /* as the step's: hi + lo in the float build */
     return SINS_OK;
 }

@@ -57,7 +57,7 @@ void sins_earth_geocentric(const sins_earth_param_t *e, const sins_real_t P0_m[3
     }
     const sins_real_t u[3] = {P0_m[0] / r, P0_m[1] / r, P0_m[2] / r};
     *lat_rad = SINS_ATAN2(P0_m[2], rxy);
-    *lon_rad = SINS_ATAN2(P0_m[1], P0_m[0]);
+    *lon_rad = SINS_ATAN2(P0_m[1] + SINS_R(0.0), P0_m[0]); /* + 0: y = -0 gives +pi, in (-pi, pi] */
     *h_m = r - sins_earth_surface_radius(e, u);
 }
 
@@ -234,8 +234,11 @@ static df_t df_sqrt(df_t a)
  * numbers within a factor 2 is exact (Sterbenz). */
 void sins_earth_atan2_2(const sins_acc_t *y, const sins_acc_t *x, sins_acc_t *a)
 {
-    const df_t ax = x->hi < SINS_R(0.0) ? df_neg(*x) : *x;
-    const df_t ay = y->hi < SINS_R(0.0) ? df_neg(*y) : *y;
+    /* signs of hi + lo (hi = 0 with lo < 0 is negative: lon stays in (-pi, pi]) */
+    const int xneg = x->hi < SINS_R(0.0) || (x->hi == SINS_R(0.0) && x->lo < SINS_R(0.0));
+    const int yneg = y->hi < SINS_R(0.0) || (y->hi == SINS_R(0.0) && y->lo < SINS_R(0.0));
+    const df_t ax = xneg ? df_neg(*x) : *x;
+    const df_t ay = yneg ? df_neg(*y) : *y;
     if (ax.hi == SINS_R(0.0) && ay.hi == SINS_R(0.0)) {
         *a = df_of(SINS_R(0.0)); /* the origin; a NaN goes on to a NaN */
         return;
@@ -256,10 +259,10 @@ void sins_earth_atan2_2(const sins_acc_t *y, const sins_acc_t *x, sins_acc_t *a)
     if (swap) {
         r = df_add(DF_PI_2, df_neg(r));
     }
-    if (x->hi < SINS_R(0.0)) {
+    if (xneg) {
         r = df_add(DF_PI, df_neg(r));
     }
-    *a = y->hi < SINS_R(0.0) ? df_neg(r) : r;
+    *a = yneg ? df_neg(r) : r;
 }
 
 /* sin and cos of the float angle x in hi + lo: the float pair (s0, c0), then the rotation by
@@ -333,6 +336,9 @@ void sins_earth_geo_init(const sins_earth_param_t *e, sins_real_t lat_rad, sins_
     g->cos_lat0 = SINS_COS(g->lat0_rad.hi);
     g->sin_az = sa.hi;
     g->cos_az = ca.hi;
+    /* At a pole the launch point's own longitude (from P_L) need not be the configured one whose
+     * meridian the local axes follow (float: pi/2 rounds past the pole): the sums only. */
+    g->near_ok = cp.hi > SINS_R(1e-6);
     /* e(q) = (1 - q)^(-1/2) - 1: e' = (1 - q)^(-3/2) / 2, e''/2 = 3 (1 - q)^(-5/2) / 8 */
     const sins_real_t q0 = g->ka * up[0].hi * up[0].hi + g->kb * up[1].hi * up[1].hi;
     const sins_real_t s0 = SINS_SQRT(SINS_R(1.0) - q0);
@@ -402,6 +408,9 @@ static df_t df_add_real(df_t x0, sins_real_t d)
 static int geocentric2_near(const sins_earth_geo_t *g, const sins_acc_t R_C_m[3],
                             sins_acc_t *lat_rad, sins_acc_t *lon_rad, sins_acc_t *h_m)
 {
+    if (!g->near_ok) {
+        return 0;
+    }
     sins_real_t r[3];
     for (int j = 0; j < 3; ++j) {
         if (!(SINS_FABS(R_C_m[j].hi) <= SINS_EARTH_NEAR_M)) {

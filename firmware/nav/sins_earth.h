@@ -76,6 +76,7 @@ typedef struct {
      * its latitude and of the azimuth, the excess's first two derivatives in q there */
     sins_acc_t lat0_rad, lon0_rad, h0_m;
     sins_real_t r0_m, u0[3], sin_lat0, cos_lat0, sin_az, cos_az, ex1, ex2;
+    int near_ok; /* 0 at a pole (cos lat <= 1e-6): the local axes' meridian is undefined there */
 } sins_earth_geo_t;
 
 /* The launch point's constants of sins_earth_geocentric2 (init only; ~1 us of float work). */

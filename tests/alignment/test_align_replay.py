@@ -256,3 +256,21 @@ def test_fixed_tool_agrees_with_the_double_tool(replay_bins: dict[str, Path], na
         assert np.abs(E - np.eye(3)).max() < 1e-6
     else:
         assert abs(float(m[0].group(3)) - float(m[1].group(3))) <= 0.11  # 1-sigma, 1 decimal
+
+
+@pytest.mark.parametrize("build", BUILDS)
+def test_aligned_row_has_the_steps_geodesy(replay_bins: dict[str, Path], build: str) -> None:
+    """The row that starts navigation (the aligned attitude, position zero) gives the same
+    lat/lon/h as the rows stepped after it at rest: the float build once wrote its coarse float
+    geodesy there (h 0.5 m off, then a jump to the step's hi + lo value)."""
+    case = REST_CASES["rest-kharkiv"]
+    log = rest_case_log(case, 12.0, noise_rad=1e-5, seed=1)
+    res = _run(replay_bins[build], log, case, 10.0)
+    assert res.returncode == 0, res.stderr
+    sol = read_solution(res.stdout)
+    k = int(np.flatnonzero((sol["status"].astype(int) & ALIGNING) == 0)[0])
+    nxt = slice(k + 1, k + 11)
+    r_e = 6.37e6
+    assert np.all(np.abs(sol["h"][nxt] - sol["h"][k]) < 0.01)
+    assert np.all(np.abs(sol["lat"][nxt] - sol["lat"][k]) * r_e < 0.01)
+    assert np.all(np.abs(sol["lon"][nxt] - sol["lon"][k]) * r_e < 0.01)

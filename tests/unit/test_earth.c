@@ -352,6 +352,8 @@ static const launch_t LAUNCHES[] = {
     {-33.9, 151.2, 5000.0, 270.0}, /* southern, eastern, 5 km up */
     {20.0, -179.95, -300.0, 90.0}, /* at the antimeridian, below the ellipsoid */
     {-5.0, 300.0, 0.0, 350.0},     /* longitude given past 2 pi - 1 */
+    {90.0, 0.0, 0.0, 0.0},         /* at the north pole (float: lat rounds past pi/2) */
+    {-90.0, 45.0, 0.0, 0.0},       /* at the south pole */
 };
 
 /* sins_earth_geocentric2 at several launch points, out to the DBC's NAV_XY/NAV_Z limit
@@ -450,7 +452,10 @@ static void test_geocentric2_near_launch(void **state)
                 R[j] = (double)Rc[j].hi + (double)Rc[j].lo;
             }
             sins_earth_geocentric2(&g, Rc, &la, &lo, &h);
-            assert_true((double)lo.hi > -180.0 * DEG && (double)lo.hi <= 180.0 * DEG);
+            /* lon in (-pi, pi]: hi + lo against pi itself (long double), not hi alone (hi may be
+             * the type's own pi, which lies inside) */
+            const long double lonv = (long double)lo.hi + (long double)lo.lo;
+            assert_true(lonv > -3.14159265358979323846L && lonv <= 3.14159265358979323846L);
             double mh, mv;
             geo_miss(&f, R, (double)la.hi + (double)la.lo, (double)lo.hi + (double)lo.lo,
                      (double)h.hi + (double)h.lo, &mh, &mv);

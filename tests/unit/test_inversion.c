@@ -903,7 +903,7 @@ static void test_each_invalid_field_is_rejected(void **state)
     }
     assert_int_equal(refused, tried);
     /* fields with their own rules: signs, ranges, enumerations */
-    for (int field = 0; field < 16; ++field) {
+    for (int field = 0; field < 17; ++field) {
         sins_config_t c;
         sins_config_default(&c);
         switch (field) {
@@ -922,6 +922,7 @@ static void test_each_invalid_field_is_rejected(void **state)
         case 12: c.roll_rad = SINS_R(INFINITY); break;
         case 13: c.newton_max_iter = 0u; break;
         case 14: c.newton_max_iter = 33u; break;
+        case 15: c.alt_m = SINS_R(-7e6); break; /* below the Earth's centre: the origin turned inside out */
         default: c.acc_det_min = SINS_R(1.0); break;
         }
         assert_int_equal(sins_init(&st, &c), SINS_E_CONFIG);

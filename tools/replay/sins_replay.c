@@ -82,7 +82,7 @@ static void usage(FILE *f)
         "  --earth-rotation on|off         on: the launch frame is Earth-fixed and the gyros sense\n"
         "                                  inertial rate; off: the launch frame is inertial (default on)\n"
         "  --lat DEG --lon DEG --alt M     launch point, geocentric, |lat| <= 90, |lon| <= 360,\n"
-        "                                  |alt| <= 1e7 m (default 50, 36.25, 0)\n"
+        "                                  -5e6 <= alt <= 1e7 m (default 50, 36.25, 0)\n"
         "  --azimuth DEG                   launch azimuth of XC from north (default 0)\n"
         "  --pitch DEG --yaw DEG --roll DEG  initial attitude, |yaw| <= 90 (default 0)\n"
         "  --vel VX,VY,VZ                  initial velocity, launch axes, m/s (default 0)\n"
@@ -408,7 +408,7 @@ static int real_option(options_t *o, int c, const char *arg)
     } table[] = {
         {OPT_LAT, offsetof(sins_config_t, lat_rad), 1, 1, "|lat| <= 90 deg"},
         {OPT_LON, offsetof(sins_config_t, lon_rad), 1, 1, "|lon| <= 360 deg"},
-        {OPT_ALT, offsetof(sins_config_t, alt_m), 1, 0, "|alt| <= 1e7 m"},
+        {OPT_ALT, offsetof(sins_config_t, alt_m), 1, 0, "-5e6 <= alt <= 1e7 m"},
         {OPT_AZIMUTH, offsetof(sins_config_t, azimuth_rad), 1, 1, "a finite angle"},
         {OPT_PITCH, offsetof(sins_config_t, pitch_rad), 1, 1, "a finite angle"},
         {OPT_YAW, offsetof(sins_config_t, yaw_rad), 1, 1, "|yaw| <= 90 deg"},

@@ -318,7 +318,7 @@ static int config_valid(const sins_q_config_t *c)
         && jg_max < (INT64_C(3) << 29)
         && c->lat_rad >= -half_pi && c->lat_rad <= half_pi
         && c->lon_rad >= -two_pi && c->lon_rad <= two_pi
-        && c->alt_m >= -Q32C(1e7, SINS_Q_PC_FRAC) && c->alt_m <= Q32C(1e7, SINS_Q_PC_FRAC)
+        && c->alt_m >= -Q32C(5e6, SINS_Q_PC_FRAC) && c->alt_m <= Q32C(1e7, SINS_Q_PC_FRAC)
         && c->yaw_rad >= -half_pi && c->yaw_rad <= half_pi
         && c->newton_max_iter >= 1u && c->newton_max_iter <= 32u && c->newton_tol_radps >= 1
         && c->acc_det_min > 0 && c->acc_det_min < Q_ONE30
