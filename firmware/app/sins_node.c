@@ -669,10 +669,20 @@ static int cal_check(const sins_node_t *n, sins_instr_terms_t g[3], sins_instr_t
     return NODE_OK;
 }
 
+/* sins_config_check of cfg with its plausibility limits recomputed from its parameters first
+ * (sins_config_limits_from_params, as the replay's --params): C/H or C/B can overflow to inf
+ * (or 0) though each value is finite, and the check must see the limits that would be in force. */
+static int cal_config_ok(sins_config_t *cfg)
+{
+    sins_config_limits_from_params(cfg);
+    return sins_config_check(cfg) == SINS_OK;
+}
+
 /* The staged physical values (indices NODE_CAL_TERMS..) on the configuration in force, checked
- * by sins_config_check as the replay checks --params (each alone, so that *bad names the first
- * one refused, then all together); on NODE_OK they are in n->applied.params, else the caller
- * restores n->applied.params from n->staged.params (the parameters in force). */
+ * by cal_config_ok as the replay checks --params: each alone, then cumulatively in index order,
+ * so that *bad names the first one refused, alone or with the values before it. On NODE_OK
+ * they are in n->applied.params with its limits; otherwise the caller restores
+ * n->applied.params from n->staged.params (the parameters in force) and the limits. */
 static int cal_check_phys(sins_node_t *n, uint32_t *bad)
 {
     const double *v = n->cal.staged;
@@ -684,17 +694,21 @@ static int cal_check_phys(sins_node_t *n, uint32_t *bad)
         sins_real_t *slot = cal_phys_slot(&n->applied.params, t);
         const sins_real_t old = *slot;
         *slot = (sins_real_t)v[t]; /* as the replay: the binary64 value cast to the core's real */
-        const int ok = sins_config_check(&n->applied) == SINS_OK;
+        const int ok = cal_config_ok(&n->applied);
         *slot = old;
         if (!ok) {
             return NODE_E_RANGE;
         }
     }
     for (uint32_t t = NODE_CAL_TERMS; t < NODE_CAL_SET; ++t) {
+        *bad = t;
         *cal_phys_slot(&n->applied.params, t) = (sins_real_t)v[t];
+        if (!cal_config_ok(&n->applied)) { /* e.g. C/H overflowing with both values staged */
+            return NODE_E_RANGE;
+        }
     }
     *bad = NODE_CAL_NO_INDEX;
-    return sins_config_check(&n->applied) == SINS_OK ? NODE_OK : NODE_E_RANGE;
+    return NODE_OK;
 }
 
 /* Not inlined: its temporaries (two sets of terms) stay off node_on_frame's frame, which is on
@@ -731,15 +745,19 @@ static NODE_NOINLINE void on_cal(sins_node_t *n, const hal_can_frame_t *f)
         sins_instr_terms_t g[3], a[3];
         result = cal_check(n, g, a, &bad);
         if (result == NODE_OK) { /* n->staged.params: the set in force, should this one fail */
+            const sins_real_t lim[3] = {n->applied.omega_max_radps, n->applied.force_max_mps2,
+                                        n->applied.wdot_max_radps2};
             memcpy(n->applied.params.gyro_terms, g, sizeof g);
             memcpy(n->applied.params.accel_terms, a, sizeof a);
             result = cal_check_phys(n, &bad);
-            if (result != NODE_OK) {
+            if (result != NODE_OK) { /* the set and its limits in force stay */
                 n->applied.params = n->staged.params;
+                n->applied.omega_max_radps = lim[0];
+                n->applied.force_max_mps2 = lim[1];
+                n->applied.wdot_max_radps2 = lim[2];
             }
         }
-        if (result == NODE_OK) { /* the limits follow the parameters, as the replay's */
-            sins_config_limits_from_params(&n->applied);
+        if (result == NODE_OK) { /* the limits follow the parameters (cal_check_phys), as the replay's */
             n->staged.params = n->applied.params;
             sins_config_limits_from_params(&n->staged);
             memcpy(n->cal.applied, n->cal.staged, sizeof n->cal.applied);
@@ -756,9 +774,11 @@ static NODE_NOINLINE void on_cal(sins_node_t *n, const hal_can_frame_t *f)
     cal_ack(n, m.cal_command, result, bad);
 }
 
-static void restart_nav(sins_node_t *n)
+/* Returns sins_init's status: the callers refuse (E_CONFIG, STANDBY) unless SINS_OK, so the node
+ * never navigates or aligns on a core that would refuse every step. */
+static int restart_nav(sins_node_t *n)
 {
-    (void)sins_init(&n->nav, &n->applied);
+    const int rc = sins_init(&n->nav, &n->applied);
     n->k_next = 0u;
     memset(n->past_have, 0, sizeof n->past_have);
     n->ticking = 0;
@@ -766,6 +786,7 @@ static void restart_nav(sins_node_t *n)
     n->late_this_step = 0u;
     n->overrun_this_step = 0u;
     memset(n->slot, 0, sizeof n->slot);
+    return rc;
 }
 
 void node_set_bus(sins_node_t *n, uint32_t bitrate_bps, uint32_t load_max_pct)
@@ -799,8 +820,11 @@ static void on_command(sins_node_t *n, const hal_can_frame_t *f)
         if (!n->configured) {
             result = NODE_E_NOT_READY;
         } else if (n->mode == NODE_STANDBY) {
-            restart_nav(n);
-            n->mode = NODE_NAVIGATING;
+            if (restart_nav(n) == SINS_OK) {
+                n->mode = NODE_NAVIGATING;
+            } else {
+                result = NODE_E_CONFIG;
+            }
         } else if (n->mode == NODE_ALIGNING) { /* no result: on from the INIT attitude */
             n->mode = NODE_NAVIGATING;
         }
@@ -813,10 +837,10 @@ static void on_command(sins_node_t *n, const hal_can_frame_t *f)
         } else if (!n->applied.earth_rotation
                    || sins_align_init(&n->align, &n->applied, n->applied_align.seconds,
                                       n->applied_align.heading_given,
-                                      n->applied_align.heading_rad) != SINS_OK) {
+                                      n->applied_align.heading_rad) != SINS_OK
+                   || restart_nav(n) != SINS_OK) {
             result = NODE_E_CONFIG;
         } else {
-            restart_nav(n);
             n->align_k_end = sins_align_window_samples(&n->align) - 1u;
             n->align_done = 0;
             n->mode = NODE_ALIGNING;
@@ -828,8 +852,8 @@ static void on_command(sins_node_t *n, const hal_can_frame_t *f)
     case NODE_CMD_RESET:
         if (n->mode != NODE_STANDBY) {
             result = NODE_E_REFUSED;
-        } else {
-            restart_nav(n);
+        } else if (restart_nav(n) != SINS_OK) {
+            result = NODE_E_CONFIG;
         }
         break;
     case NODE_CMD_INIT_APPLY:
@@ -848,8 +872,10 @@ static void on_command(sins_node_t *n, const hal_can_frame_t *f)
                 n->decimate = n->staged_timing.decimate;
                 n->rate_hz = (uint32_t)(rate + 0.5); /* 50 .. 4000: checked above */
                 n->period_us = 1000000u / n->rate_hz;
-                n->configured = 1;
-                restart_nav(n);
+                n->configured = restart_nav(n) == SINS_OK; /* checked above: a guard only */
+                if (!n->configured) {
+                    result = NODE_E_CONFIG;
+                }
             }
         }
         break;

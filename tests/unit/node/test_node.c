@@ -944,6 +944,83 @@ static void test_cal_refused_while_navigating(void **state)
     assert_int_equal(cal_cmd(NODE_CAL_APPLY).cal_crc, crc_of_terms(v)); /* nothing was staged */
 }
 
+/* C/H of gyro 1 overflowing (each value finite and accepted alone, their ratio beyond the core's
+ * real): APPLY is refused with E_RANGE naming H or C (index 31 or 32), the set in force stays
+ * (the same parameters, limits and CRC, still passing sins_config_check), and START then
+ * navigates on it. The old node acked OK with omega_max = inf and navigated silently. */
+static void test_cal_overflowing_limits_are_refused(void **state)
+{
+    (void)state;
+    init_frames(50.0, 1000, 0);
+    assert_int_equal(cmd(NODE_CMD_INIT_APPLY), NODE_OK);
+    const sins_config_t before = node.applied;
+    const uint32_t crc = cal_cmd(NODE_CAL_QUERY).cal_crc;
+    const int f32 = sizeof(sins_real_t) == 4;
+    const double tiny = f32 ? 1e-20 : 1e-160, huge = f32 ? 1e20 : 1e160;
+    /* the premise: the ratio overflows the core's real though each value is finite */
+    assert_false(isfinite((double)((sins_real_t)huge / (sins_real_t)tiny)) != 0);
+    cal_term(30 + 1, tiny); /* gyro 1 H */
+    cal_term(30 + 2, huge); /* gyro 1 C */
+    const struct sins_can_cal_ack_t a = cal_cmd(NODE_CAL_APPLY);
+    print_message("APPLY result %d index %u; omega_max %g wdot_max %g\n", a.cal_result,
+                  a.cal_index, (double)node.applied.omega_max_radps,
+                  (double)node.applied.wdot_max_radps2);
+    assert_int_equal(a.cal_result, NODE_E_RANGE);
+    assert_true(a.cal_index == 31u || a.cal_index == 32u);
+    assert_int_equal(a.cal_crc, crc);
+    assert_int_equal(sins_config_check(&node.applied), SINS_OK);
+    assert_memory_equal(&node.applied.params, &before.params, sizeof before.params);
+    assert_true(node.applied.omega_max_radps == before.omega_max_radps);
+    assert_true(node.applied.force_max_mps2 == before.force_max_mps2);
+    assert_true(node.applied.wdot_max_radps2 == before.wdot_max_radps2);
+    assert_memory_equal(&node.staged.params, &before.params, sizeof before.params);
+    /* each alone is in range: the set with only one of them applies */
+    cal_term(30 + 2, PHYS_DEFAULT[2]);
+    assert_int_equal(cal_cmd(NODE_CAL_APPLY).cal_result, NODE_OK);
+    assert_int_equal(sins_config_check(&node.applied), SINS_OK);
+    assert_true(isfinite((double)node.applied.omega_max_radps) != 0);
+    assert_true(node.applied.omega_max_radps > before.omega_max_radps); /* C/H grew: the limit too */
+    assert_int_equal(cmd(NODE_CMD_START), NODE_OK);
+    assert_int_equal(node.mode, NODE_NAVIGATING);
+    uint32_t next = 0;
+    int sols = 0;
+    for (uint32_t k = 0; k < 20; ++k) {
+        send_sample(k, 1, 1);
+        sols += drain_status(&next);
+    }
+    assert_true(sols > 0);
+    assert_int_equal(cmd(NODE_CMD_STOP), NODE_OK);
+    assert_int_equal(cmd(NODE_CMD_INIT_APPLY), NODE_OK);
+}
+
+/* A configuration in force that sins_init refuses (the limits corrupted past the node's checks,
+ * as the old APPLY left them): START, ALIGN and RESET ack E_CONFIG and the node stays in
+ * STANDBY, never NAVIGATING on a core that refuses every step. */
+static void test_start_refused_when_the_core_refuses(void **state)
+{
+    (void)state;
+    init_frames(50.0, 1000, 0);
+    assert_int_equal(cmd(NODE_CMD_INIT_APPLY), NODE_OK);
+    const sins_real_t omega_max = node.applied.omega_max_radps;
+    node.applied.omega_max_radps = (sins_real_t)INFINITY;
+    assert_int_not_equal(sins_config_check(&node.applied), SINS_OK);
+    const uint8_t c[3] = {NODE_CMD_START, NODE_CMD_ALIGN, NODE_CMD_RESET};
+    for (int i = 0; i < 3; ++i) {
+        const int rc = cmd(c[i]);
+        print_message("command %u: ack %d mode %d\n", c[i], rc, node.mode);
+        assert_int_equal(rc, NODE_E_CONFIG);
+        assert_int_equal(node.mode, NODE_STANDBY);
+    }
+    uint32_t next = 0;
+    for (uint32_t k = 0; k < 5; ++k) {
+        send_sample(k, 1, 1);
+        assert_int_equal(drain_status(&next), 0);
+    }
+    node.applied.omega_max_radps = omega_max; /* valid again: START navigates */
+    assert_int_equal(cmd(NODE_CMD_START), NODE_OK);
+    assert_int_equal(node.mode, NODE_NAVIGATING);
+}
+
 static void test_cal_bad_values_keep_the_set_in_force(void **state)
 {
     (void)state;
@@ -1428,6 +1505,8 @@ int main(void)
         cmocka_unit_test_setup(test_cal_round_trip, setup),
         cmocka_unit_test_setup(test_cal_refused_while_navigating, setup),
         cmocka_unit_test_setup(test_cal_bad_values_keep_the_set_in_force, setup),
+        cmocka_unit_test_setup(test_cal_overflowing_limits_are_refused, setup),
+        cmocka_unit_test_setup(test_start_refused_when_the_core_refuses, setup),
         cmocka_unit_test_setup(test_cal_physical_round_trip, setup),
         cmocka_unit_test_setup(test_cal_bad_physical_value_keeps_the_set_in_force, setup),
         cmocka_unit_test_setup(test_align_commands_and_refusals, setup),
