@@ -33,7 +33,8 @@ typedef enum { NODE_STANDBY = 0, NODE_NAVIGATING = 1, NODE_ALIGNING = 2 } node_m
 /* in CMD_ACK only: an INIT_* frame was refused */
 #define NODE_CMD_INIT_FRAME SINS_CAN_CMD_ACK_ACK_COMMAND_INIT_FRAME_CHOICE
 #define NODE_OK SINS_CAN_CMD_ACK_ACK_RESULT_OK_CHOICE
-/* INIT_APPLY: a value out of range (lat, rate, model, ...) */
+/* INIT_APPLY: a value out of range (lat, rate, model, ...); START, ALIGN, RESET: the core
+ * (sins_init) refuses the configuration in force, the node stays in STANDBY */
 #define NODE_E_CONFIG SINS_CAN_CMD_ACK_ACK_RESULT_E_CONFIG_CHOICE
 /* not allowed in this mode (re-init or reset while NAVIGATING) */
 #define NODE_E_REFUSED SINS_CAN_CMD_ACK_ACK_RESULT_E_REFUSED_CHOICE
@@ -138,9 +139,11 @@ typedef struct {
  * 30 + 5 i + j the gyro's Q, H, C, B, b; 45 + 6 i + j the accelerometer's m, L, ky, I, kd, Qco.
  * CAL_VALUE stages a value, CAL_CMD APPLY checks the whole staged set and, if every value is
  * finite and in range (terms: |bias| < angle_max_rad, |scale| < 0.5, |mis| < 0.1 rad; physical
- * values: what sins_config_check accepts, as the replay checks --params), puts it in force (the
- * staged and applied configurations, the plausibility limits from the new parameters as the
- * replay's: the next START or RESET navigates with it); else the previous set stays in force.
+ * values: what sins_config_check accepts with the plausibility limits the new parameters imply,
+ * as the replay checks --params; C/H or C/B overflowing is E_RANGE naming the index at which the
+ * staged values, taken in order, first fail), puts it in force (the staged and applied
+ * configurations, the plausibility limits from the new parameters as the replay's: the next
+ * START or RESET navigates with it); else the previous set and its limits stay in force.
  * Every CAL frame is refused outside STANDBY. CLEAR stages the defaults (terms zero, physical
  * values sins_defaults.h's). CAL_ACK carries the CRC-32 (zlib's) of the NODE_CAL_SET values in
  * force as little-endian binary64. */
