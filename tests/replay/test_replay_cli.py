@@ -413,3 +413,18 @@ def test_plausibility_limits_follow_the_params(replay_bins: dict[str, Path], tmp
     sol = read_solution(r.stdout)
     assert np.all((sol["status"].astype(int) & 512) == 0)
     assert np.allclose(np.abs(sol["wx"]), 2.8 / 0.1185 * 1.2, rtol=1e-3)
+
+
+@pytest.mark.parametrize("build", ["double", "float", "fixed"])
+def test_params_whose_limits_overflow_are_named(replay_bins: dict[str, Path],
+                                                tmp_path: Path, build: str) -> None:
+    """H1 = 1e-160 with C1 = 1e160: each value is positive and finite, but C/H overflows, so the
+    plausibility limits the tool derives from --params are not finite. Exit 1 naming the file
+    and the limits (the double tool took it and then blamed the sample rate, exit 2)."""
+    params = tmp_path / "ovf.params"
+    params.write_text("H1 = 1e-160\nC1 = 1e160\n")
+    res = _run(replay_bins[build], [ANGLE_HEADER, *_rows(50)], "--params", str(params))
+    assert res.returncode == 1, res.stderr
+    assert str(params) in res.stderr
+    assert "sample rate" not in res.stderr
+    assert res.stdout == ""

@@ -586,6 +586,12 @@ static int parse_options(int argc, char **argv, options_t *o)
         apply_setting(&o->cfg, &o->set[i], o->rad);
     }
     sins_config_limits_from_params(&o->cfg); /* the plausibility limits follow --params */
+    if (sins_config_check(&o->cfg) != SINS_OK) { /* e.g. C/H overflowing: limits inf or 0 */
+        fprintf(stderr, "%s: %s: these parameters give plausibility limits out of range "
+                "(C/H, C/B or ky/(mL) not finite or zero)\n", prog,
+                o->params_path != NULL ? o->params_path : "the configuration");
+        return 0;
+    }
     return 1;
 }
 
