@@ -51,6 +51,17 @@ static void sat_add_u64(uint64_t *acc, uint64_t x)
     *acc = (*acc > UINT64_MAX - x) ? UINT64_MAX : *acc + x;
 }
 
+/* a + b saturated to +-INT64_MAX (*sat set): the end sums of terms that q_mul6464/q_muldiv
+ * may already have saturated */
+static int64_t sat_add_i64(int64_t a, int64_t b, int *sat)
+{
+    if ((b > 0 && a > INT64_MAX - b) || (b < 0 && a < -INT64_MAX - b)) {
+        *sat = 1;
+        return b > 0 ? INT64_MAX : -INT64_MAX;
+    }
+    return a + b;
+}
+
 /* ---- Earth: gravity at the launch point in int64 (the launch frame: sins_q_launch_frame) --- */
 
 /* gravitational acceleration at P0 (SINS_Q_PC_FRAC), planetocentric, SINS_Q_GRAV_FRAC */
@@ -617,7 +628,8 @@ int sins_q_align_push(sins_q_align_t *al, const sins_q_sample_t *in)
         if (al->j >= 2u) {
             const int64_t d2 = (int64_t)x[c] - 2 * (int64_t)al->prev1[c] + al->prev2[c];
             al->s_d2[c] += d2;
-            sat_add_u64(&al->s_d2sq[c], (uint64_t)(d2 * d2));
+            const uint64_t a2 = (uint64_t)abs64(d2); /* < 2^32: a2^2 < 2^64 */
+            sat_add_u64(&al->s_d2sq[c], a2 * a2);
         }
         al->prev2[c] = al->prev1[c];
         al->prev1[c] = x[c];
@@ -795,21 +807,26 @@ void sins_q_align_finish(sins_q_align_t *al, sins_q_align_result_t *res)
         const int64_t b0 = q_mul64(bq[0], kw, 14);
         const int64_t kfs = q_mul64(sig[1], kf, 22); /* kf sigma_a, m/s^2 Q40 */
         const int64_t ka = q_muldiv(kfs, INT64_C(1) << 50, g_plumb, &sat); /* rad, Q50 */
-        var_rate += q_mul6464(q_mul6464(a0, a0, 20, &sat), fA, 60, &sat)
-                  + q_mul6464(b0, b0, 20, &sat)
-                  + q_mul6464(q_mul6464(ka, ka, 20, &sat), fC, 60, &sat);
+        var_rate = sat_add_i64(var_rate, q_mul6464(q_mul6464(a0, a0, 20, &sat), fA, 60, &sat),
+                               &sat);
+        var_rate = sat_add_i64(var_rate, q_mul6464(b0, b0, 20, &sat), &sat);
+        var_rate = sat_add_i64(var_rate, q_mul6464(q_mul6464(ka, ka, 20, &sat), fC, 60, &sat),
+                               &sat);
         const int64_t la = q_muldiv(kfs, INT64_C(1) << 45, g_plumb, &sat);          /* Q45 */
         const int64_t lb = q_muldiv(q_mul64(bq[1], kf, 22), INT64_C(1) << 45, g_plumb, &sat);
         const int64_t lb2 = q_mul6464(lb, lb, 0, &sat);                            /* Q90 */
-        var_still += q_mul6464(la, la, 0, &sat) / (int64_t)n + lb2;
+        const int64_t la2 = q_mul6464(la, la, 0, &sat);
+        var_still = sat_add_i64(var_still, sat_add_i64(la2 / (int64_t)n, lb2, &sat), &sat);
         const int64_t g_rw = q_mul6464(q_mul6464(a0, a0, 20, &sat), /* Q80 x Q60 -> Q90 */
                                        q_muldiv(dt2, (int64_t)al->n_lev, INT64_C(3) << 12, &sat),
                                        50, &sat);
         const int64_t g_q = q_mul6464(b0, tau_l, 42, &sat); /* kw b tau_l / 2, Q45 */
-        var_sway += q_mul6464(la, la, 0, &sat) / (int64_t)al->n_lev + lb2 + g_rw
-                  + q_mul6464(g_q, g_q, 0, &sat);
+        int64_t sway = sat_add_i64(la2 / (int64_t)al->n_lev, lb2, &sat);
+        sway = sat_add_i64(sway, g_rw, &sat);
+        sway = sat_add_i64(sway, q_mul6464(g_q, g_q, 0, &sat), &sat);
+        var_sway = sat_add_i64(var_sway, sway, &sat);
         max_kf_sa = kfs > max_kf_sa ? kfs : max_kf_sa;
-        sum_kf_sa2 += q_mul6464(kfs, kfs, 0, &sat);
+        sum_kf_sa2 = sat_add_i64(sum_kf_sa2, q_mul6464(kfs, kfs, 0, &sat), &sat);
     }
     const int64_t sigma_rate = (int64_t)q_isqrt((uint64_t)(var_rate / 3)); /* rad/s, Q40 */
 
@@ -836,13 +853,13 @@ void sins_q_align_finish(sins_q_align_t *al, sins_q_align_result_t *res)
         } else if (!al->have_heading) {
             int64_t s[3], uf[3];
             for (int j = 0; j < 3; ++j) {
-                s[j] = w_perp[j] + q_muldiv(c[j], INT64_C(1) << 50, mm, &sat);
+                s[j] = sat_add_i64(w_perp[j], q_muldiv(c[j], INT64_C(1) << 50, mm, &sat), &sat);
             }
             vunit(f0, uf, &sat);
             const int64_t mag = (int64_t)q_norm3(s);
             const int64_t dp = q_muldiv(vdot(c, uf, 60, &sat), INT64_C(1) << 50, mm, &sat);
             for (int j = 0; j < 3; ++j) {
-                s[j] -= q_mul6464(dp, uf[j], 60, &sat);
+                s[j] = sat_add_i64(s[j], -q_mul6464(dp, uf[j], 60, &sat), &sat);
             }
             vunit(s, w_perp, &sat);
             for (int j = 0; j < 3; ++j) {

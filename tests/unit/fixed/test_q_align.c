@@ -516,6 +516,58 @@ static void test_wide_helpers(void **state)
     assert_int_equal(q_sqrt_shl(2u, 60), (uint64_t)llround(floor(sqrt(2.0) * 0x1p30)));
 }
 
+/* Angles inside the push's accept range (|x| < 2^30) but far from any rest (a reviewer's
+ * UBSan reproducers): second differences up to 4 (2^30 - 1), whose square exceeds INT64_MAX,
+ * and near-zero forces whose scatter terms saturate to INT64_MAX before they are summed. Both
+ * must end in a clean refusal; under `make sanitize` (build/san, -fno-sanitize-recover) the
+ * old signed overflows abort this test. */
+static int32_t lcg_amp(unsigned *s, int32_t amp)
+{
+    *s = *s * 1103515245u + 12345u;
+    return (int32_t)((*s >> 8) % (2u * (unsigned)amp)) - amp;
+}
+
+static void run_extreme(int kind, int32_t amp, sins_q_align_result_t *res)
+{
+    sins_q_config_t cfg;
+    sins_q_config_default(&cfg);
+    assert_int_equal(sins_q_align_init(&al_q, &cfg, 1 << SINS_QA_WIN_FRAC, 0, 0), SINS_OK);
+    const uint32_t n = sins_q_align_window_samples(&al_q);
+    const int32_t big = (INT32_C(1) << 30) - 1; /* the largest accepted angle */
+    unsigned s = 1u;
+    for (uint32_t i = 0; i < n; ++i) {
+        sins_q_sample_t in;
+        memset(&in, 0, sizeof in);
+        const int32_t alt = (i & 1u) ? big : -big;
+        if (kind == 0) {
+            in.beta_rad[0] = alt; /* d2 = +-4 (2^30 - 1) */
+        } else if (kind == 1) {
+            in.phi_rad[0] = (i % 7u < 3u) ? alt : 0;
+        } else {
+            for (int c = 0; c < 3; ++c) {
+                in.phi_rad[c] = lcg_amp(&s, amp); /* forces near zero, noisy angles */
+            }
+        }
+        assert_int_equal(sins_q_align_push(&al_q, &in), i + 1u == n ? 1 : 0);
+    }
+    sins_q_align_finish(&al_q, res);
+}
+
+static void test_extreme_angles_refused_without_overflow(void **state)
+{
+    (void)state;
+    const int kinds[5] = {0, 1, 2, 2, 2};
+    const int32_t amps[5] = {0, 0, 1000, 65536, (INT32_C(1) << 29)};
+    for (int k = 0; k < 5; ++k) {
+        sins_q_align_result_t res;
+        run_extreme(kinds[k], amps[k], &res);
+        print_message("extreme %d (amp %d): status %d reason %s\n", kinds[k], (int)amps[k],
+                      (int)res.status, sins_q_align_reason_name(res.reason));
+        assert_int_equal(res.status, SINS_ALIGN_REFUSED);
+        assert_true(res.reason != SINS_ALIGN_R_NONE);
+    }
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -527,6 +579,7 @@ int main(void)
         cmocka_unit_test(test_external_heading_only_levels),
         cmocka_unit_test(test_motion_is_refused),
         cmocka_unit_test(test_bad_input_and_config),
+        cmocka_unit_test(test_extreme_angles_refused_without_overflow),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
