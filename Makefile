@@ -27,6 +27,8 @@ NAV_HDR := $(wildcard firmware/nav/*.h)
 Q_SRC   := $(wildcard firmware/nav/fixed/*.c)
 UNIT_SRC := $(wildcard tests/unit/test_*.c)
 UNIT_NAMES := $(basename $(notdir $(UNIT_SRC)))
+# the fixed-point core's tests: every tests/unit/fixed/test_*.c, in the unit, sanitizer and coverage runs
+Q_UNIT_NAMES := $(basename $(notdir $(wildcard tests/unit/fixed/test_*.c)))
 
 # The rules, by subject: host builds and unit tests, the MCU, hardening, the Python side.
 include mk/host.mk mk/mcu.mk mk/harden.mk mk/py.mk

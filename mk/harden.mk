@@ -67,8 +67,8 @@ $(SAN)/sins_replay_$(1): tools/replay/sins_replay.c tools/replay/replay_csv.c to
 endef
 $(eval $(call san_variant,f64,-DSINS_REAL_FLOAT=0))
 $(eval $(call san_variant,f32,-DSINS_REAL_FLOAT=1))
-SAN_BINS = $(foreach n,$(UNIT_NAMES) test_node test_node_payload,$(SAN)/$(n)_f64 $(SAN)/$(n)_f32) $(SAN)/test_qmath \
-           $(SAN)/test_q_core $(SAN)/test_q_invariants $(SAN)/test_q_align
+SAN_BINS = $(foreach n,$(UNIT_NAMES) test_node test_node_payload,$(SAN)/$(n)_f64 $(SAN)/$(n)_f32) \
+           $(addprefix $(SAN)/,$(Q_UNIT_NAMES))
 $(SAN)/test_q_invariants: tests/unit/fixed/test_q_invariants.c $(Q_SRC)
 	@mkdir -p $(SAN)
 	$(CC) $(CSTD) $(WARN) $(SAN_FLAGS) $(INC_HOST) $^ -lcmocka -lm -o $@
@@ -132,8 +132,8 @@ $(COV)/test_node_payload_$(1): tests/unit/node/test_node_payload.c firmware/app/
 endef
 $(eval $(call cov_variant,f64,-DSINS_REAL_FLOAT=0))
 $(eval $(call cov_variant,f32,-DSINS_REAL_FLOAT=1))
-COV_BINS = $(foreach n,$(UNIT_NAMES) test_node test_node_payload,$(COV)/$(n)_f64 $(COV)/$(n)_f32) $(COV)/test_qmath \
-           $(COV)/test_q_core $(COV)/test_q_invariants $(COV)/test_q_align
+COV_BINS = $(foreach n,$(UNIT_NAMES) test_node test_node_payload,$(COV)/$(n)_f64 $(COV)/$(n)_f32) \
+           $(addprefix $(COV)/,$(Q_UNIT_NAMES))
 $(COV)/test_q_invariants: tests/unit/fixed/test_q_invariants.c $(Q_SRC)
 	@mkdir -p $(COV)/qi
 	cd $(COV)/qi && $(CC) $(CSTD) -O0 -g --coverage $(INC_COV) $(addprefix $(CURDIR)/,$^) -lcmocka -lm -o $(CURDIR)/$@

@@ -97,7 +97,7 @@ $(HOST)/libsins_f64.so: $(NAV_SRC) $(NAV_HDR)
 	$(CC) $(CFLAGS_CORE) -DSINS_REAL_FLOAT=0 -fPIC -shared $(NAV_SRC) -lm -o $@
 
 UNIT_BINS = $(foreach n,$(UNIT_NAMES) test_node test_node_busload test_node_payload,$(HOST)/$(n)_f64 $(HOST)/$(n)_f32) \
-            $(HOST)/test_qmath $(HOST)/test_q_core $(HOST)/test_q_invariants $(HOST)/test_q_align
+            $(addprefix $(HOST)/,$(Q_UNIT_NAMES))
 # The fixed-point helpers against 128-bit integers and libm; the whole core against the double core.
 $(HOST)/test_qmath: $(HOST)/obj_f64/tests/unit/fixed/test_qmath.o $(HOST)/libsins_q_chk.a $(HOST)/libsins_f64_chk.a
 	$(CC) $^ -lcmocka -lm -o $@

@@ -356,6 +356,39 @@ static const launch_t LAUNCHES[] = {
     {-90.0, 45.0, 0.0, 0.0},       /* at the south pole */
 };
 
+/* The build's launch point of L (its float or double values) for sins_earth_geocentric2, and the
+ * double reference frame of the same values. */
+static void launch_setup(const sins_earth_param_t *e, const launch_t *L, sins_earth_geo_t *g,
+                         ref_frame_t *f)
+{
+    const sins_real_t lat = (sins_real_t)(L->lat_deg * DEG), lon = (sins_real_t)(L->lon_deg * DEG);
+    const sins_real_t h0 = (sins_real_t)L->alt_m, az = (sins_real_t)(L->az_deg * DEG);
+    sins_earth_geo_init(e, lat, lon, h0, az, g);
+    ref_frame(e, lat, lon, h0, az, f);
+}
+
+/* sins_earth_geocentric2 at the launch-frame offset R (m; rewritten to the accumulator's hi + lo
+ * of it) against the reference: the horizontal and vertical miss (m). The longitude must lie in
+ * (-pi, pi]: hi + lo against pi itself (long double), not hi alone (hi may be the type's own pi,
+ * which lies inside), to within the float pair's own error of pi (3.4e-15 rad). */
+static void geocentric2_miss(const sins_earth_geo_t *g, const ref_frame_t *f, double R[3],
+                             double *horiz_m, double *vert_m)
+{
+    sins_acc_t Rc[3], la, lo, h;
+    for (int j = 0; j < 3; ++j) {
+        Rc[j].hi = (sins_real_t)R[j];
+        Rc[j].lo = (sins_real_t)(R[j] - (double)Rc[j].hi);
+        R[j] = (double)Rc[j].hi + (double)Rc[j].lo;
+    }
+    sins_earth_geocentric2(g, Rc, &la, &lo, &h);
+    const long double lonv = (long double)lo.hi + (long double)lo.lo;
+    const long double pi = 3.14159265358979323846L;
+    const long double pair_err = sizeof(sins_real_t) == 4u ? 1e-14L : 0.0L; /* pi as a float pair */
+    assert_true(lonv > -pi - pair_err && lonv <= pi + pair_err);
+    geo_miss(f, R, (double)la.hi + (double)la.lo, (double)lo.hi + (double)lo.lo,
+             (double)h.hi + (double)h.lo, horiz_m, vert_m);
+}
+
 /* sins_earth_geocentric2 at several launch points, out to the DBC's NAV_XY/NAV_Z limit
  * (+-2147483.647 m per axis): within 5 cm of the double reference in the float build. */
 static void test_geocentric2_matches_position(void **state)
@@ -368,12 +401,9 @@ static void test_geocentric2_matches_position(void **state)
     double worst_h = 0, worst_v = 0;
     for (size_t n = 0; n < sizeof LAUNCHES / sizeof LAUNCHES[0]; ++n) {
         const launch_t *L = &LAUNCHES[n];
-        const sins_real_t lat = (sins_real_t)(L->lat_deg * DEG), lon = (sins_real_t)(L->lon_deg * DEG);
-        const sins_real_t h0 = (sins_real_t)L->alt_m, az = (sins_real_t)(L->az_deg * DEG);
         sins_earth_geo_t g;
-        sins_earth_geo_init(&e, lat, lon, h0, az, &g);
         ref_frame_t f;
-        ref_frame(&e, lat, lon, h0, az, &f);
+        launch_setup(&e, L, &g, &f);
         double wh = 0, wv = 0;
         for (size_t d = 0; d < sizeof dist / sizeof dist[0]; ++d) {
             for (int k = 0; k < 40; ++k) {
@@ -390,16 +420,8 @@ static void test_geocentric2_matches_position(void **state)
                     for (int j = 0; j < 3; ++j) R[j] = v[j] * dist[d] / (d == 3 ? m : sqrt(nrm));
                     if (d == 3 && R[1] < -4e5) R[1] = -R[1]; /* not through the Earth's core */
                 }
-                sins_acc_t Rc[3], la, lo, h;
-                for (int j = 0; j < 3; ++j) { /* the accumulator's hi + lo of R */
-                    Rc[j].hi = (sins_real_t)R[j];
-                    Rc[j].lo = (sins_real_t)(R[j] - (double)Rc[j].hi);
-                    R[j] = (double)Rc[j].hi + (double)Rc[j].lo;
-                }
-                sins_earth_geocentric2(&g, Rc, &la, &lo, &h);
                 double mh, mv;
-                geo_miss(&f, R, (double)la.hi + (double)la.lo, (double)lo.hi + (double)lo.lo,
-                         (double)h.hi + (double)h.lo, &mh, &mv);
+                geocentric2_miss(&g, &f, R, &mh, &mv);
                 wh = fmax(wh, mh);
                 wv = fmax(wv, mv);
             }
@@ -428,12 +450,9 @@ static void test_geocentric2_near_launch(void **state)
     double worst_h = 0, worst_v = 0;
     for (size_t n = 0; n < sizeof LAUNCHES / sizeof LAUNCHES[0]; ++n) {
         const launch_t *L = &LAUNCHES[n];
-        const sins_real_t lat = (sins_real_t)(L->lat_deg * DEG), lon = (sins_real_t)(L->lon_deg * DEG);
-        const sins_real_t h0 = (sins_real_t)L->alt_m, az = (sins_real_t)(L->az_deg * DEG);
         sins_earth_geo_t g;
-        sins_earth_geo_init(&e, lat, lon, h0, az, &g);
         ref_frame_t f;
-        ref_frame(&e, lat, lon, h0, az, &f);
+        launch_setup(&e, L, &g, &f);
         for (int k = 0; k < 400; ++k) {
             double R[3];
             for (int j = 0; j < 3; ++j) {
@@ -445,20 +464,8 @@ static void test_geocentric2_near_launch(void **state)
                     R[j] = urand(-1.05, 1.05) * lim;
                 }
             }
-            sins_acc_t Rc[3], la, lo, h;
-            for (int j = 0; j < 3; ++j) {
-                Rc[j].hi = (sins_real_t)R[j];
-                Rc[j].lo = (sins_real_t)(R[j] - (double)Rc[j].hi);
-                R[j] = (double)Rc[j].hi + (double)Rc[j].lo;
-            }
-            sins_earth_geocentric2(&g, Rc, &la, &lo, &h);
-            /* lon in (-pi, pi]: hi + lo against pi itself (long double), not hi alone (hi may be
-             * the type's own pi, which lies inside) */
-            const long double lonv = (long double)lo.hi + (long double)lo.lo;
-            assert_true(lonv > -3.14159265358979323846L && lonv <= 3.14159265358979323846L);
             double mh, mv;
-            geo_miss(&f, R, (double)la.hi + (double)la.lo, (double)lo.hi + (double)lo.lo,
-                     (double)h.hi + (double)h.lo, &mh, &mv);
+            geocentric2_miss(&g, &f, R, &mh, &mv);
             worst_h = fmax(worst_h, mh);
             worst_v = fmax(worst_v, mv);
         }
