@@ -679,10 +679,10 @@ static int cal_config_ok(sins_config_t *cfg)
 }
 
 /* The staged physical values (indices NODE_CAL_TERMS..) on the configuration in force, checked
- * by cal_config_ok as the replay checks --params: each alone, then cumulatively in index order,
- * so that *bad names the first one refused, alone or with the values before it. On NODE_OK
- * they are in n->applied.params with its limits; otherwise the caller restores
- * n->applied.params from n->staged.params (the parameters in force) and the limits. */
+ * by cal_config_ok as the replay checks --params, cumulatively in index order, so that *bad
+ * names the first one refused, alone or with the values before it. On NODE_OK they are in
+ * n->applied.params with its limits; otherwise the caller restores n->applied.params from
+ * n->staged.params (the parameters in force) and the limits. */
 static int cal_check_phys(sins_node_t *n, uint32_t *bad)
 {
     const double *v = n->cal.staged;
@@ -691,19 +691,9 @@ static int cal_check_phys(sins_node_t *n, uint32_t *bad)
         if (!(v[t] - v[t] == 0.0)) {
             return NODE_E_NONFINITE;
         }
-        sins_real_t *slot = cal_phys_slot(&n->applied.params, t);
-        const sins_real_t old = *slot;
-        *slot = (sins_real_t)v[t]; /* as the replay: the binary64 value cast to the core's real */
-        const int ok = cal_config_ok(&n->applied);
-        *slot = old;
-        if (!ok) {
-            return NODE_E_RANGE;
-        }
-    }
-    for (uint32_t t = NODE_CAL_TERMS; t < NODE_CAL_SET; ++t) {
-        *bad = t;
+        /* as the replay: the binary64 value cast to the core's real */
         *cal_phys_slot(&n->applied.params, t) = (sins_real_t)v[t];
-        if (!cal_config_ok(&n->applied)) { /* e.g. C/H overflowing with both values staged */
+        if (!cal_config_ok(&n->applied)) { /* this value, or it with those before (C/H overflow) */
             return NODE_E_RANGE;
         }
     }
