@@ -66,7 +66,20 @@ $(MCU)/mcu_replay_f32soft_m3.elf: $(M3F_OBJ) $(MCU)/m3f/tests/mcu/mcu_replay.o $
 # The fixed harness on the host: the target must print the same lines, bit for bit.
 $(MCU)/mcu_replay_q_host: tests/mcu/mcu_replay_q.c $(HOST)/libsins_q.a $(MCU)/vector.h
 	$(CC) $(CFLAGS_CORE) -I$(MCU) $< $(HOST)/libsins_q.a -o $@
-M3_IMAGES := $(MCU)/mcu_replay_q_m3.elf $(MCU)/mcu_replay_f32soft_m3.elf $(MCU)/mcu_replay_q_host
+# The integer alignment over a rest vector (its own vector.h in $(MCU)/rest), target and host.
+$(MCU)/rest/vector.h: sim/mcu_vector.py $(VENV)/.stamp
+	@mkdir -p $(MCU)/rest
+	$(PY) -m sim.mcu_vector $@ --scenario rest --seconds 10 --rate 1000
+$(MCU)/m3q/tests/mcu/mcu_align_q.o: tests/mcu/mcu_align_q.c $(MCU)/rest/vector.h
+	@mkdir -p $(dir $@)
+	$(ARM_CC) $(CSTD) $(MCU_OPT) -g $(WARN) $(M3_ARCH) -ffunction-sections -fdata-sections \
+	  $(INC) -I$(MCU)/rest $(DEPFLAGS) -c $< -o $@
+$(MCU)/mcu_align_q_m3.elf: $(M3Q_OBJ) $(MCU)/m3q/tests/mcu/mcu_align_q.o $(MCU)/m3q/tests/mcu/startup_mps2.o
+	$(M3_LINK) -Wl,-Map=$(MCU)/mcu_align_q_m3.map $^ -o $@
+$(MCU)/mcu_align_q_host: tests/mcu/mcu_align_q.c $(HOST)/libsins_q.a $(MCU)/rest/vector.h
+	$(CC) $(CFLAGS_CORE) -I$(MCU)/rest $< $(HOST)/libsins_q.a -o $@
+M3_IMAGES := $(MCU)/mcu_replay_q_m3.elf $(MCU)/mcu_replay_f32soft_m3.elf $(MCU)/mcu_replay_q_host \
+             $(MCU)/mcu_align_q_m3.elf $(MCU)/mcu_align_q_host
 
 mcu-deps:
 	@tools/deps.sh $(MCU_DEPS)

@@ -94,3 +94,16 @@ def test_instructions_per_step_fixed_and_soft_float(plugin: Path) -> None:
             per[name] = (total - base) / n
         print(f"Cortex-M3 {model}: fixed {per['fixed']:.0f}, soft float {per['soft float']:.0f} "
               f"instructions per step ({per['soft float'] / per['fixed']:.2f}x)")
+
+
+def test_m3_fixed_alignment_equals_host_bit_for_bit() -> None:
+    """The integer alignment (tests/mcu/mcu_align_q.c, 10 s at rest, dithered) on the M3 prints
+    the host's result line; the window resolves (status ok)."""
+    args = ["10001", "1"]
+    rc, out, _ = qemu_run.run(args, image=MCU / "mcu_align_q_m3.elf", **M3)
+    assert rc == 0, out
+    host = subprocess.run([str(MCU / "mcu_align_q_host"), *args], capture_output=True, text=True,
+                          check=True).stdout
+    t = [x for x in out.splitlines() if x.startswith("A ")]
+    assert len(t) == 1 and t[0].split()[1] == "0", out
+    assert t == [x for x in host.splitlines() if x.startswith("A ")]

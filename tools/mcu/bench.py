@@ -1,7 +1,8 @@
 """make bench-mcu: instructions per navigation step on the Cortex-M4F (QEMU's TCG insn plugin on
 mps2-an386: total of N steps minus a run with zero steps, over N), the fixed-point core against
-the soft-float core on the Cortex-M3 (mps2-an385), and the node image's flash, static RAM and
-worst-case stack."""
+the soft-float core on the Cortex-M3 (mps2-an385), the integer alignment's instructions per
+sample and for its finish on the M3, and the node image's flash, static RAM and worst-case
+stack."""
 
 from __future__ import annotations
 
@@ -17,6 +18,34 @@ from report import INSN_BUDGETS
 ROOT = Path(__file__).resolve().parents[2]
 MCU = ROOT / "build" / "mcu"
 STEPS = 2000
+ALIGN_SAMPLES = 10001  # the rest vector: 10 s at 1 kHz (mk/mcu.mk)
+
+
+def align_m3(plugin: Path, m3: dict[str, str]) -> int:
+    """The integer alignment on the Cortex-M3 (tests/mcu/mcu_align_q.c over the rest vector):
+    instructions per pushed sample and for the finish; the target's result against the host's."""
+    image = MCU / "mcu_align_q_m3.elf"
+    n = ALIGN_SAMPLES
+    counts = {}
+    for key, args in (("base", ["0", "0"]), ("push", [str(n), "0"]), ("all", [str(n), "1"])):
+        rc, out, insns = qemu_run.run(args, image=image, plugin=plugin, **m3)
+        if rc or insns is None:
+            print(f"alignment run {args} failed:\n{out}")
+            return 1
+        counts[key] = insns
+        if key == "all":
+            host = subprocess.run([str(MCU / "mcu_align_q_host"), *args], capture_output=True,
+                                  text=True, check=True).stdout
+            same = [x for x in out.splitlines() if x.startswith("A ")] == [
+                x for x in host.splitlines() if x.startswith("A ")]
+            status = next((x.split()[1] for x in out.splitlines() if x.startswith("A ")), "?")
+    per_push = (counts["push"] - counts["base"]) / n
+    fin = counts["all"] - counts["push"]
+    print(f"\nCortex-M3, integer self-alignment (sins_q_align) over {n} samples at rest at 1 kHz "
+          f"(tests/mcu/mcu_align_q.c): {per_push:.0f} insn per sample pushed "
+          f"({100 * per_push / 168000:.1f}% of 1 ms at 168 MHz), finish {fin} insn; status "
+          f"{status}, target {'equals' if same else 'DIFFERS FROM'} the host bit for bit")
+    return 0 if same else 1
 
 
 def main() -> int:
@@ -59,6 +88,8 @@ def main() -> int:
                 return 1
             per.append((total - base) / STEPS)
         print(f"{model:>8} {per[0]:8.0f} {per[1]:11.0f} {per[1] / per[0]:5.2f}x")
+    if align_m3(plugin, m3):
+        return 1
     r = json.loads(subprocess.run(
         [sys.executable, str(ROOT / "tools" / "mcu" / "report.py"), "--elf",
          str(MCU / "sins_node_stm32f4.elf"), "--obj-dir", str(MCU / "node"), "--roots",

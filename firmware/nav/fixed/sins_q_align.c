@@ -97,13 +97,15 @@ static void earth_gravity(const sins_q_earth_t *e, const int32_t P0[3], int64_t 
 
 /* ---- vectors in int64 --------------------------------------------------------------------- */
 
-/* out = a x b / 2^sh */
+/* out = a x b / 2^sh (each component's difference saturated: derot_sum's x may be near the
+ * int64 limit) */
 static void vcross(const int64_t a[3], const int64_t b[3], unsigned sh, int64_t out[3], int *sat)
 {
     int64_t o[3];
     for (int j = 0; j < 3; ++j) {
         const int j1 = (j + 1) % 3, j2 = (j + 2) % 3;
-        o[j] = q_mul6464(a[j1], b[j2], sh, sat) - q_mul6464(a[j2], b[j1], sh, sat);
+        o[j] = sat_add_i64(q_mul6464(a[j1], b[j2], sh, sat), -q_mul6464(a[j2], b[j1], sh, sat),
+                           sat);
     }
     memcpy(out, o, sizeof o);
 }
@@ -656,13 +658,19 @@ int sins_q_align_push(sins_q_align_t *al, const sins_q_sample_t *in)
 static void derot_sum(const int64_t wT[3], const int32_t ref[3], const int64_t *P,
                       const sins_qacc_t (*D)[3], int shift, int64_t out[3], int *sat)
 {
+    /* Bound: c = sum of u^m W0 (u^m <= 1 in Q30, |W0| < 2^31 in Q26, n <= 1.2e6 < 2^20.2
+     * samples: 300 s at 4 kHz), so |c| < 2^61.2 per axis; |t| <= |wT| |x| with |wT| <= omega_ie T
+     * (int32 Q40: < 2e-3 rad/s, so < 0.59 rad) gives |x| < 1.8 |c| (Horner, m = 4..0), within
+     * int64 only by a small margin: both sums are saturated (*sat set), as the finish's others
+     * (sat_add_i64 is the plain sum below the limit: bit-identical on every in-range input). */
     int64_t x[3] = {0, 0, 0};
     for (int m = 4; m >= 0; --m) {
         int64_t t[3];
         vcross(wT, x, 60, t, sat);
         for (int j = 0; j < 3; ++j) {
-            const int64_t c = D[m + shift][j].v + q_mul64(P[m + shift], ref[j], 20); /* Q36 */
-            x[j] = c - t[j] / (m + 1);
+            const int64_t c = sat_add_i64(D[m + shift][j].v, q_mul64(P[m + shift], ref[j], 20),
+                                          sat); /* Q36 */
+            x[j] = sat_add_i64(c, -(t[j] / (m + 1)), sat);
         }
     }
     memcpy(out, x, sizeof x);
