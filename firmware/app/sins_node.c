@@ -78,7 +78,7 @@ void node_init(sins_node_t *n)
     sins_config_default(&n->staged);
     n->applied = n->staged;
     node_cal_defaults(n->cal.staged);
-    memcpy(n->cal.applied, n->cal.staged, sizeof n->cal.applied);
+    n->cal.applied_crc = node_cal_crc(n->cal.staged);
 }
 
 void node_send_health(sins_node_t *n)
@@ -627,7 +627,7 @@ static sins_real_t *cal_phys_slot(sins_params_t *p, uint32_t t)
 static void cal_ack(sins_node_t *n, uint32_t command, int result, uint32_t index)
 {
     const struct sins_can_cal_ack_t a = {(uint8_t)command, (int8_t)result, (uint8_t)index,
-                                         (uint8_t)n->mode, node_cal_crc(n->cal.applied)};
+                                         (uint8_t)n->mode, n->cal.applied_crc};
     uint8_t d[8] = {0};
     (void)sins_can_cal_ack_pack(d, &a, sizeof d);
     send(n, SINS_CAN_CAL_ACK_FRAME_ID, d);
@@ -750,7 +750,7 @@ static NODE_NOINLINE void on_cal(sins_node_t *n, const hal_can_frame_t *f)
         if (result == NODE_OK) { /* the limits follow the parameters (cal_check_phys), as the replay's */
             n->staged.params = n->applied.params;
             sins_config_limits_from_params(&n->staged);
-            memcpy(n->cal.applied, n->cal.staged, sizeof n->cal.applied);
+            n->cal.applied_crc = node_cal_crc(n->cal.staged);
         }
     } else if (m.cal_command == NODE_CAL_CLEAR) {
         node_cal_defaults(n->cal.staged);

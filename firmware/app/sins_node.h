@@ -165,7 +165,8 @@ typedef struct {
 typedef struct {
     uint8_t sel;                     /* the term the next CAL_VALUE sets */
     double staged[NODE_CAL_SET];     /* from CAL_VALUE frames (defaults at power-up, CLEAR) */
-    double applied[NODE_CAL_SET];    /* the set in force */
+    uint32_t applied_crc;            /* node_cal_crc of the set in force (the set itself is in
+                                      * the applied configuration: only its CRC is read) */
 } node_cal_t;
 
 /* CRC-32 (IEEE 802.3, zlib.crc32) of the set as NODE_CAL_SET little-endian binary64. Cost: 4032

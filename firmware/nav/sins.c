@@ -14,7 +14,7 @@
 
 /* ---- Defaults ------------------------------------------------------------------------------ */
 
-void sins_config_default(sins_config_t *cfg)
+SINS_COLD void sins_config_default(sins_config_t *cfg)
 {
     sins_config_t c = {0};
 #define GYRO_DEFAULT(i, Q, H, C, B, b) c.params.gyro[i] = (sins_gyro_param_t){SINS_R(Q), SINS_R(H), \
@@ -46,7 +46,7 @@ void sins_config_default(sins_config_t *cfg)
  * the limits leave it 50 % headroom for the nonlinear and dynamic terms of the balances. A rate
  * within that range changing at the gyros' highest natural frequency sqrt(C/B) (42.6 Hz) has an
  * angular acceleration of at most omega_max sqrt(C/B): the Newton step bound. */
-void sins_config_limits_from_params(sins_config_t *cfg)
+SINS_COLD void sins_config_limits_from_params(sins_config_t *cfg)
 {
     sins_real_t kc = SINS_R(0.0), ky = SINS_R(0.0), wn = SINS_R(0.0);
     for (int i = 0; i < 3; ++i) {
@@ -151,7 +151,7 @@ static void quat_from_euler(sins_real_t pitch, sins_real_t yaw, sins_real_t roll
     sins_quat_mul(q, qzy, qx);
 }
 
-int sins_model_from_name(const char *name, sins_model_t *model)
+SINS_COLD int sins_model_from_name(const char *name, sins_model_t *model)
 {
     static const char *const names[] = {"linear", "static", "dynamic"};
     static const sins_model_t models[] = {SINS_MODEL_LINEAR, SINS_MODEL_STATIC,
@@ -169,7 +169,7 @@ int sins_model_from_name(const char *name, sins_model_t *model)
 
 static int positive_finite(sins_real_t x) { return SINS_ISFINITE(x) && x > SINS_R(0.0); }
 
-static int config_valid(const sins_config_t *c)
+SINS_COLD static int config_valid(const sins_config_t *c)
 {
     for (int i = 0; i < 3; ++i) {
         const sins_gyro_param_t *g = &c->params.gyro[i];
@@ -218,7 +218,7 @@ static int config_valid(const sins_config_t *c)
         && positive_finite(c->wdot_max_radps2);
 }
 
-int sins_config_check(const sins_config_t *cfg)
+SINS_COLD int sins_config_check(const sins_config_t *cfg)
 {
     if (cfg == NULL) {
         return SINS_E_ARG;
@@ -226,7 +226,7 @@ int sins_config_check(const sins_config_t *cfg)
     return config_valid(cfg) ? SINS_OK : SINS_E_CONFIG;
 }
 
-int sins_init(sins_state_t *st, const sins_config_t *cfg)
+SINS_COLD int sins_init(sins_state_t *st, const sins_config_t *cfg)
 {
     if (st == NULL || cfg == NULL) {
         return SINS_E_ARG;

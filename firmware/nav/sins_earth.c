@@ -3,7 +3,7 @@
 
 #include "sins_defaults.h"
 
-void sins_earth_default(sins_earth_param_t *e)
+SINS_COLD void sins_earth_default(sins_earth_param_t *e)
 {
     const double f = SINS_EARTH_F, M = SINS_EARTH_MASS_KG;
     const double A = SINS_EARTH_MOMENT_A, B = SINS_EARTH_MOMENT_B, C = SINS_EARTH_MOMENT_C;
@@ -69,7 +69,7 @@ void sins_earth_radial(sins_real_t lat_rad, sins_real_t lon_rad, sins_real_t u[3
     u[2] = SINS_SIN(lat_rad);
 }
 
-void sins_earth_launch_axes(sins_real_t lat_rad, sins_real_t lon_rad, sins_real_t az_rad,
+SINS_COLD void sins_earth_launch_axes(sins_real_t lat_rad, sins_real_t lon_rad, sins_real_t az_rad,
                             sins_m3_t *M_CO)
 {
     const sins_real_t sp = SINS_SIN(lat_rad), cp = SINS_COS(lat_rad);
@@ -85,7 +85,7 @@ void sins_earth_launch_axes(sins_real_t lat_rad, sins_real_t lon_rad, sins_real_
     }
 }
 
-void sins_earth_launch_origin(const sins_earth_param_t *e, sins_real_t lat_rad, sins_real_t lon_rad,
+SINS_COLD void sins_earth_launch_origin(const sins_earth_param_t *e, sins_real_t lat_rad, sins_real_t lon_rad,
                               sins_real_t h0_m, sins_real_t P_L_m[3])
 {
     sins_real_t u[3];
@@ -297,7 +297,7 @@ static sins_real_t radius_excess(const sins_earth_geo_t *g, sins_real_t ux, sins
 static void geocentric2_full(const sins_earth_geo_t *g, const sins_acc_t R_C_m[3],
                              sins_acc_t *lat_rad, sins_acc_t *lon_rad, sins_acc_t *h_m);
 
-void sins_earth_geo_init(const sins_earth_param_t *e, sins_real_t lat_rad, sins_real_t lon_rad,
+SINS_COLD void sins_earth_geo_init(const sins_earth_param_t *e, sins_real_t lat_rad, sins_real_t lon_rad,
                          sins_real_t h0_m, sins_real_t az_rad, sins_earth_geo_t *g)
 {
     df_t sp, cp, sl, cl, sa, ca;

@@ -17,7 +17,7 @@ static sins_real_t dot3(const sins_real_t a[3], const sins_real_t b[3])
     return a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
 }
 
-int sins_instr_cal_from_terms(const sins_instr_terms_t *t, sins_real_t angle_max_rad,
+SINS_COLD int sins_instr_cal_from_terms(const sins_instr_terms_t *t, sins_real_t angle_max_rad,
                               sins_instr_cal_t *cal)
 {
     const sins_real_t *r = t->mis_rad;

@@ -9,6 +9,14 @@
 
 #include <math.h>
 
+/* SINS_COLD: a function run once per configuration (init, config checks, the geodesy's init),
+ * never on a step's path: GCC optimises it for size (the node image's flash budget). */
+#if defined(__GNUC__)
+#define SINS_COLD __attribute__((cold))
+#else
+#define SINS_COLD
+#endif
+
 #if defined(SINS_REAL_FLOAT) && SINS_REAL_FLOAT
 typedef float sins_real_t;
 #define SINS_R(x) ((float)(x))

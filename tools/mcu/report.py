@@ -174,11 +174,13 @@ def _disassembly(elf: Path) -> tuple[dict[str, int], dict[str, set[str]], set[st
     indirect: set[str] = set()
     fpu: set[str] = set()
     fn = None
+    cur = 0  # this copy's frame (a header's static inline may have a copy per object file)
     for line in out.splitlines():
         m = re.match(r"^[0-9a-f]+ <([^>]+)>:", line)
         if m:
-            fn = m.group(1)
-            frames[fn], calls[fn] = 0, set()
+            fn, cur = m.group(1), 0
+            frames.setdefault(fn, 0)
+            calls.setdefault(fn, set())
             continue
         if fn is None or ":\t" not in line:
             continue
@@ -186,22 +188,34 @@ def _disassembly(elf: Path) -> tuple[dict[str, int], dict[str, set[str]], set[st
         if FPU_INSN.match(ins + " "):
             fpu.add(fn)
         if m := re.match(r"(push|stmdb)(\.w)?\s+(sp!,\s*)?\{([^}]*)\}", ins):
-            frames[fn] += 4 * len(_regs(m.group(4)))
+            cur += 4 * len(_regs(m.group(4)))
         elif m := re.match(r"vpush\s+\{([^}]*)\}", ins):
-            frames[fn] += 4 * len(_regs(m.group(1)))
+            cur += 4 * len(_regs(m.group(1)))
         elif m := re.match(r"sub(w|\.w)?\s+sp,\s*(sp,\s*)?#(\d+)", ins):
-            frames[fn] += int(m.group(3))
+            cur += int(m.group(3))
         elif m := re.match(r"(bl|b\.w|b)\s+[0-9a-f]+ <([^>+]+)>", ins):
             if m.group(2) != fn:
                 calls[fn].add(m.group(2))
         elif re.match(r"blx\s+r\d+", ins):
             indirect.add(fn)
+        frames[fn] = max(frames[fn], cur)
     _DIS[elf] = (frames, calls, indirect, fpu)
     return _DIS[elf]
 
 
+def header_inlines(repo: Path = REPO) -> set[str]:
+    """The static inline functions of the firmware's headers: one source, so a copy of one in
+    two object files (not inlined in a cold, size-optimised caller) is the same function (the
+    graph takes the larger frame and every call of the copies)."""
+    names: set[str] = set()
+    for h in [*(repo / "firmware").rglob("*.h"), *(repo / "hal").rglob("*.h")]:
+        names |= set(re.findall(r"^static inline [\w \*]*?\b(\w+)\(", h.read_text(), re.M))
+    return names
+
+
 def duplicate_functions(elf: Path) -> set[str]:
-    """Function symbols defined more than once (static functions of one name in two files)."""
+    """Function symbols defined more than once (static functions of one name in two files)
+    but for the headers' static inline functions (header_inlines)."""
     nm = subprocess.run(["arm-none-eabi-nm", "--defined-only", str(elf)], capture_output=True,
                         text=True, check=True).stdout
     seen: set[str] = set()
@@ -210,7 +224,7 @@ def duplicate_functions(elf: Path) -> set[str]:
         p = line.split()
         if len(p) == 3 and p[1] in "Tt":
             (dup if p[2] in seen else seen).add(p[2])
-    return dup
+    return dup - header_inlines()
 
 
 def address_taken(elf: Path) -> set[str]:
