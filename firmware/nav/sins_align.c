@@ -208,6 +208,13 @@ int sins_align_init(sins_align_t *al, const sins_config_t *cfg, double window_s,
     if (al->nblk > SINS_ALIGN_MAX_BLOCKS) {
         al->nblk = SINS_ALIGN_MAX_BLOCKS;
     }
+    /* rotation blocks: nb doubled until at most SINS_ALIGN_ROT_BLOCKS (n < 2^21: <= 21 times) */
+    al->nb_r = al->nb;
+    al->nblk_r = al->nblk;
+    for (int k = 0; k < 32 && al->nblk_r > SINS_ALIGN_ROT_BLOCKS; ++k) {
+        al->nb_r *= 2u;
+        al->nblk_r = al->n / al->nb_r;
+    }
     uint32_t nl = round_half_even(AL_LEVEL_S / dt);
     nl = nl < 2u ? 2u : nl;
     al->n_lev = nl > al->n ? al->n : nl;
@@ -414,31 +421,44 @@ AL_NOINLINE static void process(sins_align_t *al)
     quat_rotvec(al->q, rvec);
     accv(al->a_sum, rvec, SINS_R(1.0));
     accv(al->a_usum, rvec, u);
-    /* 1 s blocks (the first nblk nb samples) */
-    const uint32_t b = i / al->nb;
-    if (b < al->nblk) {
-        if (al->blk_n == 0u) {
+    /* rotation blocks (the first nblk_r nb_r samples) */
+    const uint32_t br = i / al->nb_r;
+    if (br < al->nblk_r) {
+        if (al->blk_n_r == 0u) {
             sins_v3_copy(al->cur_a0, rvec);
             al->cur_dev = SINS_R(0.0);
         }
         sins_real_t da[3];
         for (int j = 0; j < 3; ++j) {
-            al->cur_W0[j] += d[j];
             al->cur_a[j] += rvec[j];
-            al->cur_Wb[j] += db[j];
             da[j] = rvec[j] - al->cur_a0[j];
         }
         const sins_real_t dn = v3_norm(da);
         al->cur_dev = dn > al->cur_dev ? dn : al->cur_dev;
+        if (++al->blk_n_r == al->nb_r) {
+            const sins_real_t inv = SINS_R(1.0) / (sins_real_t)al->nb_r;
+            for (int j = 0; j < 3; ++j) {
+                al->blk_a[br][j] = enc16(al->cur_a[j] * inv, AL_BLK_A_LSB);
+            }
+            al->blk_dev[br] = enc16(al->cur_dev, AL_BLK_A_LSB);
+            sins_v3_set(al->cur_a, SINS_R(0.0), SINS_R(0.0), SINS_R(0.0));
+            al->blk_n_r = 0u;
+        }
+    }
+    /* 1 s blocks (the first nblk nb samples) */
+    const uint32_t b = i / al->nb;
+    if (b < al->nblk) {
+        for (int j = 0; j < 3; ++j) {
+            al->cur_W0[j] += d[j];
+            al->cur_Wb[j] += db[j];
+        }
         if (++al->blk_n == al->nb) {
             sins_real_t mb[3];
             const sins_real_t inv = SINS_R(1.0) / (sins_real_t)al->nb;
             for (int j = 0; j < 3; ++j) {
                 al->blk_W0[b][j] = enc16(al->cur_W0[j] * inv, AL_BLK_W_LSB);
-                al->blk_a[b][j] = enc16(al->cur_a[j] * inv, AL_BLK_A_LSB);
                 mb[j] = al->cur_Wb[j] * inv;
             }
-            al->blk_dev[b] = enc16(al->cur_dev, AL_BLK_A_LSB);
             if (b == 0u) {
                 sins_v3_copy(al->Wb_blk0, mb);
             }
@@ -448,7 +468,6 @@ AL_NOINLINE static void process(sins_align_t *al)
             accv(al->Wb_blk_sum, mb, SINS_R(1.0));
             sins_acc_add(&al->Wb_blk_sq, sins_v3_dot(mb, mb));
             sins_v3_set(al->cur_W0, SINS_R(0.0), SINS_R(0.0), SINS_R(0.0));
-            sins_v3_set(al->cur_a, SINS_R(0.0), SINS_R(0.0), SINS_R(0.0));
             sins_v3_set(al->cur_Wb, SINS_R(0.0), SINS_R(0.0), SINS_R(0.0));
             al->blk_n = 0u;
         }
@@ -721,9 +740,9 @@ static AL_NOINLINE int fin_rotation(const sins_align_t *al, const al_fin_t *f,
             slope_rv[j] = slope_a[j] - w_e[j];
         }
         sins_real_t exc = SINS_R(0.0);
-        for (uint32_t b = 0; b < al->nblk; ++b) {
-            const sins_real_t tb = ((sins_real_t)(b * al->nb) + SINS_R(0.5)
-                                    * (sins_real_t)(al->nb - 1u)) * dt;
+        for (uint32_t b = 0; b < al->nblk_r; ++b) {
+            const sins_real_t tb = ((sins_real_t)(b * al->nb_r) + SINS_R(0.5)
+                                    * (sins_real_t)(al->nb_r - 1u)) * dt;
             sins_real_t r[3];
             for (int j = 0; j < 3; ++j) {
                 r[j] = (sins_real_t)al->blk_a[b][j] * AL_BLK_A_LSB - am[j]

@@ -20,7 +20,11 @@
 
 #define SINS_ALIGN_MAX_S 300          /* longest window, s (blocks of 1 s are stored) */
 #define SINS_ALIGN_MIN_SAMPLES 200u
-#define SINS_ALIGN_MAX_BLOCKS (SINS_ALIGN_MAX_S + 1)
+#define SINS_ALIGN_MAX_BLOCKS (SINS_ALIGN_MAX_S + 1) /* 1 s blocks of the acceleration test */
+/* Blocks of the rotation test (mean and largest turn in it): 1 s up to a 64 s window, beyond it
+ * the block length doubles until the window has at most 64 (2 s to 128 s, 4 s to 256 s, 8 s to
+ * 300 s; docs/alignment.md "Motion tests"). 512 B instead of 2.4 kB for 301 blocks of 1 s. */
+#define SINS_ALIGN_ROT_BLOCKS 64u
 #define SINS_ALIGN_RING 96            /* raw-angle history: >= 20 ms at 4 kHz (80 samples) */
 #define SINS_ALIGN_MOM 6              /* moments t^0 .. t^5 */
 
@@ -77,11 +81,14 @@ typedef struct {
     sins_acc_t a_sum[3], a_usum[3];      /* rotation vector of C_b0_b: sum, sum u a */
     /* 1 s blocks */
     uint32_t blk_n, nblk;
-    sins_real_t cur_W0[3], cur_a[3], cur_Wb[3], cur_a0[3], cur_dev;
+    sins_real_t cur_W0[3], cur_Wb[3];
+    /* rotation blocks of nb_r samples (nb doubled, see SINS_ALIGN_ROT_BLOCKS) */
+    uint32_t nb_r, nblk_r, blk_n_r;
+    sins_real_t cur_a[3], cur_a0[3], cur_dev;
     /* per block, 16 bits (the MCU's RAM budget; saturation only beyond the refusal limits) */
     int16_t blk_W0[SINS_ALIGN_MAX_BLOCKS][3];   /* block means of W0 - W0_ref, 1e-5 m/s^2 */
-    int16_t blk_a[SINS_ALIGN_MAX_BLOCKS][3];    /* block means of a, 2e-6 rad */
-    int16_t blk_dev[SINS_ALIGN_MAX_BLOCKS];     /* max |a - a(block start)| in it, 2e-6 rad */
+    int16_t blk_a[SINS_ALIGN_ROT_BLOCKS][3];    /* rotation block means of a, 2e-6 rad */
+    int16_t blk_dev[SINS_ALIGN_ROT_BLOCKS];     /* max |a - a(block start)| in it, 2e-6 rad */
     sins_real_t Wb_blk0[3];
     sins_acc_t Wb_blk_sum[3], Wb_blk_sq;            /* sums of (block mean - first block mean) */
     sins_align_fin_t fin;                /* scratch of the finish */

@@ -273,6 +273,12 @@ int sins_q_align_init(sins_q_align_t *al, const sins_q_config_t *cfg, int32_t wi
     al->nb = nb < 1u ? 1u : nb;
     al->nblk = al->n / al->nb;
     al->nblk = al->nblk > SINS_QA_MAX_BLOCKS ? SINS_QA_MAX_BLOCKS : al->nblk;
+    al->nb_r = al->nb; /* rotation blocks: as sins_align_init */
+    al->nblk_r = al->nblk;
+    for (int k = 0; k < 32 && al->nblk_r > SINS_QA_ROT_BLOCKS; ++k) {
+        al->nb_r *= 2u;
+        al->nblk_r = al->n / al->nb_r;
+    }
     uint32_t nl = rhe_div(UINT64_C(2) << SINS_Q_DT_FRAC, dt);
     nl = nl < 2u ? 2u : nl;
     al->n_lev = nl > al->n ? al->n : nl;
@@ -548,34 +554,47 @@ static void process(sins_q_align_t *al)
         al->a_sum[j] += rvec[j];
         al->a_usum[j] += q_rshr((int64_t)rvec[j] * u, 20);
     }
-    /* 1 s blocks */
-    const uint32_t b = i / al->nb;
-    if (b < al->nblk) {
-        if (al->blk_n == 0u) {
+    /* rotation blocks (the first nblk_r nb_r samples) */
+    const uint32_t br = i / al->nb_r;
+    if (br < al->nblk_r) {
+        if (al->blk_n_r == 0u) {
             memcpy(al->cur_a0, rvec, sizeof rvec);
             al->cur_dev = 0u;
         }
         int64_t da[3];
         for (int j = 0; j < 3; ++j) {
-            al->cur_W0[j] += d[j];
             al->cur_a[j] += rvec[j];
-            al->cur_Wb[j] += db[j];
             da[j] = (int64_t)rvec[j] - al->cur_a0[j];
         }
         const uint64_t dn = q_norm3(da);
         al->cur_dev = dn > al->cur_dev ? dn : al->cur_dev;
+        if (++al->blk_n_r == al->nb_r) {
+            const int64_t nbk = (int64_t)al->nb_r;
+            for (int j = 0; j < 3; ++j) {
+                const int64_t a16 = q_div(al->cur_a[j], nbk << (SINS_QA_ROTV_FRAC - SINS_QA_BLK_A_FRAC));
+                al->blk_a[br][j] = (int16_t)(a16 > 32767 ? 32767 : (a16 < -32767 ? -32767 : a16));
+            }
+            const uint64_t dv = (al->cur_dev + (1u << 10)) >> (SINS_QA_ROTV_FRAC - SINS_QA_BLK_A_FRAC);
+            al->blk_dev[br] = (int16_t)(dv > 32767u ? 32767 : dv);
+            memset(al->cur_a, 0, sizeof al->cur_a);
+            al->blk_n_r = 0u;
+        }
+    }
+    /* 1 s blocks */
+    const uint32_t b = i / al->nb;
+    if (b < al->nblk) {
+        for (int j = 0; j < 3; ++j) {
+            al->cur_W0[j] += d[j];
+            al->cur_Wb[j] += db[j];
+        }
         if (++al->blk_n == al->nb) {
             const int64_t nbk = (int64_t)al->nb;
             int64_t mb[3];
             for (int j = 0; j < 3; ++j) {
                 const int64_t w16 = q_div(al->cur_W0[j], nbk << (SINS_QA_FORCE_FRAC - SINS_QA_BLK_W_FRAC));
-                const int64_t a16 = q_div(al->cur_a[j], nbk << (SINS_QA_ROTV_FRAC - SINS_QA_BLK_A_FRAC));
                 al->blk_W0[b][j] = (int16_t)(w16 > 32767 ? 32767 : (w16 < -32767 ? -32767 : w16));
-                al->blk_a[b][j] = (int16_t)(a16 > 32767 ? 32767 : (a16 < -32767 ? -32767 : a16));
                 mb[j] = q_div(al->cur_Wb[j], nbk);
             }
-            const uint64_t dv = (al->cur_dev + (1u << 10)) >> (SINS_QA_ROTV_FRAC - SINS_QA_BLK_A_FRAC);
-            al->blk_dev[b] = (int16_t)(dv > 32767u ? 32767 : dv);
             if (b == 0u) {
                 memcpy(al->Wb_blk0, mb, sizeof mb);
             }
@@ -588,7 +607,6 @@ static void process(sins_q_align_t *al)
             }
             sat_add_u64(&al->Wb_blk_sq, sq);
             memset(al->cur_W0, 0, sizeof al->cur_W0);
-            memset(al->cur_a, 0, sizeof al->cur_a);
             memset(al->cur_Wb, 0, sizeof al->cur_Wb);
             al->blk_n = 0u;
         }
@@ -934,8 +952,8 @@ void sins_q_align_finish(sins_q_align_t *al, sins_q_align_result_t *res)
             slope_rv[j] = slope_a[j] - we_s[j];
         }
         int64_t exc = 0;
-        for (uint32_t b = 0; b < al->nblk; ++b) {
-            const int64_t tb2 = 2 * (int64_t)(b * al->nb) + (int64_t)al->nb - 1;
+        for (uint32_t b = 0; b < al->nblk_r; ++b) {
+            const int64_t tb2 = 2 * (int64_t)(b * al->nb_r) + (int64_t)al->nb_r - 1;
             int64_t r[3];
             for (int j = 0; j < 3; ++j) {
                 r[j] = SHL(al->blk_a[b][j], 30 - SINS_QA_BLK_A_FRAC) - am[j]

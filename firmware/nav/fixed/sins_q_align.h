@@ -24,6 +24,7 @@
 #define SINS_QA_MAX_S 300
 #define SINS_QA_MIN_SAMPLES 200u
 #define SINS_QA_MAX_BLOCKS (SINS_QA_MAX_S + 1)
+#define SINS_QA_ROT_BLOCKS 64u /* rotation-test blocks: as SINS_ALIGN_ROT_BLOCKS (sins_align.h) */
 #define SINS_QA_RING 96
 #define SINS_QA_MOM 6
 
@@ -98,12 +99,15 @@ typedef struct {
     int64_t a_usum[3];                   /* SINS_QA_USUM_FRAC */
     /* 1 s blocks */
     uint32_t blk_n;
-    int64_t cur_W0[3], cur_a[3], cur_Wb[3]; /* sums: FORCE, ROTV, FORCE formats */
+    int64_t cur_W0[3], cur_Wb[3];        /* sums: FORCE formats */
+    /* rotation blocks of nb_r samples (nb doubled: SINS_QA_ROT_BLOCKS) */
+    uint32_t nb_r, nblk_r, blk_n_r;
+    int64_t cur_a[3];                    /* sum, SINS_QA_ROTV_FRAC */
     int32_t cur_a0[3];
     uint64_t cur_dev;                    /* SINS_QA_ROTV_FRAC */
     int16_t blk_W0[SINS_QA_MAX_BLOCKS][3];
-    int16_t blk_a[SINS_QA_MAX_BLOCKS][3];
-    int16_t blk_dev[SINS_QA_MAX_BLOCKS];
+    int16_t blk_a[SINS_QA_ROT_BLOCKS][3];
+    int16_t blk_dev[SINS_QA_ROT_BLOCKS];
     int64_t Wb_blk0[3];                  /* SINS_QA_FORCE_FRAC */
     int64_t Wb_blk_sum[3];               /* SINS_QA_FORCE_FRAC */
     uint64_t Wb_blk_sq;                  /* 2 SINS_QA_FORCE_FRAC, saturating */

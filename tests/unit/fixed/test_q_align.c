@@ -131,6 +131,7 @@ typedef struct {
     int quantised;
     double turn_radps;   /* about the plumb line (motion) */
     double push_mps2;    /* 0.25 Hz along body X (motion) */
+    double turn_s;       /* the turn only for t < turn_s (0: throughout) */
 } gen_t;
 
 static const rest_t *cached = NULL; /* the rest whose constant angles c_beta, c_phi are */
@@ -142,11 +143,12 @@ static void sample_at(const rest_t *r, const gen_t *g, int k, double dt, sins_sa
     const double t = k * dt;
     const double up[3] = {r->f_b[0], r->f_b[1], r->f_b[2]};
     const double nu = sqrt(up[0] * up[0] + up[1] * up[1] + up[2] * up[2]);
+    const double turn = (g->turn_s <= 0.0 || t < g->turn_s) ? g->turn_radps : 0.0;
     for (int j = 0; j < 3; ++j) {
-        w[j] = r->w_b[j] + g->turn_radps * up[j] / nu;
+        w[j] = r->w_b[j] + turn * up[j] / nu;
         f[j] = r->f_b[j] + (j == 0 ? g->push_mps2 * sin(2.0 * PI * 0.25 * t) : 0.0);
     }
-    if (g->turn_radps == 0.0 && g->push_mps2 == 0.0) { /* at rest the exact angles are constant */
+    if (turn == 0.0 && g->push_mps2 == 0.0) { /* at rest the exact angles are constant */
         if (cached != r || k == 0) {
             static_angles(r, w, f, c_beta, c_phi);
             cached = r;
@@ -214,7 +216,7 @@ static double wrap(double a) { return remainder(a, 2.0 * PI); }
 
 static void cross_check(const pose_case_t *pc, double noise, double window_s, uint64_t seed)
 {
-    const gen_t g = {noise, 1, 0.0, 0.0};
+    const gen_t g = {noise, 1, 0.0, 0.0, 0.0};
     both_t b;
     rest_t r;
     run_both(pc, &g, window_s, 0, 0.0, seed, &b, &r);
@@ -283,7 +285,7 @@ static void test_quantisation_only_is_uncertain(void **state)
 {
     (void)state;
     cross_check(&KHARKIV, 0.0, 10.0, 1u);
-    const gen_t g = {0.0, 1, 0.0, 0.0};
+    const gen_t g = {0.0, 1, 0.0, 0.0, 0.0};
     both_t b;
     rest_t r;
     run_both(&KHARKIV, &g, 10.0, 0, 0.0, 1u, &b, &r);
@@ -331,7 +333,7 @@ static void test_levelling_closed_form_at_a_tilted_pose(void **state)
         const double *xL = r.M.m[0];
         const double head = atan2(xL[0] * eh[0] + xL[1] * eh[1] + xL[2] * eh[2],
                                   xL[0] * nh[0] + xL[1] * nh[1] + xL[2] * nh[2]);
-        const gen_t g = {0.0, 0, 0.0, 0.0};
+        const gen_t g = {0.0, 0, 0.0, 0.0, 0.0};
         both_t b;
         run_both(cases[c], &g, 5.0, 1, head, 1u, &b, &r);
         assert_int_equal(b.q.status, SINS_ALIGN_OK);
@@ -365,7 +367,7 @@ static void test_levelling_closed_form_at_a_tilted_pose(void **state)
 static void test_external_heading_only_levels(void **state)
 {
     (void)state;
-    const gen_t g = {1e-5, 1, 0.0, 0.0};
+    const gen_t g = {1e-5, 1, 0.0, 0.0, 0.0};
     both_t b;
     rest_t r;
     const double head = -120.0 * DEG;
@@ -386,7 +388,7 @@ static void test_external_heading_only_levels(void **state)
     al_q.heading_bad = 1;
     sins_q_sample_t s = {{0}, {0}, 0};
     sins_sample_t sd;
-    const gen_t exact = {0.0, 0, 0.0, 0.0};
+    const gen_t exact = {0.0, 0, 0.0, 0.0, 0.0};
     sample_at(&r, &exact, 0, r.c.dt_s, &sd);
     for (int j = 0; j < 3; ++j) {
         s.beta_rad[j] = q28(sd.beta_rad[j]);
@@ -404,8 +406,8 @@ static void test_external_heading_only_levels(void **state)
 static void test_motion_is_refused(void **state)
 {
     (void)state;
-    const gen_t turn = {1e-5, 1, 0.5 * DEG, 0.0};
-    const gen_t push = {1e-5, 1, 0.0, 0.2};
+    const gen_t turn = {1e-5, 1, 0.5 * DEG, 0.0, 0.0};
+    const gen_t push = {1e-5, 1, 0.0, 0.2, 0.0};
     const gen_t *gs[2] = {&turn, &push};
     const sins_align_reason_t want[2] = {SINS_ALIGN_R_ROTATION, SINS_ALIGN_R_ACCELERATION};
     for (int k = 0; k < 2; ++k) {
@@ -418,6 +420,62 @@ static void test_motion_is_refused(void **state)
         assert_int_equal(b.q.status, SINS_ALIGN_REFUSED);
         assert_int_equal(b.q.reason, want[k]);
         assert_int_equal((int)b.q.reason, (int)b.d.reason);
+        ASSERT_LE(fabs(qd(b.q.value, SINS_QA_VALUE_FRAC) / b.d.value - 1.0), 1e-3);
+    }
+}
+
+/* The rotation test's blocks (SINS_ALIGN_ROT_BLOCKS, SINS_QA_ROT_BLOCKS): 1 s up to a 64 s
+ * window, then the shortest doubling of 1 s that leaves at most 64, in both twins alike; the
+ * acceleration test's stay 1 s. In a 200 s window (4 s rotation blocks) a 1 deg turn in its
+ * first 5 s is still refused as rotation, and a push as acceleration, by both. */
+static void test_rotation_blocks_bounded_and_long_windows_refuse(void **state)
+{
+    (void)state;
+    const double rates[3] = {50.0, 1000.0, 4000.0};
+    const double wins[7] = {30.0, 64.0, 65.0, 128.0, 129.0, 200.0, 300.0};
+    for (int k = 0; k < 3; ++k) {
+        for (int w = 0; w < 7; ++w) {
+            rest_t r;
+            rate_hz = rates[k];
+            make_rest(&KHARKIV, &r);
+            const int32_t win = (int32_t)llround(ldexp(wins[w], SINS_QA_WIN_FRAC));
+            assert_int_equal(sins_align_init(&al_d, &r.c, wins[w], 0, 0.0), SINS_OK);
+            assert_int_equal(sins_q_align_init(&al_q, &r.q, win, 0, 0), SINS_OK);
+            const uint32_t nb1 = (uint32_t)llround(rates[k]);
+            assert_int_equal(al_d.nb, nb1);
+            assert_int_equal(al_q.nb, nb1);
+            assert_int_equal(al_d.nblk, al_d.n / nb1); /* 1 s acceleration blocks */
+            assert_int_equal(al_d.nb_r, al_q.nb_r);
+            assert_int_equal(al_d.nblk_r, al_q.nblk_r);
+            assert_true(al_d.nblk_r <= SINS_ALIGN_ROT_BLOCKS && al_d.nblk_r * al_d.nb_r <= al_d.n);
+            uint32_t want = nb1; /* the shortest doubling with at most 64 blocks */
+            while (al_d.n / want > SINS_ALIGN_ROT_BLOCKS) {
+                want *= 2u;
+            }
+            assert_int_equal(al_d.nb_r, want);
+            assert_int_equal(al_d.nblk_r, al_d.n / want);
+            if (wins[w] <= 64.0) {
+                assert_int_equal(al_d.nb_r, nb1);
+            }
+        }
+    }
+    rate_hz = 1000.0;
+    const gen_t turn = {1e-5, 1, 0.2 * DEG, 0.0, 5.0};
+    const gen_t push = {1e-5, 1, 0.0, 0.2, 0.0};
+    const gen_t *gs[2] = {&turn, &push};
+    const sins_align_reason_t want[2] = {SINS_ALIGN_R_ROTATION, SINS_ALIGN_R_ACCELERATION};
+    for (int k = 0; k < 2; ++k) {
+        both_t b;
+        rest_t r;
+        run_both(&KHARKIV, gs[k], 200.0, 0, 0.0, 11u, &b, &r);
+        assert_int_equal(al_d.nb_r, 4000u);
+        print_message("200 s motion %d: reason %s (double %s), value %.4g limit %.4g\n", k,
+                      sins_q_align_reason_name(b.q.reason), sins_align_reason_name(b.d.reason),
+                      qd(b.q.value, SINS_QA_VALUE_FRAC), qd(b.q.limit, SINS_QA_VALUE_FRAC));
+        assert_int_equal(b.q.status, SINS_ALIGN_REFUSED);
+        assert_int_equal(b.d.status, SINS_ALIGN_REFUSED);
+        assert_int_equal(b.q.reason, want[k]);
+        assert_int_equal((int)b.d.reason, (int)want[k]);
         ASSERT_LE(fabs(qd(b.q.value, SINS_QA_VALUE_FRAC) / b.d.value - 1.0), 1e-3);
     }
 }
@@ -438,7 +496,7 @@ static void test_bad_input_and_config(void **state)
     /* a missing sample: bad_input; a push after the window: SINS_E_STATE */
     assert_int_equal(sins_q_align_init(&al_q, &r.q, 1 << SINS_QA_WIN_FRAC, 0, 0), SINS_OK);
     assert_int_equal(sins_q_align_window_samples(&al_q), 1001u);
-    const gen_t g = {1e-5, 1, 0.0, 0.0};
+    const gen_t g = {1e-5, 1, 0.0, 0.0, 0.0};
     for (uint32_t k = 0; k < 1001u; ++k) {
         sins_sample_t sd;
         sample_at(&r, &g, (int)k, r.c.dt_s, &sd);
@@ -616,6 +674,7 @@ int main(void)
         cmocka_unit_test(test_levelling_closed_form_at_a_tilted_pose),
         cmocka_unit_test(test_external_heading_only_levels),
         cmocka_unit_test(test_motion_is_refused),
+        cmocka_unit_test(test_rotation_blocks_bounded_and_long_windows_refuse),
         cmocka_unit_test(test_bad_input_and_config),
         cmocka_unit_test(test_extreme_angles_refused_without_overflow),
         cmocka_unit_test(test_derot_sums_at_the_extremes),
