@@ -25,7 +25,13 @@ HOST = MCU / "mcu_replay_host"
 MODELS = ("linear", "static", "dynamic")
 # Budgets (issue 18): one source, tools/mcu/report.py BUDGETS and INSN_BUDGETS, each with the
 # reason it is not the issue's target (flash 32 KiB, RAM 8 KiB, stack 1 KiB, 2500 instructions).
-from report import BUDGETS, INSN_BUDGETS, nested_total, policy_indirect_targets  # noqa: E402
+from report import (  # noqa: E402
+    BUDGETS,
+    INSN_BUDGETS,
+    header_inlines,
+    nested_total,
+    policy_indirect_targets,
+)
 
 
 @pytest.mark.parametrize("model", MODELS)
@@ -109,6 +115,27 @@ def test_node_image_links_no_libm_reduction_or_double_math() -> None:
     found = banned & syms
     assert not found, f"the node image links {sorted(found)}"
     assert "sins_sincosf" in syms  # the check reads real symbols
+
+
+def test_node_image_links_no_64_bit_division() -> None:
+    """The node divides by its period in 32-bit long division and takes the decimation modulo
+    on the 32-bit sample index: no libgcc 64-bit division (0.8 kB of flash); the image before
+    the memory pass of issue 18 linked __udivmoddi4 through both."""
+    syms = set(subprocess.run(["arm-none-eabi-nm", str(NODE_ELF)], capture_output=True,
+                              text=True, check=True).stdout.split())
+    found = {"__udivmoddi4", "__aeabi_uldivmod", "__aeabi_ldivmod", "__divdi3", "__udivdi3",
+             "__moddi3", "__umoddi3"} & syms
+    assert not found, f"the node image links {sorted(found)}"
+    assert "node_on_frame" in syms  # the check reads real symbols
+
+
+def test_header_inline_copies_are_not_duplicate_names() -> None:
+    """A header's static inline left out of line in two objects (a cold, size-optimised caller)
+    is one function for the stack graph; two different static functions of one name stay an
+    error (report.py duplicate_functions)."""
+    inl = header_inlines()
+    assert "sins_m3t_mul_v3" in inl and "sins_v3_dot" in inl
+    assert "commit" not in inl and "config_valid" not in inl
 
 
 def test_nested_exception_frames() -> None:

@@ -35,18 +35,21 @@ EXC_FRAME_BASIC = 32  # bytes: R0-R3, R12, LR, PC, xPSR (the interrupted code ha
 # 32 KiB, static RAM 8 KiB, stack 1 KiB) date from an image of 33.8 kB with 4.6 kB of RAM,
 # before self-alignment (issue 14) and the instrument terms (issue 13) came in.
 BUDGETS = {
-    # 53.7 kB today: the navigation core 27.6 kB at -O3 (the step's speed; the float build's
-    # two-float geodesy 6.2 kB of it: init 2.9 kB with its sincos, the general case beyond 8 km
-    # of the launch point 2.4 kB with its atan2 and table, the increments 0.9 kB), alignment
-    # 9.7 kB, node + protocol 9.2 kB (the 63-value CAL set), soft double for the protocol's
-    # scaling 3.9 kB (printed as "flash by feature"). 32 KiB would need the alignment out of the
-    # image or -Os for the core.
-    "flash_bytes": 53 * 1024,
-    # 14.1 kB: the alignment state 8.2 kB (300 s of 1 s blocks, 96 raw samples, the finish's
-    # scratch) lives beside the navigation state (the window's solutions are stepped too; the
-    # navigation state also holds the commit's saved q, V, R, off the stack); 8 KiB would need a
-    # shorter window or a slower alignment rate on the MCU.
-    "static_ram_bytes": 14 * 1024,
+    # 51.5 kB (issue 18's memory pass: 53.1 kB before): the navigation core 27.7 kB at -O3 with
+    # the policy (the step's speed; its init, config checks and the geodesy's init at size,
+    # SINS_COLD: -0.9 kB),
+    # alignment 9.7 kB, node + protocol 9.1 kB (the 63-value CAL set), libgcc 2.8 kB (the node's
+    # and protocol's double scaling and the alignment's double API: no 64-bit division left,
+    # -0.8 kB). 52 KiB: 1.7 kB for the step's work in flight. 32 KiB would need the alignment
+    # out of the image or the core at -Os (the step's speed) and no soft double.
+    "flash_bytes": 52 * 1024,
+    # 11.7 kB (14.1 kB before): the alignment state 6.3 kB (the acceleration test's 301 1 s
+    # blocks 1.8 kB, the rotation test's 64 blocks 0.5 kB, the 96-sample raw ring 2.3 kB for
+    # 20 ms at 4 kHz) beside the navigation state 1.6 kB (the window's solutions are stepped
+    # too), the configurations 0.7 kB, the staged CAL set 0.5 kB (the one in force is its CRC),
+    # the bxCAN rings 1.6 kB. 8 KiB would need the ring at 1 kHz only or 1 s blocks dropped
+    # from the acceleration test (docs/mcu.md). 12 KiB: 0.5 kB margin.
+    "static_ram_bytes": 12 * 1024,
     # 1004 B, the issue's 1 KiB: main through the node's step and the alignment's finish (768 B:
     # its phases each their own frame, fin_attitude > fin_M_end > triad the deepest), plus the
     # three handlers nested (236 B with their frames). The navigation path is 712 + 236 B.
@@ -291,6 +294,7 @@ def worst_stack(
 FEATURES = {  # object file (as the map names it) -> feature, for --features
     "sins.o": "navigation core", "sins_inversion.o": "navigation core",
     "sins_math.o": "navigation core", "sins_earth.o": "navigation core",
+    "sins_policy.o": "navigation core",
     "sins_align.o": "self-alignment", "sins_node.o": "node", "main_mcu.o": "node",
     "sins_can.o": "protocol (generated)",
 }
@@ -310,7 +314,7 @@ def feature_flash(map_file: Path) -> dict[str, int]:
         if name in FEATURES:
             f = FEATURES[name]
         elif "libgcc" in name:
-            f = "libgcc (soft double, 64-bit division)"
+            f = "libgcc (soft double)"
         elif "libc" in name or "libm" in name:
             f = "libc (memcpy, memset, llround)"
         else:
