@@ -257,12 +257,16 @@ typedef struct {
     sins_real_t phi[3], phi_d[3], phi_dd[3];
 } sins_angles_t;
 
-/* Solves the gyro balance for omega (rad/s) by Newton's method with the analytic Jacobian.
- * model STATIC ignores beta_d, beta_dd. The gimbal-axis angular acceleration enters as
- * domega = wdot_coef * omega + wdot_const (per axis); pass wdot_coef = 1/dt, wdot_const =
- * -omega_prev/dt for the implicit backward difference, or 0 and the known domega.
- * omega holds the initial guess on entry. Returns the iterations used, or -1 if the bound was
- * hit (omega then holds the last iterate) or -2 if the Jacobian was singular or non-finite. */
+/* Solves the gyro balance for omega (rad/s) by Newton's method with the analytic Jacobian at the
+ * initial guess and the residual's exact quadratic remainder (the chord method on the exact
+ * expansion, sins_inversion.c): iteration 1 is Newton's step from the guess, each further one
+ * a chord step. model STATIC ignores beta_d, beta_dd. The gimbal-axis angular acceleration
+ * enters as domega = wdot_coef * omega + wdot_const (per axis); pass wdot_coef = 1/dt,
+ * wdot_const = -omega_prev/dt for the implicit backward difference, or 0 and the known domega.
+ * omega holds the initial guess on entry. Returns the iterations used (the first whose step
+ * was within tol (1 + max |omega|)), or -1 if the bound was hit (omega then holds the last
+ * iterate) or -2 if the Jacobian at the guess was singular or non-finite, or an iterate
+ * non-finite. */
 int sins_gyro_solve(const sins_params_t *p, sins_model_t model, const sins_angles_t *a,
                     sins_real_t wdot_coef, const sins_real_t wdot_const[3],
                     uint32_t max_iter, sins_real_t tol, sins_real_t omega[3]);

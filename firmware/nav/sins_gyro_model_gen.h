@@ -6,6 +6,13 @@
  * derivatives with respect to the input-axis rate w_in, the cross-axis rate w_cr and the
  * gimbal-axis angular acceleration wdot. s, c, c2 = sin(beta), cos(beta), cos(2 beta).
  * Cost: about 25 flops; no branches.
+ *
+ * The residual is of degree 2 in (w_in, w_cr) and linear in wdot, so for a step (d_in, d_cr,
+ * d_wdot) of the unknowns, exactly (the generator checks it symbolically):
+ *   r(w + d) = r(w) + dr_dwin d_in + dr_dwcr d_cr + dr_dwdot d_wdot + R(d),
+ *   R(d) = k2 (d_in - d_cr) (d_in + d_cr) + k11 d_in d_cr,
+ * the remainder independent of w, wdot and the angle's derivatives (the Newton solve's chord
+ * iterations, sins_inversion.c).
  */
 #ifndef SINS_GYRO_MODEL_GEN_H
 #define SINS_GYRO_MODEL_GEN_H
@@ -23,6 +30,23 @@ static inline void sins_gyro_residual_jac(const sins_gyro_param_t *p, sins_real_
     *dr_dwin = p->H*c + p->Q*(2*c*s*w_in - c2*w_cr);
     *dr_dwcr = p->H*s + p->Q*(-2*c*s*w_cr - c2*w_in);
     *dr_dwdot = p->B;
+}
+
+/* The remainder's coefficients of one gyro at its angle: k2 (of d_in^2, minus that of d_cr^2)
+ * and k11 (of d_in d_cr). */
+static inline void sins_gyro_remainder_coef(const sins_gyro_param_t *p, sins_real_t s,
+                                            sins_real_t c, sins_real_t c2, sins_real_t *k2,
+                                            sins_real_t *k11)
+{
+    *k2 = p->Q*c*s;
+    *k11 = -p->Q*c2;
+}
+
+/* R(d) = r(w + d) - r(w) - J(w) d: 5 flops. */
+static inline sins_real_t sins_gyro_remainder(sins_real_t k2, sins_real_t k11, sins_real_t d_in,
+                                              sins_real_t d_cr)
+{
+    return d_cr*d_in*k11 + k2*(-d_cr + d_in)*(d_cr + d_in);
 }
 
 #endif /* SINS_GYRO_MODEL_GEN_H */

@@ -78,51 +78,104 @@ static void gyro_row_misaligned(const sins_gyro_param_t *p, const sins_m3_t *R, 
     }
 }
 
+#if defined(__GNUC__)
+#define INV_INLINE __attribute__((always_inline)) inline /* one copy per row: the indices fold */
+#else
+#define INV_INLINE inline
+#endif
+
+/* Row i of the gyro system at the guess omega: the residual r_i, the Jacobian row J_i of eq. (1)
+ * and the coefficients k2_i, k11_i of its remainder (sins_gyro_model_gen.h). */
+static INV_INLINE void gyro_row(const sins_params_t *p, const sins_instr_cal_t *cal, int dyn,
+                                const sins_angles_t *a, int i, sins_real_t wdot_coef,
+                                const sins_real_t wdot_const[3], const sins_real_t omega[3],
+                                sins_real_t *r, sins_real_t J[3], sins_real_t *k2,
+                                sins_real_t *k11)
+{
+    const int g = AX_GIMBAL(i);
+    const sins_real_t beta = a->beta[g];
+    sins_real_t s, c;
+    SINS_SINCOS(beta, &s, &c);
+    const sins_real_t c2 = c * c - s * s;
+    const sins_real_t bd = dyn ? a->beta_d[g] : SINS_R(0.0);
+    const sins_real_t bdd = dyn ? a->beta_dd[g] : SINS_R(0.0);
+    sins_gyro_remainder_coef(&p->gyro[i], s, c, c2, k2, k11);
+    if (cal != NULL && cal[i].misaligned) {
+        gyro_row_misaligned(&p->gyro[i], &cal[i].R, i, beta, s, c, c2, bd, bdd, wdot_coef,
+                            wdot_const, omega, r, J);
+        return;
+    }
+    const sins_real_t wdot = wdot_coef * omega[g] + wdot_const[g];
+    sins_real_t d_in, d_cr, d_wdot;
+    sins_gyro_residual_jac(&p->gyro[i], beta, s, c, c2, bd, bdd, omega[AX_IN(i)],
+                           omega[AX_CR(i)], wdot, r, &d_in, &d_cr, &d_wdot);
+    J[AX_IN(i)] = d_in;
+    J[AX_CR(i)] = d_cr;
+    J[g] = d_wdot * wdot_coef; /* domega_g depends on omega_g through the differencer */
+}
+
+/* The remainder of row i for the step D (eq. (1)'s part of degree 2, sins_gyro_model_gen.h), on
+ * a misaligned gyro's own axes d_in = R_in . D, d_cr = R_cr . D (wdot is linear: no part). */
+static INV_INLINE sins_real_t gyro_remainder_row(const sins_instr_cal_t *cal, int i,
+                                                 sins_real_t k2, sins_real_t k11,
+                                                 const sins_real_t D[3])
+{
+    if (cal != NULL && cal[i].misaligned) {
+        const sins_m3_t *R = &cal[i].R;
+        return sins_gyro_remainder(k2, k11, dot3(R->m[AX_IN(i)], D), dot3(R->m[AX_CR(i)], D));
+    }
+    return sins_gyro_remainder(k2, k11, D[AX_IN(i)], D[AX_CR(i)]);
+}
+
+/* Newton's method on the exact expansion of the residual about the start omega0 (the residual is
+ * of degree 2 in the rates, sins_gyro_model_gen.h): r(omega0 + D) = r0 + J0 D + R(D). So with one
+ * residual, one Jacobian J0 and its inverse, the iteration is D <- D1 - J0^-1 R(D), D1 = -J0^-1 r0
+ * (the chord method, exact: its fixed point is the root). Iteration 1 is Newton's first step
+ * (D1), each further one evaluates R (5 flops per row) and one 3x3 product; the stopping rule is
+ * Newton's, |D_it - D_it-1| <= tol (1 + |omega|). The chord contracts by |J0^-1 dR/dD| ~ 2 Q |D| / H
+ * per iteration (about 1e-6 for one sample's rate change at 1 kHz): iteration 2 only confirms. */
 int sins_gyro_solve_cal(const sins_params_t *p, const sins_instr_cal_t *cal, sins_model_t model,
                         const sins_angles_t *a, sins_real_t wdot_coef,
                         const sins_real_t wdot_const[3], uint32_t max_iter, sins_real_t tol,
                         sins_real_t omega[3])
 {
-    sins_real_t s[3], c[3], c2[3], bd[3], bdd[3], beta[3];
-    for (int i = 0; i < 3; ++i) {
-        const int g = AX_GIMBAL(i);
-        beta[i] = a->beta[g];
-        SINS_SINCOS(beta[i], &s[i], &c[i]);
-        c2[i] = c[i] * c[i] - s[i] * s[i];
-        bd[i] = (model == SINS_MODEL_DYNAMIC) ? a->beta_d[g] : SINS_R(0.0);
-        bdd[i] = (model == SINS_MODEL_DYNAMIC) ? a->beta_dd[g] : SINS_R(0.0);
+    const int dyn = (model == SINS_MODEL_DYNAMIC);
+    sins_real_t k2[3], k11[3], r[3];
+    sins_m3_t J; /* every element set below: row i has columns in, cr and gimbal, all three */
+    gyro_row(p, cal, dyn, a, 0, wdot_coef, wdot_const, omega, &r[0], J.m[0], &k2[0], &k11[0]);
+    gyro_row(p, cal, dyn, a, 1, wdot_coef, wdot_const, omega, &r[1], J.m[1], &k2[1], &k11[1]);
+    gyro_row(p, cal, dyn, a, 2, wdot_coef, wdot_const, omega, &r[2], J.m[2], &k2[2], &k11[2]);
+    sins_m3_t Ji;
+    const sins_real_t det = sins_inv3(&J, SINS_R(1e-30), &Ji);
+    if (!(SINS_FABS(det) > SINS_R(1e-30))) {
+        return -2;
+    }
+    const sins_real_t w0[3] = {omega[0], omega[1], omega[2]};
+    sins_real_t D1[3], D[3] = {SINS_R(0.0), SINS_R(0.0), SINS_R(0.0)};
+    sins_m3_mul_v3(D1, &Ji, r);
+    for (int j = 0; j < 3; ++j) {
+        D1[j] = -D1[j];
     }
     for (uint32_t it = 1; it <= max_iter; ++it) {
-        sins_m3_t J; /* every element set below: row i has columns in, cr and gimbal, all three */
-        sins_real_t r[3];
-        for (int i = 0; i < 3; ++i) {
-            const int g = AX_GIMBAL(i);
-            if (cal != NULL && cal[i].misaligned) {
-                gyro_row_misaligned(&p->gyro[i], &cal[i].R, i, beta[i], s[i], c[i], c2[i], bd[i],
-                                    bdd[i], wdot_coef, wdot_const, omega, &r[i], J.m[i]);
-                r[i] = -r[i];
-                continue;
-            }
-            const sins_real_t wdot = wdot_coef * omega[g] + wdot_const[g];
-            sins_real_t d_in, d_cr, d_wdot;
-            sins_gyro_residual_jac(&p->gyro[i], beta[i], s[i], c[i], c2[i], bd[i], bdd[i],
-                                   omega[AX_IN(i)], omega[AX_CR(i)], wdot,
-                                   &r[i], &d_in, &d_cr, &d_wdot);
-            J.m[i][AX_IN(i)] = d_in;
-            J.m[i][AX_CR(i)] = d_cr;
-            J.m[i][g] = d_wdot * wdot_coef; /* domega_g depends on omega_g through the differencer */
-            r[i] = -r[i];
+        sins_real_t Jq[3] = {SINS_R(0.0), SINS_R(0.0), SINS_R(0.0)};
+        if (it > 1u) {
+            const sins_real_t q[3] = {gyro_remainder_row(cal, 0, k2[0], k11[0], D),
+                                      gyro_remainder_row(cal, 1, k2[1], k11[1], D),
+                                      gyro_remainder_row(cal, 2, k2[2], k11[2], D)};
+            sins_m3_mul_v3(Jq, &Ji, q);
         }
-        sins_real_t delta[3];
-        const sins_real_t det = sins_solve3(&J, r, SINS_R(1e-30), delta);
-        if (!(SINS_FABS(det) > SINS_R(1e-30)) || !sins_v3_isfinite(delta)) {
-            return -2;
-        }
-        sins_real_t step = SINS_R(0.0), mag = SINS_R(0.0);
+        sins_real_t step = SINS_R(0.0), mag = SINS_R(0.0), z = SINS_R(0.0);
         for (int j = 0; j < 3; ++j) {
-            omega[j] += delta[j];
-            step = (SINS_FABS(delta[j]) > step) ? SINS_FABS(delta[j]) : step;
+            const sins_real_t dn = D1[j] - Jq[j];
+            const sins_real_t dj = SINS_FABS(dn - D[j]);
+            D[j] = dn;
+            omega[j] = w0[j] + dn;
+            step = (dj > step) ? dj : step;
             mag = (SINS_FABS(omega[j]) > mag) ? SINS_FABS(omega[j]) : mag;
+            z += dn - dn; /* 0 for a finite iterate, NaN otherwise */
+        }
+        if (!(z == SINS_R(0.0))) {
+            return -2;
         }
         if (step <= tol * (SINS_R(1.0) + mag)) {
             return (int)it;

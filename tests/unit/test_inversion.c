@@ -88,6 +88,158 @@ static void test_jacobian_matches_finite_differences(void **state)
     }
 }
 
+/* The remainder past the linear part, r(w + d) - r(w) - J(w) d, from the generated factored
+ * form against its definition evaluated by SymPy at 30 digits (the vectors do not use the form):
+ * the residual is exactly quadratic, which the chord iterations of sins_gyro_solve rely on. */
+static void test_remainder_matches_its_definition(void **state)
+{
+    (void)state;
+    const size_t n = sizeof gyro_remainder_vectors / sizeof gyro_remainder_vectors[0];
+    assert_true(n >= 10);
+    for (size_t k = 0; k < n; ++k) {
+        const double *v = gyro_remainder_vectors[k];
+        const sins_gyro_param_t p = {(sins_real_t)v[0], (sins_real_t)v[1], (sins_real_t)v[2],
+                                     (sins_real_t)v[3], (sins_real_t)v[4]};
+        const sins_real_t beta = (sins_real_t)v[5];
+        sins_real_t k2, k11;
+        sins_gyro_remainder_coef(&p, SINS_SIN(beta), SINS_COS(beta),
+                                 SINS_COS(SINS_R(2.0) * beta), &k2, &k11);
+        const double got = (double)sins_gyro_remainder(k2, k11, (sins_real_t)v[11],
+                                                       (sins_real_t)v[12]);
+        const double scale = v[0] * (v[11] * v[11] + v[12] * v[12] + fabs(v[11] * v[12]));
+        ASSERT_NEAR(got, v[14], TOL(1e-14, 1e-6) * scale);
+        /* and the generated residual itself: r(w + d) - r(w) - J d in this build (double only:
+         * in float the difference of two residuals of order 1 loses the remainder) */
+#if !(defined(SINS_REAL_FLOAT) && SINS_REAL_FLOAT)
+        double w1[11], r0[4], r1[4];
+        memcpy(w1, v, sizeof w1);
+        w1[8] += v[11];
+        w1[9] += v[12];
+        w1[10] += v[13];
+        eval_gen(v, r0);
+        eval_gen(w1, r1);
+        const double def = r1[0] - r0[0] - (r0[1] * v[11] + r0[2] * v[12] + r0[3] * v[13]);
+        ASSERT_NEAR(got, def, 1e-14 * residual_scale(w1) + 1e-12 * scale);
+#endif
+    }
+}
+
+/* A misaligned gyro triad (the instrument's axes R = Rodrigues(mis), docs/calibration.md), with
+ * the implicit differencer's wdot = omega / h + const: the forward balance on the rotated rates
+ * (test_util.h, not the core) is inverted from the truth plus a sample's change and from the
+ * linear reading, through the Jacobian and the remainder both projected on R's rows. */
+static void test_misaligned_inversion_is_exact(void **state)
+{
+    (void)state;
+    const sins_params_t p = default_params();
+    srand(13);
+    for (int trial = 0; trial < 300; ++trial) {
+        sins_instr_cal_t cal[3];
+        for (int i = 0; i < 3; ++i) {
+            sins_instr_terms_t t;
+            memset(&t, 0, sizeof t);
+            for (int j = 0; j < 3; ++j) {
+                t.mis_rad[j] = (sins_real_t)urand(-0.05, 0.05);
+            }
+            assert_int_equal(sins_instr_cal_from_terms(&t, SINS_R(1.0), &cal[i]), 1);
+            assert_true(cal[i].misaligned);
+        }
+        double w[3], dw[3];
+        for (int j = 0; j < 3; ++j) {
+            w[j] = urand(-5, 5);
+            dw[j] = urand(-20, 20);
+        }
+        const sins_real_t coef = (trial % 2) ? SINS_R(1000.0) : SINS_R(0.0);
+        sins_angles_t a;
+        memset(&a, 0, sizeof a);
+        for (int i = 0; i < 3; ++i) {
+            double wi[3], dwi[3];
+            for (int r = 0; r < 3; ++r) {
+                wi[r] = 0.0;
+                dwi[r] = 0.0;
+                for (int j = 0; j < 3; ++j) {
+                    wi[r] += (double)cal[i].R.m[r][j] * w[j];
+                    dwi[r] += (double)cal[i].R.m[r][j] * dw[j];
+                }
+            }
+            const fwd_ctx_t ctx = {&p.gyro[i], &p.accel[i], wi, wi, dwi[ax_g(i)], i};
+            a.beta[ax_g(i)] = (sins_real_t)fwd_static_angle((double)p.gyro[i].C, gyro_F, &ctx);
+        }
+        sins_real_t wd_const[3], omega[3];
+        for (int j = 0; j < 3; ++j) { /* domega = coef omega + const = dw at the truth */
+            wd_const[j] = (sins_real_t)(dw[j] - (double)coef * w[j]);
+            omega[j] = (trial % 4 < 2) ? (sins_real_t)(w[j] + urand(-0.05, 0.05))
+                                       : -p.gyro[j].C * a.beta[ax_g(j)] / p.gyro[j].H;
+        }
+        const int it = sins_gyro_solve_cal(&p, cal, SINS_MODEL_STATIC, &a, coef, wd_const, 8u,
+                                           SINS_R(4.0) * SINS_REAL_EPS, omega);
+        assert_true(it >= 1 && it <= 8);
+        double wn = 0;
+        for (int j = 0; j < 3; ++j) {
+            wn = fmax(wn, fabs(w[j]));
+        }
+        for (int j = 0; j < 3; ++j) {
+            ASSERT_NEAR(omega[j], w[j], TOL(1e-13, 2e-5) * (1.0 + wn));
+        }
+    }
+}
+
+/* Iteration 1 is Newton's first step from the guess: started at the root (to rounding) the
+ * solve returns 1 and stays there; the solve's failure codes: a singular Jacobian at the guess
+ * (-2) and a non-finite iterate (-2), the bound (-1, the last iterate kept). */
+static void test_gyro_solve_iterations_and_failures(void **state)
+{
+    (void)state;
+    sins_params_t p = default_params();
+    const double w[3] = {1.5, -2.0, 0.7}, zero3[3] = {0, 0, 0};
+    sins_angles_t a;
+    memset(&a, 0, sizeof a);
+    for (int i = 0; i < 3; ++i) {
+        const fwd_ctx_t ctx = {&p.gyro[i], &p.accel[i], w, zero3, 0.0, i};
+        a.beta[ax_g(i)] = (sins_real_t)fwd_static_angle((double)p.gyro[i].C, gyro_F, &ctx);
+    }
+    const sins_real_t wd0[3] = {SINS_R(0.0), SINS_R(0.0), SINS_R(0.0)};
+    const sins_real_t tol = SINS_R(16.0) * SINS_REAL_EPS;
+    sins_real_t omega[3] = {SINS_R(1.5), SINS_R(-2.0), SINS_R(0.7)};
+    assert_int_equal(sins_gyro_solve(&p, SINS_MODEL_STATIC, &a, SINS_R(0.0), wd0, 8u, tol,
+                                     omega), 1);
+    for (int j = 0; j < 3; ++j) {
+        ASSERT_NEAR(omega[j], w[j], TOL(1e-14, 1e-5) * 3.0);
+    }
+    /* from the linear reading: more than one iteration, and the bound of one is reported with
+     * Newton's first step kept */
+    sins_real_t lin[3], one[3];
+    for (int i = 0; i < 3; ++i) {
+        lin[i] = -p.gyro[i].C * a.beta[ax_g(i)] / p.gyro[i].H;
+        one[i] = lin[i];
+    }
+    assert_int_equal(sins_gyro_solve(&p, SINS_MODEL_STATIC, &a, SINS_R(0.0), wd0, 1u, tol,
+                                     one), -1);
+    sins_v3_copy(omega, lin);
+    const int it = sins_gyro_solve(&p, SINS_MODEL_STATIC, &a, SINS_R(0.0), wd0, 8u, tol, omega);
+    assert_true(it >= 2 && it <= 8);
+    for (int j = 0; j < 3; ++j) {
+        assert_true(SINS_FABS(one[j] - lin[j]) > SINS_R(0.0));        /* it moved ... */
+        ASSERT_NEAR(one[j], w[j], 1e-3);                              /* ... most of the way */
+        ASSERT_NEAR(omega[j], w[j], TOL(1e-14, 1e-5) * 3.0);
+    }
+    /* no rate terms (H = Q = 0) and no wdot column: J = 0 at
+     * any guess, singular */
+    for (int i = 0; i < 3; ++i) {
+        p.gyro[i].Q = SINS_R(0.0);
+        p.gyro[i].H = SINS_R(0.0);
+    }
+    sins_real_t om2[3] = {SINS_R(0.1), SINS_R(0.2), SINS_R(0.3)};
+    assert_int_equal(sins_gyro_solve(&p, SINS_MODEL_STATIC, &a, SINS_R(0.0), wd0, 8u, tol, om2),
+                     -2);
+    assert_true(om2[0] == SINS_R(0.1) && om2[1] == SINS_R(0.2) && om2[2] == SINS_R(0.3));
+    /* a non-finite guess: a non-finite residual and Jacobian, -2 */
+    p = default_params();
+    sins_real_t om3[3] = {SINS_R(INFINITY), SINS_R(0.0), SINS_R(0.0)};
+    assert_int_equal(sins_gyro_solve(&p, SINS_MODEL_STATIC, &a, SINS_R(0.0), wd0, 8u, tol, om3),
+                     -2);
+}
+
 /* ---- Static inversion: exact ----------------------------------------------------------------- */
 
 static void test_static_inversion_is_exact(void **state)
@@ -965,6 +1117,9 @@ int main(void)
         cmocka_unit_test(test_model_names),
         cmocka_unit_test(test_jacobian_matches_finite_differences),
         cmocka_unit_test(test_static_inversion_is_exact),
+        cmocka_unit_test(test_remainder_matches_its_definition),
+        cmocka_unit_test(test_misaligned_inversion_is_exact),
+        cmocka_unit_test(test_gyro_solve_iterations_and_failures),
         cmocka_unit_test(test_linear_model_reads_the_scale_factor_error),
         cmocka_unit_test(test_accelerometer_friction_moving_and_stuck),
         cmocka_unit_test(test_dynamic_inversion_recovers_rates),
