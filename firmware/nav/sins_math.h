@@ -74,9 +74,11 @@ static inline void sins_v3_axpy(sins_real_t out[3], const sins_real_t a[3], sins
     out[2] = a[2] + s * b[2];
 }
 
+/* x - x is 0 for a finite x and NaN for an infinite or NaN one, and a sum with a NaN term is
+ * NaN: one test for the three (SINS_ISFINITE's two per value cost 8 instructions each). */
 static inline int sins_v3_isfinite(const sins_real_t a[3])
 {
-    return SINS_ISFINITE(a[0]) && SINS_ISFINITE(a[1]) && SINS_ISFINITE(a[2]);
+    return ((a[0] - a[0]) + (a[1] - a[1]) + (a[2] - a[2])) == SINS_R(0.0);
 }
 
 /* Hamilton product out = p (x) q; out may not alias p or q. 16 mul, 12 add. */
