@@ -191,54 +191,85 @@ int sins_accel_solve(const sins_params_t *p, sins_model_t model, const sins_angl
     return sins_accel_solve_cal(p, NULL, model, a, domega, det_min, stick_rate, W, stuck);
 }
 
+/* Row i of the accelerometer system A W = rhs, eq. (2) (eq. (4) for STATIC); returns rhs_i. */
+static INV_INLINE sins_real_t accel_row(const sins_params_t *p, const sins_instr_cal_t *cal,
+                                        int dyn, const sins_angles_t *a, int i,
+                                        const sins_real_t domega[3], sins_real_t stick_rate,
+                                        sins_real_t A[3], int *stuck)
+{
+    const sins_accel_param_t *ap = &p->accel[i];
+    const int g = AX_GIMBAL(i);
+    const sins_real_t phi = a->phi[g];
+    const sins_real_t mL = ap->m * ap->L;
+    /* eq. (2): -mL (W_in cos phi + W_cr sin phi) = I phi'' + kd phi' + ky phi + I domega_g
+     *          + Qco sign(phi'); eq. (4) keeps ky phi + I domega_g only. */
+    sins_real_t sphi, cphi;
+    SINS_SINCOS(phi, &sphi, &cphi);
+    sins_real_t dw_g = domega[g];
+    if (cal != NULL && cal[i].misaligned) {
+        /* the instrument's own axes: W_in = R_in . W, W_cr = R_cr . W, domega_g = R_g . domega */
+        const sins_m3_t *R = &cal[i].R;
+        for (int j = 0; j < 3; ++j) {
+            A[j] = mL * (cphi * R->m[AX_IN(i)][j] + sphi * R->m[AX_CR(i)][j]);
+        }
+        dw_g = dot3(R->m[g], domega);
+    } else {
+        A[AX_IN(i)] = mL * cphi;
+        A[AX_CR(i)] = mL * sphi;
+        A[g] = SINS_R(0.0); /* the gimbal axis does not move the pendulum */
+    }
+    sins_real_t torque = ap->ky * phi + ap->I * dw_g;
+    if (dyn) {
+        const sins_real_t phi_d = a->phi_d[g];
+        torque += ap->I * a->phi_dd[g] + ap->kd * phi_d;
+        if (ap->Qco > SINS_R(0.0)) {
+            if (phi_d > stick_rate) {
+                torque += ap->Qco;
+            } else if (phi_d < -stick_rate) {
+                torque -= ap->Qco;
+            } else {
+                *stuck = 1; /* static friction anywhere in [-Qco, Qco]: take its midpoint 0 */
+            }
+        }
+    }
+    return -torque;
+}
+
+/* Cramer's rule on the aligned accelerometers' pattern (sins_solve3 with the gimbal column's
+ * zeros folded): rows (a00 a01 0), (0 a11 a12), (a20 0 a22), det = a00 a11 a22 + a01 a12 a20,
+ * the adjugate's nine entries single products. */
+static INV_INLINE sins_real_t accel_solve_aligned(const sins_m3_t *A, const sins_real_t b[3],
+                                                  sins_real_t det_min, sins_real_t x[3])
+{
+    const sins_real_t a00 = A->m[0][0], a01 = A->m[0][1], a11 = A->m[1][1];
+    const sins_real_t a12 = A->m[1][2], a20 = A->m[2][0], a22 = A->m[2][2];
+    const sins_real_t c00 = a11 * a22, c20 = a01 * a12;
+    const sins_real_t det = a00 * c00 + a20 * c20;
+    if (!(SINS_FABS(det) > det_min)) { /* also catches a NaN determinant */
+        return det;
+    }
+    x[0] = (c00 * b[0] - (a01 * a22) * b[1] + c20 * b[2]) / det;
+    x[1] = ((a12 * a20) * b[0] + (a00 * a22) * b[1] - (a00 * a12) * b[2]) / det;
+    x[2] = ((a01 * a20) * b[1] - (a11 * a20) * b[0] + (a00 * a11) * b[2]) / det;
+    return det;
+}
+
 int sins_accel_solve_cal(const sins_params_t *p, const sins_instr_cal_t *cal, sins_model_t model,
                          const sins_angles_t *a, const sins_real_t domega[3],
                          sins_real_t det_min, sins_real_t stick_rate, sins_real_t W[3],
                          int *stuck)
 {
+    const int dyn = (model == SINS_MODEL_DYNAMIC);
     sins_m3_t A; /* every element set below */
-    sins_real_t rhs[3];
     *stuck = 0;
-    for (int i = 0; i < 3; ++i) {
-        const sins_accel_param_t *ap = &p->accel[i];
-        const int g = AX_GIMBAL(i);
-        const sins_real_t phi = a->phi[g];
-        const sins_real_t mL = ap->m * ap->L;
-        /* eq. (2): -mL (W_in cos phi + W_cr sin phi) = I phi'' + kd phi' + ky phi + I domega_g
-         *          + Qco sign(phi'); eq. (4) keeps ky phi + I domega_g only. */
-        sins_real_t sphi, cphi;
-        SINS_SINCOS(phi, &sphi, &cphi);
-        A.m[i][AX_IN(i)] = mL * cphi;
-        A.m[i][AX_CR(i)] = mL * sphi;
-        A.m[i][g] = SINS_R(0.0); /* the gimbal axis does not move the pendulum */
-        sins_real_t dw_g = domega[g];
-        if (cal != NULL && cal[i].misaligned) {
-            /* the instrument's own axes: W_in = R_in . W, W_cr = R_cr . W, domega_g = R_g . domega */
-            const sins_m3_t *R = &cal[i].R;
-            for (int j = 0; j < 3; ++j) {
-                A.m[i][j] = mL * (cphi * R->m[AX_IN(i)][j] + sphi * R->m[AX_CR(i)][j]);
-            }
-            dw_g = dot3(R->m[g], domega);
-        }
-        sins_real_t torque = ap->ky * phi + ap->I * dw_g;
-        if (model == SINS_MODEL_DYNAMIC) {
-            const sins_real_t phi_d = a->phi_d[g];
-            torque += ap->I * a->phi_dd[g] + ap->kd * phi_d;
-            if (ap->Qco > SINS_R(0.0)) {
-                if (phi_d > stick_rate) {
-                    torque += ap->Qco;
-                } else if (phi_d < -stick_rate) {
-                    torque -= ap->Qco;
-                } else {
-                    *stuck = 1; /* static friction anywhere in [-Qco, Qco]: take its midpoint 0 */
-                }
-            }
-        }
-        rhs[i] = -torque;
-    }
+    const sins_real_t rhs[3] = {accel_row(p, cal, dyn, a, 0, domega, stick_rate, A.m[0], stuck),
+                                accel_row(p, cal, dyn, a, 1, domega, stick_rate, A.m[1], stuck),
+                                accel_row(p, cal, dyn, a, 2, domega, stick_rate, A.m[2], stuck)};
     /* det(A) / prod(mL) = cos phiX cos phiY cos phiZ + sin phiX sin phiY sin phiZ (erratum 2) */
     const sins_real_t scale = p->accel[0].m * p->accel[0].L * p->accel[1].m * p->accel[1].L
                             * p->accel[2].m * p->accel[2].L;
-    const sins_real_t det = sins_solve3(&A, rhs, det_min * scale, W);
+    const int aligned = cal == NULL || !(cal[0].misaligned || cal[1].misaligned || cal[2].misaligned);
+    const sins_real_t det = aligned ? accel_solve_aligned(&A, rhs, det_min * scale, W)
+                                    : sins_solve3(&A, rhs, det_min * scale, W);
     return (SINS_FABS(det) > det_min * scale) ? 0 : -1;
 }

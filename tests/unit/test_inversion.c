@@ -96,6 +96,7 @@ static void test_remainder_matches_its_definition(void **state)
     (void)state;
     const size_t n = sizeof gyro_remainder_vectors / sizeof gyro_remainder_vectors[0];
     assert_true(n >= 10);
+    double worst = 0.0;
     for (size_t k = 0; k < n; ++k) {
         const double *v = gyro_remainder_vectors[k];
         const sins_gyro_param_t p = {(sins_real_t)v[0], (sins_real_t)v[1], (sins_real_t)v[2],
@@ -107,7 +108,8 @@ static void test_remainder_matches_its_definition(void **state)
         const double got = (double)sins_gyro_remainder(k2, k11, (sins_real_t)v[11],
                                                        (sins_real_t)v[12]);
         const double scale = v[0] * (v[11] * v[11] + v[12] * v[12] + fabs(v[11] * v[12]));
-        ASSERT_NEAR(got, v[14], TOL(1e-14, 1e-6) * scale);
+        ASSERT_NEAR(got, v[14], TOL(1e-15, 5e-7) * scale); /* 1.3e-16 / 9.2e-8 measured */
+        worst = fmax(worst, fabs(got - v[14]) / scale);
         /* and the generated residual itself: r(w + d) - r(w) - J d in this build (double only:
          * in float the difference of two residuals of order 1 loses the remainder) */
 #if !(defined(SINS_REAL_FLOAT) && SINS_REAL_FLOAT)
@@ -122,32 +124,39 @@ static void test_remainder_matches_its_definition(void **state)
         ASSERT_NEAR(got, def, 1e-14 * residual_scale(w1) + 1e-12 * scale);
 #endif
     }
+    print_message("remainder: worst error %.3g of Q |d|^2\n", worst);
 }
 
 /* A misaligned gyro triad (the instrument's axes R = Rodrigues(mis), docs/calibration.md), with
  * the implicit differencer's wdot = omega / h + const: the forward balance on the rotated rates
  * (test_util.h, not the core) is inverted from the truth plus a sample's change and from the
- * linear reading, through the Jacobian and the remainder both projected on R's rows. */
+ * linear reading, through the Jacobian and the remainder both projected on R's rows; and a
+ * misaligned accelerometer triad on the rotated force (the general 3x3 solve, not the aligned
+ * pattern's). */
 static void test_misaligned_inversion_is_exact(void **state)
 {
     (void)state;
     const sins_params_t p = default_params();
     srand(13);
+    double worst_w = 0.0, worst_f = 0.0;
+    int worst_it = 0;
     for (int trial = 0; trial < 300; ++trial) {
-        sins_instr_cal_t cal[3];
-        for (int i = 0; i < 3; ++i) {
+        sins_instr_cal_t cal[3], cal_a[3];
+        for (int i = 0; i < 6; ++i) {
             sins_instr_terms_t t;
             memset(&t, 0, sizeof t);
             for (int j = 0; j < 3; ++j) {
                 t.mis_rad[j] = (sins_real_t)urand(-0.05, 0.05);
             }
-            assert_int_equal(sins_instr_cal_from_terms(&t, SINS_R(1.0), &cal[i]), 1);
-            assert_true(cal[i].misaligned);
+            sins_instr_cal_t *c = (i < 3) ? &cal[i] : &cal_a[i - 3];
+            assert_int_equal(sins_instr_cal_from_terms(&t, SINS_R(1.0), c), 1);
+            assert_true(c->misaligned);
         }
-        double w[3], dw[3];
+        double w[3], dw[3], f[3];
         for (int j = 0; j < 3; ++j) {
             w[j] = urand(-5, 5);
             dw[j] = urand(-20, 20);
+            f[j] = urand(-30, 30);
         }
         const sins_real_t coef = (trial % 2) ? SINS_R(1000.0) : SINS_R(0.0);
         sins_angles_t a;
@@ -164,6 +173,17 @@ static void test_misaligned_inversion_is_exact(void **state)
             }
             const fwd_ctx_t ctx = {&p.gyro[i], &p.accel[i], wi, wi, dwi[ax_g(i)], i};
             a.beta[ax_g(i)] = (sins_real_t)fwd_static_angle((double)p.gyro[i].C, gyro_F, &ctx);
+            double fi[3], dwa[3];
+            for (int r = 0; r < 3; ++r) {
+                fi[r] = 0.0;
+                dwa[r] = 0.0;
+                for (int j = 0; j < 3; ++j) {
+                    fi[r] += (double)cal_a[i].R.m[r][j] * f[j];
+                    dwa[r] += (double)cal_a[i].R.m[r][j] * dw[j];
+                }
+            }
+            const fwd_ctx_t ctx_a = {&p.gyro[i], &p.accel[i], fi, fi, dwa[ax_g(i)], i};
+            a.phi[ax_g(i)] = (sins_real_t)fwd_static_angle((double)p.accel[i].ky, accel_F, &ctx_a);
         }
         sins_real_t wd_const[3], omega[3];
         for (int j = 0; j < 3; ++j) { /* domega = coef omega + const = dw at the truth */
@@ -178,10 +198,28 @@ static void test_misaligned_inversion_is_exact(void **state)
         for (int j = 0; j < 3; ++j) {
             wn = fmax(wn, fabs(w[j]));
         }
+        worst_it = (it > worst_it) ? it : worst_it;
         for (int j = 0; j < 3; ++j) {
-            ASSERT_NEAR(omega[j], w[j], TOL(1e-13, 2e-5) * (1.0 + wn));
+            ASSERT_NEAR(omega[j], w[j], TOL(5e-15, 2e-6) * (1.0 + wn)); /* 7.5e-16 / 2.3e-7 */
+            worst_w = fmax(worst_w, fabs((double)omega[j] - w[j]) / (1.0 + wn));
+        }
+        const sins_real_t dom[3] = {(sins_real_t)dw[0], (sins_real_t)dw[1], (sins_real_t)dw[2]};
+        sins_real_t W[3] = {0};
+        int stuck = 1;
+        assert_int_equal(sins_accel_solve_cal(&p, cal_a, SINS_MODEL_STATIC, &a, dom, SINS_R(1e-3),
+                                              SINS_R(1e-4), W, &stuck), 0);
+        assert_int_equal(stuck, 0);
+        double fn = 0;
+        for (int j = 0; j < 3; ++j) {
+            fn = fmax(fn, fabs(f[j]));
+        }
+        for (int j = 0; j < 3; ++j) {
+            ASSERT_NEAR(W[j], f[j], TOL(5e-15, 3e-6) * (1.0 + fn)); /* 7.2e-16 / 4.1e-7 */
+            worst_f = fmax(worst_f, fabs((double)W[j] - f[j]) / (1.0 + fn));
         }
     }
+    print_message("misaligned: worst |omega - w| / (1 + |w|) %.3g, |W - f| / (1 + |f|) %.3g, "
+                  "at most %d iterations\n", worst_w, worst_f, worst_it);
 }
 
 /* Iteration 1 is Newton's first step from the guess: started at the root (to rounding) the
