@@ -608,19 +608,19 @@ static void nav_update(sins_state_t *st, uint64_t k, const sins_real_t w1[3], co
 }
 
 /* Every part of q, V, R finite: x - x is 0 for a finite x and NaN for an infinite or NaN one,
- * and a sum with a NaN term is NaN (one add per value instead of a test and branch each). */
+ * and a sum with a NaN term is NaN (one add per value instead of a test and branch each). The
+ * hi parts suffice: the update adds finite increments to a finite state (its own invariant:
+ * a non-finite one is never kept) through TwoSum, whose error term is finite whenever its sum
+ * is, and a non-finite intermediate sum of q's three additions leaves its final hi non-finite. */
 static int nav_state_finite(const sins_state_t *st)
 {
     sins_real_t z = SINS_R(0.0);
     for (int i = 0; i < 4; ++i) {
-        z += (st->q_body2launch[i].hi - st->q_body2launch[i].hi)
-           + (st->q_body2launch[i].lo - st->q_body2launch[i].lo);
+        z += st->q_body2launch[i].hi - st->q_body2launch[i].hi;
     }
     for (int j = 0; j < 3; ++j) {
         z += (st->V_launch_mps[j].hi - st->V_launch_mps[j].hi)
-           + (st->V_launch_mps[j].lo - st->V_launch_mps[j].lo)
-           + (st->R_launch_m[j].hi - st->R_launch_m[j].hi)
-           + (st->R_launch_m[j].lo - st->R_launch_m[j].lo);
+           + (st->R_launch_m[j].hi - st->R_launch_m[j].hi);
     }
     return z == SINS_R(0.0);
 }
