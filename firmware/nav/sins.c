@@ -421,17 +421,16 @@ static void attitude_update(sins_state_t *st, const sins_real_t rotvec[3])
         kv = SINS_SIN(th / SINS_R(2.0)) / th;
     }
     const sins_real_t dq[4] = {dw, kv * rotvec[0], kv * rotvec[1], kv * rotvec[2]};
-    sins_real_t q[4], inc[4];
+    sins_real_t q[4], inc[4], qn[4];
     quat_hi(st, q);
     sins_quat_mul(inc, q, dq); /* q (x) (1 + dq) = q + q (x) dq */
     for (int i = 0; i < 4; ++i) {
-        sins_acc_add(&st->q_body2launch[i], inc[i]);
+        qn[i] = q[i] + inc[i];
     }
-    quat_hi(st, q);
-    const sins_real_t e = (SINS_R(1.0) - (q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3]))
-                        * SINS_R(0.5); /* first-order normalisation: q (1 + e) */
-    for (int i = 0; i < 4; ++i) {
-        sins_acc_add(&st->q_body2launch[i], q[i] * e);
+    const sins_real_t e = (SINS_R(1.0) - (qn[0] * qn[0] + qn[1] * qn[1] + qn[2] * qn[2]
+                                          + qn[3] * qn[3])) * SINS_R(0.5);
+    for (int i = 0; i < 4; ++i) { /* and the first-order normalisation qn (1 + e), in one sum */
+        sins_acc_add(&st->q_body2launch[i], inc[i] + qn[i] * e);
     }
     quat_hi(st, q);
     sins_quat_to_dcm(&st->C_body2launch, q);
