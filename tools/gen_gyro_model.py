@@ -103,12 +103,31 @@ def remainder_coefficients(residual: sp.Expr = RESIDUAL) -> tuple[sp.Expr, sp.Ex
     return sp.factor(c20), sp.factor(c11)
 
 
-def gen_header() -> str:
+def factored_forms() -> list[sp.Expr]:
+    """The residual and its partials written with the remainder's coefficients k2, k11 (its
+    quadratic part: k2 (w_in - w_cr)(w_in + w_cr) + k11 w_in w_cr) and the common factors
+    taken out, so that one gyro's row costs fewer operations; each is checked against the
+    derivation. Raises if one differs."""
+    c20, c11 = remainder_coefficients()
+    forms = [
+        B * (beta_dd + wdot) + C * beta + b * beta_d + H * (c * w_in + s * w_cr)
+        + k2 * (w_in - w_cr) * (w_in + w_cr) + k11 * w_cr * w_in,
+        H * c + 2 * k2 * w_in + k11 * w_cr,
+        H * s - 2 * k2 * w_cr + k11 * w_in,
+        B,
+    ]
     r, partials = derivation()
+    for form, derived in zip(forms, [r, *partials], strict=True):
+        if sp.expand(form.subs({k2: c20, k11: c11}) - derived) != 0:
+            raise ValueError(f"factored form {form} differs from the derivation {derived}")
+    return forms
+
+
+def gen_header() -> str:
     pr = _Printer()
     names = ["*r", "*dr_dwin", "*dr_dwcr", "*dr_dwdot"]
-    exprs = [r, *partials]
-    body = "\n".join(f"    {n} = {pr.doprint(e)};" for n, e in zip(names, exprs, strict=True))
+    body = "\n".join(f"    {n} = {pr.doprint(e)};"
+                     for n, e in zip(names, factored_forms(), strict=True))
     c20, c11 = remainder_coefficients()
     rem_coef = f"    *k2 = {pr.doprint(c20)};\n    *k11 = {pr.doprint(c11)};"
     return f"""/*
@@ -118,7 +137,7 @@ def gen_header() -> str:
  * Residual of one gyro's balance, eq. (1) with every term on the left, and its partial
  * derivatives with respect to the input-axis rate w_in, the cross-axis rate w_cr and the
  * gimbal-axis angular acceleration wdot. s, c, c2 = sin(beta), cos(beta), cos(2 beta).
- * Cost: about 25 flops; no branches.
+ * Cost: about 25 flops with the remainder's coefficients; no branches.
  *
  * The residual is of degree 2 in (w_in, w_cr) and linear in wdot, so for a step (d_in, d_cr,
  * d_wdot) of the unknowns, exactly (the generator checks it symbolically):
@@ -132,6 +151,28 @@ def gen_header() -> str:
 
 #include "sins.h"
 
+/* The remainder's coefficients of one gyro at its angle: k2 (of d_in^2, minus that of d_cr^2)
+ * and k11 (of d_in d_cr); also the residual's quadratic part in the rates. */
+static inline void sins_gyro_remainder_coef(const sins_gyro_param_t *p, sins_real_t s,
+                                            sins_real_t c, sins_real_t c2, sins_real_t *k2,
+                                            sins_real_t *k11)
+{{
+{rem_coef}
+}}
+
+/* The residual and its partials given the remainder's coefficients (sins_gyro_remainder_coef):
+ * the derivation with its common factors taken out (the generator checks the forms). */
+static inline void sins_gyro_residual_jac_k(const sins_gyro_param_t *p, sins_real_t beta,
+                                            sins_real_t s, sins_real_t c, sins_real_t beta_d,
+                                            sins_real_t beta_dd, sins_real_t w_in,
+                                            sins_real_t w_cr, sins_real_t wdot, sins_real_t k2,
+                                            sins_real_t k11, sins_real_t *r,
+                                            sins_real_t *dr_dwin, sins_real_t *dr_dwcr,
+                                            sins_real_t *dr_dwdot)
+{{
+{body}
+}}
+
 static inline void sins_gyro_residual_jac(const sins_gyro_param_t *p, sins_real_t beta,
                                           sins_real_t s, sins_real_t c, sins_real_t c2,
                                           sins_real_t beta_d, sins_real_t beta_dd,
@@ -139,16 +180,10 @@ static inline void sins_gyro_residual_jac(const sins_gyro_param_t *p, sins_real_
                                           sins_real_t *r, sins_real_t *dr_dwin,
                                           sins_real_t *dr_dwcr, sins_real_t *dr_dwdot)
 {{
-{body}
-}}
-
-/* The remainder's coefficients of one gyro at its angle: k2 (of d_in^2, minus that of d_cr^2)
- * and k11 (of d_in d_cr). */
-static inline void sins_gyro_remainder_coef(const sins_gyro_param_t *p, sins_real_t s,
-                                            sins_real_t c, sins_real_t c2, sins_real_t *k2,
-                                            sins_real_t *k11)
-{{
-{rem_coef}
+    sins_real_t k2, k11;
+    sins_gyro_remainder_coef(p, s, c, c2, &k2, &k11);
+    sins_gyro_residual_jac_k(p, beta, s, c, beta_d, beta_dd, w_in, w_cr, wdot, k2, k11, r,
+                             dr_dwin, dr_dwcr, dr_dwdot);
 }}
 
 /* R(d) = r(w + d) - r(w) - J(w) d: 5 flops. */

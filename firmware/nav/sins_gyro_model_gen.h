@@ -5,7 +5,7 @@
  * Residual of one gyro's balance, eq. (1) with every term on the left, and its partial
  * derivatives with respect to the input-axis rate w_in, the cross-axis rate w_cr and the
  * gimbal-axis angular acceleration wdot. s, c, c2 = sin(beta), cos(beta), cos(2 beta).
- * Cost: about 25 flops; no branches.
+ * Cost: about 25 flops with the remainder's coefficients; no branches.
  *
  * The residual is of degree 2 in (w_in, w_cr) and linear in wdot, so for a step (d_in, d_cr,
  * d_wdot) of the unknowns, exactly (the generator checks it symbolically):
@@ -19,6 +19,32 @@
 
 #include "sins.h"
 
+/* The remainder's coefficients of one gyro at its angle: k2 (of d_in^2, minus that of d_cr^2)
+ * and k11 (of d_in d_cr); also the residual's quadratic part in the rates. */
+static inline void sins_gyro_remainder_coef(const sins_gyro_param_t *p, sins_real_t s,
+                                            sins_real_t c, sins_real_t c2, sins_real_t *k2,
+                                            sins_real_t *k11)
+{
+    *k2 = p->Q*c*s;
+    *k11 = -p->Q*c2;
+}
+
+/* The residual and its partials given the remainder's coefficients (sins_gyro_remainder_coef):
+ * the derivation with its common factors taken out (the generator checks the forms). */
+static inline void sins_gyro_residual_jac_k(const sins_gyro_param_t *p, sins_real_t beta,
+                                            sins_real_t s, sins_real_t c, sins_real_t beta_d,
+                                            sins_real_t beta_dd, sins_real_t w_in,
+                                            sins_real_t w_cr, sins_real_t wdot, sins_real_t k2,
+                                            sins_real_t k11, sins_real_t *r,
+                                            sins_real_t *dr_dwin, sins_real_t *dr_dwcr,
+                                            sins_real_t *dr_dwdot)
+{
+    *r = p->B*(beta_dd + wdot) + p->C*beta + p->H*(c*w_in + s*w_cr) + p->b*beta_d + k11*w_cr*w_in + k2*(-w_cr + w_in)*(w_cr + w_in);
+    *dr_dwin = p->H*c + k11*w_cr + 2*k2*w_in;
+    *dr_dwcr = p->H*s + k11*w_in - 2*k2*w_cr;
+    *dr_dwdot = p->B;
+}
+
 static inline void sins_gyro_residual_jac(const sins_gyro_param_t *p, sins_real_t beta,
                                           sins_real_t s, sins_real_t c, sins_real_t c2,
                                           sins_real_t beta_d, sins_real_t beta_dd,
@@ -26,20 +52,10 @@ static inline void sins_gyro_residual_jac(const sins_gyro_param_t *p, sins_real_
                                           sins_real_t *r, sins_real_t *dr_dwin,
                                           sins_real_t *dr_dwcr, sins_real_t *dr_dwdot)
 {
-    *r = p->B*beta_dd + p->B*wdot + p->C*beta + p->H*(c*w_in + s*w_cr) + p->Q*(-c*s*(w_cr*w_cr) + c*s*(w_in*w_in) - c2*w_cr*w_in) + p->b*beta_d;
-    *dr_dwin = p->H*c + p->Q*(2*c*s*w_in - c2*w_cr);
-    *dr_dwcr = p->H*s + p->Q*(-2*c*s*w_cr - c2*w_in);
-    *dr_dwdot = p->B;
-}
-
-/* The remainder's coefficients of one gyro at its angle: k2 (of d_in^2, minus that of d_cr^2)
- * and k11 (of d_in d_cr). */
-static inline void sins_gyro_remainder_coef(const sins_gyro_param_t *p, sins_real_t s,
-                                            sins_real_t c, sins_real_t c2, sins_real_t *k2,
-                                            sins_real_t *k11)
-{
-    *k2 = p->Q*c*s;
-    *k11 = -p->Q*c2;
+    sins_real_t k2, k11;
+    sins_gyro_remainder_coef(p, s, c, c2, &k2, &k11);
+    sins_gyro_residual_jac_k(p, beta, s, c, beta_d, beta_dd, w_in, w_cr, wdot, k2, k11, r,
+                             dr_dwin, dr_dwcr, dr_dwdot);
 }
 
 /* R(d) = r(w + d) - r(w) - J(w) d: 5 flops. */

@@ -107,8 +107,8 @@ static INV_INLINE void gyro_row(const sins_params_t *p, const sins_instr_cal_t *
     }
     const sins_real_t wdot = wdot_coef * omega[g] + wdot_const[g];
     sins_real_t d_in, d_cr, d_wdot;
-    sins_gyro_residual_jac(&p->gyro[i], beta, s, c, c2, bd, bdd, omega[AX_IN(i)],
-                           omega[AX_CR(i)], wdot, r, &d_in, &d_cr, &d_wdot);
+    sins_gyro_residual_jac_k(&p->gyro[i], beta, s, c, bd, bdd, omega[AX_IN(i)],
+                             omega[AX_CR(i)], wdot, *k2, *k11, r, &d_in, &d_cr, &d_wdot);
     J[AX_IN(i)] = d_in;
     J[AX_CR(i)] = d_cr;
     J[g] = d_wdot * wdot_coef; /* domega_g depends on omega_g through the differencer */
