@@ -481,65 +481,55 @@ static void step_integral(const sins_real_t x2[3], const sins_real_t x1[3], cons
     }
 }
 
-/* The step's angle and velocity increments alpha = omega h, nu = W h at k-1 (0) and k (1). */
-typedef struct {
-    sins_real_t A0[3], A1[3], F0[3], F1[3];
-} nav_increments_t;
-
-static void nav_increments(const sins_state_t *st, const sins_real_t w1[3], const sins_real_t f1[3],
-                           nav_increments_t *inc)
+/* Attitude, eq. (7): rotation vector over the step = int omega (quadratic in time through the
+ * last three rate samples) + the two-sample coning term (1/12) A0 x A1, with the angle
+ * increments A0, A1 = omega_{k-1} h, omega_k h: h^2/12 omega_{k-1} x omega_k. */
+static void nav_rotation_vector(const sins_state_t *st, int have2, const sins_real_t w1[3],
+                                sins_real_t rot[3])
 {
     const sins_real_t h = st->h_s;
-    for (int j = 0; j < 3; ++j) {
-        inc->A0[j] = st->omega_prev[j] * h;
-        inc->A1[j] = w1[j] * h;
-        inc->F0[j] = st->W_prev[j] * h;
-        inc->F1[j] = f1[j] * h;
-    }
-}
-
-/* Attitude, eq. (7): rotation vector over the step = int omega (quadratic in time through the
- * last three rate samples) + the two-sample coning term (1/12) A0 x A1. */
-static void nav_rotation_vector(const sins_state_t *st, int have2, const sins_real_t w1[3],
-                                const nav_increments_t *inc, sins_real_t rot[3])
-{
     sins_real_t t[3];
-    step_integral(st->omega_prev2, st->omega_prev, w1, have2, st->h_s, rot);
-    sins_v3_cross(t, inc->A0, inc->A1);
+    step_integral(st->omega_prev2, st->omega_prev, w1, have2, h, rot);
+    sins_v3_cross(t, st->omega_prev, w1);
+    const sins_real_t k = h * h * SINS_R(1.0 / 12.0);
     for (int j = 0; j < 3; ++j) {
-        rot[j] += t[j] * SINS_R(1.0 / 12.0);
+        rot[j] += t[j] * k;
     }
 }
 
 /* Velocity, eq. (14), without gravity: dV = C_{k-1} (int W + int alpha x W + 1/2 int alpha x
  * (alpha x W)) in launch axes; int W quadratic like int omega, the rotation and sculling terms
  * for omega and W linear over the step (docs/equations.md); with Earth rotation the launch frame
- * turns by -omega_ie h over the step: (I - h/2 [w_ie x]). */
-static void nav_velocity_increment(const sins_state_t *st, int have2, const sins_real_t f1[3],
-                                   const nav_increments_t *inc, sins_real_t dv_launch[3])
+ * turns by -omega_ie h over the step: (I - h/2 [w_ie x]). With the increments A = omega h and
+ * F = W h at k-1 (0) and k (1), the rotation and sculling terms (A0 x F0 + A1 x F1) / 8
+ * + A0 x F1 5/24 + A1 x F0 / 24 are h^2 (omega0 x (W0 / 8 + W1 5/24) + omega1 x (W0 / 24
+ * + W1 / 8)), and 1/6 abar x (abar x vbar) is h^3/6 of the mid-step rates'. */
+static void nav_velocity_increment(const sins_state_t *st, int have2, const sins_real_t w1[3],
+                                   const sins_real_t f1[3], sins_real_t dv_launch[3])
 {
-    const sins_real_t *A0 = inc->A0, *A1 = inc->A1, *F0 = inc->F0, *F1 = inc->F1;
-    sins_real_t dv[3], x00[3], x01[3], x10[3], x11[3], abar[3], vbar[3], av[3], aav[3];
-    step_integral(st->W_prev2, st->W_prev, f1, have2, st->h_s, dv);
-    sins_v3_cross(x00, A0, F0);
-    sins_v3_cross(x01, A0, F1);
-    sins_v3_cross(x10, A1, F0);
-    sins_v3_cross(x11, A1, F1);
+    const sins_real_t h = st->h_s;
+    const sins_real_t *w0 = st->omega_prev, *f0 = st->W_prev;
+    sins_real_t dv[3], u0[3], u1[3], x0[3], x1[3], wbar[3], fbar[3], av[3], aav[3];
+    step_integral(st->W_prev2, st->W_prev, f1, have2, h, dv);
     for (int j = 0; j < 3; ++j) {
-        abar[j] = SINS_R(0.5) * (A0[j] + A1[j]);
-        vbar[j] = SINS_R(0.5) * (F0[j] + F1[j]);
+        u0[j] = f0[j] * SINS_R(1.0 / 8.0) + f1[j] * SINS_R(5.0 / 24.0);
+        u1[j] = f0[j] * SINS_R(1.0 / 24.0) + f1[j] * SINS_R(1.0 / 8.0);
+        wbar[j] = SINS_R(0.5) * (w0[j] + w1[j]);
+        fbar[j] = SINS_R(0.5) * (f0[j] + f1[j]);
     }
-    sins_v3_cross(av, abar, vbar);
-    sins_v3_cross(aav, abar, av);
+    sins_v3_cross(x0, w0, u0);
+    sins_v3_cross(x1, w1, u1);
+    sins_v3_cross(av, wbar, fbar);
+    sins_v3_cross(aav, wbar, av);
+    const sins_real_t h2 = h * h, h3_6 = h * h * h * SINS_R(1.0 / 6.0);
     for (int j = 0; j < 3; ++j) {
-        dv[j] += (x00[j] + x11[j]) * SINS_R(1.0 / 8.0) + x01[j] * SINS_R(5.0 / 24.0)
-               + x10[j] * SINS_R(1.0 / 24.0) + aav[j] * SINS_R(1.0 / 6.0);
+        dv[j] += (x0[j] + x1[j]) * h2 + aav[j] * h3_6;
     }
     sins_m3_mul_v3(dv_launch, &st->C_body2launch, dv); /* C at k-1 */
     if (st->cfg.earth_rotation) {
         sins_real_t t2[3];
         sins_v3_cross(t2, st->omega_ie_L_radps, dv_launch);
-        sins_v3_axpy(dv_launch, dv_launch, SINS_R(-0.5) * st->h_s, t2);
+        sins_v3_axpy(dv_launch, dv_launch, SINS_R(-0.5) * h, t2);
     }
 }
 
@@ -582,11 +572,9 @@ static void nav_update(sins_state_t *st, uint64_t k, const sins_real_t w1[3], co
 {
     const sins_real_t h = st->h_s;
     const int have2 = (k >= 2u);
-    nav_increments_t inc;
-    nav_increments(st, w1, f1, &inc);
     sins_real_t rot[3], dv_launch[3], R0[3], V0[3], Rmid[3], g[3];
-    nav_rotation_vector(st, have2, w1, &inc, rot);
-    nav_velocity_increment(st, have2, f1, &inc, dv_launch);
+    nav_rotation_vector(st, have2, w1, rot);
+    nav_velocity_increment(st, have2, w1, f1, dv_launch);
     for (int j = 0; j < 3; ++j) {
         R0[j] = sins_acc_value(&st->R_launch_m[j]);
         V0[j] = sins_acc_value(&st->V_launch_mps[j]);
