@@ -28,13 +28,17 @@ static sins_core_t core_of(const sins_core_ops_t *ops, void *core)
 
 static sins_window_mark_t *mark_of(sins_policy_t *p, sins_win_copy_t which)
 {
-    return (which == SINS_WIN_NOW) ? &p->mark_now : &p->mark_last;
+    return &p->marks[(which == SINS_WIN_NOW) ? p->mark_now : p->mark_last];
 }
 
-/* What window_push changes, kept to push a sample again as rejected (an implausible one). */
+/* What window_push changes, kept to push a sample again as rejected (an implausible one): into
+ * the mark that is not the last one (SINS_WIN_NOW; only it is saved). */
 static void window_save(const sins_core_t *c, sins_win_copy_t which)
 {
-    const sins_policy_t *p = c->pol;
+    sins_policy_t *p = c->pol;
+    if (which == SINS_WIN_NOW) {
+        p->mark_now = (uint8_t)(1u - p->mark_last);
+    }
     sins_window_mark_t *w = mark_of(c->pol, which);
     memcpy(w->win_flags, p->win_flags, sizeof w->win_flags);
     w->bad_run = p->bad_run;
@@ -60,7 +64,7 @@ static void window_restore(const sins_core_t *c, sins_win_copy_t which)
     c->ops->window_copy(c->core, SINS_WIN_CUR, which);
 }
 
-/* The window before this push becomes the one before the last push. */
+/* The window before this push becomes the one before the last push (its mark by index). */
 static void window_keep(const sins_core_t *c)
 {
     c->pol->mark_last = c->pol->mark_now;
@@ -167,10 +171,13 @@ static void policy_commit(const sins_core_t *c, uint64_t k, const sins_start_t *
                           uint32_t status, const void *r, void *out)
 {
     sins_counters_t *n = c->counters;
-    n->newton_noconv += (status & SINS_ST_NEWTON_NOCONV) ? 1u : 0u;
-    n->omega_held += (status & SINS_ST_OMEGA_HELD) ? 1u : 0u;
-    n->acc_singular += (status & SINS_ST_ACC_SINGULAR) ? 1u : 0u;
-    n->stiction += (status & SINS_ST_STICTION) ? 1u : 0u;
+    if (status & (SINS_ST_NEWTON_NOCONV | SINS_ST_OMEGA_HELD | SINS_ST_ACC_SINGULAR
+                  | SINS_ST_STICTION)) { /* one test for the usual solution, none of them */
+        n->newton_noconv += (status & SINS_ST_NEWTON_NOCONV) ? 1u : 0u;
+        n->omega_held += (status & SINS_ST_OMEGA_HELD) ? 1u : 0u;
+        n->acc_singular += (status & SINS_ST_ACC_SINGULAR) ? 1u : 0u;
+        n->stiction += (status & SINS_ST_STICTION) ? 1u : 0u;
+    }
     const uint32_t added = c->ops->commit(c->core, k, s->head, s->first, status, r, out);
     n->nonfinite += (added & SINS_ST_NONFINITE) ? 1u : 0u;
 }

@@ -51,9 +51,11 @@ typedef struct {
     int finished;                /* the finish call was made */
     sins_model_t model;          /* the dynamic model reads slot 2 (the newest sample), the others
                                   * slot 1 */
-    sins_window_mark_t mark_now;  /* with SINS_WIN_NOW's angles */
-    sins_window_mark_t mark_last; /* with SINS_WIN_LAST's angles: the linear and static models
-                                   * solve the sample pushed one call earlier */
+    /* The marks of SINS_WIN_NOW's angles (marks[mark_now]) and of SINS_WIN_LAST's (marks[
+     * mark_last]: the linear and static models solve the sample pushed one call earlier): the
+     * window before this push becomes the last one by its index, not a copy. */
+    sins_window_mark_t marks[2];
+    uint8_t mark_now, mark_last;
 } sins_policy_t;
 
 /* The arithmetic of a core. `in` is the core's sample type, `r` its inversion result, `out`
