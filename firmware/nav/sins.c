@@ -118,6 +118,18 @@ static void euler_of(sins_real_t m11, sins_real_t m12, sins_real_t m13, sins_rea
     *roll = SINS_ATAN2(m23, m33);
 }
 
+/* euler_of for a finite M (the navigation state's DCM, finite by commit's check): the same
+ * angles through the atan2 without its tests for NaN and infinities, inline. */
+static void euler_of_finite(sins_real_t m11, sins_real_t m12, sins_real_t m13, sins_real_t m23,
+                            sins_real_t m33, sins_real_t *pitch, sins_real_t *yaw,
+                            sins_real_t *roll)
+{
+    const sins_real_t cy = SINS_SQRT(m11 * m11 + m12 * m12);
+    *yaw = SINS_ATAN2_FINITE(-m13, cy) + SINS_R(0.0);
+    *pitch = SINS_ATAN2_FINITE(m12, m11);
+    *roll = SINS_ATAN2_FINITE(m23, m33);
+}
+
 void sins_euler_from_M(const sins_m3_t *M, sins_real_t *pitch, sins_real_t *yaw,
                        sins_real_t *roll)
 {
@@ -785,8 +797,8 @@ static uint32_t commit(void *core, uint64_t k, int head, int first, uint32_t sta
     sins_v3_copy(out->omega_body_radps, w);
     sins_v3_copy(out->W_body_mps2, f);
     const sins_m3_t *C = &st->C_body2launch; /* M = C^T, read in place */
-    euler_of(C->m[0][0], C->m[1][0], C->m[2][0], C->m[2][1], C->m[2][2], &out->pitch_rad,
-             &out->yaw_rad, &out->roll_rad);
+    euler_of_finite(C->m[0][0], C->m[1][0], C->m[2][0], C->m[2][1], C->m[2][2],
+                    &out->pitch_rad, &out->yaw_rad, &out->roll_rad);
     for (int j = 0; j < 3; ++j) {
         out->V_launch_mps[j] = st->V_launch_mps[j];
         out->R_launch_m[j] = st->R_launch_m[j];

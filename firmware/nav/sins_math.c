@@ -37,31 +37,10 @@ float sins_atan2f(float y, float x)
             return x + y; /* NaN */
         }
         const int inf_x = !(ax <= 3.4e38f), inf_y = !(ay <= 3.4e38f);
-        ax = inf_x ? 1.0f : 0.0f; /* both infinite: pi/4 per quadrant; one: 0, pi or pi/2 */
-        ay = inf_y ? 1.0f : 0.0f;
+        x = copysignf(inf_x ? 1.0f : 0.0f, x); /* both infinite: pi/4 per quadrant; one: 0, */
+        y = copysignf(inf_y ? 1.0f : 0.0f, y); /* pi or pi/2 */
     }
-    const float pi = 3.14159265358979f;
-    float r;
-    if (ax == 0.0f && ay == 0.0f) {
-        r = signbit(x) ? pi : 0.0f;
-    } else {
-        const int swap = ay > ax;
-        const float a = swap ? ax / ay : ay / ax; /* 0 .. 1 */
-        const float tan_pi_8 = 0.414213562f;
-        const int shift = a > tan_pi_8;
-        const float t = shift ? (a - 1.0f) / (a + 1.0f) : a; /* |t| <= tan(pi/8) */
-        const float t2 = t * t;
-        const float p = 0.9999999056f + t2 * (-0.3333220426f + t2 * (0.1996196854f +
-                        t2 * (-0.1375483104f + t2 * 0.0773460184f)));
-        r = t * p + (shift ? 0.785398163f : 0.0f);
-        if (swap) {
-            r = 1.570796327f - r;
-        }
-        if (signbit(x)) {
-            r = pi - r;
-        }
-    }
-    return signbit(y) ? -r : r;
+    return sins_atan2f_finite(y, x);
 }
 
 /* 2/pi in binary: word i holds the fraction's bits 32 i + 1 .. 32 i + 32 (bit k weighs 2^-k). */

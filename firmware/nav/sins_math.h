@@ -133,6 +133,42 @@ static inline void sins_m3t_mul_v3(sins_real_t out[3], const sins_m3_t *C, const
  */
 float sins_atan2f(float y, float x);
 
+/* sins_atan2f for finite arguments (the Euler angles of a finite DCM), inline: the same
+ * operations, without the tests for NaN and infinities and the call. */
+static inline float sins_atan2f_finite(float y, float x)
+{
+    const float ax = fabsf(x), ay = fabsf(y);
+    const float pi = 3.14159265358979f;
+    float r;
+    if (ax == 0.0f && ay == 0.0f) {
+        r = signbit(x) ? pi : 0.0f;
+    } else {
+        const int swap = ay > ax;
+        const float a = swap ? ax / ay : ay / ax; /* 0 .. 1 */
+        const float tan_pi_8 = 0.414213562f;
+        const int shift = a > tan_pi_8;
+        const float t = shift ? (a - 1.0f) / (a + 1.0f) : a; /* |t| <= tan(pi/8) */
+        const float t2 = t * t;
+        const float p = 0.9999999056f + t2 * (-0.3333220426f + t2 * (0.1996196854f +
+                        t2 * (-0.1375483104f + t2 * 0.0773460184f)));
+        r = t * p + (shift ? 0.785398163f : 0.0f);
+        if (swap) {
+            r = 1.570796327f - r;
+        }
+        if (signbit(x)) {
+            r = pi - r;
+        }
+    }
+    return signbit(y) ? -r : r;
+}
+
+/* SINS_ATAN2 for finite arguments: the float build's inline one, the double build's libm. */
+#if defined(SINS_REAL_FLOAT) && SINS_REAL_FLOAT
+#define SINS_ATAN2_FINITE sins_atan2f_finite
+#else
+#define SINS_ATAN2_FINITE atan2
+#endif
+
 /* Cephes' degree-7 sine and degree-8 cosine polynomials on |z| <= pi/4 (sins_sincosf). */
 static inline void sins_sincosf_poly(float z, float *s, float *c)
 {
