@@ -676,7 +676,15 @@ static void invert(const sins_state_t *st, int at, int have3, int first, inversi
         if (st->cal_misaligned) {
             linear_misaligned(st, w, f);
         }
-    } else {
+        if (!sins_v3_isfinite(w)) { /* cannot happen for finite angles; belt and braces */
+            sins_v3_copy(w, st->omega_prev);
+            r->status |= SINS_ST_OMEGA_HELD;
+        }
+        if (!sins_v3_isfinite(f)) {
+            sins_v3_copy(f, st->W_prev);
+            r->status |= SINS_ST_ACC_SINGULAR;
+        }
+    } else { /* w: finite from the solve (rc >= 1 or -1 tested), or held; f: tested or held */
         /* domega by the implicit backward difference (omega_k - omega_{k-1}) / h, solved together
          * with omega_k (stable to 4 kHz, docs/equations.md). At k = 0 there is no omega_{k-1}:
          * domega is the linear reading's derivative -C beta' / H instead. */
@@ -697,7 +705,7 @@ static void invert(const sins_state_t *st, int at, int have3, int first, inversi
             r->iters = cfg->newton_max_iter;
         } else if (rc < 0) {
             r->status |= SINS_ST_OMEGA_HELD;
-            sins_v3_copy(w, st->omega_good);
+            sins_v3_copy(w, st->omega_prev);
             r->iters = cfg->newton_max_iter;
         } else {
             r->iters = (uint32_t)rc;
@@ -707,23 +715,15 @@ static void invert(const sins_state_t *st, int at, int have3, int first, inversi
             domega[i] = coef * w[i] + wdot_const[i];
         }
         int stuck = 0;
-        sins_v3_copy(f, st->W_good);
+        sins_v3_copy(f, st->W_prev);
         if (sins_accel_solve_cal(p, ca, cfg->model, &a, domega, cfg->acc_det_min,
                                  cfg->stick_rate_radps, f, &stuck) != 0 || !sins_v3_isfinite(f)) {
             r->status |= SINS_ST_ACC_SINGULAR;
-            sins_v3_copy(f, st->W_good);
+            sins_v3_copy(f, st->W_prev);
         }
         if (stuck) {
             r->status |= SINS_ST_STICTION;
         }
-    }
-    if (!sins_v3_isfinite(w)) { /* cannot happen for finite angles; belt and braces */
-        sins_v3_copy(w, st->omega_good);
-        r->status |= SINS_ST_OMEGA_HELD;
-    }
-    if (!sins_v3_isfinite(f)) {
-        sins_v3_copy(f, st->W_good);
-        r->status |= SINS_ST_ACC_SINGULAR;
     }
 }
 
@@ -751,8 +751,8 @@ static void hold_implausible(const void *core, void *r_v)
 {
     const sins_state_t *st = core;
     inversion_t *r = r_v;
-    sins_v3_copy(r->w, st->omega_good);
-    sins_v3_copy(r->f, st->W_good);
+    sins_v3_copy(r->w, st->omega_prev);
+    sins_v3_copy(r->f, st->W_prev);
 }
 
 /* Commits the inversion r of sample k: navigation update, rate history, output (the status
@@ -786,10 +786,8 @@ static uint32_t commit(void *core, uint64_t k, int head, int first, uint32_t sta
     }
     sins_v3_copy(st->omega_prev2, st->omega_prev);
     sins_v3_copy(st->W_prev2, st->W_prev);
-    sins_v3_copy(st->omega_prev, w);
+    sins_v3_copy(st->omega_prev, w); /* and the last good rate and force (held) */
     sins_v3_copy(st->W_prev, f);
-    sins_v3_copy(st->omega_good, w);
-    sins_v3_copy(st->W_good, f);
 
     out->k = k;
     out->status = status | added;

@@ -165,12 +165,10 @@ typedef struct {
                                       * earlier); sins_win_copy_t picks the index */
     uint8_t win_ix[3];               /* the buffer of each; a copy shares the buffer, the shift
                                       * writes into an unshared one (no copy of a window) */
-    sins_real_t omega_prev[3];       /* omega at k-1, rad/s */
-    sins_real_t W_prev[3];           /* W at k-1, m/s^2 */
+    sins_real_t omega_prev[3];       /* omega at k-1, rad/s: also the last good one (held) */
+    sins_real_t W_prev[3];           /* W at k-1, m/s^2: also the last good one (held) */
     sins_real_t omega_prev2[3];      /* omega at k-2, rad/s (valid from k = 2) */
     sins_real_t W_prev2[3];          /* W at k-2, m/s^2 */
-    sins_real_t omega_good[3];       /* last finite omega */
-    sins_real_t W_good[3];           /* last good W */
     sins_acc_t q_body2launch[4];     /* attitude quaternion (w, x, y, z), C = M^T */
     sins_m3_t C_body2launch;         /* DCM of q's hi parts, cached (v_launch = C v_body) */
     sins_acc_t V_launch_mps[3];
@@ -266,7 +264,7 @@ typedef struct {
  * omega holds the initial guess on entry. Returns the iterations used (the first whose step
  * was within tol (1 + max |omega|)), or -1 if the bound was hit (omega then holds the last
  * iterate) or -2 if the Jacobian at the guess was singular or non-finite, or an iterate
- * non-finite. */
+ * non-finite (so omega is finite whenever the return value is not -2). */
 int sins_gyro_solve(const sins_params_t *p, sins_model_t model, const sins_angles_t *a,
                     sins_real_t wdot_coef, const sins_real_t wdot_const[3],
                     uint32_t max_iter, sins_real_t tol, sins_real_t omega[3]);

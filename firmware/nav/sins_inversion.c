@@ -168,11 +168,12 @@ int sins_gyro_solve_cal(const sins_params_t *p, const sins_instr_cal_t *cal, sin
         for (int j = 0; j < 3; ++j) {
             const sins_real_t dn = D1[j] - Jq[j];
             const sins_real_t dj = SINS_FABS(dn - D[j]);
+            const sins_real_t wj = w0[j] + dn;
             D[j] = dn;
-            omega[j] = w0[j] + dn;
+            omega[j] = wj;
             step = (dj > step) ? dj : step;
-            mag = (SINS_FABS(omega[j]) > mag) ? SINS_FABS(omega[j]) : mag;
-            z += dn - dn; /* 0 for a finite iterate, NaN otherwise */
+            mag = (SINS_FABS(wj) > mag) ? SINS_FABS(wj) : mag;
+            z += wj - wj; /* 0 for a finite iterate, NaN otherwise */
         }
         if (!(z == SINS_R(0.0))) {
             return -2;
