@@ -442,7 +442,7 @@ static void attitude_update(sins_state_t *st, const sins_real_t rotvec[3])
     const sins_real_t e = (SINS_R(1.0) - (qn[0] * qn[0] + qn[1] * qn[1] + qn[2] * qn[2]
                                           + qn[3] * qn[3])) * SINS_R(0.5);
     for (int i = 0; i < 4; ++i) { /* and the first-order normalisation qn (1 + e), in one sum */
-        sins_acc_add(&st->q_body2launch[i], inc[i] + qn[i] * e);
+        sins_acc_add_fast(&st->q_body2launch[i], inc[i] + qn[i] * e);
     }
     quat_hi(st, q);
     sins_quat_to_dcm(&st->C_body2launch, q);
@@ -474,7 +474,7 @@ static void frame_rotation_update(sins_state_t *st)
     quat_hi(st, q);
     sins_quat_mul(inc, dq, q);
     for (int i = 0; i < 4; ++i) {
-        sins_acc_add(&st->q_body2launch[i], inc[i]);
+        sins_acc_add_fast(&st->q_body2launch[i], inc[i]);
     }
     quat_hi(st, q);
     sins_quat_to_dcm(&st->C_body2launch, q);
@@ -594,11 +594,11 @@ static void nav_update(sins_state_t *st, uint64_t k, const sins_real_t w1[3], co
     }
     nav_gravity(st, V0, Rmid, dv_launch, g);
     for (int j = 0; j < 3; ++j) {
-        sins_acc_add(&st->V_launch_mps[j], dv_launch[j] + g[j] * h);
+        sins_acc_add_fast(&st->V_launch_mps[j], dv_launch[j] + g[j] * h);
     }
     for (int j = 0; j < 3; ++j) { /* R += (V_{k-1} + V_k) h / 2 */
         const sins_real_t Vnew = sins_acc_value(&st->V_launch_mps[j]);
-        sins_acc_add(&st->R_launch_m[j], SINS_R(0.5) * (V0[j] + Vnew) * h);
+        sins_acc_add_fast(&st->R_launch_m[j], SINS_R(0.5) * (V0[j] + Vnew) * h);
     }
     attitude_update(st, rot);
     if (st->cfg.earth_rotation) {

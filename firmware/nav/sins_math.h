@@ -32,6 +32,18 @@ static inline void sins_acc_add(sins_acc_t *acc, sins_real_t x)
     acc->lo = err;
 }
 
+/* acc += x for an accumulator that is normally the larger term (the navigation state: the
+ * step's increment is small against the velocity, position and quaternion it adds to): Dekker's
+ * Fast2Sum, exact when |hi| >= |y| (or hi = 0), 4 flops. When |y| > |hi| (a component crossing
+ * zero) its error term is approximate, still far below the value's own rounding. */
+static inline void sins_acc_add_fast(sins_acc_t *acc, sins_real_t x)
+{
+    const sins_real_t y = x + acc->lo;
+    const sins_real_t s = acc->hi + y;
+    acc->lo = y - (s - acc->hi);
+    acc->hi = s;
+}
+
 static inline void sins_acc_set(sins_acc_t *acc, sins_real_t x)
 {
     acc->hi = x;
