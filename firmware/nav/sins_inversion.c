@@ -151,27 +151,32 @@ int sins_gyro_solve_cal(const sins_params_t *p, const sins_instr_cal_t *cal, sin
         return -2;
     }
     const sins_real_t w0[3] = {omega[0], omega[1], omega[2]};
-    sins_real_t D1[3], D[3] = {SINS_R(0.0), SINS_R(0.0), SINS_R(0.0)};
+    sins_real_t D1[3], D[3], step = SINS_R(0.0);
     sins_m3_mul_v3(D1, &Ji, r);
-    for (int j = 0; j < 3; ++j) {
+    for (int j = 0; j < 3; ++j) { /* iteration 1: D = D1, its step D1 - 0 */
         D1[j] = -D1[j];
+        D[j] = D1[j];
+        step = (SINS_FABS(D1[j]) > step) ? SINS_FABS(D1[j]) : step;
     }
     for (uint32_t it = 1; it <= max_iter; ++it) {
-        sins_real_t Jq[3] = {SINS_R(0.0), SINS_R(0.0), SINS_R(0.0)};
-        if (it > 1u) {
+        if (it > 1u) { /* the chord step from D */
             const sins_real_t q[3] = {gyro_remainder_row(cal, 0, k2[0], k11[0], D),
                                       gyro_remainder_row(cal, 1, k2[1], k11[1], D),
                                       gyro_remainder_row(cal, 2, k2[2], k11[2], D)};
+            sins_real_t Jq[3];
             sins_m3_mul_v3(Jq, &Ji, q);
+            step = SINS_R(0.0);
+            for (int j = 0; j < 3; ++j) {
+                const sins_real_t dn = D1[j] - Jq[j];
+                const sins_real_t dj = SINS_FABS(dn - D[j]);
+                D[j] = dn;
+                step = (dj > step) ? dj : step;
+            }
         }
-        sins_real_t step = SINS_R(0.0), mag = SINS_R(0.0), z = SINS_R(0.0);
+        sins_real_t mag = SINS_R(0.0), z = SINS_R(0.0);
         for (int j = 0; j < 3; ++j) {
-            const sins_real_t dn = D1[j] - Jq[j];
-            const sins_real_t dj = SINS_FABS(dn - D[j]);
-            const sins_real_t wj = w0[j] + dn;
-            D[j] = dn;
+            const sins_real_t wj = w0[j] + D[j];
             omega[j] = wj;
-            step = (dj > step) ? dj : step;
             mag = (SINS_FABS(wj) > mag) ? SINS_FABS(wj) : mag;
             z += wj - wj; /* 0 for a finite iterate, NaN otherwise */
         }

@@ -217,8 +217,11 @@ static inline void sins_sincosf_inline(float x, float *s, float *c)
 {
     if (fabsf(x) * 1.27323954473516f < 1.0f) { /* sins_sincosf's octant j = 0 (NaN: not) */
         sins_sincosf_poly(x, s, c);
-    } else {
-        sins_sincosf(x, s, c);
+    } else { /* through locals: the caller's s and c need no address (they stay in registers) */
+        float ts, tc;
+        sins_sincosf(x, &ts, &tc);
+        *s = ts;
+        *c = tc;
     }
 }
 
