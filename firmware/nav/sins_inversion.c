@@ -201,12 +201,13 @@ int sins_accel_solve(const sins_params_t *p, sins_model_t model, const sins_angl
 static INV_INLINE sins_real_t accel_row(const sins_params_t *p, const sins_instr_cal_t *cal,
                                         int dyn, const sins_angles_t *a, int i,
                                         const sins_real_t domega[3], sins_real_t stick_rate,
-                                        sins_real_t A[3], int *stuck)
+                                        sins_real_t A[3], int *stuck, sins_real_t *mL_out)
 {
     const sins_accel_param_t *ap = &p->accel[i];
     const int g = AX_GIMBAL(i);
     const sins_real_t phi = a->phi[g];
     const sins_real_t mL = ap->m * ap->L;
+    *mL_out = mL;
     /* eq. (2): -mL (W_in cos phi + W_cr sin phi) = I phi'' + kd phi' + ky phi + I domega_g
      *          + Qco sign(phi'); eq. (4) keeps ky phi + I domega_g only. */
     sins_real_t sphi, cphi;
@@ -268,12 +269,13 @@ int sins_accel_solve_cal(const sins_params_t *p, const sins_instr_cal_t *cal, si
     const int dyn = (model == SINS_MODEL_DYNAMIC);
     sins_m3_t A; /* every element set below */
     *stuck = 0;
-    const sins_real_t rhs[3] = {accel_row(p, cal, dyn, a, 0, domega, stick_rate, A.m[0], stuck),
-                                accel_row(p, cal, dyn, a, 1, domega, stick_rate, A.m[1], stuck),
-                                accel_row(p, cal, dyn, a, 2, domega, stick_rate, A.m[2], stuck)};
+    sins_real_t mL[3];
+    const sins_real_t rhs[3] = {
+        accel_row(p, cal, dyn, a, 0, domega, stick_rate, A.m[0], stuck, &mL[0]),
+        accel_row(p, cal, dyn, a, 1, domega, stick_rate, A.m[1], stuck, &mL[1]),
+        accel_row(p, cal, dyn, a, 2, domega, stick_rate, A.m[2], stuck, &mL[2])};
     /* det(A) / prod(mL) = cos phiX cos phiY cos phiZ + sin phiX sin phiY sin phiZ (erratum 2) */
-    const sins_real_t scale = p->accel[0].m * p->accel[0].L * p->accel[1].m * p->accel[1].L
-                            * p->accel[2].m * p->accel[2].L;
+    const sins_real_t scale = mL[0] * mL[1] * mL[2];
     const int aligned = cal == NULL || !(cal[0].misaligned || cal[1].misaligned || cal[2].misaligned);
     const sins_real_t det = aligned ? accel_solve_aligned(&A, rhs, det_min * scale, W)
                                     : sins_solve3(&A, rhs, det_min * scale, W);
