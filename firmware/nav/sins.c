@@ -548,6 +548,9 @@ static void nav_velocity_increment(const sins_state_t *st, int have2, const sins
 /* Gravity over the step at the mid-step position Rmid: the attraction (eq. 15-19 corrected),
  * with Earth rotation plus the centrifugal -w x (w x R_geo) (the plumb line) and the Coriolis
  * -2 w x V at the mid-step velocity V0 + (dV + g h) / 2. */
+#if defined(__GNUC__)
+__attribute__((always_inline)) inline /* into nav_update: no call on the flat-gravity path */
+#endif
 static void nav_gravity(const sins_state_t *st, const sins_real_t V0[3], const sins_real_t Rmid[3],
                         const sins_real_t dv_launch[3], sins_real_t g[3])
 {
