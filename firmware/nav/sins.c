@@ -300,34 +300,24 @@ static uint32_t op_sample_check(const void *core, const void *in_v)
     return ok ? 0u : in->missing ? SINS_ST_SAMPLE_MISSING : SINS_ST_INPUT_REJECTED;
 }
 
-/* The current window (win_ix[SINS_WIN_CUR]). */
-static sins_window_t *win_cur(sins_state_t *st)
+/* The ring position of the current window's slot s (0..2), through its restart floor. */
+static uint32_t win_slot_pos(const sins_state_t *st, int s)
 {
-    return &st->win_buf[st->win_ix[SINS_WIN_CUR]];
+    const uint32_t p = st->win_pos[SINS_WIN_CUR] + (uint32_t)s, f = st->win_floor[SINS_WIN_CUR];
+    return ((int32_t)(p - f) < 0) ? f : p; /* positions are counted modulo 2^32 */
 }
 
-/* Slots 0, 1 <- 1, 2, in place, or into a buffer no other window shares when the current one
- * is shared (after a copy): copy on write, the shift's own copy; slot 2 is then the push's. */
+static sins_window_slot_t *win_slot(sins_state_t *st, int s)
+{
+    return &st->win_ring[win_slot_pos(st, s) % SINS_WIN_RING];
+}
+
+/* Slots 0, 1 <- 1, 2: the window moves one position on; slot 2 is then the push's, a position
+ * no other window reads (they span positions pos - 2 .. pos + 1 of the new one). */
 static void op_window_shift(void *core)
 {
     sins_state_t *st = core;
-    const uint8_t *ix = st->win_ix;
-    uint8_t to = ix[SINS_WIN_CUR];
-    if (to == ix[SINS_WIN_NOW] || to == ix[SINS_WIN_LAST]) { /* 3 buffers, 2 others: one free */
-        for (uint8_t b = 0u; b < 3u; ++b) {
-            if (b != ix[SINS_WIN_NOW] && b != ix[SINS_WIN_LAST]) {
-                to = b;
-                break;
-            }
-        }
-    }
-    const sins_window_t *src = win_cur(st);
-    sins_window_t *w = &st->win_buf[to];
-    for (int s = 0; s < 2; ++s) {
-        sins_v3_copy(w->beta[s], src->beta[s + 1]);
-        sins_v3_copy(w->phi[s], src->phi[s + 1]);
-    }
-    st->win_ix[SINS_WIN_CUR] = to;
+    st->win_pos[SINS_WIN_CUR]++;
 }
 
 /* The pickoff inverted: x = (y - bias) / (1 + scale); angle j is read by instrument (j + 1) mod 3
@@ -336,45 +326,47 @@ static uint32_t op_window_take(void *core, const void *in_v)
 {
     sins_state_t *st = core;
     const sins_sample_t *in = in_v;
-    sins_window_t *w = win_cur(st);
-    sins_v3_copy(w->beta[2], in->beta_rad);
-    sins_v3_copy(w->phi[2], in->phi_rad);
+    sins_window_slot_t *w = &st->win_ring[(st->win_pos[SINS_WIN_CUR] + 2u) % SINS_WIN_RING];
+    sins_v3_copy(w->beta, in->beta_rad);
+    sins_v3_copy(w->phi, in->phi_rad);
     for (int j = 0; j < 3 && st->cal_pickoff; ++j) {
         const sins_instr_cal_t *cg = &st->cal_gyro[(j + 1) % 3], *ca = &st->cal_accel[(j + 1) % 3];
-        w->beta[2][j] = (in->beta_rad[j] - cg->bias_rad) * cg->gain;
-        w->phi[2][j] = (in->phi_rad[j] - ca->bias_rad) * ca->gain;
+        w->beta[j] = (in->beta_rad[j] - cg->bias_rad) * cg->gain;
+        w->phi[j] = (in->phi_rad[j] - ca->bias_rad) * ca->gain;
     }
     return 0u;
 }
 
+/* Slots 0, 1 <- slot 2: the positions before slot 2 read as it (nothing is written: other
+ * windows may share those positions). */
 static void op_window_restart(void *core)
 {
-    sins_window_t *w = win_cur(core);
-    for (int s = 0; s < 2; ++s) {
-        sins_v3_copy(w->beta[s], w->beta[2]);
-        sins_v3_copy(w->phi[s], w->phi[2]);
-    }
+    sins_state_t *st = core;
+    st->win_floor[SINS_WIN_CUR] = st->win_pos[SINS_WIN_CUR] + 2u;
 }
 
 /* x2 = x1 + slope (x1 - x0), x1 = 0 before the first sample. */
 static uint32_t op_window_extrapolate(void *core, int have1, int slope_on)
 {
-    sins_window_t *w = win_cur(core);
+    sins_state_t *st = core;
+    const sins_window_slot_t *w0 = win_slot(st, 0), *w1 = win_slot(st, 1);
+    sins_window_slot_t *w2 = &st->win_ring[(st->win_pos[SINS_WIN_CUR] + 2u) % SINS_WIN_RING];
     const sins_real_t slope = slope_on ? SINS_R(1.0) : SINS_R(0.0);
     for (int j = 0; j < 3; ++j) {
-        const sins_real_t b1 = have1 ? w->beta[1][j] : SINS_R(0.0);
-        const sins_real_t p1 = have1 ? w->phi[1][j] : SINS_R(0.0);
-        w->beta[2][j] = b1 + slope * (b1 - w->beta[0][j]);
-        w->phi[2][j] = p1 + slope * (p1 - w->phi[0][j]);
+        const sins_real_t b1 = have1 ? w1->beta[j] : SINS_R(0.0);
+        const sins_real_t p1 = have1 ? w1->phi[j] : SINS_R(0.0);
+        w2->beta[j] = b1 + slope * (b1 - w0->beta[j]);
+        w2->phi[j] = p1 + slope * (p1 - w0->phi[j]);
     }
     return 0u;
 }
 
-/* Window `to` <- window `from`: shares its buffer (op_window_shift copies on write). */
+/* Window `to` <- window `from`: its position and restart floor (the samples are shared). */
 static void op_window_copy(void *core, sins_win_copy_t to, sins_win_copy_t from)
 {
     sins_state_t *st = core;
-    st->win_ix[to] = st->win_ix[from];
+    st->win_pos[to] = st->win_pos[from];
+    st->win_floor[to] = st->win_floor[from];
 }
 
 /* Differentiator at window slot `at` (1: central, the steady state; 2: one-sided, at the end).
@@ -385,15 +377,19 @@ static void differentiate(const sins_state_t *st, int at, int have3, sins_angles
 {
     const sins_real_t h = st->h_s;
     const sins_real_t inv_2h = SINS_R(0.5) / h, inv_h2 = SINS_R(1.0) / (h * h);
+    const sins_window_slot_t *s0 = &st->win_ring[win_slot_pos(st, 0) % SINS_WIN_RING];
+    const sins_window_slot_t *s1 = &st->win_ring[win_slot_pos(st, 1) % SINS_WIN_RING];
+    const sins_window_slot_t *s2 = &st->win_ring[win_slot_pos(st, 2) % SINS_WIN_RING];
     for (int j = 0; j < 3; ++j) {
         for (int m = 0; m < 2; ++m) {
-            const sins_window_t *win = &st->win_buf[st->win_ix[SINS_WIN_CUR]];
-            const sins_real_t (*x)[3] = (m == 0) ? win->beta : win->phi;
             /* m = 0: the gyros' angles, 1: the accelerometers' */
             sins_real_t *const x_out = (m == 0) ? a->beta : a->phi;
             sins_real_t *const d_out = (m == 0) ? a->beta_d : a->phi_d;
             sins_real_t *const dd_out = (m == 0) ? a->beta_dd : a->phi_dd;
-            const sins_real_t x0 = x[0][j], x1 = x[1][j], x2 = x[2][j]; /* slots k-1, k, k+1 */
+            /* slots k-1, k, k+1 */
+            const sins_real_t x0 = (m == 0) ? s0->beta[j] : s0->phi[j];
+            const sins_real_t x1 = (m == 0) ? s1->beta[j] : s1->phi[j];
+            const sins_real_t x2 = (m == 0) ? s2->beta[j] : s2->phi[j];
             sins_real_t v, d, dd;
             if (!have3) {
                 v = (at == 1) ? x1 : x2;

@@ -141,11 +141,17 @@ typedef struct {
 
 /* ---- State (caller-owned; treat as opaque) ------------------------------------------------- */
 
-/* The angle window [slot][axis], slots k-1, k, k+1 (the rest of the window: sins_policy_t). */
+/* One sample of the angle window [axis] (the rest of the window: sins_policy_t). */
 typedef struct {
-    sins_real_t beta[3][3];
-    sins_real_t phi[3][3];
-} sins_window_t;
+    sins_real_t beta[3];
+    sins_real_t phi[3];
+} sins_window_slot_t;
+
+/* The angle windows' ring of samples: window w's slots k-1, k, k+1 are the ring positions
+ * win_pos[w] + 0, 1, 2 (mod SINS_WIN_RING), a position before win_floor[w] read as win_floor[w]
+ * (a restart of the differences). The windows in use (the current one, the one before this push,
+ * the one before the last push) span 5 consecutive positions at most. */
+#define SINS_WIN_RING 8u
 
 /* What the inversion read for one sample, before anything is committed (scratch of sins_step,
  * in the state for the MCU's stack budget). */
@@ -159,12 +165,14 @@ typedef struct {
     sins_config_t cfg;
     sins_real_t h_s;                 /* dt_s */
     sins_policy_t pol;               /* sample counts, window flags, fault policy (sins_policy.h) */
-    sins_window_t win_buf[3];        /* angle windows: the current one, the one before this
-                                      * push (NOW), the one before the last push (LAST: the linear
-                                      * and static models solve the sample pushed one call
-                                      * earlier); sins_win_copy_t picks the index */
-    uint8_t win_ix[3];               /* the buffer of each; a copy shares the buffer, the shift
-                                      * writes into an unshared one (no copy of a window) */
+    sins_window_slot_t win_ring[SINS_WIN_RING]; /* the angle windows' samples */
+    uint32_t win_pos[3];             /* each window's slot 0 in the ring: the current one, the
+                                      * one before this push (NOW), the one before the last push
+                                      * (LAST: the linear and static models solve the sample
+                                      * pushed one call earlier); sins_win_copy_t picks it. A
+                                      * shift is win_pos + 1, a copy of a window two words */
+    uint32_t win_floor[3];           /* each window's restart position (positions before it
+                                      * read as it) */
     sins_real_t omega_prev[3];       /* omega at k-1, rad/s: also the last good one (held) */
     sins_real_t W_prev[3];           /* W at k-1, m/s^2: also the last good one (held) */
     sins_real_t omega_prev2[3];      /* omega at k-2, rad/s (valid from k = 2) */
