@@ -52,12 +52,11 @@ BUDGETS = {
     # three handlers nested (236 B with their frames). The navigation path is 712 + 236 B.
     "stack_worst_bytes": 1024,
 }
-# Instructions per step on the Cortex-M4F (tools/mcu/bench.py: 3196 dynamic, 3160 static, 1920
+# Instructions per step on the Cortex-M4F (tools/mcu/bench.py: 2457 dynamic, 2424 static, 1648
 # linear; the maneuver, within 8 km of the launch point, where the geodesy takes its increments,
-# 182 instructions; beyond, its two-float sums add about 360). The issue's 2500 is out of reach
-# without the inversion itself (sins_inversion.c and sins_solve3, 1.2k: 2 Newton iterations,
-# 3 sincos per solve; tools/mcu/profile.py prints the split).
-INSN_BUDGETS = {"dynamic": 3300, "static": 3300}
+# 185 instructions; beyond, its two-float sums add about 360): the figures plus 3 % for the
+# changes still to come (issue 18's goal is 2500; docs/mcu.md has the profile).
+INSN_BUDGETS = {"dynamic": 2530, "static": 2500}
 
 # Indirect calls: a function of the policy (firmware/nav/sins_policy.c) calls only the core's
 # table entries (sins_core_ops_t) its source names, itself or through the policy's functions it
