@@ -141,13 +141,15 @@ int sins_gyro_solve_cal(const sins_params_t *p, const sins_instr_cal_t *cal, sin
 {
     const int dyn = (model == SINS_MODEL_DYNAMIC);
     sins_real_t k2[3], k11[3], r[3];
-    sins_m3_t J; /* every element set below: row i has columns in, cr and gimbal, all three */
-    gyro_row(p, cal, dyn, a, 0, wdot_coef, wdot_const, omega, &r[0], J.m[0], &k2[0], &k11[0]);
-    gyro_row(p, cal, dyn, a, 1, wdot_coef, wdot_const, omega, &r[1], J.m[1], &k2[1], &k11[1]);
-    gyro_row(p, cal, dyn, a, 2, wdot_coef, wdot_const, omega, &r[2], J.m[2], &k2[2], &k11[2]);
+    sins_real_t Jr[3][3]; /* every element set by the rows: columns in, cr and gimbal */
+    gyro_row(p, cal, dyn, a, 0, wdot_coef, wdot_const, omega, &r[0], Jr[0], &k2[0], &k11[0]);
+    gyro_row(p, cal, dyn, a, 1, wdot_coef, wdot_const, omega, &r[1], Jr[1], &k2[1], &k11[1]);
+    gyro_row(p, cal, dyn, a, 2, wdot_coef, wdot_const, omega, &r[2], Jr[2], &k2[2], &k11[2]);
+    const sins_m3_t J = {{{Jr[0][0], Jr[0][1], Jr[0][2]},
+                          {Jr[1][0], Jr[1][1], Jr[1][2]},
+                          {Jr[2][0], Jr[2][1], Jr[2][2]}}};
     sins_m3_t Ji;
-    const sins_real_t det = sins_inv3(&J, SINS_R(1e-30), &Ji);
-    if (!(SINS_FABS(det) > SINS_R(1e-30))) {
+    if (!sins_inv3(&J, SINS_R(1e-30), &Ji)) {
         return -2;
     }
     const sins_real_t w0[3] = {omega[0], omega[1], omega[2]};
@@ -267,13 +269,16 @@ int sins_accel_solve_cal(const sins_params_t *p, const sins_instr_cal_t *cal, si
                          int *stuck)
 {
     const int dyn = (model == SINS_MODEL_DYNAMIC);
-    sins_m3_t A; /* every element set below */
+    sins_real_t Ar[3][3]; /* every element set by the rows */
     *stuck = 0;
     sins_real_t mL[3];
     const sins_real_t rhs[3] = {
-        accel_row(p, cal, dyn, a, 0, domega, stick_rate, A.m[0], stuck, &mL[0]),
-        accel_row(p, cal, dyn, a, 1, domega, stick_rate, A.m[1], stuck, &mL[1]),
-        accel_row(p, cal, dyn, a, 2, domega, stick_rate, A.m[2], stuck, &mL[2])};
+        accel_row(p, cal, dyn, a, 0, domega, stick_rate, Ar[0], stuck, &mL[0]),
+        accel_row(p, cal, dyn, a, 1, domega, stick_rate, Ar[1], stuck, &mL[1]),
+        accel_row(p, cal, dyn, a, 2, domega, stick_rate, Ar[2], stuck, &mL[2])};
+    const sins_m3_t A = {{{Ar[0][0], Ar[0][1], Ar[0][2]},
+                          {Ar[1][0], Ar[1][1], Ar[1][2]},
+                          {Ar[2][0], Ar[2][1], Ar[2][2]}}};
     /* det(A) / prod(mL) = cos phiX cos phiY cos phiZ + sin phiX sin phiY sin phiZ (erratum 2) */
     const sins_real_t scale = mL[0] * mL[1] * mL[2];
     const int aligned = cal == NULL || !(cal[0].misaligned || cal[1].misaligned || cal[2].misaligned);

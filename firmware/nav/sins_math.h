@@ -246,11 +246,11 @@ sins_real_t sins_solve3(const sins_m3_t *A, const sins_real_t b[3], sins_real_t 
 
 /*
  * Inverse of a 3x3 matrix through the adjugate, adj(A) / det(A): the nine cofactors, det(A) from
- * the first column's three, one division. Returns the determinant; when |det| <= det_min (or det
- * is NaN) the matrix is treated as singular and Ainv is left untouched. Inline: its one caller
- * (the gyro solve) keeps A and the inverse in registers.
+ * the first column's three, one division. Returns 1, or 0 when |det| <= det_min (or det is NaN):
+ * the matrix is treated as singular and Ainv is left untouched. Inline: its one caller (the gyro
+ * solve) keeps A and the inverse in registers.
  */
-static inline sins_real_t sins_inv3(const sins_m3_t *A, sins_real_t det_min, sins_m3_t *Ainv)
+static inline int sins_inv3(const sins_m3_t *A, sins_real_t det_min, sins_m3_t *Ainv)
 {
     const sins_real_t(*m)[3] = A->m;
     const sins_real_t c00 = m[1][1] * m[2][2] - m[1][2] * m[2][1];
@@ -258,7 +258,7 @@ static inline sins_real_t sins_inv3(const sins_m3_t *A, sins_real_t det_min, sin
     const sins_real_t c20 = m[0][1] * m[1][2] - m[0][2] * m[1][1];
     const sins_real_t det = m[0][0] * c00 + m[1][0] * c10 + m[2][0] * c20;
     if (!(SINS_FABS(det) > det_min)) { /* also catches a NaN determinant */
-        return det;
+        return 0;
     }
     const sins_real_t k = SINS_R(1.0) / det;
     sins_real_t(*x)[3] = Ainv->m;
@@ -271,7 +271,7 @@ static inline sins_real_t sins_inv3(const sins_m3_t *A, sins_real_t det_min, sin
     x[2][0] = (m[1][0] * m[2][1] - m[1][1] * m[2][0]) * k;
     x[2][1] = (m[0][1] * m[2][0] - m[0][0] * m[2][1]) * k;
     x[2][2] = (m[0][0] * m[1][1] - m[0][1] * m[1][0]) * k;
-    return det;
+    return 1;
 }
 
 #endif /* SINS_MATH_H */
