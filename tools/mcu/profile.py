@@ -3,6 +3,7 @@ inside each function's own code, inlined callees included), from QEMU's TCG plug
 tools/mcu/insn_profile.c: a run of N steps minus a run of none, over N.
 
     python tools/mcu/profile.py [--model dynamic] [--steps 2000] [--top 20]
+    python tools/mcu/profile.py --lines [--functions commit,op_invert]   # by source line
 """
 
 from __future__ import annotations
@@ -73,6 +74,31 @@ def profile(model: str, steps: int, image: Path = qemu_run.IMAGE) -> dict[str, f
             if total[k] - base.get(k, 0) > 0}
 
 
+def by_line(model: str, steps: int, functions: set[str] | None = None,
+            image: Path = qemu_run.IMAGE) -> dict[tuple[str, str], float]:
+    """Instructions per step of each (function, source file:line), from the disassembly's line
+    table (objdump -l): where inside a function the instructions go, inlined code by its own
+    line."""
+    plugin = plugin_path()
+    base = counts([model, "0", "0"], image, plugin)
+    total = counts([model, str(steps), "0"], image, plugin)
+    dis = subprocess.run(["arm-none-eabi-objdump", "-d", "-l", "--no-show-raw-insn", str(image)],
+                         capture_output=True, text=True, check=True).stdout
+    out: dict[tuple[str, str], float] = {}
+    fn, line = "?", "?"
+    for text in dis.splitlines():
+        if m := re.match(r"^[0-9a-f]+ <(.+)>:", text):
+            fn = m.group(1)
+        elif m := re.match(r"^(\S+\.[ch]):(\d+)", text):
+            line = f"{Path(m.group(1)).name}:{m.group(2)}"
+        elif (m := re.match(r"^\s+([0-9a-f]+):", text)) and (functions is None or fn in functions):
+            pc = int(m.group(1), 16)
+            n = (total.get(pc, 0) - base.get(pc, 0)) / steps
+            if n > 0:
+                out[(fn, line)] = out.get((fn, line), 0.0) + n
+    return out
+
+
 def by_file(prof: dict[str, float], map_file: Path) -> dict[str, float]:
     """The profile summed by object file (the linker map's .text.<function> input sections)."""
     text = map_file.read_text()
@@ -91,7 +117,16 @@ def main() -> int:
     ap.add_argument("--model", default="dynamic")
     ap.add_argument("--steps", type=int, default=2000)
     ap.add_argument("--top", type=int, default=20)
+    ap.add_argument("--lines", action="store_true", help="by source line instead of function")
+    ap.add_argument("--functions", default="", help="with --lines: these functions only (a,b)")
     a = ap.parse_args()
+    if a.lines:
+        only = set(a.functions.split(",")) if a.functions else None
+        rows = by_line(a.model, a.steps, only)
+        print(f"{a.model}: {sum(rows.values()):.0f} instructions per step, by source line")
+        for (fn, line), n in sorted(rows.items(), key=lambda kv: -kv[1])[:a.top]:
+            print(f"  {n:8.1f}  {fn:32} {line}")
+        return 0
     prof = profile(a.model, a.steps)
     tot = sum(prof.values())
     print(f"{a.model}: {tot:.0f} instructions per step, by function (self)")

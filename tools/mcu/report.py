@@ -52,7 +52,7 @@ BUDGETS = {
     # three handlers nested (236 B with their frames). The navigation path is 712 + 236 B.
     "stack_worst_bytes": 1024,
 }
-# Instructions per step on the Cortex-M4F (tools/mcu/bench.py: 2457 dynamic, 2424 static, 1648
+# Instructions per step on the Cortex-M4F (tools/mcu/bench.py: 2463 dynamic, 2430 static, 1648
 # linear; the maneuver, within 8 km of the launch point, where the geodesy takes its increments,
 # 185 instructions; beyond, its two-float sums add about 360): the figures plus 3 % for the
 # changes still to come (issue 18's goal is 2500; docs/mcu.md has the profile).
