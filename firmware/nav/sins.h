@@ -231,9 +231,10 @@ int sins_init(sins_state_t *st, const sins_config_t *cfg);
  * out-of-range, non-finite or missing sample is replaced by linear extrapolation and flagged;
  * so is a sample that makes the inversion implausible (SINS_ST_IMPLAUSIBLE); before the first
  * good sample the state is held at the initial one (docs/equations.md).
- * Cost per call (`make bench`, x86-64, gcc -O2): linear 2.1k instructions (double) / 2.0k
- * (float); static and dynamic 6.0k / 4.7k, of which a 3x3 Newton solve of 2-3 iterations
- * (bounded by newton_max_iter) and 12 trig calls. No loop is unbounded; no recursion; stack use
+ * Cost per call (`make bench`, x86-64, gcc -O2): linear 3.1k instructions (double) / 2.6k
+ * (float); static and dynamic 4.7k / 3.5k, of which the gyro solve (one Jacobian and its
+ * inverse, 2-4 iterations bounded by newton_max_iter) and 12 trig calls; on the Cortex-M4F
+ * (float) 1.6k, 2.4k, 2.5k (docs/mcu.md). No loop is unbounded; no recursion; stack use
  * is a few hundred bytes (measured for the MCU build by its issue). */
 int sins_step(sins_state_t *st, const sins_sample_t *in, sins_solution_t *out);
 
