@@ -1,6 +1,7 @@
 /*
  * sins_inversion.c - recovery of body rate and specific force from the instrument angles:
- * the gyro balance of eq. (1)/(3) by Newton's method, the accelerometer balance of eq. (2)/(4)
+ * the gyro balance of eq. (1)/(3) by Newton's method (one Jacobian, then chord steps on the
+ * residual's exact quadratic remainder), the accelerometer balance of eq. (2)/(4)
  * as a 3x3 linear system (errata 1 and 2 of docs/conventions.md: neither eq. (5) nor eq. (6) is used).
  */
 #include <stddef.h>
@@ -60,7 +61,7 @@ int sins_gyro_solve(const sins_params_t *p, sins_model_t model, const sins_angle
  * w_in = R_in . omega, w_cr = R_cr . omega, domega_g = R_g . (wdot_coef omega + wdot_const), so
  * dr/domega_j = d_in R_in,j + d_cr R_cr,j + d_wdot wdot_coef R_g,j (docs/equations.md). */
 #if defined(__GNUC__)
-__attribute__((noinline)) /* the aligned loop stays as compact (and as fast) as before */
+__attribute__((noinline)) /* one copy, not one per inlined row: the aligned rows stay small */
 #endif
 static void gyro_row_misaligned(const sins_gyro_param_t *p, const sins_m3_t *R, int i,
                                 sins_real_t beta, sins_real_t s, sins_real_t c, sins_real_t c2,
