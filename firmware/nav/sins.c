@@ -118,6 +118,18 @@ static void euler_of(sins_real_t m11, sins_real_t m12, sins_real_t m13, sins_rea
     *roll = SINS_ATAN2(m23, m33);
 }
 
+/* euler_of for a finite M (the navigation state's DCM, finite by commit's check): the same
+ * angles through the atan2 without its tests for NaN and infinities, inline. */
+static void euler_of_finite(sins_real_t m11, sins_real_t m12, sins_real_t m13, sins_real_t m23,
+                            sins_real_t m33, sins_real_t *pitch, sins_real_t *yaw,
+                            sins_real_t *roll)
+{
+    const sins_real_t cy = SINS_SQRT(m11 * m11 + m12 * m12);
+    *yaw = SINS_ATAN2_FINITE(-m13, cy) + SINS_R(0.0);
+    *pitch = SINS_ATAN2_FINITE(m12, m11);
+    *roll = SINS_ATAN2_FINITE(m23, m33);
+}
+
 void sins_euler_from_M(const sins_m3_t *M, sins_real_t *pitch, sins_real_t *yaw,
                        sins_real_t *roll)
 {
@@ -288,34 +300,24 @@ static uint32_t op_sample_check(const void *core, const void *in_v)
     return ok ? 0u : in->missing ? SINS_ST_SAMPLE_MISSING : SINS_ST_INPUT_REJECTED;
 }
 
-/* The current window (win_ix[SINS_WIN_CUR]). */
-static sins_window_t *win_cur(sins_state_t *st)
+/* The ring position of the current window's slot s (0..2), through its restart floor. */
+static uint32_t win_slot_pos(const sins_state_t *st, int s)
 {
-    return &st->win_buf[st->win_ix[SINS_WIN_CUR]];
+    const uint32_t p = st->win_pos[SINS_WIN_CUR] + (uint32_t)s, f = st->win_floor[SINS_WIN_CUR];
+    return ((int32_t)(p - f) < 0) ? f : p; /* positions are counted modulo 2^32 */
 }
 
-/* Slots 0, 1 <- 1, 2, in place, or into a buffer no other window shares when the current one
- * is shared (after a copy): copy on write, the shift's own copy; slot 2 is then the push's. */
+static sins_window_slot_t *win_slot(sins_state_t *st, int s)
+{
+    return &st->win_ring[win_slot_pos(st, s) % SINS_WIN_RING];
+}
+
+/* Slots 0, 1 <- 1, 2: the window moves one position on; slot 2 is then the push's, a position
+ * no other window reads (they span positions pos - 2 .. pos + 1 of the new one). */
 static void op_window_shift(void *core)
 {
     sins_state_t *st = core;
-    const uint8_t *ix = st->win_ix;
-    uint8_t to = ix[SINS_WIN_CUR];
-    if (to == ix[SINS_WIN_NOW] || to == ix[SINS_WIN_LAST]) { /* 3 buffers, 2 others: one free */
-        for (uint8_t b = 0u; b < 3u; ++b) {
-            if (b != ix[SINS_WIN_NOW] && b != ix[SINS_WIN_LAST]) {
-                to = b;
-                break;
-            }
-        }
-    }
-    const sins_window_t *src = win_cur(st);
-    sins_window_t *w = &st->win_buf[to];
-    for (int s = 0; s < 2; ++s) {
-        sins_v3_copy(w->beta[s], src->beta[s + 1]);
-        sins_v3_copy(w->phi[s], src->phi[s + 1]);
-    }
-    st->win_ix[SINS_WIN_CUR] = to;
+    st->win_pos[SINS_WIN_CUR]++;
 }
 
 /* The pickoff inverted: x = (y - bias) / (1 + scale); angle j is read by instrument (j + 1) mod 3
@@ -324,45 +326,47 @@ static uint32_t op_window_take(void *core, const void *in_v)
 {
     sins_state_t *st = core;
     const sins_sample_t *in = in_v;
-    sins_window_t *w = win_cur(st);
-    sins_v3_copy(w->beta[2], in->beta_rad);
-    sins_v3_copy(w->phi[2], in->phi_rad);
+    sins_window_slot_t *w = &st->win_ring[(st->win_pos[SINS_WIN_CUR] + 2u) % SINS_WIN_RING];
+    sins_v3_copy(w->beta, in->beta_rad);
+    sins_v3_copy(w->phi, in->phi_rad);
     for (int j = 0; j < 3 && st->cal_pickoff; ++j) {
         const sins_instr_cal_t *cg = &st->cal_gyro[(j + 1) % 3], *ca = &st->cal_accel[(j + 1) % 3];
-        w->beta[2][j] = (in->beta_rad[j] - cg->bias_rad) * cg->gain;
-        w->phi[2][j] = (in->phi_rad[j] - ca->bias_rad) * ca->gain;
+        w->beta[j] = (in->beta_rad[j] - cg->bias_rad) * cg->gain;
+        w->phi[j] = (in->phi_rad[j] - ca->bias_rad) * ca->gain;
     }
     return 0u;
 }
 
+/* Slots 0, 1 <- slot 2: the positions before slot 2 read as it (nothing is written: other
+ * windows may share those positions). */
 static void op_window_restart(void *core)
 {
-    sins_window_t *w = win_cur(core);
-    for (int s = 0; s < 2; ++s) {
-        sins_v3_copy(w->beta[s], w->beta[2]);
-        sins_v3_copy(w->phi[s], w->phi[2]);
-    }
+    sins_state_t *st = core;
+    st->win_floor[SINS_WIN_CUR] = st->win_pos[SINS_WIN_CUR] + 2u;
 }
 
 /* x2 = x1 + slope (x1 - x0), x1 = 0 before the first sample. */
 static uint32_t op_window_extrapolate(void *core, int have1, int slope_on)
 {
-    sins_window_t *w = win_cur(core);
+    sins_state_t *st = core;
+    const sins_window_slot_t *w0 = win_slot(st, 0), *w1 = win_slot(st, 1);
+    sins_window_slot_t *w2 = &st->win_ring[(st->win_pos[SINS_WIN_CUR] + 2u) % SINS_WIN_RING];
     const sins_real_t slope = slope_on ? SINS_R(1.0) : SINS_R(0.0);
     for (int j = 0; j < 3; ++j) {
-        const sins_real_t b1 = have1 ? w->beta[1][j] : SINS_R(0.0);
-        const sins_real_t p1 = have1 ? w->phi[1][j] : SINS_R(0.0);
-        w->beta[2][j] = b1 + slope * (b1 - w->beta[0][j]);
-        w->phi[2][j] = p1 + slope * (p1 - w->phi[0][j]);
+        const sins_real_t b1 = have1 ? w1->beta[j] : SINS_R(0.0);
+        const sins_real_t p1 = have1 ? w1->phi[j] : SINS_R(0.0);
+        w2->beta[j] = b1 + slope * (b1 - w0->beta[j]);
+        w2->phi[j] = p1 + slope * (p1 - w0->phi[j]);
     }
     return 0u;
 }
 
-/* Window `to` <- window `from`: shares its buffer (op_window_shift copies on write). */
+/* Window `to` <- window `from`: its position and restart floor (the samples are shared). */
 static void op_window_copy(void *core, sins_win_copy_t to, sins_win_copy_t from)
 {
     sins_state_t *st = core;
-    st->win_ix[to] = st->win_ix[from];
+    st->win_pos[to] = st->win_pos[from];
+    st->win_floor[to] = st->win_floor[from];
 }
 
 /* Differentiator at window slot `at` (1: central, the steady state; 2: one-sided, at the end).
@@ -373,15 +377,19 @@ static void differentiate(const sins_state_t *st, int at, int have3, sins_angles
 {
     const sins_real_t h = st->h_s;
     const sins_real_t inv_2h = SINS_R(0.5) / h, inv_h2 = SINS_R(1.0) / (h * h);
+    const sins_window_slot_t *s0 = &st->win_ring[win_slot_pos(st, 0) % SINS_WIN_RING];
+    const sins_window_slot_t *s1 = &st->win_ring[win_slot_pos(st, 1) % SINS_WIN_RING];
+    const sins_window_slot_t *s2 = &st->win_ring[win_slot_pos(st, 2) % SINS_WIN_RING];
     for (int j = 0; j < 3; ++j) {
         for (int m = 0; m < 2; ++m) {
-            const sins_window_t *win = &st->win_buf[st->win_ix[SINS_WIN_CUR]];
-            const sins_real_t (*x)[3] = (m == 0) ? win->beta : win->phi;
             /* m = 0: the gyros' angles, 1: the accelerometers' */
             sins_real_t *const x_out = (m == 0) ? a->beta : a->phi;
             sins_real_t *const d_out = (m == 0) ? a->beta_d : a->phi_d;
             sins_real_t *const dd_out = (m == 0) ? a->beta_dd : a->phi_dd;
-            const sins_real_t x0 = x[0][j], x1 = x[1][j], x2 = x[2][j]; /* slots k-1, k, k+1 */
+            /* slots k-1, k, k+1 */
+            const sins_real_t x0 = (m == 0) ? s0->beta[j] : s0->phi[j];
+            const sins_real_t x1 = (m == 0) ? s1->beta[j] : s1->phi[j];
+            const sins_real_t x2 = (m == 0) ? s2->beta[j] : s2->phi[j];
             sins_real_t v, d, dd;
             if (!have3) {
                 v = (at == 1) ? x1 : x2;
@@ -421,17 +429,16 @@ static void attitude_update(sins_state_t *st, const sins_real_t rotvec[3])
         kv = SINS_SIN(th / SINS_R(2.0)) / th;
     }
     const sins_real_t dq[4] = {dw, kv * rotvec[0], kv * rotvec[1], kv * rotvec[2]};
-    sins_real_t q[4], inc[4];
+    sins_real_t q[4], inc[4], qn[4];
     quat_hi(st, q);
     sins_quat_mul(inc, q, dq); /* q (x) (1 + dq) = q + q (x) dq */
     for (int i = 0; i < 4; ++i) {
-        sins_acc_add(&st->q_body2launch[i], inc[i]);
+        qn[i] = q[i] + inc[i];
     }
-    quat_hi(st, q);
-    const sins_real_t e = (SINS_R(1.0) - (q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3]))
-                        * SINS_R(0.5); /* first-order normalisation: q (1 + e) */
-    for (int i = 0; i < 4; ++i) {
-        sins_acc_add(&st->q_body2launch[i], q[i] * e);
+    const sins_real_t e = (SINS_R(1.0) - (qn[0] * qn[0] + qn[1] * qn[1] + qn[2] * qn[2]
+                                          + qn[3] * qn[3])) * SINS_R(0.5);
+    for (int i = 0; i < 4; ++i) { /* and the first-order normalisation qn (1 + e), in one sum */
+        sins_acc_add_fast(&st->q_body2launch[i], inc[i] + qn[i] * e);
     }
     quat_hi(st, q);
     sins_quat_to_dcm(&st->C_body2launch, q);
@@ -463,7 +470,7 @@ static void frame_rotation_update(sins_state_t *st)
     quat_hi(st, q);
     sins_quat_mul(inc, dq, q);
     for (int i = 0; i < 4; ++i) {
-        sins_acc_add(&st->q_body2launch[i], inc[i]);
+        sins_acc_add_fast(&st->q_body2launch[i], inc[i]);
     }
     quat_hi(st, q);
     sins_quat_to_dcm(&st->C_body2launch, q);
@@ -482,71 +489,64 @@ static void step_integral(const sins_real_t x2[3], const sins_real_t x1[3], cons
     }
 }
 
-/* The step's angle and velocity increments alpha = omega h, nu = W h at k-1 (0) and k (1). */
-typedef struct {
-    sins_real_t A0[3], A1[3], F0[3], F1[3];
-} nav_increments_t;
-
-static void nav_increments(const sins_state_t *st, const sins_real_t w1[3], const sins_real_t f1[3],
-                           nav_increments_t *inc)
+/* Attitude, eq. (7): rotation vector over the step = int omega (quadratic in time through the
+ * last three rate samples) + the two-sample coning term (1/12) A0 x A1, with the angle
+ * increments A0, A1 = omega_{k-1} h, omega_k h: h^2/12 omega_{k-1} x omega_k. */
+static void nav_rotation_vector(const sins_state_t *st, int have2, const sins_real_t w1[3],
+                                sins_real_t rot[3])
 {
     const sins_real_t h = st->h_s;
-    for (int j = 0; j < 3; ++j) {
-        inc->A0[j] = st->omega_prev[j] * h;
-        inc->A1[j] = w1[j] * h;
-        inc->F0[j] = st->W_prev[j] * h;
-        inc->F1[j] = f1[j] * h;
-    }
-}
-
-/* Attitude, eq. (7): rotation vector over the step = int omega (quadratic in time through the
- * last three rate samples) + the two-sample coning term (1/12) A0 x A1. */
-static void nav_rotation_vector(const sins_state_t *st, int have2, const sins_real_t w1[3],
-                                const nav_increments_t *inc, sins_real_t rot[3])
-{
     sins_real_t t[3];
-    step_integral(st->omega_prev2, st->omega_prev, w1, have2, st->h_s, rot);
-    sins_v3_cross(t, inc->A0, inc->A1);
+    step_integral(st->omega_prev2, st->omega_prev, w1, have2, h, rot);
+    sins_v3_cross(t, st->omega_prev, w1);
+    const sins_real_t k = h * h * SINS_R(1.0 / 12.0);
     for (int j = 0; j < 3; ++j) {
-        rot[j] += t[j] * SINS_R(1.0 / 12.0);
+        rot[j] += t[j] * k;
     }
 }
 
 /* Velocity, eq. (14), without gravity: dV = C_{k-1} (int W + int alpha x W + 1/2 int alpha x
  * (alpha x W)) in launch axes; int W quadratic like int omega, the rotation and sculling terms
  * for omega and W linear over the step (docs/equations.md); with Earth rotation the launch frame
- * turns by -omega_ie h over the step: (I - h/2 [w_ie x]). */
-static void nav_velocity_increment(const sins_state_t *st, int have2, const sins_real_t f1[3],
-                                   const nav_increments_t *inc, sins_real_t dv_launch[3])
+ * turns by -omega_ie h over the step: (I - h/2 [w_ie x]). With the increments A = omega h and
+ * F = W h at k-1 (0) and k (1), the rotation and sculling terms (A0 x F0 + A1 x F1) / 8
+ * + A0 x F1 5/24 + A1 x F0 / 24 are h^2 (omega0 x (W0 / 8 + W1 5/24) + omega1 x (W0 / 24
+ * + W1 / 8)), and 1/6 abar x (abar x vbar) is h^3/6 of the mid-step rates'. */
+static void nav_velocity_increment(const sins_state_t *st, int have2, const sins_real_t w1[3],
+                                   const sins_real_t f1[3], sins_real_t dv_launch[3])
 {
-    const sins_real_t *A0 = inc->A0, *A1 = inc->A1, *F0 = inc->F0, *F1 = inc->F1;
-    sins_real_t dv[3], x00[3], x01[3], x10[3], x11[3], abar[3], vbar[3], av[3], aav[3];
-    step_integral(st->W_prev2, st->W_prev, f1, have2, st->h_s, dv);
-    sins_v3_cross(x00, A0, F0);
-    sins_v3_cross(x01, A0, F1);
-    sins_v3_cross(x10, A1, F0);
-    sins_v3_cross(x11, A1, F1);
+    const sins_real_t h = st->h_s;
+    const sins_real_t *w0 = st->omega_prev, *f0 = st->W_prev;
+    sins_real_t dv[3], u0[3], u1[3], x0[3], x1[3], wbar[3], fbar[3], av[3], aav[3];
+    step_integral(st->W_prev2, st->W_prev, f1, have2, h, dv);
     for (int j = 0; j < 3; ++j) {
-        abar[j] = SINS_R(0.5) * (A0[j] + A1[j]);
-        vbar[j] = SINS_R(0.5) * (F0[j] + F1[j]);
+        u0[j] = f0[j] * SINS_R(1.0 / 8.0) + f1[j] * SINS_R(5.0 / 24.0);
+        u1[j] = f0[j] * SINS_R(1.0 / 24.0) + f1[j] * SINS_R(1.0 / 8.0);
+        wbar[j] = SINS_R(0.5) * (w0[j] + w1[j]);
+        fbar[j] = SINS_R(0.5) * (f0[j] + f1[j]);
     }
-    sins_v3_cross(av, abar, vbar);
-    sins_v3_cross(aav, abar, av);
+    sins_v3_cross(x0, w0, u0);
+    sins_v3_cross(x1, w1, u1);
+    sins_v3_cross(av, wbar, fbar);
+    sins_v3_cross(aav, wbar, av);
+    const sins_real_t h2 = h * h, h3_6 = h * h * h * SINS_R(1.0 / 6.0);
     for (int j = 0; j < 3; ++j) {
-        dv[j] += (x00[j] + x11[j]) * SINS_R(1.0 / 8.0) + x01[j] * SINS_R(5.0 / 24.0)
-               + x10[j] * SINS_R(1.0 / 24.0) + aav[j] * SINS_R(1.0 / 6.0);
+        dv[j] += (x0[j] + x1[j]) * h2 + aav[j] * h3_6;
     }
     sins_m3_mul_v3(dv_launch, &st->C_body2launch, dv); /* C at k-1 */
     if (st->cfg.earth_rotation) {
         sins_real_t t2[3];
         sins_v3_cross(t2, st->omega_ie_L_radps, dv_launch);
-        sins_v3_axpy(dv_launch, dv_launch, SINS_R(-0.5) * st->h_s, t2);
+        sins_v3_axpy(dv_launch, dv_launch, SINS_R(-0.5) * h, t2);
     }
 }
 
 /* Gravity over the step at the mid-step position Rmid: the attraction (eq. 15-19 corrected),
  * with Earth rotation plus the centrifugal -w x (w x R_geo) (the plumb line) and the Coriolis
  * -2 w x V at the mid-step velocity V0 + (dV + g h) / 2. */
+#if defined(__GNUC__)
+__attribute__((always_inline)) inline /* into nav_update: no call on the flat-gravity path */
+#endif
 static void nav_gravity(const sins_state_t *st, const sins_real_t V0[3], const sins_real_t Rmid[3],
                         const sins_real_t dv_launch[3], sins_real_t g[3])
 {
@@ -583,11 +583,9 @@ static void nav_update(sins_state_t *st, uint64_t k, const sins_real_t w1[3], co
 {
     const sins_real_t h = st->h_s;
     const int have2 = (k >= 2u);
-    nav_increments_t inc;
-    nav_increments(st, w1, f1, &inc);
     sins_real_t rot[3], dv_launch[3], R0[3], V0[3], Rmid[3], g[3];
-    nav_rotation_vector(st, have2, w1, &inc, rot);
-    nav_velocity_increment(st, have2, f1, &inc, dv_launch);
+    nav_rotation_vector(st, have2, w1, rot);
+    nav_velocity_increment(st, have2, w1, f1, dv_launch);
     for (int j = 0; j < 3; ++j) {
         R0[j] = sins_acc_value(&st->R_launch_m[j]);
         V0[j] = sins_acc_value(&st->V_launch_mps[j]);
@@ -595,11 +593,11 @@ static void nav_update(sins_state_t *st, uint64_t k, const sins_real_t w1[3], co
     }
     nav_gravity(st, V0, Rmid, dv_launch, g);
     for (int j = 0; j < 3; ++j) {
-        sins_acc_add(&st->V_launch_mps[j], dv_launch[j] + g[j] * h);
+        sins_acc_add_fast(&st->V_launch_mps[j], dv_launch[j] + g[j] * h);
     }
     for (int j = 0; j < 3; ++j) { /* R += (V_{k-1} + V_k) h / 2 */
         const sins_real_t Vnew = sins_acc_value(&st->V_launch_mps[j]);
-        sins_acc_add(&st->R_launch_m[j], SINS_R(0.5) * (V0[j] + Vnew) * h);
+        sins_acc_add_fast(&st->R_launch_m[j], SINS_R(0.5) * (V0[j] + Vnew) * h);
     }
     attitude_update(st, rot);
     if (st->cfg.earth_rotation) {
@@ -608,19 +606,19 @@ static void nav_update(sins_state_t *st, uint64_t k, const sins_real_t w1[3], co
 }
 
 /* Every part of q, V, R finite: x - x is 0 for a finite x and NaN for an infinite or NaN one,
- * and a sum with a NaN term is NaN (one add per value instead of a test and branch each). */
+ * and a sum with a NaN term is NaN (one add per value instead of a test and branch each). The
+ * hi parts suffice: the update adds finite increments to a finite state (its own invariant:
+ * a non-finite one is never kept) through TwoSum, whose error term is finite whenever its sum
+ * is, and a non-finite intermediate sum of q's three additions leaves its final hi non-finite. */
 static int nav_state_finite(const sins_state_t *st)
 {
     sins_real_t z = SINS_R(0.0);
     for (int i = 0; i < 4; ++i) {
-        z += (st->q_body2launch[i].hi - st->q_body2launch[i].hi)
-           + (st->q_body2launch[i].lo - st->q_body2launch[i].lo);
+        z += st->q_body2launch[i].hi - st->q_body2launch[i].hi;
     }
     for (int j = 0; j < 3; ++j) {
         z += (st->V_launch_mps[j].hi - st->V_launch_mps[j].hi)
-           + (st->V_launch_mps[j].lo - st->V_launch_mps[j].lo)
-           + (st->R_launch_m[j].hi - st->R_launch_m[j].hi)
-           + (st->R_launch_m[j].lo - st->R_launch_m[j].lo);
+           + (st->R_launch_m[j].hi - st->R_launch_m[j].hi);
     }
     return z == SINS_R(0.0);
 }
@@ -677,7 +675,15 @@ static void invert(const sins_state_t *st, int at, int have3, int first, inversi
         if (st->cal_misaligned) {
             linear_misaligned(st, w, f);
         }
-    } else {
+        if (!sins_v3_isfinite(w)) { /* cannot happen for finite angles; belt and braces */
+            sins_v3_copy(w, st->omega_prev);
+            r->status |= SINS_ST_OMEGA_HELD;
+        }
+        if (!sins_v3_isfinite(f)) {
+            sins_v3_copy(f, st->W_prev);
+            r->status |= SINS_ST_ACC_SINGULAR;
+        }
+    } else { /* w: finite from the solve (rc >= 1 or -1 tested), or held; f: tested or held */
         /* domega by the implicit backward difference (omega_k - omega_{k-1}) / h, solved together
          * with omega_k (stable to 4 kHz, docs/equations.md). At k = 0 there is no omega_{k-1}:
          * domega is the linear reading's derivative -C beta' / H instead. */
@@ -698,7 +704,7 @@ static void invert(const sins_state_t *st, int at, int have3, int first, inversi
             r->iters = cfg->newton_max_iter;
         } else if (rc < 0) {
             r->status |= SINS_ST_OMEGA_HELD;
-            sins_v3_copy(w, st->omega_good);
+            sins_v3_copy(w, st->omega_prev);
             r->iters = cfg->newton_max_iter;
         } else {
             r->iters = (uint32_t)rc;
@@ -708,23 +714,15 @@ static void invert(const sins_state_t *st, int at, int have3, int first, inversi
             domega[i] = coef * w[i] + wdot_const[i];
         }
         int stuck = 0;
-        sins_v3_copy(f, st->W_good);
+        sins_v3_copy(f, st->W_prev);
         if (sins_accel_solve_cal(p, ca, cfg->model, &a, domega, cfg->acc_det_min,
                                  cfg->stick_rate_radps, f, &stuck) != 0 || !sins_v3_isfinite(f)) {
             r->status |= SINS_ST_ACC_SINGULAR;
-            sins_v3_copy(f, st->W_good);
+            sins_v3_copy(f, st->W_prev);
         }
         if (stuck) {
             r->status |= SINS_ST_STICTION;
         }
-    }
-    if (!sins_v3_isfinite(w)) { /* cannot happen for finite angles; belt and braces */
-        sins_v3_copy(w, st->omega_good);
-        r->status |= SINS_ST_OMEGA_HELD;
-    }
-    if (!sins_v3_isfinite(f)) {
-        sins_v3_copy(f, st->W_good);
-        r->status |= SINS_ST_ACC_SINGULAR;
     }
 }
 
@@ -752,8 +750,8 @@ static void hold_implausible(const void *core, void *r_v)
 {
     const sins_state_t *st = core;
     inversion_t *r = r_v;
-    sins_v3_copy(r->w, st->omega_good);
-    sins_v3_copy(r->f, st->W_good);
+    sins_v3_copy(r->w, st->omega_prev);
+    sins_v3_copy(r->f, st->W_prev);
 }
 
 /* Commits the inversion r of sample k: navigation update, rate history, output (the status
@@ -787,10 +785,8 @@ static uint32_t commit(void *core, uint64_t k, int head, int first, uint32_t sta
     }
     sins_v3_copy(st->omega_prev2, st->omega_prev);
     sins_v3_copy(st->W_prev2, st->W_prev);
-    sins_v3_copy(st->omega_prev, w);
+    sins_v3_copy(st->omega_prev, w); /* and the last good rate and force (held) */
     sins_v3_copy(st->W_prev, f);
-    sins_v3_copy(st->omega_good, w);
-    sins_v3_copy(st->W_good, f);
 
     out->k = k;
     out->status = status | added;
@@ -798,8 +794,8 @@ static uint32_t commit(void *core, uint64_t k, int head, int first, uint32_t sta
     sins_v3_copy(out->omega_body_radps, w);
     sins_v3_copy(out->W_body_mps2, f);
     const sins_m3_t *C = &st->C_body2launch; /* M = C^T, read in place */
-    euler_of(C->m[0][0], C->m[1][0], C->m[2][0], C->m[2][1], C->m[2][2], &out->pitch_rad,
-             &out->yaw_rad, &out->roll_rad);
+    euler_of_finite(C->m[0][0], C->m[1][0], C->m[2][0], C->m[2][1], C->m[2][2],
+                    &out->pitch_rad, &out->yaw_rad, &out->roll_rad);
     for (int j = 0; j < 3; ++j) {
         out->V_launch_mps[j] = st->V_launch_mps[j];
         out->R_launch_m[j] = st->R_launch_m[j];

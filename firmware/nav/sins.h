@@ -141,11 +141,17 @@ typedef struct {
 
 /* ---- State (caller-owned; treat as opaque) ------------------------------------------------- */
 
-/* The angle window [slot][axis], slots k-1, k, k+1 (the rest of the window: sins_policy_t). */
+/* One sample of the angle window [axis] (the rest of the window: sins_policy_t). */
 typedef struct {
-    sins_real_t beta[3][3];
-    sins_real_t phi[3][3];
-} sins_window_t;
+    sins_real_t beta[3];
+    sins_real_t phi[3];
+} sins_window_slot_t;
+
+/* The angle windows' ring of samples: window w's slots k-1, k, k+1 are the ring positions
+ * win_pos[w] + 0, 1, 2 (mod SINS_WIN_RING), a position before win_floor[w] read as win_floor[w]
+ * (a restart of the differences). The windows in use (the current one, the one before this push,
+ * the one before the last push) span 5 consecutive positions at most. */
+#define SINS_WIN_RING 8u
 
 /* What the inversion read for one sample, before anything is committed (scratch of sins_step,
  * in the state for the MCU's stack budget). */
@@ -159,18 +165,18 @@ typedef struct {
     sins_config_t cfg;
     sins_real_t h_s;                 /* dt_s */
     sins_policy_t pol;               /* sample counts, window flags, fault policy (sins_policy.h) */
-    sins_window_t win_buf[3];        /* angle windows: the current one, the one before this
-                                      * push (NOW), the one before the last push (LAST: the linear
-                                      * and static models solve the sample pushed one call
-                                      * earlier); sins_win_copy_t picks the index */
-    uint8_t win_ix[3];               /* the buffer of each; a copy shares the buffer, the shift
-                                      * writes into an unshared one (no copy of a window) */
-    sins_real_t omega_prev[3];       /* omega at k-1, rad/s */
-    sins_real_t W_prev[3];           /* W at k-1, m/s^2 */
+    sins_window_slot_t win_ring[SINS_WIN_RING]; /* the angle windows' samples */
+    uint32_t win_pos[3];             /* each window's slot 0 in the ring: the current one, the
+                                      * one before this push (NOW), the one before the last push
+                                      * (LAST: the linear and static models solve the sample
+                                      * pushed one call earlier); sins_win_copy_t picks it. A
+                                      * shift is win_pos + 1, a copy of a window two words */
+    uint32_t win_floor[3];           /* each window's restart position (positions before it
+                                      * read as it) */
+    sins_real_t omega_prev[3];       /* omega at k-1, rad/s: also the last good one (held) */
+    sins_real_t W_prev[3];           /* W at k-1, m/s^2: also the last good one (held) */
     sins_real_t omega_prev2[3];      /* omega at k-2, rad/s (valid from k = 2) */
     sins_real_t W_prev2[3];          /* W at k-2, m/s^2 */
-    sins_real_t omega_good[3];       /* last finite omega */
-    sins_real_t W_good[3];           /* last good W */
     sins_acc_t q_body2launch[4];     /* attitude quaternion (w, x, y, z), C = M^T */
     sins_m3_t C_body2launch;         /* DCM of q's hi parts, cached (v_launch = C v_body) */
     sins_acc_t V_launch_mps[3];
@@ -225,9 +231,10 @@ int sins_init(sins_state_t *st, const sins_config_t *cfg);
  * out-of-range, non-finite or missing sample is replaced by linear extrapolation and flagged;
  * so is a sample that makes the inversion implausible (SINS_ST_IMPLAUSIBLE); before the first
  * good sample the state is held at the initial one (docs/equations.md).
- * Cost per call (`make bench`, x86-64, gcc -O2): linear 2.1k instructions (double) / 2.0k
- * (float); static and dynamic 6.0k / 4.7k, of which a 3x3 Newton solve of 2-3 iterations
- * (bounded by newton_max_iter) and 12 trig calls. No loop is unbounded; no recursion; stack use
+ * Cost per call (`make bench`, x86-64, gcc -O2): linear 3.1k instructions (double) / 2.6k
+ * (float); static and dynamic 4.7k / 3.5k, of which the gyro solve (one Jacobian and its
+ * inverse, 2-4 iterations bounded by newton_max_iter) and 12 trig calls; on the Cortex-M4F
+ * (float) 1.6k, 2.4k, 2.5k (docs/mcu.md). No loop is unbounded; no recursion; stack use
  * is a few hundred bytes (measured for the MCU build by its issue). */
 int sins_step(sins_state_t *st, const sins_sample_t *in, sins_solution_t *out);
 
@@ -257,12 +264,18 @@ typedef struct {
     sins_real_t phi[3], phi_d[3], phi_dd[3];
 } sins_angles_t;
 
-/* Solves the gyro balance for omega (rad/s) by Newton's method with the analytic Jacobian.
+/* Solves the gyro balance for omega (rad/s) by Newton's method with the analytic Jacobian at the
+ * initial guess and the residual's exact quadratic remainder (the chord method on the exact
+ * expansion, sins_inversion.c): iteration 1 is Newton's step from the guess, each further one
+ * a chord step, or Newton's again after a chord step that shrank the step by less than 100x.
  * model STATIC ignores beta_d, beta_dd. The gimbal-axis angular acceleration enters as
- * domega = wdot_coef * omega + wdot_const (per axis); pass wdot_coef = 1/dt, wdot_const =
- * -omega_prev/dt for the implicit backward difference, or 0 and the known domega.
- * omega holds the initial guess on entry. Returns the iterations used, or -1 if the bound was
- * hit (omega then holds the last iterate) or -2 if the Jacobian was singular or non-finite. */
+ * domega = wdot_coef * omega + wdot_const (per axis); pass wdot_coef = 1/dt,
+ * wdot_const = -omega_prev/dt for the implicit backward difference, or 0 and the known domega.
+ * omega holds the initial guess on entry. Returns the iterations used (the first whose step
+ * was within tol (1 + max |omega|)), or -1 if the bound was hit (omega then holds the last
+ * iterate) or -2 if the Jacobian at the guess (or at a Newton step's iterate) was singular
+ * or non-finite, or an iterate non-finite (so omega is finite whenever the return value is
+ * not -2). */
 int sins_gyro_solve(const sins_params_t *p, sins_model_t model, const sins_angles_t *a,
                     sins_real_t wdot_coef, const sins_real_t wdot_const[3],
                     uint32_t max_iter, sins_real_t tol, sins_real_t omega[3]);

@@ -32,6 +32,18 @@ static inline void sins_acc_add(sins_acc_t *acc, sins_real_t x)
     acc->lo = err;
 }
 
+/* acc += x for an accumulator that is normally the larger term (the navigation state: the
+ * step's increment is small against the velocity, position and quaternion it adds to): Dekker's
+ * Fast2Sum, exact when |hi| >= |y| (or hi = 0), 4 flops. When |y| > |hi| (a component crossing
+ * zero) its error term is approximate, still far below the value's own rounding. */
+static inline void sins_acc_add_fast(sins_acc_t *acc, sins_real_t x)
+{
+    const sins_real_t y = x + acc->lo;
+    const sins_real_t s = acc->hi + y;
+    acc->lo = y - (s - acc->hi);
+    acc->hi = s;
+}
+
 static inline void sins_acc_set(sins_acc_t *acc, sins_real_t x)
 {
     acc->hi = x;
@@ -74,9 +86,11 @@ static inline void sins_v3_axpy(sins_real_t out[3], const sins_real_t a[3], sins
     out[2] = a[2] + s * b[2];
 }
 
+/* x - x is 0 for a finite x and NaN for an infinite or NaN one, and a sum with a NaN term is
+ * NaN: one test for the three (SINS_ISFINITE's two per value cost 8 instructions each). */
 static inline int sins_v3_isfinite(const sins_real_t a[3])
 {
-    return SINS_ISFINITE(a[0]) && SINS_ISFINITE(a[1]) && SINS_ISFINITE(a[2]);
+    return ((a[0] - a[0]) + (a[1] - a[1]) + (a[2] - a[2])) == SINS_R(0.0);
 }
 
 /* Hamilton product out = p (x) q; out may not alias p or q. 16 mul, 12 add. */
@@ -131,6 +145,42 @@ static inline void sins_m3t_mul_v3(sins_real_t out[3], const sins_m3_t *C, const
  */
 float sins_atan2f(float y, float x);
 
+/* sins_atan2f for finite arguments (the Euler angles of a finite DCM), inline: the same
+ * operations, without the tests for NaN and infinities and the call. */
+static inline float sins_atan2f_finite(float y, float x)
+{
+    const float ax = fabsf(x), ay = fabsf(y);
+    const float pi = 3.14159265358979f;
+    float r;
+    if (ax == 0.0f && ay == 0.0f) {
+        r = signbit(x) ? pi : 0.0f;
+    } else {
+        const int swap = ay > ax;
+        const float a = swap ? ax / ay : ay / ax; /* 0 .. 1 */
+        const float tan_pi_8 = 0.414213562f;
+        const int shift = a > tan_pi_8;
+        const float t = shift ? (a - 1.0f) / (a + 1.0f) : a; /* |t| <= tan(pi/8) */
+        const float t2 = t * t;
+        const float p = 0.9999999056f + t2 * (-0.3333220426f + t2 * (0.1996196854f +
+                        t2 * (-0.1375483104f + t2 * 0.0773460184f)));
+        r = t * p + (shift ? 0.785398163f : 0.0f);
+        if (swap) {
+            r = 1.570796327f - r;
+        }
+        if (signbit(x)) {
+            r = pi - r;
+        }
+    }
+    return signbit(y) ? -r : r;
+}
+
+/* SINS_ATAN2 for finite arguments: the float build's inline one, the double build's libm. */
+#if defined(SINS_REAL_FLOAT) && SINS_REAL_FLOAT
+#define SINS_ATAN2_FINITE sins_atan2f_finite
+#else
+#define SINS_ATAN2_FINITE atan2
+#endif
+
 /* Cephes' degree-7 sine and degree-8 cosine polynomials on |z| <= pi/4 (sins_sincosf). */
 static inline void sins_sincosf_poly(float z, float *s, float *c)
 {
@@ -167,8 +217,11 @@ static inline void sins_sincosf_inline(float x, float *s, float *c)
 {
     if (fabsf(x) * 1.27323954473516f < 1.0f) { /* sins_sincosf's octant j = 0 (NaN: not) */
         sins_sincosf_poly(x, s, c);
-    } else {
-        sins_sincosf(x, s, c);
+    } else { /* through locals: the caller's s and c need no address (they stay in registers) */
+        float ts, tc;
+        sins_sincosf(x, &ts, &tc);
+        *s = ts;
+        *c = tc;
     }
 }
 
@@ -190,5 +243,35 @@ static inline void sins_sincos(sins_real_t x, sins_real_t *s, sins_real_t *c)
  */
 sins_real_t sins_solve3(const sins_m3_t *A, const sins_real_t b[3], sins_real_t det_min,
                         sins_real_t x[3]);
+
+/*
+ * Inverse of a 3x3 matrix through the adjugate, adj(A) / det(A): the nine cofactors, det(A) from
+ * the first column's three, one division. Returns 1, or 0 when |det| <= det_min (or det is NaN):
+ * the matrix is treated as singular and Ainv is left untouched. Inline: its one caller (the gyro
+ * solve) keeps A and the inverse in registers.
+ */
+static inline int sins_inv3(const sins_m3_t *A, sins_real_t det_min, sins_m3_t *Ainv)
+{
+    const sins_real_t(*m)[3] = A->m;
+    const sins_real_t c00 = m[1][1] * m[2][2] - m[1][2] * m[2][1];
+    const sins_real_t c10 = m[0][2] * m[2][1] - m[0][1] * m[2][2];
+    const sins_real_t c20 = m[0][1] * m[1][2] - m[0][2] * m[1][1];
+    const sins_real_t det = m[0][0] * c00 + m[1][0] * c10 + m[2][0] * c20;
+    if (!(SINS_FABS(det) > det_min)) { /* also catches a NaN determinant */
+        return 0;
+    }
+    const sins_real_t k = SINS_R(1.0) / det;
+    sins_real_t(*x)[3] = Ainv->m;
+    x[0][0] = c00 * k;
+    x[0][1] = c10 * k;
+    x[0][2] = c20 * k;
+    x[1][0] = (m[1][2] * m[2][0] - m[1][0] * m[2][2]) * k;
+    x[1][1] = (m[0][0] * m[2][2] - m[0][2] * m[2][0]) * k;
+    x[1][2] = (m[0][2] * m[1][0] - m[0][0] * m[1][2]) * k;
+    x[2][0] = (m[1][0] * m[2][1] - m[1][1] * m[2][0]) * k;
+    x[2][1] = (m[0][1] * m[2][0] - m[0][0] * m[2][1]) * k;
+    x[2][2] = (m[0][0] * m[1][1] - m[0][1] * m[1][0]) * k;
+    return 1;
+}
 
 #endif /* SINS_MATH_H */
