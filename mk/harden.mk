@@ -95,7 +95,7 @@ LINT_C := $(NAV_SRC) firmware/app/sins_node.c firmware/app/main_linux.c firmware
           hal/linux/hal_can_socketcan.c hal/linux/hal_time_posix.c hal/fake/hal_fake.c \
           $(TEMPLATE_SRC) \
           tools/replay/sins_replay.c tools/replay/replay_csv.c tools/replay/replay_core_real.c \
-          tools/replay/replay_core_q.c $(Q_SRC)
+          tools/replay/replay_core_q.c $(Q_SRC) tools/hil/canplay.c
 static-analysis: harden-check mcu-check  ## cppcheck and clang-tidy on the C sources (both must be clean)
 	cppcheck --quiet --std=c11 --enable=warning,style,performance,portability --inline-suppr \
 	  --error-exitcode=1 --suppressions-list=tools/lint/cppcheck-suppressions.txt \

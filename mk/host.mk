@@ -37,7 +37,7 @@ $(HOST)/sins_replay_f32: $(call REPLAY_OBJ,f32) $(HOST)/libsins_f32.a
 # The soak's frame player (a C pacer for rates a Python sender cannot hold in a TCG VM).
 $(HOST)/canplay: tools/hil/canplay.c tools/hil/canplay_fmt.h
 	@mkdir -p $(HOST)
-	$(CC) -std=c11 -O2 -Wall -Wextra -Werror -Wshadow $< -o $@
+	$(CC) -std=c11 -O2 $(WARN) $< -o $@
 
 # The fixed-point twin of the core (firmware/nav/fixed/): integer only, its own objects (obj_q;
 # chk_q: SINS_ASSERT on, for the unit tests). The type-independent policy both cores share

@@ -1,13 +1,16 @@
 /*
  * main_linux.c - the navigation node as a Linux process on SocketCAN:
- *   sins_node [--if CANIF] [--bitrate BPS] [--bus-load-max PCT]   (--help: the options)
- * Lockstep mode steps on the frames; real-time mode on its own tick (hal_time). SIGINT/SIGTERM
- * send a last HEALTH pair and exit 0.
+ *   sins_node [--if CANIF] [--bitrate BPS] [--bus-load-max PCT] [--cpu N] [--rt-prio P]
+ * (--help: the options). Lockstep mode steps on the frames; real-time mode on its own tick
+ * (hal_time). SIGINT/SIGTERM send a last HEALTH pair and exit 0.
  */
-#define _POSIX_C_SOURCE 200809L
+#define _GNU_SOURCE /* sched_setaffinity, CPU_SET */
 #include <errno.h>
 #include <getopt.h>
+#include <sched.h>
 #include <signal.h>
+#include <sys/mman.h>
+#include <sys/prctl.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -32,6 +35,8 @@ typedef struct {
     const char *ifname;
     uint32_t bitrate_bps;  /* the bus INIT_APPLY checks a real-time configuration against */
     uint32_t load_max_pct;
+    int cpu;          /* -1: any CPU */
+    uint32_t rt_prio; /* 0: the default scheduler */
 } node_args_t;
 
 static void usage(FILE *f)
@@ -47,11 +52,15 @@ static void usage(FILE *f)
         "  -l, --bus-load-max PCT   INIT_APPLY refuses a real-time rate and decimation whose\n"
         "                           worst-case bus load (stuffed frames) exceeds PCT %% of\n"
         "                           BPS, ack_result E_BUS_LOAD (default 80; 1..100)\n"
+        "  -c, --cpu N              run on CPU N only (sched_setaffinity; 0..1023)\n"
+        "  -r, --rt-prio P          real-time scheduling: SCHED_FIFO at priority P (1..99),\n"
+        "                           memory locked (mlockall), timer slack 1 ns (needs root\n"
+        "                           or CAP_SYS_NICE and CAP_IPC_LOCK)\n"
         "  -h, --help               this text\n"
         "  -V, --version            the version\n"
         "\n"
         "SIGINT/SIGTERM send a last HEALTH pair and exit 0. Exit status 1: bad option or the\n"
-        "interface cannot be opened.\n",
+        "interface cannot be opened, or --cpu/--rt-prio refused.\n",
         SINS_REAL_NAME);
 }
 
@@ -74,6 +83,8 @@ static int parse_args(int argc, char **argv, node_args_t *a)
         {"if", required_argument, NULL, 'i'},
         {"bitrate", required_argument, NULL, 'b'},
         {"bus-load-max", required_argument, NULL, 'l'},
+        {"cpu", required_argument, NULL, 'c'},
+        {"rt-prio", required_argument, NULL, 'r'},
         {"help", no_argument, NULL, 'h'},
         {"version", no_argument, NULL, 'V'},
         {NULL, 0, NULL, 0},
@@ -81,8 +92,11 @@ static int parse_args(int argc, char **argv, node_args_t *a)
     a->ifname = "vcan0";
     a->bitrate_bps = 1000000u;
     a->load_max_pct = 80u;
+    a->cpu = -1;
+    a->rt_prio = 0u;
     int c;
-    while ((c = getopt_long(argc, argv, "i:b:l:hV", longopts, NULL)) != -1) {
+    uint32_t cpu = 0u;
+    while ((c = getopt_long(argc, argv, "i:b:l:c:r:hV", longopts, NULL)) != -1) {
         switch (c) {
         case 'i':
             a->ifname = optarg;
@@ -99,6 +113,20 @@ static int parse_args(int argc, char **argv, node_args_t *a)
                 return -1;
             }
             break;
+        case 'c':
+            if (!parse_u32(optarg, 0ul, CPU_SETSIZE - 1ul, &cpu)) {
+                fprintf(stderr, "sins_node: --cpu needs 0..%d, got '%s'\n", CPU_SETSIZE - 1,
+                        optarg);
+                return -1;
+            }
+            a->cpu = (int)cpu;
+            break;
+        case 'r':
+            if (!parse_u32(optarg, 1ul, 99ul, &a->rt_prio)) {
+                fprintf(stderr, "sins_node: --rt-prio needs 1..99, got '%s'\n", optarg);
+                return -1;
+            }
+            break;
         case 'h':
             usage(stdout);
             return 0;
@@ -107,7 +135,7 @@ static int parse_args(int argc, char **argv, node_args_t *a)
             return 0;
         default: /* getopt_long has named the option */
             fprintf(stderr, "usage: sins_node [--if CANIF] [--bitrate BPS] [--bus-load-max PCT] "
-                            "(see --help)\n");
+                            "[--cpu N] [--rt-prio P] (see --help)\n");
             return -1;
         }
     }
@@ -118,6 +146,31 @@ static int parse_args(int argc, char **argv, node_args_t *a)
     return 1;
 }
 
+/* --cpu and --rt-prio: a real-time node on a CPU of its own, so that a sample's frames wake it
+ * at once (docs/hil.md: the CAN VM's latency figures). 0, or -1 with the cause named. */
+static int set_realtime(const node_args_t *a)
+{
+    if (a->cpu >= 0) {
+        cpu_set_t set;
+        CPU_ZERO(&set);
+        CPU_SET((size_t)a->cpu, &set);
+        if (sched_setaffinity(0, sizeof set, &set) != 0) {
+            fprintf(stderr, "sins_node: --cpu %d: %s\n", a->cpu, strerror(errno));
+            return -1;
+        }
+    }
+    if (a->rt_prio > 0u) {
+        const struct sched_param sp = {.sched_priority = (int)a->rt_prio};
+        if (sched_setscheduler(0, SCHED_FIFO, &sp) != 0
+            || mlockall(MCL_CURRENT | MCL_FUTURE) != 0
+            || prctl(PR_SET_TIMERSLACK, 1UL, 0UL, 0UL, 0UL) != 0) {
+            fprintf(stderr, "sins_node: --rt-prio %u: %s\n", (unsigned)a->rt_prio, strerror(errno));
+            return -1;
+        }
+    }
+    return 0;
+}
+
 int main(int argc, char **argv)
 {
     node_args_t args;
@@ -126,6 +179,9 @@ int main(int argc, char **argv)
         return pa < 0 ? 1 : 0;
     }
     const char *ifname = args.ifname;
+    if (set_realtime(&args) != 0) {
+        return 1;
+    }
     hal_can_filter_t filt[HAL_CAN_FILTERS_MAX];
     const uint32_t nf = node_rx_filters(filt, HAL_CAN_FILTERS_MAX);
     (void)hal_can_set_filters(filt, nf); /* the node's IDs: 2 filters, always accepted */

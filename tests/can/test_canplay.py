@@ -30,3 +30,27 @@ def test_schedule_with_trailing_bytes_is_refused(tmp_path: Path, extra: int) -> 
     res = subprocess.run([str(PLAYER), "vcan-none", str(sch), *files, "10x"],
                          capture_output=True, text=True, check=False)
     assert res.returncode == 1 and "STALE_US" in res.stderr
+
+
+VALGRIND = ["valgrind", "-q", "--leak-check=full", "--show-leak-kinds=all",
+            "--errors-for-leak-kinds=all", "--error-exitcode=99"]
+
+
+@pytest.mark.parametrize("case", ["no_interface", "bad_stale", "bad_env", "trailing",
+                                  "no_schedule"])
+def test_error_exits_free_everything(tmp_path: Path, case: str) -> None:
+    """Every error exit frees what canplay had allocated (the schedule, the lateness array, the
+    bus log) and closes its files: valgrind finds no block left (the old player leaked the
+    schedule and the lateness array on a bad interface, 33 + 81 bytes for 4 entries)."""
+    if not PLAYER.exists():
+        pytest.fail(f"{PLAYER} is missing: run `make` first")
+    sch = tmp_path / "sch"
+    sch.write_bytes(b"\0" * WHOLE + (b"\x01" if case == "trailing" else b""))
+    path = str(tmp_path / "absent") if case == "no_schedule" else str(sch)
+    env = {"PATH": "/usr/bin:/bin", **({"SINS_CANPLAY_RT_PRIO": "0"} if case == "bad_env" else {})}
+    args = [path, str(tmp_path / "sent"), str(tmp_path / "log"),
+            "x" if case == "bad_stale" else "1000"]
+    res = subprocess.run([*VALGRIND, str(PLAYER), "vcan-none", *args], capture_output=True,
+                         text=True, check=False, env=env)
+    assert res.returncode == 1, res.stderr  # 99: valgrind found a leak
+    assert "canplay: " in res.stderr

@@ -83,7 +83,7 @@ rel=${job#"$share"/}
 cpus=$(nproc); [ "$cpus" -gt 2 ] && cpus=2
 timeout "${CANVM_TIMEOUT:-3600}" qemu-system-x86_64 -accel "${CANVM_ACCEL:-tcg}" ${CANVM_QEMU_EXTRA:-} -cpu "${CANVM_CPU:-max}" -m "${CANVM_MEM:-2048}" -smp "${CANVM_SMP:-$cpus}" \
     -nographic -no-reboot -kernel "$kdir/root/boot/vmlinuz-$kver" -initrd "$initrd" \
-    -append "console=ttyS0 quiet panic=-1 canvm_job=$rel" \
+    -append "console=ttyS0 quiet panic=-1 ${CANVM_APPEND:-} canvm_job=$rel" \
     -virtfs local,path=/,mount_tag=hostroot,security_model=none,readonly=on,multidevs=remap \
     -virtfs local,path="$share",mount_tag=share,security_model=none,multidevs=remap \
     </dev/null | grep -v -E '^\s*$|^\[ *[0-9.]+\] ' || true

@@ -49,6 +49,13 @@ static inline long canplay_entries(long bytes)
     return bytes / (long)sizeof(struct canplay_entry);
 }
 
+/* The schedule's start t0 (ns, the stamp's clock) from the kernel's stamp of the first frame,
+ * which was due at t0 + first_t_us: the stamp less first_t_us (a schedule need not start at 0). */
+static inline int64_t canplay_anchor_ns(int64_t first_stamp_ns, uint64_t first_t_us)
+{
+    return first_stamp_ns - (int64_t)first_t_us * 1000;
+}
+
 /* The log's id of a received can_id. */
 static inline uint32_t canplay_rec_id(canid_t can_id)
 {
