@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import shutil
 import socket
 import struct
@@ -375,7 +376,13 @@ def send_calibration(plant: Plant, terms: list[float], timeout: float = 5.0) -> 
     raise TimeoutError("no CAL_ACK for APPLY")
 
 
-SATURATING_RAD = 1.0  # beta_x within the core's range whose rate passes NAV_RATE's 10.5 rad/s
+# beta_x within the core's range (1.5 rad) whose rate, about C/H x 1.0 = 11.8 rad/s, passes
+# NAV_RATE's 10.49 rad/s but not the core's plausibility limit (26.6 rad/s with the datasheet's
+# parameters); reached over SATURATION_RAMP samples, so that the angular acceleration stays
+# plausible too (a step to it in one sample, about 1.2e4 rad/s^2, was rejected as implausible
+# and no set reached a limit: the check was vacuous)
+SATURATING_RAD = 1.0
+SATURATION_RAMP, SATURATION_HOLD = 100, 20
 NODE_FLAG_SATURATED = protocol.NODE_FLAG_SATURATED  # the DBC's value tables
 NODE_EVENT_BREAK = protocol.NODE_EVENT_BREAK
 
@@ -390,25 +397,45 @@ def _with_seq(word: int, k: int, beta_x_rad: float | None = None) -> bytes:
     return w.to_bytes(8, "little")
 
 
+def _await_solution(plant: Plant, col: _Collector, k: int, timeout_s: float = 2.0) -> bool:
+    """Reads the bus until the node's set for sample k closes (or timeout_s passes)."""
+    end = time.monotonic() + timeout_s
+    while time.monotonic() < end:
+        msg = plant.recv(0.1)
+        if msg is not None and col.feed(msg) == k:
+            return True
+    return False
+
+
+def saturating_ramp(beta_x0_rad: float) -> np.ndarray:
+    """The tail's beta_x: from beta_x0_rad to SATURATING_RAD in SATURATION_RAMP samples (a
+    raised cosine), then SATURATION_HOLD samples there."""
+    u = np.arange(1, SATURATION_RAMP + 1) / SATURATION_RAMP
+    ramp = beta_x0_rad + (SATURATING_RAD - beta_x0_rad) * 0.5 * (1.0 - np.cos(np.pi * u))
+    return np.r_[ramp, np.full(SATURATION_HOLD, SATURATING_RAD)]
+
+
 def _lockstep_tail(plant: Plant, col: _Collector, gyro: np.ndarray, accel: np.ndarray,
                    injected: dict) -> None:
     """Faults a real bus can carry, after a lockstep run's last sample (the rig waits for each
-    solution, so they cannot sit inside it): sample n with a gyro angle of SATURATING_RAD (the
-    rate of solution n - 1 passes NAV_RATE's range: that set must carry NODE_FLAG_SATURATED),
-    then a complete sample 3 further on (whole samples lost: the node reports a stream break and
-    goes to STANDBY; its first frame is out of order)."""
+    solution, so they cannot sit inside it): beta_x ramped to SATURATING_RAD and held there
+    (saturating_ramp), a rate the core finds plausible beyond NAV_RATE's range: those sets must
+    carry NODE_FLAG_SATURATED, and no other; then a complete sample 3 further on (whole
+    samples lost: the node reports a stream break and goes to STANDBY; its first frame is out
+    of order)."""
     n = gyro.size
     gid, aid = plant.msg["SENSOR_GYRO"].frame_id, plant.msg["SENSOR_ACCEL"].frame_id
-    plant.send_raw(gid, _with_seq(int(gyro[-1]), n, SATURATING_RAD))
-    plant.send_raw(aid, _with_seq(int(accel[-1]), n))
-    end = time.monotonic() + 2.0
-    while time.monotonic() < end:
-        msg = plant.recv(0.1)
-        if msg is not None and col.feed(msg) == n - 1:
-            break
-    injected["saturating_samples"] = 1
-    plant.send_raw(gid, _with_seq(int(gyro[-1]), n + 4))
-    plant.send_raw(aid, _with_seq(int(accel[-1]), n + 4))
+    raw0 = int(gyro[-1]) & ((1 << 20) - 1)
+    beta0 = (raw0 - (1 << 20) * (raw0 >> 19)) * protocol.scale("SENSOR_GYRO", "beta_x")
+    tail = saturating_ramp(beta0)
+    for i, b in enumerate(tail.tolist()):
+        plant.send_raw(gid, _with_seq(int(gyro[-1]), n + i, b))
+        plant.send_raw(aid, _with_seq(int(accel[-1]), n + i))
+        _await_solution(plant, col, n + i - 1)
+    injected["saturating_samples"] = int(tail.size)
+    k_break = n + tail.size + 3
+    plant.send_raw(gid, _with_seq(int(gyro[-1]), k_break))
+    plant.send_raw(aid, _with_seq(int(accel[-1]), k_break))
     injected["break_count"] = 1
     injected["ooo_count"] = 1
     end = time.monotonic() + 2.0
@@ -489,9 +516,10 @@ def kernel_backlog_drops() -> int:
 @dataclass
 class _Stream:
     """What the plant did with the sample stream, per sample: when its last frame left against
-    its tick (late, s), whether it was dropped as stale (skipped), when it was sent (sent_t,
-    CLOCK_REALTIME s, 0 if not); the injected faults; each 8-byte sensor frame's sample and its
-    kernel timestamp against that sample's tick (frame_k, frame_late); frames on the bus."""
+    its tick (late, s), whether it was dropped as stale (skipped), when its last frame was on
+    the bus (sent_t, the kernel's CLOCK_REALTIME stamp in s, 0 if not sent); the injected
+    faults; each 8-byte sensor frame's sample and its kernel timestamp against that sample's
+    tick (frame_k, frame_late); frames on the bus."""
 
     late: np.ndarray
     skipped: np.ndarray
@@ -528,11 +556,53 @@ class _Rig:
         return self.plant.msg["SENSOR_GYRO"].frame_id, self.plant.msg["SENSOR_ACCEL"].frame_id
 
 
+# Real-time placement of the node and the player (SINS_HIL_RT), where it can be had (root, as
+# inside the CAN VM): "same" (the default) runs both SCHED_FIFO with their memory locked on one
+# CPU (the highest), the node above the player, so that a sample's last frame wakes the node
+# and it preempts the player at once and steps (no cross-CPU wake; the VM's other vCPU idles);
+# "fifo" the same on two CPUs (the node on the highest, the player on the lowest); "pin" only
+# the two CPUs; "off" neither. On one CPU "fifo" and "pin" fall back to "same" and "off".
+RT_MODES = ("off", "pin", "fifo", "same")
+RT_NODE_PRIO, RT_PLAYER_PRIO = 50, 40
+
+
+def rt_placement() -> tuple[str, int, int]:
+    """The mode (RT_MODES) and the node's and the player's CPU (-1: not pinned)."""
+    mode = os.environ.get("SINS_HIL_RT", "") or "same"
+    if mode not in RT_MODES:
+        raise ValueError(f"SINS_HIL_RT={mode!r}: needs one of {', '.join(RT_MODES)}")
+    cpus = sorted(os.sched_getaffinity(0))
+    if os.geteuid() != 0 or mode == "off":
+        return "off", -1, -1
+    if len(cpus) < 2:
+        return ("off" if mode == "pin" else "same"), -1, -1
+    return mode, cpus[-1], cpus[-1] if mode == "same" else cpus[0]
+
+
+def rt_node_args() -> list[str]:
+    """sins_node's --cpu and --rt-prio for rt_placement()."""
+    mode, cpu, _ = rt_placement()
+    return ([] if cpu < 0 else ["--cpu", str(cpu)]) + (
+        ["--rt-prio", str(RT_NODE_PRIO)] if mode in ("fifo", "same") else [])
+
+
+def rt_player_env() -> dict[str, str]:
+    """canplay's environment for rt_placement() (SINS_CANPLAY_CPU, SINS_CANPLAY_RT_PRIO)."""
+    mode, _, cpu = rt_placement()
+    env = {k: v for k, v in os.environ.items()
+           if k not in ("SINS_CANPLAY_CPU", "SINS_CANPLAY_RT_PRIO")}
+    if cpu >= 0:
+        env["SINS_CANPLAY_CPU"] = str(cpu)
+    if mode in ("fifo", "same"):
+        env["SINS_CANPLAY_RT_PRIO"] = str(RT_PLAYER_PRIO)
+    return env
+
+
 def _setup(init: dict, channel: str) -> _Rig:
     """Starts the node and opens the plant's socket (_start then configures the node)."""
     bitrate = [] if init.get("bitrate") is None else ["--bitrate", str(int(init["bitrate"]))]
-    node = subprocess.Popen([str(NODE[init.get("build", "double")]), "--if", channel, *bitrate],
-                            stderr=subprocess.PIPE, text=True)
+    node = subprocess.Popen([str(NODE[init.get("build", "double")]), "--if", channel, *bitrate,
+                             *rt_node_args()], stderr=subprocess.PIPE, text=True)
     try:
         rig = _Rig(init, node, Plant(channel), drops0=kernel_backlog_drops())
     except BaseException:
@@ -630,9 +700,15 @@ def _lockstep(rig: _Rig, plan: FaultPlan, log_paths: list[Path]) -> _Stream:
     sent, recs = _play(rig, sch, 0, log_paths, lockstep=True)
     first_two = np.r_[True, sample[1:] != sample[:-1]]  # gyro, then accel: the sample's own
     own = first_two | np.r_[False, first_two[:-1]]
-    sent_t = np.zeros(n)
-    np.maximum.at(sent_t, sample[own & (sent >= 0)], sent[own & (sent >= 0)] / 1e9)
     body = recs[1:]
+    # when each entry was on the bus: the kernel's stamp of the player's own copy (the entries
+    # sent are a prefix, echoed in order), else when its write returned
+    echoed = body["t_ns"][body["own"] != 0]
+    on_bus = sent.astype(np.float64) / 1e9
+    if echoed.size == np.count_nonzero(sent >= 0):
+        on_bus[sent >= 0] = echoed / 1e9
+    sent_t = np.zeros(n)
+    np.maximum.at(sent_t, sample[own & (sent >= 0)], on_bus[own & (sent >= 0)])
     node = body[(body["own"] == 0) & (body["dlc"] == 8)]
     col.feed_arrays(node["id"], node["data"], node["t_ns"] / 1e9)
     plant.bus = plant.open()  # the tail and STOP: the node waits for samples, no flood
@@ -659,7 +735,8 @@ def _play(rig: _Rig, sch: np.ndarray, stale_us: int, log_paths: list[Path],
     rig.played_at = len(plant.log)
     mode = ["--lockstep", str(plant.msg["NAV_STATUS"].frame_id)] if lockstep else []
     res = subprocess.run([str(PLAYER), *mode, plant.channel, *map(str, files[:3]),
-                          str(stale_us), *([str(files[3])] if dump else [])], check=False)
+                          str(stale_us), *([str(files[3])] if dump else [])], check=False,
+                         env=rt_player_env())
     rig.played = files[3] if dump else None
     if res.returncode != 0 and not files[2].exists():
         raise RuntimeError(f"canplay failed (exit {res.returncode})")
@@ -719,12 +796,19 @@ def _realtime(rig: _Rig, plan: FaultPlan, log_paths: list[Path]) -> _Stream:
     node = body[~own & (body["dlc"] == 8)]  # the node's frames, for the collector
     col.feed_arrays(node["id"], node["data"], node["t_ns"] / 1e9)
     fk = out_k[: own_ts.size]
+    # the latency's start: the kernel's stamp of the sample's last own frame (gyro or accel) on
+    # the bus; write()'s return came after the node's solution when the node, woken by the
+    # frame, ran first (a player on the node's CPU: latency p50 -0.17 ms)
+    need = np.isin(tag[sensor & ok][: own_ts.size], (TAG_GYRO, TAG_ACCEL, TAG_GYRO_OUT_OF_RANGE))
+    on_bus = np.zeros(n)
+    np.maximum.at(on_bus, fk[need], own_ts[: fk.size][need])
     # back on the bus for STOP with the kernel passing only the ack and the health frames: the
     # node, its stream gone, floods the bus with propagated solutions and missing-sample events
     # faster than Python reads here, and a full socket would drop the ack
     plant.bus = plant.open([plant.msg[m].frame_id
                             for m in ("CMD_ACK", "HEALTH_A", "HEALTH_B", "HEALTH_C")])
-    sent_t = np.where(skipped, 0.0, t0_real + np.arange(n) / rate + late)
+    sent_t = np.where(skipped, 0.0, np.where(on_bus > 0, on_bus,
+                                              t0_real + np.arange(n) / rate + late))
     return _Stream(late, skipped, sent_t, injected, fk, own_ts[: fk.size] - (t0_real + fk / rate),
                    (int(own_ts.size), int(out_k.size)), int(np.count_nonzero(ok)))
 
@@ -830,7 +914,8 @@ def _results(rig: _Rig, s: _Stream, stop_result: int | None) -> dict:
     }
     for sig in SOLUTION_SIGNALS:
         out[sig] = tab[sig].astype(float) if tab else np.zeros(0)
-    # latency: the solution for k leaves once sample k+1 is in
+    # latency: the solution for k leaves once sample k+1 is in; from the kernel's stamp of
+    # sample k+1's last frame on the bus to that of the set's first frame
     nxt = np.minimum(idx + 1, n - 1)
     seen = (idx + 1 < n) & (s.sent_t[nxt] > 0) & ~s.skipped[nxt]
     out["latency_s"] = col.first_times[seen] - s.sent_t[nxt][seen]

@@ -94,12 +94,18 @@ def aliased_by_late_frames(st: dict, rate_hz: float) -> set[int]:
 
 
 def realtime_checks(run: HilRun, sol: dict[str, np.ndarray], st: dict) -> dict:
-    """What the node flagged missing against what the plant sent too late to count: every flag
-    must be explained by a late send (a host stall on the plant's side), none by the bus."""
+    """What the node flagged missing against what the plant sent too late to count and what
+    its fault plan took away (the soak's dropped frames and silences): every flag must be
+    explained by one of them (a host stall on the plant's side, an injected fault), none by
+    the bus. The soak's verdict (soak_ok) checks the same figure."""
     lat = st["send_late_s"]
     late_k = sender_late(st, run.rate_hz)
     host = np.array(sorted(host_explained(st, run.rate_hz)), dtype=int)
-    allowed = set((host[:, None] + np.array([-1, 0, 1])).ravel().tolist())
+    # the injected missing samples explain their flags too: without them the soak reported 649
+    # unexplained flagged sets while its own checks passed
+    planned = np.asarray(st.get("injected", {}).get("missing_samples", []), dtype=int)
+    explained = np.union1d(host, planned)
+    allowed = set((explained[:, None] + np.array([-1, 0, 1])).ravel().tolist())
     flagged = sol["k"][(sol["node_flags"] & 1) != 0].tolist()
     missing_total = int(sol["missing_count"].max()) if sol["missing_count"].size else 0
     bus_late = st["frame_bus_late_s"]
@@ -326,6 +332,9 @@ def soak_ok(r: dict) -> list[str]:
     bad = []
     if r["lost"] or r.get("incomplete_sets", 0) or not r["stop_acked"]:
         bad.append(f"{r['lost']} solution sets lost, STOP acked {r['stop_acked']}")
+    if r.get("unexplained_missing", 0):  # flagged sets neither the host nor the plan explains
+        bad.append(f"{r['unexplained_missing']} solution sets flagged missing, not explained by "
+                   "a host stall or an injected fault")
     for key in ("soak_counts_exact", "soak_missing_injected_all_seen",
                 "soak_missing_extra_explained", "soak_flags_up_in_silence",
                 "soak_flags_down_after", "soak_flags_up_when_rejected",

@@ -26,7 +26,7 @@ from sim.hil import (
     soak_ok,
     soak_table,
 )
-from sim.hil_bus import NODE
+from sim.hil_bus import ENTRY, NODE, PLAYER, REC, SATURATION_HOLD
 
 NATIVE = subprocess.run(["ip", "link", "show", "vcan0"], capture_output=True).returncode == 0
 # the real-time runs are paced by tools/hil/canplay.c: 1 kHz (the issue's goal) in the VM too
@@ -50,6 +50,22 @@ READ_ERROR = (f"{NODE['double']} --if vcan0 2> {OUT}/read_error.err & pid=$!; sl
               f"echo $? > {OUT}/read_error.rc; ip link set vcan0 up")
 
 
+# canplay's anchor with a schedule that starts late (its first entry at ANCHOR_T_US): the t0
+# marker of its log is the kernel's stamp of that first frame less ANCHOR_T_US, exactly
+ANCHOR_T_US = (50000, 60000, 70000)
+ANCHOR = [OUT / f"anchor.{x}" for x in ("sch", "sent", "rec", "err")]
+ANCHOR_RUN = (f"{PLAYER} vcan0 {ANCHOR[0]} {ANCHOR[1]} {ANCHOR[2]} 1000000 2> {ANCHOR[3]}; "
+              f"echo $? >> {ANCHOR[3]}")
+
+
+def anchor_schedule() -> None:
+    """Three frames of an ID no node receives (0x7F0), at ANCHOR_T_US after t0."""
+    sch = np.zeros(len(ANCHOR_T_US), dtype=ENTRY)
+    sch["t_us"], sch["id"], sch["dlc"] = ANCHOR_T_US, 0x7F0, 8
+    sch["data"][:, 0] = np.arange(len(ANCHOR_T_US))
+    sch.tofile(ANCHOR[0])
+
+
 @pytest.fixture(scope="module")
 def results() -> dict[str, dict]:
     """One session (one VM boot): the lockstep runs, the 10 s real-time probes, the soak, 60 s
@@ -58,7 +74,10 @@ def results() -> dict[str, dict]:
     for r in runs:
         r.prepare()
     (OUT / "read_error.rc").unlink(missing_ok=True)
-    execute(runs, keep_going=True, extra=READ_ERROR)
+    for f in ANCHOR:
+        f.unlink(missing_ok=True)
+    anchor_schedule()
+    execute(runs, keep_going=True, extra=f"{ANCHOR_RUN}\n{READ_ERROR}")
     out = {r.name: evaluate(r) for r in [*RUNS, SOAK, REALTIME]}
     best, rows = probe_table(PROBES, NATIVE)
     floor = [r for r in rows if r["rate_hz"] == RT_MIN]
@@ -115,12 +134,15 @@ def test_faults_are_counted_as_injected(results: dict[str, dict]) -> None:
         assert r[key] == inj[key], key
     assert r["late_count"] == 0
     assert r["lost"] == 0 and r["max_diff_vs_replay_lsb"] == 0  # the faults change nothing
-    # after the last sample (sim/hil_bus.py _lockstep_tail): a saturating gyro angle, then a
-    # jump of the sequence numbers: the set at a DBC limit flagged (and no other), a stream
-    # break reported once (NODE_EVENT, HEALTH_C)
+    # after the last sample (sim/hil_bus.py _lockstep_tail): beta_x ramped to a plausible rate
+    # beyond NAV_RATE's range and held, then a jump of the sequence numbers: the sets at a DBC
+    # limit flagged (and no other; some do reach it: the old single-sample step was rejected
+    # as implausible and left 0 sets at a limit), a stream break reported once (NODE_EVENT,
+    # HEALTH_C)
     sat = r["saturation"]
     print(f"lockstep tail: {sat}, break events {r['break_events']}, saturated_count "
           f"{r['saturated_count']}")
+    assert sat["sets_at_limit"] >= SATURATION_HOLD
     assert sat["mismatched"] == 0 and sat["sets_flagged"] == r["saturated_count"]
     assert r["break_events"] == 1
 
@@ -212,3 +234,19 @@ def test_node_exits_non_zero_on_a_read_error(results: dict[str, dict]) -> None:
     print(f"read error: exit {rc}: {err.strip()}")
     assert rc == 2
     assert os.strerror(errno.ENETDOWN) in err
+
+
+def test_canplay_anchors_on_the_first_entrys_time(results: dict[str, dict]) -> None:
+    """A schedule whose first entry is due ANCHOR_T_US[0] after t0: canplay's t0 (the log's
+    marker, what Python counts every tick from) is the kernel's stamp of that first frame less
+    its t_us, exactly (the old anchor took the stamp itself as t0: 50 ms off)."""
+    err = ANCHOR[3].read_text()
+    assert err.strip().splitlines()[-1] == "0", err
+    rec = np.fromfile(ANCHOR[2], dtype=REC)
+    own = rec[1:][(rec[1:]["own"] != 0) & (rec[1:]["id"] == 0x7F0)]
+    assert rec[0]["id"] == 0xFFFFFFFF and own.size == len(ANCHOR_T_US)
+    gap_ms = (own["t_ns"][0] - rec[0]["t_ns"]) / 1e6
+    print(f"canplay anchor: first frame {gap_ms:.3f} ms after t0 (due {ANCHOR_T_US[0] / 1e3} ms)")
+    if "anchored on write()" in err:  # no echo in 100 ms (a stalled VM): t0 from the write
+        return
+    assert own["t_ns"][0] - rec[0]["t_ns"] == ANCHOR_T_US[0] * 1000

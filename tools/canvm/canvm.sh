@@ -16,7 +16,10 @@
 # PYTHON*, SINS_*) and the command are quoted (quote.sh) and never executed as shell text.
 # Run it only for commands you would run on the host; see tools/canvm/README.md.
 # Tuning: CANVM_ACCEL (tcg), CANVM_CPU (max), CANVM_MEM (2048), CANVM_SMP (min(nproc, 2)),
-# CANVM_QEMU_EXTRA (more qemu options), CANVM_TIMEOUT (3600 s).
+# CANVM_QEMU_EXTRA (more qemu options), CANVM_TIMEOUT (3600 s), CANVM_APPEND (the guest
+# kernel's command line; default "clocksource=tsc tsc=reliable": the guest otherwise picks the
+# HPET, whose every clock read is an emulated MMIO access under QEMU's global lock, 1.8 us a
+# clock_gettime alone and 3.4-5.8 us with the other vCPU reading too, against 0.29-0.38 us).
 set -euo pipefail
 
 here=$(cd "$(dirname "$0")" && pwd)
@@ -83,7 +86,7 @@ rel=${job#"$share"/}
 cpus=$(nproc); [ "$cpus" -gt 2 ] && cpus=2
 timeout "${CANVM_TIMEOUT:-3600}" qemu-system-x86_64 -accel "${CANVM_ACCEL:-tcg}" ${CANVM_QEMU_EXTRA:-} -cpu "${CANVM_CPU:-max}" -m "${CANVM_MEM:-2048}" -smp "${CANVM_SMP:-$cpus}" \
     -nographic -no-reboot -kernel "$kdir/root/boot/vmlinuz-$kver" -initrd "$initrd" \
-    -append "console=ttyS0 quiet panic=-1 ${CANVM_APPEND:-} canvm_job=$rel" \
+    -append "console=ttyS0 quiet panic=-1 ${CANVM_APPEND-clocksource=tsc tsc=reliable} canvm_job=$rel" \
     -virtfs local,path=/,mount_tag=hostroot,security_model=none,readonly=on,multidevs=remap \
     -virtfs local,path="$share",mount_tag=share,security_model=none,multidevs=remap \
     </dev/null | grep -v -E '^\s*$|^\[ *[0-9.]+\] ' || true

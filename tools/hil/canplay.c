@@ -138,6 +138,7 @@ static void anchor(int fd, const struct canplay_entry *first, int64_t *t0, int64
             }
         }
     }
+    fprintf(stderr, "canplay: no echo of the first frame within 100 ms: anchored on write()\n");
     *t0 += late_ns;
     *t0_real += late_ns;
 }

@@ -1,0 +1,56 @@
+"""The real-time verdict and its figures agree (sim/hil_eval.py): a set the node flagged missing
+is explained by a host stall or by the fault plan (the soak's dropped frames and silences), and
+a soak with a flagged set neither explains fails. The soak once printed 649 unexplained missing
+samples (its injected ones) while its verdict passed."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from sim.hil_eval import realtime_checks, soak_ok
+from sim.hil_runs import HilRun
+
+N = 400
+RATE = 1000.0
+
+
+def _run(flag_k: list[int], planned: list[int], late_k: list[int]) -> dict:
+    """realtime_checks on a synthetic run of N samples: sets flagged missing at flag_k, the plan's
+    missing samples, the samples the plant sent late (a host stall)."""
+    k = np.arange(N - 1)
+    flags = np.zeros(k.size, dtype=np.int64)
+    flags[flag_k] = 1  # NODE_FLAG_MISSING
+    sol = {"k": k, "node_flags": flags, "missing_count": np.cumsum(flags)}
+    late = np.zeros(N)
+    late[late_k] = 10.0 / RATE  # well past the node's deadline
+    st = {"send_late_s": late, "skipped": np.zeros(N, bool), "frame_bus_late_s": np.zeros(0),
+          "frame_k": np.zeros(0, dtype=int), "events": np.zeros((0, 3), dtype=np.int64),
+          "injected": {"missing_samples": planned}}
+    return realtime_checks(HilRun("t", "maneuver", "realtime", RATE, N / RATE), sol, st)
+
+
+def test_injected_missing_samples_are_explained() -> None:
+    # sample 100 dropped by the plan, 250 sent late by the host: their sets (and the neighbours,
+    # whose window holds them) are explained; the flag at 330 is not
+    r = _run([99, 100, 101, 249, 250, 330], planned=[100], late_k=[250])
+    assert r["unexplained_missing"] == 1
+    assert _run([99, 100, 101], planned=[100], late_k=[])["unexplained_missing"] == 0
+    # without the plan the same flags are unexplained
+    assert _run([99, 100, 101], planned=[], late_k=[])["unexplained_missing"] == 3
+
+
+def _soak_row(unexplained: int) -> dict:
+    """A soak's row whose every other check passes."""
+    ok = ("soak_counts_exact", "soak_missing_injected_all_seen", "soak_missing_extra_explained",
+          "soak_flags_up_in_silence", "soak_flags_down_after", "soak_flags_up_when_rejected",
+          "soak_flags_down_after_rejected")
+    return {"lost": 0, "incomplete_sets": 0, "stop_acked": True, **dict.fromkeys(ok, True),
+            "saturation": {"mismatched": 0}, "soak_nonfinite": 0, "max_diff_vs_replay_lsb": 0,
+            "host_late_frames": 0, "replay_pos_err_end_m": 10.0, "pos_err_end_m": 10.0,
+            "unexplained_missing": unexplained}
+
+
+def test_soak_verdict_fails_on_an_unexplained_flag() -> None:
+    assert soak_ok(_soak_row(0)) == []
+    bad = soak_ok(_soak_row(_run([330], planned=[100], late_k=[])["unexplained_missing"]))
+    assert len(bad) == 1 and "1 solution sets flagged missing" in bad[0]
