@@ -557,20 +557,27 @@ class _Rig:
 
 
 # Real-time placement of the node and the player (SINS_HIL_RT), where it can be had (root, as
-# inside the CAN VM): "same" (the default) runs both SCHED_FIFO with their memory locked on one
-# CPU (the highest), the node above the player, so that a sample's last frame wakes the node
-# and it preempts the player at once and steps (no cross-CPU wake; the VM's other vCPU idles);
-# "fifo" the same on two CPUs (the node on the highest, the player on the lowest); "pin" only
-# the two CPUs; "off" neither. On one CPU "fifo" and "pin" fall back to "same" and "off".
+# inside the CAN VM): "same" runs both SCHED_FIFO with their memory locked on one CPU (the
+# highest), the node above the player, so that a sample's last frame wakes the node and it
+# preempts the player at once and steps: the vCPU is already running (the player spins up to
+# each frame), where a node on a vCPU of its own waits for the host to wake that vCPU's thread
+# (1 kHz in the TCG VM, p99 latency in four sessions: same 0.47-1.86 ms, off 0.98-12 ms,
+# fifo 0.71-8.7 ms, pin 2.1-48 ms). One CPU does not hold both above RT_SAME_MAX_HZ (4 kHz:
+# 39874 of 40000 samples missing), so the default ("") is "same" up to it and "off" above;
+# "fifo" puts them on two CPUs (the node on the highest, the player on the lowest), "pin" only
+# the two CPUs, "off" neither. On one CPU "fifo" and "pin" fall back to "same" and "off".
 RT_MODES = ("off", "pin", "fifo", "same")
 RT_NODE_PRIO, RT_PLAYER_PRIO = 50, 40
+RT_SAME_MAX_HZ = 1000.0
 
 
-def rt_placement() -> tuple[str, int, int]:
-    """The mode (RT_MODES) and the node's and the player's CPU (-1: not pinned)."""
-    mode = os.environ.get("SINS_HIL_RT", "") or "same"
-    if mode not in RT_MODES:
+def rt_placement(rate_hz: float = 0.0) -> tuple[str, int, int]:
+    """The mode (RT_MODES) and the node's and the player's CPU (-1: not pinned) for a run at
+    rate_hz (0: lockstep)."""
+    mode = os.environ.get("SINS_HIL_RT", "")
+    if mode not in ("", *RT_MODES):
         raise ValueError(f"SINS_HIL_RT={mode!r}: needs one of {', '.join(RT_MODES)}")
+    mode = mode or ("same" if rate_hz <= RT_SAME_MAX_HZ else "off")
     cpus = sorted(os.sched_getaffinity(0))
     if os.geteuid() != 0 or mode == "off":
         return "off", -1, -1
@@ -579,16 +586,16 @@ def rt_placement() -> tuple[str, int, int]:
     return mode, cpus[-1], cpus[-1] if mode == "same" else cpus[0]
 
 
-def rt_node_args() -> list[str]:
-    """sins_node's --cpu and --rt-prio for rt_placement()."""
-    mode, cpu, _ = rt_placement()
+def rt_node_args(rate_hz: float = 0.0) -> list[str]:
+    """sins_node's --cpu and --rt-prio for rt_placement(rate_hz)."""
+    mode, cpu, _ = rt_placement(rate_hz)
     return ([] if cpu < 0 else ["--cpu", str(cpu)]) + (
         ["--rt-prio", str(RT_NODE_PRIO)] if mode in ("fifo", "same") else [])
 
 
-def rt_player_env() -> dict[str, str]:
-    """canplay's environment for rt_placement() (SINS_CANPLAY_CPU, SINS_CANPLAY_RT_PRIO)."""
-    mode, _, cpu = rt_placement()
+def rt_player_env(rate_hz: float = 0.0) -> dict[str, str]:
+    """canplay's environment for rt_placement(rate_hz) (SINS_CANPLAY_CPU, SINS_CANPLAY_RT_PRIO)."""
+    mode, _, cpu = rt_placement(rate_hz)
     env = {k: v for k, v in os.environ.items()
            if k not in ("SINS_CANPLAY_CPU", "SINS_CANPLAY_RT_PRIO")}
     if cpu >= 0:
@@ -598,11 +605,16 @@ def rt_player_env() -> dict[str, str]:
     return env
 
 
+def _rt_rate(init: dict) -> float:
+    """A run's rate for rt_placement (0 in lockstep)."""
+    return float(init["rate"]) if init.get("mode") == "realtime" else 0.0
+
+
 def _setup(init: dict, channel: str) -> _Rig:
     """Starts the node and opens the plant's socket (_start then configures the node)."""
     bitrate = [] if init.get("bitrate") is None else ["--bitrate", str(int(init["bitrate"]))]
     node = subprocess.Popen([str(NODE[init.get("build", "double")]), "--if", channel, *bitrate,
-                             *rt_node_args()], stderr=subprocess.PIPE, text=True)
+                             *rt_node_args(_rt_rate(init))], stderr=subprocess.PIPE, text=True)
     try:
         rig = _Rig(init, node, Plant(channel), drops0=kernel_backlog_drops())
     except BaseException:
@@ -736,7 +748,7 @@ def _play(rig: _Rig, sch: np.ndarray, stale_us: int, log_paths: list[Path],
     mode = ["--lockstep", str(plant.msg["NAV_STATUS"].frame_id)] if lockstep else []
     res = subprocess.run([str(PLAYER), *mode, plant.channel, *map(str, files[:3]),
                           str(stale_us), *([str(files[3])] if dump else [])], check=False,
-                         env=rt_player_env())
+                         env=rt_player_env(_rt_rate(rig.init)))
     rig.played = files[3] if dump else None
     if res.returncode != 0 and not files[2].exists():
         raise RuntimeError(f"canplay failed (exit {res.returncode})")
