@@ -561,9 +561,10 @@ class _Rig:
 # highest), the node above the player, so that a sample's last frame wakes the node and it
 # preempts the player at once and steps: the vCPU is already running (the player spins up to
 # each frame), where a node on a vCPU of its own waits for the host to wake that vCPU's thread
-# (1 kHz in the TCG VM, p99 latency in four sessions: same 0.47-1.86 ms, off 0.98-12 ms,
-# fifo 0.71-8.7 ms, pin 2.1-48 ms). One CPU does not hold both above RT_SAME_MAX_HZ (4 kHz:
-# 39874 of 40000 samples missing), so the default ("") is "same" up to it and "off" above;
+# (1 kHz in the TCG VM, p99 latency in two interleaved sessions, docs/hil.md: same 0.47-1.86
+# ms, off 0.98-4.8 ms, fifo 0.71-8.7 ms, pin 2.1-48 ms). One CPU does not hold both above
+# RT_SAME_MAX_HZ (4 kHz: 39874 of 40000 samples missing), so the default ("") is "same" up to
+# it and "off" above;
 # "fifo" puts them on two CPUs (the node on the highest, the player on the lowest), "pin" only
 # the two CPUs, "off" neither. On one CPU "fifo" and "pin" fall back to "same" and "off".
 RT_MODES = ("off", "pin", "fifo", "same")
