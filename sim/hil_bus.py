@@ -564,9 +564,9 @@ class _Rig:
 # (1 kHz in the TCG VM, p99 latency in two interleaved sessions, docs/hil.md: same 0.47-1.86
 # ms, off 0.98-4.8 ms, fifo 0.71-8.7 ms, pin 2.1-48 ms). One CPU does not hold both above
 # RT_SAME_MAX_HZ (4 kHz: 39874 of 40000 samples missing), so the default ("") is "same" up to
-# it and "off" above;
-# "fifo" puts them on two CPUs (the node on the highest, the player on the lowest), "pin" only
-# the two CPUs, "off" neither. On one CPU "fifo" and "pin" fall back to "same" and "off".
+# it and "off" above. "fifo" puts them on two CPUs (the node on the highest, the player on the
+# lowest; at 4 kHz the kernel throttled the SCHED_FIFO node, 729 unexplained missing samples),
+# "pin" only the two CPUs, "off" neither. On one CPU "fifo" and "pin" fall back to "same" and "off".
 RT_MODES = ("off", "pin", "fifo", "same")
 RT_NODE_PRIO, RT_PLAYER_PRIO = 50, 40
 RT_SAME_MAX_HZ = 1000.0
