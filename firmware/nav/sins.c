@@ -300,11 +300,14 @@ static uint32_t op_sample_check(const void *core, const void *in_v)
     return ok ? 0u : in->missing ? SINS_ST_SAMPLE_MISSING : SINS_ST_INPUT_REJECTED;
 }
 
-/* The ring position of the current window's slot s (0..2), through its restart floor. */
+/* The ring position of the current window's slot s (0..2), through its restart floor: a slot
+ * one or two positions before the floor reads the floor's. Positions count modulo 2^32 and a
+ * clean stream never moves the floor, so only that distance tells "before" (a signed p - f
+ * read every slot as the floor's once 2^31 samples had passed). */
 static uint32_t win_slot_pos(const sins_state_t *st, int s)
 {
     const uint32_t p = st->win_pos[SINS_WIN_CUR] + (uint32_t)s, f = st->win_floor[SINS_WIN_CUR];
-    return ((int32_t)(p - f) < 0) ? f : p; /* positions are counted modulo 2^32 */
+    return ((uint32_t)(f - p) - 1u < 2u) ? f : p;
 }
 
 static sins_window_slot_t *win_slot(sins_state_t *st, int s)
@@ -317,7 +320,10 @@ static sins_window_slot_t *win_slot(sins_state_t *st, int s)
 static void op_window_shift(void *core)
 {
     sins_state_t *st = core;
-    st->win_pos[SINS_WIN_CUR]++;
+    const uint32_t p = ++st->win_pos[SINS_WIN_CUR];
+    if ((uint32_t)(st->win_floor[SINS_WIN_CUR] - p) - 1u >= 2u) {
+        st->win_floor[SINS_WIN_CUR] = p; /* reached: it follows, no 2^32 ambiguity later */
+    }
 }
 
 /* The pickoff inverted: x = (y - bias) / (1 + scale); angle j is read by instrument (j + 1) mod 3

@@ -462,6 +462,49 @@ static void test_sample_index_runs_through_2_pow_32(void **state)
     twin_index_through_2_pow_32(&core);
 }
 
+/* The angle window's ring positions count modulo 2^32 and a clean stream never restarts, so
+ * after 2^31 (or 2^32) samples its positions are far from the restart floor it started with.
+ * A state whose window positions are moved on by such an offset (a multiple of the ring's
+ * size: the same ring slots) must give the same solutions bit for bit. The signed test p - f
+ * < 0 read every slot as the floor's past 2^31: rates off by 6.7e-3 rad/s, status 0. */
+static void test_window_positions_far_from_the_floor(void **state)
+{
+    (void)state;
+    static sins_state_t a, b;
+    const uint32_t offsets[] = {0x7fffff38u, 0xfffffe00u, 0x40000000u};
+    for (size_t o = 0; o < sizeof offsets / sizeof offsets[0]; ++o) {
+        sins_config_t cfg;
+        test_config_flat(&cfg);
+        cfg.model = SINS_MODEL_DYNAMIC;
+        assert_int_equal(sins_init(&a, &cfg), SINS_OK);
+        b = a;
+        int n_diff = 0;
+        for (int k = 0; k < 400; ++k) {
+            if (k == 100) {
+                for (int w = 0; w < 3; ++w) {
+                    b.win_pos[w] += offsets[o]; /* the floor stays where it was */
+                }
+            }
+            sins_sample_t in;
+            memset(&in, 0, sizeof in);
+            const double t = k * (double)cfg.dt_s;
+            for (int j = 0; j < 3; ++j) {
+                in.beta_rad[j] = (sins_real_t)(1e-3 * sin(6.283185307179586 * (3.0 + j) * t + j));
+                in.phi_rad[j] = (sins_real_t)(1e-2 * (j == 2 ? 1.0 : 0.1)
+                                              + 1e-3 * cos(12.566370614359172 * t));
+            }
+            sins_solution_t sa, sb;
+            memset(&sa, 0, sizeof sa);
+            memset(&sb, 0, sizeof sb);
+            const int ra = sins_step(&a, &in, &sa), rb = sins_step(&b, &in, &sb);
+            assert_int_equal(ra, rb);
+            n_diff += memcmp(sa.omega_body_radps, sb.omega_body_radps, sizeof sa.omega_body_radps)
+                      != 0 || sa.status != sb.status;
+        }
+        assert_int_equal(n_diff, 0);
+    }
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -476,6 +519,7 @@ int main(void)
         cmocka_unit_test(test_first_solution_is_initial_state),
         cmocka_unit_test(test_nonfinite_update_keeps_the_state),
         cmocka_unit_test(test_sample_index_runs_through_2_pow_32),
+        cmocka_unit_test(test_window_positions_far_from_the_floor),
     };
     return cmocka_run_group_tests_name("nav_" SINS_REAL_NAME, tests, NULL, NULL);
 }
