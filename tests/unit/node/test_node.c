@@ -447,6 +447,63 @@ static void test_realtime_frames_delivered_late_keep_their_sample(void **state)
     assert_int_equal(st_n, 59u); /* every sample stepped once, in order */
 }
 
+/* The lateness bound of a frame read late (sins_node.h): its sample is the one with its sequence
+ * number among the 16 whose ticks come at or before its stamp + NODE_RT_EARLY periods. Sample
+ * 10's gyro frame is lost, sample 10 stepped missing; the frame then arrives stamped d periods
+ * after sample 10's tick, read when the node is at sample 40 (its stamp + EARLY periods before
+ * the current tick: the floor of a negative quotient, between ticks). The expected sample by
+ * that rule, in doubles here: d < 14 keeps sample 10 (late, its NODE_EVENT naming 10); d = 14.3
+ * aliases to sample 26, complete (a duplicate). With the quotient truncated toward 0 instead of
+ * floored, a frame 13.3 or 13.8 periods late was taken for sample 26. */
+static void test_realtime_late_stamp_names_its_sample_up_to_14_periods(void **state)
+{
+    (void)state;
+    const double late_periods[] = {0.3, 5.5, 12.7, 13.3, 13.8, 14.3};
+    const uint32_t j = 10u, p_us = 1000u;
+    const uint64_t t0 = 1000000u; /* sample 0's tick: the first frame's stamp */
+    for (size_t c = 0; c < sizeof late_periods / sizeof late_periods[0]; ++c) {
+        (void)setup(NULL);
+        start_realtime();
+        uint64_t t = t0;
+        for (uint32_t k = 0; k <= 40u; ++k, t += p_us) {
+            hal_fake_set_time_us(t);
+            send_sample(k, k != j, 1);
+            (void)node_on_tick(&node, t + 300u);
+            drain_flags();
+        }
+        assert_int_equal(node.c.missing, 1u);
+        assert_true(node.k_next >= 40u);
+        const double d = late_periods[c];
+        const uint64_t stamp = t0 + (uint64_t)llround(((double)j + d) * (double)p_us);
+        const long k_hi = (long)floor((double)(stamp - t0) / (double)p_us + (double)NODE_RT_EARLY);
+        const long expect = k_hi - ((k_hi - (long)j) & 15L); /* the rule, independently */
+        uint8_t dat[8] = {0};
+        const struct sins_can_sensor_gyro_t g = {gyro_x_raw, -50, 20, (uint8_t)(j & 15u)};
+        (void)sins_can_sensor_gyro_pack(dat, &g, 8);
+        const hal_can_frame_t f = frame8(SINS_CAN_SENSOR_GYRO_FRAME_ID, dat);
+        hal_fake_set_time_us(t);
+        node_on_frame(&node, &f, stamp);
+        (void)node_on_tick(&node, t + 300u);
+        drain_flags();
+        print_message("stamped %.1f periods late: sample %ld by the rule; late %u, dup %u\n", d,
+                      expect, node.c.late, node.c.dup);
+        if (d < 14.0) {
+            assert_int_equal(expect, (long)j);
+            assert_int_equal(node.c.late, 1u);
+            assert_int_equal(node.c.dup, 0u);
+            assert_int_equal(ev_n, 2u);
+            assert_int_equal(ev_code[1], NODE_EVENT_LATE);
+            assert_int_equal(ev_sample[1], j);
+        } else {
+            assert_int_equal(expect, (long)j + 16L);
+            assert_int_equal(node.c.late, 0u);
+            assert_int_equal(node.c.dup, 1u);
+            assert_int_equal(ev_n, 1u);
+        }
+        assert_int_equal(node.c.ooo + node.c.future, 0u);
+    }
+}
+
 /* A rate whose period is not a whole number of microseconds (300 Hz: 3333.3 us): the node's
  * ticks follow t0 + k s / rate, not a rounded period added up (that one ran 0.33 us a sample
  * ahead of the sender: past the deadline's 6 periods after 60000 samples, every sample late). */
@@ -1494,6 +1551,7 @@ int main(void)
         cmocka_unit_test_setup(test_realtime_silence_propagates_and_flags, setup),
         cmocka_unit_test_setup(test_realtime_wrapped_sequence_is_late, setup),
         cmocka_unit_test_setup(test_realtime_frames_delivered_late_keep_their_sample, setup),
+        cmocka_unit_test_setup(test_realtime_late_stamp_names_its_sample_up_to_14_periods, setup),
         cmocka_unit_test_setup(test_realtime_ticks_do_not_drift, setup),
         cmocka_unit_test_setup(test_staged_timing_waits_for_apply, setup),
         cmocka_unit_test_setup(test_gaps_never_relabel_a_sample, setup),
