@@ -230,6 +230,35 @@ NODE_NOINLINE static void send_align_result(sins_node_t *n)
     }
 }
 
+/* floor(x / p) for 2 <= p < 2^16 (a period: 250 .. 20000 us) in 32-bit divisions: long division
+ * of |x| in 16-bit digits (each partial dividend < p 2^16 < 2^32), exact for every int64 x; the
+ * MCU image then links no 64-bit division (libgcc's __udivmoddi4, 0.7 kB). */
+static NODE_NOINLINE int64_t floor_div_small(int64_t x, uint32_t p)
+{
+    const uint64_t u = (x < 0) ? (uint64_t)0 - (uint64_t)x : (uint64_t)x;
+    uint64_t q = 0u;
+    uint32_t r = 0u;
+    for (int d = 3; d >= 0; --d) {
+        const uint32_t cur = (r << 16) | (uint32_t)((u >> (16 * d)) & 0xffffu);
+        q = (q << 16) | (uint64_t)(cur / p);
+        r = cur % p;
+    }
+    if (x >= 0) {
+        return (int64_t)q;
+    }
+    return -(int64_t)q - (r != 0u ? 1 : 0); /* q <= 2^63 / p: no overflow */
+}
+
+/* k mod decimate (decimate 1..255) for the 64-bit sample index, without 64-bit division. */
+static uint32_t k_phase(uint64_t k, uint32_t decimate)
+{
+    if (decimate < 2u) {
+        return 0u;
+    }
+    const int64_t x = (int64_t)(k & (uint64_t)INT64_MAX); /* k < 2^63: a sample a ns for 292 y */
+    return (uint32_t)((uint64_t)x - (uint64_t)floor_div_small(x, decimate) * decimate);
+}
+
 /* Steps the core with sample k_next (or a missing sample) and frees its slot. */
 static void step(sins_node_t *n, int missing)
 {
@@ -274,7 +303,7 @@ static void step(sins_node_t *n, int missing)
             flags |= NODE_FLAG_MISSING;
         }
         align_mark(n, sol);
-        if ((uint32_t)sol->k % n->decimate == 0u) { /* k < 2^32 (k_next): no 64-bit division */
+        if (k_phase(sol->k, n->decimate) == 0u) {
             send_solution(n, sol, flags);
         }
         if (n->c.solutions % HEALTH_EVERY == 0u) {
@@ -326,25 +355,6 @@ static void rt_advance(sins_node_t *n, uint64_t t_us)
  * (the kernel stamps a frame on arrival; a stalled CPU may hand it over tens of periods later,
  * past what the sequence number alone can tell); a frame stamped 14 or more periods after its
  * tick (a sender that did not drop a stale sample) still aliases. Cost: O(1). */
-/* floor(x / p) for 2 <= p < 2^16 (a period: 250 .. 20000 us) in 32-bit divisions: long division
- * of |x| in 16-bit digits (each partial dividend < p 2^16 < 2^32), exact for every int64 x; the
- * MCU image then links no 64-bit division (libgcc's __udivmoddi4, 0.7 kB). */
-static NODE_NOINLINE int64_t floor_div_small(int64_t x, uint32_t p)
-{
-    const uint64_t u = (x < 0) ? (uint64_t)0 - (uint64_t)x : (uint64_t)x;
-    uint64_t q = 0u;
-    uint32_t r = 0u;
-    for (int d = 3; d >= 0; --d) {
-        const uint32_t cur = (r << 16) | (uint32_t)((u >> (16 * d)) & 0xffffu);
-        q = (q << 16) | (uint64_t)(cur / p);
-        r = cur % p;
-    }
-    if (x >= 0) {
-        return (int64_t)q;
-    }
-    return -(int64_t)q - (r != 0u ? 1 : 0); /* q <= 2^63 / p: no overflow */
-}
-
 static int64_t rt_sample_of(const sins_node_t *n, uint64_t t_us, uint8_t seq)
 {
     const int64_t ahead = (int64_t)(t_us + (uint64_t)NODE_RT_EARLY * n->period_us - n->t_tick_us);

@@ -463,7 +463,8 @@ static void test_sample_index_runs_through_2_pow_32(void **state)
 }
 
 /* The angle window's ring positions count modulo 2^32 and a clean stream never restarts, so
- * after 2^31 (or 2^32) samples its positions are far from the restart floor it started with.
+ * after 2^31 (or 2^32) samples its positions are far from the restart floor it started with
+ * (the offsets cross 2^31 and 2^32 during the run).
  * A state whose window positions are moved on by such an offset (a multiple of the ring's
  * size: the same ring slots) must give the same solutions bit for bit. The signed test p - f
  * < 0 read every slot as the floor's past 2^31: rates off by 6.7e-3 rad/s, status 0. */
@@ -471,7 +472,7 @@ static void test_window_positions_far_from_the_floor(void **state)
 {
     (void)state;
     static sins_state_t a, b;
-    const uint32_t offsets[] = {0x7fffff38u, 0xfffffe00u, 0x40000000u};
+    const uint32_t offsets[] = {0x7fffff38u, 0xffffff00u, 0x40000000u};
     for (size_t o = 0; o < sizeof offsets / sizeof offsets[0]; ++o) {
         sins_config_t cfg;
         test_config_flat(&cfg);

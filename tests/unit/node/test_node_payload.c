@@ -562,6 +562,53 @@ static void test_payload_decimated(void **state)
     run_payload(3u);
 }
 
+/* Decimation through the core's sample index 2^32 (49.7 days at 1 kHz, reached by the core's
+ * test hook on both the node's core and the reference): a set goes out for every solution
+ * whose 64-bit k is a multiple of the decimation, and only for those. A 32-bit k's modulo
+ * sent two sets back to back at 2^32 (decimation 3). */
+static void test_decimation_phase_through_2_pow_32(void **state)
+{
+    (void)state;
+    const unsigned dec = 3u;
+    const init_t c = init_moving(0u, dec);
+    send_init(&c);
+    assert_int_equal(command(NODE_CMD_INIT_APPLY), NODE_OK);
+    assert_int_equal(command(NODE_CMD_START), NODE_OK);
+    sins_config_t cfg;
+    config_of(&c, &cfg);
+    static sins_state_t ref;
+    assert_int_equal(sins_init(&ref, &cfg), SINS_OK);
+    uint32_t sets = 0u, expected = 0u, over_wrap = 0u;
+    for (uint32_t k = 0; k < 40u; ++k) {
+        if (k == 10u) {
+            const uint64_t n_in = (1ull << 32) - 7u;
+            assert_int_equal(sins_test_set_sample_count(&node.nav, n_in), SINS_OK);
+            assert_int_equal(sins_test_set_sample_count(&ref, n_in), SINS_OK);
+        }
+        n_out = 0u;
+        send_sensor(k, 1, 1, 0u);
+        pop_all();
+        sins_sample_t sm;
+        sins_solution_t sol;
+        ref_sample(k, 0, &sm);
+        if (sins_step(&ref, &sm, &sol) == 1) {
+            const int due = (sol.k % dec) == 0u;
+            expected += due ? 1u : 0u;
+            over_wrap += (sol.k >= (1ull << 32)) ? 1u : 0u;
+            for (uint32_t i = 0; i < n_out; ++i) {
+                sets += (out[i].id == SET_ORDER[0]) ? 1u : 0u;
+            }
+            assert_int_equal(n_out >= 10u, due);
+            if (due) { /* NAV_STATUS names the sample by k's low 32 bits (the DBC's field) */
+                assert_int_equal(out[9].id, SET_ORDER[9]);
+                assert_int_equal(get_raw(out[9].data, &S_SIDX), (uint32_t)sol.k);
+            }
+        }
+    }
+    assert_true(over_wrap >= 20u); /* the run crossed 2^32 */
+    assert_int_equal(sets, expected);
+}
+
 /* ---- HEALTH: one run with a known, different number of each fault ---------------------------- */
 
 #define N_DUP_LOCK 1u   /* lockstep: a frame of the sample just stepped */
@@ -711,6 +758,7 @@ int main(void)
         cmocka_unit_test_setup(test_init_frames_round_trip, setup),
         cmocka_unit_test_setup(test_payload_lockstep, setup),
         cmocka_unit_test_setup(test_payload_decimated, setup),
+        cmocka_unit_test_setup(test_decimation_phase_through_2_pow_32, setup),
         cmocka_unit_test_setup(test_health_counts_each_fault, setup),
     };
     return cmocka_run_group_tests_name("node_payload_" SINS_REAL_NAME, tests, NULL, NULL);
