@@ -6,6 +6,7 @@ from __future__ import annotations
 import subprocess
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from sim.hil_bus import PLAYER
@@ -54,3 +55,32 @@ def test_error_exits_free_everything(tmp_path: Path, case: str) -> None:
                          text=True, check=False, env=env)
     assert res.returncode == 1, res.stderr  # 99: valgrind found a leak
     assert "canplay: " in res.stderr
+
+
+def test_lockstep_write_error_leaves_unsent_entries_minus_one(tmp_path: Path) -> None:
+    """A write error in lockstep (the interface went down at the 4th frame: an LD_PRELOAD
+    fake socket) ends the run with status 1 and a SENT file whose unsent entries are -1; they
+    held uninitialised memory (94052899906672, 0, 2, ...)."""
+    if not PLAYER.exists():
+        pytest.fail(f"{PLAYER} is missing: run `make` first")
+    shim = tmp_path / "fakecan.so"
+    subprocess.run(["cc", "-shared", "-fPIC", "-O1", "-o", str(shim),
+                    str(Path(__file__).with_name("fakecan.c")), "-ldl"], check=True)
+    entry = np.dtype([("t_us", "<u8"), ("id", "<u2"), ("dlc", "u1"), ("fresh", "u1"),
+                      ("data", "u1", 8)])
+    sch = np.zeros(10, dtype=entry)
+    sch["t_us"] = np.arange(10)
+    sch["id"] = 0x100
+    sch["dlc"] = 8
+    (tmp_path / "sch").write_bytes(sch.tobytes())
+    sent = tmp_path / "sent"
+    res = subprocess.run([*VALGRIND, str(PLAYER), "--lockstep", "0x200", "vcan0",
+                          str(tmp_path / "sch"), str(sent), str(tmp_path / "log"), "0"],
+                         capture_output=True, text=True, check=False,
+                         env={"PATH": "/usr/bin:/bin", "LD_PRELOAD": str(shim),
+                              "FAKECAN_OK": "3"})
+    assert res.returncode == 1, res.stderr  # 99: valgrind saw uninitialised bytes written
+    times = np.frombuffer(sent.read_bytes(), dtype="<i8")
+    assert times.size == 10
+    assert (times[:3] > 0).all()
+    assert (times[3:] == -1).all(), times

@@ -263,7 +263,7 @@ static int play_realtime(int fd, const struct canplay_entry *sch, int64_t *sent,
 
 /* Lockstep: each entry as soon as the node answered the one flagged CANPLAY_WAIT before it;
  * sent[i] its CLOCK_REALTIME send time. 0, or -1 (a write error, or no answer in 2 s: the
- * entries not sent get -1). */
+ * entries not sent keep main's -1). */
 static int play_lockstep(int fd, const struct canplay_entry *sch, int64_t *sent, size_t n)
 {
     for (size_t i = 0; i < n; ++i) {
@@ -278,10 +278,7 @@ static int play_lockstep(int fd, const struct canplay_entry *sch, int64_t *sent,
         sent[i] = now_ns(CLOCK_REALTIME);
         if ((sch[i].fresh & CANPLAY_WAIT) && !wait_status(fd, 2000000000)) {
             fprintf(stderr, "canplay: lockstep: no solution for sample %u\n", status_want);
-            for (size_t j = i + 1; j < n; ++j) {
-                sent[j] = -1;
-            }
-            return -1;
+            return -1; /* the entries after it stay -1 */
         }
     }
     return 0;
@@ -439,6 +436,9 @@ int main(int argc, char **argv)
     const int fd = (sent != NULL && log_buf != NULL) ? open_bus(argv[1]) : -1;
     if (sent == NULL || log_buf == NULL) {
         fprintf(stderr, "canplay: out of memory for %zu entries\n", n);
+    }
+    for (size_t i = 0; sent != NULL && i < n; ++i) {
+        sent[i] = -1; /* not sent: what SENT says of an entry a write error left out */
     }
     if (fd >= 0 && set_realtime(cpu, prio) == 0) {
         memset(&log_buf[0], 0, sizeof log_buf[0]);
