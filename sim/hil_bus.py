@@ -789,6 +789,7 @@ def _realtime(rig: _Rig, plan: FaultPlan, log_paths: list[Path]) -> _Stream:
     rejected = np.flatnonzero(both).tolist()
     kinds = drawn["kind"]
     injected = {"dup_count": int(np.count_nonzero(ok & (tag == TAG_DUP))),
+                "dup_samples": sorted(sample[ok & (tag == TAG_DUP)].tolist()),
                 "dlc_count": int(np.count_nonzero(ok & (tag == TAG_DLC))),
                 "unknown_count": int(np.count_nonzero(ok & (tag == TAG_UNKNOWN))),
                 "refused_count": int(np.count_nonzero(ok & (tag == TAG_CMD))),

@@ -259,13 +259,16 @@ def soak_checks(run: HilRun, sol: dict[str, np.ndarray], st: dict, row: dict) ->
     counted = {key: row.get(key, 0) for key in SOAK_FAULTS.counters()}
     host = row.get("host_late_frames", 0)
     # exact, but for what the host's own late frames (measured on the bus) can add to the dup
-    # count (a frame delayed 16 samples aliases onto a later one), and the duplicates a stalled
-    # vCPU handed to the node after its deadline, which it counts late instead (each one of its
-    # late frames, HEALTH late_count: in a 60 s soak sample 5734's gyro, accel and duplicate all
-    # came late, 552 duplicates counted of 553); none when there were none
+    # count (a frame delayed 16 samples aliases onto a later one), and the injected duplicates
+    # of a sample the node reported late (NODE_EVENT "late": a stalled vCPU handed it the
+    # sample's frames after its deadline, and it counts such a duplicate late instead: in a
+    # 60 s soak sample 5734's gyro, accel and duplicate all came late, 552 counted of 553).
+    # Every late frame as the allowance let a node that counts no duplicate pass under load.
     exact = {key: inj[key] == counted[key] for key in counted}
-    late_seen = row.get("late_count", 0)
-    exact["dup_count"] = (inj["dup_count"] - late_seen <= counted["dup_count"]
+    ev = st["events"]
+    late_samples = set(ev[ev[:, 0] == 2][:, 1].tolist()) if ev.size else set()
+    dup_late = sum(1 for j in inj.get("dup_samples", []) if j in late_samples)
+    exact["dup_count"] = (inj["dup_count"] - dup_late <= counted["dup_count"]
                           <= inj["dup_count"] + host)
     want = set(inj["missing_samples"])
     got = set(st["missing_samples"].tolist())

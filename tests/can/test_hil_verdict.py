@@ -7,7 +7,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from sim.hil_eval import realtime_checks, soak_ok
+from sim.hil_eval import realtime_checks, soak_checks, soak_ok
+from sim.hil_faults import SOAK_FAULTS
 from sim.hil_runs import HilRun
 
 N = 400
@@ -54,3 +55,38 @@ def test_soak_verdict_fails_on_an_unexplained_flag() -> None:
     assert soak_ok(_soak_row(0)) == []
     bad = soak_ok(_soak_row(_run([330], planned=[100], late_k=[])["unexplained_missing"]))
     assert len(bad) == 1 and "1 solution sets flagged missing" in bad[0]
+
+
+def _dup_exact(counted: int, late_frames: int, late_event_samples: list[int]) -> bool:
+    """soak_checks' dup_count verdict: 553 duplicates injected on samples 0, 3, 6, ..., a node
+    that counted `counted`, saw `late_frames` late frames (HEALTH late_count) and reported
+    `late_event_samples` late (NODE_EVENT code 2)."""
+    n = 2000
+    dup_samples = list(range(0, 3 * 553, 3))
+    inj = {key: 0 for key in SOAK_FAULTS.counters()}
+    inj.update(dup_count=553, dup_samples=dup_samples, missing_samples=[], silences=[],
+               rejected_samples=[], dropped_frames=0, reordered=0)
+    ev = np.array([[2, j, 0] for j in late_event_samples], dtype=np.int64).reshape(-1, 3)
+    st = {"injected": inj, "missing_samples": np.zeros(0, dtype=int), "send_late_s": np.zeros(n),
+          "skipped": np.zeros(n, bool), "frame_bus_late_s": np.zeros(0),
+          "frame_k": np.zeros(0, dtype=int), "events": ev}
+    k = np.arange(n - 1)
+    sol = {"k": k, "node_flags": np.zeros(k.size, np.int64), "status": np.zeros(k.size)}
+    row = {key: 0 for key in SOAK_FAULTS.counters()}
+    row.update(dup_count=counted, late_count=late_frames, host_late_frames=0)
+    r = soak_checks(HilRun("soak", "maneuver", "realtime", 1000.0, n / 1000.0), sol, st, row)
+    return bool(r["soak_counts_exact"])
+
+
+def test_soak_duplicates_allowance_is_the_late_duplicates_only() -> None:
+    # every duplicate counted: exact, with or without late frames elsewhere
+    assert _dup_exact(553, 0, [])
+    assert _dup_exact(553, 600, [1, 2, 4])
+    # one duplicate's sample reported late (its frames came after the deadline): 552 is exact
+    assert _dup_exact(552, 3, [300])
+    # a node that counts no duplicate fails, however many late frames the run had (the old
+    # allowance, every late frame, passed it at 600)
+    assert not _dup_exact(0, 0, [])
+    assert not _dup_exact(0, 600, [1, 2, 4])
+    # late samples that carried no duplicate do not excuse one
+    assert not _dup_exact(552, 3, [301])
