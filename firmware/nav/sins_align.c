@@ -295,6 +295,13 @@ static void quat_rotvec(const sins_real_t q[4], sins_real_t rv[3])
     }
 }
 
+/* Samples in rotation block b: nb_r, the last block also the window's rest (n - nblk_r nb_r <
+ * nb_r: a motion there is judged too; the rest was left out, up to 7.75 s at 263.75 s). */
+static uint32_t rot_len(const sins_align_t *al, uint32_t b)
+{
+    return (b + 1u < al->nblk_r) ? al->nb_r : al->n - b * al->nb_r;
+}
+
 /* Processes sample i = al->i (the smoothed window sm[] is current). Out of line: its frame never
  * stacks on sins_align_finish's (the MCU's stack budget). */
 AL_NOINLINE static void process(sins_align_t *al)
@@ -421,9 +428,10 @@ AL_NOINLINE static void process(sins_align_t *al)
     quat_rotvec(al->q, rvec);
     accv(al->a_sum, rvec, SINS_R(1.0));
     accv(al->a_usum, rvec, u);
-    /* rotation blocks (the first nblk_r nb_r samples) */
-    const uint32_t br = i / al->nb_r;
-    if (br < al->nblk_r) {
+    /* rotation blocks: nblk_r of nb_r samples, the last one taking the window's rest */
+    if (al->nblk_r > 0u) {
+        const uint32_t b0 = i / al->nb_r;
+        const uint32_t br = (b0 < al->nblk_r) ? b0 : al->nblk_r - 1u;
         if (al->blk_n_r == 0u) {
             sins_v3_copy(al->cur_a0, rvec);
             al->cur_dev = SINS_R(0.0);
@@ -435,8 +443,8 @@ AL_NOINLINE static void process(sins_align_t *al)
         }
         const sins_real_t dn = v3_norm(da);
         al->cur_dev = dn > al->cur_dev ? dn : al->cur_dev;
-        if (++al->blk_n_r == al->nb_r) {
-            const sins_real_t inv = SINS_R(1.0) / (sins_real_t)al->nb_r;
+        if (++al->blk_n_r == rot_len(al, br)) {
+            const sins_real_t inv = SINS_R(1.0) / (sins_real_t)al->blk_n_r;
             for (int j = 0; j < 3; ++j) {
                 al->blk_a[br][j] = enc16(al->cur_a[j] * inv, AL_BLK_A_LSB);
             }
@@ -742,7 +750,7 @@ static AL_NOINLINE int fin_rotation(const sins_align_t *al, const al_fin_t *f,
         sins_real_t exc = SINS_R(0.0);
         for (uint32_t b = 0; b < al->nblk_r; ++b) {
             const sins_real_t tb = ((sins_real_t)(b * al->nb_r) + SINS_R(0.5)
-                                    * (sins_real_t)(al->nb_r - 1u)) * dt;
+                                    * (sins_real_t)(rot_len(al, b) - 1u)) * dt;
             sins_real_t r[3];
             for (int j = 0; j < 3; ++j) {
                 r[j] = (sins_real_t)al->blk_a[b][j] * AL_BLK_A_LSB - am[j]

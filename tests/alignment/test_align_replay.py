@@ -155,6 +155,50 @@ def test_motion_is_refused(replay_bins: dict[str, Path], build: str, motion: str
     assert read_solution(res.stdout)["t"].size < 5001
 
 
+def _turn_and_return_csv(window_s: float, rate_hz: float, t0_s: float, dur_s: float,
+                         amp_deg: float) -> str:
+    """Angles at rest at 50 N with a quasi-static turn-and-return about a skew body axis,
+    psi(t) = A sin^2(pi (t - t0) / D), as the static balances give them (the Earth rate plus
+    psi' u, the plumb line turned)."""
+    from scipy.spatial.transform import Rotation
+
+    from sim.rest import rest_angles
+    lat, lon, az = np.radians([50.0, 36.25, 0.0])
+    w0, f0 = rest_body_inputs(lat, lon, 0.0, az, tuple(np.radians([3.0, 0.0, -2.0])))
+    u = np.array([0.3, 0.8, 0.5]) / np.linalg.norm([0.3, 0.8, 0.5])
+    t = np.arange(int(round(window_s * rate_hz)) + 40) / rate_hz
+    b0, p0 = rest_angles(w0, f0)
+    beta, phi = np.tile(b0, (t.size, 1)), np.tile(p0, (t.size, 1))
+    amp = math.radians(amp_deg)
+    for k in np.nonzero((t > t0_s) & (t < t0_s + dur_s))[0]:
+        x = math.pi * (t[k] - t0_s) / dur_s
+        psi, dpsi = amp * math.sin(x) ** 2, amp * math.pi / dur_s * math.sin(2 * x)
+        R = Rotation.from_rotvec(psi * u).as_matrix()
+        beta[k], phi[k] = rest_angles(R.T @ w0 + dpsi * u, R.T @ f0)
+    rows = ["t,beta_x,beta_y,beta_z,phi_x,phi_y,phi_z"]
+    rows += [f"{t[k]:.6f}," + ",".join(f"{v:.12e}" for v in (*beta[k], *phi[k]))
+             for k in range(t.size)]
+    return "\n".join(rows) + "\n"
+
+
+@pytest.mark.parametrize("build", BUILDS)
+@pytest.mark.parametrize("t0_s", [130.0, 265.5])
+def test_turn_in_a_long_windows_tail_is_refused(replay_bins: dict[str, Path], build: str,
+                                                t0_s: float) -> None:
+    """A 1 deg turn-and-return over 5 s in a 271 s window at 50 Hz, in its middle and in its
+    last 5.5 s: refused (rotation) in both. The rotation test's blocks are 8 s there (at most
+    64 blocks), and the 7 s after the last whole block were left out of it: the turn in the
+    tail was accepted, its level 3.4 of its own sigmas off."""
+    res = subprocess.run(
+        [str(replay_bins[build]), "--rate", "50", "--lat", "50", "--lon", "36.25", "--azimuth",
+         "0", "--align", "271", "--align-yaw", "0"],
+        input=_turn_and_return_csv(271.0, 50.0, t0_s, 5.0, 1.0), text=True,
+        capture_output=True, check=False)
+    line = _line(res)
+    assert res.returncode == 2, line
+    assert line.startswith("align: refused (rotation)"), line
+
+
 @pytest.mark.parametrize("name,window,noise", [("rest-kharkiv", 30.0, 1e-5),
                                                ("rest-equator", 30.0, 1e-5),
                                                ("rest-sway", 30.0, 1e-5),

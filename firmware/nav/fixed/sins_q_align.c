@@ -362,6 +362,12 @@ static void quat_rotvec(const int64_t q[4], int32_t rv[3], int *sat)
     }
 }
 
+/* Samples in rotation block b: as sins_align.c's rot_len (the last block takes the rest). */
+static uint32_t rot_len(const sins_q_align_t *al, uint32_t b)
+{
+    return (b + 1u < al->nblk_r) ? al->nb_r : al->n - b * al->nb_r;
+}
+
 /* one sample through the inversion and into the sums (sins_align.c process) */
 #if defined(__GNUC__)
 __attribute__((noinline))
@@ -554,9 +560,10 @@ static void process(sins_q_align_t *al)
         al->a_sum[j] += rvec[j];
         al->a_usum[j] += q_rshr((int64_t)rvec[j] * u, 20);
     }
-    /* rotation blocks (the first nblk_r nb_r samples) */
-    const uint32_t br = i / al->nb_r;
-    if (br < al->nblk_r) {
+    /* rotation blocks: nblk_r of nb_r samples, the last one taking the window's rest */
+    if (al->nblk_r > 0u) {
+        const uint32_t b0 = i / al->nb_r;
+        const uint32_t br = (b0 < al->nblk_r) ? b0 : al->nblk_r - 1u;
         if (al->blk_n_r == 0u) {
             memcpy(al->cur_a0, rvec, sizeof rvec);
             al->cur_dev = 0u;
@@ -568,8 +575,8 @@ static void process(sins_q_align_t *al)
         }
         const uint64_t dn = q_norm3(da);
         al->cur_dev = dn > al->cur_dev ? dn : al->cur_dev;
-        if (++al->blk_n_r == al->nb_r) {
-            const int64_t nbk = (int64_t)al->nb_r;
+        if (++al->blk_n_r == rot_len(al, br)) {
+            const int64_t nbk = (int64_t)al->blk_n_r;
             for (int j = 0; j < 3; ++j) {
                 const int64_t a16 = q_div(al->cur_a[j], nbk << (SINS_QA_ROTV_FRAC - SINS_QA_BLK_A_FRAC));
                 al->blk_a[br][j] = (int16_t)(a16 > 32767 ? 32767 : (a16 < -32767 ? -32767 : a16));
@@ -953,7 +960,7 @@ void sins_q_align_finish(sins_q_align_t *al, sins_q_align_result_t *res)
         }
         int64_t exc = 0;
         for (uint32_t b = 0; b < al->nblk_r; ++b) {
-            const int64_t tb2 = 2 * (int64_t)(b * al->nb_r) + (int64_t)al->nb_r - 1;
+            const int64_t tb2 = 2 * (int64_t)(b * al->nb_r) + (int64_t)rot_len(al, b) - 1;
             int64_t r[3];
             for (int j = 0; j < 3; ++j) {
                 r[j] = SHL(al->blk_a[b][j], 30 - SINS_QA_BLK_A_FRAC) - am[j]
