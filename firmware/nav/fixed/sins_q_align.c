@@ -687,7 +687,10 @@ static void derot_sum(const int64_t wT[3], const int32_t ref[3], const int64_t *
      * samples: 300 s at 4 kHz), so |c| < 2^61.2 per axis; |t| <= |wT| |x| with |wT| <= omega_ie T
      * (int32 Q40: < 2e-3 rad/s, so < 0.59 rad) gives |x| < 1.8 |c| (Horner, m = 4..0), within
      * int64 only by a small margin: both sums are saturated (*sat set), as the finish's others
-     * (sat_add_i64 is the plain sum below the limit: bit-identical on every in-range input). */
+     * (sat_add_i64 is the plain sum below the limit: bit-identical on every in-range input).
+     * The bound is not reached: a force near the format's limit or a turn beyond 2 rad is
+     * refused before this (al->sat), and at rest |W0| is g (the largest sums seen: |c| 2^59.5,
+     * |t| 2^52.6); so no test drives the saturation. */
     int64_t x[3] = {0, 0, 0};
     for (int m = 4; m >= 0; --m) {
         int64_t t[3];

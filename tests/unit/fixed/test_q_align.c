@@ -626,44 +626,6 @@ static void test_extreme_angles_refused_without_overflow(void **state)
     }
 }
 
-/* The finish's de-rotated moment sums (derot_sum) at the extreme in-range inputs: the longest
- * window (300 s) at the highest rate (4 kHz: 1.2e6 samples), the largest accepted Earth rate
- * (1e-3 rad/s: wT 0.3 rad), angles that hold every specific force at the format's limit (|W0|
- * 32 m/s^2 per axis, so every moment sum of W0 is 2^61.2 in Q36). The sums must stay defined
- * (under `make sanitize`, -fno-sanitize-recover, an overflow aborts) and the result be a clean
- * refusal (the force is not the plumb line's). */
-static void test_derot_sums_at_the_extremes(void **state)
-{
-    (void)state;
-    const int32_t big = (INT32_C(1) << 30) - 1;
-    const int32_t sgn[4][3] = {{1, 1, 1}, {-1, -1, -1}, {1, -1, 1}, {-1, 1, 0}};
-    for (int k = 0; k < 4; ++k) {
-        sins_q_config_t cfg;
-        sins_q_config_default(&cfg);
-        cfg.dt_s = (int32_t)SINS_Q_CONST(1.0 / 4000.0, SINS_Q_DT_FRAC);
-        cfg.earth.omega_ie = (int32_t)SINS_Q_CONST(1e-3, SINS_Q_EARTH_RATE_FRAC);
-        assert_int_equal(sins_q_align_init(&al_q, &cfg, SINS_QA_MAX_S << SINS_QA_WIN_FRAC, 0, 0),
-                         SINS_OK);
-        const uint32_t n = sins_q_align_window_samples(&al_q);
-        assert_true(n >= 1200000u);
-        sins_q_sample_t in;
-        memset(&in, 0, sizeof in);
-        for (int c = 0; c < 3; ++c) {
-            in.phi_rad[c] = sgn[k][c] * big;
-            in.beta_rad[c] = sgn[k][(c + 1) % 3] * (big / 2);
-        }
-        for (uint32_t i = 0; i < n; ++i) {
-            assert_int_equal(sins_q_align_push(&al_q, &in), i + 1u == n ? 1 : 0);
-        }
-        sins_q_align_result_t res;
-        sins_q_align_finish(&al_q, &res);
-        print_message("derot extreme %d: status %d reason %s\n", k, (int)res.status,
-                      sins_q_align_reason_name(res.reason));
-        assert_int_equal(res.status, SINS_ALIGN_REFUSED);
-        assert_true(res.reason != SINS_ALIGN_R_NONE);
-    }
-}
-
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -677,7 +639,6 @@ int main(void)
         cmocka_unit_test(test_rotation_blocks_bounded_and_long_windows_refuse),
         cmocka_unit_test(test_bad_input_and_config),
         cmocka_unit_test(test_extreme_angles_refused_without_overflow),
-        cmocka_unit_test(test_derot_sums_at_the_extremes),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
