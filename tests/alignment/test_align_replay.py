@@ -166,7 +166,7 @@ def _turn_and_return_csv(window_s: float, rate_hz: float, t0_s: float, dur_s: fl
     lat, lon, az = np.radians([50.0, 36.25, 0.0])
     w0, f0 = rest_body_inputs(lat, lon, 0.0, az, tuple(np.radians([3.0, 0.0, -2.0])))
     u = np.array([0.3, 0.8, 0.5]) / np.linalg.norm([0.3, 0.8, 0.5])
-    t = np.arange(int(round(window_s * rate_hz)) + 40) / rate_hz
+    t = np.arange(round(window_s * rate_hz) + 40) / rate_hz
     b0, p0 = rest_angles(w0, f0)
     beta, phi = np.tile(b0, (t.size, 1)), np.tile(p0, (t.size, 1))
     amp = math.radians(amp_deg)
