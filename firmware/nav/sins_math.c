@@ -4,28 +4,19 @@
 #include <stdint.h>
 #include <string.h>
 
-/* Cramer's rule through the adjugate: x = adj(A) b / det(A); the nine cofactors once, det(A)
- * from the first column's three. 27 products, 3 divisions: about 60 flops. */
+/* Cramer's rule through the adjugate (sins_adj3): x = adj(A) b / det(A). 27 products, 3
+ * divisions: about 60 flops. */
 sins_real_t sins_solve3(const sins_m3_t *A, const sins_real_t b[3], sins_real_t det_min,
                         sins_real_t x[3])
 {
-    const sins_real_t(*m)[3] = A->m;
-    const sins_real_t c00 = m[1][1] * m[2][2] - m[1][2] * m[2][1];
-    const sins_real_t c10 = m[0][2] * m[2][1] - m[0][1] * m[2][2];
-    const sins_real_t c20 = m[0][1] * m[1][2] - m[0][2] * m[1][1];
-    const sins_real_t det = m[0][0] * c00 + m[1][0] * c10 + m[2][0] * c20;
+    sins_real_t adj[3][3];
+    const sins_real_t det = sins_adj3(A, adj);
     if (!(SINS_FABS(det) > det_min)) { /* also catches a NaN determinant */
         return det;
     }
-    const sins_real_t c01 = m[1][2] * m[2][0] - m[1][0] * m[2][2];
-    const sins_real_t c11 = m[0][0] * m[2][2] - m[0][2] * m[2][0];
-    const sins_real_t c21 = m[0][2] * m[1][0] - m[0][0] * m[1][2];
-    const sins_real_t c02 = m[1][0] * m[2][1] - m[1][1] * m[2][0];
-    const sins_real_t c12 = m[0][1] * m[2][0] - m[0][0] * m[2][1];
-    const sins_real_t c22 = m[0][0] * m[1][1] - m[0][1] * m[1][0];
-    x[0] = (c00 * b[0] + c10 * b[1] + c20 * b[2]) / det;
-    x[1] = (c01 * b[0] + c11 * b[1] + c21 * b[2]) / det;
-    x[2] = (c02 * b[0] + c12 * b[1] + c22 * b[2]) / det;
+    for (int i = 0; i < 3; ++i) {
+        x[i] = (adj[i][0] * b[0] + adj[i][1] * b[1] + adj[i][2] * b[2]) / det;
+    }
     return det;
 }
 

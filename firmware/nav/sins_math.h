@@ -245,32 +245,43 @@ sins_real_t sins_solve3(const sins_m3_t *A, const sins_real_t b[3], sins_real_t 
                         sins_real_t x[3]);
 
 /*
- * Inverse of a 3x3 matrix through the adjugate, adj(A) / det(A): the nine cofactors, det(A) from
- * the first column's three, one division. Returns 1, or 0 when |det| <= det_min (or det is NaN):
- * the matrix is treated as singular and Ainv is left untouched. Inline: its one caller (the gyro
- * solve) keeps A and the inverse in registers.
+ * The adjugate of A (adj[i]: row i of adj(A), so A^-1 = adj / det) and det(A) from the first
+ * column's three cofactors: 9 cofactors, 21 flops. The one source of sins_inv3 and sins_solve3.
+ */
+static inline sins_real_t sins_adj3(const sins_m3_t *A, sins_real_t adj[3][3])
+{
+    const sins_real_t(*m)[3] = A->m;
+    adj[0][0] = m[1][1] * m[2][2] - m[1][2] * m[2][1];
+    adj[0][1] = m[0][2] * m[2][1] - m[0][1] * m[2][2];
+    adj[0][2] = m[0][1] * m[1][2] - m[0][2] * m[1][1];
+    adj[1][0] = m[1][2] * m[2][0] - m[1][0] * m[2][2];
+    adj[1][1] = m[0][0] * m[2][2] - m[0][2] * m[2][0];
+    adj[1][2] = m[0][2] * m[1][0] - m[0][0] * m[1][2];
+    adj[2][0] = m[1][0] * m[2][1] - m[1][1] * m[2][0];
+    adj[2][1] = m[0][1] * m[2][0] - m[0][0] * m[2][1];
+    adj[2][2] = m[0][0] * m[1][1] - m[0][1] * m[1][0];
+    return m[0][0] * adj[0][0] + m[1][0] * adj[0][1] + m[2][0] * adj[0][2];
+}
+
+/*
+ * Inverse of a 3x3 matrix through the adjugate, adj(A) / det(A) (sins_adj3), one division.
+ * Returns 1, or 0 when |det| <= det_min (or det is NaN): the matrix is treated as singular and
+ * Ainv is left untouched. Inline: its one caller (the gyro solve) keeps A and the inverse in
+ * registers.
  */
 static inline int sins_inv3(const sins_m3_t *A, sins_real_t det_min, sins_m3_t *Ainv)
 {
-    const sins_real_t(*m)[3] = A->m;
-    const sins_real_t c00 = m[1][1] * m[2][2] - m[1][2] * m[2][1];
-    const sins_real_t c10 = m[0][2] * m[2][1] - m[0][1] * m[2][2];
-    const sins_real_t c20 = m[0][1] * m[1][2] - m[0][2] * m[1][1];
-    const sins_real_t det = m[0][0] * c00 + m[1][0] * c10 + m[2][0] * c20;
+    sins_real_t adj[3][3];
+    const sins_real_t det = sins_adj3(A, adj);
     if (!(SINS_FABS(det) > det_min)) { /* also catches a NaN determinant */
         return 0;
     }
     const sins_real_t k = SINS_R(1.0) / det;
-    sins_real_t(*x)[3] = Ainv->m;
-    x[0][0] = c00 * k;
-    x[0][1] = c10 * k;
-    x[0][2] = c20 * k;
-    x[1][0] = (m[1][2] * m[2][0] - m[1][0] * m[2][2]) * k;
-    x[1][1] = (m[0][0] * m[2][2] - m[0][2] * m[2][0]) * k;
-    x[1][2] = (m[0][2] * m[1][0] - m[0][0] * m[1][2]) * k;
-    x[2][0] = (m[1][0] * m[2][1] - m[1][1] * m[2][0]) * k;
-    x[2][1] = (m[0][1] * m[2][0] - m[0][0] * m[2][1]) * k;
-    x[2][2] = (m[0][0] * m[1][1] - m[0][1] * m[1][0]) * k;
+    for (int i = 0; i < 3; ++i) {
+        for (int j = 0; j < 3; ++j) {
+            Ainv->m[i][j] = adj[i][j] * k;
+        }
+    }
     return 1;
 }
 

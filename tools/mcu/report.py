@@ -55,7 +55,7 @@ BUDGETS = {
     # three handlers nested (236 B with their frames). The navigation path is 712 + 236 B.
     "stack_worst_bytes": 1024,
 }
-# Instructions per step on the Cortex-M4F (tools/mcu/bench.py: 2480 dynamic, 2447 static, 1648
+# Instructions per step on the Cortex-M4F (tools/mcu/bench.py: 2487 dynamic, 2454 static, 1655
 # linear; the maneuver, within 8 km of the launch point, where the geodesy takes its increments,
 # 185 instructions; beyond, its two-float sums add about 360): issue 18's goal of 2500 itself,
 # so that a change past it fails here (docs/mcu.md has the profile).

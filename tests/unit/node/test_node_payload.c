@@ -473,11 +473,9 @@ static void test_init_frames_round_trip(void **state)
     assert_int_equal(node.period_us, 4000u);
 }
 
-/* Lockstep at decimation `dec`: every set the node sends against the core fed the same samples
- * (sample LOST_K lost whole: stepped as missing when the next one completes). */
-#define N_SAMPLES 320u
-#define LOST_K 150u
-static void run_payload(unsigned dec)
+/* INIT (moving launch, decimation dec, lockstep), INIT_APPLY and START on the node, and the
+ * reference core started on the same configuration. */
+static void start_moving(unsigned dec, sins_state_t *ref)
 {
     const init_t c = init_moving(0u, dec);
     send_init(&c);
@@ -485,8 +483,17 @@ static void run_payload(unsigned dec)
     assert_int_equal(command(NODE_CMD_START), NODE_OK);
     sins_config_t cfg;
     config_of(&c, &cfg);
+    assert_int_equal(sins_init(ref, &cfg), SINS_OK);
+}
+
+/* Lockstep at decimation `dec`: every set the node sends against the core fed the same samples
+ * (sample LOST_K lost whole: stepped as missing when the next one completes). */
+#define N_SAMPLES 320u
+#define LOST_K 150u
+static void run_payload(unsigned dec)
+{
     static sins_state_t ref;
-    assert_int_equal(sins_init(&ref, &cfg), SINS_OK);
+    start_moving(dec, &ref);
     uint32_t sets = 0u, health = 0u, missing = 0u, solutions = 0u, saturated = 0u, flagged = 0u;
     for (uint32_t k = 0; k < N_SAMPLES; ++k) {
         n_out = 0u;
@@ -570,14 +577,8 @@ static void test_decimation_phase_through_2_pow_32(void **state)
 {
     (void)state;
     const unsigned dec = 3u;
-    const init_t c = init_moving(0u, dec);
-    send_init(&c);
-    assert_int_equal(command(NODE_CMD_INIT_APPLY), NODE_OK);
-    assert_int_equal(command(NODE_CMD_START), NODE_OK);
-    sins_config_t cfg;
-    config_of(&c, &cfg);
     static sins_state_t ref;
-    assert_int_equal(sins_init(&ref, &cfg), SINS_OK);
+    start_moving(dec, &ref);
     uint32_t sets = 0u, expected = 0u, over_wrap = 0u;
     for (uint32_t k = 0; k < 40u; ++k) {
         if (k == 10u) {
