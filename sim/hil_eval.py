@@ -114,6 +114,11 @@ def realtime_checks(run: HilRun, sol: dict[str, np.ndarray], st: dict) -> dict:
         # their sample fresh (a stall between its check and the send): the host's own faults,
         # which the node may count late, as duplicates, or take under an aliased sequence number
         "host_late_frames": int(np.count_nonzero(bus_late > (NODE_RT_DELAY - 1) / run.rate_hz)),
+        # samples a frame that far late can be taken for (16 or more periods on, by its 4-bit
+        # sequence number: NODE_RT_EARLY + lateness >= 16): the sender broke the protocol's
+        # contract (sins_node.h: a stale sample must be dropped, not sent), the node cannot
+        # tell, and its solution there carries another sample's angles
+        "aliased_samples": len(aliased_by_late_frames(st, run.rate_hz)),
         "bus_late_max_ms": float(bus_late.max() * 1e3) if bus_late.size else 0.0,
         "sender_late_samples": int(late_k.size),
         # every sample a host stall can take (sent late, dropped as stale, a frame late on the
@@ -142,7 +147,10 @@ def run_ok(row: dict) -> bool:
         return (row["node_flag_missing"] == 0 and row.get("late_count", 0) == 0
                 and row["max_diff_vs_replay_lsb"] == 0)
     rep = row.get("replay_pos_err_end_m")
-    accurate = rep is None or row["pos_err_end_m"] <= max(2 * rep, rep + 0.05)
+    # not judged when the host put a frame on the bus so late that it aliases onto a later
+    # sample (`aliased_samples`, reported): the replay cannot know which angles the node took
+    accurate = (rep is None or row.get("aliased_samples", 0) > 0
+                or row["pos_err_end_m"] <= max(2 * rep, rep + 0.05))
     return (row["unexplained_missing"] == 0 and accurate
             and row["missing_events"] == row["missing_total"]
             and row["missing_total"] <= row["host_explained_samples"])

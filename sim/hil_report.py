@@ -83,6 +83,7 @@ def report(rows: list[dict], path: Path, figures: list[Path] | None = None,
         "missing_total",
         "missing_events",
         "unexplained_missing",
+        "aliased_samples",
         "replay_all_samples_pos_err_end_m",
     ]
     fmt = lambda v: f"{v:.4g}" if isinstance(v, float) else str(v)  # noqa: E731
@@ -103,7 +104,11 @@ def report(rows: list[dict], path: Path, figures: list[Path] | None = None,
         "missing must be one of them, or one whose frame the kernel delivered after the "
         "deadline (`unexplained_missing` = 0), and named by a NODE_EVENT frame "
         "(`missing_events`); the replay then runs with the same samples missing, so "
-        "`max_diff_vs_replay_lsb` = 0 holds in real time too. A rate is sustained when at most "
+        "`max_diff_vs_replay_lsb` = 0 holds in real time too. `aliased_samples`: samples a "
+        "frame the host put on the bus 14 or more periods late can be taken for (its 4-bit "
+        "sequence number aliases onto a sample 16 on); a run with any is not judged on "
+        "accuracy (the sender broke the protocol's contract, the node cannot tell). "
+        "A rate is sustained when at most "
         "5% of its samples are late. `probe_*` rows are the 10 s probes (4, 2 and 1 kHz, 200 "
         "solution sets per second; above 1 kHz without the node's 1 Mbit/s bus-load check, "
         "since vcan has no bit rate): the highest rate the rig sustains.",

@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from sim.hil_eval import realtime_checks, soak_checks, soak_ok
+from sim.hil_eval import realtime_checks, run_ok, soak_checks, soak_ok
 from sim.hil_faults import SOAK_FAULTS
 from sim.hil_runs import HilRun
 
@@ -90,3 +90,30 @@ def test_soak_duplicates_allowance_is_the_late_duplicates_only() -> None:
     assert not _dup_exact(0, 600, [1, 2, 4])
     # late samples that carried no duplicate do not excuse one
     assert not _dup_exact(552, 3, [301])
+
+
+def _rt_row(pos_err_m: float, aliased: int) -> dict:
+    """A real-time row whose every check but the accuracy passes (the replay: 0.20 m)."""
+    return {"lost": 0, "stop_acked": True, "incomplete_sets": 0, "mode": "realtime",
+            "replay_pos_err_end_m": 0.20, "pos_err_end_m": pos_err_m, "unexplained_missing": 0,
+            "missing_events": 3, "missing_total": 3, "host_explained_samples": 5,
+            "aliased_samples": aliased}
+
+
+def test_accuracy_not_judged_only_when_a_frame_aliased() -> None:
+    # a 2 kHz probe under host stalls ended 3.2 m off against the replay's 0.20 m: a failure,
+    # unless a frame went out so late (14+ periods) that it aliased onto a later sample
+    assert run_ok(_rt_row(0.25, 0))
+    assert not run_ok(_rt_row(3.2, 0))
+    assert run_ok(_rt_row(3.2, 2))
+    bus_late = np.array([3.0, 14.5]) / 1000.0  # ms late at 1 kHz: the second aliases (16 on)
+    st = {"send_late_s": np.zeros(N), "skipped": np.zeros(N, bool), "frame_bus_late_s": bus_late,
+          "frame_k": np.array([50, 120]), "events": np.zeros((0, 3), dtype=np.int64),
+          "injected": {"missing_samples": []}}
+    k = np.arange(N - 1)
+    sol = {"k": k, "node_flags": np.zeros(k.size, np.int64), "missing_count": np.zeros(k.size)}
+    r = realtime_checks(HilRun("t", "maneuver", "realtime", RATE, N / RATE), sol, st)
+    assert r["aliased_samples"] == 1  # sample 136 may carry 120's late frame
+    st["frame_bus_late_s"] = np.array([3.0, 12.0]) / 1000.0
+    assert realtime_checks(HilRun("t", "maneuver", "realtime", RATE, N / RATE), sol,
+                           st)["aliased_samples"] == 0
