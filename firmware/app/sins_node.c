@@ -102,7 +102,8 @@ void node_send_health(sins_node_t *n)
     send(n, SINS_CAN_HEALTH_C_FRAME_ID, d);
 }
 
-/* NODE_EVENT: one timing fault as it happens (real-time mode), so that a log names each sample. */
+/* NODE_EVENT: one timing fault as it happens (real-time mode), so that a log names each sample
+ * (by its index modulo 2^32, the DBC's field). */
 static NODE_NOINLINE void send_event(sins_node_t *n, uint8_t code, uint32_t sample, uint32_t count)
 {
     uint8_t d[8] = {0};
@@ -175,7 +176,7 @@ static NODE_NOINLINE void send_solution(sins_node_t *n, const sins_solution_t *s
     send(n, SINS_CAN_NAV_STATUS_FRAME_ID, d);
 }
 
-static node_slot_t *slot_of(sins_node_t *n, uint32_t k) { return &n->slot[k % NODE_SLOTS]; }
+static node_slot_t *slot_of(sins_node_t *n, uint64_t k) { return &n->slot[k % NODE_SLOTS]; }
 
 /* ALIGNING: the window's solutions carry SINS_ST_ALIGNING; its last one starts navigation from
  * the aligned attitude (as sins_replay --align, bit for bit). */
@@ -270,7 +271,7 @@ static void step(sins_node_t *n, int missing)
         smp->missing = 1;
         n->c.missing++;
         flags |= NODE_FLAG_MISSING;
-        send_event(n, NODE_EVENT_MISSING, n->k_next, n->c.missing);
+        send_event(n, NODE_EVENT_MISSING, (uint32_t)n->k_next, n->c.missing);
     } else {
         memcpy(smp->beta_rad, s0->beta, sizeof smp->beta_rad);
         memcpy(smp->phi_rad, s0->phi, sizeof smp->phi_rad);
@@ -383,7 +384,7 @@ static void rt_start_clock(sins_node_t *n, uint64_t t_us, uint8_t seq)
 static void stream_break(sins_node_t *n)
 {
     n->c.breaks++;
-    send_event(n, NODE_EVENT_BREAK, n->k_next, n->c.breaks);
+    send_event(n, NODE_EVENT_BREAK, (uint32_t)n->k_next, n->c.breaks);
     n->mode = NODE_STANDBY;
     node_send_health(n);
 }
@@ -450,7 +451,7 @@ static void on_sensor(sins_node_t *n, const hal_can_frame_t *f, uint64_t t_us)
     if (n->realtime && n->period_us > 0u) {
         if (t_us > hal_time_now_us() + NODE_T_BIAS_US + (uint64_t)NODE_RT_FUTURE * n->period_us) {
             n->c.future++; /* stamped after now: not a sample's frame, the schedule untouched */
-            send_event(n, NODE_EVENT_FUTURE, n->k_next, n->c.future);
+            send_event(n, NODE_EVENT_FUTURE, (uint32_t)n->k_next, n->c.future);
             return;
         }
         if (!n->ticking) {
@@ -525,7 +526,7 @@ uint64_t node_on_tick(sins_node_t *n, uint64_t t_caller_us)
     if (t_us > n->t_wake_us + (uint64_t)NODE_RT_SLIP * n->period_us) {
         n->c.overrun++;
         n->overrun_this_step = 1u;
-        send_event(n, NODE_EVENT_OVERRUN, n->k_next, n->c.overrun);
+        send_event(n, NODE_EVENT_OVERRUN, (uint32_t)n->k_next, n->c.overrun);
     }
     rt_advance(n, t_us);
     const uint64_t next = (slot_of(n, n->k_next)->have == 3u) ? n->t_tick_us : rt_deadline(n);

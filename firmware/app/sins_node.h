@@ -191,7 +191,7 @@ typedef struct {
     sins_align_result_t align_res;
     uint64_t align_k_end;    /* the sample index of the window's last sample */
     int align_done;          /* the window is complete, align_res holds the result */
-    uint32_t k_next;         /* index of the sample to step next */
+    uint64_t k_next;         /* index of the sample to step next (64 bits, as the core's k) */
     node_slot_t slot[NODE_SLOTS];  /* samples k_next .. k_next + NODE_SLOTS - 1, by index mod */
     uint8_t past_have[NODE_PAST];  /* frames received of the last stepped samples, by index mod */
     uint8_t off_seq;         /* lockstep: the frames off the stream lately, of one sample */

@@ -96,7 +96,8 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
                             || f.id == SINS_CAN_SENSOR_ACCEL_FRAME_ID) && f.dlc == 8u;
         const int future = sensor && node.mode == NODE_NAVIGATING && node.realtime
                            && ahead_us > (uint64_t)NODE_RT_FUTURE * node.period_us;
-        const uint32_t k_before = node.k_next, missing_before = node.c.missing;
+        const uint64_t k_before = node.k_next;
+        const uint32_t missing_before = node.c.missing;
         const uint32_t future_before = node.c.future;
         node_on_frame(&node, &f, t_us + ahead_us);
         if (future && (node.k_next != k_before || node.c.missing != missing_before

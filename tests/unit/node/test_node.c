@@ -343,7 +343,7 @@ static void test_realtime_silence_propagates_and_flags(void **state)
     assert_int_equal(node.c.overrun, 0u);
     /* samples 10 .. 10 + 20 - NODE_RT_DELAY - 1 have passed their deadline */
     assert_int_equal(node.c.missing, 20u - NODE_RT_DELAY);
-    const uint32_t k0 = node.k_next;
+    const uint32_t k0 = (uint32_t)node.k_next;
     t -= 500; /* the sender resumes half a period before sample k0's deadline */
     for (uint32_t k = k0; k < k0 + 20u; ++k, t += 1000) {
         hal_fake_set_time_us(t);
@@ -413,7 +413,7 @@ static void test_realtime_frames_delivered_late_keep_their_sample(void **state)
     const uint64_t t10 = t;
     const uint64_t t_wake = t10 + 30000u; /* the node runs again at sample 40's tick */
     (void)node_on_tick(&node, t_wake);
-    const uint32_t stepped = node.k_next; /* 10 .. stepped - 1 went missing */
+    const uint32_t stepped = (uint32_t)node.k_next; /* 10 .. stepped - 1 went missing */
     assert_int_equal(stepped, 40u - NODE_RT_DELAY + 1u);
     for (uint32_t k = 10; k <= 40u; ++k) { /* the backlog, in arrival order, with its stamps */
         hal_fake_set_time_us(t10 + (k - 10u) * 1000u + 200u);
@@ -754,7 +754,7 @@ static void test_realtime_clock_near_zero(void **state)
             drain_flags();
         }
         print_message("clock near 0, first sample %u: missing %u, late %u, next %u\n",
-                      first[h], node.c.missing, node.c.late, node.k_next);
+                      first[h], node.c.missing, node.c.late, (unsigned)node.k_next);
         assert_int_equal(node.c.missing, first[h]);
         assert_int_equal(node.c.late + node.c.dup + node.c.ooo + node.c.future, 0u);
         assert_int_equal(node.k_next, 60u);
@@ -819,11 +819,15 @@ static void test_sample_index_wraps_on_the_wire(void **state)
     int n = 0;
     for (uint32_t k = to; k != 24u; ++k) { /* 0xFFFFFFF0 .. 0xFFFFFFFF, 0 .. 23 */
         send_sample(k, 1, 1);
+        if (k == 0xFFFFFFFFu) {
+            send_sample(k, 1, 0); /* its gyro frame again, the sample just stepped: a duplicate */
+        }
         n += drain_status(&next);
     }
     assert_int_equal(n, 40);
     assert_int_equal(next, 23u);
-    assert_int_equal(node.c.missing + node.c.dup + node.c.ooo, 0u);
+    assert_int_equal(node.c.missing + node.c.ooo + node.c.late, 0u);
+    assert_int_equal(node.c.dup, 1u); /* a 32-bit k_next had it sample -1: counted late */
 }
 
 /* ---- Calibration set (CAL_SEL, CAL_VALUE, CAL_CMD -> CAL_ACK) ----------------------------- */

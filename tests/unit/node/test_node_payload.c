@@ -715,7 +715,7 @@ static void test_health_counts_each_fault(void **state)
         }
         if (k == 150u) { /* stamped on their own ticks, handed over now: the frame of sample
                           * k_next - NODE_PAST is told a duplicate, one sample further back late */
-            const uint32_t kp = node.k_next - NODE_PAST;
+            const uint32_t kp = (uint32_t)(node.k_next - NODE_PAST);
             send_sensor(kp, 1, 0, t0 + kp * 1000u + 100u);
             send_sensor(kp - 1u, 1, 0, t0 + (kp - 1u) * 1000u + 100u);
         }
