@@ -282,6 +282,14 @@ static void test_constant_rate_and_specific_force_closed_form(void **state)
     print_message("constant rate, 100 s: attitude %.3g rad, velocity %.3g m/s, position %.3g m "
                   "(|R| %.3g m)\n", att_err, verr, rerr, rmag);
     assert_true(att_err < TOL(1e-14, 2e-5)); /* double: 5x 2.0e-15 measured on 7c53dfa */
+    /* the solution's Euler angles (docs/conventions.md: M = M_launch2body = C^T, pitch =
+     * atan2(M12, M11), yaw = -asin(M13), roll = atan2(M23, M33)) are the true attitude's */
+    const double M11 = C_true.m[0][0], M12 = C_true.m[1][0], M13 = C_true.m[2][0];
+    const double M23 = C_true.m[2][1], M33 = C_true.m[2][2];
+    ASSERT_NEAR(sol.pitch_rad, atan2(M12, M11), TOL(1e-13, 1e-4));
+    ASSERT_NEAR(sol.yaw_rad, -asin(M13), TOL(1e-13, 1e-4));
+    ASSERT_NEAR(sol.roll_rad, atan2(M23, M33), TOL(1e-13, 1e-4));
+    assert_true(fabs(C_true.m[2][1] - C_true.m[1][2]) > 0.1); /* a roll from M32 would show */
     assert_true(verr < TOL(6e-10, 2e-3)); /* double: 5x 1.1e-10 measured on 7c53dfa */
     assert_true(rerr < TOL(3e-6, 0.1)); /* double: 5x 6.0e-7 measured on 7c53dfa */
 }
