@@ -402,30 +402,40 @@ static void test_external_heading_only_levels(void **state)
     assert_int_equal(b.q.reason, SINS_ALIGN_R_GEOMETRY);
 }
 
+/* A turn (gen_t turn) and a 0.2 m/s^2 push in a window of window_s: both twins refuse, the
+ * turn as rotation and the push as acceleration, with values within 1e-3 of each other. */
+static void assert_motion_refused(const char *what, const gen_t *turn, double window_s,
+                                  uint32_t seed)
+{
+    const gen_t push = {1e-5, 1, 0.0, 0.2, 0.0};
+    const gen_t *gs[2] = {turn, &push};
+    const sins_align_reason_t want[2] = {SINS_ALIGN_R_ROTATION, SINS_ALIGN_R_ACCELERATION};
+    for (int k = 0; k < 2; ++k) {
+        both_t b;
+        rest_t r;
+        run_both(&KHARKIV, gs[k], window_s, 0, 0.0, seed, &b, &r);
+        print_message("%s %d: reason %s (double %s), value %.4g limit %.4g\n", what, k,
+                      sins_q_align_reason_name(b.q.reason), sins_align_reason_name(b.d.reason),
+                      qd(b.q.value, SINS_QA_VALUE_FRAC), qd(b.q.limit, SINS_QA_VALUE_FRAC));
+        assert_int_equal(b.q.status, SINS_ALIGN_REFUSED);
+        assert_int_equal(b.d.status, SINS_ALIGN_REFUSED);
+        assert_int_equal(b.q.reason, want[k]);
+        assert_int_equal((int)b.d.reason, (int)want[k]);
+        ASSERT_LE(fabs(qd(b.q.value, SINS_QA_VALUE_FRAC) / b.d.value - 1.0), 1e-3);
+    }
+}
+
 /* Not at rest: refused, with the double alignment's reason. */
 static void test_motion_is_refused(void **state)
 {
     (void)state;
     const gen_t turn = {1e-5, 1, 0.5 * DEG, 0.0, 0.0};
-    const gen_t push = {1e-5, 1, 0.0, 0.2, 0.0};
-    const gen_t *gs[2] = {&turn, &push};
-    const sins_align_reason_t want[2] = {SINS_ALIGN_R_ROTATION, SINS_ALIGN_R_ACCELERATION};
-    for (int k = 0; k < 2; ++k) {
-        both_t b;
-        rest_t r;
-        run_both(&KHARKIV, gs[k], 5.0, 0, 0.0, 7u, &b, &r);
-        print_message("motion %d: reason %s (double %s), value %.4g limit %.4g\n", k,
-                      sins_q_align_reason_name(b.q.reason), sins_align_reason_name(b.d.reason),
-                      qd(b.q.value, SINS_QA_VALUE_FRAC), qd(b.q.limit, SINS_QA_VALUE_FRAC));
-        assert_int_equal(b.q.status, SINS_ALIGN_REFUSED);
-        assert_int_equal(b.q.reason, want[k]);
-        assert_int_equal((int)b.q.reason, (int)b.d.reason);
-        ASSERT_LE(fabs(qd(b.q.value, SINS_QA_VALUE_FRAC) / b.d.value - 1.0), 1e-3);
-    }
+    assert_motion_refused("motion", &turn, 5.0, 7u);
 }
 
-/* The rotation test's blocks (SINS_ALIGN_ROT_BLOCKS, SINS_QA_ROT_BLOCKS): 1 s up to a 64 s
- * window, then the shortest doubling of 1 s that leaves at most 64, in both twins alike; the
+/* The rotation test's blocks (SINS_ALIGN_ROT_BLOCKS, SINS_QA_ROT_BLOCKS), in both twins alike:
+ * 1 s doubled (a power-of-two multiple) to the shortest length that leaves at most 64 whole
+ * blocks, the last one also taking the window's rest, so that they cover every sample; the
  * acceleration test's stay 1 s. In a 200 s window (4 s rotation blocks) a 1 deg turn in its
  * first 5 s is still refused as rotation, and a push as acceleration, by both. */
 static void test_rotation_blocks_bounded_and_long_windows_refuse(void **state)
@@ -441,43 +451,24 @@ static void test_rotation_blocks_bounded_and_long_windows_refuse(void **state)
             const int32_t win = (int32_t)llround(ldexp(wins[w], SINS_QA_WIN_FRAC));
             assert_int_equal(sins_align_init(&al_d, &r.c, wins[w], 0, 0.0), SINS_OK);
             assert_int_equal(sins_q_align_init(&al_q, &r.q, win, 0, 0), SINS_OK);
-            const uint32_t nb1 = (uint32_t)llround(rates[k]);
+            const uint32_t nb1 = (uint32_t)llround(rates[k]), n = al_d.n, nb = al_d.nb_r;
             assert_int_equal(al_d.nb, nb1);
             assert_int_equal(al_q.nb, nb1);
-            assert_int_equal(al_d.nblk, al_d.n / nb1); /* 1 s acceleration blocks */
-            assert_int_equal(al_d.nb_r, al_q.nb_r);
+            assert_int_equal(al_d.nblk, n / nb1); /* 1 s acceleration blocks */
+            assert_int_equal(nb, al_q.nb_r);
             assert_int_equal(al_d.nblk_r, al_q.nblk_r);
-            assert_true(al_d.nblk_r <= SINS_ALIGN_ROT_BLOCKS && al_d.nblk_r * al_d.nb_r <= al_d.n);
-            uint32_t want = nb1; /* the shortest doubling with at most 64 blocks */
-            while (al_d.n / want > SINS_ALIGN_ROT_BLOCKS) {
-                want *= 2u;
-            }
-            assert_int_equal(al_d.nb_r, want);
-            assert_int_equal(al_d.nblk_r, al_d.n / want);
-            if (wins[w] <= 64.0) {
-                assert_int_equal(al_d.nb_r, nb1);
-            }
+            assert_true(nb % nb1 == 0u && ((nb / nb1) & (nb / nb1 - 1u)) == 0u);
+            assert_int_equal(al_d.nblk_r, n / nb);
+            assert_true(al_d.nblk_r >= 1u && al_d.nblk_r <= SINS_ALIGN_ROT_BLOCKS);
+            assert_true(nb == nb1 || n / (nb / 2u) > SINS_ALIGN_ROT_BLOCKS); /* the shortest */
+            const uint32_t last = n - (al_d.nblk_r - 1u) * nb; /* the last block, rest and all */
+            assert_true(last >= nb && last < 2u * nb);
         }
     }
     rate_hz = 1000.0;
     const gen_t turn = {1e-5, 1, 0.2 * DEG, 0.0, 5.0};
-    const gen_t push = {1e-5, 1, 0.0, 0.2, 0.0};
-    const gen_t *gs[2] = {&turn, &push};
-    const sins_align_reason_t want[2] = {SINS_ALIGN_R_ROTATION, SINS_ALIGN_R_ACCELERATION};
-    for (int k = 0; k < 2; ++k) {
-        both_t b;
-        rest_t r;
-        run_both(&KHARKIV, gs[k], 200.0, 0, 0.0, 11u, &b, &r);
-        assert_int_equal(al_d.nb_r, 4000u);
-        print_message("200 s motion %d: reason %s (double %s), value %.4g limit %.4g\n", k,
-                      sins_q_align_reason_name(b.q.reason), sins_align_reason_name(b.d.reason),
-                      qd(b.q.value, SINS_QA_VALUE_FRAC), qd(b.q.limit, SINS_QA_VALUE_FRAC));
-        assert_int_equal(b.q.status, SINS_ALIGN_REFUSED);
-        assert_int_equal(b.d.status, SINS_ALIGN_REFUSED);
-        assert_int_equal(b.q.reason, want[k]);
-        assert_int_equal((int)b.d.reason, (int)want[k]);
-        ASSERT_LE(fabs(qd(b.q.value, SINS_QA_VALUE_FRAC) / b.d.value - 1.0), 1e-3);
-    }
+    assert_motion_refused("200 s motion", &turn, 200.0, 11u);
+    assert_int_equal(al_d.nb_r, 4000u); /* that window's rotation blocks: 4 s */
 }
 
 static void test_bad_input_and_config(void **state)
